@@ -1,0 +1,149 @@
+"""Host side of the engine: parameters → step grid → kernel → raw per-point arrays.
+
+:func:`run_points` allocates the output buffers of one batch (a tile) of parameter points,
+launches :func:`taichi_gear.kernel.integrate_points` once and returns a :class:`RawRun`
+with plain NumPy arrays. Classification and results objects build on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ModelParams, Numerics
+from .tables import MeshTables, StepGrid, build_step_grid, mesh_tables
+
+#: Section names, in the order of the kernel's lines (MODEL.md §5): x = Ds, −Ds, Dd, −Dd.
+SECTIONS = ("p", "q", "r", "s")
+
+
+@dataclass
+class RawRun:
+    """What the kernel recorded for P points (arrays indexed by point first).
+
+    Attributes:
+        strobe: (P, M, 2) x, v at the ends of the M recorded mesh periods (NaN after
+            divergence).
+        hit_phase, hit_v: (P, 4, H) mesh phase and velocity of the first H crossings of
+            each section line; hit_period, hit_direction: (P, 4, H) recorded period index
+            (0-based) and +1 (x increasing) / −1 (towards the back side).
+        n_hits: (P, 4) number of crossings of each line (exact, even beyond H).
+        counts: (P, 8) crossings towards the back side of each line (0–3) and state entries
+            of the events convention (4–7) over the recorded window.
+        counts_at: (P, n_max, 8) the same counters at the start of the window K·n, K = ⌊M/n⌋.
+        extremes: (P, 6) min/max of x, v and F_m over the recorded window.
+        tle: (P,) top Lyapunov exponent (NaN when not computed).
+        contact_damping: (P,) time average of c0 + h ξ [in contact] over the window; minus
+            the sum of the two Lyapunov exponents.
+        final_state: (P, 2) x, v at the end of the run.
+        status: (P,) status bits (kernel.STATUS_*).
+        history: dict of (P_h, L) arrays t, x, v, Fm, state (when requested).
+        steps_per_period: S used.
+    """
+
+    strobe: np.ndarray
+    hit_phase: np.ndarray
+    hit_v: np.ndarray
+    hit_period: np.ndarray
+    hit_direction: np.ndarray
+    n_hits: np.ndarray
+    counts: np.ndarray
+    counts_at: np.ndarray
+    extremes: np.ndarray
+    tle: np.ndarray
+    contact_damping: np.ndarray
+    final_state: np.ndarray
+    status: np.ndarray
+    history: dict | None
+    steps_per_period: int
+
+
+def point_array(omega, F, eps, x0, v0) -> np.ndarray:
+    """(P, 5) kernel input from broadcastable ω, F, ε, x0, v0."""
+    cols = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (omega, F, eps, x0, v0)))
+    return np.ascontiguousarray(np.stack([c.ravel() for c in cols], axis=1))
+
+
+def run_points(
+    points: np.ndarray,
+    base: ModelParams,
+    numerics: Numerics,
+    *,
+    steps_per_period: int | None = None,
+    tables: MeshTables | None = None,
+    history: bool = False,
+    max_hits: int | None = None,
+    arch: str = "cpu",
+) -> RawRun:
+    """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
+
+    Args:
+        points: (P, 5) array, see :func:`point_array`.
+        base: the model parameters shared by all points (its ω, F, ε are ignored).
+        numerics: numerical settings.
+        steps_per_period: S; default numerics.steps_for(min ω of the points).
+        tables: mesh tables; default those of ``base.preset``.
+        history: keep x, v, F_m and the state at every step of the last
+            numerics.history_periods mesh periods.
+        max_hits: section buffer size per line; default numerics.max_hits.
+        arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
+    """
+    from .runtime import ensure_taichi
+
+    ensure_taichi(arch)
+    from . import kernel as K
+
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    n = points.shape[0]
+    steps = steps_per_period or numerics.steps_for(float(points[:, 0].min()))
+    grid: StepGrid = build_step_grid(tables or mesh_tables(base), steps)
+    free_damping = (tables or mesh_tables(base)).free_damping
+    m, n_max = numerics.record, numerics.n_max
+    hits = numerics.max_hits if max_hits is None else max_hits
+    hist_periods = numerics.history_periods if history else 0
+    hist_len = max(hist_periods * steps, 1)
+    n_hist_points = n if history else 1
+
+    strobe = np.full((n, m, 2), np.nan)
+    hit_f = np.full((n, K.N_LINES, max(hits, 1), 2), np.nan)
+    hit_i = np.zeros((n, K.N_LINES, max(hits, 1), 2), dtype=np.int32)
+    n_hits = np.zeros((n, K.N_LINES), dtype=np.int32)
+    counts = np.zeros((n, K.N_COUNTERS), dtype=np.int32)
+    counts_at = np.zeros((n, n_max, K.N_COUNTERS), dtype=np.int32)
+    extremes = np.full((n, K.N_EXTREMES), np.nan)
+    out = np.full((n, K.N_OUT), np.nan)
+    status = np.zeros(n, dtype=np.int32)
+    history_f = np.full((n_hist_points, hist_len, 3), np.nan)
+    history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
+    total = numerics.transient + numerics.record
+
+    K.integrate_points(
+        points, np.ascontiguousarray(grid.stage), grid.dphi, grid.phase0, grid.zone,
+        numerics.transient, numerics.record, total - hist_periods,
+        float(free_damping), float(base.Ds), float(base.Dd), float(numerics.divergence_limit),
+        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, status,
+        history_f, history_state, bool(numerics.lyapunov), bool(history),
+    )
+    if hits == 0:
+        status &= ~K.STATUS_HIT_OVERFLOW
+    tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
+    diverged = (status & K.STATUS_DIVERGED) != 0
+    tle = np.where(diverged, np.nan, tle)
+    hist = None
+    if history:
+        period = 2.0 * np.pi / points[:, 0]
+        phase = np.r_[[grid.phase0] * hist_periods].ravel()
+        cycle = np.repeat(np.arange(total - hist_periods, total), steps)
+        hist = {
+            "t": (cycle + phase)[None, :] * period[:, None],
+            "x": history_f[:, :, 0], "v": history_f[:, :, 1], "Fm": history_f[:, :, 2],
+            "state": history_state.astype(np.int8),
+        }
+    return RawRun(
+        strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
+        hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
+        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle,
+        contact_damping=out[:, K.O_CONTACT_DAMPING], final_state=out[:, [K.O_X_END, K.O_V_END]],
+        status=status, history=hist, steps_per_period=steps,
+    )

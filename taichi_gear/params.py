@@ -1,0 +1,215 @@
+"""Parameters of the five-state model, of the numerics, and their validation.
+
+Everything a run depends on is in two frozen dataclasses:
+
+* :class:`ModelParams`: the dimensionless model of MODEL.md §2 (ω, F, ε, ζ, ε_m, Ds, Dd),
+  the stiffness ratio of the ``piecewise`` preset (MODEL.md §8), the model variant
+  (``five-state`` or ``traditional``, MODEL.md §7) and the preset name;
+* :class:`Numerics`: step grid, transient and recorded mesh periods, initial state, section
+  buffers, classification tolerances.
+
+Invalid values raise :class:`ParameterError`, whose message names the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+#: Contact ratio of the paper's gear pair (MODEL.md §1, Table 1).
+CONTACT_RATIO = 1.594988
+#: Meshing damping ratio ζ (MODEL.md §2, eq. 38).
+DAMPING_RATIO = 0.07
+#: Dimensionless half-backlash in the single- and double-tooth zones (MODEL.md §2).
+HALF_BACKLASH_SINGLE = 0.89
+HALF_BACKLASH_DOUBLE = 0.79
+#: k_double / k_single of the ``piecewise`` preset (MODEL.md §8).
+STIFFNESS_RATIO = 1.5
+
+MODELS = ("five-state", "traditional")
+PRESETS = ("piecewise",)
+COUNTINGS = ("sections", "events")
+
+#: Smallest steps per mesh period the automatic rule picks, and the largest dimensionless
+#: time step it allows: S(ω) = max(AUTO_MIN_STEPS, ceil(2π / (ω · AUTO_MAX_DT))) rounded up
+#: to a multiple of 8. Chosen so that strobe points agree with a tight reference integrator
+#: to better than 1e-6 for ω in [0.1, 3] (tests/test_reference_agreement.py).
+AUTO_MIN_STEPS = 256
+AUTO_MAX_DT = 0.02
+
+
+class ParameterError(ValueError):
+    """An invalid parameter value; the message names the field and the value."""
+
+
+def _check_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Dimensionless parameters of the gear-pair model (MODEL.md §2, §7, §8).
+
+    Attributes:
+        omega: meshing frequency ω = ω_h/ω_n (> 0); mesh period T = 2π/ω.
+        F: dimensionless load F (mean torque factor).
+        eps: transmission-error coefficient ε; the excitation is ε ω² cos(ω t).
+        zeta: meshing damping ratio ζ; contact damping ξ = 2 ζ sqrt(k) (eq. 38).
+        eps_m: contact ratio ε_m (1 < ε_m < 2); double-tooth zone is 0 ≤ φ < ε_m − 1.
+        Ds: half-backlash in the single-tooth zone.
+        Dd: half-backlash in the double-tooth zone (0 ≤ Dd ≤ Ds).
+        stiffness_ratio: k_double/k_single of the ``piecewise`` preset (mean stiffness 1).
+        backlash: half-backlash b of the ``traditional`` model; None means the phase
+            average (ε_m − 1)·Dd + (2 − ε_m)·Ds (MODEL.md §7).
+        model: ``five-state`` (MODEL.md §2) or ``traditional`` (MODEL.md §7).
+        preset: mesh-phase tables; ``piecewise`` (MODEL.md §8, friction off).
+    """
+
+    omega: float
+    F: float
+    eps: float
+    zeta: float = DAMPING_RATIO
+    eps_m: float = CONTACT_RATIO
+    Ds: float = HALF_BACKLASH_SINGLE
+    Dd: float = HALF_BACKLASH_DOUBLE
+    stiffness_ratio: float = STIFFNESS_RATIO
+    backlash: float | None = None
+    model: str = "five-state"
+    preset: str = "piecewise"
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("model", "preset") or (f.name == "backlash" and value is None):
+                continue
+            _check_finite(f.name, value)
+        if self.omega <= 0:
+            raise ParameterError(f"omega must be > 0, got {self.omega!r}")
+        if self.zeta < 0:
+            raise ParameterError(f"zeta must be >= 0, got {self.zeta!r}")
+        if not 1.0 < self.eps_m < 2.0:
+            raise ParameterError(f"eps_m must lie in (1, 2), got {self.eps_m!r}")
+        if self.Dd < 0:
+            raise ParameterError(f"Dd must be >= 0, got {self.Dd!r}")
+        if self.Ds < self.Dd:
+            raise ParameterError(f"Ds must be >= Dd = {self.Dd!r}, got Ds = {self.Ds!r}")
+        if self.stiffness_ratio <= 0:
+            raise ParameterError(f"stiffness_ratio must be > 0, got {self.stiffness_ratio!r}")
+        if self.backlash is not None and self.backlash < 0:
+            raise ParameterError(f"backlash must be >= 0, got {self.backlash!r}")
+        if self.model not in MODELS:
+            raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.preset not in PRESETS:
+            raise ParameterError(
+                f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}"
+            )
+
+    @property
+    def period(self) -> float:
+        """Mesh period T = 2π/ω in dimensionless time."""
+        return 2.0 * math.pi / self.omega
+
+    @property
+    def traditional_backlash(self) -> float:
+        """Half-backlash b of the traditional model (MODEL.md §7)."""
+        if self.backlash is not None:
+            return self.backlash
+        return (self.eps_m - 1.0) * self.Dd + (2.0 - self.eps_m) * self.Ds
+
+    def replace(self, **changes) -> "ModelParams":
+        return ModelParams(**{**asdict(self), **changes})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Numerical settings of a run.
+
+    Attributes:
+        steps_per_period: RK4 steps per mesh period S (≥ 8), or None for the automatic rule
+            S(ω) = max(256, ceil(2π/(0.02 ω))) rounded up to a multiple of 8.
+        transient: mesh periods integrated and discarded before recording.
+        record: mesh periods recorded (strobe points, section crossings); ≥ 2·n_max.
+        x0, v0: initial state at t = 0 (x0 = 1 sits near the static drive-side equilibrium).
+        n_max: largest period, in mesh periods, that classification looks for.
+        period_tol: two strobe points n periods apart "repeat" when they differ by less
+            than this in both x and v.
+        chaos_threshold: an aperiodic response is ``chaos`` when its top Lyapunov exponent
+            exceeds this (per unit dimensionless time).
+        lyapunov: compute the top Lyapunov exponent (tangent dynamics with saltation).
+        counting: ``sections`` (MODEL.md §5, default) or ``events`` (MODEL.md §5.1).
+        max_hits: capacity of each section's crossing buffer per point; counts stay exact
+            when a buffer fills.
+        history_periods: mesh periods of x, v, F_m, state kept at every step, at the end of
+            the recorded window (trajectory inspection only).
+        divergence_limit: |x| or |v| above this marks the point diverged.
+    """
+
+    steps_per_period: int | None = None
+    transient: int = 500
+    record: int = 100
+    x0: float = 1.0
+    v0: float = 0.0
+    n_max: int = 32
+    period_tol: float = 1e-6
+    chaos_threshold: float = 1e-3
+    lyapunov: bool = True
+    counting: str = "sections"
+    max_hits: int = 512
+    history_periods: int = 5
+    divergence_limit: float = 1e6
+
+    def __post_init__(self) -> None:
+        for name in ("transient", "record", "n_max", "max_hits", "history_periods"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ParameterError(f"{name} must be an integer, got {value!r}")
+        if self.steps_per_period is not None:
+            s = self.steps_per_period
+            if not isinstance(s, int) or isinstance(s, bool):
+                raise ParameterError(f"steps_per_period must be an integer, got {s!r}")
+            if s < 8:
+                raise ParameterError(f"steps_per_period must be >= 8, got {s!r}")
+        for name in ("x0", "v0", "period_tol", "chaos_threshold", "divergence_limit"):
+            _check_finite(name, getattr(self, name))
+        if self.transient < 0:
+            raise ParameterError(f"transient must be >= 0, got {self.transient!r}")
+        if self.n_max < 1:
+            raise ParameterError(f"n_max must be >= 1, got {self.n_max!r}")
+        if self.record < 2 * self.n_max:
+            raise ParameterError(
+                f"record must be >= 2*n_max = {2 * self.n_max} periods, got {self.record!r}"
+            )
+        if self.period_tol <= 0:
+            raise ParameterError(f"period_tol must be > 0, got {self.period_tol!r}")
+        if self.max_hits < 1:
+            raise ParameterError(f"max_hits must be >= 1, got {self.max_hits!r}")
+        if not 0 <= self.history_periods <= self.record:
+            raise ParameterError(
+                f"history_periods must lie in [0, record={self.record}], "
+                f"got {self.history_periods!r}"
+            )
+        if self.divergence_limit <= 0:
+            raise ParameterError(
+                f"divergence_limit must be > 0, got {self.divergence_limit!r}"
+            )
+        if self.counting not in COUNTINGS:
+            raise ParameterError(
+                f"counting must be one of {', '.join(COUNTINGS)}, got {self.counting!r}"
+            )
+
+    def steps_for(self, omega_min: float) -> int:
+        """Steps per mesh period for a run whose smallest meshing frequency is omega_min."""
+        if self.steps_per_period is not None:
+            return self.steps_per_period
+        s = max(AUTO_MIN_STEPS, math.ceil(2.0 * math.pi / (omega_min * AUTO_MAX_DT)))
+        return 8 * math.ceil(s / 8)
+
+    def replace(self, **changes) -> "Numerics":
+        return Numerics(**{**asdict(self), **changes})
+
+    def to_dict(self) -> dict:
+        return asdict(self)

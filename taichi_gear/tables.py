@@ -1,0 +1,172 @@
+"""Mesh-phase tables (MODEL.md §2, §4, §8) and the step grid the kernel reads.
+
+The mesh parameters k_d, k_k, D, h_d, h_k (and the contact damping ξ = 2ζ sqrt(k)) are
+periodic in the mesh phase φ and jump at the zone switches φ = 0 and φ = ε_m − 1. They are
+therefore tabulated *per zone*, over a local coordinate s ∈ [0, 1] that runs across the zone,
+endpoints included; a lookup names its zone, so a jump is never smeared by interpolation.
+
+:func:`build_step_grid` turns the tables into what the kernel reads: a step grid aligned to
+the zone switches (no step straddles φ = 0 or φ = ε_m − 1) and every table sampled at the
+three RK4 stage positions (start, middle, end) of every step. With an integer number of
+steps per mesh period the stage phases do not depend on ω, so one grid serves all points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ModelParams
+
+ZONE_DOUBLE = 0
+ZONE_SINGLE = 1
+
+#: Rows of :attr:`StepGrid.stage`, in this order.
+STAGE_QUANTITIES = ("cos", "k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back")
+
+
+@dataclass(frozen=True)
+class MeshTables:
+    """Mesh parameters over one mesh period, tabulated per zone.
+
+    Each array has shape (2, N): row ZONE_DOUBLE covers 0 ≤ φ ≤ ε_m − 1, row ZONE_SINGLE
+    covers ε_m − 1 ≤ φ ≤ 1, both sampled at s = linspace(0, 1, N) across the zone.
+
+    Attributes:
+        eps_m: contact ratio, which sets where the zones meet.
+        k_drive, k_back: dimensionless mesh stiffness on the drive / back side.
+        D: half-backlash D(φ).
+        h_drive, h_back: friction factors h_d, h_k (1 without friction).
+        xi_drive, xi_back: contact damping coefficients (2ζ sqrt(k) in the five-state model).
+        free_damping: viscous damping c0 acting at all times (the traditional model's 2ζ;
+            zero in the five-state model, whose damping acts only in contact).
+    """
+
+    eps_m: float
+    k_drive: np.ndarray
+    k_back: np.ndarray
+    D: np.ndarray
+    h_drive: np.ndarray
+    h_back: np.ndarray
+    xi_drive: np.ndarray
+    xi_back: np.ndarray
+    free_damping: float = 0.0
+
+    def sample(self, name: str, zone: int, s: np.ndarray) -> np.ndarray:
+        """Linear interpolation of table ``name`` in ``zone`` at local coordinates ``s``."""
+        row = getattr(self, name)[zone]
+        return np.interp(s, np.linspace(0.0, 1.0, row.size), row)
+
+    def zone_of(self, phase: np.ndarray) -> np.ndarray:
+        """Zone of each mesh phase in [0, 1) (MODEL.md §1)."""
+        return np.where(np.asarray(phase) < self.eps_m - 1.0, ZONE_DOUBLE, ZONE_SINGLE)
+
+    def evaluate(self, name: str, phase: np.ndarray) -> np.ndarray:
+        """Table ``name`` at mesh phases in [0, 1), zone taken from the phase."""
+        phase = np.asarray(phase, dtype=float)
+        split = self.eps_m - 1.0
+        zone = self.zone_of(phase)
+        s = np.where(zone == ZONE_DOUBLE, phase / split, (phase - split) / (1.0 - split))
+        return np.where(
+            zone == ZONE_DOUBLE, self.sample(name, ZONE_DOUBLE, s), self.sample(name, ZONE_SINGLE, s)
+        )
+
+    def mean(self, name: str) -> float:
+        """Phase average of a table over one mesh period (trapezoid rule per zone)."""
+        split = self.eps_m - 1.0
+        d, s = getattr(self, name)
+        return split * float(np.mean((d[1:] + d[:-1]) / 2)) + (1.0 - split) * float(
+            np.mean((s[1:] + s[:-1]) / 2)
+        )
+
+
+def piecewise_stiffness(eps_m: float, ratio: float) -> tuple[float, float]:
+    """(k_single, k_double) with k_double/k_single = ratio and phase mean 1 (MODEL.md §8)."""
+    k_single = 1.0 / ((eps_m - 1.0) * ratio + (2.0 - eps_m))
+    return k_single, ratio * k_single
+
+
+def piecewise_tables(params: ModelParams) -> MeshTables:
+    """The ``piecewise`` preset (MODEL.md §8) for the five-state or the traditional model.
+
+    Five-state: D = Dd / Ds and k = k2 / k1 in the double / single zone, friction off
+    (h = 1), contact damping ξ = 2ζ sqrt(k). Traditional (MODEL.md §7): the same stiffness,
+    a constant half-backlash b, viscous damping 2ζ acting at all times and none in contact.
+    """
+    k_single, k_double = piecewise_stiffness(params.eps_m, params.stiffness_ratio)
+    k = np.array([[k_double, k_double], [k_single, k_single]])
+    ones = np.ones((2, 2))
+    if params.model == "traditional":
+        b = params.traditional_backlash
+        return MeshTables(
+            eps_m=params.eps_m, k_drive=k, k_back=k.copy(), D=b * ones,
+            h_drive=ones, h_back=ones.copy(), xi_drive=0 * ones, xi_back=0 * ones,
+            free_damping=2.0 * params.zeta,
+        )
+    D = np.array([[params.Dd, params.Dd], [params.Ds, params.Ds]])
+    xi = 2.0 * params.zeta * np.sqrt(k)
+    return MeshTables(
+        eps_m=params.eps_m, k_drive=k, k_back=k.copy(), D=D,
+        h_drive=ones, h_back=ones.copy(), xi_drive=xi, xi_back=xi.copy(),
+    )
+
+
+def mesh_tables(params: ModelParams) -> MeshTables:
+    """Tables of the preset named in ``params``."""
+    if params.preset == "piecewise":
+        return piecewise_tables(params)
+    raise ValueError(f"unknown preset {params.preset!r}")  # ModelParams validates first
+
+
+@dataclass(frozen=True)
+class StepGrid:
+    """One mesh period cut into RK4 steps aligned to the zone switches.
+
+    Attributes:
+        steps: S, steps per mesh period; the first ``double_steps`` lie in the double zone.
+        dphi: (S,) phase width of each step (step j lasts dphi[j]·T).
+        phase0: (S,) mesh phase at the start of each step.
+        zone: (S,) zone of each step.
+        stage: (len(STAGE_QUANTITIES), S, 3) each quantity at the start, middle and end of
+            each step, with the zone of that step (one-sided limits at the switches).
+    """
+
+    steps: int
+    double_steps: int
+    dphi: np.ndarray
+    phase0: np.ndarray
+    zone: np.ndarray
+    stage: np.ndarray
+
+
+def zone_steps(steps: int, eps_m: float) -> int:
+    """Steps of the double-tooth zone: its share of S, rounded, at least 1 in each zone."""
+    return min(max(1, round(steps * (eps_m - 1.0))), steps - 1)
+
+
+def build_step_grid(tables: MeshTables, steps: int) -> StepGrid:
+    """Sample ``tables`` at the RK4 stage positions of a zone-aligned S-step grid."""
+    split = tables.eps_m - 1.0
+    n_double = zone_steps(steps, tables.eps_m)
+    n_single = steps - n_double
+    zone = np.r_[np.full(n_double, ZONE_DOUBLE), np.full(n_single, ZONE_SINGLE)]
+    # Step edges in each zone's local coordinate s; the stage positions are s0, mid, s1.
+    s_edges = [np.linspace(0.0, 1.0, n_double + 1), np.linspace(0.0, 1.0, n_single + 1)]
+    width = [split, 1.0 - split]
+    start = [0.0, split]
+    dphi = np.r_[np.full(n_double, split / n_double), np.full(n_single, (1 - split) / n_single)]
+    phase0 = np.r_[s_edges[0][:-1] * split, split + s_edges[1][:-1] * (1 - split)]
+    stage = np.empty((len(STAGE_QUANTITIES), steps, 3))
+    offset = 0
+    for z, n in ((ZONE_DOUBLE, n_double), (ZONE_SINGLE, n_single)):
+        e = s_edges[z]
+        positions = np.stack([e[:-1], 0.5 * (e[:-1] + e[1:]), e[1:]], axis=1)  # (n, 3)
+        rows = slice(offset, offset + n)
+        phase = start[z] + positions * width[z]
+        stage[0, rows] = np.cos(2.0 * math.pi * phase)  # cos(ω t) = cos(2π φ)
+        for q, name in enumerate(STAGE_QUANTITIES[1:], start=1):
+            stage[q, rows] = tables.sample(name, z, positions)
+        offset += n
+    return StepGrid(steps, n_double, dphi, phase0, zone.astype(np.int32), stage)
