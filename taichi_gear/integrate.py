@@ -33,7 +33,11 @@ class RawRun:
             of the events convention (4–7) over the recorded window.
         counts_at: (P, n_max, 8) the same counters at the start of the window K·n, K = ⌊M/n⌋.
         extremes: (P, 6) min/max of x, v and F_m over the recorded window.
-        tle: (P,) top Lyapunov exponent (NaN when not computed).
+        tle: (P,) finite-time top Lyapunov exponent over the recorded window: the growth
+            rate of one tangent vector (NaN when not computed or diverged).
+        monodromy: (P, n_max, 2, 2) tangent maps of each of the last n_max recorded mesh
+            periods (saltation included); their product over n periods is the monodromy
+            matrix of a period-n orbit.
         contact_damping: (P,) time average of c0 + h ξ [in contact] over the window; minus
             the sum of the two Lyapunov exponents.
         final_state: (P, 2) x, v at the end of the run.
@@ -52,6 +56,7 @@ class RawRun:
     counts_at: np.ndarray
     extremes: np.ndarray
     tle: np.ndarray
+    monodromy: np.ndarray
     contact_damping: np.ndarray
     final_state: np.ndarray
     status: np.ndarray
@@ -89,7 +94,7 @@ def run_points(
         max_hits: section buffer size per line; default numerics.max_hits.
         arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
     """
-    from .runtime import ensure_taichi
+    from .runtime import announce_compilation, ensure_taichi, mark_compiled
 
     ensure_taichi(arch)
     from . import kernel as K
@@ -113,23 +118,28 @@ def run_points(
     counts_at = np.zeros((n, n_max, K.N_COUNTERS), dtype=np.int32)
     extremes = np.full((n, K.N_EXTREMES), np.nan)
     out = np.full((n, K.N_OUT), np.nan)
+    monodromy = np.full((n, n_max, 4), np.nan)
     status = np.zeros(n, dtype=np.int32)
     history_f = np.full((n_hist_points, hist_len, 3), np.nan)
     history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
     total = numerics.transient + numerics.record
 
+    variant = f"lyapunov={'on' if numerics.lyapunov else 'off'}, history={'on' if history else 'off'}"
+    marker = announce_compilation(variant)
     K.integrate_points(
         points, np.ascontiguousarray(grid.stage), grid.dphi, grid.phase0, grid.zone,
         numerics.transient, numerics.record, total - hist_periods,
         float(free_damping), float(base.Ds), float(base.Dd), float(numerics.divergence_limit),
-        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, status,
+        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history),
     )
+    mark_compiled(marker)
     if hits == 0:
         status &= ~K.STATUS_HIT_OVERFLOW
     tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
     diverged = (status & K.STATUS_DIVERGED) != 0
     tle = np.where(diverged, np.nan, tle)
+    monodromy = monodromy.reshape(n, n_max, 2, 2)
     hist = None
     if history:
         period = 2.0 * np.pi / points[:, 0]
@@ -143,7 +153,7 @@ def run_points(
     return RawRun(
         strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
         hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
-        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle,
+        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle, monodromy=monodromy,
         contact_damping=out[:, K.O_CONTACT_DAMPING], final_state=out[:, [K.O_X_END, K.O_V_END]],
         status=status, history=hist, steps_per_period=steps,
     )

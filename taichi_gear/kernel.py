@@ -27,16 +27,14 @@ import math
 
 import taichi as ti
 
+from .classify import STATUS_DIVERGED, STATUS_EVENT_LIMIT, STATUS_HIT_OVERFLOW
+
 # Branches of the piecewise right-hand side (MODEL.md §2).
 BRANCH_BACK = -1
 BRANCH_FREE = 0
 BRANCH_DRIVE = 1
 
-# Status bits of a point.
-STATUS_OK = 0
-STATUS_DIVERGED = 1
-STATUS_HIT_OVERFLOW = 2
-STATUS_EVENT_LIMIT = 4
+# Status bits of a point (STATUS_*) are defined with the classification that reads them.
 
 # Rows of the stage table (tables.STAGE_QUANTITIES).
 Q_COS, Q_K_DRIVE, Q_K_BACK, Q_D, Q_H_DRIVE, Q_H_BACK, Q_XI_DRIVE, Q_XI_BACK = range(8)
@@ -59,6 +57,7 @@ TWO_PI = 2.0 * math.pi
 
 f64 = ti.f64
 vec5 = ti.types.vector(5, f64)
+mat2 = ti.types.matrix(2, 2, f64)
 
 
 # ---------------------------------------------------------------- mesh lookups
@@ -149,21 +148,22 @@ def acceleration(x, v, m, branch, load, amplitude, free_damping):
 
 
 @ti.func
-def tangent_acceleration(dx, dv, m, branch, free_damping):
-    """Linearisation of ``acceleration``: δv' = −c0 δv − h (k δx + ξ δv) in contact."""
-    a = -free_damping * dv
+def tangent_jacobian(m, branch, free_damping):
+    """Jacobian J of (x, v)' on ``branch``: [[0, 1], [−h k, −(c0 + h ξ)]] in contact,
+    [[0, 1], [0, −c0]] when disengaged. It does not depend on x or v."""
+    stiff, damp = 0.0, free_damping
     if branch != BRANCH_FREE:
-        a -= m[3] * (m[1] * dx + m[4] * dv)
-    return a
+        stiff = m[3] * m[1]
+        damp += m[3] * m[4]
+    return mat2([[0.0, 1.0], [-stiff, -damp]])
 
 
 @ti.func
-def rk4_step(x, v, dx, dv, m0, mh, m1, h, branch, load, amplitude, free_damping,
-             lyapunov: ti.template()):
-    """One classical RK4 step of size h on ``branch`` for the state and its tangent.
+def rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude, free_damping):
+    """One classical RK4 step of size h on ``branch``.
 
     m0, mh, m1: mesh parameters at the start, middle and end of the step.
-    Returns (x, v, δx, δv, a0) with a0 the acceleration at the start.
+    Returns (x, v, a0) with a0 the acceleration at the start.
     """
     k1x = v
     k1v = acceleration(x, v, m0, branch, load, amplitude, free_damping)
@@ -175,19 +175,20 @@ def rk4_step(x, v, dx, dv, m0, mh, m1, h, branch, load, amplitude, free_damping,
     k4v = acceleration(x + h * k3x, k4x, m1, branch, load, amplitude, free_damping)
     xn = x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
     vn = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    dxn, dvn = dx, dv
-    if ti.static(lyapunov):
-        l1x = dv
-        l1v = tangent_acceleration(dx, dv, m0, branch, free_damping)
-        l2x = dv + 0.5 * h * l1v
-        l2v = tangent_acceleration(dx + 0.5 * h * l1x, l2x, mh, branch, free_damping)
-        l3x = dv + 0.5 * h * l2v
-        l3v = tangent_acceleration(dx + 0.5 * h * l2x, l3x, mh, branch, free_damping)
-        l4x = dv + h * l3v
-        l4v = tangent_acceleration(dx + h * l3x, l4x, m1, branch, free_damping)
-        dxn = dx + h / 6.0 * (l1x + 2.0 * l2x + 2.0 * l3x + l4x)
-        dvn = dv + h / 6.0 * (l1v + 2.0 * l2v + 2.0 * l3v + l4v)
-    return xn, vn, dxn, dvn, k1v
+    return xn, vn, k1v
+
+
+@ti.func
+def rk4_tangent(phi, m0, mh, m1, h, branch, free_damping):
+    """The same RK4 step for the tangent matrix Φ' = J Φ (the variational equation)."""
+    j0 = tangent_jacobian(m0, branch, free_damping)
+    jh = tangent_jacobian(mh, branch, free_damping)
+    j1 = tangent_jacobian(m1, branch, free_damping)
+    k1 = j0 @ phi
+    k2 = jh @ (phi + 0.5 * h * k1)
+    k3 = jh @ (phi + 0.5 * h * k2)
+    k4 = j1 @ (phi + h * k3)
+    return phi + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 # ---------------------------------------------------------------- interpolation, roots
@@ -402,6 +403,7 @@ def integrate_points(
     counts_at: ti.types.ndarray(dtype=ti.i32, ndim=3), # (P, n_max, 8) counters at window starts
     extremes: ti.types.ndarray(dtype=f64, ndim=2),     # (P, 6) min/max of x, v, F_m
     out: ti.types.ndarray(dtype=f64, ndim=2),          # (P, 4) TLE, final x, v, damping
+    monodromy: ti.types.ndarray(dtype=f64, ndim=3),    # (P, n_max, 4) tangent map per period
     status: ti.types.ndarray(dtype=ti.i32, ndim=1),    # (P,) status bits
     history_f: ti.types.ndarray(dtype=f64, ndim=3),    # (PH, L, 3) x, v, F_m at step starts
     history_state: ti.types.ndarray(dtype=ti.i32, ndim=2),  # (PH, L) state 0–4
@@ -418,7 +420,8 @@ def integrate_points(
         period = TWO_PI / omega
         x = point[p, P_X0]
         v = point[p, P_V0]
-        dx, dv = 1.0, 0.0
+        phi = mat2([[1.0, 0.0], [0.0, 1.0]])  # tangent map since the period began
+        u = ti.Vector([1.0, 0.0])  # running tangent vector (Benettin)
         branch = contact_branch(x, stage[Q_D, 0, 0])
         state = contact_state(zone[0], branch)
         sides = 0  # bit i set: x is on or above section line i
@@ -471,8 +474,8 @@ def integrate_points(
                     m1 = mesh_node(stage, j, 2, branch)
                     tb = 1.0
                     h = (1.0 - ta) * step_dt
-                    xb, vb, dxb, dvb, aa = rk4_step(x, v, dx, dv, m0, mh, m1, h, branch, load,
-                                                    amplitude, free_damping, lyapunov)
+                    xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude,
+                                          free_damping)
                     # contact surfaces of this branch, as (sx, sd) with gap ≥ 0 inside it
                     theta = -1.0
                     sx, sd = 0.0, 0.0
@@ -497,9 +500,8 @@ def integrate_points(
                             h = (tb - ta) * step_dt
                             mh = mesh_at(stage, j, 0.5 * (ta + tb), phase0[j], dphi[j], branch)
                             m1 = mesh_at(stage, j, tb, phase0[j], dphi[j], branch)
-                            xb, vb, dxb, dvb, aa = rk4_step(x, v, dx, dv, m0, mh, m1, h, branch,
-                                                            load, amplitude, free_damping,
-                                                            lyapunov)
+                            xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load,
+                                                  amplitude, free_damping)
                             rate = sx * vb - sd * half_backlash_rate(stage, j, tb, step_dt)
                             if newton == 0 and rate != 0.0:
                                 g = sx * xb - sd * m1[2]
@@ -558,15 +560,18 @@ def integrate_points(
                             damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
                     # ---- accept the sub-step ----
                     if ti.static(lyapunov):
+                        phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
                         if theta >= 0.0 and rate != 0.0:
-                            # saltation: δv += (a⁺ − a⁻) δx / (dg/dt), determinant 1
+                            # saltation S = I + (f⁺ − f⁻) ∇gᵀ / (dg/dt), determinant 1:
+                            # δv ← δv + (a⁺ − a⁻) sx δx / (dg/dt)
                             a_minus = acceleration(xb, vb, m1, branch, load, amplitude,
                                                    free_damping)
                             m_plus = mesh_at(stage, j, tb, phase0[j], dphi[j], new_branch)
                             a_plus = acceleration(xb, vb, m_plus, new_branch, load, amplitude,
                                                   free_damping)
-                            dvb += (a_plus - a_minus) * dxb * sx / rate
-                    x, v, dx, dv = xb, vb, dxb, dvb
+                            jump = (a_plus - a_minus) * sx / rate
+                            phi = mat2([[1.0, 0.0], [jump, 1.0]]) @ phi
+                    x, v = xb, vb
                     if theta >= 0.0:
                         branch = new_branch
                         n_events += 1
@@ -594,10 +599,17 @@ def integrate_points(
                 strobe[p, mr, 0] = x
                 strobe[p, mr, 1] = v
             if ti.static(lyapunov):
-                norm = ti.sqrt(dx * dx + dv * dv)
+                u = phi @ u
+                norm = u.norm()
                 if recording:
                     log_growth += ti.log(norm)
-                dx, dv = dx / norm, dv / norm
+                    slot = mr - (n_record - n_max)  # the last n_max periods' tangent maps
+                    if slot >= 0:
+                        for a in ti.static(range(2)):
+                            for b in ti.static(range(2)):
+                                monodromy[p, slot, 2 * a + b] = phi[a, b]
+                u /= norm
+                phi = mat2([[1.0, 0.0], [0.0, 1.0]])
         window = n_record * period
         out[p, O_TLE] = log_growth / window
         out[p, O_X_END] = x

@@ -35,7 +35,7 @@ COUNTINGS = ("sections", "events")
 #: to a multiple of 8. Chosen so that strobe points agree with a tight reference integrator
 #: to better than 1e-6 for ω in [0.1, 3] (tests/test_reference_agreement.py).
 AUTO_MIN_STEPS = 256
-AUTO_MAX_DT = 0.02
+AUTO_MAX_DT = 0.05
 
 
 class ParameterError(ValueError):
@@ -130,7 +130,7 @@ class Numerics:
 
     Attributes:
         steps_per_period: RK4 steps per mesh period S (≥ 8), or None for the automatic rule
-            S(ω) = max(256, ceil(2π/(0.02 ω))) rounded up to a multiple of 8.
+            S(ω) = max(256, ceil(2π/(0.05 ω))) rounded up to a multiple of 8.
         transient: mesh periods integrated and discarded before recording.
         record: mesh periods recorded (strobe points, section crossings); ≥ 2·n_max.
         x0, v0: initial state at t = 0 (x0 = 1 sits near the static drive-side equilibrium).
@@ -158,7 +158,7 @@ class Numerics:
     chaos_threshold: float = 1e-3
     lyapunov: bool = True
     counting: str = "sections"
-    max_hits: int = 512
+    max_hits: int = 4096
     history_periods: int = 5
     divergence_limit: float = 1e6
 

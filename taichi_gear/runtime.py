@@ -6,7 +6,11 @@ which is imported only when a computation starts; ``taichi-gear --help`` stays i
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import sys
+from pathlib import Path
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
@@ -24,12 +28,14 @@ def ensure_taichi(arch: str = "cpu") -> str:
     if arch not in ARCHES:
         raise ValueError(f"arch must be one of {', '.join(ARCHES)}, got {arch!r}")
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
 
     choice = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "auto": None}[arch]
     if choice is None:
         choice = ti.cuda if _cuda_available(ti) else ti.cpu
-    ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True)
+    with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints its arch on stdout
+        ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True)
     _initialised = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     return _initialised
 
@@ -39,3 +45,28 @@ def _cuda_available(ti) -> bool:
         return bool(ti._lib.core.with_cuda()) and os.path.exists("/dev/nvidia0")
     except Exception:  # pragma: no cover - depends on the build
         return False
+
+
+def announce_compilation(variant: str) -> Path | None:
+    """Say on stderr that a kernel variant is being compiled, the first time it is used
+    with this version (Taichi keeps it in its offline cache afterwards).
+
+    Returns the marker file to create once the kernel has run, or None if already there."""
+    import taichi as ti
+
+    from . import __version__
+
+    folder = Path(ti.lang.impl.current_cfg().offline_cache_file_path)
+    marker = folder / f"taichi_gear-{__version__}-{_initialised}-{variant}.compiled"
+    if marker.exists():
+        return None
+    print(f"compiling the Taichi kernel ({variant}); this happens once, later runs use the "
+          "cache ...", file=sys.stderr, flush=True)
+    return marker
+
+
+def mark_compiled(marker: Path | None) -> None:
+    if marker is not None:
+        with contextlib.suppress(OSError):
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()

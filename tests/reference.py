@@ -1,6 +1,6 @@
 """Independent reference integrator for the five-state spur-gear model (tests only).
 
-Implements /work/shared/MODEL.md sections 1, 2, 3, 7, 8 with friction off (h = 1),
+Implements the model specification (MODEL.md) sections 1, 2, 3, 7, 8 with friction off (h = 1),
 using only numpy and scipy; it deliberately shares no code with ``taichi_gear``.
 
 Five-state model (dimensionless)::

@@ -1,0 +1,139 @@
+"""Classification of recorded responses into the n-p-q-r-s code (MODEL.md §5).
+
+Host-side NumPy on what the kernel recorded (:class:`taichi_gear.integrate.RawRun`):
+
+* n: the smallest period n ≤ n_max for which every strobe point of the recorded window
+  repeats n mesh periods later within ``period_tol`` in x and in v. A NaN strobe point
+  never repeats (MODEL.md §5.2), so a diverged point cannot read as period 1.
+* p, q, r, s: with K = ⌊M/n⌋, the counts over the last K·n recorded periods divided by K:
+  crossings of x = Ds, −Ds, Dd, −Dd towards the back side (``sections`` convention), or
+  entries into the states those lines stand for (``events`` convention, MODEL.md §5.1).
+* an aperiodic response is ``chaos`` when its top Lyapunov exponent exceeds
+  ``chaos_threshold``, else ``quasi-periodic/unresolved``; a diverged point is ``diverged``.
+
+Top Lyapunov exponent (TLE), per unit dimensionless time: for a period-n orbit it is the
+Floquet exponent log ρ(M)/(nT), M the product of the kernel's per-period tangent maps over
+the last n periods (the monodromy matrix, saltation included), which is exact up to the
+integration error; for an aperiodic response it is the finite-time growth rate of one
+tangent vector over the recorded window (Benettin), whose error decays like 1/(M·T).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import Numerics
+
+KIND_PERIODIC = 0
+KIND_CHAOS = 1
+KIND_UNRESOLVED = 2
+KIND_DIVERGED = 3
+KIND_NAMES = ("periodic", "chaos", "quasi-periodic/unresolved", "diverged")
+
+#: Status bits of the kernel (taichi_gear.kernel.STATUS_*), repeated here so that
+#: classification and I/O do not import Taichi.
+STATUS_DIVERGED = 1
+STATUS_HIT_OVERFLOW = 2
+STATUS_EVENT_LIMIT = 4
+STATUS_MEANINGS = ("diverged", "section_buffer_full", "event_limit_reached")
+
+#: Counter columns of each convention (see taichi_gear.kernel.N_COUNTERS).
+COUNTER_COLUMNS = {"sections": slice(0, 4), "events": slice(4, 8)}
+
+
+@dataclass(frozen=True)
+class Classification:
+    """Per-point classification; arrays of shape (P,).
+
+    Attributes:
+        kind: KIND_PERIODIC, KIND_CHAOS, KIND_UNRESOLVED or KIND_DIVERGED.
+        n: period in mesh periods (0 unless periodic).
+        pqrs: (P, 4) p, q, r, s per n mesh periods (0 unless periodic).
+        code: code strings, ``n-p-q-r-s`` or the kind's name.
+        tle: top Lyapunov exponent (Floquet for periodic points, finite-time otherwise).
+    """
+
+    kind: np.ndarray
+    n: np.ndarray
+    pqrs: np.ndarray
+    code: np.ndarray
+    tle: np.ndarray
+
+
+def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
+    """Smallest n ≤ n_max with |S[i+n] − S[i]| ≤ tol for all i (both coordinates), else 0.
+
+    strobe: (P, M, 2) strobe points; M > n_max so that every candidate has pairs.
+    """
+    n_points, m, _ = strobe.shape
+    period = np.zeros(n_points, dtype=np.int32)
+    open_ = np.ones(n_points, dtype=bool)
+    for n in range(1, min(n_max, m - 1) + 1):
+        diff = np.abs(strobe[:, n:, :] - strobe[:, :-n, :])
+        repeats = np.all(diff <= tol, axis=(1, 2))  # NaN compares False: never a repeat
+        hit = open_ & repeats
+        period[hit] = n
+        open_ &= ~repeats
+    return period
+
+
+def window_counts(counts: np.ndarray, counts_at: np.ndarray, period: np.ndarray,
+                  n_record: int, counting: str) -> np.ndarray:
+    """p, q, r, s per n mesh periods over the last K·n recorded periods (K = ⌊M/n⌋)."""
+    cols = COUNTER_COLUMNS[counting]
+    out = np.zeros((counts.shape[0], 4), dtype=np.int32)
+    idx = np.nonzero(period > 0)[0]
+    if idx.size:
+        n = period[idx]
+        blocks = n_record // n
+        in_window = counts[idx, cols] - counts_at[idx, n - 1, cols]
+        out[idx] = np.rint(in_window / blocks[:, None]).astype(np.int32)
+    return out
+
+
+def floquet_exponent(monodromy: np.ndarray, period: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """log ρ(Φ_{M−1} ··· Φ_{M−n}) / (n T) for points of period n > 0, NaN elsewhere.
+
+    monodromy: (P, n_max, 2, 2) tangent maps of the last n_max recorded mesh periods."""
+    out = np.full(period.shape, np.nan)
+    n_max = monodromy.shape[1]
+    for n in np.unique(period[period > 0]):
+        idx = np.nonzero(period == n)[0]
+        prod = np.broadcast_to(np.eye(2), (idx.size, 2, 2)).copy()
+        for k in range(n_max - n, n_max):
+            prod = monodromy[idx, k] @ prod
+        rho = np.max(np.abs(np.linalg.eigvals(prod)), axis=1)
+        out[idx] = np.log(rho) / (n * 2.0 * np.pi / omega[idx])
+    return out
+
+
+def code_string(kind: int, n: int, pqrs) -> str:
+    if kind == KIND_PERIODIC:
+        return "-".join(str(int(c)) for c in (n, *pqrs))
+    return KIND_NAMES[kind]
+
+
+def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle: np.ndarray,
+             monodromy: np.ndarray, omega: np.ndarray, status: np.ndarray,
+             numerics: Numerics) -> Classification:
+    """Classify every point (MODEL.md §5) from the kernel's records.
+
+    tle: the kernel's finite-time exponent; monodromy: its per-period tangent maps;
+    omega: (P,) meshing frequency of each point."""
+    period = detect_period(strobe, numerics.n_max, numerics.period_tol)
+    diverged = (status & STATUS_DIVERGED) != 0
+    period[diverged] = 0
+    kind = np.full(period.shape, KIND_UNRESOLVED, dtype=np.int8)
+    kind[period > 0] = KIND_PERIODIC
+    kind[(period == 0) & (tle > numerics.chaos_threshold)] = KIND_CHAOS  # NaN TLE: unresolved
+    kind[diverged] = KIND_DIVERGED
+    pqrs = window_counts(counts, counts_at, period, numerics.record, numerics.counting)
+    codes = np.array([code_string(k, n, c) for k, n, c in zip(kind, period, pqrs)], dtype=object)
+    top = np.array(tle, dtype=float, copy=True)
+    if numerics.lyapunov:
+        periodic = kind == KIND_PERIODIC
+        top[periodic] = floquet_exponent(monodromy, period, np.broadcast_to(omega, period.shape))[
+            periodic]
+    return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top)

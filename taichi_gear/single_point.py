@@ -1,0 +1,232 @@
+"""Single-trajectory inspection: :func:`trajectory` and its :class:`TrajectoryResult`.
+
+The result knows its parameters and numerics, the code and top Lyapunov exponent, the
+stroboscopic points of the recorded window, every recorded section crossing and the
+history of the last few mesh periods; it saves to the HDF5 layout documented in the README
+(``save``/``load``) and draws the phase portrait with the meshing-force history (``plot``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .classify import KIND_NAMES, STATUS_MEANINGS, classify
+from .integrate import SECTIONS, point_array, run_points
+from .io import atomic_h5, parameter_attributes, write_attributes
+from .params import ModelParams, Numerics
+
+#: The five meshing states of MODEL.md §3, in the order of history/state (0–4).
+STATE_NAMES = (
+    "double-tooth drive-side",
+    "single-tooth drive-side",
+    "teeth disengaged",
+    "single-tooth back-side",
+    "double-tooth back-side",
+)
+SECTION_LINES = {"p": "Ds", "q": "-Ds", "r": "Dd", "s": "-Dd"}
+
+
+@dataclass
+class TrajectoryResult:
+    """One parameter point, integrated and classified.
+
+    Attributes:
+        params, numerics: what was run; steps_per_period: the S actually used.
+        code: ``n-p-q-r-s``, ``chaos``, ``quasi-periodic/unresolved`` or ``diverged``.
+        kind: index into classify.KIND_NAMES; n, pqrs: period and counts (0 if aperiodic).
+        tle: top Lyapunov exponent per unit dimensionless time (NaN if not computed).
+        contact_damping: time average of c0 + h ξ·[in contact]; the two Lyapunov
+            exponents sum to minus this.
+        status: status bits (classify.STATUS_MEANINGS).
+        strobe_t, strobe: times (M,) and states (M, 2) at t = mT in the recorded window.
+        sections: per section p, q, r, s, arrays ``t``, ``phase``, ``v``, ``direction`` of
+            the stored crossings; n_crossings: all crossings, stored or not.
+        history: arrays t, x, v, Fm, state over the last history_periods mesh periods.
+        extremes: min/max of x, v and F_m over the recorded window.
+    """
+
+    params: ModelParams
+    numerics: Numerics
+    steps_per_period: int
+    code: str
+    kind: int
+    n: int
+    pqrs: tuple
+    tle: float
+    contact_damping: float
+    status: int
+    strobe_t: np.ndarray
+    strobe: np.ndarray
+    sections: dict
+    n_crossings: dict
+    history: dict
+    extremes: dict
+    arch: str = field(default="cpu")
+
+    @property
+    def status_text(self) -> str:
+        names = [m for bit, m in enumerate(STATUS_MEANINGS) if self.status & (1 << bit)]
+        return ",".join(names) or "ok"
+
+    def summary(self) -> str:
+        """One line: the code and the top Lyapunov exponent."""
+        line = f"{self.code}  TLE = {self.tle:+.6f}"
+        if self.status:
+            line += f"  [{self.status_text}]"
+        return line
+
+    # ------------------------------------------------------------------ I/O
+
+    def save(self, path) -> None:
+        """Write the HDF5 file described in the README (atomically)."""
+        with atomic_h5(path) as f:
+            attrs = parameter_attributes(self.params, self.numerics, self.steps_per_period)
+            attrs.update(kind="trajectory", code=self.code, tle=float(self.tle),
+                         classification=KIND_NAMES[self.kind], n=self.n,
+                         contact_damping=float(self.contact_damping), status=self.status,
+                         status_text=self.status_text, arch=self.arch)
+            for name, value in zip(SECTIONS, self.pqrs):
+                attrs[name] = int(value)
+            for key, value in self.extremes.items():
+                attrs[key] = float(value)
+            write_attributes(f, attrs)
+            g = f.create_group("poincare")
+            g["t"], g["x"], g["v"] = self.strobe_t, self.strobe[:, 0], self.strobe[:, 1]
+            sec = f.create_group("sections")
+            for name in SECTIONS:
+                s = sec.create_group(name)
+                s.attrs["line"] = SECTION_LINES[name]
+                s.attrs["level"] = self._section_level(name)
+                s.attrs["n_crossings"] = int(self.n_crossings[name])
+                for key, values in self.sections[name].items():
+                    s[key] = values
+            h = f.create_group("history")
+            h.attrs["state_meanings"] = "; ".join(f"{i}: {n}" for i, n in enumerate(STATE_NAMES))
+            for key, values in self.history.items():
+                h[key] = values
+
+    def _section_level(self, name: str) -> float:
+        return {"p": self.params.Ds, "q": -self.params.Ds, "r": self.params.Dd,
+                "s": -self.params.Dd}[name]
+
+    @classmethod
+    def load(cls, path) -> "TrajectoryResult":
+        """Read a file written by :meth:`save`."""
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            a = dict(f.attrs)
+            if a.get("kind") != "trajectory":
+                raise ValueError(f"{path} is not a trajectory file (kind={a.get('kind')!r})")
+            model_keys = {fl.name for fl in fields(ModelParams)}
+            num_keys = {fl.name for fl in fields(Numerics)}
+            model = {k: _plain(a[k]) for k in model_keys}
+            numerics = {k: _plain(a[k]) for k in num_keys}
+            numerics["lyapunov"] = bool(numerics["lyapunov"])
+            sections = {n: {k: f["sections"][n][k][()] for k in f["sections"][n]}
+                        for n in SECTIONS}
+            n_cross = {n: int(f["sections"][n].attrs["n_crossings"]) for n in SECTIONS}
+            history = {k: f["history"][k][()] for k in f["history"]}
+            strobe = np.stack([f["poincare/x"][()], f["poincare/v"][()]], axis=1)
+            return cls(
+                params=ModelParams(**model), numerics=Numerics(**numerics),
+                steps_per_period=int(a["steps_per_period"]), code=str(a["code"]),
+                kind=KIND_NAMES.index(str(a["classification"])), n=int(a["n"]),
+                pqrs=tuple(int(a[s]) for s in SECTIONS), tle=float(a["tle"]),
+                contact_damping=float(a["contact_damping"]), status=int(a["status"]),
+                strobe_t=f["poincare/t"][()], strobe=strobe, sections=sections,
+                n_crossings=n_cross, history=history,
+                extremes={k: float(a[k]) for k in EXTREME_NAMES}, arch=str(a["arch"]),
+            )
+
+    def plot(self, path=None):
+        """Phase portrait with Poincaré points and the lines ±Ds, ±Dd, over the F_m history.
+
+        Returns the matplotlib figure; writes it to ``path`` when given."""
+        from .plotting import plot_trajectory
+
+        return plot_trajectory(self, path)
+
+
+EXTREME_NAMES = ("x_min", "x_max", "v_min", "v_max", "Fm_min", "Fm_max")
+
+
+def _plain(value):
+    """HDF5 attribute → Python scalar (NaN → None for the optional backlash)."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        value = value.item()
+    return value
+
+
+def split_options(options: dict) -> tuple[dict, dict]:
+    """Split keyword options into ModelParams and Numerics fields; reject the rest."""
+    model_keys = {f.name for f in fields(ModelParams)}
+    num_keys = {f.name for f in fields(Numerics)}
+    unknown = set(options) - model_keys - num_keys
+    if unknown:
+        from .params import ParameterError
+
+        raise ParameterError(f"unknown option(s): {', '.join(sorted(unknown))}")
+    return ({k: v for k, v in options.items() if k in model_keys},
+            {k: v for k, v in options.items() if k in num_keys})
+
+
+def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None = None,
+               arch: str = "cpu", **options) -> TrajectoryResult:
+    """Integrate and classify one parameter point.
+
+    Args:
+        omega, F, eps: meshing frequency ω, load F, error coefficient ε (MODEL.md §2).
+        numerics: a :class:`Numerics`; its fields may also be given as keywords.
+        arch: Taichi arch (``cpu``, ``cuda``, ``vulkan``, ``auto``).
+        **options: any other :class:`ModelParams` field (zeta, eps_m, Ds, Dd, model,
+            preset, ...) or :class:`Numerics` field (transient, record, x0, ...).
+
+    Example:
+        >>> r = trajectory(0.6, 0.1, 0.25)   # doctest: +SKIP
+        >>> r.code, r.tle                     # doctest: +SKIP
+        ('1-1-1-1-1', -0.0439)
+    """
+    model_opts, num_opts = split_options(options)
+    params = ModelParams(omega=omega, F=F, eps=eps, **model_opts)
+    numerics = (numerics or Numerics()).replace(**num_opts)
+    return run_trajectory(params, numerics, arch=arch)
+
+
+def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -> TrajectoryResult:
+    """:func:`trajectory` for validated parameter objects (what the CLI calls)."""
+    omega, F, eps = params.omega, params.F, params.eps
+    raw = run_points(point_array(omega, F, eps, numerics.x0, numerics.v0), params, numerics,
+                     history=numerics.history_periods > 0, arch=arch)
+    cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy,
+                   np.array([omega]), raw.status, numerics)
+    period = params.period
+    first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
+    sections, n_cross = {}, {}
+    for i, name in enumerate(SECTIONS):
+        k = min(int(raw.n_hits[0, i]), raw.hit_phase.shape[2])
+        cycle = raw.hit_period[0, i, :k] + numerics.transient
+        phase = raw.hit_phase[0, i, :k]
+        sections[name] = {
+            "t": (cycle + phase) * period, "phase": phase, "v": raw.hit_v[0, i, :k],
+            "direction": raw.hit_direction[0, i, :k].astype(np.int8),
+        }
+        n_cross[name] = int(raw.n_hits[0, i])
+    history = {}
+    if raw.history is not None:
+        history = {k: np.asarray(v[0]) for k, v in raw.history.items()}
+    from .runtime import ensure_taichi
+
+    return TrajectoryResult(
+        params=params, numerics=numerics, steps_per_period=raw.steps_per_period,
+        code=str(cls.code[0]), kind=int(cls.kind[0]), n=int(cls.n[0]),
+        pqrs=tuple(int(c) for c in cls.pqrs[0]), tle=float(cls.tle[0]),
+        contact_damping=float(raw.contact_damping[0]), status=int(raw.status[0]),
+        strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
+        sections=sections, n_crossings=n_cross, history=history,
+        extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))), arch=ensure_taichi(arch),
+    )
