@@ -10,7 +10,6 @@ from __future__ import annotations
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -100,9 +99,11 @@ ZETA = typer.Option(0.07, parser=number, help="Meshing damping ratio ζ.")
 DS = typer.Option(0.89, "--Ds", parser=number, help="Half-backlash in the single-tooth zone.")
 DD = typer.Option(0.79, "--Dd", parser=number, help="Half-backlash in the double-tooth zone.")
 ARCH = typer.Option(Arch.cpu, help="Taichi backend (auto: CUDA when present, else CPU).")
+OUT = typer.Option(None, "--out", help="Write the results to this HDF5 file.")
+PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 
 
-def checked_outputs(*paths: Optional[Path]) -> None:
+def checked_outputs(*paths: Path | None) -> None:
     """Fail before any computation if an output cannot be written."""
     from taichi_gear.io import check_writable
 
@@ -127,7 +128,7 @@ def trajectory(
     model: Model = MODEL,
     transient: int = TRANSIENT,
     record: int = RECORD,
-    steps_per_period: Optional[int] = STEPS,
+    steps_per_period: int | None = STEPS,
     x0: float = X0,
     v0: float = V0,
     n_max: int = N_MAX,
@@ -137,8 +138,8 @@ def trajectory(
     zeta: float = ZETA,
     Ds: float = DS,
     Dd: float = DD,
-    out: Optional[Path] = typer.Option(None, "--out", help="Write the run to this HDF5 file."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the figure (PNG, PDF, SVG)."),
+    out: Path | None = OUT,
+    plot: Path | None = PLOT,
     arch: Arch = ARCH,
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
@@ -154,8 +155,13 @@ def trajectory(
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:
         fail(str(err))
+    from taichi_gear.runtime import BackendError, ensure_taichi
     from taichi_gear.single_point import run_trajectory
 
+    try:
+        ensure_taichi(arch.value)
+    except BackendError as err:
+        fail(str(err))
     result = run_trajectory(params, numerics, arch=arch.value)
     try:
         if out is not None:

@@ -10,10 +10,16 @@ Importing the package does not start Taichi; the first computation does.
 
 __version__ = "0.1.0"
 
-from .params import ModelParams, Numerics, ParameterError  # noqa: E402
+from .params import ModelParams, Numerics, ParameterError
 
-__all__ = ["ModelParams", "Numerics", "ParameterError", "trajectory", "TrajectoryResult",
-           "__version__"]
+__all__ = [
+    "ModelParams",
+    "Numerics",
+    "ParameterError",
+    "TrajectoryResult",
+    "__version__",
+    "trajectory",
+]
 
 
 def __getattr__(name):

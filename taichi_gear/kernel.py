@@ -453,7 +453,7 @@ def integrate_points(
                 if new_state != state:
                     count_state_entry(p, new_state, zj, recording, counts)
                     state = new_state
-                if ti.static(record_history):
+                if ti.static(record_history):  # noqa: SIM102 - compile-time branch
                     if m >= history_from:
                         i = (m - history_from) * n_steps + j
                         history_f[p, i, 0] = x

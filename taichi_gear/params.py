@@ -117,7 +117,7 @@ class ModelParams:
             return self.backlash
         return (self.eps_m - 1.0) * self.Dd + (2.0 - self.eps_m) * self.Ds
 
-    def replace(self, **changes) -> "ModelParams":
+    def replace(self, **changes) -> ModelParams:
         return ModelParams(**{**asdict(self), **changes})
 
     def to_dict(self) -> dict:
@@ -208,7 +208,7 @@ class Numerics:
         s = max(AUTO_MIN_STEPS, math.ceil(2.0 * math.pi / (omega_min * AUTO_MAX_DT)))
         return 8 * math.ceil(s / 8)
 
-    def replace(self, **changes) -> "Numerics":
+    def replace(self, **changes) -> Numerics:
         return Numerics(**{**asdict(self), **changes})
 
     def to_dict(self) -> dict:

@@ -47,11 +47,12 @@ def plot_trajectory(result, path=None):
         _state_line(ax_phase, h["x"], h["v"], h["state"])
     ax_phase.plot(result.strobe[:, 0], result.strobe[:, 1], "o", ms=4, mfc="none", mec="C3",
                   label="Poincaré points $t = mT$")
-    for level, name in ((p.Ds, "D_s"), (p.Dd, "D_d")):
+    for level, name, y, style in ((p.Ds, "D_s", 0.97, "--"), (p.Dd, "D_d", 0.03, ":")):
         for sign in (1, -1):
-            ax_phase.axvline(sign * level, ls="--" if name == "D_s" else ":", lw=0.9, c="0.3")
-        ax_phase.annotate(f"$\\pm {name}$", (level, 1.0), xycoords=("data", "axes fraction"),
-                          xytext=(2, -12), textcoords="offset points", fontsize=8)
+            ax_phase.axvline(sign * level, ls=style, lw=0.9, c="0.3")
+            ax_phase.annotate(f"${'-' if sign < 0 else '+'}{name}$", (sign * level, y),
+                              xycoords=("data", "axes fraction"), xytext=(3, 0),
+                              textcoords="offset points", fontsize=8, va="center")
     ax_phase.set_xlabel("$x$")
     ax_phase.set_ylabel("$\\dot x$")
     title = (f"{p.model}, {p.preset}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "

@@ -7,6 +7,7 @@ which is imported only when a computation starts; ``taichi-gear --help`` stays i
 from __future__ import annotations
 
 import contextlib
+import ctypes.util
 import io
 import os
 import sys
@@ -15,6 +16,10 @@ from pathlib import Path
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
 _initialised: str | None = None
+
+
+class BackendError(RuntimeError):
+    """The requested Taichi backend cannot be started; the message names it."""
 
 
 def ensure_taichi(arch: str = "cpu") -> str:
@@ -31,20 +36,19 @@ def ensure_taichi(arch: str = "cpu") -> str:
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
 
-    choice = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "auto": None}[arch]
-    if choice is None:
-        choice = ti.cuda if _cuda_available(ti) else ti.cpu
-    with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints its arch on stdout
-        ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True)
+    # auto: CUDA when its driver library is there (Taichi falls back to the CPU if the
+    # device then fails), else straight to the CPU without Taichi's warnings
+    cuda_driver = ctypes.util.find_library("cuda") is not None
+    choice = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan,
+              "auto": ti.cuda if cuda_driver else ti.cpu}[arch]
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints its arch on stdout
+            ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
+                    enable_fallback=(arch == "auto"))
+    except RuntimeError as err:
+        raise BackendError(f"arch {arch!r} is not available here ({err})") from None
     _initialised = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     return _initialised
-
-
-def _cuda_available(ti) -> bool:
-    try:
-        return bool(ti._lib.core.with_cuda()) and os.path.exists("/dev/nvidia0")
-    except Exception:  # pragma: no cover - depends on the build
-        return False
 
 
 def announce_compilation(variant: str) -> Path | None:

@@ -112,7 +112,7 @@ class TrajectoryResult:
                 "s": -self.params.Dd}[name]
 
     @classmethod
-    def load(cls, path) -> "TrajectoryResult":
+    def load(cls, path) -> TrajectoryResult:
         """Read a file written by :meth:`save`."""
         import h5py
 

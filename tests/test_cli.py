@@ -1,0 +1,125 @@
+"""The `taichi-gear trajectory` command: output contract, errors, determinism, start-up."""
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+from taichi_gear_cli.main import main
+
+from taichi_gear import TrajectoryResult
+
+BASE = ["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"]
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_trajectory_prints_one_line_with_code_and_tle(tmp_path, capsys):
+    code, out, _ = run_cli(BASE, capsys)
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("1-1-1-1-1  TLE = -0.0434"), out
+
+
+def test_trajectory_file_follows_the_documented_schema(tmp_path, capsys):
+    path = tmp_path / "run.h5"
+    code, _, _ = run_cli(BASE + ["--out", str(path), "--record", "80"], capsys)
+    assert code == 0
+    with h5py.File(path, "r") as f:
+        for key in ("omega", "F", "eps", "zeta", "eps_m", "Ds", "Dd", "model", "preset",
+                    "transient", "record", "steps_per_period", "x0", "v0", "n_max",
+                    "period_tol", "counting", "code", "tle", "version"):
+            assert key in f.attrs, key
+        assert f.attrs["code"] == "1-1-1-1-1" and f.attrs["record"] == 80
+        assert f["poincare/x"].shape == f["poincare/v"].shape == (80,)
+        for s in "pqrs":
+            assert f[f"sections/{s}/t"].shape == f[f"sections/{s}/v"].shape
+            assert f[f"sections/{s}/t"].shape[0] == 2 * 80  # one crossing each way per period
+        n = f["history/t"].shape[0]
+        assert n == 5 * f.attrs["steps_per_period"]
+        for key in ("x", "v", "Fm", "state"):
+            assert f[f"history/{key}"].shape == (n,)
+        assert set(np.unique(f["history/state"][()])) <= set(range(5))
+    loaded = TrajectoryResult.load(path)
+    assert loaded.code == "1-1-1-1-1" and loaded.strobe.shape == (80, 2)
+
+
+def test_same_command_twice_gives_identical_datasets(tmp_path, capsys):
+    paths = [tmp_path / "a.h5", tmp_path / "b.h5"]
+    for p in paths:
+        assert run_cli(BASE + ["--omega", "1.0", "--out", str(p)], capsys)[0] == 0
+
+    def contents(path):
+        out = {}
+        with h5py.File(path, "r") as f:
+            f.visititems(lambda name, obj: out.__setitem__(name, obj[()])
+                         if isinstance(obj, h5py.Dataset) else None)
+            out["attrs"] = dict(f.attrs)
+        return out
+
+    a, b = contents(paths[0]), contents(paths[1])
+    assert a.keys() == b.keys()
+    for key in a:
+        if key == "attrs":
+            assert {k: str(v) for k, v in a[key].items()} == {k: str(v) for k, v in b[key].items()}
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_plot_is_written(tmp_path, capsys):
+    path = tmp_path / "run.png"
+    assert run_cli(BASE + ["--plot", str(path)], capsys)[0] == 0
+    assert path.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("extra, named", [
+    (["--omega", "0"], "omega must be > 0, got 0.0"),
+    (["--omega", "-0.5"], "omega must be > 0, got -0.5"),
+    (["--omega", "nan"], "omega must be a finite number, got nan"),
+    (["--F", "abc"], "'abc' is not a number"),
+    (["--steps-per-period", "4"], "steps_per_period must be >= 8, got 4"),
+    (["--Ds", "0.5"], "Ds must be >= Dd = 0.79, got Ds = 0.5"),
+    (["--record", "20"], "record must be >= 2*n_max = 64 periods, got 20"),
+    (["--model", "classic"], "classic"),
+    (["--bogus", "1"], "--bogus"),
+])
+def test_bad_input_gives_one_line_error_exit_2_and_no_file(tmp_path, capsys, extra, named):
+    path = tmp_path / "run.h5"
+    code, out, err = run_cli(BASE + ["--out", str(path)] + extra, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], err
+    assert "Traceback" not in err and out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_output_is_refused_before_computing(tmp_path, capsys):
+    target = tmp_path / "missing-folder" / "run.h5"
+    code, _, err = run_cli(BASE + ["--out", str(target)], capsys)
+    assert code == 2 and "missing-folder" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run_cli(BASE + ["--plot", str(tmp_path / "fig.nope")], capsys)
+    assert code == 2 and "unknown figure format '.nope'" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_help_answers_without_initialising_taichi():
+    script = ("import sys; from taichi_gear_cli.main import main; "
+              "assert main(['--help']) == 0; assert main(['trajectory', '--help']) == 0; "
+              "assert 'taichi' not in sys.modules, 'taichi imported'")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "--steps-per-period" in done.stdout
+
+
+def test_console_script_exit_code_for_bad_input():
+    done = subprocess.run([sys.executable, "-m", "taichi_gear_cli.main"] + BASE[:1]
+                          + ["--omega", "0", "--F", "0.1", "--eps", "0.25"],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: omega must be > 0, got 0.0"

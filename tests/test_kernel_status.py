@@ -1,0 +1,33 @@
+"""Status flags of the kernel: divergence, full section buffers, determinism."""
+
+import numpy as np
+from engine import run
+
+from taichi_gear.classify import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_OVERFLOW
+
+
+def test_diverged_point_is_flagged_has_no_period_and_no_tle():
+    raw, cls, _ = run([0.6, 0.6], 0.1, 0.25, divergence_limit=0.5)
+    assert np.all(raw.status & STATUS_DIVERGED)
+    assert np.all(cls.kind == KIND_DIVERGED) and list(cls.code) == ["diverged"] * 2
+    assert np.all(np.isnan(cls.tle)) and np.all(np.isnan(raw.strobe))
+
+
+def test_full_section_buffer_keeps_counts_exact_and_sets_a_flag():
+    small, cls_small, _ = run(0.6, 0.1, 0.25, max_hits=5)
+    big, cls_big, _ = run(0.6, 0.1, 0.25)
+    assert small.status[0] & STATUS_HIT_OVERFLOW and not big.status[0] & STATUS_HIT_OVERFLOW
+    np.testing.assert_array_equal(small.n_hits, big.n_hits)
+    np.testing.assert_array_equal(small.counts, big.counts)
+    assert cls_small.code[0] == cls_big.code[0]
+    np.testing.assert_array_equal(small.hit_v[0, :, :5], big.hit_v[0, :, :5])
+
+
+def test_points_are_independent_of_their_neighbours_in_a_batch():
+    """One thread per point: a point's result does not depend on what else runs with it."""
+    omegas = np.array([0.5, 1.0, 1.8, 3.0])
+    batch, _, _ = run(omegas, 0.1, 0.25, steps_per_period=256)
+    for i, w in enumerate(omegas):
+        alone, _, _ = run(w, 0.1, 0.25, steps_per_period=256)
+        np.testing.assert_array_equal(batch.strobe[i], alone.strobe[0])
+        assert batch.tle[i] == alone.tle[0]

@@ -1,0 +1,65 @@
+"""Top Lyapunov exponent: tangent dynamics with saltation matrices at the contact lines."""
+
+import numpy as np
+import pytest
+from engine import run
+from reference import reference_monodromy, reference_orbit
+
+from taichi_gear.classify import KIND_CHAOS, KIND_PERIODIC, KIND_UNRESOLVED
+
+
+@pytest.mark.parametrize("omega, F, eps, n", [
+    (0.6, 0.1, 0.25, 1),    # complex Floquet multipliers
+    (0.8, 0.15, 0.25, 2),
+    (1.8, 0.1, 0.25, 3),
+    (3.0, 0.1, 0.25, 1),
+])
+def test_tle_of_periodic_orbit_equals_floquet_exponent_of_reference_monodromy(omega, F, eps, n):
+    """The reference differentiates its own n-period stroboscopic map by finite differences
+    at a point of the orbit; log ρ(M)/(nT) must match the kernel's TLE."""
+    raw, cls, _ = run(omega, F, eps)
+    assert cls.kind[0] == KIND_PERIODIC and cls.n[0] == n, cls.code[0]
+    x0, v0 = raw.strobe[0, -1]
+    monodromy = reference_monodromy(omega, F, eps, x0=x0, v0=v0, n_periods=n)
+    T = 2 * np.pi / omega
+    expected = np.log(np.max(np.abs(np.linalg.eigvals(monodromy)))) / (n * T)
+    assert cls.tle[0] == pytest.approx(expected, abs=2e-6)
+
+
+@pytest.mark.parametrize("omega, F, eps", [(0.6, 0.1, 0.25), (1.8, 0.1, 0.25)])
+def test_exponents_sum_to_minus_mean_contact_damping(omega, F, eps):
+    """Saltation matrices have determinant 1, so det M = exp(−∫ h ξ dt over contact): the
+    kernel's monodromy determinant against the reference's own contact-time integral.
+    (96 recorded periods: a whole number of periods 1 and 3, so the window average of the
+    contact damping is the orbit's.)"""
+    raw, cls, _ = run(omega, F, eps, record=96)
+    n = int(cls.n[0])
+    T = 2 * np.pi / omega
+    product = np.eye(2)
+    for k in range(raw.monodromy.shape[1] - n, raw.monodromy.shape[1]):
+        product = raw.monodromy[0, k] @ product
+    x0, v0 = raw.strobe[0, -1]
+    ref = reference_orbit(omega, F, eps, x0=x0, v0=v0, n_periods=n)
+    mean_damping = ref["contact_time_integral"] / (n * T)
+    assert np.log(abs(np.linalg.det(product))) / (n * T) == pytest.approx(-mean_damping, rel=1e-6)
+    assert raw.contact_damping[0] == pytest.approx(mean_damping, rel=1e-6)
+
+
+def test_chaotic_point_has_positive_tle_that_survives_step_refinement():
+    """ω = 1, F = 0.1, ε = 0.25 is aperiodic (the reference shows a perturbation of 1e-12
+    growing to 1e-3 in 50 periods). Its finite-time TLE is positive and does not depend on
+    the step size beyond its statistical scatter."""
+    tles = []
+    for steps in (256, 512):
+        _, cls, _ = run(1.0, 0.1, 0.25, record=400, steps_per_period=steps)
+        assert cls.kind[0] == KIND_CHAOS, cls.code[0]
+        tles.append(cls.tle[0])
+    assert min(tles) > 0.03
+    assert abs(tles[0] - tles[1]) < 0.2 * max(tles)
+
+
+def test_aperiodic_point_without_lyapunov_is_unresolved_not_chaos():
+    _, cls, _ = run(1.0, 0.1, 0.25, lyapunov=False)
+    assert np.isnan(cls.tle[0])
+    assert cls.kind[0] == KIND_UNRESOLVED
+    assert cls.code[0] == "quasi-periodic/unresolved"

@@ -1,0 +1,92 @@
+"""Parameter validation and the zone-aligned step grid."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taichi_gear.params import ModelParams, Numerics, ParameterError
+from taichi_gear.tables import (
+    STAGE_QUANTITIES,
+    ZONE_DOUBLE,
+    ZONE_SINGLE,
+    build_step_grid,
+    mesh_tables,
+    piecewise_stiffness,
+)
+
+EPS_M = 1.594988
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("omega", 0.0, "omega must be > 0, got 0.0"),
+    ("omega", -1.0, "omega must be > 0"),
+    ("omega", float("nan"), "omega must be a finite number, got nan"),
+    ("F", float("inf"), "F must be a finite number, got inf"),
+    ("Ds", 0.5, "Ds must be >= Dd = 0.79, got Ds = 0.5"),
+    ("eps_m", 2.0, "eps_m must lie in (1, 2), got 2.0"),
+    ("model", "classic", "model must be one of five-state, traditional, got 'classic'"),
+    ("preset", "paper", "preset must be one of piecewise, got 'paper'"),
+])
+def test_invalid_model_parameter_is_named_with_its_value(field, value, words):
+    kw = {"omega": 1.0, "F": 0.1, "eps": 0.25, field: value}
+    with pytest.raises(ParameterError, match=None) as err:
+        ModelParams(**kw)
+    assert words in str(err.value)
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("steps_per_period", 4, "steps_per_period must be >= 8, got 4"),
+    ("record", 10, "record must be >= 2*n_max = 64 periods, got 10"),
+    ("transient", -1, "transient must be >= 0, got -1"),
+    ("x0", float("nan"), "x0 must be a finite number, got nan"),
+    ("counting", "both", "counting must be one of sections, events, got 'both'"),
+    ("transient", 2.5, "transient must be an integer, got 2.5"),
+])
+def test_invalid_numerics_are_named_with_their_value(field, value, words):
+    with pytest.raises(ParameterError) as err:
+        Numerics(**{field: value})
+    assert words in str(err.value)
+
+
+def test_piecewise_stiffness_has_mean_one_and_the_ratio_of_model_section_8():
+    k1, k2 = piecewise_stiffness(EPS_M, 1.5)
+    assert k1 == pytest.approx(0.770716, abs=1e-6)  # MODEL.md §8
+    assert k2 == pytest.approx(1.156074, abs=1e-6)
+    tables = mesh_tables(ModelParams(omega=1, F=0.1, eps=0.25))
+    assert tables.mean("k_drive") == pytest.approx(1.0, rel=1e-12)
+
+
+def test_traditional_backlash_defaults_to_phase_average():
+    p = ModelParams(omega=1, F=0.1, eps=0.25, model="traditional")
+    assert p.traditional_backlash == pytest.approx(0.8305, abs=1e-4)  # MODEL.md §7
+    assert mesh_tables(p).free_damping == pytest.approx(0.14)
+
+
+@pytest.mark.parametrize("steps", [8, 9, 100, 256, 1001])
+def test_no_step_straddles_a_zone_switch(steps):
+    grid = build_step_grid(mesh_tables(ModelParams(omega=1, F=0.1, eps=0.25)), steps)
+    start, end = grid.phase0, grid.phase0 + grid.dphi
+    assert end[-1] == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(start[1:], end[:-1], atol=1e-15)
+    split = EPS_M - 1
+    double = grid.zone == ZONE_DOUBLE
+    assert np.all(end[double] <= split + 1e-15)
+    assert np.all(start[~double] >= split - 1e-15)
+    assert grid.zone[0] == ZONE_DOUBLE and grid.zone[-1] == ZONE_SINGLE
+
+
+def test_stage_tables_take_each_zone_value_up_to_the_switch():
+    grid = build_step_grid(mesh_tables(ModelParams(omega=1, F=0.1, eps=0.25)), 64)
+    d = grid.stage[STAGE_QUANTITIES.index("D")]
+    last_double = grid.double_steps - 1
+    assert d[last_double, 2] == 0.79 and d[last_double + 1, 0] == 0.89
+    cos = grid.stage[STAGE_QUANTITIES.index("cos")]
+    np.testing.assert_allclose(cos[:, 0], np.cos(2 * math.pi * grid.phase0), atol=1e-15)
+
+
+def test_automatic_steps_keep_the_time_step_below_the_bound():
+    n = Numerics()
+    assert n.steps_for(3.0) == 256
+    s = n.steps_for(0.1)
+    assert s % 8 == 0 and 2 * math.pi / 0.1 / s <= 0.05
