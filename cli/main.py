@@ -83,8 +83,8 @@ MODEL = typer.Option(Model.five_state, help="Model variant (MODEL.md §2 or §7)
 TRANSIENT = typer.Option(500, parser=whole, help="Transient mesh periods, discarded.")
 RECORD = typer.Option(100, parser=whole, help="Recorded mesh periods (>= 2 * n-max).")
 STEPS = typer.Option(None, "--steps-per-period", parser=whole,
-                     help="RK4 steps per mesh period (>= 8) [default: max(256, 2π/(0.05 ω)), "
-                     "rounded up to a multiple of 8].")
+                     help="RK4 steps per mesh period (>= 8) [default: the smallest of 256, 384, 512, "
+                     "768, 1024, ... with time step 2π/(ω S) <= 0.05].")
 X0 = typer.Option(1.0, "--x0", parser=number, help="Initial displacement x(0).")
 V0 = typer.Option(0.0, "--v0", parser=number, help="Initial velocity x'(0).")
 N_MAX = typer.Option(32, "--n-max", parser=whole, help="Largest period looked for.")

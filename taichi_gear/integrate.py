@@ -7,7 +7,7 @@ with plain NumPy arrays. Classification and results objects build on it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -43,7 +43,7 @@ class RawRun:
         final_state: (P, 2) x, v at the end of the run.
         status: (P,) status bits (kernel.STATUS_*).
         history: dict of (P_h, L) arrays t, x, v, Fm, state (when requested).
-        steps_per_period: S used.
+        steps_per_period: (P,) S used for each point.
     """
 
     strobe: np.ndarray
@@ -61,7 +61,7 @@ class RawRun:
     final_state: np.ndarray
     status: np.ndarray
     history: dict | None
-    steps_per_period: int
+    steps_per_period: np.ndarray
 
 
 def point_array(omega, F, eps, x0, v0) -> np.ndarray:
@@ -75,7 +75,6 @@ def run_points(
     base: ModelParams,
     numerics: Numerics,
     *,
-    steps_per_period: int | None = None,
     tables: MeshTables | None = None,
     history: bool = False,
     max_hits: int | None = None,
@@ -83,29 +82,56 @@ def run_points(
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
+    Each point runs with S = numerics.steps_for(its ω); points sharing an S share one
+    kernel launch, so a point gives the same result alone or in any batch.
+
     Args:
         points: (P, 5) array, see :func:`point_array`.
         base: the model parameters shared by all points (its ω, F, ε are ignored).
         numerics: numerical settings.
-        steps_per_period: S; default numerics.steps_for(min ω of the points).
         tables: mesh tables; default those of ``base.preset``.
         history: keep x, v, F_m and the state at every step of the last
-            numerics.history_periods mesh periods.
-        max_hits: section buffer size per line; default numerics.max_hits.
+            numerics.history_periods mesh periods (all points must share one S).
+        max_hits: section buffer size per line; default numerics.max_hits (0: keep no
+            crossings, only their counts).
         arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
     """
-    from .runtime import announce_compilation, ensure_taichi, mark_compiled
+    from .runtime import ensure_taichi
 
     ensure_taichi(arch)
-    from . import kernel as K
-
     points = np.ascontiguousarray(points, dtype=np.float64)
-    n = points.shape[0]
-    steps = steps_per_period or numerics.steps_for(float(points[:, 0].min()))
-    grid: StepGrid = build_step_grid(tables or mesh_tables(base), steps)
-    free_damping = (tables or mesh_tables(base)).free_damping
-    m, n_max = numerics.record, numerics.n_max
+    tables = tables or mesh_tables(base)
+    steps = np.array([numerics.steps_for(w) for w in points[:, 0]], dtype=np.int64)
+    groups = np.unique(steps)
+    if history and groups.size > 1:
+        raise ValueError("history needs one step count for all points")
     hits = numerics.max_hits if max_hits is None else max_hits
+    if groups.size == 1:
+        return _launch(points, int(groups[0]), base, numerics, tables, history, hits)
+    parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
+                                                 tables, False, hits)) for s in groups]
+    merged = {}
+    for f in fields(RawRun):
+        first = getattr(parts[0][1], f.name)
+        if f.name == "history":
+            merged[f.name] = None
+            continue
+        full = np.empty((points.shape[0],) + first.shape[1:], dtype=first.dtype)
+        for idx, part in parts:
+            full[idx] = getattr(part, f.name)
+        merged[f.name] = full
+    return RawRun(**merged)
+
+
+def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
+            tables: MeshTables, history: bool, hits: int) -> RawRun:
+    """One kernel launch for points that share the step count ``steps``."""
+    from . import kernel as K
+    from .runtime import announce_compilation, mark_compiled
+
+    n = points.shape[0]
+    grid: StepGrid = build_step_grid(tables, steps)
+    m, n_max = numerics.record, numerics.n_max
     hist_periods = numerics.history_periods if history else 0
     hist_len = max(hist_periods * steps, 1)
     n_hist_points = n if history else 1
@@ -129,7 +155,8 @@ def run_points(
     K.integrate_points(
         points, np.ascontiguousarray(grid.stage), grid.dphi, grid.phase0, grid.zone,
         numerics.transient, numerics.record, total - hist_periods,
-        float(free_damping), float(base.Ds), float(base.Dd), float(numerics.divergence_limit),
+        float(tables.free_damping), float(base.Ds), float(base.Dd),
+        float(numerics.divergence_limit),
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history),
     )
@@ -139,7 +166,6 @@ def run_points(
     tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
     diverged = (status & K.STATUS_DIVERGED) != 0
     tle = np.where(diverged, np.nan, tle)
-    monodromy = monodromy.reshape(n, n_max, 2, 2)
     hist = None
     if history:
         period = 2.0 * np.pi / points[:, 0]
@@ -153,7 +179,9 @@ def run_points(
     return RawRun(
         strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
         hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
-        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle, monodromy=monodromy,
-        contact_damping=out[:, K.O_CONTACT_DAMPING], final_state=out[:, [K.O_X_END, K.O_V_END]],
-        status=status, history=hist, steps_per_period=steps,
+        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle,
+        monodromy=monodromy.reshape(n, n_max, 2, 2),
+        contact_damping=out[:, K.O_CONTACT_DAMPING],
+        final_state=np.ascontiguousarray(out[:, [K.O_X_END, K.O_V_END]]),
+        status=status, history=hist, steps_per_period=np.full(n, steps),
     )

@@ -30,10 +30,12 @@ MODELS = ("five-state", "traditional")
 PRESETS = ("piecewise",)
 COUNTINGS = ("sections", "events")
 
-#: Smallest steps per mesh period the automatic rule picks, and the largest dimensionless
-#: time step it allows: S(ω) = max(AUTO_MIN_STEPS, ceil(2π / (ω · AUTO_MAX_DT))) rounded up
-#: to a multiple of 8. Chosen so that strobe points agree with a tight reference integrator
-#: to better than 1e-6 for ω in [0.1, 3] (tests/test_reference_agreement.py).
+#: The automatic rule for the steps per mesh period: the smallest S of the ladder
+#: 256, 384, 512, 768, 1024, 1536, ... (256·2^k and 384·2^k) with T/S ≤ AUTO_MAX_DT.
+#: A ladder rather than a smooth function of ω, so that a sweep or map needs only a few
+#: distinct step grids and every point runs with the very S a single trajectory at its ω
+#: would use. AUTO_MAX_DT keeps the strobe points within 1e-6 of a tight reference
+#: integrator for ω in [0.1, 3] (tests/test_reference_agreement.py).
 AUTO_MIN_STEPS = 256
 AUTO_MAX_DT = 0.05
 
@@ -129,8 +131,8 @@ class Numerics:
     """Numerical settings of a run.
 
     Attributes:
-        steps_per_period: RK4 steps per mesh period S (≥ 8), or None for the automatic rule
-            S(ω) = max(256, ceil(2π/(0.05 ω))) rounded up to a multiple of 8.
+        steps_per_period: RK4 steps per mesh period S (≥ 8), or None for the automatic rule:
+            the smallest of 256, 384, 512, 768, 1024, ... with time step T/S ≤ 0.05.
         transient: mesh periods integrated and discarded before recording.
         record: mesh periods recorded (strobe points, section crossings); ≥ 2·n_max.
         x0, v0: initial state at t = 0 (x0 = 1 sits near the static drive-side equilibrium).
@@ -201,12 +203,15 @@ class Numerics:
                 f"counting must be one of {', '.join(COUNTINGS)}, got {self.counting!r}"
             )
 
-    def steps_for(self, omega_min: float) -> int:
-        """Steps per mesh period for a run whose smallest meshing frequency is omega_min."""
+    def steps_for(self, omega: float) -> int:
+        """Steps per mesh period at meshing frequency omega (see AUTO_MAX_DT)."""
         if self.steps_per_period is not None:
             return self.steps_per_period
-        s = max(AUTO_MIN_STEPS, math.ceil(2.0 * math.pi / (omega_min * AUTO_MAX_DT)))
-        return 8 * math.ceil(s / 8)
+        needed = 2.0 * math.pi / (omega * AUTO_MAX_DT)
+        steps = AUTO_MIN_STEPS
+        while steps < needed:  # 256, 384, 512, 768, ...
+            steps = steps * 3 // 2 if steps & (steps - 1) == 0 else steps * 4 // 3
+        return steps
 
     def replace(self, **changes) -> Numerics:
         return Numerics(**{**asdict(self), **changes})

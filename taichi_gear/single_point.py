@@ -222,7 +222,7 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -
     from .runtime import ensure_taichi
 
     return TrajectoryResult(
-        params=params, numerics=numerics, steps_per_period=raw.steps_per_period,
+        params=params, numerics=numerics, steps_per_period=int(raw.steps_per_period[0]),
         code=str(cls.code[0]), kind=int(cls.kind[0]), n=int(cls.n[0]),
         pqrs=tuple(int(c) for c in cls.pqrs[0]), tle=float(cls.tle[0]),
         contact_damping=float(raw.contact_damping[0]), status=int(raw.status[0]),

@@ -25,9 +25,10 @@ def test_full_section_buffer_keeps_counts_exact_and_sets_a_flag():
 
 def test_points_are_independent_of_their_neighbours_in_a_batch():
     """One thread per point: a point's result does not depend on what else runs with it."""
-    omegas = np.array([0.5, 1.0, 1.8, 3.0])
-    batch, _, _ = run(omegas, 0.1, 0.25, steps_per_period=256)
+    omegas = np.array([0.2, 0.5, 1.0, 0.3, 3.0])  # three different automatic step counts
+    batch, _, _ = run(omegas, 0.1, 0.25)
+    assert len(set(batch.steps_per_period)) == 3
     for i, w in enumerate(omegas):
-        alone, _, _ = run(w, 0.1, 0.25, steps_per_period=256)
+        alone, _, _ = run(w, 0.1, 0.25)
         np.testing.assert_array_equal(batch.strobe[i], alone.strobe[0])
         assert batch.tle[i] == alone.tle[0]

@@ -85,8 +85,11 @@ def test_stage_tables_take_each_zone_value_up_to_the_switch():
     np.testing.assert_allclose(cos[:, 0], np.cos(2 * math.pi * grid.phase0), atol=1e-15)
 
 
-def test_automatic_steps_keep_the_time_step_below_the_bound():
-    n = Numerics()
-    assert n.steps_for(3.0) == 256
-    s = n.steps_for(0.1)
-    assert s % 8 == 0 and 2 * math.pi / 0.1 / s <= 0.05
+@pytest.mark.parametrize("omega", [3.0, 1.0, 0.49, 0.3, 0.2, 0.1, 0.01])
+def test_automatic_steps_are_the_smallest_ladder_rung_with_time_step_below_bound(omega):
+    s = Numerics().steps_for(omega)
+    ladder = [b << k for k in range(12) for b in (256, 384)]
+    assert s in ladder
+    assert 2 * math.pi / omega / s <= 0.05
+    smaller = [r for r in ladder if r < s]
+    assert not smaller or 2 * math.pi / omega / max(smaller) > 0.05
