@@ -57,6 +57,17 @@ class Counting(str, Enum):
     events = "events"
 
 
+class AxisName(str, Enum):
+    omega = "omega"
+    F = "F"
+    eps = "eps"
+
+
+class Direction(str, Enum):
+    up = "up"
+    down = "down"
+
+
 class Arch(str, Enum):
     cpu = "cpu"
     auto = "auto"
@@ -155,13 +166,9 @@ def trajectory(
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:
         fail(str(err))
-    from taichi_gear.runtime import BackendError, ensure_taichi
     from taichi_gear.single_point import run_trajectory
 
-    try:
-        ensure_taichi(arch.value)
-    except BackendError as err:
-        fail(str(err))
+    _start_taichi(arch)
     result = run_trajectory(params, numerics, arch=arch.value)
     try:
         if out is not None:
@@ -171,6 +178,209 @@ def trajectory(
     except OSError as err:
         fail(str(err))
     typer.echo(result.summary())
+
+
+def _fixed(omega, F, eps) -> dict:
+    return {k: v for k, v in (("omega", omega), ("F", F), ("eps", eps)) if v is not None}
+
+
+def _default_out(out: Path | None, name: str) -> Path:
+    """Sweeps and maps always keep their results: by default in outputs/."""
+    if out is not None:
+        return out
+    folder = Path("outputs")
+    folder.mkdir(exist_ok=True)
+    return folder / name
+
+
+FIXED_OMEGA = typer.Option(None, "--omega", parser=number,
+                           help="Fixed meshing frequency ω when it is not swept [default: 1].")
+FIXED_F = typer.Option(None, "--F", parser=number, help="Fixed load F [default: 0.1].")
+FIXED_EPS = typer.Option(None, "--eps", parser=number,
+                         help="Fixed error coefficient ε [default: 0.25].")
+
+
+@app.command()
+def sweep(
+    param: AxisName = typer.Option(..., "--param", help="Swept parameter."),
+    start: float = typer.Option(..., "--start", parser=number, help="First value."),
+    stop: float = typer.Option(..., "--stop", parser=number, help="Last value."),
+    num: int = typer.Option(..., "--num", parser=whole, help="Number of values."),
+    omega: float | None = FIXED_OMEGA,
+    F: float | None = FIXED_F,
+    eps: float | None = FIXED_EPS,
+    direction: Direction = typer.Option(Direction.up, help="Direction in which the "
+                                        "attractor is followed (the paper sweeps F down)."),
+    follow: bool = typer.Option(True, "--follow/--no-follow", help="Start each point from "
+                                "its neighbour's final state, as bifurcation diagrams do."),
+    chunks: int | None = typer.Option(None, "--chunks", parser=whole,
+                                      help="Parallel chunks when following [default: 4 per core]."),
+    max_hits: int = typer.Option(256, "--max-hits", parser=whole,
+                                 help="Crossings kept per section line and point."),
+    preset: Preset = PRESET,
+    model: Model = MODEL,
+    transient: int = TRANSIENT,
+    record: int = RECORD,
+    steps_per_period: int | None = STEPS,
+    x0: float = X0,
+    v0: float = V0,
+    n_max: int = N_MAX,
+    period_tol: float = PERIOD_TOL,
+    counting: Counting = COUNTING,
+    lyapunov: bool = LYAPUNOV,
+    zeta: float = ZETA,
+    Ds: float = DS,
+    Dd: float = DD,
+    out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
+                                    "outputs/sweep_<param>.h5]."),
+    plot: Path | None = PLOT,
+    arch: Arch = ARCH,
+) -> None:
+    """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.io import OutputError
+    from taichi_gear.params import Numerics, ParameterError
+
+    try:
+        axis = Axis(param.value, start, stop, num)
+        numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
+                            record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
+                            lyapunov=lyapunov, counting=counting.value)
+        if max_hits < 1:
+            fail(f"max_hits must be >= 1, got {max_hits!r}")
+        if chunks is not None and chunks < 1:
+            fail(f"chunks must be >= 1, got {chunks!r}")
+        out = _default_out(out, f"sweep_{param.value}.h5")
+        checked_outputs(out, plot)
+        from taichi_gear.axes import fixed_values
+        from taichi_gear.params import ModelParams
+
+        fixed = fixed_values((axis,), _fixed(omega, F, eps))
+        for v in (start, stop):
+            ModelParams(**{**fixed, param.value: v}, zeta=zeta, Ds=Ds, Dd=Dd)
+    except (ParameterError, OutputError) as err:
+        fail(str(err))
+    from taichi_gear.progress import ProgressBar
+    from taichi_gear.sweep import sweep as run_sweep
+
+    _start_taichi(arch)
+    result = run_sweep(axis, fixed=fixed, direction=direction.value, follow=follow,
+                       numerics=numerics, chunks=chunks, max_hits=max_hits, arch=arch.value,
+                       progress=ProgressBar("sweep"), zeta=zeta, Ds=Ds, Dd=Dd,
+                       model=model.value, preset=preset.value)
+    result.save(out)
+    if plot is not None:
+        result.plot(plot)
+    typer.echo(f"{result.summary()}; wrote {out}")
+
+
+@app.command("map")
+def behaviour_map(
+    x: str = typer.Option(..., "--x", help="Horizontal axis name:start:stop:num, e.g. "
+                          "omega:0.2:2.0:512."),
+    y: str = typer.Option(..., "--y", help="Vertical axis, e.g. F:0.02:0.2:512."),
+    omega: float | None = FIXED_OMEGA,
+    F: float | None = FIXED_F,
+    eps: float | None = FIXED_EPS,
+    ics: int = typer.Option(1, "--ics", parser=whole, help="Initial conditions per point, "
+                            "each its own thread; coexisting attractors are counted."),
+    ics_box: str = typer.Option("-1.5:1.5:-1.5:1.5", "--ics-box",
+                                help="Box xmin:xmax:vmin:vmax of the initial conditions."),
+    ics_random: bool = typer.Option(False, "--ics-random/--ics-grid",
+                                    help="Seeded uniform sample instead of a grid."),
+    seed: int = typer.Option(0, "--seed", parser=whole, help="Seed of --ics-random."),
+    preset: Preset = PRESET,
+    model: Model = MODEL,
+    transient: int = TRANSIENT,
+    record: int = RECORD,
+    steps_per_period: int | None = STEPS,
+    x0: float = X0,
+    v0: float = V0,
+    n_max: int = N_MAX,
+    period_tol: float = PERIOD_TOL,
+    counting: Counting = COUNTING,
+    lyapunov: bool = LYAPUNOV,
+    zeta: float = ZETA,
+    Ds: float = DS,
+    Dd: float = DD,
+    out: Path | None = typer.Option(None, "--out", help="HDF5 file, written tile by tile "
+                                    "[default: outputs/map_<x>_<y>.h5]."),
+    plot: Path | None = PLOT,
+    arch: Arch = ARCH,
+) -> None:
+    """Behaviour map: classify every point of a plane of two of ω, F, ε."""
+    from taichi_gear.axes import fixed_values, parse_axis
+    from taichi_gear.behaviour_map import InitialConditions
+    from taichi_gear.io import OutputError
+    from taichi_gear.params import ModelParams, Numerics, ParameterError
+
+    try:
+        x_axis, y_axis = parse_axis(x), parse_axis(y)
+        fixed = fixed_values((x_axis, y_axis), _fixed(omega, F, eps))
+        numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
+                            record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
+                            lyapunov=lyapunov, counting=counting.value)
+        try:
+            box = tuple(float(b) for b in ics_box.split(":"))
+        except ValueError:
+            box = ()
+        if len(box) != 4:
+            fail(f"ics box must read xmin:xmax:vmin:vmax, got {ics_box!r}")
+        initial = InitialConditions(ics, box, ics_random, seed)
+        for ax in (x_axis, y_axis):
+            for v in (ax.start, ax.stop):
+                ModelParams(**{**fixed, x_axis.name: x_axis.start, y_axis.name: y_axis.start,
+                               ax.name: v}, zeta=zeta, Ds=Ds, Dd=Dd)
+        out = _default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
+        checked_outputs(out, plot)
+    except (ParameterError, OutputError) as err:
+        fail(str(err))
+    from taichi_gear.behaviour_map import behaviour_map as run_map
+    from taichi_gear.progress import ProgressBar
+
+    _start_taichi(arch)
+    try:
+        result = run_map(x_axis, y_axis, fixed=fixed, numerics=numerics, ics=initial, out=out,
+                         arch=arch.value, progress=ProgressBar("map"), zeta=zeta, Ds=Ds, Dd=Dd,
+                         model=model.value, preset=preset.value)
+    except KeyboardInterrupt:
+        typer.echo(f"\ninterrupted: the finished tiles are in {out} (marked incomplete)",
+                   err=True)
+        raise typer.Exit(130) from None
+    if plot is not None:
+        result.plot(plot)
+    typer.echo(f"{result.summary()}; wrote {out}")
+
+
+@app.command()
+def plot(
+    path: Path = typer.Argument(..., help="A trajectory, sweep or map file."),
+    out: Path | None = typer.Option(None, "--out", help="Figure file [default: the input "
+                                    "with .png]."),
+) -> None:
+    """Draw the figure of a trajectory, sweep or map file."""
+    from taichi_gear.io import OutputError
+    from taichi_gear.results import load
+
+    target = out or path.with_suffix(".png")
+    try:
+        result = load(path)
+        checked_outputs(target)
+    except (OSError, ValueError) as err:
+        if isinstance(err, OutputError):
+            fail(str(err))
+        fail(f"cannot read {str(path)!r}: {err}")
+    result.plot(target)
+    typer.echo(f"wrote {target}")
+
+
+def _start_taichi(arch: Arch) -> None:
+    from taichi_gear.runtime import BackendError, ensure_taichi
+
+    try:
+        ensure_taichi(arch.value)
+    except BackendError as err:
+        fail(str(err))
 
 
 def main(argv: list[str] | None = None) -> int:

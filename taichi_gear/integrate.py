@@ -110,13 +110,18 @@ def run_points(
         return _launch(points, int(groups[0]), base, numerics, tables, history, hits)
     parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
                                                  tables, False, hits)) for s in groups]
+    return merge_runs(parts, points.shape[0])
+
+
+def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
+    """One RawRun of n points from parts (indices, RawRun of those points); no history."""
     merged = {}
     for f in fields(RawRun):
-        first = getattr(parts[0][1], f.name)
         if f.name == "history":
             merged[f.name] = None
             continue
-        full = np.empty((points.shape[0],) + first.shape[1:], dtype=first.dtype)
+        first = getattr(parts[0][1], f.name)
+        full = np.empty((n,) + first.shape[1:], dtype=first.dtype)
         for idx, part in parts:
             full[idx] = getattr(part, f.name)
         merged[f.name] = full

@@ -72,3 +72,18 @@ def parameter_attributes(params: ModelParams, numerics: Numerics, steps_per_peri
 def write_attributes(obj, attrs: dict) -> None:
     for key, value in attrs.items():
         obj.attrs[key] = value
+
+
+def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
+    """Rebuild the parameter objects from the attributes :func:`parameter_attributes` wrote."""
+    from dataclasses import fields
+
+    def plain(value):
+        if isinstance(value, bytes):
+            return value.decode()
+        return value.item() if isinstance(value, np.generic) else value
+
+    model = {f.name: plain(attrs[f.name]) for f in fields(ModelParams)}
+    numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)}
+    numerics["lyapunov"] = bool(numerics["lyapunov"])
+    return ModelParams(**model), Numerics(**numerics)

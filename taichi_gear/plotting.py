@@ -72,3 +72,149 @@ def plot_trajectory(result, path=None):
     if path is not None:
         fig.savefig(path, dpi=130)
     return fig
+
+
+def periodic_windows(values, codes, kinds, min_share=0.03):
+    """(start, stop, code) of runs of one periodic code covering ≥ min_share of the sweep."""
+    out = []
+    n = len(codes)
+    i = 0
+    while i < n:
+        j = i
+        while j + 1 < n and codes[j + 1] == codes[i]:
+            j += 1
+        if kinds[i] == 0 and (j - i + 1) >= max(2, min_share * n):
+            out.append((values[i], values[j], str(codes[i])))
+        i = j + 1
+    return out
+
+
+def plot_sweep(result, path=None):
+    """The paper's bifurcation figure: (a) Σ_n strobe x, (b) Σ_p/Σ_q and (c) Σ_r/Σ_s
+    crossing velocities towards the back side, (d) the TLE, on one parameter axis."""
+    plt = _pyplot()
+    from .axes import SYMBOLS
+
+    p = result.params
+    values = result.values
+    fig, axes = plt.subplots(4, 1, figsize=(8.0, 10.0), sharex=True, constrained_layout=True)
+    dot = {"s": 0.6, "lw": 0, "rasterized": True}
+    m = result.strobe.shape[1]
+    axes[0].scatter(np.repeat(values, m), result.strobe[:, :, 0].ravel(), c="k", **dot)
+    axes[0].set_ylabel("$x$ at $t = mT$\n($\\Sigma_n$)")
+    for ax, pair in ((axes[1], ("p", "q")), (axes[2], ("r", "s"))):
+        for name, colour in zip(pair, ("C0", "C3")):
+            s = result.sections[name]
+            back = s["direction"] < 0
+            hits = back.sum(axis=1)
+            ax.scatter(np.repeat(values, hits), s["v"][back], c=colour, **dot)
+        line = {"p": "D_s", "r": "D_d"}[pair[0]]
+        ax.set_ylabel(f"$\\dot x$ at $x = \\pm {line}$\n($\\Sigma_{pair[0]}$, $\\Sigma_{pair[1]}$)")
+        ax.legend(handles=[plt.Line2D([], [], ls="none", marker="o", ms=4, c=c,
+                                      label=f"$\\Sigma_{n}$: $x = {sgn}{line}$")
+                           for n, c, sgn in ((pair[0], "C0", "+"), (pair[1], "C3", "-"))],
+                  fontsize=7, loc="best")
+    axes[3].plot(values, result.tle, c="k", lw=0.8)
+    axes[3].axhline(0.0, c="C3", lw=0.8, ls="--")
+    axes[3].set_ylabel("TLE")
+    axes[3].set_xlabel(SYMBOLS[result.param])
+    for lo, hi, code in periodic_windows(values, result.code, result.kind):
+        axes[0].annotate(code, ((lo + hi) / 2, 0.98), xycoords=("data", "axes fraction"),
+                         ha="center", va="top", fontsize=7, rotation=90,
+                         bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+        axes[0].axvspan(lo, hi, color="0.92", zorder=0)
+    fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
+                      if k != result.param)
+    arrow = {"up": "→", "down": "←"}[result.direction]
+    follow = f"following {arrow}" if result.follow else "no following"
+    fig.suptitle(f"{p.model}, {p.preset}: {fixed}; {follow}", fontsize=10)
+    if path is not None:
+        fig.savefig(path, dpi=150)
+    return fig
+
+
+#: Fixed colours of the aperiodic kinds in maps; periodic codes take the tab20 colours.
+KIND_COLOURS = {"chaos": "#000000", "quasi-periodic/unresolved": "#7f7f7f",
+                "diverged": "#e377c2"}
+MAX_CODE_COLOURS = 14
+
+
+def plot_map(result, path=None):
+    """Categorical map of the codes (most frequent codes in their own colours) beside the
+    TLE map; with several initial conditions a third panel counts coexisting attractors."""
+    plt = _pyplot()
+    from matplotlib.colors import ListedColormap, TwoSlopeNorm
+    from matplotlib.patches import Patch
+
+    from .axes import SYMBOLS
+
+    x, y = result.x, result.y
+    extent = (x.values[0], x.values[-1], y.values[0], y.values[-1])
+    if x.num > 1:
+        dx = (x.values[-1] - x.values[0]) / (x.num - 1) / 2
+        extent = (extent[0] - dx, extent[1] + dx, *extent[2:])
+    if y.num > 1:
+        dy = (y.values[-1] - y.values[0]) / (y.num - 1) / 2
+        extent = (*extent[:2], extent[2] - dy, extent[3] + dy)
+    table = list(result.code_table)
+    valid = result.code >= 0
+    counts = np.bincount(result.code[valid].ravel(), minlength=len(table))
+    periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
+    shown = periodic[:MAX_CODE_COLOURS]
+    palette = plt.get_cmap("tab20").colors
+    colours, labels, lookup = [], [], {}
+    for i in shown:
+        lookup[i] = len(colours)
+        colours.append(palette[len(colours) % len(palette)])
+        labels.append(f"{table[i]} ({100 * counts[i] / max(valid.sum(), 1):.1f}%)")
+    for name, colour in KIND_COLOURS.items():
+        if name in table and counts[table.index(name)]:
+            lookup[table.index(name)] = len(colours)
+            colours.append(colour)
+            labels.append(f"{name} ({100 * counts[table.index(name)] / valid.sum():.1f}%)")
+    other = len(colours)
+    if len(periodic) > len(shown):
+        colours.append("#dbdb8d")
+        labels.append(f"{len(periodic) - len(shown)} other periodic codes")
+    colours.append("#ffffff")  # not computed (an interrupted map)
+    category = np.full(result.code.shape, len(colours) - 1)
+    for i in range(len(table)):
+        category[result.code == i] = lookup.get(i, other)
+
+    panels = 3 if result.ics.count > 1 else 2
+    fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), constrained_layout=True)
+    ax = axes[0]
+    ax.imshow(category, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
+              cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5)
+    ax.legend(handles=[Patch(color=c, label=lab) for c, lab in zip(colours, labels)],
+              fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
+    ax.set_title("n-p-q-r-s code", fontsize=10)
+    tle = result.tle
+    finite = np.isfinite(tle)
+    ax2 = axes[1]
+    if finite.any():
+        lim = float(np.nanmax(np.abs(tle)))
+        im = ax2.imshow(tle, origin="lower", extent=extent, aspect="auto",
+                        interpolation="nearest", cmap="RdBu_r",
+                        norm=TwoSlopeNorm(0.0, -lim - 1e-12, lim + 1e-12))
+        fig.colorbar(im, ax=ax2, label="top Lyapunov exponent")
+    ax2.set_title("top Lyapunov exponent", fontsize=10)
+    if panels == 3:
+        n_max = max(int(result.n_attractors.max()), 1)
+        im = axes[2].imshow(result.n_attractors, origin="lower", extent=extent, aspect="auto",
+                            interpolation="nearest", cmap=plt.get_cmap("viridis", n_max),
+                            vmin=0.5, vmax=n_max + 0.5)
+        fig.colorbar(im, ax=axes[2], label="attractors found", ticks=range(1, n_max + 1))
+        axes[2].set_title(f"coexisting attractors ({result.ics.count} initial states)",
+                          fontsize=10)
+    for a in axes:
+        a.set_xlabel(SYMBOLS[x.name])
+        a.set_ylabel(SYMBOLS[y.name])
+    p = result.params
+    fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
+                      if k not in (x.name, y.name))
+    status = "" if result.complete else " (incomplete)"
+    fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}", fontsize=11)
+    if path is not None:
+        fig.savefig(path, dpi=150)
+    return fig

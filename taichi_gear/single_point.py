@@ -14,7 +14,7 @@ import numpy as np
 
 from .classify import KIND_NAMES, STATUS_MEANINGS, classify
 from .integrate import SECTIONS, point_array, run_points
-from .io import atomic_h5, parameter_attributes, write_attributes
+from .io import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
 from .params import ModelParams, Numerics
 
 #: The five meshing states of MODEL.md §3, in the order of history/state (0–4).
@@ -120,18 +120,14 @@ class TrajectoryResult:
             a = dict(f.attrs)
             if a.get("kind") != "trajectory":
                 raise ValueError(f"{path} is not a trajectory file (kind={a.get('kind')!r})")
-            model_keys = {fl.name for fl in fields(ModelParams)}
-            num_keys = {fl.name for fl in fields(Numerics)}
-            model = {k: _plain(a[k]) for k in model_keys}
-            numerics = {k: _plain(a[k]) for k in num_keys}
-            numerics["lyapunov"] = bool(numerics["lyapunov"])
+            params, numerics = model_and_numerics(a)
             sections = {n: {k: f["sections"][n][k][()] for k in f["sections"][n]}
                         for n in SECTIONS}
             n_cross = {n: int(f["sections"][n].attrs["n_crossings"]) for n in SECTIONS}
             history = {k: f["history"][k][()] for k in f["history"]}
             strobe = np.stack([f["poincare/x"][()], f["poincare/v"][()]], axis=1)
             return cls(
-                params=ModelParams(**model), numerics=Numerics(**numerics),
+                params=params, numerics=numerics,
                 steps_per_period=int(a["steps_per_period"]), code=str(a["code"]),
                 kind=KIND_NAMES.index(str(a["classification"])), n=int(a["n"]),
                 pqrs=tuple(int(a[s]) for s in SECTIONS), tle=float(a["tle"]),
@@ -151,15 +147,6 @@ class TrajectoryResult:
 
 
 EXTREME_NAMES = ("x_min", "x_max", "v_min", "v_max", "Fm_min", "Fm_max")
-
-
-def _plain(value):
-    """HDF5 attribute → Python scalar (NaN → None for the optional backlash)."""
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        value = value.item()
-    return value
 
 
 def split_options(options: dict) -> tuple[dict, dict]:

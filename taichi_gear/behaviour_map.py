@@ -1,0 +1,444 @@
+"""2-D behaviour maps: a parameter plane coloured by the n-p-q-r-s code and the TLE.
+
+:func:`behaviour_map` runs every (point, initial condition) as its own Taichi thread, in
+tiles of whole rows whose size keeps memory bounded (see :func:`taichi_gear.runner.tile_size`).
+Each finished tile is written into the output file and flushed, so an interrupted run
+(Ctrl-C) leaves a readable file that holds every finished tile and says which are done.
+
+File layout (netCDF-compatible HDF5, opens with ``xarray.open_dataset(path,
+engine="h5netcdf")``): coordinates ``<y>`` and ``<x>`` (dimension scales named after the
+parameters); 2-D ``n``, ``p``, ``q``, ``r``, ``s`` (int16), ``kind`` (int8, CF flags),
+``code`` (int16 index into ``code_table``, CF flags), ``tle`` (float64), ``status`` (int8,
+CF flag masks), ``n_attractors`` (int8); with several initial conditions also
+``ic_code`` (y, x, ic) and the ``ic_x0``/``ic_v0`` coordinates; ``tile_done`` (tile).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .axes import Axis, fixed_values
+from .classify import KIND_NAMES, KIND_PERIODIC, STATUS_MEANINGS
+from .integrate import SECTIONS, point_array
+from .io import check_writable, model_and_numerics, parameter_attributes, write_attributes
+from .params import ModelParams, Numerics, ParameterError
+from .runner import Progress, run_batch, tile_size
+
+#: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
+IC_BOX = (-1.5, 1.5, -1.5, 1.5)
+NO_CODE = -1
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """K initial states per point: a grid (``random=False``) or a seeded uniform sample over
+    the box (x_min, x_max, v_min, v_max). K = 1 means just (x0, v0) of the numerics."""
+
+    count: int = 1
+    box: tuple = IC_BOX
+    random: bool = False
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.count, int) or self.count < 1:
+            raise ParameterError(f"ics must be a whole number >= 1, got {self.count!r}")
+        x_lo, x_hi, v_lo, v_hi = self.box
+        if not (np.isfinite(self.box).all() and x_lo < x_hi and v_lo < v_hi):
+            raise ParameterError(f"ics box must be xmin<xmax, vmin<vmax, got {self.box!r}")
+
+    def states(self, numerics: Numerics) -> np.ndarray:
+        """(K, 2) initial (x0, v0)."""
+        if self.count == 1:
+            return np.array([[numerics.x0, numerics.v0]])
+        x_lo, x_hi, v_lo, v_hi = self.box
+        if self.random:
+            rng = np.random.default_rng(self.seed)
+            return np.column_stack([rng.uniform(x_lo, x_hi, self.count),
+                                    rng.uniform(v_lo, v_hi, self.count)])
+        nx = int(np.ceil(np.sqrt(self.count)))
+        ny = int(np.ceil(self.count / nx))
+        gx, gv = np.meshgrid(np.linspace(x_lo, x_hi, nx), np.linspace(v_lo, v_hi, ny))
+        return np.column_stack([gx.ravel(), gv.ravel()])[: self.count]
+
+
+@dataclass
+class MapResult:
+    """A behaviour map over axes (x, y); 2-D arrays have shape (y.num, x.num).
+
+    Attributes:
+        x, y: the axes; params: the model (its axis parameters set to the first values);
+        numerics, ics: numerical settings and initial conditions.
+        code_table: code strings; code: indices into it (-1 where not computed).
+        n, pqrs (…, 4), kind, tle, status: of the most frequent attractor at each point
+            (over the initial conditions; ties go to the first initial condition).
+        n_attractors: distinct attractors found from the initial conditions.
+        ic_code: (ny, nx, K) code index reached from each initial condition.
+        tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
+    """
+
+    x: Axis
+    y: Axis
+    params: ModelParams
+    numerics: Numerics
+    ics: InitialConditions
+    code_table: list
+    code: np.ndarray
+    n: np.ndarray
+    pqrs: np.ndarray
+    kind: np.ndarray
+    tle: np.ndarray
+    status: np.ndarray
+    n_attractors: np.ndarray
+    ic_code: np.ndarray
+    tile_rows: int
+    tile_done: np.ndarray
+    complete: bool
+    elapsed: float = 0.0
+    arch: str = field(default="cpu")
+
+    def codes(self) -> np.ndarray:
+        """2-D array of code strings ('' where not computed)."""
+        table = np.array(list(self.code_table) + [""], dtype=object)
+        return table[self.code]
+
+    def summary(self) -> str:
+        done = int(self.tile_done.sum())
+        codes, counts = np.unique(self.code[self.code >= 0], return_counts=True)
+        order = np.argsort(-counts)[:4]
+        common = ", ".join(f"{self.code_table[codes[i]]} ×{counts[i]}" for i in order)
+        state = "" if self.complete else f" [incomplete: {done}/{self.tile_done.size} tiles]"
+        multi = ""
+        if self.ics.count > 1:
+            multi = f", {int((self.n_attractors > 1).sum())} points with coexisting attractors"
+        return (f"{self.x.name} × {self.y.name} map of {self.x.num}×{self.y.num} points in "
+                f"{self.elapsed:.1f} s ({common}{multi}){state}")
+
+    def to_xarray(self):
+        """The map as an xarray.Dataset (needs xarray)."""
+        import xarray as xr
+
+        dims = (self.y.name, self.x.name)
+        data = {"code": (dims, self.code), "n": (dims, self.n), "kind": (dims, self.kind),
+                "tle": (dims, self.tle), "status": (dims, self.status),
+                "n_attractors": (dims, self.n_attractors)}
+        for i, s in enumerate(SECTIONS):
+            data[s] = (dims, self.pqrs[..., i])
+        return xr.Dataset(data, coords={self.x.name: self.x.values, self.y.name: self.y.values,
+                                        "code_table": np.array(self.code_table, dtype=object)})
+
+    @classmethod
+    def load(cls, path) -> MapResult:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            a = dict(f.attrs)
+            if a.get("kind") != "map":
+                raise ValueError(f"{path} is not a map file (kind={a.get('kind')!r})")
+            x = Axis(str(a["x_axis"]), *_axis_numbers(f, str(a["x_axis"])))
+            y = Axis(str(a["y_axis"]), *_axis_numbers(f, str(a["y_axis"])))
+            a[x.name], a[y.name] = x.start, y.start
+            spp = str(a["numerics_steps_per_period"])
+            a["steps_per_period"] = None if spp == "auto" else int(spp)
+            params, numerics = model_and_numerics(a)
+            ics = InitialConditions(int(a["ics"]), tuple(a["ics_box"]), bool(a["ics_random"]),
+                                    int(a["ics_seed"]))
+            table = [c.decode() if isinstance(c, bytes) else str(c) for c in f["code_table"][()]]
+            return cls(
+                x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
+                code=f["code"][()], n=f["n"][()],
+                pqrs=np.stack([f[s][()] for s in SECTIONS], axis=-1), kind=f["kind"][()],
+                tle=f["tle"][()], status=f["status"][()], n_attractors=f["n_attractors"][()],
+                ic_code=f["ic_code"][()] if "ic_code" in f else f["code"][()][..., None],
+                tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
+                complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
+            )
+
+    def plot(self, path=None):
+        """Categorical code map and TLE map side by side (and attractor counts with --ics)."""
+        from .plotting import plot_map
+
+        return plot_map(self, path)
+
+
+def _axis_numbers(f, name):
+    values = f[name][()]
+    return float(values[0]), float(values[-1]), int(values.size)
+
+
+# ---------------------------------------------------------------------- computing
+
+
+def distinct_attractors(kind, code, strobe, n, tol):
+    """Group the K outcomes of one point into attractors.
+
+    Periodic outcomes are one attractor when they have the same code and the first one's
+    end strobe point lies on the other's orbit (within tol); aperiodic outcomes with the
+    same code are taken as one attractor. Returns labels (K,) 0, 1, ... in order of size.
+    """
+    k = len(code)
+    labels = np.full(k, -1)
+    reps: list[int] = []
+    for i in range(k):
+        for lab, r in enumerate(reps):
+            if code[i] != code[r]:
+                continue
+            if kind[i] != KIND_PERIODIC:
+                labels[i] = lab
+                break
+            orbit = strobe[r, -n[r]:]
+            if np.any(np.all(np.abs(orbit - strobe[i, -1]) <= tol, axis=1)):
+                labels[i] = lab
+                break
+        if labels[i] < 0:
+            labels[i] = len(reps)
+            reps.append(i)
+    sizes = np.bincount(labels)
+    rank = np.argsort(-sizes, kind="stable")
+    relabel = np.empty_like(rank)
+    relabel[rank] = np.arange(rank.size)
+    return relabel[labels]
+
+
+class _Writer:
+    """The map's HDF5 file, written tile by tile into a temporary file in the target folder.
+
+    ``finish(complete)`` renames it into place; ``abandon()`` deletes it."""
+
+    def __init__(self, path, x: Axis, y: Axis, attrs: dict, ics: np.ndarray, tiles: int):
+        import h5py
+
+        self.path = Path(path)
+        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
+                                        suffix=".part")
+        os.close(fd)
+        self.f = h5py.File(self.tmp, "w")
+        f = self.f
+        write_attributes(f, attrs)
+        dims = (y.name, x.name)
+        for axis in (x, y):
+            ds = f.create_dataset(axis.name, data=axis.values)
+            ds.make_scale(axis.name)
+            ds.attrs["long_name"] = axis.name
+        shape = (y.num, x.num)
+        chunks = (min(y.num, 64), min(x.num, 512))
+
+        def make(name, dtype, fill, dims=dims, shape=shape, chunks=chunks, **extra):
+            ds = f.create_dataset(name, shape=shape, dtype=dtype, fillvalue=fill, chunks=chunks)
+            ds.attrs["_FillValue"] = np.array(fill, dtype=dtype)
+            for axis, dim in enumerate(dims):
+                ds.dims[axis].attach_scale(f[dim])
+            for key, value in extra.items():
+                ds.attrs[key] = value
+            return ds
+
+        kinds = " ".join(k.replace(" ", "_") for k in KIND_NAMES)
+        make("kind", np.int8, -1, flag_values=np.arange(4, dtype=np.int8), flag_meanings=kinds)
+        make("code", np.int16, NO_CODE,
+             long_name="n-p-q-r-s code, an index into code_table")
+        for name in ("n", *SECTIONS):
+            make(name, np.int16, -1)
+        make("tle", np.float64, np.nan, units="1 / dimensionless time",
+             long_name="top Lyapunov exponent")
+        make("status", np.int8, 0, flag_masks=np.array([1, 2, 4], dtype=np.int8),
+             flag_meanings=" ".join(STATUS_MEANINGS))
+        make("n_attractors", np.int8, 0, long_name="distinct attractors over the initial conditions")
+        k = ics.shape[0]
+        if k > 1:
+            ic = f.create_dataset("ic", data=np.arange(k, dtype=np.int32))
+            ic.make_scale("ic")
+            for j, name in enumerate(("ic_x0", "ic_v0")):
+                ds = f.create_dataset(name, data=ics[:, j])
+                ds.dims[0].attach_scale(ic)
+            make("ic_code", np.int16, NO_CODE, dims=(y.name, x.name, "ic"), shape=shape + (k,),
+                 chunks=chunks + (k,), long_name="code index reached from each initial condition")
+        tile = f.create_dataset("tile", data=np.arange(tiles, dtype=np.int32))
+        tile.make_scale("tile")
+        done = f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8))
+        done.dims[0].attach_scale(tile)
+        self.table_written = -1
+
+    def write_tile(self, index: int, rows: slice, data: dict, code_table: list) -> None:
+        f = self.f
+        for name, values in data.items():
+            f[name][rows] = values
+        if len(code_table) != self.table_written:
+            if "code_table" in f:
+                del f["code_table"]
+            f.create_dataset("code_table", data=np.array(code_table, dtype=object),
+                             dtype=_string_dtype())
+            for name in ("code", "ic_code"):
+                if name in f:
+                    f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
+                    f[name].attrs["flag_meanings"] = " ".join(code_table)
+            self.table_written = len(code_table)
+        f["tile_done"][index] = 1
+        f.flush()
+
+    def finish(self, complete: bool, elapsed: float) -> None:
+        self.f.attrs["complete"] = np.int8(complete)
+        self.f.attrs["elapsed_s"] = float(elapsed)
+        if "code_table" not in self.f:
+            self.f.create_dataset("code_table", data=np.array([], dtype=object),
+                                  dtype=_string_dtype())
+        self.f.close()
+        os.replace(self.tmp, self.path)
+
+    def abandon(self) -> None:
+        with contextlib.suppress(Exception):
+            self.f.close()
+        with contextlib.suppress(OSError):
+            os.unlink(self.tmp)
+
+
+def _string_dtype():
+    import h5py
+
+    return h5py.string_dtype("utf-8")
+
+
+def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
+                  numerics: Numerics | None = None, ics: InitialConditions | None = None,
+                  out=None, arch: str = "cpu", progress: Progress | None = None,
+                  **model_options) -> MapResult:
+    """Classify every point of the (x, y) parameter plane.
+
+    Args:
+        x, y: the axes, two different ones of ω, F, ε.
+        fixed: the value of the third parameter (default ω = 1, F = 0.1, ε = 0.25).
+        numerics: numerical settings (``numerics.lyapunov`` switches the TLE).
+        ics: initial conditions per point (default: just numerics.x0, v0).
+        out: HDF5 path; each finished tile is written and flushed as it completes.
+        progress: called with (points done, points in all) after every tile.
+        **model_options: other ModelParams fields.
+
+    On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
+    interrupt is raised again after the file is closed.
+    """
+    numerics = numerics or Numerics()
+    ics = ics or InitialConditions()
+    fixed_vals = fixed_values((x, y), fixed or {})
+    base = ModelParams(**{**fixed_vals, x.name: x.start, y.name: y.start}, **model_options)
+    for axis in (x, y):  # validate the corners of the plane before any work
+        for v in (axis.start, axis.stop):
+            base.replace(**{axis.name: v})
+    if out is not None:
+        check_writable(out)
+    states = ics.states(numerics)
+    k = states.shape[0]
+    omega_min = min(x.start, x.stop) if x.name == "omega" else (
+        min(y.start, y.stop) if y.name == "omega" else fixed_vals["omega"])
+    per_tile = tile_size(numerics, omega_min, 0, arch)
+    rows = max(1, per_tile // (x.num * k))
+    tiles = int(np.ceil(y.num / rows))
+
+    shape = (y.num, x.num)
+    result = MapResult(
+        x=x, y=y, params=base, numerics=numerics, ics=ics, code_table=[],
+        code=np.full(shape, NO_CODE, np.int16), n=np.full(shape, -1, np.int16),
+        pqrs=np.full(shape + (4,), -1, np.int16), kind=np.full(shape, -1, np.int8),
+        tle=np.full(shape, np.nan), status=np.zeros(shape, np.int8),
+        n_attractors=np.zeros(shape, np.int8), ic_code=np.full(shape + (k,), NO_CODE, np.int16),
+        tile_rows=rows, tile_done=np.zeros(tiles, np.int8), complete=False,
+    )
+    writer = None
+    if out is not None:
+        attrs = parameter_attributes(base, numerics, 0)
+        del attrs["steps_per_period"]
+        attrs.update(kind="map", x_axis=x.name, y_axis=y.name, x_spec=x.spec(), y_spec=y.spec(),
+                     ics=k, ics_box=np.array(ics.box, float), ics_random=np.int8(ics.random),
+                     ics_seed=ics.seed, tile_rows=rows, complete=np.int8(0), elapsed_s=0.0,
+                     numerics_steps_per_period=str(numerics.steps_per_period or "auto"))
+        attrs[x.name] = np.nan
+        attrs[y.name] = np.nan
+        writer = _Writer(out, x, y, attrs, states, tiles)
+        from .runtime import ensure_taichi
+
+        writer.f.attrs["arch"] = ensure_taichi(arch)
+    codes_index: dict[str, int] = {}
+    started = time.monotonic()
+    try:
+        for t in range(tiles):
+            row_slice = slice(t * rows, min((t + 1) * rows, y.num))
+            data = _run_tile(result, row_slice, fixed_vals, states, base, numerics, codes_index,
+                             arch)
+            if writer is not None:
+                writer.write_tile(t, row_slice, data, result.code_table)
+            result.tile_done[t] = 1
+            if progress:
+                progress(min((t + 1) * rows, y.num) * x.num, y.num * x.num)
+        result.complete = True
+    except KeyboardInterrupt:
+        result.elapsed = time.monotonic() - started
+        if writer is not None:
+            writer.finish(False, result.elapsed)
+        raise
+    except BaseException:
+        if writer is not None:
+            writer.abandon()
+        raise
+    result.elapsed = time.monotonic() - started
+    if writer is not None:
+        writer.finish(True, result.elapsed)
+    from .runtime import ensure_taichi
+
+    result.arch = ensure_taichi(arch)
+    return result
+
+
+def _run_tile(result: MapResult, rows: slice, fixed: dict, states: np.ndarray,
+              base: ModelParams, numerics: Numerics, codes_index: dict, arch: str) -> dict:
+    """Integrate the rows of one tile for every initial condition; fill ``result``."""
+    x, y = result.x, result.y
+    yv = y.values[rows]
+    grid = {x.name: np.broadcast_to(x.values[None, :], (yv.size, x.num)),
+            y.name: np.broadcast_to(yv[:, None], (yv.size, x.num))}
+    for name, value in fixed.items():
+        grid[name] = np.full((yv.size, x.num), value)
+    k = states.shape[0]
+    cols = [np.repeat(grid[name].ravel(), k) for name in ("omega", "F", "eps")]
+    x0 = np.tile(states[:, 0], yv.size * x.num)
+    v0 = np.tile(states[:, 1], yv.size * x.num)
+    points = point_array(*cols, x0, v0)
+    batch = run_batch(points, base, numerics, max_hits=0, arch=arch)
+    cls, raw = batch.cls, batch.raw
+    index = np.empty(points.shape[0], dtype=np.int16)
+    for i, c in enumerate(cls.code):
+        if c not in codes_index:
+            codes_index[c] = len(result.code_table)
+            result.code_table.append(c)
+        index[i] = codes_index[c]
+    n_pts = yv.size * x.num
+    pick = np.arange(n_pts) * k  # the representative outcome of each point
+    n_attr = np.ones(n_pts, dtype=np.int8)
+    if k > 1:
+        for i in range(n_pts):
+            sl = slice(i * k, (i + 1) * k)
+            labels = distinct_attractors(cls.kind[sl], cls.code[sl], raw.strobe[sl],
+                                         np.maximum(cls.n[sl], 1), 10 * numerics.period_tol)
+            n_attr[i] = labels.max() + 1
+            pick[i] = i * k + int(np.argmax(labels == 0))
+    shape = (yv.size, x.num)
+    data = {
+        "code": index[pick].reshape(shape), "n": cls.n[pick].reshape(shape).astype(np.int16),
+        "kind": cls.kind[pick].reshape(shape), "tle": cls.tle[pick].reshape(shape),
+        "status": raw.status[pick].reshape(shape).astype(np.int8),
+        "n_attractors": n_attr.reshape(shape),
+    }
+    for i, s in enumerate(SECTIONS):
+        data[s] = cls.pqrs[pick, i].reshape(shape).astype(np.int16)
+    if k > 1:
+        data["ic_code"] = index.reshape(shape + (k,))
+    for name, values in data.items():
+        if name in SECTIONS:
+            result.pqrs[rows, :, SECTIONS.index(name)] = values
+        else:
+            getattr(result, name)[rows] = values
+    result.ic_code[rows] = index.reshape(shape + (k,))
+    return data

@@ -1,0 +1,26 @@
+"""Open any taichi_gear file by its ``kind`` attribute."""
+
+from __future__ import annotations
+
+
+def load(path):
+    """TrajectoryResult, SweepResult or MapResult, whichever ``path`` holds."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        kind = f.attrs.get("kind")
+    if isinstance(kind, bytes):
+        kind = kind.decode()
+    if kind == "trajectory":
+        from .single_point import TrajectoryResult
+
+        return TrajectoryResult.load(path)
+    if kind == "sweep":
+        from .sweep import SweepResult
+
+        return SweepResult.load(path)
+    if kind == "map":
+        from .behaviour_map import MapResult
+
+        return MapResult.load(path)
+    raise ValueError(f"not a taichi_gear file (kind={kind!r})")

@@ -1,0 +1,165 @@
+"""Orchestration of many points: classified batches, tile sizes, and attractor following.
+
+Everything here calls :func:`taichi_gear.integrate.run_points` and
+:func:`taichi_gear.classify.classify`; nothing here knows the model.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .classify import KIND_PERIODIC, Classification, classify
+from .integrate import RawRun, merge_runs, run_points
+from .params import ModelParams, Numerics
+
+Progress = Callable[[int, int], None]
+
+#: Host memory one tile may use for the kernel's per-point buffers.
+TILE_MEMORY_BYTES = 256 * 2**20
+#: RK4 steps one CPU tile should hold: a few seconds of work, so that progress is smooth
+#: and Ctrl-C is answered quickly. A GPU tile is as large as memory allows.
+CPU_TILE_STEPS = 2e8
+
+
+@dataclass
+class Batch:
+    """Raw records and their classification for a batch of points, in point order."""
+
+    raw: RawRun
+    cls: Classification
+
+
+def run_batch(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
+              max_hits: int | None = None, arch: str = "cpu") -> Batch:
+    """Integrate and classify the points (rows ω, F, ε, x0, v0)."""
+    raw = run_points(points, params, numerics, max_hits=max_hits, arch=arch)
+    cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, points[:, 0],
+                   raw.status, numerics)
+    return Batch(raw, cls)
+
+
+def merge_batches(parts: list[tuple[np.ndarray, Batch]], n: int) -> Batch:
+    raw = merge_runs([(idx, b.raw) for idx, b in parts], n)
+    cls_fields = {}
+    for name in Classification.__dataclass_fields__:
+        first = getattr(parts[0][1].cls, name)
+        full = np.empty((n,) + first.shape[1:], dtype=first.dtype)
+        for idx, b in parts:
+            full[idx] = getattr(b.cls, name)
+        cls_fields[name] = full
+    return Batch(raw, Classification(**cls_fields))
+
+
+def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
+    """Host memory of the kernel's buffers for one point (see integrate._launch)."""
+    return (numerics.record * 2 * 8 + numerics.n_max * 8 * 4 + numerics.n_max * 4 * 8
+            + 4 * max(max_hits, 1) * 24 + 512)
+
+
+def tile_size(numerics: Numerics, omega_min: float, max_hits: int, arch: str) -> int:
+    """Points per tile: bounded by TILE_MEMORY_BYTES, and on the CPU by CPU_TILE_STEPS."""
+    by_memory = max(1, TILE_MEMORY_BYTES // bytes_per_point(numerics, max_hits))
+    if arch not in ("cpu", "x64", "arm64"):
+        return by_memory
+    steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)
+    cores = os.cpu_count() or 1
+    by_work = max(4 * cores, int(CPU_TILE_STEPS // steps))
+    return min(by_memory, by_work)
+
+
+def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
+                 chunks: int | None = None, max_hits: int | None = None, arch: str = "cpu",
+                 progress: Progress | None = None) -> tuple[Batch, int]:
+    """Follow the attractor along points given in sweep order; returns (batch, passes).
+
+    Sequential continuation (each point starts from the state its predecessor ended in)
+    is done data-parallel: the sweep is cut into C contiguous chunks that are followed
+    side by side, one kernel launch per position in the chunks. A chunk's first point
+    starts from (x0, v0) in the first pass; in each further pass it starts from the final
+    state of the previous chunk's last point, and a chunk is run again only when that
+    point's attractor changed: a different code, or for a periodic orbit an end state that
+    is not one of the strobe points of the orbit that seeded the chunk before. Then every
+    point has started from its predecessor's final state, as in a sequential sweep, up to
+    where on its predecessor's attractor that state lies: a chunk may start from another
+    strobe point of the same periodic orbit, or another state of the same aperiodic
+    attractor. Two passes usually suffice; C passes always do.
+    """
+    n = points.shape[0]
+    if chunks is None:
+        chunks = 4 * (os.cpu_count() or 1)
+    chunks = max(1, min(chunks, n))
+    length = math.ceil(n / chunks)
+    bounds = [(c * length, min((c + 1) * length, n)) for c in range(chunks)]
+    bounds = [b for b in bounds if b[0] < b[1]]
+    starts = points[[b[0] for b in bounds], 3:5].copy()
+    seeded_by: list[str | None] = [None] * len(bounds)  # code of the point a start came from
+    seed_orbit: list[np.ndarray | None] = [None] * len(bounds)  # and its strobe orbit
+    todo = list(range(len(bounds)))
+    parts: dict[int, Batch] = {}
+    passes = 0
+    # expect two passes: every chunk but the first is normally run twice
+    total_work = n + (n - (bounds[0][1] - bounds[0][0]))
+    done = 0
+    while todo:
+        passes += 1
+        current = {c: starts[c].copy() for c in todo}
+        for k in range(length):
+            active = [c for c in todo if bounds[c][0] + k < bounds[c][1]]
+            if not active:
+                break
+            idx = np.array([bounds[c][0] + k for c in active])
+            pts = points[idx].copy()
+            pts[:, 3:5] = np.array([current[c] for c in active])
+            batch = run_batch(pts, params, numerics, max_hits=max_hits, arch=arch)
+            for j, c in enumerate(active):
+                parts[int(idx[j])] = _take(batch, j)
+                current[c] = batch.raw.final_state[j].copy()
+            done += len(active)
+            if progress:
+                progress(min(done, total_work), total_work)
+        # the next start of chunk c is the end of chunk c-1
+        new_todo = []
+        for c in range(1, len(bounds)):
+            last = parts[bounds[c - 1][1] - 1]
+            end_prev, code = last.raw.final_state[0], str(last.cls.code[0])
+            if not np.all(np.isfinite(end_prev)):
+                continue
+            if code == seeded_by[c] and (last.cls.kind[0] != KIND_PERIODIC
+                                          or _on_orbit(end_prev, seed_orbit[c], numerics)):
+                continue  # the same periodic orbit, or the same aperiodic attractor
+            starts[c], seeded_by[c] = end_prev, code
+            seed_orbit[c] = last.raw.strobe[0, -max(int(last.cls.n[0]), 1):]
+            new_todo.append(c)
+        if passes >= len(bounds):
+            break
+        if new_todo and passes > 1:
+            total_work += sum(bounds[c][1] - bounds[c][0] for c in new_todo)
+        todo = new_todo
+    if progress and done < total_work:  # fewer repairs than expected
+        progress(done, done)
+    merged = merge_batches([(np.array([i]), parts[i]) for i in range(n)], n)
+    return merged, passes
+
+
+def _on_orbit(state: np.ndarray, orbit: np.ndarray | None, numerics: Numerics) -> bool:
+    """Whether ``state`` is one of the strobe points of a periodic orbit (within tolerance)."""
+    if orbit is None:
+        return False
+    return bool(np.any(np.all(np.abs(orbit - state) <= 10 * numerics.period_tol, axis=1)))
+
+
+def _take(batch: Batch, j: int) -> Batch:
+    """Point j of a batch as a batch of one point."""
+    sel = slice(j, j + 1)
+    raw_fields = {}
+    for name in RawRun.__dataclass_fields__:
+        value = getattr(batch.raw, name)
+        raw_fields[name] = None if value is None else value[sel]
+    cls_fields = {name: getattr(batch.cls, name)[sel]
+                  for name in Classification.__dataclass_fields__}
+    return Batch(RawRun(**raw_fields), Classification(**cls_fields))

@@ -1,0 +1,237 @@
+"""1-D sweeps: bifurcation diagrams in the five Poincaré sections with the TLE.
+
+:func:`sweep` runs every parameter value as its own Taichi thread, following the attractor
+along the sweep (``follow=True``, see :func:`taichi_gear.runner.run_followed`) or starting
+every point from the same initial state. The :class:`SweepResult` knows its coordinate and
+parameters, saves to HDF5 with the swept parameter as a dimension scale, and plots the
+four-panel diagram of the paper's bifurcation figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .axes import Axis, fixed_values
+from .classify import KIND_NAMES, STATUS_MEANINGS
+from .integrate import SECTIONS, point_array
+from .io import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .params import ModelParams, Numerics, ParameterError
+from .runner import Batch, Progress, merge_batches, run_batch, run_followed, tile_size
+
+#: Crossings kept per section line and point in a sweep (both directions).
+SWEEP_MAX_HITS = 256
+DIRECTIONS = ("up", "down")
+
+
+@dataclass
+class SweepResult:
+    """A 1-D sweep, indexed by the values of ``param`` in ascending-index order.
+
+    Attributes:
+        param: the swept parameter (omega, F or eps); values: its N values.
+        params: the other model parameters (its ω, F or ε along the sweep is replaced by
+            the values); numerics: the numerics; direction, follow, passes: how it ran.
+        n, pqrs, kind, code, tle, status: per-point classification (see classify).
+        strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
+        sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
+            with NaN / 0, and ``count`` (N,) crossings recorded (both directions).
+        steps_per_period: (N,) S of each point.
+    """
+
+    param: str
+    values: np.ndarray
+    params: ModelParams
+    numerics: Numerics
+    direction: str
+    follow: bool
+    passes: int
+    n: np.ndarray
+    pqrs: np.ndarray
+    kind: np.ndarray
+    code: np.ndarray
+    tle: np.ndarray
+    status: np.ndarray
+    strobe: np.ndarray
+    final_state: np.ndarray
+    sections: dict
+    steps_per_period: np.ndarray
+    arch: str = field(default="cpu")
+
+    def summary(self) -> str:
+        codes, counts = np.unique(self.code.astype(str), return_counts=True)
+        order = np.argsort(-counts)[:4]
+        common = ", ".join(f"{codes[i]} ×{counts[i]}" for i in order)
+        return f"{self.param} sweep of {self.values.size} points ({common})"
+
+    def point(self, i: int) -> dict:
+        return {"code": str(self.code[i]), "tle": float(self.tle[i]), "strobe": self.strobe[i]}
+
+    # ------------------------------------------------------------------ I/O
+
+    def save(self, path) -> None:
+        """HDF5: coordinate ``<param>`` (dimension scale) and per-point datasets."""
+        with atomic_h5(path) as f:
+            attrs = parameter_attributes(self.params, self.numerics, 0)
+            del attrs["steps_per_period"]
+            attrs[self.param] = np.nan  # swept: see the coordinate
+            attrs.update(kind="sweep", param=self.param, direction=self.direction,
+                         follow=np.int8(self.follow), passes=self.passes, arch=self.arch,
+                         numerics_steps_per_period=str(self.numerics.steps_per_period or "auto"),
+                         kind_meanings=" ".join(k.replace(" ", "_") for k in KIND_NAMES),
+                         status_meanings=" ".join(STATUS_MEANINGS))
+            write_attributes(f, attrs)
+            coord = f.create_dataset(self.param, data=self.values)
+            coord.make_scale(self.param)
+            m = self.strobe.shape[1]
+            period = f.create_dataset("period_index", data=np.arange(1, m + 1, dtype=np.int32))
+            period.make_scale("period_index")
+            hits = self.sections["p"]["v"].shape[1]
+            slot = f.create_dataset("hit", data=np.arange(hits, dtype=np.int32))
+            slot.make_scale("hit")
+
+            def put(name, data, dims=(self.param,), **attrs):
+                ds = f.create_dataset(name, data=data)
+                for axis, dim in enumerate(dims):
+                    ds.dims[axis].attach_scale(f[dim])
+                for k, v in attrs.items():
+                    ds.attrs[k] = v
+                return ds
+
+            for i, name in enumerate(("n", *SECTIONS)):
+                col = self.n if i == 0 else self.pqrs[:, i - 1]
+                put(name, col.astype(np.int16))
+            put("code", self.code.astype(str).astype(object),
+                long_name="n-p-q-r-s code or chaos / quasi-periodic/unresolved / diverged")
+            put("kind", self.kind.astype(np.int8), flag_values=np.arange(4, dtype=np.int8),
+                flag_meanings=" ".join(k.replace(" ", "_") for k in KIND_NAMES))
+            put("tle", self.tle, units="1 / dimensionless time")
+            put("status", self.status.astype(np.int8), flag_masks=np.array([1, 2, 4], np.int8),
+                flag_meanings=" ".join(STATUS_MEANINGS))
+            put("steps_per_period", self.steps_per_period.astype(np.int32))
+            put("x_end", self.final_state[:, 0])
+            put("v_end", self.final_state[:, 1])
+            put("poincare/x", self.strobe[:, :, 0], dims=(self.param, "period_index"))
+            put("poincare/v", self.strobe[:, :, 1], dims=(self.param, "period_index"))
+            for name in SECTIONS:
+                s = self.sections[name]
+                put(f"sections/{name}/v", s["v"], dims=(self.param, "hit"))
+                put(f"sections/{name}/phase", s["phase"], dims=(self.param, "hit"))
+                put(f"sections/{name}/direction", s["direction"], dims=(self.param, "hit"))
+                put(f"sections/{name}/count", s["count"].astype(np.int32))
+
+    @classmethod
+    def load(cls, path) -> SweepResult:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            a = dict(f.attrs)
+            if a.get("kind") != "sweep":
+                raise ValueError(f"{path} is not a sweep file (kind={a.get('kind')!r})")
+            param = str(a["param"])
+            values = f[param][()]
+            a[param] = float(values[0])
+            spp = str(a["numerics_steps_per_period"])
+            a["steps_per_period"] = None if spp == "auto" else int(spp)
+            params, numerics = model_and_numerics(a)
+            sections = {}
+            for name in SECTIONS:
+                g = f[f"sections/{name}"]
+                sections[name] = {k: g[k][()] for k in ("v", "phase", "direction", "count")}
+            return cls(
+                param=param, values=values, params=params, numerics=numerics,
+                direction=str(a["direction"]), follow=bool(a["follow"]), passes=int(a["passes"]),
+                n=f["n"][()].astype(np.int32),
+                pqrs=np.stack([f[s][()] for s in SECTIONS], axis=1).astype(np.int32),
+                kind=f["kind"][()], code=np.array([c.decode() if isinstance(c, bytes) else c
+                                                    for c in f["code"][()]], dtype=object),
+                tle=f["tle"][()], status=f["status"][()].astype(np.int32),
+                strobe=np.stack([f["poincare/x"][()], f["poincare/v"][()]], axis=2),
+                final_state=np.stack([f["x_end"][()], f["v_end"][()]], axis=1),
+                sections=sections, steps_per_period=f["steps_per_period"][()],
+                arch=str(a["arch"]),
+            )
+
+    def plot(self, path=None):
+        """Four panels: Σ_n strobe x; Σ_p & Σ_q; Σ_r & Σ_s crossing velocities; the TLE."""
+        from .plotting import plot_sweep
+
+        return plot_sweep(self, path)
+
+
+def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follow: bool = True,
+          numerics: Numerics | None = None, chunks: int | None = None,
+          max_hits: int = SWEEP_MAX_HITS, arch: str = "cpu", progress: Progress | None = None,
+          **model_options) -> SweepResult:
+    """Sweep one parameter; every point is its own Taichi thread.
+
+    Args:
+        axis: the swept parameter and its values, e.g. Axis("F", 0.2, 0.02, 400).
+        fixed: values of the two other parameters of ω, F, ε (defaults ω = 1, F = 0.1,
+            ε = 0.25).
+        direction: ``up`` follows the attractor towards increasing values, ``down``
+            towards decreasing ones (the paper sweeps F downwards).
+        follow: start each point from its predecessor's final state (sequential
+            continuation, computed data-parallel); else every point from (x0, v0).
+        numerics: numerical settings; chunks: parallel chunks when following.
+        max_hits: crossings kept per section line and point.
+        **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...).
+    """
+    if direction not in DIRECTIONS:
+        raise ParameterError(f"direction must be up or down, got {direction!r}")
+    numerics = numerics or Numerics()
+    fixed_vals = fixed_values((axis,), fixed or {})
+    values = axis.values
+    params = ModelParams(**{**fixed_vals, axis.name: float(values[0])}, **model_options)
+    for v in values:  # validate every point before any work
+        params.replace(**{axis.name: float(v)})
+    columns = {**{k: v for k, v in fixed_vals.items()}, axis.name: values}
+    points = point_array(columns["omega"], columns["F"], columns["eps"], numerics.x0, numerics.v0)
+    order = np.argsort(values, kind="stable")
+    if direction == "down":
+        order = order[::-1]
+    if follow:
+        batch, passes = run_followed(points[order], params, numerics, chunks=chunks,
+                                     max_hits=max_hits, arch=arch, progress=progress)
+        batch = merge_batches([(order, batch)], len(values))
+    else:
+        batch, passes = _run_tiled(points, params, numerics, max_hits, arch, progress), 1
+    return _result(axis, values, params, numerics, direction, follow, passes, batch, arch)
+
+
+def _run_tiled(points, params, numerics, max_hits, arch, progress) -> Batch:
+    n = points.shape[0]
+    size = tile_size(numerics, float(points[:, 0].min()), max_hits, arch)
+    parts = []
+    for start in range(0, n, size):
+        idx = np.arange(start, min(start + size, n))
+        parts.append((idx, run_batch(points[idx], params, numerics, max_hits=max_hits,
+                                     arch=arch)))
+        if progress:
+            progress(int(idx[-1]) + 1, n)
+    return merge_batches(parts, n)
+
+
+def _result(axis, values, params, numerics, direction, follow, passes, batch: Batch,
+            arch) -> SweepResult:
+    from .runtime import ensure_taichi
+
+    raw, cls = batch.raw, batch.cls
+    sections = {}
+    for i, name in enumerate(SECTIONS):
+        stored = np.minimum(raw.n_hits[:, i], raw.hit_v.shape[2])
+        mask = np.arange(raw.hit_v.shape[2])[None, :] < stored[:, None]
+        sections[name] = {
+            "v": np.where(mask, raw.hit_v[:, i], np.nan),
+            "phase": np.where(mask, raw.hit_phase[:, i], np.nan),
+            "direction": np.where(mask, raw.hit_direction[:, i], 0).astype(np.int8),
+            "count": raw.n_hits[:, i].copy(),
+        }
+    return SweepResult(
+        param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
+        follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
+        tle=cls.tle, status=raw.status, strobe=raw.strobe, final_state=raw.final_state,
+        sections=sections, steps_per_period=raw.steps_per_period, arch=ensure_taichi(arch),
+    )
+
