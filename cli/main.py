@@ -289,6 +289,9 @@ def behaviour_map(
     ics_random: bool = typer.Option(False, "--ics-random/--ics-grid",
                                     help="Seeded uniform sample instead of a grid."),
     seed: int = typer.Option(0, "--seed", parser=whole, help="Seed of --ics-random."),
+    tile_points: int | None = typer.Option(None, "--tile-points", parser=whole,
+                                           help="Threads per tile [default: from memory and "
+                                           "backend]."),
     preset: Preset = PRESET,
     model: Model = MODEL,
     transient: int = TRANSIENT,
@@ -327,6 +330,8 @@ def behaviour_map(
         if len(box) != 4:
             fail(f"ics box must read xmin:xmax:vmin:vmax, got {ics_box!r}")
         initial = InitialConditions(ics, box, ics_random, seed)
+        if tile_points is not None and tile_points < 1:
+            fail(f"tile_points must be >= 1, got {tile_points!r}")
         for ax in (x_axis, y_axis):
             for v in (ax.start, ax.stop):
                 ModelParams(**{**fixed, x_axis.name: x_axis.start, y_axis.name: y_axis.start,
@@ -341,7 +346,7 @@ def behaviour_map(
     _start_taichi(arch)
     try:
         result = run_map(x_axis, y_axis, fixed=fixed, numerics=numerics, ics=initial, out=out,
-                         arch=arch.value, progress=ProgressBar("map"), zeta=zeta, Ds=Ds, Dd=Dd,
+                         tile_points=tile_points, arch=arch.value, progress=ProgressBar("map"), zeta=zeta, Ds=Ds, Dd=Dd,
                          model=model.value, preset=preset.value)
     except KeyboardInterrupt:
         typer.echo(f"\ninterrupted: the finished tiles are in {out} (marked incomplete)",

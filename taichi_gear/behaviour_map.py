@@ -231,7 +231,10 @@ class _Writer:
 
         def make(name, dtype, fill, dims=dims, shape=shape, chunks=chunks, **extra):
             ds = f.create_dataset(name, shape=shape, dtype=dtype, fillvalue=fill, chunks=chunks)
-            ds.attrs["_FillValue"] = np.array(fill, dtype=dtype)
+            if np.issubdtype(dtype, np.floating):
+                ds.attrs["_FillValue"] = np.array(fill, dtype=dtype)
+            else:  # no _FillValue, so that xarray keeps the integers as integers
+                ds.attrs["comment"] = f"{fill} where the tile was not computed (see tile_done)"
             for axis, dim in enumerate(dims):
                 ds.dims[axis].attach_scale(f[dim])
             for key, value in extra.items():
@@ -269,10 +272,7 @@ class _Writer:
         for name, values in data.items():
             f[name][rows] = values
         if len(code_table) != self.table_written:
-            if "code_table" in f:
-                del f["code_table"]
-            f.create_dataset("code_table", data=np.array(code_table, dtype=object),
-                             dtype=_string_dtype())
+            self._write_code_table(code_table)
             for name in ("code", "ic_code"):
                 if name in f:
                     f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
@@ -281,12 +281,23 @@ class _Writer:
         f["tile_done"][index] = 1
         f.flush()
 
+    def _write_code_table(self, code_table: list) -> None:
+        """code_table (code_index): the code strings; rewritten whenever a code is new."""
+        f = self.f
+        for name in ("code_table", "code_index"):
+            if name in f:
+                del f[name]
+        index = f.create_dataset("code_index", data=np.arange(len(code_table), dtype=np.int16))
+        index.make_scale("code_index")
+        table = f.create_dataset("code_table", data=np.array(code_table, dtype=object),
+                                 dtype=_string_dtype())
+        table.dims[0].attach_scale(index)
+
     def finish(self, complete: bool, elapsed: float) -> None:
         self.f.attrs["complete"] = np.int8(complete)
         self.f.attrs["elapsed_s"] = float(elapsed)
         if "code_table" not in self.f:
-            self.f.create_dataset("code_table", data=np.array([], dtype=object),
-                                  dtype=_string_dtype())
+            self._write_code_table([])
         self.f.close()
         os.replace(self.tmp, self.path)
 
@@ -305,8 +316,8 @@ def _string_dtype():
 
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
-                  out=None, arch: str = "cpu", progress: Progress | None = None,
-                  **model_options) -> MapResult:
+                  out=None, tile_points: int | None = None, arch: str = "cpu",
+                  progress: Progress | None = None, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -315,6 +326,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         numerics: numerical settings (``numerics.lyapunov`` switches the TLE).
         ics: initial conditions per point (default: just numerics.x0, v0).
         out: HDF5 path; each finished tile is written and flushed as it completes.
+        tile_points: (point, initial condition) threads per tile; default from memory and
+            the backend (:func:`taichi_gear.runner.tile_size`). Tiles hold whole rows.
         progress: called with (points done, points in all) after every tile.
         **model_options: other ModelParams fields.
 
@@ -334,7 +347,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     k = states.shape[0]
     omega_min = min(x.start, x.stop) if x.name == "omega" else (
         min(y.start, y.stop) if y.name == "omega" else fixed_vals["omega"])
-    per_tile = tile_size(numerics, omega_min, 0, arch)
+    per_tile = tile_points or tile_size(numerics, omega_min, 0, arch)
     rows = max(1, per_tile // (x.num * k))
     tiles = int(np.ceil(y.num / rows))
 

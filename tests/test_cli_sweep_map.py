@@ -1,0 +1,110 @@
+"""`taichi-gear sweep`, `map` and `plot`: outputs, errors, Ctrl-C."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import h5py
+import pytest
+
+from taichi_gear_cli.main import main
+
+SHORT = ["--transient", "100", "--record", "64"]
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_sweep_writes_file_and_plot(tmp_path, capsys):
+    out, fig = tmp_path / "s.h5", tmp_path / "s.png"
+    code, stdout, _ = run_cli(["sweep", "--param", "F", "--start", "0.2", "--stop", "0.05",
+                               "--num", "6", "--omega", "2.0", "--direction", "down",
+                               "--out", str(out), "--plot", str(fig)] + SHORT, capsys)
+    assert code == 0, stdout
+    assert stdout.strip().startswith("F sweep of 6 points") and str(out) in stdout
+    assert fig.stat().st_size > 10_000
+    with h5py.File(out, "r") as f:
+        assert f.attrs["kind"] == "sweep" and f.attrs["direction"] == "down"
+        assert f["F"].shape == (6,)
+
+
+def test_map_writes_file_and_plot_and_plot_command_redraws_it(tmp_path, capsys):
+    out, fig = tmp_path / "m.h5", tmp_path / "m.png"
+    code, stdout, _ = run_cli(["map", "--x", "omega:0.5:2:6", "--y", "eps:0.1:0.5:3",
+                               "--F", "0.1", "--ics", "2", "--out", str(out), "--plot",
+                               str(fig)] + SHORT, capsys)
+    assert code == 0 and "omega × eps map of 6×3 points" in stdout
+    assert fig.stat().st_size > 10_000
+    again = tmp_path / "again.png"
+    assert run_cli(["plot", str(out), "--out", str(again)], capsys)[0] == 0
+    assert again.stat().st_size > 10_000
+
+
+def test_plot_command_draws_a_trajectory_file(tmp_path, capsys):
+    out = tmp_path / "t.h5"
+    assert run_cli(["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25", "--out",
+                    str(out)] + SHORT, capsys)[0] == 0
+    code, stdout, _ = run_cli(["plot", str(out)], capsys)
+    assert code == 0 and (tmp_path / "t.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, words", [
+    (["map", "--x", "omega:2:0.2:0", "--y", "F:0.02:0.2:4"], "omega axis needs at least 1"),
+    (["map", "--x", "speed:0:1:4", "--y", "F:0.02:0.2:4"], "got 'speed'"),
+    (["map", "--x", "F:0.02:0.2:4", "--y", "F:0.02:0.2:4"], "same parameter appears on two axes"),
+    (["map", "--x", "omega:0.2:2:4", "--y", "F:0.02:0.2:4", "--F", "0.1"],
+     "F is an axis; it cannot also be fixed to 0.1"),
+    (["map", "--x", "omega:0.2:2:4", "--y", "F:0.02:0.2:4", "--steps-per-period", "2"],
+     "steps_per_period must be >= 8, got 2"),
+    (["map", "--x", "omega:0.2:2:4", "--y", "F:0.02:0.2:4", "--ics", "0"],
+     "ics must be a whole number >= 1, got 0"),
+    (["map", "--x", "omega:0.2:2:4", "--y", "eps:0:1:4", "--Ds", "0.1"], "Ds must be >= Dd"),
+    (["sweep", "--param", "omega", "--start", "0", "--stop", "2", "--num", "4"],
+     "omega axis must stay > 0"),
+    (["sweep", "--param", "F", "--start", "0", "--stop", "2", "--num", "4", "--F", "0.1"],
+     "F is an axis"),
+    (["sweep", "--param", "eps", "--start", "0", "--stop", "1", "--num", "-3"],
+     "eps axis needs at least 1 point, got -3"),
+    (["sweep", "--param", "eps", "--start", "0", "--stop", "1", "--num", "4", "--record", "8"],
+     "record must be >= 2*n_max"),
+    (["plot", "missing.h5"], "cannot read 'missing.h5'"),
+])
+def test_bad_sweep_or_map_input_gives_one_line_error_and_no_file(tmp_path, capsys, monkeypatch,
+                                                                 args, words):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(args, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], err
+    assert out == "" and "Traceback" not in err
+    assert list(tmp_path.rglob("*.h5")) == [] and list(tmp_path.rglob("*.part")) == []
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
+    out = tmp_path / "big.h5"
+    cmd = [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
+           "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while True:  # until the progress line printed after 10% of the tiles
+        first = proc.stderr.readline()
+        assert first, "the map ended before printing progress"
+        if first.startswith("map ["):
+            break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    err = first + err
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    with h5py.File(out, "r") as f:
+        assert f.attrs["complete"] == 0
+        done = f["tile_done"][()]
+        assert 0 < done.sum() < done.size
+        rows = f.attrs["tile_rows"]
+        finished = f["code"][: rows * int(done.sum())]
+        assert (finished >= 0).all()
+    assert not any(tmp_path.glob("*.part")) and os.path.exists(out)
