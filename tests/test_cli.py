@@ -6,9 +6,9 @@ import sys
 import h5py
 import numpy as np
 import pytest
-from taichi_gear_cli.main import main
 
 from taichi_gear import TrajectoryResult
+from taichi_gear_cli.main import main
 
 BASE = ["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"]
 

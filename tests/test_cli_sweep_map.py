@@ -48,7 +48,7 @@ def test_plot_command_draws_a_trajectory_file(tmp_path, capsys):
     out = tmp_path / "t.h5"
     assert run_cli(["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25", "--out",
                     str(out)] + SHORT, capsys)[0] == 0
-    code, stdout, _ = run_cli(["plot", str(out)], capsys)
+    code, _, _ = run_cli(["plot", str(out)], capsys)
     assert code == 0 and (tmp_path / "t.png").stat().st_size > 10_000
 
 
