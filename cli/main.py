@@ -114,6 +114,13 @@ OUT = typer.Option(None, "--out", help="Write the results to this HDF5 file.")
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 
 
+def checked_steps(params, numerics, omega_min: float) -> None:
+    """Refuse too few steps per period for RK4 stability, before any computation."""
+    from taichi_gear.tables import check_step_stability, mesh_tables
+
+    check_step_stability(mesh_tables(params), numerics.steps_per_period, omega_min, numerics)
+
+
 def checked_outputs(*paths: Path | None) -> None:
     """Fail before any computation if an output cannot be written."""
     from taichi_gear.io import check_writable
@@ -163,6 +170,7 @@ def trajectory(
         numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
                             record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
                             lyapunov=lyapunov, counting=counting.value)
+        checked_steps(params, numerics, omega)
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:
         fail(str(err))
@@ -257,7 +265,9 @@ def sweep(
 
         fixed = fixed_values((axis,), _fixed(omega, F, eps))
         for v in (start, stop):
-            ModelParams(**{**fixed, param.value: v}, zeta=zeta, Ds=Ds, Dd=Dd)
+            corner = ModelParams(**{**fixed, param.value: v}, zeta=zeta, Ds=Ds, Dd=Dd,
+                                 model=model.value, preset=preset.value)
+            checked_steps(corner, numerics, corner.omega)
     except (ParameterError, OutputError) as err:
         fail(str(err))
     from taichi_gear.progress import ProgressBar
@@ -334,8 +344,11 @@ def behaviour_map(
             fail(f"tile_points must be >= 1, got {tile_points!r}")
         for ax in (x_axis, y_axis):
             for v in (ax.start, ax.stop):
-                ModelParams(**{**fixed, x_axis.name: x_axis.start, y_axis.name: y_axis.start,
-                               ax.name: v}, zeta=zeta, Ds=Ds, Dd=Dd)
+                corner = ModelParams(**{**fixed, x_axis.name: x_axis.start,
+                                        y_axis.name: y_axis.start, ax.name: v},
+                                     zeta=zeta, Ds=Ds, Dd=Dd, model=model.value,
+                                     preset=preset.value)
+                checked_steps(corner, numerics, corner.omega)
         out = _default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:

@@ -249,7 +249,7 @@ class _Writer:
             make(name, np.int16, -1)
         make("tle", np.float64, np.nan, units="1 / dimensionless time",
              long_name="top Lyapunov exponent")
-        make("status", np.int8, 0, flag_masks=np.array([1, 2, 4], dtype=np.int8),
+        make("status", np.int8, 0, flag_masks=np.array([1, 2, 4, 8], dtype=np.int8),
              flag_meanings=" ".join(STATUS_MEANINGS))
         make("n_attractors", np.int8, 0, long_name="distinct attractors over the initial conditions")
         k = ics.shape[0]
@@ -441,7 +441,7 @@ def _run_tile(result: MapResult, rows: slice, fixed: dict, states: np.ndarray,
     data = {
         "code": index[pick].reshape(shape), "n": cls.n[pick].reshape(shape).astype(np.int16),
         "kind": cls.kind[pick].reshape(shape), "tle": cls.tle[pick].reshape(shape),
-        "status": raw.status[pick].reshape(shape).astype(np.int8),
+        "status": cls.status[pick].reshape(shape).astype(np.int8),
         "n_attractors": n_attr.reshape(shape),
     }
     for i, s in enumerate(SECTIONS):

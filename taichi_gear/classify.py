@@ -37,7 +37,12 @@ KIND_NAMES = ("periodic", "chaos", "quasi-periodic/unresolved", "diverged")
 STATUS_DIVERGED = 1
 STATUS_HIT_OVERFLOW = 2
 STATUS_EVENT_LIMIT = 4
-STATUS_MEANINGS = ("diverged", "section_buffer_full", "event_limit_reached")
+#: Set by classification: a periodic point whose counts differ between its K blocks of n
+#: periods (its strobe points repeat, but a crossing grazes in some blocks); the code
+#: gives the rounded mean.
+STATUS_IRREGULAR_COUNTS = 8
+STATUS_MEANINGS = ("diverged", "section_buffer_full", "event_limit_reached",
+                   "irregular_counts")
 
 #: Counter columns of each convention (see taichi_gear.kernel.N_COUNTERS).
 COUNTER_COLUMNS = {"sections": slice(0, 4), "events": slice(4, 8)}
@@ -53,6 +58,7 @@ class Classification:
         pqrs: (P, 4) p, q, r, s per n mesh periods (0 unless periodic).
         code: code strings, ``n-p-q-r-s`` or the kind's name.
         tle: top Lyapunov exponent (Floquet for periodic points, finite-time otherwise).
+        status: the kernel's status bits, with STATUS_IRREGULAR_COUNTS added.
     """
 
     kind: np.ndarray
@@ -60,6 +66,7 @@ class Classification:
     pqrs: np.ndarray
     code: np.ndarray
     tle: np.ndarray
+    status: np.ndarray
 
 
 def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
@@ -80,8 +87,11 @@ def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
 
 
 def window_counts(counts: np.ndarray, counts_at: np.ndarray, period: np.ndarray,
-                  n_record: int, counting: str) -> np.ndarray:
-    """p, q, r, s per n mesh periods over the last K·n recorded periods (K = ⌊M/n⌋)."""
+                  n_record: int, counting: str, irregular: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """p, q, r, s per n mesh periods over the last K·n recorded periods (K = ⌊M/n⌋).
+
+    ``irregular``, if given, is set True where a count is not a multiple of K."""
     cols = COUNTER_COLUMNS[counting]
     out = np.zeros((counts.shape[0], 4), dtype=np.int32)
     idx = np.nonzero(period > 0)[0]
@@ -90,6 +100,8 @@ def window_counts(counts: np.ndarray, counts_at: np.ndarray, period: np.ndarray,
         blocks = n_record // n
         in_window = counts[idx, cols] - counts_at[idx, n - 1, cols]
         out[idx] = np.rint(in_window / blocks[:, None]).astype(np.int32)
+        if irregular is not None:
+            irregular[idx] = np.any(in_window % blocks[:, None] != 0, axis=1)
     return out
 
 
@@ -129,11 +141,14 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
     kind[period > 0] = KIND_PERIODIC
     kind[(period == 0) & (tle > numerics.chaos_threshold)] = KIND_CHAOS  # NaN TLE: unresolved
     kind[diverged] = KIND_DIVERGED
-    pqrs = window_counts(counts, counts_at, period, numerics.record, numerics.counting)
+    irregular = np.zeros(period.shape, dtype=bool)
+    pqrs = window_counts(counts, counts_at, period, numerics.record, numerics.counting,
+                         irregular)
+    status = np.where(irregular, status | STATUS_IRREGULAR_COUNTS, status)
     codes = np.array([code_string(k, n, c) for k, n, c in zip(kind, period, pqrs)], dtype=object)
     top = np.array(tle, dtype=float, copy=True)
     if numerics.lyapunov:
         periodic = kind == KIND_PERIODIC
         top[periodic] = floquet_exponent(monodromy, period, np.broadcast_to(omega, period.shape))[
             periodic]
-    return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top)
+    return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .params import ModelParams, Numerics
-from .tables import MeshTables, StepGrid, build_step_grid, mesh_tables
+from .tables import MeshTables, StepGrid, build_step_grid, check_step_stability, mesh_tables
 
 #: Section names, in the order of the kernel's lines (MODEL.md §5): x = Ds, −Ds, Dd, −Dd.
 SECTIONS = ("p", "q", "r", "s")
@@ -103,6 +103,8 @@ def run_points(
     tables = tables or mesh_tables(base)
     steps = np.array([numerics.steps_for(w) for w in points[:, 0]], dtype=np.int64)
     groups = np.unique(steps)
+    for s in groups:  # the smallest ω of each group has the largest time step
+        check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
     if history and groups.size > 1:
         raise ValueError("history needs one step count for all points")
     hits = numerics.max_hits if max_hits is None else max_hits

@@ -19,7 +19,8 @@ from .params import ModelParams, Numerics
 
 Progress = Callable[[int, int], None]
 
-#: Host memory one tile may use for the kernel's per-point buffers.
+#: Host memory one tile may use for the kernel's per-point buffers, at most; less when
+#: the machine has less than 8 times this available.
 TILE_MEMORY_BYTES = 256 * 2**20
 #: RK4 steps one CPU tile should hold: a few seconds of work, so that progress is smooth
 #: and Ctrl-C is answered quickly. A GPU tile is as large as memory allows.
@@ -61,9 +62,26 @@ def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
             + 4 * max(max_hits, 1) * 24 + 512)
 
 
+def available_memory() -> int:
+    """Bytes of memory available now (physical memory if the OS does not say)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * TILE_MEMORY_BYTES
+
+
 def tile_size(numerics: Numerics, omega_min: float, max_hits: int, arch: str) -> int:
-    """Points per tile: bounded by TILE_MEMORY_BYTES, and on the CPU by CPU_TILE_STEPS."""
-    by_memory = max(1, TILE_MEMORY_BYTES // bytes_per_point(numerics, max_hits))
+    """Points per tile: bounded by memory (TILE_MEMORY_BYTES, or an eighth of what is
+    available), and on the CPU by CPU_TILE_STEPS, so that a tile takes seconds."""
+    budget = min(TILE_MEMORY_BYTES, available_memory() // 8)
+    by_memory = max(1, budget // bytes_per_point(numerics, max_hits))
     if arch not in ("cpu", "x64", "arm64"):
         return by_memory
     steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)

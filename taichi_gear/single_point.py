@@ -212,7 +212,7 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -
         params=params, numerics=numerics, steps_per_period=int(raw.steps_per_period[0]),
         code=str(cls.code[0]), kind=int(cls.kind[0]), n=int(cls.n[0]),
         pqrs=tuple(int(c) for c in cls.pqrs[0]), tle=float(cls.tle[0]),
-        contact_damping=float(raw.contact_damping[0]), status=int(raw.status[0]),
+        contact_damping=float(raw.contact_damping[0]), status=int(cls.status[0]),
         strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
         sections=sections, n_crossings=n_cross, history=history,
         extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))), arch=ensure_taichi(arch),

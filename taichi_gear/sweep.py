@@ -107,7 +107,7 @@ class SweepResult:
             put("kind", self.kind.astype(np.int8), flag_values=np.arange(4, dtype=np.int8),
                 flag_meanings=" ".join(k.replace(" ", "_") for k in KIND_NAMES))
             put("tle", self.tle, units="1 / dimensionless time")
-            put("status", self.status.astype(np.int8), flag_masks=np.array([1, 2, 4], np.int8),
+            put("status", self.status.astype(np.int8), flag_masks=np.array([1, 2, 4, 8], np.int8),
                 flag_meanings=" ".join(STATUS_MEANINGS))
             put("steps_per_period", self.steps_per_period.astype(np.int32))
             put("x_end", self.final_state[:, 0])
@@ -231,7 +231,7 @@ def _result(axis, values, params, numerics, direction, follow, passes, batch: Ba
     return SweepResult(
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
         follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
-        tle=cls.tle, status=raw.status, strobe=raw.strobe, final_state=raw.final_state,
+        tle=cls.tle, status=cls.status, strobe=raw.strobe, final_state=raw.final_state,
         sections=sections, steps_per_period=raw.steps_per_period, arch=ensure_taichi(arch),
     )
 

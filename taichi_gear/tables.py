@@ -170,3 +170,23 @@ def build_step_grid(tables: MeshTables, steps: int) -> StepGrid:
             stage[q, rows] = tables.sample(name, z, positions)
         offset += n
     return StepGrid(steps, n_double, dphi, phase0, zone.astype(np.int32), stage)
+
+
+#: RK4 is stable for an undamped oscillator while (time step)·(angular frequency) < 2.83.
+RK4_STABILITY = 2.5
+
+
+def check_step_stability(tables: MeshTables, steps_per_period: int | None, omega: float,
+                         numerics) -> None:
+    """Refuse a step count for which RK4 would blow up in contact (h·k at its largest)."""
+    from .params import ParameterError
+
+    steps = numerics.steps_for(omega) if steps_per_period is None else steps_per_period
+    dt = 2.0 * math.pi / (omega * steps)
+    stiffest = float(max(np.max(tables.h_drive * tables.k_drive),
+                         np.max(tables.h_back * tables.k_back)))
+    if dt * math.sqrt(stiffest) > RK4_STABILITY:
+        raise ParameterError(
+            f"steps_per_period={steps} is too few at omega={omega:g}: the time step "
+            f"{dt:.3g} exceeds the RK4 stability limit {RK4_STABILITY / math.sqrt(stiffest):.3g}"
+        )

@@ -8,6 +8,7 @@ from taichi_gear.classify import (
     KIND_PERIODIC,
     KIND_UNRESOLVED,
     STATUS_DIVERGED,
+    STATUS_IRREGULAR_COUNTS,
     classify,
     detect_period,
     window_counts,
@@ -79,3 +80,15 @@ def test_aperiodic_points_split_by_tle_sign_and_diverged_points_stay_apart():
                               "quasi-periodic/unresolved", "diverged"]
     # a periodic point's TLE is its Floquet exponent: log(0.5) per mesh period T = 2π
     assert cls.tle[0] == np.log(0.5) / (2 * np.pi)
+
+
+def test_counts_that_differ_between_blocks_are_flagged_irregular():
+    counts = np.zeros((2, 8), dtype=np.int32)
+    counts[:, 0] = [M, M - 1]  # the second point misses one crossing in one block
+    counts_at = np.zeros((2, N_MAX, 8), dtype=np.int32)
+    numerics = Numerics(record=M, n_max=N_MAX)
+    cls = classify(np.concatenate([orbit(1), orbit(1)]), counts, counts_at,
+                   np.array([-0.1, -0.1]), np.broadcast_to(0.5 * np.eye(2), (2, N_MAX, 2, 2)),
+                   np.ones(2), np.zeros(2, dtype=np.int32), numerics)
+    np.testing.assert_array_equal(cls.status & STATUS_IRREGULAR_COUNTS, [0, 8])
+    np.testing.assert_array_equal(cls.pqrs[:, 0], [1, 1])

@@ -93,3 +93,15 @@ def test_automatic_steps_are_the_smallest_ladder_rung_with_time_step_below_bound
     assert 2 * math.pi / omega / s <= 0.05
     smaller = [r for r in ladder if r < s]
     assert not smaller or 2 * math.pi / omega / max(smaller) > 0.05
+
+
+def test_too_few_steps_for_rk4_stability_are_refused_with_the_numbers():
+    from taichi_gear.tables import check_step_stability
+
+    params = ModelParams(omega=0.1, F=0.1, eps=0.25)
+    tables = mesh_tables(params)
+    with pytest.raises(ParameterError) as err:
+        check_step_stability(tables, 8, 0.1, Numerics())
+    assert "steps_per_period=8 is too few at omega=0.1" in str(err.value)
+    check_step_stability(tables, None, 0.1, Numerics())  # the automatic rule is stable
+    check_step_stability(tables, 16, 3.0, Numerics())
