@@ -79,6 +79,7 @@ def run_points(
     history: bool = False,
     max_hits: int | None = None,
     arch: str = "cpu",
+    scheme: int = 0,
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
@@ -95,6 +96,8 @@ def run_points(
         max_hits: section buffer size per line; default numerics.max_hits (0: keep no
             crossings, only their counts).
         arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
+        scheme: kernel.SCHEME_EVENTS (the engine), or for comparisons SCHEME_FIXED_STEP
+            (the branch from each stage's x, sections at grid points) or SCHEME_BARE.
     """
     from .runtime import ensure_taichi
 
@@ -109,9 +112,9 @@ def run_points(
         raise ValueError("history needs one step count for all points")
     hits = numerics.max_hits if max_hits is None else max_hits
     if groups.size == 1:
-        return _launch(points, int(groups[0]), base, numerics, tables, history, hits)
+        return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme)
     parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
-                                                 tables, False, hits)) for s in groups]
+                                                 tables, False, hits, scheme)) for s in groups]
     return merge_runs(parts, points.shape[0])
 
 
@@ -131,7 +134,7 @@ def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
 
 
 def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
-            tables: MeshTables, history: bool, hits: int) -> RawRun:
+            tables: MeshTables, history: bool, hits: int, scheme: int = 0) -> RawRun:
     """One kernel launch for points that share the step count ``steps``."""
     from . import kernel as K
     from .runtime import announce_compilation, mark_compiled
@@ -157,7 +160,9 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
     total = numerics.transient + numerics.record
 
-    variant = f"lyapunov={'on' if numerics.lyapunov else 'off'}, history={'on' if history else 'off'}"
+    variant = (f"lyapunov={'on' if numerics.lyapunov else 'off'}, "
+               f"history={'on' if history else 'off'}"
+               + ("" if scheme == 0 else f", scheme={scheme}"))
     marker = announce_compilation(variant)
     K.integrate_points(
         points, np.ascontiguousarray(grid.stage), grid.dphi, grid.phase0, grid.zone,
@@ -165,7 +170,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         float(tables.free_damping), float(base.Ds), float(base.Dd),
         float(numerics.divergence_limit),
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
-        history_f, history_state, bool(numerics.lyapunov), bool(history),
+        history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
     )
     mark_compiled(marker)
     if hits == 0:

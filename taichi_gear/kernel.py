@@ -51,6 +51,13 @@ N_EXTREMES = 6
 N_COUNTERS = 8
 N_LINES = 4
 
+# Integration schemes (template argument of the kernel). SCHEME_EVENTS is the engine;
+# the two fixed-step schemes exist for comparison (benchmarks): with section counting at
+# the grid points as published codes do, and bare stepping without any recording.
+SCHEME_EVENTS = 0
+SCHEME_FIXED_STEP = 1
+SCHEME_BARE = 2
+
 MAX_EVENTS_PER_STEP = 8
 ROOT_ITERATIONS = 60
 TWO_PI = 2.0 * math.pi
@@ -189,6 +196,55 @@ def rk4_tangent(phi, m0, mh, m1, h, branch, free_damping):
     k3 = jh @ (phi + 0.5 * h * k2)
     k4 = j1 @ (phi + h * k3)
     return phi + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@ti.func
+def fixed_step(x, v, stage: ti.template(), j, h, load, amplitude, free_damping):
+    """RK4 step with the branch taken from each stage's own x (no event location)."""
+    k1x = v
+    k1v = stage_acceleration(x, v, stage, j, 0, load, amplitude, free_damping)
+    k2x = v + 0.5 * h * k1v
+    k2v = stage_acceleration(x + 0.5 * h * k1x, k2x, stage, j, 1, load, amplitude, free_damping)
+    k3x = v + 0.5 * h * k2v
+    k3v = stage_acceleration(x + 0.5 * h * k2x, k3x, stage, j, 1, load, amplitude, free_damping)
+    k4x = v + h * k3v
+    k4v = stage_acceleration(x + h * k3x, k4x, stage, j, 2, load, amplitude, free_damping)
+    return (x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+
+
+@ti.func
+def stage_acceleration(x, v, stage: ti.template(), j, node, load, amplitude, free_damping):
+    b = contact_branch(x, stage[Q_D, j, node])
+    return acceleration(x, v, mesh_node(stage, j, node, b), b, load, amplitude, free_damping)
+
+
+@ti.func
+def fixed_step_tangent(phi, x, v, stage: ti.template(), j, h, load, amplitude, free_damping):
+    """The tangent RK4 step of ``fixed_step``: stage Jacobians of the stage branches, no
+    saltation (what a fixed-step code linearises)."""
+    k1x = v
+    k1v = stage_acceleration(x, v, stage, j, 0, load, amplitude, free_damping)
+    k2x = v + 0.5 * h * k1v
+    x2 = x + 0.5 * h * k1x
+    k2v = stage_acceleration(x2, k2x, stage, j, 1, load, amplitude, free_damping)
+    x3 = x + 0.5 * h * v + 0.25 * h * h * k1v
+    x4 = x + h * v + 0.5 * h * h * k2v
+    j0 = stage_jacobian(x, stage, j, 0, free_damping)
+    j2 = stage_jacobian(x2, stage, j, 1, free_damping)
+    j3 = stage_jacobian(x3, stage, j, 1, free_damping)
+    j4 = stage_jacobian(x4, stage, j, 2, free_damping)
+    l1 = j0 @ phi
+    l2 = j2 @ (phi + 0.5 * h * l1)
+    l3 = j3 @ (phi + 0.5 * h * l2)
+    l4 = j4 @ (phi + h * l3)
+    return phi + h / 6.0 * (l1 + 2.0 * l2 + 2.0 * l3 + l4)
+
+
+@ti.func
+def stage_jacobian(x, stage: ti.template(), j, node, free_damping):
+    b = contact_branch(x, stage[Q_D, j, node])
+    return tangent_jacobian(mesh_node(stage, j, node, b), b, free_damping)
 
 
 # ---------------------------------------------------------------- interpolation, roots
@@ -409,6 +465,7 @@ def integrate_points(
     history_state: ti.types.ndarray(dtype=ti.i32, ndim=2),  # (PH, L) state 0–4
     lyapunov: ti.template(),
     record_history: ti.template(),
+    scheme: ti.template(),
 ):
     """Integrate every point over n_transient + n_record mesh periods; record the window."""
     n_steps = dphi.shape[0]
@@ -461,127 +518,149 @@ def integrate_points(
                         history_f[p, i, 2] = mesh_force(x, v, mesh_node(stage, j, 0, branch),
                                                         branch)
                         history_state[p, i] = state
-                # ---- one grid step, cut at every contact event ----
-                ta = 0.0
-                n_events = 0
-                finished = False
-                while not finished:
-                    m0 = mesh_node(stage, j, 0, branch)
-                    mh = mesh_node(stage, j, 1, branch)
-                    if ta > 0.0:
-                        m0 = mesh_at(stage, j, ta, phase0[j], dphi[j], branch)
-                        mh = mesh_at(stage, j, 0.5 * (ta + 1.0), phase0[j], dphi[j], branch)
-                    m1 = mesh_node(stage, j, 2, branch)
-                    tb = 1.0
-                    h = (1.0 - ta) * step_dt
-                    xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude,
-                                          free_damping)
-                    # contact surfaces of this branch, as (sx, sd) with gap ≥ 0 inside it
-                    theta = -1.0
-                    sx, sd = 0.0, 0.0
-                    new_branch = branch
-                    if n_events < MAX_EVENTS_PER_STEP:
-                        # a contact branch has one surface, the free branch two
-                        for surface_index in range(1 if branch != BRANCH_FREE else 2):
-                            cx, cd = 1.0 * branch, 1.0
-                            if branch == BRANCH_FREE:
-                                cx, cd = (-1.0, -1.0) if surface_index == 0 else (1.0, -1.0)
-                            t_s = first_exit(cx, cd, x, v, xb, vb, h, stage, j, ta, 1.0)
-                            if t_s >= 0.0 and (theta < 0.0 or t_s < theta):
-                                theta, sx, sd = t_s, cx, cd
-                    elif branch != BRANCH_FREE or stage[Q_D, j, 0] > 0.0:
-                        flags |= STATUS_EVENT_LIMIT
-                    rate = 1.0
-                    if theta >= 0.0:
-                        # Cut the step at the crossing and redo it exactly up to there, then
-                        # one Newton step on the RK4 solution puts the state on the surface.
-                        tb = ta + theta * (1.0 - ta)
-                        for newton in ti.static(range(2)):
-                            h = (tb - ta) * step_dt
-                            mh = mesh_at(stage, j, 0.5 * (ta + tb), phase0[j], dphi[j], branch)
-                            m1 = mesh_at(stage, j, tb, phase0[j], dphi[j], branch)
-                            xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load,
-                                                  amplitude, free_damping)
-                            rate = sx * vb - sd * half_backlash_rate(stage, j, tb, step_dt)
-                            if newton == 0 and rate != 0.0:
-                                g = sx * xb - sd * m1[2]
-                                tb = ti.min(ti.max(tb - g / rate / step_dt, ta), 1.0)
-                        # the surface is x = level_sign·D, crossed upwards or downwards
-                        if branch == BRANCH_DRIVE:
-                            new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_BACK
-                        elif branch == BRANCH_BACK:
-                            new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_DRIVE
-                        else:
-                            new_branch = BRANCH_DRIVE if sd < 0.0 and sx < 0.0 else BRANCH_BACK
-                    else:
-                        finished = True
-                    # ---- sections on the sub-step [ta, tb] ----
-                    surface = sx * sd * m1[2]  # x of the contact surface crossed, if any
-                    direction_ev = 1 if new_branch > branch else -1
-                    ab = 0.0
-                    if recording:
-                        ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
-                    # the sub-step splits at the extremum of x, if any, into monotone pieces
-                    te = 1.0
-                    if recording and v * vb < 0.0:
-                        ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h, stage, j,
-                                                            ta, tb)
-                        te = unit_quadratic_root(ca, cb, cc)
-                    x_e = hermite(te, x, v, xb, vb, h)
-                    for line in range(N_LINES):
-                        c = section_level(line, line_single, line_double)
-                        side_b = 1 if xb >= c else -1
-                        if theta >= 0.0 and ti.abs(c - surface) <= 1e-12 * (1.0 + ti.abs(c)):
-                            side_b = direction_ev  # the crossing is the contact event itself
-                        if recording:
-                            side_e = side_b
-                            if te < 1.0:
-                                side_e = 1 if x_e >= c else -1
-                            lo, s_lo = 0.0, side_of(sides, line)
-                            for piece in range(2):
-                                hi, s_hi = te, side_e
-                                if piece == 1:
-                                    hi, s_hi = 1.0, side_b
-                                if hi > lo and s_hi != s_lo:
-                                    g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
-                                    g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
-                                    tc = locate_root(lo, hi, s_lo * ti.max(s_lo * g_lo, 0.0),
-                                                     s_hi * ti.max(s_hi * g_hi, 0.0), 1.0, 0.0,
-                                                     c, x, v, xb, vb, h, stage, j, ta, tb)
-                                    vc = hermite(tc, v, aa, vb, ab, h)
-                                    phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
-                                    flags |= record_crossing(p, line, mr, phase, vc, s_hi, hit_f,
-                                                             hit_i, n_hits, counts)
-                                lo, s_lo = hi, s_hi
-                        sides = with_side(sides, line, side_b)
-                    if recording:
-                        damping += h * free_damping
-                        if branch != BRANCH_FREE:
-                            damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
-                    # ---- accept the sub-step ----
+                if ti.static(scheme != SCHEME_EVENTS):
+                    # ---- fixed-step RK4 as most studies do it: the branch is taken from
+                    # each stage's own x, no event location, sections at grid points ----
+                    xb, vb = fixed_step(x, v, stage, j, step_dt, load, amplitude, free_damping)
                     if ti.static(lyapunov):
-                        phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
-                        if theta >= 0.0 and rate != 0.0:
-                            # saltation S = I + (f⁺ − f⁻) ∇gᵀ / (dg/dt), determinant 1:
-                            # δv ← δv + (a⁺ − a⁻) sx δx / (dg/dt)
-                            a_minus = acceleration(xb, vb, m1, branch, load, amplitude,
-                                                   free_damping)
-                            m_plus = mesh_at(stage, j, tb, phase0[j], dphi[j], new_branch)
-                            a_plus = acceleration(xb, vb, m_plus, new_branch, load, amplitude,
-                                                  free_damping)
-                            jump = (a_plus - a_minus) * sx / rate
-                            phi = mat2([[1.0, 0.0], [jump, 1.0]]) @ phi
-                    x, v = xb, vb
-                    if theta >= 0.0:
-                        branch = new_branch
-                        n_events += 1
+                        phi = fixed_step_tangent(phi, x, v, stage, j, step_dt, load, amplitude,
+                                                 free_damping)
+                    if ti.static(scheme == SCHEME_FIXED_STEP):
+                        branch = contact_branch(xb, stage[Q_D, j, 2])
                         new_state = contact_state(zj, branch)
                         if new_state != state:
                             count_state_entry(p, new_state, zj, recording, counts)
                             state = new_state
-                        ta = tb
-                        if ta >= 1.0:
+                        for line in range(N_LINES):
+                            c = section_level(line, line_single, line_double)
+                            side_b = 1 if xb >= c else -1
+                            if recording and side_b != side_of(sides, line):
+                                flags |= record_crossing(p, line, mr, phase0[j] + dphi[j], vb,
+                                                         side_b, hit_f, hit_i, n_hits, counts)
+                            sides = with_side(sides, line, side_b)
+                    x, v = xb, vb
+                else:
+                    # ---- one grid step, cut at every contact event ----
+                    ta = 0.0
+                    n_events = 0
+                    finished = False
+                    while not finished:
+                        m0 = mesh_node(stage, j, 0, branch)
+                        mh = mesh_node(stage, j, 1, branch)
+                        if ta > 0.0:
+                            m0 = mesh_at(stage, j, ta, phase0[j], dphi[j], branch)
+                            mh = mesh_at(stage, j, 0.5 * (ta + 1.0), phase0[j], dphi[j], branch)
+                        m1 = mesh_node(stage, j, 2, branch)
+                        tb = 1.0
+                        h = (1.0 - ta) * step_dt
+                        xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude,
+                                              free_damping)
+                        # contact surfaces of this branch, as (sx, sd) with gap ≥ 0 inside it
+                        theta = -1.0
+                        sx, sd = 0.0, 0.0
+                        new_branch = branch
+                        if n_events < MAX_EVENTS_PER_STEP:
+                            # a contact branch has one surface, the free branch two
+                            for surface_index in range(1 if branch != BRANCH_FREE else 2):
+                                cx, cd = 1.0 * branch, 1.0
+                                if branch == BRANCH_FREE:
+                                    cx, cd = (-1.0, -1.0) if surface_index == 0 else (1.0, -1.0)
+                                t_s = first_exit(cx, cd, x, v, xb, vb, h, stage, j, ta, 1.0)
+                                if t_s >= 0.0 and (theta < 0.0 or t_s < theta):
+                                    theta, sx, sd = t_s, cx, cd
+                        elif branch != BRANCH_FREE or stage[Q_D, j, 0] > 0.0:
+                            flags |= STATUS_EVENT_LIMIT
+                        rate = 1.0
+                        if theta >= 0.0:
+                            # Cut the step at the crossing and redo it exactly up to there, then
+                            # one Newton step on the RK4 solution puts the state on the surface.
+                            tb = ta + theta * (1.0 - ta)
+                            for newton in ti.static(range(2)):
+                                h = (tb - ta) * step_dt
+                                mh = mesh_at(stage, j, 0.5 * (ta + tb), phase0[j], dphi[j], branch)
+                                m1 = mesh_at(stage, j, tb, phase0[j], dphi[j], branch)
+                                xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load,
+                                                      amplitude, free_damping)
+                                rate = sx * vb - sd * half_backlash_rate(stage, j, tb, step_dt)
+                                if newton == 0 and rate != 0.0:
+                                    g = sx * xb - sd * m1[2]
+                                    tb = ti.min(ti.max(tb - g / rate / step_dt, ta), 1.0)
+                            # the surface is x = level_sign·D, crossed upwards or downwards
+                            if branch == BRANCH_DRIVE:
+                                new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_BACK
+                            elif branch == BRANCH_BACK:
+                                new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_DRIVE
+                            else:
+                                new_branch = BRANCH_DRIVE if sd < 0.0 and sx < 0.0 else BRANCH_BACK
+                        else:
                             finished = True
+                        # ---- sections on the sub-step [ta, tb] ----
+                        surface = sx * sd * m1[2]  # x of the contact surface crossed, if any
+                        direction_ev = 1 if new_branch > branch else -1
+                        ab = 0.0
+                        if recording:
+                            ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
+                        # the sub-step splits at the extremum of x, if any, into monotone pieces
+                        te = 1.0
+                        if recording and v * vb < 0.0:
+                            ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h, stage, j,
+                                                                ta, tb)
+                            te = unit_quadratic_root(ca, cb, cc)
+                        x_e = hermite(te, x, v, xb, vb, h)
+                        for line in range(N_LINES):
+                            c = section_level(line, line_single, line_double)
+                            side_b = 1 if xb >= c else -1
+                            if theta >= 0.0 and ti.abs(c - surface) <= 1e-12 * (1.0 + ti.abs(c)):
+                                side_b = direction_ev  # the crossing is the contact event itself
+                            if recording:
+                                side_e = side_b
+                                if te < 1.0:
+                                    side_e = 1 if x_e >= c else -1
+                                lo, s_lo = 0.0, side_of(sides, line)
+                                for piece in range(2):
+                                    hi, s_hi = te, side_e
+                                    if piece == 1:
+                                        hi, s_hi = 1.0, side_b
+                                    if hi > lo and s_hi != s_lo:
+                                        g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
+                                        g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
+                                        tc = locate_root(lo, hi, s_lo * ti.max(s_lo * g_lo, 0.0),
+                                                         s_hi * ti.max(s_hi * g_hi, 0.0), 1.0, 0.0,
+                                                         c, x, v, xb, vb, h, stage, j, ta, tb)
+                                        vc = hermite(tc, v, aa, vb, ab, h)
+                                        phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
+                                        flags |= record_crossing(p, line, mr, phase, vc, s_hi, hit_f,
+                                                                 hit_i, n_hits, counts)
+                                    lo, s_lo = hi, s_hi
+                            sides = with_side(sides, line, side_b)
+                        if recording:
+                            damping += h * free_damping
+                            if branch != BRANCH_FREE:
+                                damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
+                        # ---- accept the sub-step ----
+                        if ti.static(lyapunov):
+                            phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
+                            if theta >= 0.0 and rate != 0.0:
+                                # saltation S = I + (f⁺ − f⁻) ∇gᵀ / (dg/dt), determinant 1:
+                                # δv ← δv + (a⁺ − a⁻) sx δx / (dg/dt)
+                                a_minus = acceleration(xb, vb, m1, branch, load, amplitude,
+                                                       free_damping)
+                                m_plus = mesh_at(stage, j, tb, phase0[j], dphi[j], new_branch)
+                                a_plus = acceleration(xb, vb, m_plus, new_branch, load, amplitude,
+                                                      free_damping)
+                                jump = (a_plus - a_minus) * sx / rate
+                                phi = mat2([[1.0, 0.0], [jump, 1.0]]) @ phi
+                        x, v = xb, vb
+                        if theta >= 0.0:
+                            branch = new_branch
+                            n_events += 1
+                            new_state = contact_state(zj, branch)
+                            if new_state != state:
+                                count_state_entry(p, new_state, zj, recording, counts)
+                                state = new_state
+                            ta = tb
+                            if ta >= 1.0:
+                                finished = True
                 # ---- end of the grid step ----
                 if not (ti.abs(x) < divergence_limit and ti.abs(v) < divergence_limit):
                     alive = False

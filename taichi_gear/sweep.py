@@ -63,7 +63,8 @@ class SweepResult:
         codes, counts = np.unique(self.code.astype(str), return_counts=True)
         order = np.argsort(-counts)[:4]
         common = ", ".join(f"{codes[i]} ×{counts[i]}" for i in order)
-        return f"{self.param} sweep of {self.values.size} points ({common})"
+        how = f"followed {self.direction} in {self.passes} passes" if self.follow else "no following"
+        return f"{self.param} sweep of {self.values.size} points, {how} ({common})"
 
     def point(self, i: int) -> dict:
         return {"code": str(self.code[i]), "tle": float(self.tle[i]), "strobe": self.strobe[i]}
