@@ -597,22 +597,26 @@ def integrate_points(
                         # ---- sections on the sub-step [ta, tb] ----
                         surface = sx * sd * m1[2]  # x of the contact surface crossed, if any
                         direction_ev = 1 if new_branch > branch else -1
-                        ab = 0.0
-                        if recording:
-                            ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
-                        # the sub-step splits at the extremum of x, if any, into monotone pieces
-                        te = 1.0
-                        if recording and v * vb < 0.0:
-                            ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h, stage, j,
-                                                                ta, tb)
-                            te = unit_quadratic_root(ca, cb, cc)
-                        x_e = hermite(te, x, v, xb, vb, h)
+                        sides_b = 0
                         for line in range(N_LINES):
                             c = section_level(line, line_single, line_double)
                             side_b = 1 if xb >= c else -1
                             if theta >= 0.0 and ti.abs(c - surface) <= 1e-12 * (1.0 + ti.abs(c)):
-                                side_b = direction_ev  # the crossing is the contact event itself
-                            if recording:
+                                side_b = direction_ev  # the crossing is the contact event
+                            sides_b = with_side(sides_b, line, side_b)
+                        if recording and (sides_b != sides or v * vb < 0.0):
+                            # a line changed side, or x has an extremum: split the sub-step at
+                            # the extremum into monotone pieces and locate every crossing
+                            ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
+                            te = 1.0
+                            if v * vb < 0.0:
+                                ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h,
+                                                                    stage, j, ta, tb)
+                                te = unit_quadratic_root(ca, cb, cc)
+                            x_e = hermite(te, x, v, xb, vb, h)
+                            for line in range(N_LINES):
+                                c = section_level(line, line_single, line_double)
+                                side_b = side_of(sides_b, line)
                                 side_e = side_b
                                 if te < 1.0:
                                     side_e = 1 if x_e >= c else -1
@@ -622,17 +626,20 @@ def integrate_points(
                                     if piece == 1:
                                         hi, s_hi = 1.0, side_b
                                     if hi > lo and s_hi != s_lo:
-                                        g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
-                                        g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j, ta, tb)
+                                        g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
+                                                   ta, tb)
+                                        g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
+                                                   ta, tb)
                                         tc = locate_root(lo, hi, s_lo * ti.max(s_lo * g_lo, 0.0),
-                                                         s_hi * ti.max(s_hi * g_hi, 0.0), 1.0, 0.0,
-                                                         c, x, v, xb, vb, h, stage, j, ta, tb)
+                                                         s_hi * ti.max(s_hi * g_hi, 0.0), 1.0,
+                                                         0.0, c, x, v, xb, vb, h, stage, j, ta,
+                                                         tb)
                                         vc = hermite(tc, v, aa, vb, ab, h)
                                         phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
-                                        flags |= record_crossing(p, line, mr, phase, vc, s_hi, hit_f,
-                                                                 hit_i, n_hits, counts)
+                                        flags |= record_crossing(p, line, mr, phase, vc, s_hi,
+                                                                 hit_f, hit_i, n_hits, counts)
                                     lo, s_lo = hi, s_hi
-                            sides = with_side(sides, line, side_b)
+                        sides = sides_b
                         if recording:
                             damping += h * free_damping
                             if branch != BRANCH_FREE:
