@@ -1,0 +1,191 @@
+"""Benchmark: the same workload with each contender, side by side, in one run.
+
+    python -m benchmarks.bench [--size 64] [--only taichi_gear,c_engine,...] [--arch cpu]
+
+Workload (benchmarks/workload.py): a size×size ω×F map, ω ∈ [0.2, 2], F ∈ [0.02, 0.2],
+ε = 0.25, 200 transient + 100 recorded mesh periods, 256 RK4 steps per period, Lyapunov
+on and off. Every contender runs in its own process (so the whole-process time includes
+start-up and loading compiled code); before any speed is printed, its codes are compared
+with taichi_gear's at the periodic points (at least 99% must agree).
+
+Also measured: taichi_gear's bare stepping (no event location, no sections), to price the
+event location and section recording, and the fixed-step RK4 most studies use (branch
+taken from each stage's x, sections at grid points), with its error against the
+event-located solution at 4× the steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+CONTENDERS = ("taichi_gear", "c_engine", "numba_engine", "numpy_engine")
+LABELS = {"taichi_gear": "taichi_gear", "c_engine": "C (OpenMP, -O3 -march=native)",
+          "numba_engine": "Numba @njit(parallel=True)", "numpy_engine": "NumPy (vectorised)",
+          "taichi_bare": "taichi_gear bare stepping", "taichi_fixed": "fixed-step RK4 (no events)"}
+SCHEMES = {"taichi_gear": 0, "taichi_fixed": 1, "taichi_bare": 2}
+
+
+def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -> None:
+    """In a child process: compile, run, save the outputs and the timings."""
+    started = time.perf_counter()
+    from benchmarks.workload import workload
+
+    points, grid, consts, numerics, params = workload(size, size)
+    numerics = numerics.replace(lyapunov=lyapunov)
+    if steps:
+        from taichi_gear.tables import build_step_grid, mesh_tables
+
+        numerics = numerics.replace(steps_per_period=steps)
+        grid = build_step_grid(mesh_tables(params), steps)
+    if name in SCHEMES:
+        from taichi_gear.integrate import run_points
+
+        def call():
+            raw = run_points(points, params, numerics, max_hits=0, scheme=SCHEMES[name])
+            return {"strobe": raw.strobe, "counts": raw.counts, "counts_at": raw.counts_at,
+                    "tle": raw.tle, "monodromy": raw.monodromy, "status": raw.status}
+
+        t = time.perf_counter()
+        call_small = run_points(points[:2], params, numerics, max_hits=0, scheme=SCHEMES[name])
+        del call_small
+        compile_s = time.perf_counter() - t
+    else:
+        module = importlib.import_module(f"benchmarks.contenders.{name}")
+        if hasattr(module, "available") and not module.available():
+            Path(out).write_text(json.dumps({"skipped": "no C compiler"}))
+            return
+        t = time.perf_counter()
+        if hasattr(module, "compile"):
+            module.compile()
+        compile_s = time.perf_counter() - t
+
+        def call():
+            return module.run(points, grid, consts, numerics.transient, numerics.record,
+                              numerics.n_max, lyapunov)
+
+    t = time.perf_counter()
+    result = call()
+    run_s = time.perf_counter() - t
+    np.savez(out + ".npz", **{k: np.asarray(v) for k, v in result.items()})
+    steps_total = points.shape[0] * (numerics.transient + numerics.record) * grid.steps
+    Path(out).write_text(json.dumps({
+        "compile_s": compile_s, "run_s": run_s, "in_process_s": time.perf_counter() - started,
+        "steps": steps_total, "threads": os.cpu_count(),
+    }))
+
+
+def spawn(name, size, lyapunov, steps=None):
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "result.json")
+        cmd = [sys.executable, "-m", "benchmarks.bench", "--one", name, "--size", str(size),
+               "--lyapunov", str(int(lyapunov)), "--result", out]
+        if steps:
+            cmd += ["--steps", str(steps)]
+        t = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        wall = time.perf_counter() - t
+        if done.returncode != 0:
+            raise RuntimeError(f"{name} failed:\n{done.stderr[-2000:]}")
+        info = json.loads(Path(out).read_text())
+        if "skipped" in info:
+            return info, None
+        info["process_s"] = wall
+        arrays = dict(np.load(out + ".npz"))
+        return info, arrays
+
+
+def classify_arrays(arrays, size, lyapunov):
+    from benchmarks.workload import workload
+    from taichi_gear.classify import classify
+
+    points, _, _, numerics, _ = workload(size, size)
+    numerics = numerics.replace(lyapunov=lyapunov)
+    return classify(arrays["strobe"], arrays["counts"], arrays["counts_at"], arrays["tle"],
+                    arrays["monodromy"], points[:, 0], arrays["status"], numerics)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", type=int, default=64, help="map of size×size points")
+    ap.add_argument("--only", default=",".join(CONTENDERS), help="comma-separated contenders")
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    ap.add_argument("--lyapunov", type=int, default=1, help=argparse.SUPPRESS)
+    ap.add_argument("--steps", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--result", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        run_one(args.one, args.size, bool(args.lyapunov), args.steps, args.result)
+        return 0
+    names = [n for n in args.only.split(",") if n]
+    print(f"workload: {args.size}×{args.size} ω×F map, 200 + 100 mesh periods, 256 steps per "
+          f"period; {os.cpu_count()} CPU threads")
+    rows = []
+    for lyapunov in (True, False):
+        ref_info, ref = spawn("taichi_gear", args.size, lyapunov)
+        ref_cls = classify_arrays(ref, args.size, lyapunov)
+        periodic = ref_cls.kind == 0
+        for name in names + ["taichi_bare"]:
+            if name == "taichi_gear":
+                info, arrays = ref_info, ref
+            else:
+                info, arrays = spawn(name, args.size, lyapunov)
+            if arrays is None:
+                rows.append((lyapunov, name, None, None, info["skipped"]))
+                continue
+            agree = ""
+            if name != "taichi_bare":
+                cls = classify_arrays(arrays, args.size, lyapunov)
+                share = float((cls.code == ref_cls.code)[periodic].mean())
+                agree = f"{100 * share:.1f}%"
+                if share < 0.99:
+                    agree += " FAIL"
+            rows.append((lyapunov, name, info, ref_info, agree))
+    print()
+    header = (f"{'Lyapunov':8} {'contender':32} {'Msteps/s':>9} {'run s':>8} {'process s':>9} "
+              f"{'time/taichi':>12} {'codes agree':>12}")
+    print(header)
+    print("-" * len(header))
+    for lyapunov, name, info, ref_info, agree in rows:
+        label = LABELS.get(name, name)
+        if info is None:
+            print(f"{'on' if lyapunov else 'off':8} {label:32} {'skipped: ' + agree}")
+            continue
+        rate = info["steps"] / info["run_s"] / 1e6
+        ratio = info["process_s"] / ref_info["process_s"]  # whole-process times
+        print(f"{'on' if lyapunov else 'off':8} {label:32} {rate:9.1f} {info['run_s']:8.2f} "
+              f"{info['process_s']:9.2f} {ratio:11.2f}× {agree:>12}")
+    # the price of event location and sections, and the naive scheme's accuracy
+    print()
+    for lyapunov in (True, False):
+        full = next(r for r in rows if r[0] == lyapunov and r[1] == "taichi_gear")[2]
+        bare = next(r for r in rows if r[0] == lyapunov and r[1] == "taichi_bare")[2]
+        print(f"Lyapunov {'on' if lyapunov else 'off'}: event location + section recording "
+              f"cost {100 * (full['run_s'] / bare['run_s'] - 1):+.0f}% over bare stepping")
+    fine_info, fine = spawn("taichi_gear", args.size, False, steps=1024)
+    fine_cls = classify_arrays(fine, args.size, False)
+    periodic = fine_cls.kind == 0
+    print(f"\naccuracy at the {int(periodic.sum())} periodic points, against the event-located "
+          "solution at 1024 steps per period:")
+    for name in ("taichi_gear", "taichi_fixed"):
+        info, arrays = spawn(name, args.size, False)
+        cls = classify_arrays(arrays, args.size, False)
+        err = np.abs(arrays["strobe"][periodic, -1] - fine["strobe"][periodic, -1]).max(axis=1)
+        wrong = float((cls.code != fine_cls.code)[periodic].mean())
+        rate = info["steps"] / info["run_s"] / 1e6
+        print(f"  {LABELS[name]:32} {rate:6.1f} Msteps/s   strobe error median {np.median(err):.1e},"
+              f" max {err.max():.1e}   wrong code at {100 * wrong:.1f}% of the points")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
