@@ -171,7 +171,7 @@ def main(argv=None) -> int:
         bare = next(r for r in rows if r[0] == lyapunov and r[1] == "taichi_bare")[2]
         print(f"Lyapunov {'on' if lyapunov else 'off'}: event location + section recording "
               f"cost {100 * (full['run_s'] / bare['run_s'] - 1):+.0f}% over bare stepping")
-    fine_info, fine = spawn("taichi_gear", args.size, False, steps=1024)
+    _, fine = spawn("taichi_gear", args.size, False, steps=1024)
     fine_cls = classify_arrays(fine, args.size, False)
     periodic = fine_cls.kind == 0
     print(f"\naccuracy at the {int(periodic.sum())} periodic points, against the event-located "
