@@ -27,33 +27,4 @@ Output dict of NumPy arrays (what taichi_gear.classify.classify reads):
     status     (P,) int32
 """
 
-from __future__ import annotations
-
-import numpy as np
-
-from taichi_gear.integrate import point_array
-from taichi_gear.params import ModelParams, Numerics
-from taichi_gear.tables import build_step_grid, mesh_tables
-
-OMEGA = (0.2, 2.0)
-LOAD = (0.02, 0.2)
-EPS = 0.25
-TRANSIENT = 200
-RECORD = 100
-STEPS = 256
-N_MAX = 32
-
-
-def workload(n_omega: int = 64, n_load: int = 64):
-    """(points, grid, consts, numerics) of the benchmark map."""
-    omega = np.linspace(*OMEGA, n_omega)
-    load = np.linspace(*LOAD, n_load)
-    ww, ff = np.meshgrid(omega, load)
-    numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD, n_max=N_MAX)
-    params = ModelParams(omega=1.0, F=0.1, eps=EPS)
-    tables = mesh_tables(params)
-    grid = build_step_grid(tables, STEPS)
-    consts = {"free_damping": tables.free_damping, "line_single": params.Ds,
-              "line_double": params.Dd, "divergence_limit": numerics.divergence_limit}
-    points = point_array(ww.ravel(), ff.ravel(), EPS, numerics.x0, numerics.v0)
-    return points, grid, consts, numerics, params
+from taichi_gear.benchmark import workload  # noqa: F401  (the single definition)

@@ -69,8 +69,8 @@ class Direction(str, Enum):
 
 
 class Arch(str, Enum):
-    cpu = "cpu"
     auto = "auto"
+    cpu = "cpu"
     cuda = "cuda"
     vulkan = "vulkan"
 
@@ -109,7 +109,7 @@ LYAPUNOV = typer.Option(True, "--lyapunov/--no-lyapunov",
 ZETA = typer.Option(0.07, parser=number, help="Meshing damping ratio ζ.")
 DS = typer.Option(0.89, "--Ds", parser=number, help="Half-backlash in the single-tooth zone.")
 DD = typer.Option(0.79, "--Dd", parser=number, help="Half-backlash in the double-tooth zone.")
-ARCH = typer.Option(Arch.cpu, help="Taichi backend (auto: CUDA when present, else CPU).")
+ARCH = typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when present, else CPU).")
 OUT = typer.Option(None, "--out", help="Write the results to this HDF5 file.")
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 
@@ -392,11 +392,39 @@ def plot(
     typer.echo(f"wrote {target}")
 
 
-def _start_taichi(arch: Arch) -> None:
+@app.command()
+def bench(
+    size: int = typer.Option(64, "--size", parser=whole, help="Map of size × size points."),
+    arch: Arch = ARCH,
+) -> None:
+    """Throughput of the engine on the benchmark workload (events vs bare stepping)."""
+    if size < 1:
+        fail(f"size must be >= 1, got {size!r}")
+    from taichi_gear.benchmark import RECORD, STEPS, TRANSIENT, throughput
+
+    used = _start_taichi(arch)
+    import os
+
+    typer.echo(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods, {STEPS} steps per "
+               f"period; arch {used}, {os.cpu_count()} CPU threads")
+    rows = throughput(size, arch.value)
+    for r in rows:
+        typer.echo(f"  Lyapunov {'on ' if r['lyapunov'] else 'off'}  {r['scheme']:14} "
+                   f"{r['seconds']:7.2f} s  {r['msteps_per_s']:7.1f} Msteps/s")
+    for on in (True, False):
+        full, bare = (next(r for r in rows if r["lyapunov"] == on and r["scheme"] == s)
+                      for s in ("event-located", "bare stepping"))
+        typer.echo(f"  Lyapunov {'on ' if on else 'off'}: event location and sections cost "
+                   f"{100 * (full['seconds'] / bare['seconds'] - 1):+.0f}% over bare stepping")
+    typer.echo("for NumPy, Numba and C side by side: python -m benchmarks.bench (in the "
+               "repository)")
+
+
+def _start_taichi(arch: Arch) -> str:
     from taichi_gear.runtime import BackendError, ensure_taichi
 
     try:
-        ensure_taichi(arch.value)
+        return ensure_taichi(arch.value)
     except BackendError as err:
         fail(str(err))
 

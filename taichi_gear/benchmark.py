@@ -1,0 +1,58 @@
+"""The benchmark workload, and taichi_gear's own throughput on it (``taichi-gear bench``).
+
+Workload: a size×size ω×F map, ω ∈ [0.2, 2.0], F ∈ [0.02, 0.2], ε = 0.25, 200 transient +
+100 recorded mesh periods, 256 RK4 steps per period, five-state model, piecewise preset.
+The comparison with NumPy, Numba and C implementations of the same algorithm lives in the
+repository's benchmarks/ folder (``python -m benchmarks.bench``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .integrate import point_array, run_points
+from .params import ModelParams, Numerics
+from .tables import build_step_grid, mesh_tables
+
+OMEGA = (0.2, 2.0)
+LOAD = (0.02, 0.2)
+EPS = 0.25
+TRANSIENT = 200
+RECORD = 100
+STEPS = 256
+
+
+def workload(n_omega: int = 64, n_load: int = 64):
+    """(points, grid, consts, numerics, params) of the benchmark map."""
+    omega = np.linspace(*OMEGA, n_omega)
+    load = np.linspace(*LOAD, n_load)
+    ww, ff = np.meshgrid(omega, load)
+    numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD)
+    params = ModelParams(omega=1.0, F=0.1, eps=EPS)
+    tables = mesh_tables(params)
+    grid = build_step_grid(tables, STEPS)
+    consts = {"free_damping": tables.free_damping, "line_single": params.Ds,
+              "line_double": params.Dd, "divergence_limit": numerics.divergence_limit}
+    points = point_array(ww.ravel(), ff.ravel(), EPS, numerics.x0, numerics.v0)
+    return points, grid, consts, numerics, params
+
+
+def throughput(size: int = 64, arch: str = "cpu") -> list[dict]:
+    """Run the workload with and without Lyapunov, event-located and bare; the rates."""
+    from .kernel import SCHEME_BARE, SCHEME_EVENTS
+
+    points, grid, _, numerics, params = workload(size, size)
+    rows = []
+    for lyapunov in (True, False):
+        num = numerics.replace(lyapunov=lyapunov)
+        for scheme, label in ((SCHEME_EVENTS, "event-located"), (SCHEME_BARE, "bare stepping")):
+            run_points(points[:2], params, num, max_hits=0, scheme=scheme, arch=arch)  # warm
+            t = time.perf_counter()
+            run_points(points, params, num, max_hits=0, scheme=scheme, arch=arch)
+            seconds = time.perf_counter() - t
+            steps = points.shape[0] * (num.transient + num.record) * grid.steps
+            rows.append({"lyapunov": lyapunov, "scheme": label, "seconds": seconds,
+                         "msteps_per_s": steps / seconds / 1e6})
+    return rows
