@@ -108,3 +108,9 @@ def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
         finished = f["code"][: rows * int(done.sum())]
         assert (finished >= 0).all()
     assert not any(tmp_path.glob("*.part")) and os.path.exists(out)
+
+
+def test_bench_prints_the_engine_throughput(capsys):
+    code, out, _ = run_cli(["bench", "--size", "2"], capsys)
+    assert code == 0
+    assert "event location and sections cost" in out and "Msteps/s" in out
