@@ -23,7 +23,8 @@ class BackendError(RuntimeError):
 
 
 def ensure_taichi(arch: str = "cpu") -> str:
-    """Initialise Taichi once (float64, offline kernel cache on); return the arch in use.
+    """Initialise Taichi once (float64, IEEE semantics, offline kernel cache on); return the
+    arch in use.
 
     ``auto`` picks CUDA when present, else the CPU.
     """
@@ -43,8 +44,10 @@ def ensure_taichi(arch: str = "cpu") -> str:
               "auto": ti.cuda if cuda_driver else ti.cpu}[arch]
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints its arch on stdout
+            # fast_math off: IEEE float64 (no reassociation, NaN and Inf kept), so results
+            # do not depend on what the compiler chose to fuse, and NaN checks hold
             ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
-                    enable_fallback=(arch == "auto"))
+                    fast_math=False, enable_fallback=(arch == "auto"))
     except RuntimeError as err:
         raise BackendError(f"arch {arch!r} is not available here ({err})") from None
     _initialised = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
