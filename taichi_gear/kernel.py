@@ -260,14 +260,6 @@ def hermite(theta, ya, da, yb, db, h):
 
 
 @ti.func
-def hermite_slope(theta, ya, da, yb, db, h):
-    """d/dt of ``hermite`` (the interpolant's derivative, per unit time)."""
-    t2 = theta * theta
-    return ((6.0 * t2 - 6.0 * theta) * (ya - yb) / h + (3.0 * t2 - 4.0 * theta + 1.0) * da
-            + (3.0 * t2 - 2.0 * theta) * db)
-
-
-@ti.func
 def unit_quadratic_root(a, b, c):
     """The root in [0, 1] of a θ² + b θ + c, given that the quadratic changes sign there."""
     lo, hi = 0.0, 1.0
