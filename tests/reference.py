@@ -20,20 +20,52 @@ Method: time is split at every zone switch (t = mT and t = (m + eps_m - 1)T).
 Inside a zone D and k are constant, and each branch has a smooth right-hand
 side; solve_ivp integrates it with *terminal* events on the branch's own
 boundary surfaces, oriented so that they only fire when the orbit leaves the
-branch.  On a crossing the piece stops exactly there, x is snapped onto the
-surface, the new branch is taken from the identity of the event (not from the
-sign of v, which is unreliable at grazing), and integration restarts.  At a zone
-switch the branch is re-evaluated from x and the new D.  The recording lines
-x = +-Ds, +-Dd are non-terminal events, except where a line coincides with a
-contact surface of the current zone: then its crossing is the terminal contact
-event and is recorded from it (exactly once).
+branch, and with non-terminal events on v = 0 (every extremum of x) and on the
+recording lines.  On a crossing the piece stops exactly there, x is snapped
+onto the surface, the new branch is taken from the identity of the surface
+(not from the sign of v, which is unreliable at grazing), and integration
+restarts.  At a zone switch the branch is re-evaluated from x and the new D.
+
+Brief excursions.  solve_ivp only sees an event whose function changes sign
+between two of its own (long, rtol 1e-12) steps, so an excursion that is back
+inside one step (a short contact in free flight, a short separation, a double
+crossing of a recording line) is invisible to the line events; but v changes
+sign in that step, so the extremum is caught.  Between consecutive extrema x is
+monotone; hence
+* contact: if x at an extremum lies beyond a surface of the branch (by more
+  than GRAZE_DEPTH), the orbit crossed it since the previous extremum; that
+  sub-interval is integrated again with dense output, the crossing is located
+  with brentq, the rest of the piece is discarded and the crossing is handled
+  like any contact event (so the first crossing of the piece always wins);
+* recording lines (x = +-Ds, +-Dd where not a contact surface of the zone): a
+  line is crossed once in a sub-interval iff x is on different sides of it at
+  its ends (side: x >= line), with the solver's root if it found one and
+  otherwise located on dense output as above; both crossings of a brief double
+  crossing are so recorded, with direction and v.  A line that coincides with
+  a contact surface of the current zone is recorded from the contact event.
+Only unresolved: two extrema inside one solver step (v has a double zero there),
+which needs an excursion shorter than a step of a smooth orbit at rtol 1e-12.
+The contact and extremum events report, at the piece's start, the side they
+start on, so that a start on a surface (snapped x, v = 0) cannot make scipy
+return the start itself as a root and so hide an event of the first step (the
+recording lines need no such care: their crossings follow from the sides).
+Restarts take the last step size as their first step.
 """
+import itertools
 import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 LINES = {"p": ("Ds", 1.0), "q": ("Ds", -1.0), "r": ("Dd", 1.0), "s": ("Dd", -1.0)}
+ZONE_INDEX = {"double": 0, "single": 1}
+
+# An excursion beyond a contact surface found at the end of a piece (not by a solver event)
+# is taken as a crossing only when deeper than this: below it the orbit grazes the surface
+# and the effect of the missed contact (~ xi * depth) is far below the integration error.
+GRAZE_DEPTH = 1e-12
+_EPS = np.finfo(float).eps
 
 
 def k_tables(eps_m=1.594988, ratio=1.5):
@@ -62,12 +94,43 @@ def _surfaces(branch, D):
     return [(1.0, 1, 1), (-1.0, -1, -1)]
 
 
-def _make_event(value, direction=0, terminal=False):
+def _make_event(value, direction=0, terminal=False, index=0, t0=None, start=None):
+    """Event y[index] = value.  At the piece's start t0 it reports `start` instead, the
+    sign the event function takes just after t0: a piece that starts on the surface
+    (snapped x after a crossing, v = 0 at t = 0) would otherwise let scipy return t0
+    itself as the root of the first step and so hide a true event later in that step."""
     def ev(t, y):
-        return y[0] - value
+        if start is not None and t == t0:
+            return start
+        return y[index] - value
     ev.direction = direction
     ev.terminal = terminal
     return ev
+
+
+def _root(f, a, b):
+    """Root of f on [a, b] by brentq, assuming a sign change; if rounding hides the
+    sign change (a root at an end point), the end point with the smaller |f|."""
+    fa, fb = f(a), f(b)
+    if fa == 0.0:
+        return a
+    if fb == 0.0:
+        return b
+    if (fa > 0.0) == (fb > 0.0):
+        return a if abs(fa) <= abs(fb) else b
+    return brentq(f, a, b, xtol=4 * _EPS, rtol=4 * _EPS)
+
+
+def _locate(rhs, t0, y0, t1, c, method, rtol, atol):
+    """Crossing of x = c on [t0, t1], where x is monotone and on different sides of c at
+    the two ends: integrate the sub-interval again with dense output and find the root
+    of x - c on it with brentq.  Returns (t, y) at the crossing (x un-snapped)."""
+    if t1 <= t0:
+        return t0, np.array(y0, dtype=float)
+    dense = solve_ivp(rhs, (t0, t1), y0, method=method, rtol=rtol, atol=atol,
+                      dense_output=True).sol
+    tc = _root(lambda tt: dense(tt)[0] - c, t0, t1)
+    return tc, dense(tc)
 
 
 def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zeta=0.07,
@@ -83,7 +146,15 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
                            (x is the located, un-snapped value);
       zone_switch_events   list of (t, x, v, old_branch, new_branch) where a zone switch
                            alone changes the branch (no line crossing);
-      contact_time_integral  int_0^{nT} xi(phi) [in contact] dt (traditional: 2*zeta*nT).
+      zone_switches        list of (t, zone) at the start of every zone interval, zone 0 =
+                           double-tooth, 1 = single-tooth; t is bit-identical to the time the
+                           integrator switches at (and to the t of zone_switch_events);
+      branch_log           chronological list of (t, zone, branch): one entry at the start of
+                           every zone interval (branch re-evaluated there) and one after every
+                           contact-line crossing; the state of MODEL.md section 3 at any time
+                           is the last entry at or before it (several entries may share a t);
+      contact_time_integral  int_0^{nT} xi(phi) [in contact] dt (traditional: 2*zeta*nT);
+      n_pieces             number of solve_ivp pieces (diagnostics).
     """
     if model not in ("five-state", "traditional"):
         raise ValueError(f"unknown model {model!r}")
@@ -101,17 +172,21 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
     amp = eps * omega ** 2
 
     cross = {n: [] for n in LINES}          # n -> list of (t, v, direction)
-    contact_events, zone_events = [], []
+    contact_events, zone_events, zone_switches, branch_log = [], [], [], []
     strobe = [(float(x0), float(v0))]
     y = np.array([x0, v0], dtype=float)
     branch = None
     integral = 0.0
+    n_pieces = 0
+    h_hint = None                            # last solver step size, first step of a restart
 
     for m in range(n_periods):
         t_lo, t_mid, t_hi = m * T, (m + a) * T, (m + 1) * T
         for zone, (ta, tb) in (("double", (t_lo, t_mid)), ("single", (t_mid, t_hi))):
             if tb <= ta:
                 continue
+            zi = ZONE_INDEX[zone]
+            zone_switches.append((ta, zi))
             D, k = zones[zone]
             xi = 2.0 * zeta * math.sqrt(k)
             c_free, c_cont = (2.0 * zeta, 0.0) if trad else (0.0, xi)
@@ -119,13 +194,13 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
             if branch is not None and new != branch:
                 zone_events.append((ta, y[0], y[1], branch, new))
             branch = new
-            # lines recorded by non-terminal events (the others are contact surfaces here)
-            rec = [n for n in LINES if line_val[n] != D and line_val[n] != -D]
-            rec_events = [_make_event(line_val[n]) for n in rec]
+            branch_log.append((ta, zi, branch))
+            # lines recorded from the monotone pieces (the others are contact surfaces here)
+            rec_names = [n for n in LINES if line_val[n] != D and line_val[n] != -D]
+            rec = [line_val[n] for n in rec_names]
             t, n_zero = ta, 0
             while t < tb:
                 surf = _surfaces(branch, D)
-                term_events = [_make_event(s * D, d, True) for s, d, _ in surf]
 
                 def rhs(tt, yy, br=branch, D=D, k=k, c_free=c_free, c_cont=c_cont):
                     acc = F + amp * math.cos(omega * tt) - c_free * yy[1]
@@ -133,32 +208,78 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
                         acc -= k * (yy[0] - br * D) + c_cont * yy[1]
                     return [yy[1], acc]
 
+                n_s = len(surf)
+                # contact surfaces: the piece starts on the inside (-d) of each
+                events = [_make_event(s * D, d, True, t0=t, start=-float(d)) for s, d, _ in surf]
+                # extrema of x; sign of v just after t (from the acceleration if v = 0)
+                s0 = np.sign(y[1]) if y[1] != 0.0 else np.sign(rhs(t, y)[1])
+                events.append(_make_event(0.0, 0, False, index=1, t0=t,
+                                          start=float(s0) if s0 else None))
+                events += [_make_event(c) for c in rec]                  # recording lines
+                first = None if h_hint is None else min(h_hint, tb - t)
                 sol = solve_ivp(rhs, (t, tb), y, method=method, rtol=rtol, atol=atol,
-                                events=term_events + rec_events)
+                                events=events, first_step=first)
+                n_pieces += 1
                 if sol.status < 0:
                     raise RuntimeError(f"solve_ivp failed at t={t}: {sol.message}")
-                for n, te, ye in zip(rec, sol.t_events[len(surf):], sol.y_events[len(surf):]):
-                    for tc, yc in zip(te, ye):
-                        cross[n].append((tc, yc[1], float(np.sign(yc[1]))))
-                hits = [(sol.t_events[i][0], i) for i in range(len(surf)) if len(sol.t_events[i])]
+                if sol.t.size >= 3 and sol.t[-2] > sol.t[-3]:
+                    h_hint = sol.t[-2] - sol.t[-3]
+                hits = [(sol.t_events[i][0], i) for i in range(n_s) if len(sol.t_events[i])]
                 if sol.status == 1 and hits:
-                    t_ev, i = min(hits)
-                    x_ev, v_ev = sol.y_events[i][0]
-                    s, d, new = surf[i]
-                    if branch:
-                        integral += xi * (t_ev - t)
-                    contact_events.append((t_ev, x_ev, v_ev, branch, new))
+                    t_end, hit = min(hits)
+                    y_end = sol.y_events[hit][0].copy()
+                else:
+                    t_end, hit, y_end = tb, None, sol.y[:, -1].copy()
+                # x is monotone between consecutive extrema: the piece's sub-intervals
+                bounds = [(t, y)]
+                bounds += [(te, ye) for te, ye in zip(sol.t_events[n_s], sol.y_events[n_s])
+                           if t < te < t_end]
+                # beyond a surface at an extremum (or at the end): a crossing the solver
+                # stepped over, a brief excursion that was back within one step.  It may
+                # precede a crossing the solver did see, later in the same piece.
+                for i in range(1, len(bounds) + (hit is None)):
+                    xb = bounds[i][1][0] if i < len(bounds) else y_end[0]
+                    out = [j for j, (s_, d_, _) in enumerate(surf)
+                           if d_ * (xb - s_ * D) > GRAZE_DEPTH]
+                    if out:
+                        hit = out[0]
+                        t0_, y0_ = bounds[i - 1]
+                        t1_ = bounds[i][0] if i < len(bounds) else t_end
+                        t_end, y_end = _locate(rhs, t0_, y0_, t1_, surf[hit][0] * D,
+                                               method, rtol, atol)
+                        del bounds[i:]
+                        break
+                bounds.append((t_end, y_end))
+                # recording lines: one crossing per sub-interval whose ends lie on different
+                # sides (side: x >= line); the solver's root if it has one, else located here
+                for li, (n, c) in enumerate(zip(rec_names, rec)):
+                    roots = sol.t_events[n_s + 1 + li]
+                    for (ta_, ya_), (tb_, yb_) in itertools.pairwise(bounds):
+                        above = yb_[0] >= c
+                        if (ya_[0] >= c) == above:
+                            continue
+                        inside = [j for j, r in enumerate(roots) if ta_ <= r <= tb_]
+                        if inside:
+                            tc, vc = roots[inside[0]], sol.y_events[n_s + 1 + li][inside[0]][1]
+                        else:
+                            tc, yc = _locate(rhs, ta_, ya_, tb_, c, method, rtol, atol)
+                            vc = yc[1]
+                        cross[n].append((tc, vc, 1.0 if above else -1.0))
+                if branch:
+                    integral += xi * (t_end - t)
+                if hit is not None:
+                    s, d, new = surf[hit]
+                    contact_events.append((t_end, y_end[0], y_end[1], branch, new))
+                    branch_log.append((t_end, zi, new))
                     for n in LINES:
                         if line_val[n] == s * D:
-                            cross[n].append((t_ev, v_ev, float(d)))
-                    n_zero = n_zero + 1 if t_ev <= t else 0
+                            cross[n].append((t_end, y_end[1], float(d)))
+                    n_zero = n_zero + 1 if t_end <= t else 0
                     if n_zero > 20:
                         raise RuntimeError(f"stuck at a contact surface at t={t}")
-                    t, y, branch = t_ev, np.array([s * D, v_ev]), new
+                    t, y, branch = t_end, np.array([s * D, y_end[1]]), new
                 else:
-                    if branch:
-                        integral += xi * (tb - t)
-                    t, y = tb, sol.y[:, -1].copy()
+                    t, y = tb, y_end
         strobe.append((y[0], y[1]))
 
     out_cross = {}
@@ -170,7 +291,9 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
         integral = 2.0 * zeta * n_periods * T
     return {"strobe": np.array(strobe), "crossings": out_cross,
             "contact_events": contact_events, "zone_switch_events": zone_events,
-            "contact_time_integral": integral}
+            "zone_switches": zone_switches, "branch_log": branch_log,
+            "contact_time_integral": integral,
+            "n_pieces": n_pieces}
 
 
 def reference_monodromy(omega, F, eps, *, x0, v0, n_periods, h=1e-6, **kw):

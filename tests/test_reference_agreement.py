@@ -1,13 +1,15 @@
 """The kernel against the independent event-located reference integrator (tests/reference.py).
 
 Both start from the same initial state; the reference integrates only smooth pieces with
-scipy's DOP853 at rtol 1e-12 and stops exactly at every contact line and zone switch.
+scipy's DOP853 at rtol 1e-12 and stops exactly at every contact line and zone switch, also
+at contacts, separations and line crossings shorter than its own solver steps.
 """
 
 import numpy as np
 import pytest
 from engine import run
 from reference import reference_orbit
+from scipy.optimize import brentq
 
 from taichi_gear.classify import KIND_PERIODIC
 
@@ -48,10 +50,9 @@ def test_code_matches_crossings_counted_on_reference_orbit(omega, F, eps, period
     _, cls, _ = run(omega, F, eps, lyapunov=False)
     n = int(cls.n[0])
     ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods)
-    T = 2 * np.pi / omega
     blocks = 60 // n
-    t_to = periods * T
-    t_from = t_to - blocks * n * T
+    t_to = periods * 2 * np.pi / omega
+    t_from = period_start(ref, periods - blocks * n)
     counted = [back_side_crossings(ref, s, t_from, t_to) / blocks for s in "pqrs"]
     assert list(cls.pqrs[0]) == counted, (cls.code[0], counted)
 
@@ -71,33 +72,37 @@ def test_section_crossings_agree_with_reference_in_time_and_velocity():
         np.testing.assert_array_equal(raw.hit_direction[0, i, :k], rc["direction"])
 
 
-def state_entries(ref, omega, eps_m, periods, t_from, t_to):
-    """Entries into the states p, q, r, s count under the events convention (MODEL.md §5.1)
-    in [t_from, t_to), from the reference's branch changes (contact events and zone-switch
-    changes) and its zone switches (which move a back-side contact between the single- and
-    double-tooth states with no branch change)."""
-    T = 2 * np.pi / omega
-    items = [(m * T, 0, 0) for m in range(periods + 1)]                # → double zone
-    items += [((m + eps_m - 1) * T, 0, 1) for m in range(periods)]      # → single zone
-    items += [(t, 1, new) for t, _, _, _, new in ref["contact_events"]]
-    items += [(e[0], 1, e[-1]) for e in ref["zone_switch_events"]]
-    zone, branch = 0, 1  # x0 = 1 ≥ Dd: double-tooth drive-side contact at t = 0
+def period_start(ref, m):
+    """Start time of mesh period m exactly as the reference switched zones there."""
+    return [t for t, zone in ref["zone_switches"] if zone == 0][m]
 
-    def state():  # the five states of MODEL.md §3; "disengaged" is one state in both zones
+
+def state_entries(ref, t_from, t_to=np.inf, only_at_zone_switches=False):
+    """Entries into the states p, q, r, s count under the events convention (MODEL.md §5.1)
+    in [t_from, t_to), from the reference's chronological branch log: an entry at the start
+    of every zone interval (at the reference's own switch times, where a back-side contact
+    also moves between the single- and double-tooth states with no branch change) and one
+    after every contact-line crossing.  Log entries sharing a time stamp (a zone switch and
+    the branch change it causes, a zero-length contact) are applied together before the
+    state is evaluated: a state that lasts no time is never entered.  Optionally count only
+    the entries made at a zone switch."""
+    switches = {t for t, _ in ref["zone_switches"]}
+    at = {}  # time stamp -> (zone, branch) after all entries with that stamp (log is sorted)
+    for t, zone, branch in ref["branch_log"]:
+        at[t] = (zone, branch)
+
+    def state(zone, branch):  # the five states of MODEL.md §3; "disengaged" is one state
         if branch == 0:
             return "disengaged"
         return ("single" if zone == 1 else "double") + ("-drive" if branch == 1 else "-back")
 
     counter = {"single-back": "q", "double-back": "s"}
     counts = dict.fromkeys("pqrs", 0)
-    current = state()
-    for t, kind, value in sorted(items):
-        if kind == 0:
-            zone = value
-        else:
-            branch = value
-        new = state()
-        if new != current and t_from <= t < t_to:
+    current = None
+    for t, (zone, branch) in at.items():
+        new = state(zone, branch)
+        counted = not only_at_zone_switches or t in switches
+        if current is not None and new != current and t_from <= t < t_to and counted:
             if new == "disengaged":
                 counts["p" if zone == 1 else "r"] += 1
             elif new in counter:
@@ -106,25 +111,106 @@ def state_entries(ref, omega, eps_m, periods, t_from, t_to):
     return np.array([counts[k] for k in "pqrs"])
 
 
-@pytest.mark.parametrize("omega, F, eps", [(2.2, 0.02, 0.1), (1.8, 0.02, 0.25)])
-def test_events_convention_counts_state_entries_like_reference(omega, F, eps):
+@pytest.mark.parametrize("omega, F, eps, model_kw, periods", [
+    (2.2, 0.02, 0.1, {}, 200),
+    (1.8, 0.02, 0.25, {}, 200),
+    # Dd = 0: no free band in the double zone, so the single→double switch itself puts a
+    # free orbit into double-tooth contact (s) and the double→single switch frees it (p)
+    (0.6, 0.1, 0.25, {"Ds": 0.5, "Dd": 0.0}, 100),
+    # ... and here the single→double switch moves a back-side contact into the double-tooth
+    # state (s) at the first instant of the counting window
+    (1.0, 0.05, 0.5, {"Ds": 0.5, "Dd": 0.0}, 120),
+])
+def test_events_convention_counts_state_entries_like_reference(omega, F, eps, model_kw,
+                                                               periods):
     """Under the events convention the teeth also disengage at the double→single zone
     switch with no line crossed, and a crossing of Ds in the double zone is no
     disengagement; the counts equal the reference's state entries per n periods."""
-    _, cls, _ = run(omega, F, eps, lyapunov=False, counting="events")
+    _, cls, _ = run(omega, F, eps, lyapunov=False, counting="events", model_kw=model_kw)
     n = int(cls.n[0])
     assert n > 0, cls.code[0]
-    periods = 200
-    ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods)
-    T = 2 * np.pi / omega
+    ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods, **model_kw)
     blocks = 60 // n
-    t_to = periods * T
-    t_from = t_to - blocks * n * T
-    assert any(t_from <= e[0] < t_to for e in ref["zone_switch_events"])
-    expected = state_entries(ref, omega, 1.594988, periods, t_from, t_to) / blocks
+    t_from = period_start(ref, periods - blocks * n)
+    assert state_entries(ref, t_from, only_at_zone_switches=True).sum() > 0
+    expected = state_entries(ref, t_from) / blocks
     np.testing.assert_array_equal(cls.pqrs[0], expected)
-    _, by_sections, _ = run(omega, F, eps, lyapunov=False)
+    _, by_sections, _ = run(omega, F, eps, lyapunov=False, model_kw=model_kw)
     assert list(by_sections.pqrs[0]) != list(cls.pqrs[0])  # the conventions differ here
+
+
+@pytest.mark.parametrize("omega, F, eps, model_kw, periods", [
+    (2.2, 0.02, 0.1, {}, 20),      # back-side contact freed at the double→single switch
+    (2.7, 0.15, 0.8, {}, 40),
+    (1.0, 0.05, 0.5, {"Ds": 0.5, "Dd": 0.0}, 40),
+    (1.2, 0.1, 0.25, {"Ds": 0.5, "Dd": 0.0}, 40),
+])
+def test_state_entry_and_crossing_counters_over_a_transient_equal_reference(
+        omega, F, eps, model_kw, periods):
+    """The kernel's raw counters over a whole run from t = 0 (transient included): state
+    entries (events convention) and back-side crossings of each line, against the
+    reference orbit's.  At these points zone switches change the contact state, also on
+    the back side, where a helper that looked at the state between a switch and the branch
+    change it causes would count a single-tooth back-side entry that never happens."""
+    raw, _, _ = run(omega, F, eps, transient=0, record=periods, n_max=1, lyapunov=False,
+                    history_periods=0, model_kw=model_kw)
+    ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods, **model_kw)
+    assert np.abs(raw.strobe[0] - ref["strobe"][1:]).max() < 1e-5
+    assert any(old == -1 for _, _, _, old, _ in ref["zone_switch_events"])  # back side freed
+    np.testing.assert_array_equal(raw.counts[0, 4:], state_entries(ref, 0.0))
+    t_end = periods * 2 * np.pi / omega
+    crossings = [back_side_crossings(ref, s, 0.0, t_end) for s in "pqrs"]
+    np.testing.assert_array_equal(raw.counts[0, :4], crossings)
+
+
+def test_reference_catches_a_contact_shorter_than_its_solver_steps():
+    """ω = 2.4, F = 0.05, ε = 0.6: at t ≈ 137.45 free flight touches x = Dd for 0.025,
+    inside one step of the reference's solver; missing it (as a reference that sees events
+    only between its own steps does) moves the strobe points by ~1e-5."""
+    omega, F, eps, periods = 2.4, 0.05, 0.6, 150
+    ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods)
+    brief = [(t, new) for t, _, _, _, new in ref["contact_events"] if 137.44 < t < 137.48]
+    assert [new for _, new in brief] == [1, 0]
+    assert brief[1][0] - brief[0][0] == pytest.approx(0.0247, abs=1e-3)
+    raw, _, _ = run(omega, F, eps, transient=0, record=periods, lyapunov=False, n_max=8)
+    assert np.abs(raw.strobe[0] - ref["strobe"][1:]).max() < 1e-6
+    assert list(raw.n_hits[0]) == [ref["crossings"][s]["t"].size for s in "pqrs"]
+
+
+def _free_flight(omega, F, eps, t_peak, x_peak):
+    """Free motion x'' = F + ε ω² cos ωt with its maximum x_peak at t_peak: (x0, v0, x(t))."""
+    def x_of(t):
+        return F * t ** 2 / 2 + eps * (1 - np.cos(omega * t))
+    v0 = -(F * t_peak + eps * omega * np.sin(omega * t_peak))
+    x0 = x_peak - v0 * t_peak - x_of(t_peak)
+    return x0, v0, lambda t: x0 + v0 * t + x_of(t)
+
+
+@pytest.mark.parametrize("depth", [1e-8, 1e-6, 1e-4])
+def test_reference_catches_brief_excursions_inside_one_solver_step(depth):
+    """Free flight with a maximum just beyond a line, from an analytic solution: the
+    excursion lasts ~sqrt(8·depth/|x''|) (down to 1e-3), far shorter than the solver's
+    steps, yet both crossings are found where the analytic motion has them.
+    (a) x = Dd in the single-tooth zone, a recording line there: two r crossings, no
+    contact; (b) x = Dd in the double-tooth zone, a contact line: a brief contact."""
+    omega, F, eps, Dd = 1.0, 0.05, 0.25, 0.79
+    for t_peak, zone in ((4.2, "single"), (3.0, "double")):
+        x0, v0, x = _free_flight(omega, F, eps, t_peak, Dd + depth)
+        ref = reference_orbit(omega, F, eps, x0=x0, v0=v0, n_periods=1)
+        c = ref["crossings"]["r"]
+        near = np.abs(c["t"] - t_peak) < 0.2
+        assert list(c["direction"][near]) == [1, -1], zone
+        # where the analytic motion is on the line (|v| ~ sqrt(2·depth·|x''|) there, so the
+        # crossing time is known to ~1e-13/|v| only)
+        assert abs(x(c["t"][near][0]) - Dd) < 1e-11
+        t_in = brentq(lambda t, x=x: x(t) - Dd, t_peak - 0.2, t_peak)
+        assert c["t"][near][0] == pytest.approx(t_in, abs=1e-7)
+        contacts = [e for e in ref["contact_events"] if abs(e[0] - t_peak) < 0.2]
+        if zone == "single":
+            assert abs(x(c["t"][near][1]) - Dd) < 1e-11
+            assert contacts == []
+        else:
+            assert [(old, new) for _, _, _, old, new in contacts] == [(0, 1), (1, 0)]
 
 
 def test_traditional_model_agrees_with_reference():

@@ -83,7 +83,7 @@ def _build(cc: str, target: Path) -> None:
     os.close(fd)
     try:
         cmd = [cc, *FLAGS, str(SOURCE), "-o", tmp, *LIBS]
-        res = subprocess.run(cmd, capture_output=True, text=True)
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if res.returncode != 0:
             raise RuntimeError(f"c_engine: compilation failed:\n{' '.join(cmd)}\n{res.stderr}")
         os.replace(tmp, target)
@@ -112,7 +112,7 @@ def _load(path: Path):
     return lib
 
 
-def compile() -> float:  # noqa: A001 - the interface's name
+def compile() -> float:
     """Compile the C source now (the cache is refreshed, not consulted); return seconds."""
     cc = _require_compiler()
     target = _library_path(cc)
