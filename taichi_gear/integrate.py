@@ -140,6 +140,8 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     from .runtime import announce_compilation, mark_compiled
 
     n = points.shape[0]
+    if n > K.MAX_POINTS_PER_LAUNCH:
+        raise ValueError(f"{n} points in one launch; at most {K.MAX_POINTS_PER_LAUNCH}")
     grid: StepGrid = build_step_grid(tables, steps)
     m, n_max = numerics.record, numerics.n_max
     hist_periods = numerics.history_periods if history else 0

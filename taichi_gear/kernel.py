@@ -58,6 +58,13 @@ SCHEME_EVENTS = 0
 SCHEME_FIXED_STEP = 1
 SCHEME_BARE = 2
 
+# Taichi's CPU backend hands out the iterations of a parallel loop in tasks of up to 512,
+# so a loop over a few hundred points would run on one thread. Spreading the points 512
+# iterations apart puts each point in a task of its own: every core gets work, and
+# points of unequal cost balance out. On a GPU every iteration is a thread: stride 1.
+POINT_STRIDE = 512 if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else 1
+MAX_POINTS_PER_LAUNCH = (2**31 - 1) // POINT_STRIDE
+
 MAX_EVENTS_PER_STEP = 8
 ROOT_ITERATIONS = 60
 TWO_PI = 2.0 * math.pi
@@ -462,241 +469,243 @@ def integrate_points(
     """Integrate every point over n_transient + n_record mesh periods; record the window."""
     n_steps = dphi.shape[0]
     n_max = counts_at.shape[1]
-    for p in range(point.shape[0]):
-        omega = point[p, P_OMEGA]
-        load = point[p, P_LOAD]
-        amplitude = point[p, P_EPS] * omega * omega
-        period = TWO_PI / omega
-        x = point[p, P_X0]
-        v = point[p, P_V0]
-        phi = mat2([[1.0, 0.0], [0.0, 1.0]])  # tangent map since the period began
-        u = ti.Vector([1.0, 0.0])  # running tangent vector (Benettin)
-        branch = contact_branch(x, stage[Q_D, 0, 0])
-        state = contact_state(zone[0], branch)
-        sides = 0  # bit i set: x is on or above section line i
-        for line in range(N_LINES):
-            sides = with_side(sides, line, 1 if x >= section_level(line, line_single,
-                                                                     line_double) else -1)
-        log_growth = 0.0
-        damping = 0.0
-        flags = 0
-        x_min, v_min, fm_min = 1e300, 1e300, 1e300
-        x_max, v_max, fm_max = -1e300, -1e300, -1e300
-        alive = True
-        for m in range(n_transient + n_record):
-            recording = m >= n_transient
-            mr = m - n_transient
-            if recording:
-                for n in range(1, n_max + 1):  # counters at the start of each window K·n
-                    if mr == n_record - (n_record // n) * n:
-                        for c in ti.static(range(N_COUNTERS)):
-                            counts_at[p, n - 1, c] = counts[p, c]
-            for j in range(n_steps):
-                step_dt = dphi[j] * period
-                zj = zone[j]
-                if j == 0 or zj != zone[j - 1]:
-                    # Zone switch at a fixed time: D and k jump, the state does not; the
-                    # branch follows from x and the new D (saltation matrix = identity).
-                    branch = contact_branch(x, stage[Q_D, j, 0])
-                new_state = contact_state(zj, branch)
-                if new_state != state:
-                    count_state_entry(p, new_state, zj, recording, counts)
-                    state = new_state
-                if ti.static(record_history):  # noqa: SIM102 - compile-time branch
-                    if m >= history_from:
-                        i = (m - history_from) * n_steps + j
-                        history_f[p, i, 0] = x
-                        history_f[p, i, 1] = v
-                        history_f[p, i, 2] = mesh_force(x, v, mesh_node(stage, j, 0, branch),
-                                                        branch)
-                        history_state[p, i] = state
-                if ti.static(scheme != SCHEME_EVENTS):
-                    # ---- fixed-step RK4 as most studies do it: the branch is taken from
-                    # each stage's own x, no event location, sections at grid points ----
-                    xb, vb = fixed_step(x, v, stage, j, step_dt, load, amplitude, free_damping)
-                    if ti.static(lyapunov):
-                        phi = fixed_step_tangent(phi, x, v, stage, j, step_dt, load, amplitude,
-                                                 free_damping)
-                    if ti.static(scheme == SCHEME_FIXED_STEP):
-                        branch = contact_branch(xb, stage[Q_D, j, 2])
-                        new_state = contact_state(zj, branch)
-                        if new_state != state:
-                            count_state_entry(p, new_state, zj, recording, counts)
-                            state = new_state
-                        for line in range(N_LINES):
-                            c = section_level(line, line_single, line_double)
-                            side_b = 1 if xb >= c else -1
-                            if recording and side_b != side_of(sides, line):
-                                flags |= record_crossing(p, line, mr, phase0[j] + dphi[j], vb,
-                                                         side_b, hit_f, hit_i, n_hits, counts)
-                            sides = with_side(sides, line, side_b)
-                    x, v = xb, vb
-                else:
-                    # ---- one grid step, cut at every contact event ----
-                    ta = 0.0
-                    n_events = 0
-                    finished = False
-                    while not finished:
-                        m0 = mesh_node(stage, j, 0, branch)
-                        mh = mesh_node(stage, j, 1, branch)
-                        if ta > 0.0:
-                            m0 = mesh_at(stage, j, ta, phase0[j], dphi[j], branch)
-                            mh = mesh_at(stage, j, 0.5 * (ta + 1.0), phase0[j], dphi[j], branch)
-                        m1 = mesh_node(stage, j, 2, branch)
-                        tb = 1.0
-                        h = (1.0 - ta) * step_dt
-                        xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude,
-                                              free_damping)
-                        # contact surfaces of this branch, as (sx, sd) with gap ≥ 0 inside it
-                        theta = -1.0
-                        sx, sd = 0.0, 0.0
-                        new_branch = branch
-                        if n_events < MAX_EVENTS_PER_STEP:
-                            # a contact branch has one surface, the free branch two
-                            for surface_index in range(1 if branch != BRANCH_FREE else 2):
-                                cx, cd = 1.0 * branch, 1.0
-                                if branch == BRANCH_FREE:
-                                    cx, cd = (-1.0, -1.0) if surface_index == 0 else (1.0, -1.0)
-                                t_s = first_exit(cx, cd, x, v, xb, vb, h, stage, j, ta, 1.0)
-                                if t_s >= 0.0 and (theta < 0.0 or t_s < theta):
-                                    theta, sx, sd = t_s, cx, cd
-                        elif branch != BRANCH_FREE or stage[Q_D, j, 0] > 0.0:
-                            flags |= STATUS_EVENT_LIMIT
-                        rate = 1.0
-                        if theta >= 0.0:
-                            # Cut the step at the crossing and redo it exactly up to there, then
-                            # one Newton step on the RK4 solution puts the state on the surface.
-                            tb = ta + theta * (1.0 - ta)
-                            for newton in ti.static(range(2)):
-                                h = (tb - ta) * step_dt
-                                mh = mesh_at(stage, j, 0.5 * (ta + tb), phase0[j], dphi[j], branch)
-                                m1 = mesh_at(stage, j, tb, phase0[j], dphi[j], branch)
-                                xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load,
-                                                      amplitude, free_damping)
-                                rate = sx * vb - sd * half_backlash_rate(stage, j, tb, step_dt)
-                                if newton == 0 and rate != 0.0:
-                                    g = sx * xb - sd * m1[2]
-                                    tb = ti.min(ti.max(tb - g / rate / step_dt, ta), 1.0)
-                            # the surface is x = level_sign·D, crossed upwards or downwards
-                            if branch == BRANCH_DRIVE:
-                                new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_BACK
-                            elif branch == BRANCH_BACK:
-                                new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_DRIVE
-                            else:
-                                new_branch = BRANCH_DRIVE if sd < 0.0 and sx < 0.0 else BRANCH_BACK
-                        else:
-                            finished = True
-                        # ---- sections on the sub-step [ta, tb] ----
-                        surface = sx * sd * m1[2]  # x of the contact surface crossed, if any
-                        direction_ev = 1 if new_branch > branch else -1
-                        sides_b = 0
-                        for line in range(N_LINES):
-                            c = section_level(line, line_single, line_double)
-                            side_b = 1 if xb >= c else -1
-                            if theta >= 0.0 and ti.abs(c - surface) <= 1e-12 * (1.0 + ti.abs(c)):
-                                side_b = direction_ev  # the crossing is the contact event
-                            sides_b = with_side(sides_b, line, side_b)
-                        if recording and (sides_b != sides or v * vb < 0.0):
-                            # a line changed side, or x has an extremum: split the sub-step at
-                            # the extremum into monotone pieces and locate every crossing
-                            ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
-                            te = 1.0
-                            if v * vb < 0.0:
-                                ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h,
-                                                                    stage, j, ta, tb)
-                                te = unit_quadratic_root(ca, cb, cc)
-                            x_e = hermite(te, x, v, xb, vb, h)
-                            for line in range(N_LINES):
-                                c = section_level(line, line_single, line_double)
-                                side_b = side_of(sides_b, line)
-                                side_e = side_b
-                                if te < 1.0:
-                                    side_e = 1 if x_e >= c else -1
-                                lo, s_lo = 0.0, side_of(sides, line)
-                                for piece in range(2):
-                                    hi, s_hi = te, side_e
-                                    if piece == 1:
-                                        hi, s_hi = 1.0, side_b
-                                    if hi > lo and s_hi != s_lo:
-                                        g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
-                                                   ta, tb)
-                                        g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
-                                                   ta, tb)
-                                        tc = locate_root(lo, hi, s_lo * ti.max(s_lo * g_lo, 0.0),
-                                                         s_hi * ti.max(s_hi * g_hi, 0.0), 1.0,
-                                                         0.0, c, x, v, xb, vb, h, stage, j, ta,
-                                                         tb)
-                                        vc = hermite(tc, v, aa, vb, ab, h)
-                                        phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
-                                        flags |= record_crossing(p, line, mr, phase, vc, s_hi,
-                                                                 hit_f, hit_i, n_hits, counts)
-                                    lo, s_lo = hi, s_hi
-                        sides = sides_b
-                        if recording:
-                            damping += h * free_damping
-                            if branch != BRANCH_FREE:
-                                damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
-                        # ---- accept the sub-step ----
+    for task in range(point.shape[0] * POINT_STRIDE):
+        if task % POINT_STRIDE == 0:  # one point per CPU task, see POINT_STRIDE
+            p = task // POINT_STRIDE
+            omega = point[p, P_OMEGA]
+            load = point[p, P_LOAD]
+            amplitude = point[p, P_EPS] * omega * omega
+            period = TWO_PI / omega
+            x = point[p, P_X0]
+            v = point[p, P_V0]
+            phi = mat2([[1.0, 0.0], [0.0, 1.0]])  # tangent map since the period began
+            u = ti.Vector([1.0, 0.0])  # running tangent vector (Benettin)
+            branch = contact_branch(x, stage[Q_D, 0, 0])
+            state = contact_state(zone[0], branch)
+            sides = 0  # bit i set: x is on or above section line i
+            for line in range(N_LINES):
+                sides = with_side(sides, line, 1 if x >= section_level(line, line_single,
+                                                                         line_double) else -1)
+            log_growth = 0.0
+            damping = 0.0
+            flags = 0
+            x_min, v_min, fm_min = 1e300, 1e300, 1e300
+            x_max, v_max, fm_max = -1e300, -1e300, -1e300
+            alive = True
+            for m in range(n_transient + n_record):
+                recording = m >= n_transient
+                mr = m - n_transient
+                if recording:
+                    for n in range(1, n_max + 1):  # counters at the start of each window K·n
+                        if mr == n_record - (n_record // n) * n:
+                            for c in ti.static(range(N_COUNTERS)):
+                                counts_at[p, n - 1, c] = counts[p, c]
+                for j in range(n_steps):
+                    step_dt = dphi[j] * period
+                    zj = zone[j]
+                    if j == 0 or zj != zone[j - 1]:
+                        # Zone switch at a fixed time: D and k jump, the state does not; the
+                        # branch follows from x and the new D (saltation matrix = identity).
+                        branch = contact_branch(x, stage[Q_D, j, 0])
+                    new_state = contact_state(zj, branch)
+                    if new_state != state:
+                        count_state_entry(p, new_state, zj, recording, counts)
+                        state = new_state
+                    if ti.static(record_history):  # noqa: SIM102 - compile-time branch
+                        if m >= history_from:
+                            i = (m - history_from) * n_steps + j
+                            history_f[p, i, 0] = x
+                            history_f[p, i, 1] = v
+                            history_f[p, i, 2] = mesh_force(x, v, mesh_node(stage, j, 0, branch),
+                                                            branch)
+                            history_state[p, i] = state
+                    if ti.static(scheme != SCHEME_EVENTS):
+                        # ---- fixed-step RK4 as most studies do it: the branch is taken from
+                        # each stage's own x, no event location, sections at grid points ----
+                        xb, vb = fixed_step(x, v, stage, j, step_dt, load, amplitude, free_damping)
                         if ti.static(lyapunov):
-                            phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
-                            if theta >= 0.0 and rate != 0.0:
-                                # saltation S = I + (f⁺ − f⁻) ∇gᵀ / (dg/dt), determinant 1:
-                                # δv ← δv + (a⁺ − a⁻) sx δx / (dg/dt)
-                                a_minus = acceleration(xb, vb, m1, branch, load, amplitude,
-                                                       free_damping)
-                                m_plus = mesh_at(stage, j, tb, phase0[j], dphi[j], new_branch)
-                                a_plus = acceleration(xb, vb, m_plus, new_branch, load, amplitude,
-                                                      free_damping)
-                                jump = (a_plus - a_minus) * sx / rate
-                                phi = mat2([[1.0, 0.0], [jump, 1.0]]) @ phi
-                        x, v = xb, vb
-                        if theta >= 0.0:
-                            branch = new_branch
-                            n_events += 1
+                            phi = fixed_step_tangent(phi, x, v, stage, j, step_dt, load, amplitude,
+                                                     free_damping)
+                        if ti.static(scheme == SCHEME_FIXED_STEP):
+                            branch = contact_branch(xb, stage[Q_D, j, 2])
                             new_state = contact_state(zj, branch)
                             if new_state != state:
                                 count_state_entry(p, new_state, zj, recording, counts)
                                 state = new_state
-                            ta = tb
-                            if ta >= 1.0:
+                            for line in range(N_LINES):
+                                c = section_level(line, line_single, line_double)
+                                side_b = 1 if xb >= c else -1
+                                if recording and side_b != side_of(sides, line):
+                                    flags |= record_crossing(p, line, mr, phase0[j] + dphi[j], vb,
+                                                             side_b, hit_f, hit_i, n_hits, counts)
+                                sides = with_side(sides, line, side_b)
+                        x, v = xb, vb
+                    else:
+                        # ---- one grid step, cut at every contact event ----
+                        ta = 0.0
+                        n_events = 0
+                        finished = False
+                        while not finished:
+                            m0 = mesh_node(stage, j, 0, branch)
+                            mh = mesh_node(stage, j, 1, branch)
+                            if ta > 0.0:
+                                m0 = mesh_at(stage, j, ta, phase0[j], dphi[j], branch)
+                                mh = mesh_at(stage, j, 0.5 * (ta + 1.0), phase0[j], dphi[j], branch)
+                            m1 = mesh_node(stage, j, 2, branch)
+                            tb = 1.0
+                            h = (1.0 - ta) * step_dt
+                            xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load, amplitude,
+                                                  free_damping)
+                            # contact surfaces of this branch, as (sx, sd) with gap ≥ 0 inside it
+                            theta = -1.0
+                            sx, sd = 0.0, 0.0
+                            new_branch = branch
+                            if n_events < MAX_EVENTS_PER_STEP:
+                                # a contact branch has one surface, the free branch two
+                                for surface_index in range(1 if branch != BRANCH_FREE else 2):
+                                    cx, cd = 1.0 * branch, 1.0
+                                    if branch == BRANCH_FREE:
+                                        cx, cd = (-1.0, -1.0) if surface_index == 0 else (1.0, -1.0)
+                                    t_s = first_exit(cx, cd, x, v, xb, vb, h, stage, j, ta, 1.0)
+                                    if t_s >= 0.0 and (theta < 0.0 or t_s < theta):
+                                        theta, sx, sd = t_s, cx, cd
+                            elif branch != BRANCH_FREE or stage[Q_D, j, 0] > 0.0:
+                                flags |= STATUS_EVENT_LIMIT
+                            rate = 1.0
+                            if theta >= 0.0:
+                                # Cut the step at the crossing and redo it exactly up to there, then
+                                # one Newton step on the RK4 solution puts the state on the surface.
+                                tb = ta + theta * (1.0 - ta)
+                                for newton in ti.static(range(2)):
+                                    h = (tb - ta) * step_dt
+                                    mh = mesh_at(stage, j, 0.5 * (ta + tb), phase0[j], dphi[j], branch)
+                                    m1 = mesh_at(stage, j, tb, phase0[j], dphi[j], branch)
+                                    xb, vb, aa = rk4_step(x, v, m0, mh, m1, h, branch, load,
+                                                          amplitude, free_damping)
+                                    rate = sx * vb - sd * half_backlash_rate(stage, j, tb, step_dt)
+                                    if newton == 0 and rate != 0.0:
+                                        g = sx * xb - sd * m1[2]
+                                        tb = ti.min(ti.max(tb - g / rate / step_dt, ta), 1.0)
+                                # the surface is x = level_sign·D, crossed upwards or downwards
+                                if branch == BRANCH_DRIVE:
+                                    new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_BACK
+                                elif branch == BRANCH_BACK:
+                                    new_branch = BRANCH_FREE if m1[2] > 0.0 else BRANCH_DRIVE
+                                else:
+                                    new_branch = BRANCH_DRIVE if sd < 0.0 and sx < 0.0 else BRANCH_BACK
+                            else:
                                 finished = True
-                # ---- end of the grid step ----
-                if not (ti.abs(x) < divergence_limit and ti.abs(v) < divergence_limit):
-                    alive = False
+                            # ---- sections on the sub-step [ta, tb] ----
+                            surface = sx * sd * m1[2]  # x of the contact surface crossed, if any
+                            direction_ev = 1 if new_branch > branch else -1
+                            sides_b = 0
+                            for line in range(N_LINES):
+                                c = section_level(line, line_single, line_double)
+                                side_b = 1 if xb >= c else -1
+                                if theta >= 0.0 and ti.abs(c - surface) <= 1e-12 * (1.0 + ti.abs(c)):
+                                    side_b = direction_ev  # the crossing is the contact event
+                                sides_b = with_side(sides_b, line, side_b)
+                            if recording and (sides_b != sides or v * vb < 0.0):
+                                # a line changed side, or x has an extremum: split the sub-step at
+                                # the extremum into monotone pieces and locate every crossing
+                                ab = acceleration(xb, vb, m1, branch, load, amplitude, free_damping)
+                                te = 1.0
+                                if v * vb < 0.0:
+                                    ca, cb, cc = gap_slope_coefficients(1.0, 0.0, x, v, xb, vb, h,
+                                                                        stage, j, ta, tb)
+                                    te = unit_quadratic_root(ca, cb, cc)
+                                x_e = hermite(te, x, v, xb, vb, h)
+                                for line in range(N_LINES):
+                                    c = section_level(line, line_single, line_double)
+                                    side_b = side_of(sides_b, line)
+                                    side_e = side_b
+                                    if te < 1.0:
+                                        side_e = 1 if x_e >= c else -1
+                                    lo, s_lo = 0.0, side_of(sides, line)
+                                    for piece in range(2):
+                                        hi, s_hi = te, side_e
+                                        if piece == 1:
+                                            hi, s_hi = 1.0, side_b
+                                        if hi > lo and s_hi != s_lo:
+                                            g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
+                                                       ta, tb)
+                                            g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
+                                                       ta, tb)
+                                            tc = locate_root(lo, hi, s_lo * ti.max(s_lo * g_lo, 0.0),
+                                                             s_hi * ti.max(s_hi * g_hi, 0.0), 1.0,
+                                                             0.0, c, x, v, xb, vb, h, stage, j, ta,
+                                                             tb)
+                                            vc = hermite(tc, v, aa, vb, ab, h)
+                                            phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
+                                            flags |= record_crossing(p, line, mr, phase, vc, s_hi,
+                                                                     hit_f, hit_i, n_hits, counts)
+                                        lo, s_lo = hi, s_hi
+                            sides = sides_b
+                            if recording:
+                                damping += h * free_damping
+                                if branch != BRANCH_FREE:
+                                    damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
+                            # ---- accept the sub-step ----
+                            if ti.static(lyapunov):
+                                phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
+                                if theta >= 0.0 and rate != 0.0:
+                                    # saltation S = I + (f⁺ − f⁻) ∇gᵀ / (dg/dt), determinant 1:
+                                    # δv ← δv + (a⁺ − a⁻) sx δx / (dg/dt)
+                                    a_minus = acceleration(xb, vb, m1, branch, load, amplitude,
+                                                           free_damping)
+                                    m_plus = mesh_at(stage, j, tb, phase0[j], dphi[j], new_branch)
+                                    a_plus = acceleration(xb, vb, m_plus, new_branch, load, amplitude,
+                                                          free_damping)
+                                    jump = (a_plus - a_minus) * sx / rate
+                                    phi = mat2([[1.0, 0.0], [jump, 1.0]]) @ phi
+                            x, v = xb, vb
+                            if theta >= 0.0:
+                                branch = new_branch
+                                n_events += 1
+                                new_state = contact_state(zj, branch)
+                                if new_state != state:
+                                    count_state_entry(p, new_state, zj, recording, counts)
+                                    state = new_state
+                                ta = tb
+                                if ta >= 1.0:
+                                    finished = True
+                    # ---- end of the grid step ----
+                    if not (ti.abs(x) < divergence_limit and ti.abs(v) < divergence_limit):
+                        alive = False
+                        break
+                    if recording:
+                        fm = mesh_force(x, v, mesh_node(stage, j, 2, branch), branch)
+                        x_min, x_max = ti.min(x_min, x), ti.max(x_max, x)
+                        v_min, v_max = ti.min(v_min, v), ti.max(v_max, v)
+                        fm_min, fm_max = ti.min(fm_min, fm), ti.max(fm_max, fm)
+                if not alive:
+                    flags |= STATUS_DIVERGED
                     break
+                # ---- end of mesh period m: strobe point, tangent renormalisation ----
                 if recording:
-                    fm = mesh_force(x, v, mesh_node(stage, j, 2, branch), branch)
-                    x_min, x_max = ti.min(x_min, x), ti.max(x_max, x)
-                    v_min, v_max = ti.min(v_min, v), ti.max(v_max, v)
-                    fm_min, fm_max = ti.min(fm_min, fm), ti.max(fm_max, fm)
-            if not alive:
-                flags |= STATUS_DIVERGED
-                break
-            # ---- end of mesh period m: strobe point, tangent renormalisation ----
-            if recording:
-                strobe[p, mr, 0] = x
-                strobe[p, mr, 1] = v
-            if ti.static(lyapunov):
-                u = phi @ u
-                norm = u.norm()
-                if recording:
-                    log_growth += ti.log(norm)
-                    slot = mr - (n_record - n_max)  # the last n_max periods' tangent maps
-                    if slot >= 0:
-                        for a in ti.static(range(2)):
-                            for b in ti.static(range(2)):
-                                monodromy[p, slot, 2 * a + b] = phi[a, b]
-                u /= norm
-                phi = mat2([[1.0, 0.0], [0.0, 1.0]])
-        window = n_record * period
-        out[p, O_TLE] = log_growth / window
-        out[p, O_X_END] = x
-        out[p, O_V_END] = v
-        out[p, O_CONTACT_DAMPING] = damping / window
-        extremes[p, E_X_MIN] = x_min
-        extremes[p, E_X_MAX] = x_max
-        extremes[p, E_V_MIN] = v_min
-        extremes[p, E_V_MAX] = v_max
-        extremes[p, E_FM_MIN] = fm_min
-        extremes[p, E_FM_MAX] = fm_max
-        status[p] = flags
+                    strobe[p, mr, 0] = x
+                    strobe[p, mr, 1] = v
+                if ti.static(lyapunov):
+                    u = phi @ u
+                    norm = u.norm()
+                    if recording:
+                        log_growth += ti.log(norm)
+                        slot = mr - (n_record - n_max)  # the last n_max periods' tangent maps
+                        if slot >= 0:
+                            for a in ti.static(range(2)):
+                                for b in ti.static(range(2)):
+                                    monodromy[p, slot, 2 * a + b] = phi[a, b]
+                    u /= norm
+                    phi = mat2([[1.0, 0.0], [0.0, 1.0]])
+            window = n_record * period
+            out[p, O_TLE] = log_growth / window
+            out[p, O_X_END] = x
+            out[p, O_V_END] = v
+            out[p, O_CONTACT_DAMPING] = damping / window
+            extremes[p, E_X_MIN] = x_min
+            extremes[p, E_X_MAX] = x_max
+            extremes[p, E_V_MIN] = v_min
+            extremes[p, E_V_MAX] = v_max
+            extremes[p, E_FM_MIN] = fm_min
+            extremes[p, E_FM_MAX] = fm_max
+            status[p] = flags
