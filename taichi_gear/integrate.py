@@ -170,13 +170,11 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         points, np.ascontiguousarray(grid.stage), grid.dphi, grid.phase0, grid.zone,
         numerics.transient, numerics.record, total - hist_periods,
         float(tables.free_damping), float(base.Ds), float(base.Dd),
-        float(numerics.divergence_limit),
+        float(numerics.divergence_limit), int(hits > 0),
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
     )
     mark_compiled(marker)
-    if hits == 0:
-        status &= ~K.STATUS_HIT_OVERFLOW
     tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
     diverged = (status & K.STATUS_DIVERGED) != 0
     tle = np.where(diverged, np.nan, tle)

@@ -353,21 +353,27 @@ def first_exit(sx, sd, xa, va, xb, vb, h, stage: ti.template(), j, ta, tb):
     """First θ in [0, 1] at which ``gap`` (≥ 0 on the branch's own side) turns negative on
     the sub-step's interpolant, or −1 if it stays ≥ 0. A dip below zero and back inside the
     sub-step is caught through the interpolant's extremum."""
-    g_a = ti.max(gap(0.0, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb), 0.0)
-    g_b = gap(1.0, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb)
-    a, b, c = gap_slope_coefficients(sx, sd, xa, va, xb, vb, h, stage, j, ta, tb)
-    lo, hi, g_lo, g_hi = 0.0, 1.0, g_a, g_b
-    found = g_b < 0.0
-    if c * (a + b + c) < 0.0:  # the slope changes sign: one extremum inside
-        te = unit_quadratic_root(a, b, c)
-        g_e = gap(te, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb)
-        if g_e < 0.0:
-            hi, g_hi, found = te, g_e, True
-        elif g_b < 0.0:
-            lo, g_lo = te, g_e
     theta = -1.0
-    if found:
-        theta = locate_root(lo, hi, g_lo, g_hi, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb)
+    d0, dm, d1 = stage[Q_D, j, 0], stage[Q_D, j, 1], stage[Q_D, j, 2]
+    # fast exit, the common case: D constant over the step, x ends on the branch's side
+    # and moves monotonically (exactly the test below, without the interpolant)
+    quiet = d0 == dm and dm == d1 and sx * xb - sd * d0 >= 0.0 and va * vb >= 0.0
+    if not quiet:
+        g_a = ti.max(gap(0.0, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb), 0.0)
+        g_b = gap(1.0, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb)
+        a, b, c = gap_slope_coefficients(sx, sd, xa, va, xb, vb, h, stage, j, ta, tb)
+        lo, hi, g_lo, g_hi = 0.0, 1.0, g_a, g_b
+        found = g_b < 0.0
+        if c * (a + b + c) < 0.0:  # the slope changes sign: one extremum inside
+            te = unit_quadratic_root(a, b, c)
+            g_e = gap(te, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb)
+            if g_e < 0.0:
+                hi, g_hi, found = te, g_e, True
+            elif g_b < 0.0:
+                lo, g_lo = te, g_e
+        if found:
+            theta = locate_root(lo, hi, g_lo, g_hi, sx, sd, 0.0, xa, va, xb, vb, h, stage, j,
+                                ta, tb)
     return theta
 
 
@@ -376,19 +382,20 @@ def first_exit(sx, sd, xa, va, xb, vb, h, stage: ti.template(), j, ta, tb):
 
 @ti.func
 def record_crossing(p, line, period, phase, v, direction, hit_f: ti.template(),
-                    hit_i: ti.template(), n_hits: ti.template(), counts: ti.template()):
+                    hit_i: ti.template(), n_hits: ti.template(), counts: ti.template(),
+                    keep_hits):
     """Store one section crossing (MODEL.md §5) of line 0..3 = Ds, −Ds, Dd, −Dd.
 
     The buffer keeps the first hits; n_hits and the counters stay exact when it is full.
     Returns STATUS_HIT_OVERFLOW when the hit could not be stored, else 0."""
     flag = 0
     i = n_hits[p, line]
-    if i < hit_f.shape[2]:
+    if i < hit_f.shape[2] and keep_hits != 0:
         hit_f[p, line, i, 0] = phase
         hit_f[p, line, i, 1] = v
         hit_i[p, line, i, 0] = period
         hit_i[p, line, i, 1] = direction
-    else:
+    elif keep_hits != 0:
         flag = STATUS_HIT_OVERFLOW
     n_hits[p, line] = i + 1
     if direction < 0:  # towards the back side: what p, q, r, s count
@@ -450,6 +457,7 @@ def integrate_points(
     line_single: f64,                                  # Ds
     line_double: f64,                                  # Dd
     divergence_limit: f64,
+    keep_hits: ti.i32,                                 # 0: count crossings, keep none
     strobe: ti.types.ndarray(dtype=f64, ndim=3),       # (P, M, 2) x, v at t = mT
     hit_f: ti.types.ndarray(dtype=f64, ndim=4),        # (P, 4, H, 2) phase, v of crossings
     hit_i: ti.types.ndarray(dtype=ti.i32, ndim=4),     # (P, 4, H, 2) period, direction
@@ -537,7 +545,8 @@ def integrate_points(
                                 side_b = 1 if xb >= c else -1
                                 if recording and side_b != side_of(sides, line):
                                     flags |= record_crossing(p, line, mr, phase0[j] + dphi[j], vb,
-                                                             side_b, hit_f, hit_i, n_hits, counts)
+                                                             side_b, hit_f, hit_i, n_hits, counts,
+                                                             keep_hits)
                                 sides = with_side(sides, line, side_b)
                         x, v = xb, vb
                     else:
@@ -626,7 +635,10 @@ def integrate_points(
                                         hi, s_hi = te, side_e
                                         if piece == 1:
                                             hi, s_hi = 1.0, side_b
-                                        if hi > lo and s_hi != s_lo:
+                                        if hi > lo and s_hi != s_lo and keep_hits == 0:
+                                            record_crossing(p, line, mr, 0.0, 0.0, s_hi, hit_f, hit_i, n_hits,
+                                                            counts, keep_hits)  # counted, not located
+                                        elif hi > lo and s_hi != s_lo:
                                             g_lo = gap(lo, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
                                                        ta, tb)
                                             g_hi = gap(hi, 1.0, 0.0, c, x, v, xb, vb, h, stage, j,
@@ -638,7 +650,8 @@ def integrate_points(
                                             vc = hermite(tc, v, aa, vb, ab, h)
                                             phase = phase0[j] + (ta + tc * (tb - ta)) * dphi[j]
                                             flags |= record_crossing(p, line, mr, phase, vc, s_hi,
-                                                                     hit_f, hit_i, n_hits, counts)
+                                                                     hit_f, hit_i, n_hits, counts,
+                                                                     keep_hits)
                                         lo, s_lo = hi, s_hi
                             sides = sides_b
                             if recording:
