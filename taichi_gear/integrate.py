@@ -80,6 +80,7 @@ def run_points(
     max_hits: int | None = None,
     arch: str = "cpu",
     scheme: int = 0,
+    diagnostics: bool = False,
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
@@ -98,6 +99,8 @@ def run_points(
         arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
         scheme: kernel.SCHEME_EVENTS (the engine), or for comparisons SCHEME_FIXED_STEP
             (the branch from each stage's x, sections at grid points) or SCHEME_BARE.
+        diagnostics: also record the extremes of x, v, F_m and the contact-damping
+            average (NaN otherwise); single trajectories need them, maps do not.
     """
     from .runtime import ensure_taichi
 
@@ -112,9 +115,11 @@ def run_points(
         raise ValueError("history needs one step count for all points")
     hits = numerics.max_hits if max_hits is None else max_hits
     if groups.size == 1:
-        return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme)
+        return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme,
+                       diagnostics)
     parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
-                                                 tables, False, hits, scheme)) for s in groups]
+                                                 tables, False, hits, scheme, diagnostics))
+             for s in groups]
     return merge_runs(parts, points.shape[0])
 
 
@@ -134,7 +139,8 @@ def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
 
 
 def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
-            tables: MeshTables, history: bool, hits: int, scheme: int = 0) -> RawRun:
+            tables: MeshTables, history: bool, hits: int, scheme: int = 0,
+            diagnostics: bool = False) -> RawRun:
     """One kernel launch for points that share the step count ``steps``."""
     from . import kernel as K
     from .runtime import announce_compilation, mark_compiled
@@ -155,7 +161,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     counts = np.zeros((n, K.N_COUNTERS), dtype=np.int32)
     counts_at = np.zeros((n, n_max, K.N_COUNTERS), dtype=np.int32)
     extremes = np.full((n, K.N_EXTREMES), np.nan)
-    out = np.full((n, K.N_OUT), np.nan)
+    out = np.full((n, K.N_OUT), np.nan)  # TLE, final state, contact damping
     monodromy = np.full((n, n_max, 4), np.nan)
     status = np.zeros(n, dtype=np.int32)
     history_f = np.full((n_hist_points, hist_len, 3), np.nan)
@@ -164,6 +170,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
 
     variant = (f"lyapunov={'on' if numerics.lyapunov else 'off'}, "
                f"history={'on' if history else 'off'}"
+               + (", diagnostics" if diagnostics else "")
                + ("" if scheme == 0 else f", scheme={scheme}"))
     marker = announce_compilation(variant)
     K.integrate_points(
@@ -173,6 +180,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         float(numerics.divergence_limit), int(hits > 0),
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
+        bool(diagnostics),
     )
     mark_compiled(marker)
     tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
@@ -191,9 +199,10 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     return RawRun(
         strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
         hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
-        counts=counts, counts_at=counts_at, extremes=extremes, tle=tle,
+        counts=counts, counts_at=counts_at,
+        extremes=extremes if diagnostics else np.full_like(extremes, np.nan), tle=tle,
         monodromy=monodromy.reshape(n, n_max, 2, 2),
-        contact_damping=out[:, K.O_CONTACT_DAMPING],
+        contact_damping=out[:, K.O_CONTACT_DAMPING] if diagnostics else np.full(n, np.nan),
         final_state=np.ascontiguousarray(out[:, [K.O_X_END, K.O_V_END]]),
         status=status, history=hist, steps_per_period=np.full(n, steps),
     )

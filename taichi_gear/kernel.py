@@ -473,6 +473,7 @@ def integrate_points(
     lyapunov: ti.template(),
     record_history: ti.template(),
     scheme: ti.template(),
+    diagnostics: ti.template(),                        # extremes and contact damping
 ):
     """Integrate every point over n_transient + n_record mesh periods; record the window."""
     n_steps = dphi.shape[0]
@@ -515,10 +516,10 @@ def integrate_points(
                         # Zone switch at a fixed time: D and k jump, the state does not; the
                         # branch follows from x and the new D (saltation matrix = identity).
                         branch = contact_branch(x, stage[Q_D, j, 0])
-                    new_state = contact_state(zj, branch)
-                    if new_state != state:
-                        count_state_entry(p, new_state, zj, recording, counts)
-                        state = new_state
+                        new_state = contact_state(zj, branch)  # changes only here and at events
+                        if new_state != state:
+                            count_state_entry(p, new_state, zj, recording, counts)
+                            state = new_state
                     if ti.static(record_history):  # noqa: SIM102 - compile-time branch
                         if m >= history_from:
                             i = (m - history_from) * n_steps + j
@@ -654,10 +655,12 @@ def integrate_points(
                                                                      keep_hits)
                                         lo, s_lo = hi, s_hi
                             sides = sides_b
-                            if recording:
-                                damping += h * free_damping
-                                if branch != BRANCH_FREE:
-                                    damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4] + m1[3] * m1[4]) / 6.0
+                            if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
+                                if recording:
+                                    damping += h * free_damping
+                                    if branch != BRANCH_FREE:
+                                        damping += h * (m0[3] * m0[4] + 4.0 * mh[3] * mh[4]
+                                                        + m1[3] * m1[4]) / 6.0
                             # ---- accept the sub-step ----
                             if ti.static(lyapunov):
                                 phi = rk4_tangent(phi, m0, mh, m1, h, branch, free_damping)
@@ -686,11 +689,12 @@ def integrate_points(
                     if not (ti.abs(x) < divergence_limit and ti.abs(v) < divergence_limit):
                         alive = False
                         break
-                    if recording:
-                        fm = mesh_force(x, v, mesh_node(stage, j, 2, branch), branch)
-                        x_min, x_max = ti.min(x_min, x), ti.max(x_max, x)
-                        v_min, v_max = ti.min(v_min, v), ti.max(v_max, v)
-                        fm_min, fm_max = ti.min(fm_min, fm), ti.max(fm_max, fm)
+                    if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
+                        if recording:
+                            fm = mesh_force(x, v, mesh_node(stage, j, 2, branch), branch)
+                            x_min, x_max = ti.min(x_min, x), ti.max(x_max, x)
+                            v_min, v_max = ti.min(v_min, v), ti.max(v_max, v)
+                            fm_min, fm_max = ti.min(fm_min, fm), ti.max(fm_max, fm)
                 if not alive:
                     flags |= STATUS_DIVERGED
                     break

@@ -188,7 +188,7 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -
     """:func:`trajectory` for validated parameter objects (what the CLI calls)."""
     omega, F, eps = params.omega, params.F, params.eps
     raw = run_points(point_array(omega, F, eps, numerics.x0, numerics.v0), params, numerics,
-                     history=numerics.history_periods > 0, arch=arch)
+                     history=numerics.history_periods > 0, diagnostics=True, arch=arch)
     cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy,
                    np.array([omega]), raw.status, numerics)
     period = params.period

@@ -12,7 +12,7 @@ def run(omega, F, eps, *, x0=1.0, v0=0.0, model_kw=None, **numerics_kw):
     numerics = Numerics(**numerics_kw)
     base = ModelParams(omega=float(np.min(omega)), F=0.1, eps=0.25, **(model_kw or {}))
     points = point_array(omega, F, eps, x0, v0)
-    raw = run_points(points, base, numerics)
+    raw = run_points(points, base, numerics, diagnostics=True)
     cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy,
                    points[:, 0], raw.status, numerics)
     return raw, cls, numerics
