@@ -1,0 +1,33 @@
+"""The benchmark's C, Numba and NumPy versions of the kernel's algorithm agree with it
+bitwise (same operations in the same order, IEEE float64), which cross-checks both sides."""
+
+import importlib
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository's benchmarks/
+
+from taichi_gear.benchmark import workload
+from taichi_gear.integrate import run_points
+
+
+@pytest.mark.parametrize("name", ["c_engine", "numba_engine", "numpy_engine"])
+def test_contender_reproduces_the_kernel_bitwise(name):
+    if name == "numba_engine":
+        pytest.importorskip("numba")
+    module = importlib.import_module(f"benchmarks.contenders.{name}")
+    if hasattr(module, "available") and not module.available():
+        pytest.skip("no C compiler")
+    points, grid, consts, numerics, params = workload(4, 4)
+    numerics = numerics.replace(transient=30, record=64)
+    out = module.run(points, grid, consts, numerics.transient, numerics.record, numerics.n_max,
+                     True)
+    raw = run_points(points, params, numerics, max_hits=0)
+    np.testing.assert_array_equal(out["strobe"], raw.strobe)
+    np.testing.assert_array_equal(out["counts"], raw.counts)
+    np.testing.assert_array_equal(out["counts_at"], raw.counts_at)
+    np.testing.assert_array_equal(out["tle"], raw.tle)
+    np.testing.assert_array_equal(out["monodromy"], raw.monodromy)
