@@ -80,9 +80,11 @@ def available_memory() -> int:
 def tile_size(numerics: Numerics, omega_min: float, max_hits: int, arch: str) -> int:
     """Points per tile: bounded by memory (TILE_MEMORY_BYTES, or an eighth of what is
     available), and on the CPU by CPU_TILE_STEPS, so that a tile takes seconds."""
+    from .runtime import ensure_taichi
+
     budget = min(TILE_MEMORY_BYTES, available_memory() // 8)
     by_memory = max(1, budget // bytes_per_point(numerics, max_hits))
-    if arch not in ("cpu", "x64", "arm64"):
+    if ensure_taichi(arch) not in ("x64", "arm64"):  # the backend in use, `auto` resolved
         return by_memory
     steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)
     cores = os.cpu_count() or 1

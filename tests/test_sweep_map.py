@@ -175,3 +175,12 @@ def test_batches_of_many_points_match_in_any_grouping():
              for i in range(4)]
     for i in range(4):
         np.testing.assert_array_equal(together.raw.strobe[i], apart[i].raw.strobe[0])
+
+
+def test_tiles_on_the_cpu_are_sized_for_seconds_of_work_whatever_arch_was_asked():
+    from taichi_gear.runner import CPU_TILE_STEPS, tile_size
+
+    numerics = Numerics()
+    cpu = tile_size(numerics, 0.2, 0, "cpu")
+    assert tile_size(numerics, 0.2, 0, "auto") == cpu  # `auto` resolves to the CPU here
+    assert cpu * 600 * numerics.steps_for(0.2) <= max(CPU_TILE_STEPS, 8 * 600 * 768)
