@@ -429,8 +429,16 @@ def _start_taichi(arch: Arch) -> str:
         fail(str(err))
 
 
+def _stop_on_sigterm(signum, frame):
+    """SIGTERM stops a long run like Ctrl-C: finished tiles are kept and the file closed."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: usage errors become one ``error:`` line and exit code 2."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         code = app(args=argv, prog_name="taichi-gear", standalone_mode=False)
     except typer.Abort:
