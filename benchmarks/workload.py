@@ -1,6 +1,6 @@
 """The benchmark workload and the interface every contender implements.
 
-Workload (issue: performance): a 64×64 ω×F map, ω ∈ [0.2, 2.0], F ∈ [0.02, 0.2], ε = 0.25,
+Workload: a 64×64 ω×F map, ω ∈ [0.2, 2.0], F ∈ [0.02, 0.2], ε = 0.25,
 200 transient + 100 recorded mesh periods, 256 RK4 steps per period, five-state model,
 piecewise preset; Lyapunov on and off.
 
