@@ -89,6 +89,12 @@ def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
     out = tmp_path / "big.h5"
     cmd = [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
            "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
+    # a shell without job control starts background jobs with SIGINT ignored, and the
+    # child would inherit that: restore Python's Ctrl-C handler, as a terminal gives it
+    launcher = ("import runpy, signal, sys; signal.signal(signal.SIGINT, "
+                "signal.default_int_handler); sys.argv = sys.argv[1:]; "
+                "runpy.run_module('taichi_gear_cli.main', run_name='__main__')")
+    cmd = [sys.executable, "-c", launcher, "taichi-gear"] + cmd[3:]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     while True:  # until the progress line printed after 10% of the tiles
         first = proc.stderr.readline()
@@ -114,3 +120,22 @@ def test_bench_prints_the_engine_throughput(capsys):
     code, out, _ = run_cli(["bench", "--size", "2"], capsys)
     assert code == 0
     assert "event location and sections cost" in out and "Msteps/s" in out
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_sigterm_stops_a_map_like_ctrl_c(tmp_path):
+    out = tmp_path / "big.h5"
+    cmd = [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
+           "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while True:
+        line = proc.stderr.readline()
+        assert line, "the map ended before printing progress"
+        if line.startswith("map ["):
+            break
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    with h5py.File(out, "r") as f:
+        assert f.attrs["complete"] == 0 and 0 < f["tile_done"][()].sum()
+    assert not any(tmp_path.glob("*.part"))
