@@ -114,6 +114,16 @@ OUT = typer.Option(None, "--out", help="Write the results to this HDF5 file.")
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 
 
+def numerics_from(steps_per_period, transient, record, x0, v0, n_max, period_tol, lyapunov,
+                  counting: Counting):
+    """The Numerics of the options every computing command shares (validated there)."""
+    from taichi_gear.params import Numerics
+
+    return Numerics(steps_per_period=steps_per_period, transient=transient, record=record,
+                    x0=x0, v0=v0, n_max=n_max, period_tol=period_tol, lyapunov=lyapunov,
+                    counting=counting.value)
+
+
 def checked_steps(params, numerics, omega_min: float) -> None:
     """Refuse too few steps per period for RK4 stability, before any computation."""
     from taichi_gear.tables import check_step_stability, mesh_tables
@@ -162,14 +172,13 @@ def trajectory(
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
     from taichi_gear.io import OutputError
-    from taichi_gear.params import ModelParams, Numerics, ParameterError
+    from taichi_gear.params import ModelParams, ParameterError
 
     try:
         params = ModelParams(omega=omega, F=F, eps=eps, zeta=zeta, Ds=Ds, Dd=Dd,
                              model=model.value, preset=preset.value)
-        numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
-                            record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
-                            lyapunov=lyapunov, counting=counting.value)
+        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
+                                 period_tol, lyapunov, counting)
         checked_steps(params, numerics, omega)
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:
@@ -247,13 +256,12 @@ def sweep(
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
     from taichi_gear.axes import Axis
     from taichi_gear.io import OutputError
-    from taichi_gear.params import Numerics, ParameterError
+    from taichi_gear.params import ParameterError
 
     try:
         axis = Axis(param.value, start, stop, num)
-        numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
-                            record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
-                            lyapunov=lyapunov, counting=counting.value)
+        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
+                                 period_tol, lyapunov, counting)
         if max_hits < 1:
             fail(f"max_hits must be >= 1, got {max_hits!r}")
         if chunks is not None and chunks < 1:
@@ -325,14 +333,13 @@ def behaviour_map(
     from taichi_gear.axes import fixed_values, parse_axis
     from taichi_gear.behaviour_map import InitialConditions
     from taichi_gear.io import OutputError
-    from taichi_gear.params import ModelParams, Numerics, ParameterError
+    from taichi_gear.params import ModelParams, ParameterError
 
     try:
         x_axis, y_axis = parse_axis(x), parse_axis(y)
         fixed = fixed_values((x_axis, y_axis), _fixed(omega, F, eps))
-        numerics = Numerics(steps_per_period=steps_per_period, transient=transient,
-                            record=record, x0=x0, v0=v0, n_max=n_max, period_tol=period_tol,
-                            lyapunov=lyapunov, counting=counting.value)
+        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
+                                 period_tol, lyapunov, counting)
         try:
             box = tuple(float(b) for b in ics_box.split(":"))
         except ValueError:

@@ -84,23 +84,31 @@ def test_bad_sweep_or_map_input_gives_one_line_error_and_no_file(tmp_path, capsy
     assert list(tmp_path.rglob("*.h5")) == [] and list(tmp_path.rglob("*.part")) == []
 
 
+def start_map_and_wait_for_progress(cmd):
+    """Start a map command; return (process, its first progress line, printed after 10%)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while True:
+        line = proc.stderr.readline()
+        assert line, "the map ended before printing progress"
+        if line.startswith("map ["):
+            return proc, line
+
+
+def map_command(out):
+    return [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
+            "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
     out = tmp_path / "big.h5"
-    cmd = [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
-           "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
     # a shell without job control starts background jobs with SIGINT ignored, and the
     # child would inherit that: restore Python's Ctrl-C handler, as a terminal gives it
     launcher = ("import runpy, signal, sys; signal.signal(signal.SIGINT, "
                 "signal.default_int_handler); sys.argv = sys.argv[1:]; "
                 "runpy.run_module('taichi_gear_cli.main', run_name='__main__')")
-    cmd = [sys.executable, "-c", launcher, "taichi-gear"] + cmd[3:]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    while True:  # until the progress line printed after 10% of the tiles
-        first = proc.stderr.readline()
-        assert first, "the map ended before printing progress"
-        if first.startswith("map ["):
-            break
+    cmd = [sys.executable, "-c", launcher, "taichi-gear"] + map_command(out)[3:]
+    proc, first = start_map_and_wait_for_progress(cmd)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     err = first + err
@@ -125,14 +133,7 @@ def test_bench_prints_the_engine_throughput(capsys):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_sigterm_stops_a_map_like_ctrl_c(tmp_path):
     out = tmp_path / "big.h5"
-    cmd = [sys.executable, "-m", "taichi_gear_cli.main", "map", "--x", "omega:0.5:2:64",
-           "--y", "F:0.02:0.2:40", "--tile-points", "64", "--out", str(out)] + SHORT
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    while True:
-        line = proc.stderr.readline()
-        assert line, "the map ended before printing progress"
-        if line.startswith("map ["):
-            break
+    proc, _ = start_map_and_wait_for_progress(map_command(out))
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
