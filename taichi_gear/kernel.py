@@ -207,17 +207,22 @@ def rk4_tangent(phi, m0, mh, m1, h, branch, free_damping):
 
 @ti.func
 def fixed_step(x, v, stage: ti.template(), j, h, load, amplitude, free_damping):
-    """RK4 step with the branch taken from each stage's own x (no event location)."""
+    """RK4 step with the branch taken from each stage's own x (no event location).
+
+    Returns (x, v) at the step end and the positions x of stages 2, 3, 4."""
     k1x = v
     k1v = stage_acceleration(x, v, stage, j, 0, load, amplitude, free_damping)
+    x2 = x + 0.5 * h * k1x
     k2x = v + 0.5 * h * k1v
-    k2v = stage_acceleration(x + 0.5 * h * k1x, k2x, stage, j, 1, load, amplitude, free_damping)
+    k2v = stage_acceleration(x2, k2x, stage, j, 1, load, amplitude, free_damping)
+    x3 = x + 0.5 * h * k2x
     k3x = v + 0.5 * h * k2v
-    k3v = stage_acceleration(x + 0.5 * h * k2x, k3x, stage, j, 1, load, amplitude, free_damping)
+    k3v = stage_acceleration(x3, k3x, stage, j, 1, load, amplitude, free_damping)
+    x4 = x + h * k3x
     k4x = v + h * k3v
-    k4v = stage_acceleration(x + h * k3x, k4x, stage, j, 2, load, amplitude, free_damping)
+    k4v = stage_acceleration(x4, k4x, stage, j, 2, load, amplitude, free_damping)
     return (x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v), x2, x3, x4)
 
 
 @ti.func
@@ -227,24 +232,13 @@ def stage_acceleration(x, v, stage: ti.template(), j, node, load, amplitude, fre
 
 
 @ti.func
-def fixed_step_tangent(phi, x, v, stage: ti.template(), j, h, load, amplitude, free_damping):
-    """The tangent RK4 step of ``fixed_step``: stage Jacobians of the stage branches, no
-    saltation (what a fixed-step code linearises)."""
-    k1x = v
-    k1v = stage_acceleration(x, v, stage, j, 0, load, amplitude, free_damping)
-    k2x = v + 0.5 * h * k1v
-    x2 = x + 0.5 * h * k1x
-    k2v = stage_acceleration(x2, k2x, stage, j, 1, load, amplitude, free_damping)
-    x3 = x + 0.5 * h * v + 0.25 * h * h * k1v
-    x4 = x + h * v + 0.5 * h * h * k2v
-    j0 = stage_jacobian(x, stage, j, 0, free_damping)
-    j2 = stage_jacobian(x2, stage, j, 1, free_damping)
-    j3 = stage_jacobian(x3, stage, j, 1, free_damping)
-    j4 = stage_jacobian(x4, stage, j, 2, free_damping)
-    l1 = j0 @ phi
-    l2 = j2 @ (phi + 0.5 * h * l1)
-    l3 = j3 @ (phi + 0.5 * h * l2)
-    l4 = j4 @ (phi + h * l3)
+def fixed_step_tangent(phi, x, x2, x3, x4, stage: ti.template(), j, h, free_damping):
+    """The tangent RK4 step of ``fixed_step`` from its stage positions: the Jacobians of
+    the stage branches, no saltation (what a fixed-step code linearises)."""
+    l1 = stage_jacobian(x, stage, j, 0, free_damping) @ phi
+    l2 = stage_jacobian(x2, stage, j, 1, free_damping) @ (phi + 0.5 * h * l1)
+    l3 = stage_jacobian(x3, stage, j, 1, free_damping) @ (phi + 0.5 * h * l2)
+    l4 = stage_jacobian(x4, stage, j, 2, free_damping) @ (phi + h * l3)
     return phi + h / 6.0 * (l1 + 2.0 * l2 + 2.0 * l3 + l4)
 
 
@@ -531,9 +525,10 @@ def integrate_points(
                     if ti.static(scheme != SCHEME_EVENTS):
                         # ---- fixed-step RK4 as most studies do it: the branch is taken from
                         # each stage's own x, no event location, sections at grid points ----
-                        xb, vb = fixed_step(x, v, stage, j, step_dt, load, amplitude, free_damping)
+                        xb, vb, x2, x3, x4 = fixed_step(x, v, stage, j, step_dt, load,
+                                                        amplitude, free_damping)
                         if ti.static(lyapunov):
-                            phi = fixed_step_tangent(phi, x, v, stage, j, step_dt, load, amplitude,
+                            phi = fixed_step_tangent(phi, x, x2, x3, x4, stage, j, step_dt,
                                                      free_damping)
                         if ti.static(scheme == SCHEME_FIXED_STEP):
                             branch = contact_branch(xb, stage[Q_D, j, 2])
