@@ -10,10 +10,13 @@ with taichi_gear's at the periodic points (at least 99% must agree). The timed r
 repeated in interleaved rounds (--repeat, default 3); the table gives median times and the
 median and range of the per-round ratio of whole-process times to taichi_gear's.
 
-Also measured: taichi_gear's bare stepping (no event location, no sections), to price the
-event location and section recording, and the fixed-step RK4 most studies use (branch
-taken from each stage's x, sections at grid points), with its error against the
-event-located solution at 4× the steps.
+Also measured beside them: taichi_gear with one point a thread (the GPU form, L = 1, which
+prices the CPU's lane blocks), with the paper preset (moving contact surfaces, quadratic
+table reads), and its SIMD bare stepping (fixed-step RK4 in the same lanes, no event
+location, no sections: the limit proxy, which prices event location and recording); then
+the targets (TARGET_OVER_SCALAR, TARGET_OF_BARE) met or not; and the fixed-step RK4 most
+studies use (branch taken from each stage's x, sections at grid points), with its error
+against the event-located solution at 4× the steps.
 """
 
 from __future__ import annotations
@@ -33,8 +36,20 @@ import numpy as np
 CONTENDERS = ("taichi_gear", "c_engine", "numba_engine", "numpy_engine")
 LABELS = {"taichi_gear": "taichi_gear", "c_engine": "C (OpenMP, -O3 -march=native)",
           "numba_engine": "Numba @njit(parallel=True)", "numpy_engine": "NumPy (vectorised)",
-          "taichi_bare": "taichi_gear bare stepping", "taichi_fixed": "fixed-step RK4 (no events)"}
-SCHEMES = {"taichi_gear": 0, "taichi_fixed": 1, "taichi_bare": 2}
+          "taichi_one_lane": "taichi_gear, one point a thread",
+          "taichi_paper": "taichi_gear, paper preset",
+          "taichi_bare": "SIMD bare stepping (no events)",
+          "taichi_fixed": "fixed-step RK4 (no events)"}
+#: taichi_gear's own rows: (kernel scheme, lanes (None: the arch's), preset)
+SCHEMES = {"taichi_gear": (0, None, "piecewise"), "taichi_one_lane": (0, 1, "piecewise"),
+           "taichi_paper": (0, None, "paper"), "taichi_fixed": (1, None, "piecewise"),
+           "taichi_bare": (2, None, "piecewise")}
+#: rows measured beside the contenders, not compared with them
+EXTRA_ROWS = ("taichi_one_lane", "taichi_paper", "taichi_bare")
+#: the targets: taichi_gear at least this much faster than each scalar contender, and at
+#: least this fraction of the SIMD bare stepping's speed
+TARGET_OVER_SCALAR = 3.0
+TARGET_OF_BARE = 0.7
 
 
 def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -> None:
@@ -42,7 +57,8 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
     started = time.perf_counter()
     from benchmarks.workload import workload
 
-    points, grid, consts, numerics, params = workload(size, size)
+    scheme, lanes, preset = SCHEMES.get(name, (0, None, "piecewise"))
+    points, grid, consts, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)
     if steps:
         from taichi_gear.tables import build_step_grid, mesh_tables
@@ -53,12 +69,13 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
         from taichi_gear.integrate import run_points
 
         def call():
-            raw = run_points(points, params, numerics, max_hits=0, scheme=SCHEMES[name])
+            raw = run_points(points, params, numerics, max_hits=0, scheme=scheme, lanes=lanes)
             return {"strobe": raw.strobe, "counts": raw.counts, "counts_at": raw.counts_at,
                     "tle": raw.tle, "monodromy": raw.monodromy, "status": raw.status}
 
         t = time.perf_counter()
-        call_small = run_points(points[:2], params, numerics, max_hits=0, scheme=SCHEMES[name])
+        call_small = run_points(points[:2], params, numerics, max_hits=0, scheme=scheme,
+                                lanes=lanes)
         del call_small
         compile_s = time.perf_counter() - t
     else:
@@ -151,6 +168,34 @@ def classify_arrays(arrays, size, lyapunov):
                     arrays["monodromy"], points[:, 0], arrays["status"], numerics)
 
 
+def print_targets(rows) -> None:
+    """The targets, from the medians of the interleaved rounds: taichi_gear's speed over
+    each scalar contender (whole-process time), over one point a thread, and as a share of
+    the SIMD bare stepping (run times); the paper preset's speed beside it."""
+    print()
+    for lyapunov in (True, False):
+        found = {r[1]: r[2] for r in rows if r[0] == lyapunov and r[2] is not None}
+        full = found["taichi_gear"]
+        setting = f"Lyapunov {'on' if lyapunov else 'off'}:"
+        for name in ("c_engine", "numba_engine"):
+            if name in found:
+                speedup = 1.0 / found[name]["ratio"]
+                verdict = "met" if speedup >= TARGET_OVER_SCALAR else "NOT met"
+                print(f"{setting:15} {speedup:5.2f}× the speed of {LABELS[name]} "
+                      f"(target ≥ {TARGET_OVER_SCALAR:g}×: {verdict})")
+        if "taichi_one_lane" in found:
+            print(f"{setting:15} {1.0 / found['taichi_one_lane']['ratio']:5.2f}× the speed of "
+                  "one point a thread (the GPU form on the CPU)")
+        share = found["taichi_bare"]["run_s"] / full["run_s"]
+        verdict = "met" if share >= TARGET_OF_BARE else "NOT met"
+        print(f"{setting:15} {share:5.2f}× the speed of SIMD bare stepping: event location, "
+              f"recording and classification cost {100 * (1 / share - 1):+.0f}% "
+              f"(target ≥ {TARGET_OF_BARE:g}×: {verdict})")
+        if "taichi_paper" in found:
+            print(f"{setting:15} paper preset {found['taichi_paper']['msteps']:.1f} Msteps/s "
+                  f"beside piecewise {full['msteps']:.1f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=64, help="map of size×size points")
@@ -175,16 +220,17 @@ def main(argv=None) -> int:
     print(f"workload: {args.size}×{args.size} ω×F map, 200 + 100 mesh periods, 256 steps per "
           f"period; {os.cpu_count()} CPU threads; {args.repeat} interleaved round(s)")
     rows = []
+    everyone = names + list(EXTRA_ROWS)
     for lyapunov in (True, False):
-        timings, first = timed_rounds(names + ["taichi_bare"], args.size, lyapunov, args.repeat)
+        timings, first = timed_rounds(everyone, args.size, lyapunov, args.repeat)
         ref_cls = classify_arrays(first["taichi_gear"], args.size, lyapunov)
         periodic = ref_cls.kind == 0
-        for name in names + ["taichi_bare"]:
+        for name in everyone:
             if first[name] is None:
                 rows.append((lyapunov, name, None, timings[name][0]["skipped"]))
                 continue
             agree = ""
-            if name != "taichi_bare":
+            if name not in ("taichi_bare", "taichi_paper"):
                 cls = classify_arrays(first[name], args.size, lyapunov)
                 share = float((cls.code == ref_cls.code)[periodic].mean())
                 agree = f"{100 * share:.1f}%"
@@ -206,14 +252,7 @@ def main(argv=None) -> int:
         print(f"{'on' if lyapunov else 'off':8} {label:32} {summary['msteps']:9.1f} "
               f"{summary['run_s']:8.2f} {summary['process_s']:9.2f} {summary['ratio']:11.2f}× "
               f"{spread:>12} {agree:>12}")
-    # the price of event location and sections, and the naive scheme's accuracy
-    print()
-    for lyapunov in (True, False):
-        full = next(r for r in rows if r[0] == lyapunov and r[1] == "taichi_gear")[2]
-        bare = next(r for r in rows if r[0] == lyapunov and r[1] == "taichi_bare")[2]
-        print(f"Lyapunov {'on' if lyapunov else 'off'}: event location + section recording "
-              f"cost {100 * (full['run_s'] / bare['run_s'] - 1):+.0f}% over bare stepping "
-              "(median run times)")
+    print_targets(rows)
     _, fine = spawn("taichi_gear", args.size, False, steps=1024)
     fine_cls = classify_arrays(fine, args.size, False)
     periodic = fine_cls.kind == 0

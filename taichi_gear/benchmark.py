@@ -24,13 +24,13 @@ RECORD = 100
 STEPS = 256
 
 
-def workload(n_omega: int = 64, n_load: int = 64):
+def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
     """(points, grid, consts, numerics, params) of the benchmark map."""
     omega = np.linspace(*OMEGA, n_omega)
     load = np.linspace(*LOAD, n_load)
     ww, ff = np.meshgrid(omega, load)
     numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD)
-    params = ModelParams(omega=1.0, F=0.1, eps=EPS)
+    params = ModelParams(omega=1.0, F=0.1, eps=EPS, preset=preset)
     tables = mesh_tables(params)
     grid = build_step_grid(tables, STEPS)
     consts = {"free_damping": tables.free_damping, "line_single": params.Ds,

@@ -81,6 +81,7 @@ def run_points(
     arch: str = "cpu",
     scheme: int = 0,
     diagnostics: bool = False,
+    lanes: int | None = None,
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
@@ -102,6 +103,8 @@ def run_points(
             SCHEME_EVENTS_FULL_SEARCH (the engine without its fast path).
         diagnostics: also record the extremes of x, v, F_m and the contact-damping
             average (NaN otherwise); single trajectories need them, maps do not.
+        lanes: points per kernel thread (kernel.LANE_CHOICES); default from the arch in
+            use (kernel.lanes_for), one for a history. The results do not depend on it.
     """
     from .runtime import ensure_taichi
 
@@ -117,9 +120,10 @@ def run_points(
     hits = numerics.max_hits if max_hits is None else max_hits
     if groups.size == 1:
         return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme,
-                       diagnostics)
+                       diagnostics, lanes)
     parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
-                                                 tables, False, hits, scheme, diagnostics))
+                                                 tables, False, hits, scheme, diagnostics,
+                                                 lanes))
              for s in groups]
     return merge_runs(parts, points.shape[0])
 
@@ -144,32 +148,51 @@ def flat_stage_table(grid: StepGrid) -> np.ndarray:
     return np.ascontiguousarray(grid.stage.transpose(1, 0, 2)).ravel()
 
 
+def constant_within_steps(grid: StepGrid) -> bool:
+    """Whether every table but the forcing cosine is constant over each step (the
+    piecewise preset on its zone-aligned grid): the kernel then reads one value per
+    quantity per step (its ``constant_tables`` specialisation, the same results)."""
+    return bool(np.all(grid.stage[1:, :, 1:] == grid.stage[1:, :, :1]))
+
+
 def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
             tables: MeshTables, history: bool, hits: int, scheme: int = 0,
-            diagnostics: bool = False) -> RawRun:
-    """One kernel launch for points that share the step count ``steps``."""
+            diagnostics: bool = False, lanes: int | None = None) -> RawRun:
+    """One kernel launch for points that share the step count ``steps``.
+
+    The points run in blocks of L lanes (L from the arch in use unless given); the last
+    block is padded with copies of the last point, whose results are dropped."""
     from . import kernel as K
-    from .runtime import announce_compilation, mark_compiled
+    from .runtime import announce_compilation, current_arch, mark_compiled
 
     n = points.shape[0]
-    if n > K.MAX_POINTS_PER_LAUNCH:
-        raise ValueError(f"{n} points in one launch; at most {K.MAX_POINTS_PER_LAUNCH}")
+    arch_lanes, stride = K.lanes_for(current_arch())
+    lanes = lanes or (1 if history else arch_lanes)  # a single trajectory needs one lane
+    if lanes not in K.LANE_CHOICES:
+        raise ValueError(f"lanes must be one of {K.LANE_CHOICES}, got {lanes}")
+    limit = K.max_points_per_launch(lanes, stride)
+    if n > limit:
+        raise ValueError(f"{n} points in one launch; at most {limit}")
+    padded = -(-n // lanes) * lanes
+    if padded != n:
+        points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
     grid: StepGrid = build_step_grid(tables, steps)
+    constant = constant_within_steps(grid)
     m, n_max = numerics.record, numerics.n_max
     hist_periods = numerics.history_periods if history else 0
     hist_len = max(hist_periods * steps, 1)
-    n_hist_points = n if history else 1
+    n_hist_points = padded if history else 1
 
-    strobe = np.full((n, m, 2), np.nan)
-    hit_f = np.full((n, K.N_LINES, max(hits, 1), 2), np.nan)
-    hit_i = np.zeros((n, K.N_LINES, max(hits, 1), 2), dtype=np.int32)
-    n_hits = np.zeros((n, K.N_LINES), dtype=np.int32)
-    counts = np.zeros((n, K.N_COUNTERS), dtype=np.int32)
-    counts_at = np.zeros((n, n_max, K.N_COUNTERS), dtype=np.int32)
-    extremes = np.full((n, K.N_EXTREMES), np.nan)
-    out = np.full((n, K.N_OUT), np.nan)  # TLE, final state, contact damping
-    monodromy = np.full((n, n_max, 4), np.nan)
-    status = np.zeros(n, dtype=np.int32)
+    strobe = np.full((padded, m, 2), np.nan)
+    hit_f = np.full((padded, K.N_LINES, max(hits, 1), 2), np.nan)
+    hit_i = np.zeros((padded, K.N_LINES, max(hits, 1), 2), dtype=np.int32)
+    n_hits = np.zeros((padded, K.N_LINES), dtype=np.int32)
+    counts = np.zeros((padded, K.N_COUNTERS), dtype=np.int32)
+    counts_at = np.zeros((padded, n_max, K.N_COUNTERS), dtype=np.int32)
+    extremes = np.full((padded, K.N_EXTREMES), np.nan)
+    out = np.full((padded, K.N_OUT), np.nan)  # TLE, final state, contact damping
+    monodromy = np.full((padded, n_max, 4), np.nan)
+    status = np.zeros(padded, dtype=np.int32)
     history_f = np.full((n_hist_points, hist_len, 3), np.nan)
     history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
     total = numerics.transient + numerics.record
@@ -177,18 +200,25 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     variant = (f"lyapunov={'on' if numerics.lyapunov else 'off'}, "
                f"history={'on' if history else 'off'}"
                + (", diagnostics" if diagnostics else "")
-               + ("" if scheme == 0 else f", scheme={scheme}"))
+               + ("" if scheme == 0 else f", scheme={scheme}")
+               + f", lanes={lanes}" + (", constant tables" if constant else ""))
     marker = announce_compilation(variant)
     K.integrate_points(
         points, flat_stage_table(grid), grid.dphi, grid.phase0, grid.zone,
         numerics.transient, numerics.record, total - hist_periods,
         float(tables.free_damping), float(base.Ds), float(base.Dd),
-        float(numerics.divergence_limit), int(hits > 0),
+        float(numerics.divergence_limit), int(hits > 0), stride,
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
-        bool(diagnostics),
+        bool(diagnostics), lanes, constant,
     )
     mark_compiled(marker)
+    if padded != n:
+        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status = (
+            a[:n] for a in (strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out,
+                            monodromy, status))
+        history_f, history_state = history_f[:n], history_state[:n]
+        points = points[:n]
     tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
     diverged = (status & K.STATUS_DIVERGED) != 0
     tle = np.where(diverged, np.nan, tle)

@@ -16,6 +16,8 @@ from pathlib import Path
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
 _initialised: str | None = None
+#: The Taichi arch names that each requestable arch may run as.
+_RUNNING_AS = {"cpu": ("x64", "arm64"), "cuda": ("cuda",), "vulkan": ("vulkan",)}
 
 
 class BackendError(RuntimeError):
@@ -26,13 +28,18 @@ def ensure_taichi(arch: str = "cpu") -> str:
     """Initialise Taichi once (float64, IEEE semantics, offline kernel cache on); return the
     arch in use.
 
-    ``auto`` picks CUDA when present, else the CPU.
+    ``auto`` picks CUDA when present, else the CPU. Taichi runs on one arch per process:
+    a later request for another arch raises :class:`BackendError` (``auto`` takes the one
+    running).
     """
     global _initialised
-    if _initialised is not None:
-        return _initialised
     if arch not in ARCHES:
         raise ValueError(f"arch must be one of {', '.join(ARCHES)}, got {arch!r}")
+    if _initialised is not None:
+        if arch != "auto" and _initialised not in _RUNNING_AS[arch]:
+            raise BackendError(f"arch {arch!r} requested, but Taichi is already running on "
+                               f"{_initialised!r} in this process (one arch per process)")
+        return _initialised
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
@@ -46,13 +53,23 @@ def ensure_taichi(arch: str = "cpu") -> str:
         with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints its arch on stdout
             # fast_math off: IEEE float64 (no reassociation, NaN and Inf kept), so results
             # do not depend on what the compiler chose to fuse, and NaN checks hold
+            # advanced_optimization off: Taichi's own IR passes grow faster than linearly
+            # with the lane-blocked kernel (L = 8: minutes); LLVM still optimises the code,
+            # and the kernel runs as fast (see benchmarks/lanes.py)
             ti.init(arch=choice, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
-                    fast_math=False, enable_fallback=(arch == "auto"))
+                    fast_math=False, advanced_optimization=False,
+                    enable_fallback=(arch == "auto"))
     except RuntimeError as err:
         raise BackendError(f"arch {arch!r} is not available here ({err})") from None
     _plain_source_positions(ti)
     _initialised = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     return _initialised
+
+
+def current_arch() -> str:
+    """The Taichi arch this process runs on ("x64", "cuda", …); starts the CPU backend if
+    none was started yet."""
+    return _initialised or ensure_taichi("cpu")
 
 
 def _plain_source_positions(ti) -> None:

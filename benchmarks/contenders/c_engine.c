@@ -87,7 +87,8 @@ ALWAYS_INLINE double mind(double a, double b) { return a < b ? a : b; }
 
 ALWAYS_INLINE double quadratic(double y0, double ym, double y1, double theta)
 {
-    return y0 + theta * (-3.0 * y0 + 4.0 * ym - y1) + theta * theta * (2.0 * (y0 + y1) - 4.0 * ym);
+    double dm = ym - y0, d1 = y1 - y0; /* differences: exact for three equal values */
+    return y0 + theta * (4.0 * dm - d1) + theta * theta * (2.0 * d1 - 4.0 * dm);
 }
 
 ALWAYS_INLINE Mesh mesh_at(const Grid *g, int j, double theta, double phase0, double dphi,
@@ -128,7 +129,8 @@ ALWAYS_INLINE Mesh mesh_node(const Grid *g, int j, int i, int branch)
 ALWAYS_INLINE double half_backlash_rate(const Grid *g, int j, double theta, double step_dt)
 {
     double d0 = STAGE(g, Q_D, j, 0), dm = STAGE(g, Q_D, j, 1), d1 = STAGE(g, Q_D, j, 2);
-    return ((-3.0 * d0 + 4.0 * dm - d1) + 2.0 * theta * (2.0 * (d0 + d1) - 4.0 * dm)) / step_dt;
+    return ((4.0 * (dm - d0) - (d1 - d0))
+            + 2.0 * theta * (2.0 * (d1 - d0) - 4.0 * (dm - d0))) / step_dt;
 }
 
 /* ---------------------------------------------------------------- the model */
@@ -289,8 +291,8 @@ ALWAYS_INLINE void gap_slope_coefficients(double sx, double sd, const Sub *s, do
     double c = sx * h * va;
     if (sd != 0.0) {
         double d0 = s->d0, dm = s->dm, d1 = s->d1;
-        double alpha = -3.0 * d0 + 4.0 * dm - d1;
-        double beta = 2.0 * (d0 + d1) - 4.0 * dm;
+        double alpha = 4.0 * (dm - d0) - (d1 - d0);
+        double beta = 2.0 * (d1 - d0) - 4.0 * (dm - d0);
         double w = s->tb - s->ta;
         b -= sd * 2.0 * beta * w * w;
         c -= sd * w * (alpha + 2.0 * beta * s->ta);

@@ -62,7 +62,8 @@ STATUS_EVENT_LIMIT = 4
 
 @njit
 def quadratic(y0, ym, y1, theta):
-    return y0 + theta * (-3.0 * y0 + 4.0 * ym - y1) + theta * theta * (2.0 * (y0 + y1) - 4.0 * ym)
+    dm, d1 = ym - y0, y1 - y0  # differences: exact for three equal values
+    return y0 + theta * (4.0 * dm - d1) + theta * theta * (2.0 * d1 - 4.0 * dm)
 
 
 @njit
@@ -90,7 +91,8 @@ def mesh_node(stage, j, i, branch):
 @njit
 def half_backlash_rate(d0, dm, d1, theta, step_dt):
     """dD/dt at fraction theta of the step; d0, dm, d1: D at its stage nodes."""
-    return ((-3.0 * d0 + 4.0 * dm - d1) + 2.0 * theta * (2.0 * (d0 + d1) - 4.0 * dm)) / step_dt
+    return ((4.0 * (dm - d0) - (d1 - d0))
+            + 2.0 * theta * (2.0 * (d1 - d0) - 4.0 * (dm - d0))) / step_dt
 
 
 # ---------------------------------------------------------------- the model
@@ -247,8 +249,8 @@ def gap_slope_coefficients(sx, sd, xa, va, xb, vb, h, d0, dm, d1, ta, tb):
     b = sx * (-6.0 * (xa - xb) - 4.0 * h * va - 2.0 * h * vb)
     c = sx * h * va
     if sd != 0.0:
-        alpha = -3.0 * d0 + 4.0 * dm - d1
-        beta = 2.0 * (d0 + d1) - 4.0 * dm
+        alpha = 4.0 * (dm - d0) - (d1 - d0)
+        beta = 2.0 * (d1 - d0) - 4.0 * (dm - d0)
         w = tb - ta
         b -= sd * 2.0 * beta * w * w
         c -= sd * w * (alpha + 2.0 * beta * ta)

@@ -126,8 +126,8 @@ class _Grid:
         self.zone = [int(z) for z in grid.zone]
         y0, ym, y1 = stage[..., 0], stage[..., 1], stage[..., 2]
         self.node = stage.tolist()  # node[q][j][i]
-        self.qa = ((-3.0 * y0 + 4.0 * ym) - y1).tolist()  # quadratic: y0 + θ qa + θ² qb
-        self.qb = (2.0 * (y0 + y1) - 4.0 * ym).tolist()
+        self.qa = (4.0 * (ym - y0) - (y1 - y0)).tolist()  # quadratic: y0 + θ qa + θ² qb
+        self.qb = (2.0 * (y1 - y0) - 4.0 * (ym - y0)).tolist()
         self.same_sides = all(np.array_equal(stage[p], stage[q]) for p, q in
                               ((Q_K_DRIVE, Q_K_BACK), (Q_H_DRIVE, Q_H_BACK),
                                (Q_XI_DRIVE, Q_XI_BACK)))

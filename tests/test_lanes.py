@@ -1,0 +1,66 @@
+"""The kernel's lane blocks change no bit: a map run with L points per thread gives the
+arrays of the same map run one point per thread (L = 1, the GPU form), on both presets and
+both Lyapunov settings, with a point count that is not a multiple of L; and reading a
+piecewise-constant table once per step (the ``constant_tables`` specialisation) gives the
+arrays of the general table reads."""
+
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+from taichi_gear import integrate
+from taichi_gear.integrate import RawRun, point_array
+from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.runtime import ensure_taichi
+from taichi_gear.tables import mesh_tables
+
+#: 13 × 7 = 91 points: eleven full blocks of 8 and a padded one
+OMEGA, LOAD = np.meshgrid(np.linspace(0.3, 2.4, 13), np.linspace(0.03, 0.2, 7))
+STEPS = 128
+
+
+def _run(preset, lyapunov, lanes, max_hits, diagnostics=False):
+    ensure_taichi("cpu")
+    params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
+    numerics = Numerics(transient=40, record=64, lyapunov=lyapunov, steps_per_period=STEPS)
+    points = point_array(OMEGA.ravel(), LOAD.ravel(), 0.25, 1.0, 0.0)
+    return integrate._launch(points, STEPS, params, numerics, mesh_tables(params), False,
+                             max_hits, diagnostics=diagnostics, lanes=lanes)
+
+
+def _assert_same(a: RawRun, b: RawRun):
+    for f in fields(RawRun):
+        if f.name != "history":
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name),
+                                          err_msg=f.name)
+
+
+@pytest.mark.parametrize("preset", ["piecewise", "paper"])
+@pytest.mark.parametrize("lyapunov", [False, True])
+def test_lane_blocks_give_the_bits_of_one_point_per_thread(preset, lyapunov):
+    from taichi_gear.kernel import CPU_LANES
+
+    for max_hits in (0, 16):  # crossings only counted (maps), or located and kept
+        one = _run(preset, lyapunov, 1, max_hits)
+        blocked = _run(preset, lyapunov, CPU_LANES, max_hits)
+        _assert_same(one, blocked)
+        assert np.isfinite(one.strobe).all()
+        assert (one.counts.sum(axis=1) > 0).any(), "the map should contain impacting orbits"
+
+
+def test_constant_table_reads_give_the_bits_of_the_general_reads(monkeypatch):
+    from taichi_gear.kernel import CPU_LANES
+
+    special = _run("piecewise", True, CPU_LANES, 16, diagnostics=True)
+    monkeypatch.setattr(integrate, "constant_within_steps", lambda grid: False)
+    general = _run("piecewise", True, CPU_LANES, 16, diagnostics=True)
+    _assert_same(special, general)
+
+
+def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
+    from taichi_gear.tables import build_step_grid
+
+    for preset, expected in (("piecewise", True), ("paper", False)):
+        grid = build_step_grid(mesh_tables(ModelParams(omega=1.0, F=0.1, eps=0.25, preset=preset)), STEPS)
+        assert integrate.constant_within_steps(grid) is expected
