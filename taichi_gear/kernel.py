@@ -87,8 +87,9 @@ SCHEME_BARE = 2
 SCHEME_EVENTS_FULL_SEARCH = 3
 
 #: Points per thread on the CPU backends: the lanes of one block (see the module docstring).
-#: Chosen by measurement (``python -m benchmarks.lanes``): 8 float64 lanes fill one AVX-512
-#: register or two AVX2 registers per quantity.
+#: Chosen by measurement (``python -m benchmarks.lanes``, 2-core AVX-512 machine): L = 8
+#: runs 2.0–2.3× as fast as L = 1, L = 16 as fast as L = 8 but twice as long to compile,
+#: L = 32 slower (registers spill). 8 float64 lanes fill one AVX-512 register.
 CPU_LANES = 8
 #: Points per thread on the GPU backends: one.
 GPU_LANES = 1
@@ -183,8 +184,11 @@ def lane_value(vec, lane):
 
 @ti.func
 def with_lane(vec, lane, value):
-    """The lane vector with lane ``lane`` (a run-time index) set to value."""
-    return ti.Vector([ti.select(lane == k, value, vec[k]) for k in ti.static(range(vec.n))])
+    """The lane vector with lane ``lane`` (a run-time index) set to value: one masked blend
+    against the lane numbers (a select per element would let LLVM's vectoriser hold some
+    lane vectors in reversed order, with a permute in the RK4 chain)."""
+    numbers = ti.Vector([k for k in ti.static(range(vec.n))], dt=i32)
+    return ti.select(numbers == lane, value, vec)
 
 
 @ti.func
@@ -1072,6 +1076,25 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
 
 
 @ti.func
+def keep_plain(s: ti.template(), p0, mask, m0, mh, m1, xq, vq, step_dt, recording, mr,
+               line_single, line_double, free_damping, keep_hits, hit_f: ti.template(),
+               hit_i: ti.template(), n_hits: ti.template(), counts: ti.template(),
+               lyapunov: ti.template(), diagnostics: ti.template(), scheme: ti.template()):
+    """Keep the plain step (xq, vq) in the lanes of mask: its section crossings counted,
+    contact damping, tangent step."""
+    if ti.static(scheme == SCHEME_EVENTS):
+        count_plain_crossings(s, p0, mask, xq, recording, mr, line_single, line_double, hit_f,
+                              hit_i, n_hits, counts, keep_hits)
+    if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
+        if recording:
+            add_contact_damping(s, mask, m0, mh, m1, step_dt, free_damping)
+    if ti.static(lyapunov):
+        rk4_tangent(s, mask, m0, mh, m1, step_dt, s.branch, free_damping)
+    s.x = ti.select(mask, xq, s.x)
+    s.v = ti.select(mask, vq, s.v)
+
+
+@ti.func
 def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj, step_dt,
                phase0, dphi, line_single, line_double, free_damping, keep_hits,
                hit_f: ti.template(), hit_i: ti.template(), n_hits: ti.template(),
@@ -1088,17 +1111,18 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
     if ti.static(scheme == SCHEME_EVENTS):
         take_plain = s.alive & quiet_step(s.branch, s.x, s.v, xq, vq, step_dt, stage, j,
                                           s.band_lo, s.band_hi, recording, keep_hits, constant)
-        count_plain_crossings(s, p0, take_plain, xq, recording, mr, line_single, line_double,
-                              hit_f, hit_i, n_hits, counts, keep_hits)
-    if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
-        if recording:
-            add_contact_damping(s, take_plain, m0, mh, m1, step_dt, free_damping)
-    if ti.static(lyapunov):
-        rk4_tangent(s, take_plain, m0, mh, m1, step_dt, s.branch, free_damping)
-    s.x = ti.select(take_plain, xq, s.x)
-    s.v = ti.select(take_plain, vq, s.v)
     todo = s.alive & lnot(take_plain)
-    if any(todo != 0):
+    if not any(take_plain == 0):
+        # every lane alive and quiet, the common case, as a branch: the next step starts
+        # from xq, vq without waiting for the tests (a lane mask would put them in the
+        # RK4 chain)
+        keep_plain(s, p0, int_lanes_like(todo, 1), m0, mh, m1, xq, vq, step_dt, recording, mr,
+                   line_single, line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
+                   counts, lyapunov, diagnostics, scheme)
+    else:
+        keep_plain(s, p0, take_plain, m0, mh, m1, xq, vq, step_dt, recording, mr, line_single,
+                   line_double, free_damping, keep_hits, hit_f, hit_i, n_hits, counts,
+                   lyapunov, diagnostics, scheme)
         # The lanes that need the full search take it one at a time, as one-lane blocks:
         # events are rare and their search is long and branchy, so masked lanes would
         # mostly wait for each other (measured: the vector form is slower than one lane).
