@@ -170,29 +170,31 @@ def classify_arrays(arrays, size, lyapunov):
 
 def print_targets(rows) -> None:
     """The targets, from the medians of the interleaved rounds: taichi_gear's speed over
-    each scalar contender (whole-process time), over one point a thread, and as a share of
-    the SIMD bare stepping (run times); the paper preset's speed beside it."""
+    each scalar contender and over one point a thread (run times; whole-process times,
+    start-up included, in brackets), and as a share of the SIMD bare stepping (run times);
+    the paper preset's speed beside it."""
     print()
     for lyapunov in (True, False):
         found = {r[1]: r[2] for r in rows if r[0] == lyapunov and r[2] is not None}
         full = found["taichi_gear"]
         setting = f"Lyapunov {'on' if lyapunov else 'off'}:"
-        for name in ("c_engine", "numba_engine"):
-            if name in found:
-                speedup = 1.0 / found[name]["ratio"]
-                verdict = "met" if speedup >= TARGET_OVER_SCALAR else "NOT met"
-                print(f"{setting:15} {speedup:5.2f}× the speed of {LABELS[name]} "
-                      f"(target ≥ {TARGET_OVER_SCALAR:g}×: {verdict})")
-        if "taichi_one_lane" in found:
-            print(f"{setting:15} {1.0 / found['taichi_one_lane']['ratio']:5.2f}× the speed of "
-                  "one point a thread (the GPU form on the CPU)")
+        for name in ("c_engine", "numba_engine", "taichi_one_lane"):
+            if name not in found:
+                continue
+            speedup = found[name]["run_s"] / full["run_s"]
+            verdict = ""
+            if name != "taichi_one_lane":
+                verdict = (f"; target ≥ {TARGET_OVER_SCALAR:g}×: "
+                           + ("met" if speedup >= TARGET_OVER_SCALAR else "NOT met"))
+            print(f"{setting:14} {speedup:5.2f}× the speed of {LABELS[name]} "
+                  f"({found[name]['ratio']:.2f}× in whole-process time{verdict})")
         share = found["taichi_bare"]["run_s"] / full["run_s"]
         verdict = "met" if share >= TARGET_OF_BARE else "NOT met"
-        print(f"{setting:15} {share:5.2f}× the speed of SIMD bare stepping: event location, "
+        print(f"{setting:14} {share:5.2f}× the speed of SIMD bare stepping: event location, "
               f"recording and classification cost {100 * (1 / share - 1):+.0f}% "
               f"(target ≥ {TARGET_OF_BARE:g}×: {verdict})")
         if "taichi_paper" in found:
-            print(f"{setting:15} paper preset {found['taichi_paper']['msteps']:.1f} Msteps/s "
+            print(f"{setting:14} paper preset {found['taichi_paper']['msteps']:.1f} Msteps/s "
                   f"beside piecewise {full['msteps']:.1f}")
 
 

@@ -691,19 +691,19 @@ def record_crossing(p0, mask, line, period, phase, v, direction, hit_f: ti.templ
     The buffer keeps the first hits; n_hits and the counters stay exact when it is full.
     Returns STATUS_HIT_OVERFLOW in the lanes whose hit could not be stored, else 0."""
     flag = int_lanes_like(mask, 0)
-    for lane in ti.static(range(mask.n)):
-        if mask[lane]:
+    for lane in range(mask.n):  # dynamic: one copy of the code
+        if lane_value(mask, lane) != 0:
             p = p0 + lane
             i = n_hits[p, line]
             if i < hit_f.shape[2] and keep_hits != 0:
-                hit_f[p, line, i, 0] = phase[lane]
-                hit_f[p, line, i, 1] = v[lane]
+                hit_f[p, line, i, 0] = lane_value(phase, lane)
+                hit_f[p, line, i, 1] = lane_value(v, lane)
                 hit_i[p, line, i, 0] = period
-                hit_i[p, line, i, 1] = direction[lane]
+                hit_i[p, line, i, 1] = lane_value(direction, lane)
             elif keep_hits != 0:
-                flag[lane] = STATUS_HIT_OVERFLOW
+                flag = with_lane(flag, lane, STATUS_HIT_OVERFLOW)
             n_hits[p, line] = i + 1
-            if direction[lane] < 0:  # towards the back side: what p, q, r, s count
+            if lane_value(direction, lane) < 0:  # towards the back side: what p, q, r, s count
                 count_one(counts, p, line)
     return flag
 
@@ -722,9 +722,9 @@ def enter_states(s: ti.template(), p0, new_state, zone, mask, recording,
     (MODEL.md §5.1) count an entry into a state that p, q, r or s counts."""
     changed = mask & (new_state != s.state)
     if recording and any(changed != 0):
-        for lane in ti.static(range(changed.n)):
-            if changed[lane]:
-                state = new_state[lane]
+        for lane in range(changed.n):  # dynamic: one copy of the code
+            if lane_value(changed, lane) != 0:
+                state = lane_value(new_state, lane)
                 if state == 2:  # disengaged: p in the single zone, r in the double zone
                     count_one(counts, p0 + lane, 4 + 2 * (1 - zone))
                 elif state == 3:
@@ -852,7 +852,7 @@ def count_plain_crossings(s: ti.template(), p0, plain, xb, recording, mr, line_s
     if any(moved != 0):
         sides_b = sides_of(xb, line_single, line_double)
         if recording:
-            for line in ti.static(range(N_LINES)):
+            for line in range(N_LINES):  # dynamic: one copy of the code
                 side_b = side_of(sides_b, line)
                 crossing = moved & (side_b != side_of(s.sides, line))
                 if any(crossing != 0):
@@ -1212,8 +1212,8 @@ def mark_window_starts(s: ti.template(), p0, mr, n_record, counts: ti.template()
     """Counters at the start of each window K·n of the record (K = ⌊M/n⌋, MODEL.md §5.2)."""
     for n in range(1, counts_at.shape[1] + 1):
         if mr == n_record - (n_record // n) * n:
-            for lane in ti.static(range(s.alive.n)):
-                if s.alive[lane]:
+            for lane in range(s.alive.n):  # dynamic: one copy of the code
+                if lane_value(s.alive, lane) != 0:
                     for c in ti.static(range(N_COUNTERS)):
                         counts_at[p0 + lane, n - 1, c] = counts[p0 + lane, c]
 
@@ -1233,12 +1233,12 @@ def record_history_step(s: ti.template(), p0, i, stage: ti.template(), j,
                         constant: ti.template()):
     """x, v, F_m and the state at the start of step j, history slot i."""
     fm = mesh_force(s.x, s.v, mesh_node(stage, j, 0, s.branch, constant), s.branch)
-    for lane in ti.static(range(s.x.n)):
-        if s.alive[lane]:
-            history_f[p0 + lane, i, 0] = s.x[lane]
-            history_f[p0 + lane, i, 1] = s.v[lane]
-            history_f[p0 + lane, i, 2] = fm[lane]
-            history_state[p0 + lane, i] = s.state[lane]
+    for lane in range(s.x.n):  # dynamic: one copy of the code
+        if lane_value(s.alive, lane) != 0:
+            history_f[p0 + lane, i, 0] = lane_value(s.x, lane)
+            history_f[p0 + lane, i, 1] = lane_value(s.v, lane)
+            history_f[p0 + lane, i, 2] = lane_value(fm, lane)
+            history_state[p0 + lane, i] = lane_value(s.state, lane)
 
 
 @ti.func
@@ -1269,10 +1269,10 @@ def end_period(s: ti.template(), p0, recording, mr, n_record, strobe: ti.templat
     tangent vector (renormalised; the map itself kept for the last n_max periods)."""
     live = s.alive
     if recording:
-        for lane in ti.static(range(s.x.n)):
-            if live[lane]:
-                strobe[p0 + lane, mr, 0] = s.x[lane]
-                strobe[p0 + lane, mr, 1] = s.v[lane]
+        for lane in range(s.x.n):  # dynamic: one copy of the code
+            if lane_value(live, lane) != 0:
+                strobe[p0 + lane, mr, 0] = lane_value(s.x, lane)
+                strobe[p0 + lane, mr, 1] = lane_value(s.v, lane)
     if ti.static(lyapunov):
         u0 = s.phi00 * s.u0 + s.phi01 * s.u1
         u1 = s.phi10 * s.u0 + s.phi11 * s.u1
@@ -1281,12 +1281,12 @@ def end_period(s: ti.template(), p0, recording, mr, n_record, strobe: ti.templat
             s.log_growth = ti.select(live, s.log_growth + ti.log(norm), s.log_growth)
             slot = mr - (n_record - monodromy.shape[1])  # the last n_max periods' tangent maps
             if slot >= 0:
-                for lane in ti.static(range(s.x.n)):
-                    if live[lane]:
-                        monodromy[p0 + lane, slot, 0] = s.phi00[lane]
-                        monodromy[p0 + lane, slot, 1] = s.phi01[lane]
-                        monodromy[p0 + lane, slot, 2] = s.phi10[lane]
-                        monodromy[p0 + lane, slot, 3] = s.phi11[lane]
+                for lane in range(s.x.n):  # dynamic: one copy of the code
+                    if lane_value(live, lane) != 0:
+                        monodromy[p0 + lane, slot, 0] = lane_value(s.phi00, lane)
+                        monodromy[p0 + lane, slot, 1] = lane_value(s.phi01, lane)
+                        monodromy[p0 + lane, slot, 2] = lane_value(s.phi10, lane)
+                        monodromy[p0 + lane, slot, 3] = lane_value(s.phi11, lane)
         s.u0 = ti.select(live, u0 / norm, s.u0)
         s.u1 = ti.select(live, u1 / norm, s.u1)
         one, zero = lanes_like(s.x, 1.0), lanes_like(s.x, 0.0)
@@ -1300,19 +1300,19 @@ def end_period(s: ti.template(), p0, recording, mr, n_record, strobe: ti.templat
 def finish_block(s: ti.template(), p0, window, out: ti.template(), extremes: ti.template(),
                  status: ti.template()):
     """The per-point results of the block: TLE, final state, damping, extremes, status."""
-    for lane in ti.static(range(s.x.n)):
+    for lane in range(s.x.n):  # dynamic: one copy of the code
         p = p0 + lane
-        out[p, O_TLE] = s.log_growth[lane] / window[lane]
-        out[p, O_X_END] = s.x[lane]
-        out[p, O_V_END] = s.v[lane]
-        out[p, O_CONTACT_DAMPING] = s.damping[lane] / window[lane]
-        extremes[p, E_X_MIN] = s.x_min[lane]
-        extremes[p, E_X_MAX] = s.x_max[lane]
-        extremes[p, E_V_MIN] = s.v_min[lane]
-        extremes[p, E_V_MAX] = s.v_max[lane]
-        extremes[p, E_FM_MIN] = s.fm_min[lane]
-        extremes[p, E_FM_MAX] = s.fm_max[lane]
-        status[p] = s.flags[lane]
+        out[p, O_TLE] = lane_value(s.log_growth, lane) / lane_value(window, lane)
+        out[p, O_X_END] = lane_value(s.x, lane)
+        out[p, O_V_END] = lane_value(s.v, lane)
+        out[p, O_CONTACT_DAMPING] = lane_value(s.damping, lane) / lane_value(window, lane)
+        extremes[p, E_X_MIN] = lane_value(s.x_min, lane)
+        extremes[p, E_X_MAX] = lane_value(s.x_max, lane)
+        extremes[p, E_V_MIN] = lane_value(s.v_min, lane)
+        extremes[p, E_V_MAX] = lane_value(s.v_max, lane)
+        extremes[p, E_FM_MIN] = lane_value(s.fm_min, lane)
+        extremes[p, E_FM_MAX] = lane_value(s.fm_max, lane)
+        status[p] = lane_value(s.flags, lane)
 
 
 # ---------------------------------------------------------------- the kernel

@@ -64,3 +64,15 @@ def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
     for preset, expected in (("piecewise", True), ("paper", False)):
         grid = build_step_grid(mesh_tables(ModelParams(omega=1.0, F=0.1, eps=0.25, preset=preset)), STEPS)
         assert integrate.constant_within_steps(grid) is expected
+
+
+def test_a_request_for_another_arch_than_the_one_running_is_refused():
+    from taichi_gear.kernel import CPU_LANES, lanes_for
+    from taichi_gear.runtime import BackendError, current_arch
+
+    running = ensure_taichi("cpu")
+    assert ensure_taichi("auto") == running == current_arch()
+    with pytest.raises(BackendError, match=f"'cuda' requested.*already running on '{running}'"):
+        ensure_taichi("cuda")
+    assert lanes_for(running) == (CPU_LANES, 512)
+    assert lanes_for("cuda") == (1, 1)  # one point a thread on a GPU
