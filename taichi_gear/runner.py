@@ -22,9 +22,11 @@ Progress = Callable[[int, int], None]
 #: Host memory one tile may use for the kernel's per-point buffers, at most; less when
 #: the machine has less than 8 times this available.
 TILE_MEMORY_BYTES = 256 * 2**20
-#: RK4 steps one CPU tile should hold: a few seconds of work, so that progress is smooth
-#: and Ctrl-C is answered quickly. A GPU tile is as large as memory allows.
-CPU_TILE_STEPS = 2e8
+#: RK4 steps one CPU tile should hold: a few seconds of work (at the lane-blocked kernel's
+#: 150–250 Msteps/s on 2 cores), so that progress is smooth and Ctrl-C is answered quickly,
+#: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
+#: 128×128 default map, 8e8 182%, 9% faster). A GPU tile is as large as memory allows.
+CPU_TILE_STEPS = 8e8
 
 
 @dataclass
