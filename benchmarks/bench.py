@@ -190,8 +190,8 @@ def print_targets(rows) -> None:
                   f"({found[name]['ratio']:.2f}× in whole-process time{verdict})")
         share = found["taichi_bare"]["run_s"] / full["run_s"]
         verdict = "met" if share >= TARGET_OF_BARE else "NOT met"
-        print(f"{setting:14} {share:5.2f}× the speed of SIMD bare stepping: event location, "
-              f"recording and classification cost {100 * (1 / share - 1):+.0f}% "
+        print(f"{setting:14} {share:5.2f}× the speed of SIMD bare stepping: event location "
+              f"and recording cost {100 * (1 / share - 1):+.0f}% "
               f"(target ≥ {TARGET_OF_BARE:g}×: {verdict})")
         if "taichi_paper" in found:
             print(f"{setting:14} paper preset {found['taichi_paper']['msteps']:.1f} Msteps/s "

@@ -14,7 +14,7 @@ built with -march=x86-64-v3 here (AVX2 and FMA, which -ffp-contract=off keeps un
 
 Instruction counts are not times: an RK4 step is a chain of dependent floating-point
 operations, and how a compiler orders the chain matters more than the address arithmetic
-and loads issued beside it (the README compares the counts with the benchmark's times).
+and loads issued beside it (docs/PERFORMANCE.md says what the counts do not show).
 """
 
 from __future__ import annotations
