@@ -40,8 +40,9 @@ so their saltation matrix is the identity. A second trajectory would need its ow
 location and a finite perturbation whose size biases the estimate near the contact lines;
 the tangent map has neither problem.
 
-Masks are i32 lane vectors (non-zero = true); a test is negated as ``lnot(a < b)``, never
-rewritten as ``a >= b``, so that a NaN lane takes the same way as in the scalar algorithm.
+Masks are boolean lane vectors (LLVM keeps them in mask registers); a test is negated as
+``lnot(a < b)``, never rewritten as ``a >= b``, so that a NaN lane takes the same way as in
+the scalar algorithm.
 """
 
 
@@ -136,7 +137,7 @@ def block_type(lanes: int):
         phi00=vec, phi01=vec, phi10=vec, phi11=vec, u0=vec, u1=vec,
         log_growth=vec, damping=vec,
         x_min=vec, x_max=vec, v_min=vec, v_max=vec, fm_min=vec, fm_max=vec,
-        flags=ivec, alive=ivec,
+        flags=ivec, alive=ti.types.vector(lanes, ti.u1),  # alive: a boolean mask
     )
 
 
@@ -163,13 +164,21 @@ def int_lanes_like(like, value):
 @ti.func
 def lnot(mask):
     """Lane-wise logical not of a mask."""
-    return ti.select(mask != 0, 0, 1)
+    return mask == 0
 
 
 @ti.func
 def as_mask(condition):
-    """A lane-wise condition as an i32 mask (0 or 1), the type every mask variable has."""
-    return ti.select(condition != 0, 1, 0)
+    """A lane-wise condition as a boolean mask, the type every mask variable has."""
+    return condition != 0
+
+
+@ti.func
+def mask_like(like, value: ti.template()):
+    """A boolean mask as long as the lane vector ``like``, every lane ``value`` (masks are
+    booleans, so that LLVM keeps them in mask registers: as i32 lanes, the fast path ran a
+    quarter slower)."""
+    return int_lanes_like(like, 1 if ti.static(value) else 0) != 0
 
 
 @ti.func
@@ -648,10 +657,9 @@ def first_exit(mask, sx, sd, xa, va, xb, vb, h, stage: ti.template(), j, ta, tb,
     d0, dm, d1 = stage_nodes(stage, Q_D, j)
     # fast exit, the common case: D constant over the step, x ends on the branch's side
     # and moves monotonically (exactly the test below, without the interpolant)
-    flat = 1
+    quiet = (sx * xb - sd * d0 >= 0.0) & (va * vb >= 0.0)
     if ti.static(not constant):
-        flat = ti.select((d0 == dm) & (dm == d1), 1, 0)
-    quiet = (sx * xb - sd * d0 >= 0.0) & (va * vb >= 0.0) & flat
+        quiet = quiet & ((d0 == dm) & (dm == d1))
     need = mask & lnot(quiet)
     if any(need != 0):
         g_a = ti.max(gap(0.0, sx, sd, 0.0, xa, va, xb, vb, h, stage, j, ta, tb, constant), 0.0)
@@ -794,7 +802,7 @@ def surface_quiet(sx, sd, x, v, xb, vb, h, stage: ti.template(), j, constant: ti
     d0, dm, d1 = stage_nodes(stage, Q_D, j)
     quiet = as_mask((sx * xb - sd * d0 >= 0.0) & (v * vb >= 0.0))
     if ti.static(not constant):
-        quiet = quiet & ti.select((d0 == dm) & (dm == d1), 1, 0)
+        quiet = quiet & ((d0 == dm) & (dm == d1))
     if any(quiet == 0):  # the costlier tests only where some lane needs them
         on_side = gap(1.0, sx, sd, 0.0, x, v, xb, vb, h, stage, j, 0.0, 1.0, constant) >= 0.0
         a, b, c = gap_slope_coefficients(sx, sd, x, v, xb, vb, h, stage, j, 0.0, 1.0)
@@ -821,7 +829,7 @@ def quiet_step(branch, x, v, xb, vb, h, stage: ti.template(), j, band_lo, band_h
     the band. The same exits of ``first_exit`` and of the section search that find nothing,
     taken before either is entered."""
     monotone = v * vb >= 0.0
-    lines_ok = int_lanes_like(branch, 1)
+    lines_ok = mask_like(branch, True)
     if recording:
         lines_ok = as_mask(monotone & (((xb >= band_lo) & (xb < band_hi)) | (keep_hits == 0)))
         turning = lnot(monotone)
@@ -829,15 +837,13 @@ def quiet_step(branch, x, v, xb, vb, h, stage: ti.template(), j, band_lo, band_h
             lo, hi, margin = hermite_hull(x, v, xb, vb, h)
             lines_ok = lines_ok | (turning & (lo - margin >= band_lo) & (hi + margin < band_hi))
     quiet = lines_ok
-    if any(quiet != 0):
-        free = branch == BRANCH_FREE
-        # the first (or only) surface: drive x ≥ D, back −x ≥ D, free −x ≥ −D (x ≤ D)
-        sx = ti.select(branch == BRANCH_DRIVE, 1.0, -1.0)
-        sd = ti.select(free, -1.0, 1.0)
-        quiet = quiet & surface_quiet(sx, sd, x, v, xb, vb, h, stage, j, constant)
-        if any((quiet & free) != 0):  # the free branch's second surface: x ≥ −D
-            quiet = quiet & (lnot(free) | surface_quiet(1.0, -1.0, x, v, xb, vb, h, stage, j,
-                                                        constant))
+    free = branch == BRANCH_FREE
+    # the first (or only) surface: drive x ≥ D, back −x ≥ D, free −x ≥ −D (x ≤ D)
+    sx = ti.select(branch == BRANCH_DRIVE, 1.0, -1.0)
+    sd = ti.select(free, -1.0, 1.0)
+    quiet = quiet & surface_quiet(sx, sd, x, v, xb, vb, h, stage, j, constant)
+    # the free branch's second surface: x ≥ −D
+    quiet = quiet & (lnot(free) | surface_quiet(1.0, -1.0, x, v, xb, vb, h, stage, j, constant))
     return quiet
 
 
@@ -1107,16 +1113,16 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
     m1 = mesh_node(stage, j, 2, s.branch, constant)
     xq, vq, aq = rk4_step(s.x, s.v, m0, mh, m1, step_dt, s.branch, s.load, s.amplitude,
                           free_damping)
-    take_plain = int_lanes_like(s.alive, 0)
+    take_plain = mask_like(s.alive, False)
     if ti.static(scheme == SCHEME_EVENTS):
-        take_plain = s.alive & quiet_step(s.branch, s.x, s.v, xq, vq, step_dt, stage, j,
+        take_plain = as_mask(s.alive) & quiet_step(s.branch, s.x, s.v, xq, vq, step_dt, stage, j,
                                           s.band_lo, s.band_hi, recording, keep_hits, constant)
-    todo = s.alive & lnot(take_plain)
+    todo = as_mask(s.alive) & lnot(take_plain)
     if not any(take_plain == 0):
         # every lane alive and quiet, the common case, as a branch: the next step starts
         # from xq, vq without waiting for the tests (a lane mask would put them in the
         # RK4 chain)
-        keep_plain(s, p0, int_lanes_like(todo, 1), m0, mh, m1, xq, vq, step_dt, recording, mr,
+        keep_plain(s, p0, mask_like(s.alive, True), m0, mh, m1, xq, vq, step_dt, recording, mr,
                    line_single, line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
                    counts, lyapunov, diagnostics, scheme)
     else:
@@ -1130,7 +1136,7 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
             if lane_value(todo, lane) != 0:
                 one = BLOCK_TYPES[1](0)
                 take_lane(one, s, lane)
-                event_step(one, p0 + lane, int_lanes_like(one.x, 1),
+                event_step(one, p0 + lane, mask_like(one.branch, True),
                            lanes_like(one.x, lane_value(xq, lane)),
                            lanes_like(one.x, lane_value(vq, lane)),
                            lanes_like(one.x, lane_value(aq, lane)), recording, mr, stage, j,
@@ -1203,7 +1209,7 @@ def start_block(s: ti.template(), point: ti.template(), p0, stage: ti.template()
     s.x_max, s.v_max, s.fm_max = lanes_like(s.x, -1e300), lanes_like(s.x, -1e300), lanes_like(
         s.x, -1e300)
     s.flags = int_lanes_like(s.branch, 0)
-    s.alive = int_lanes_like(s.branch, 1)
+    s.alive = mask_like(s.branch, True)
 
 
 @ti.func
