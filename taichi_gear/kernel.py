@@ -23,9 +23,9 @@ Layers, from the physics up:
   at the crossing, which is located on the step's cubic Hermite interpolant, refined by one
   Newton step on the RK4 solution itself, and the step is continued on the new branch.
   Every step first takes the plain RK4 step in all lanes and keeps it where ``quiet_step``
-  says that neither an event nor a section crossing can have happened (the fast exits of
-  both searches, taken before either is entered); the other lanes redo the step with the
-  full search (``event_step``), masked, while any lane has an event left. The results are
+  shows that the full search would give exactly that step (the exits of both searches
+  that find nothing, taken before either is entered); the other lanes redo the step with
+  the full search (``event_step``), one lane at a time as one-lane blocks. The results are
   the same bit for bit as with the full search everywhere, and the hot loop stays small;
 * recording (``record_sections``, ``record_crossing``): section hits, strobe points,
   counts, extremes, written per lane;
@@ -947,11 +947,12 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
                hit_f: ti.template(), hit_i: ti.template(), n_hits: ti.template(),
                counts: ti.template(), lyapunov: ti.template(), diagnostics: ti.template(),
                constant: ti.template()):
-    """Grid step j for the lanes of ``todo``, cut at every contact event: integrate to the
-    step's end on the current branch, find the first exit through a contact surface,
-    redo the sub-step up to it (one Newton step on the RK4 solution puts the state on the
-    surface), record the section crossings of the sub-step, map the tangent through the
-    saltation matrix, switch branch, and go on from there until the step ends.
+    """Grid step j for the lanes of ``todo`` (masked, for any L; the engine calls it with one
+    lane at a time), cut at every contact event: integrate to the step's end on the current
+    branch, find the first exit through a contact surface, redo the sub-step up to it (one
+    Newton step on the RK4 solution puts the state on the surface), record the section
+    crossings of the sub-step, map the tangent through the saltation matrix, switch branch,
+    and go on from there until the step ends.
 
     (xq, vq, aq): the plain RK4 step's end state and start acceleration, which is the first
     sub-step's integration to the step's end."""
