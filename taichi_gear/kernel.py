@@ -340,6 +340,7 @@ def mesh_at(stage: ti.template(), j, theta, phase0, dphi, branch, constant: ti.t
     tables, third order for smooth ones); the forcing cosine is evaluated exactly.
     """
     c = ti.cos(TWO_PI * (phase0 + theta * dphi))
+    # a lane vector even where D is one number for the step (0 + D is D: D > 0)
     d = lanes_like(theta, 0.0) + half_backlash_at(stage, j, theta, constant)
     k, h, xi = branch_values(stage, j, theta, branch, constant)
     return mesh_pack(c, k, d, h, xi)
