@@ -162,6 +162,15 @@ def int_lanes_like(like, value):
 
 
 @ti.func
+def any_lane(mask):
+    """Whether any lane of the mask is set, as a max over its 0/1 lanes. Taichi's ``any``
+    tests and branches lane by lane; for the fast path's branch decisions (all quiet, any
+    alive, any line crossed) this form made the benchmark map's Lyapunov run 12% faster
+    (elsewhere it made it slower, so the rest keeps ``any``)."""
+    return ti.select(mask != 0, 1, 0).max() != 0
+
+
+@ti.func
 def lnot(mask):
     """Lane-wise logical not of a mask."""
     return mask == 0
@@ -856,7 +865,7 @@ def count_plain_crossings(s: ti.template(), p0, plain, xb, recording, mr, line_s
     at most once each): counted in the record as the section search counts them, and the
     side mask and band moved on."""
     moved = plain & lnot((xb >= s.band_lo) & (xb < s.band_hi))  # left the band: new sides
-    if any(moved != 0):
+    if any_lane(moved):
         sides_b = sides_of(xb, line_single, line_double)
         if recording:
             for line in range(N_LINES):  # dynamic: one copy of the code
@@ -1120,7 +1129,7 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
         take_plain = as_mask(s.alive) & quiet_step(s.branch, s.x, s.v, xq, vq, step_dt, stage, j,
                                           s.band_lo, s.band_hi, recording, keep_hits, constant)
     todo = as_mask(s.alive) & lnot(take_plain)
-    if not any(take_plain == 0):
+    if not any_lane(lnot(take_plain)):
         # every lane alive and quiet, the common case, as a branch: the next step starts
         # from xq, vq without waiting for the tests (a lane mask would put them in the
         # RK4 chain)
@@ -1396,12 +1405,12 @@ def integrate_points(
                                    hit_f, hit_i, n_hits, counts, lyapunov, diagnostics, scheme,
                                    constant_tables)
                     check_divergence(s, divergence_limit)
-                    if not any(s.alive != 0):
+                    if not any_lane(s.alive):
                         break
                     if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
                         if recording:
                             track_extremes(s, stage, j, constant_tables)
-                if not any(s.alive != 0):
+                if not any_lane(s.alive):
                     break
                 end_period(s, p0, recording, mr, n_record, strobe, monodromy, lyapunov)
             finish_block(s, p0, n_record * s.period, out, extremes, status)
