@@ -61,12 +61,13 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
     points, grid, consts, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)
     if steps:
-        from taichi_gear.tables import build_step_grid, mesh_tables
+        from taichi_gear.presets import mesh_tables
+        from taichi_gear.tables import build_step_grid
 
         numerics = numerics.replace(steps_per_period=steps)
         grid = build_step_grid(mesh_tables(params), steps)
     if name in SCHEMES:
-        from taichi_gear.integrate import run_points
+        from taichi_gear.launch import run_points
 
         def call():
             raw = run_points(points, params, numerics, max_hits=0, scheme=scheme, lanes=lanes)

@@ -127,14 +127,15 @@ def numerics_from(steps_per_period, transient, record, x0, v0, n_max, period_tol
 
 def checked_steps(params, numerics, omega_min: float) -> None:
     """Refuse too few steps per period for RK4 stability, before any computation."""
-    from taichi_gear.tables import check_step_stability, mesh_tables
+    from taichi_gear.presets import mesh_tables
+    from taichi_gear.tables import check_step_stability
 
     check_step_stability(mesh_tables(params), numerics.steps_per_period, omega_min, numerics)
 
 
 def checked_outputs(*paths: Path | None) -> None:
     """Fail before any computation if an output cannot be written."""
-    from taichi_gear.io import check_writable
+    from taichi_gear.files import check_writable
 
     for path in paths:
         if path is None:
@@ -172,7 +173,7 @@ def trajectory(
     arch: Arch = ARCH,
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
-    from taichi_gear.io import OutputError
+    from taichi_gear.files import OutputError
     from taichi_gear.params import ModelParams, ParameterError
 
     try:
@@ -184,7 +185,7 @@ def trajectory(
         checked_outputs(out, plot)
     except (ParameterError, OutputError) as err:
         fail(str(err))
-    from taichi_gear.single_point import run_trajectory
+    from taichi_gear.trajectories import run_trajectory
 
     _start_taichi(arch)
     result = run_trajectory(params, numerics, arch=arch.value)
@@ -256,7 +257,7 @@ def sweep(
 ) -> None:
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
     from taichi_gear.axes import Axis
-    from taichi_gear.io import OutputError
+    from taichi_gear.files import OutputError
     from taichi_gear.params import ParameterError
 
     try:
@@ -333,7 +334,7 @@ def behaviour_map(
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
     from taichi_gear.axes import fixed_values, parse_axis
     from taichi_gear.behaviour_map import InitialConditions
-    from taichi_gear.io import OutputError
+    from taichi_gear.files import OutputError
     from taichi_gear.params import ModelParams, ParameterError
 
     try:
@@ -449,7 +450,7 @@ def tables(
 ) -> None:
     """Mesh parameters from gear geometry: print the derived geometry, stiffness and
     backlash; write the dimensionless tables and plot them."""
-    from taichi_gear.io import OutputError
+    from taichi_gear.files import OutputError
     from taichi_gear.mesh import GearError, load_gear_file, mesh_cycle
     from taichi_gear.mesh.cycle import paper_cycle
 
@@ -473,7 +474,7 @@ def tables(
     typer.echo(cycle.summary())
     try:
         if out is not None:
-            from taichi_gear.mesh.io import save_cycle
+            from taichi_gear.mesh.files import save_cycle
 
             save_cycle(cycle, out)
             typer.echo(f"wrote {out}")
@@ -493,7 +494,7 @@ def plot(
                                     "with .png]."),
 ) -> None:
     """Draw the figure of a trajectory, sweep, map or tables file."""
-    from taichi_gear.io import OutputError
+    from taichi_gear.files import OutputError
     from taichi_gear.results import load
 
     target = out or path.with_suffix(".png")

@@ -8,8 +8,7 @@ Importing the package does not start Taichi; the first computation does.
     >>> print(r.summary()); r.save("run.h5"); r.plot("run.png")  # doctest: +SKIP
 """
 
-__version__ = "0.1.0"
-
+from ._version import __version__
 from .params import ModelParams, Numerics, ParameterError
 
 __all__ = [
@@ -25,7 +24,7 @@ __all__ = [
 def __getattr__(name):
     # results objects pull in h5py and the engine: load them on first use
     if name in ("trajectory", "TrajectoryResult"):
-        from . import single_point
+        from . import trajectories
 
-        return getattr(single_point, name)
+        return getattr(trajectories, name)
     raise AttributeError(name)

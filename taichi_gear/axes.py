@@ -7,16 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import AXIS_PARAMETERS
 from .params import ParameterError
 
-#: The parameters a sweep or a map can run along (fields of ModelParams).
-AXIS_PARAMETERS = ("omega", "F", "eps")
 #: Values of the parameters that are not axes, unless given.
 DEFAULT_FIXED = {"omega": 1.0, "F": 0.1, "eps": 0.25}
-LONG_NAMES = {"omega": "meshing frequency ω", "F": "load F", "eps": "error coefficient ε"}
 #: Points along one axis, at most (a 10⁵ × 10⁵ map is already 10¹⁰ points).
 MAX_AXIS_POINTS = 100_000
-SYMBOLS = {"omega": "$\\omega$", "F": "$F$", "eps": "$\\varepsilon$"}
 
 
 @dataclass(frozen=True)

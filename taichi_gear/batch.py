@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .batch_spec import Job, SpecError
 from .executors import LocalExecutor
 
@@ -105,7 +105,7 @@ def run_sweep_job(job: Job, arch: str):
 
 def run_trajectory_job(job: Job, arch: str):
     from .params import ModelParams
-    from .single_point import run_trajectory
+    from .trajectories import run_trajectory
 
     return run_trajectory(ModelParams(**job.options, **job.model), job.numerics, arch=arch)
 
@@ -124,8 +124,8 @@ def map_tile_task(plan, tile: int) -> tuple[dict, float]:
 def create_working_file(path: Path, plan, attrs: dict) -> None:
     """The map's working file, every dataset allocated and filled now, a tile of rows at a
     time (so memory stays bounded); written atomically."""
-    from .integrate import SECTIONS
-    from .io import atomic_h5
+    from .conventions import SECTIONS
+    from .files import atomic_h5
 
     shape = (plan.y.num, plan.x.num)
     k = plan.states.shape[0]

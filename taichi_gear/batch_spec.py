@@ -37,7 +37,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .axes import Axis, parse_axis
-from .io import read_toml
+from .files import read_toml
 from .params import ModelParams, Numerics, ParameterError
 
 KINDS = ("map", "sweep", "trajectory")
@@ -243,7 +243,8 @@ def _axis(text: str, key: str) -> Axis:
 def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:
     """Build the model parameters of the job's corners, as the run will."""
     from .axes import fixed_values
-    from .tables import check_step_stability, mesh_tables
+    from .presets import mesh_tables
+    from .tables import check_step_stability
 
     if kind == "trajectory":
         corners = [ModelParams(**options, **model)]

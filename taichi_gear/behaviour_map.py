@@ -25,15 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from .axes import Axis, fixed_values
-from .classify import KIND_NAMES, KIND_PERIODIC, STATUS_MEANINGS
-from .integrate import SECTIONS, point_array
-from .io import (
+from .conventions import KIND_NAMES, KIND_PERIODIC, SECTIONS, STATUS_MEANINGS
+from .files import (
     check_writable,
     model_and_numerics,
     parameter_attributes,
     readable_by_all,
     write_attributes,
 )
+from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
 from .runner import Progress, run_batch, tile_size
 

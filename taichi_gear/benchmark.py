@@ -12,9 +12,10 @@ import time
 
 import numpy as np
 
-from .integrate import point_array, run_points
+from .launch import point_array, run_points
 from .params import ModelParams, Numerics
-from .tables import build_step_grid, mesh_tables
+from .presets import mesh_tables
+from .tables import build_step_grid
 
 OMEGA = (0.2, 2.0)
 LOAD = (0.02, 0.2)

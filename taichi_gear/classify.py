@@ -1,6 +1,6 @@
 """Classification of recorded responses into the n-p-q-r-s code (MODEL.md §5).
 
-Host-side NumPy on what the kernel recorded (:class:`taichi_gear.integrate.RawRun`):
+Host-side NumPy on what the kernel recorded (:class:`taichi_gear.launch.RawRun`):
 
 * n: the smallest period n ≤ n_max for which every strobe point of the recorded window
   repeats n mesh periods later within ``period_tol`` in x and in v. A NaN strobe point
@@ -24,28 +24,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import (
+    COUNTER_COLUMNS,
+    KIND_CHAOS,
+    KIND_DIVERGED,
+    KIND_NAMES,
+    KIND_PERIODIC,
+    KIND_UNRESOLVED,
+    STATUS_DIVERGED,
+    STATUS_IRREGULAR_COUNTS,
+)
 from .params import Numerics
-
-KIND_PERIODIC = 0
-KIND_CHAOS = 1
-KIND_UNRESOLVED = 2
-KIND_DIVERGED = 3
-KIND_NAMES = ("periodic", "chaos", "quasi-periodic/unresolved", "diverged")
-
-#: Status bits of the kernel (taichi_gear.kernel.STATUS_*), repeated here so that
-#: classification and I/O do not import Taichi.
-STATUS_DIVERGED = 1
-STATUS_HIT_OVERFLOW = 2
-STATUS_EVENT_LIMIT = 4
-#: Set by classification: a periodic point whose counts differ between its K blocks of n
-#: periods (its strobe points repeat, but a crossing grazes in some blocks); the code
-#: gives the rounded mean.
-STATUS_IRREGULAR_COUNTS = 8
-STATUS_MEANINGS = ("diverged", "section_buffer_full", "event_limit_reached",
-                   "irregular_counts")
-
-#: Counter columns of each convention (see taichi_gear.kernel.N_COUNTERS).
-COUNTER_COLUMNS = {"sections": slice(0, 4), "events": slice(4, 8)}
 
 
 @dataclass(frozen=True)

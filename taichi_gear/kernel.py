@@ -50,14 +50,15 @@ import math
 
 import taichi as ti
 
-from .classify import STATUS_DIVERGED, STATUS_EVENT_LIMIT, STATUS_HIT_OVERFLOW
-
-# Branches of the piecewise right-hand side (MODEL.md §2).
-BRANCH_BACK = -1
-BRANCH_FREE = 0
-BRANCH_DRIVE = 1
-
-# Status bits of a point (STATUS_*) are defined with the classification that reads them.
+from .conventions import (
+    BRANCH_BACK,
+    BRANCH_DRIVE,
+    BRANCH_FREE,
+    N_COUNTERS,
+    STATUS_DIVERGED,
+    STATUS_EVENT_LIMIT,
+    STATUS_HIT_OVERFLOW,
+)
 
 # Rows of the stage table (tables.STAGE_QUANTITIES).
 Q_COS, Q_K_DRIVE, Q_K_BACK, Q_D, Q_H_DRIVE, Q_H_BACK, Q_XI_DRIVE, Q_XI_BACK = range(8)
@@ -72,9 +73,9 @@ O_TLE, O_X_END, O_V_END, O_CONTACT_DAMPING = range(4)
 N_OUT = 4
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
 N_EXTREMES = 6
-# Counters: 0..3 crossings of Ds, -Ds, Dd, -Dd towards the back side (MODEL.md §5);
-# 4..7 entries into the states that p, q, r, s count under the `events` convention (§5.1).
-N_COUNTERS = 8
+# Counters (conventions.COUNTER_COLUMNS): 0..3 crossings of Ds, -Ds, Dd, -Dd towards the
+# back side (MODEL.md §5); 4..7 entries into the states that p, q, r, s count under the
+# `events` convention (§5.1).
 N_LINES = 4
 
 # Integration schemes (template argument of the kernel). SCHEME_EVENTS is the engine;

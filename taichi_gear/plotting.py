@@ -36,7 +36,7 @@ def plot_trajectory(result, path=None):
     plt = _pyplot()
     from matplotlib.lines import Line2D
 
-    from .single_point import STATE_NAMES
+    from .conventions import STATE_NAMES
 
     p = result.params
     h = result.history
@@ -93,7 +93,7 @@ def plot_sweep(result, path=None):
     """The paper's bifurcation figure: (a) Σ_n strobe x, (b) Σ_p/Σ_q and (c) Σ_r/Σ_s
     crossing velocities towards the back side, (d) the TLE, on one parameter axis."""
     plt = _pyplot()
-    from .axes import SYMBOLS
+    from .conventions import SYMBOLS
 
     p = result.params
     values = result.values
@@ -146,7 +146,7 @@ def plot_map(result, path=None):
     from matplotlib.colors import ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch
 
-    from .axes import SYMBOLS
+    from .conventions import SYMBOLS
 
     x, y = result.x, result.y
     extent = (x.values[0], x.values[-1], y.values[0], y.values[-1])

@@ -16,7 +16,7 @@ def load(path):
     if isinstance(kind, bytes):
         kind = kind.decode()
     if kind == "trajectory":
-        from .single_point import TrajectoryResult
+        from .trajectories import TrajectoryResult
 
         return TrajectoryResult.load(path)
     if kind == "sweep":
@@ -28,7 +28,7 @@ def load(path):
 
         return MapResult.load(path)
     if kind == "tables":
-        from .mesh.io import load_cycle
+        from .mesh.files import load_cycle
 
         return load_cycle(path)
     raise ValueError(f"not a taichi_gear file (kind={kind!r})")

@@ -1,6 +1,6 @@
 """Orchestration of many points: classified batches, tile sizes, and attractor following.
 
-Everything here calls :func:`taichi_gear.integrate.run_points` and
+Everything here calls :func:`taichi_gear.launch.run_points` and
 :func:`taichi_gear.classify.classify`; nothing here knows the model.
 """
 
@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .classify import KIND_PERIODIC, Classification, classify
-from .integrate import RawRun, merge_runs, run_points
+from .classify import Classification, classify
+from .conventions import KIND_PERIODIC
+from .launch import RawRun, merge_runs, run_points
 from .params import ModelParams, Numerics
 
 Progress = Callable[[int, int], None]
@@ -59,7 +60,7 @@ def merge_batches(parts: list[tuple[np.ndarray, Batch]], n: int) -> Batch:
 
 
 def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
-    """Host memory of the kernel's buffers for one point (see integrate._launch)."""
+    """Host memory of the kernel's buffers for one point (see launch._launch)."""
     return (numerics.record * 2 * 8 + numerics.n_max * 8 * 4 + numerics.n_max * 4 * 8
             + 4 * max(max_hits, 1) * 24 + 512)
 

@@ -102,7 +102,7 @@ def announce_compilation(variant: str) -> Path | None:
     Returns the marker file to create once the kernel has run, or None if already there."""
     import taichi as ti
 
-    from . import __version__
+    from ._version import __version__
 
     folder = Path(ti.lang.impl.current_cfg().offline_cache_file_path)
     marker = folder / f"taichi_gear-{__version__}-{_initialised}-{variant}.compiled"

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .axes import Axis, fixed_values
-from .classify import KIND_NAMES, STATUS_MEANINGS
-from .integrate import SECTIONS, point_array
-from .io import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
+from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
 from .runner import Batch, Progress, merge_batches, run_batch, run_followed, tile_size
 

@@ -3,7 +3,7 @@
 import numpy as np
 
 from taichi_gear.classify import classify
-from taichi_gear.integrate import point_array, run_points
+from taichi_gear.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 
 

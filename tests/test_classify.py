@@ -2,16 +2,14 @@
 
 import numpy as np
 
-from taichi_gear.classify import (
+from taichi_gear.classify import classify, detect_period, window_counts
+from taichi_gear.conventions import (
     KIND_CHAOS,
     KIND_DIVERGED,
     KIND_PERIODIC,
     KIND_UNRESOLVED,
     STATUS_DIVERGED,
     STATUS_IRREGULAR_COUNTS,
-    classify,
-    detect_period,
-    window_counts,
 )
 from taichi_gear.params import Numerics
 

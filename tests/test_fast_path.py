@@ -5,7 +5,7 @@ the full event and section search at every step gives identical arrays."""
 import numpy as np
 import pytest
 
-from taichi_gear.integrate import point_array, run_points
+from taichi_gear.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 from taichi_gear.runtime import ensure_taichi
 

@@ -3,7 +3,7 @@
 import numpy as np
 from engine import run
 
-from taichi_gear.classify import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_OVERFLOW
+from taichi_gear.conventions import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_OVERFLOW
 
 
 def test_diverged_point_is_flagged_has_no_period_and_no_tle():

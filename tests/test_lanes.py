@@ -9,11 +9,11 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from taichi_gear import integrate
-from taichi_gear.integrate import RawRun, point_array
+from taichi_gear import launch
+from taichi_gear.launch import RawRun, point_array
 from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.presets import mesh_tables
 from taichi_gear.runtime import ensure_taichi
-from taichi_gear.tables import mesh_tables
 
 #: 13 × 7 = 91 points: eleven full blocks of 8 and a padded one
 OMEGA, LOAD = np.meshgrid(np.linspace(0.3, 2.4, 13), np.linspace(0.03, 0.2, 7))
@@ -25,7 +25,7 @@ def _run(preset, lyapunov, lanes, max_hits, diagnostics=False):
     params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
     numerics = Numerics(transient=40, record=64, lyapunov=lyapunov, steps_per_period=STEPS)
     points = point_array(OMEGA.ravel(), LOAD.ravel(), 0.25, 1.0, 0.0)
-    return integrate._launch(points, STEPS, params, numerics, mesh_tables(params), False,
+    return launch._launch(points, STEPS, params, numerics, mesh_tables(params), False,
                              max_hits, diagnostics=diagnostics, lanes=lanes)
 
 
@@ -53,7 +53,7 @@ def test_constant_table_reads_give_the_bits_of_the_general_reads(monkeypatch):
     from taichi_gear.kernel import CPU_LANES
 
     special = _run("piecewise", True, CPU_LANES, 16, diagnostics=True)
-    monkeypatch.setattr(integrate, "constant_within_steps", lambda grid: False)
+    monkeypatch.setattr(launch, "constant_within_steps", lambda grid: False)
     general = _run("piecewise", True, CPU_LANES, 16, diagnostics=True)
     _assert_same(special, general)
 
@@ -63,7 +63,7 @@ def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
 
     for preset, expected in (("piecewise", True), ("paper", False)):
         grid = build_step_grid(mesh_tables(ModelParams(omega=1.0, F=0.1, eps=0.25, preset=preset)), STEPS)
-        assert integrate.constant_within_steps(grid) is expected
+        assert launch.constant_within_steps(grid) is expected
 
 
 def test_a_request_for_another_arch_than_the_one_running_is_refused():

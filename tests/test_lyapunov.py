@@ -5,7 +5,7 @@ import pytest
 from engine import run
 from reference import reference_monodromy, reference_orbit
 
-from taichi_gear.classify import KIND_CHAOS, KIND_PERIODIC, KIND_UNRESOLVED
+from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC, KIND_UNRESOLVED
 
 
 @pytest.mark.parametrize("omega, F, eps, n", [

@@ -8,12 +8,12 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from taichi_gear.conventions import ZONE_SINGLE
 from taichi_gear.mesh import GearError, GearPair, load_gear_file, mesh_cycle, paper_pair
 from taichi_gear.mesh import lubrication as lub
 from taichi_gear.mesh.cycle import cycle_mean, paper_cycle
 from taichi_gear.mesh.geometry import involute_geometry
 from taichi_gear.mesh.stiffness import Tooth, hertz_stiffness, tooth_compliance
-from taichi_gear.tables import ZONE_SINGLE
 
 E, NU = 206e9, 0.3
 PRESSURE_ANGLE = math.radians(20.0)

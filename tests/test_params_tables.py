@@ -5,15 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from taichi_gear.conventions import ZONE_DOUBLE, ZONE_SINGLE
 from taichi_gear.params import ModelParams, Numerics, ParameterError
-from taichi_gear.tables import (
-    STAGE_QUANTITIES,
-    ZONE_DOUBLE,
-    ZONE_SINGLE,
-    build_step_grid,
-    mesh_tables,
-    piecewise_stiffness,
-)
+from taichi_gear.presets import mesh_tables, piecewise_stiffness
+from taichi_gear.tables import STAGE_QUANTITIES, build_step_grid
 
 EPS_M = 1.594988
 

@@ -11,7 +11,7 @@ from engine import run
 from reference import reference_orbit
 from scipy.optimize import brentq
 
-from taichi_gear.classify import KIND_PERIODIC
+from taichi_gear.conventions import KIND_PERIODIC
 
 # (ω, F, ε, mesh periods): periodic attractors spread over ω ∈ [0.1, 3] with several codes
 PERIODIC_CASES = [

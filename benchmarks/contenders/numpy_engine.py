@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from taichi_gear.classify import STATUS_DIVERGED, STATUS_EVENT_LIMIT
+from taichi_gear.conventions import STATUS_DIVERGED, STATUS_EVENT_LIMIT
 
 BRANCH_BACK, BRANCH_FREE, BRANCH_DRIVE = -1, 0, 1
 Q_COS, Q_K_DRIVE, Q_K_BACK, Q_D, Q_H_DRIVE, Q_H_BACK, Q_XI_DRIVE, Q_XI_BACK = range(8)

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..tables import ZONE_DOUBLE, ZONE_SINGLE, MeshTables
+from ..conventions import ZONE_DOUBLE, ZONE_SINGLE
+from ..tables import MeshTables
 from . import lubrication as lub
 from .gear import GearError, GearPair, paper_pair
 from .geometry import Geometry, involute_geometry

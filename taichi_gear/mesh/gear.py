@@ -15,7 +15,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from ..io import read_toml
+from ..files import read_toml
 
 
 class GearError(ValueError):

@@ -12,10 +12,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .params import ModelParams, Numerics
-from .tables import MeshTables, StepGrid, build_step_grid, check_step_stability, mesh_tables
-
-#: Section names, in the order of the kernel's lines (MODEL.md §5): x = Ds, −Ds, Dd, −Dd.
-SECTIONS = ("p", "q", "r", "s")
+from .presets import mesh_tables
+from .tables import MeshTables, StepGrid, build_step_grid, check_step_stability
 
 
 @dataclass

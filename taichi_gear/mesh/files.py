@@ -16,8 +16,8 @@ from dataclasses import fields
 
 import numpy as np
 
-from .. import __version__
-from ..io import atomic_h5
+from .._version import __version__
+from ..files import atomic_h5
 from ..tables import MeshTables
 from .cycle import MeshCycle
 from .gear import GearPair

@@ -12,20 +12,18 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .classify import KIND_NAMES, STATUS_MEANINGS, classify
-from .integrate import SECTIONS, point_array, run_points
-from .io import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
-from .params import ModelParams, Numerics
-
-#: The five meshing states of MODEL.md §3, in the order of history/state (0–4).
-STATE_NAMES = (
-    "double-tooth drive-side",
-    "single-tooth drive-side",
-    "teeth disengaged",
-    "single-tooth back-side",
-    "double-tooth back-side",
+from .classify import classify
+from .conventions import (
+    KIND_NAMES,
+    SECTION_LINES,
+    SECTIONS,
+    STATE_NAMES,
+    STATUS_MEANINGS,
+    section_levels,
 )
-SECTION_LINES = {"p": "Ds", "q": "-Ds", "r": "Dd", "s": "-Dd"}
+from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .launch import point_array, run_points
+from .params import ModelParams, Numerics
 
 
 @dataclass
@@ -109,8 +107,7 @@ class TrajectoryResult:
                 h[key] = values
 
     def _section_level(self, name: str) -> float:
-        return {"p": self.params.Ds, "q": -self.params.Ds, "r": self.params.Dd,
-                "s": -self.params.Dd}[name]
+        return section_levels(self.params.Ds, self.params.Dd)[name]
 
     @classmethod
     def load(cls, path) -> TrajectoryResult:

@@ -1,0 +1,58 @@
+"""The package's layers stay one-way (pyproject's import-linter contracts) and no module of
+taichi_gear or the CLI takes part in an import cycle."""
+
+import shutil
+import subprocess
+
+import grimp
+import pytest
+
+
+def test_import_linter_contracts_are_kept():
+    exe = shutil.which("lint-imports")
+    if exe is None:
+        pytest.fail("lint-imports is missing: install the test extra (pip install -e '.[test]')")
+    run = subprocess.run([exe], check=False, capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+
+
+def _cycle(graph, modules):
+    """One import cycle among ``modules`` as a list of names, or None (depth-first search)."""
+    colour = dict.fromkeys(modules, 0)  # 0 new, 1 on the stack, 2 done
+    stack = []
+
+    def visit(m):
+        colour[m] = 1
+        stack.append(m)
+        for n in sorted(graph.find_modules_directly_imported_by(m)):
+            if n not in colour:
+                continue
+            if colour[n] == 1:
+                return stack[stack.index(n):] + [n]
+            if colour[n] == 0 and (found := visit(n)):
+                return found
+        stack.pop()
+        colour[m] = 2
+        return None
+
+    for m in sorted(modules):
+        if colour[m] == 0 and (found := visit(m)):
+            return found
+    return None
+
+
+def test_no_import_cycle_in_the_package_or_the_cli():
+    graph = grimp.build_graph("taichi_gear", "taichi_gear_cli")
+    # a package's __init__ re-exporting its own submodules is not a cycle of layers
+    modules = {m for m in graph.modules if m not in ("taichi_gear", "taichi_gear.mesh")}
+    assert _cycle(graph, modules) is None
+
+
+def test_the_cycle_finder_finds_a_planted_cycle():
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+
+    class Planted:
+        def find_modules_directly_imported_by(self, m):
+            return edges[m]
+
+    assert _cycle(Planted(), {"a", "b", "c", "d"}) == ["a", "b", "c", "a"]
