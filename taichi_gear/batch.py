@@ -124,18 +124,16 @@ def map_tile_task(plan, tile: int) -> tuple[dict, float]:
 def create_working_file(path: Path, plan, attrs: dict) -> None:
     """The map's working file, every dataset allocated and filled now, a tile of rows at a
     time (so memory stays bounded); written atomically."""
-    from .conventions import SECTIONS
     from .files import atomic_h5
+    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, map_fields, text_name
 
-    shape = (plan.y.num, plan.x.num)
-    k = plan.states.shape[0]
-    layout = {"code_text": (shape, f"S{CODE_BYTES}", b""),
-              "ic_code_text": (shape + (k,), f"S{CODE_BYTES}", b""),
-              "n": (shape, np.int16, -1), "kind": (shape, np.int8, -1),
-              "tle": (shape, np.float64, np.nan), "status": (shape, np.int8, 0),
-              "n_attractors": (shape, np.int8, 0)}
-    for s in SECTIONS:
-        layout[s] = (shape, np.int16, -1)
+    sizes = {"y": plan.y.num, "x": plan.x.num, "ic": plan.states.shape[0]}
+    # the codes as fixed-length text until the code table is known (see finish_map)
+    layout = {f.name: (tuple(sizes[d] for d in f.dims), f.dtype, f.fill)
+              for f in MAP_VALUE_FIELDS}
+    for fd in map_fields(2):  # both code fields: the text of every initial condition is kept
+        if fd.name in MAP_CODE_FIELDS:
+            layout[text_name(fd.name)] = (tuple(sizes[d] for d in fd.dims), f"S{CODE_BYTES}", b"")
     with atomic_h5(path) as f:
         for key, value in {**attrs, "batch_stage": WORKING, "complete": np.int8(0)}.items():
             f.attrs[key] = value
@@ -153,10 +151,13 @@ def write_working_tile(path: Path, plan, tile: int, data: dict, seconds: float) 
     """Overwrite one tile's raw data in place, then flag it done; flushed."""
     import h5py
 
+    from .schema import MAP_CODE_FIELDS, text_name
+
+    texts = {text_name(name) for name in MAP_CODE_FIELDS}
     rows = plan.rows_of(tile)
     with h5py.File(path, "r+") as f:
         for name, values in data.items():
-            if name.endswith("code_text"):
+            if name in texts:
                 values = np.asarray(values, dtype=f"S{CODE_BYTES}")
             f[name][rows] = values
         f.flush()
@@ -178,24 +179,27 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
     temporary name, and rename it over the working file."""
     import h5py
 
-    from .behaviour_map import _Writer, encode_tile
+    from .behaviour_map import encode_tile
+    from .map_file import MapWriter
+    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
 
-    fields = ("n", "kind", "tle", "status", "n_attractors", "p", "q", "r", "s")
+    texts = [text_name(name) for name in MAP_CODE_FIELDS]
     with h5py.File(path, "r") as src:
         codes: set = set()
         for t in range(plan.tiles):  # the code table first: sorted, whatever the tile order
             rows = plan.rows_of(t)
-            codes |= set(np.unique(src["code_text"][rows])) | set(np.unique(src["ic_code_text"][rows]))
+            for name in texts:
+                codes |= set(np.unique(src[name][rows]))
         code_table = sorted(c.decode() for c in codes)
         codes_index = {c: i for i, c in enumerate(code_table)}
         elapsed = float(src["tile_seconds"][()].sum())
         final_attrs = {**attrs, "finished": now(), "complete": np.int8(1)}
-        writer = _Writer(path, plan.x, plan.y, final_attrs, plan.states, plan.tiles)
+        writer = MapWriter(path, plan.x, plan.y, final_attrs, plan.states, plan.tiles)
         try:
             for t in range(plan.tiles):
                 rows = plan.rows_of(t)
-                tile = {name: src[name][rows] for name in fields}
-                for name in ("code_text", "ic_code_text"):
+                tile = {f.name: src[f.name][rows] for f in MAP_VALUE_FIELDS}
+                for name in texts:
                     tile[name] = np.char.decode(src[name][rows], "utf-8").astype(object)
                 writer.write_tile(t, rows, encode_tile(tile, list(code_table), codes_index),
                                   code_table)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .axes import Axis, parse_axis
-from .files import read_toml
+from .files import read_toml, writability_problem
 from .params import ModelParams, Numerics, ParameterError
 
 KINDS = ("map", "sweep", "trajectory")
@@ -171,7 +171,7 @@ def _job(path: Path, index: int, raw: dict) -> Job:
     plot = Path(values["plot"]) if "plot" in values else None
     for key, target in (("out", out), ("plot", plot)):
         if target is not None:
-            problem = _unwritable(target)
+            problem = writability_problem(target, folders_made=True)
             if problem:
                 fail(key, problem)
     if out.suffix.lower() not in (".h5", ".hdf5", ".nc"):
@@ -264,24 +264,3 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
 
         InitialConditions(options["ics"], options["ics_box"], options["ics_random"],
                           options["seed"])
-
-
-def _unwritable(target: Path) -> str | None:
-    """Why ``target`` could not be created (its folder may not exist yet), or None."""
-    if target.is_dir():
-        return f"{str(target)!r} is a directory"
-    folder = target.parent
-    while not folder.exists():
-        if folder == folder.parent:
-            break
-        folder = folder.parent
-    if not folder.is_dir():
-        return f"cannot write {str(target)!r}: {str(folder)!r} is not a folder"
-    import tempfile
-
-    try:  # a real probe: permission bits say nothing for root or on special filesystems
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True):
-            pass
-    except OSError as err:
-        return f"cannot write {str(target)!r}: {err.strerror or err}"
-    return None

@@ -15,31 +15,28 @@ CF flag masks), ``n_attractors`` (int8); with several initial conditions also
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from .axes import Axis, fixed_values
-from .conventions import KIND_NAMES, KIND_PERIODIC, SECTIONS, STATUS_MEANINGS
-from .files import (
-    check_writable,
-    model_and_numerics,
-    parameter_attributes,
-    readable_by_all,
-    write_attributes,
-)
+from .conventions import KIND_PERIODIC, SECTIONS
+from .files import check_writable, model_and_numerics, parameter_attributes
 from .launch import point_array
+from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
 from .runner import Progress, run_batch, tile_size
+from .schema import (
+    MAP_CODE_FIELDS,
+    MAP_FIELDS,
+    MAP_VALUE_FIELDS,
+    read_fields,
+    text_name,
+)
 
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 IC_BOX = (-1.5, 1.5, -1.5, 1.5)
-NO_CODE = -1
 
 
 @dataclass(frozen=True)
@@ -152,18 +149,16 @@ class MapResult:
             x = Axis(str(a["x_axis"]), *_axis_numbers(f, str(a["x_axis"])))
             y = Axis(str(a["y_axis"]), *_axis_numbers(f, str(a["y_axis"])))
             a[x.name], a[y.name] = x.start, y.start
-            spp = str(a["numerics_steps_per_period"])
-            a["steps_per_period"] = None if spp == "auto" else int(spp)
             params, numerics = model_and_numerics(a)
             ics = InitialConditions(int(a["ics"]), tuple(a["ics_box"]), bool(a["ics_random"]),
                                     int(a["ics_seed"]))
             table = [c.decode() if isinstance(c, bytes) else str(c) for c in f["code_table"][()]]
+            data = read_fields(f, MAP_FIELDS)
+            if "ic_code" not in data:
+                data["ic_code"] = data["code"][..., None]
             return cls(
                 x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
-                code=f["code"][()], n=f["n"][()],
-                pqrs=np.stack([f[s][()] for s in SECTIONS], axis=-1), kind=f["kind"][()],
-                tle=f["tle"][()], status=f["status"][()], n_attractors=f["n_attractors"][()],
-                ic_code=f["ic_code"][()] if "ic_code" in f else f["code"][()][..., None],
+                pqrs=np.stack([data.pop(s) for s in SECTIONS], axis=-1), **data,
                 tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
                 complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
             )
@@ -212,115 +207,6 @@ def distinct_attractors(kind, code, strobe, n, tol):
     relabel = np.empty_like(rank)
     relabel[rank] = np.arange(rank.size)
     return relabel[labels]
-
-
-class _Writer:
-    """The map's HDF5 file, written tile by tile into a temporary file in the target folder.
-
-    ``finish(complete)`` renames it into place; ``abandon()`` deletes it."""
-
-    def __init__(self, path, x: Axis, y: Axis, attrs: dict, ics: np.ndarray, tiles: int):
-        import h5py
-
-        self.path = Path(path)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
-                                        suffix=".part")
-        os.close(fd)
-        readable_by_all(self.tmp)
-        self.f = h5py.File(self.tmp, "w")
-        f = self.f
-        write_attributes(f, attrs)
-        dims = (y.name, x.name)
-        for axis in (x, y):
-            ds = f.create_dataset(axis.name, data=axis.values)
-            ds.make_scale(axis.name)
-            ds.attrs["long_name"] = axis.name
-        shape = (y.num, x.num)
-        chunks = (min(y.num, 64), min(x.num, 512))
-
-        def make(name, dtype, fill, dims=dims, shape=shape, chunks=chunks, **extra):
-            ds = f.create_dataset(name, shape=shape, dtype=dtype, fillvalue=fill, chunks=chunks)
-            if np.issubdtype(dtype, np.floating):
-                ds.attrs["_FillValue"] = np.array(fill, dtype=dtype)
-            else:  # no _FillValue, so that xarray keeps the integers as integers
-                ds.attrs["comment"] = f"{fill} where the tile was not computed (see tile_done)"
-            for axis, dim in enumerate(dims):
-                ds.dims[axis].attach_scale(f[dim])
-            for key, value in extra.items():
-                ds.attrs[key] = value
-            return ds
-
-        kinds = " ".join(k.replace(" ", "_") for k in KIND_NAMES)
-        make("kind", np.int8, -1, flag_values=np.arange(4, dtype=np.int8), flag_meanings=kinds)
-        make("code", np.int16, NO_CODE,
-             long_name="n-p-q-r-s code, an index into code_table")
-        for name in ("n", *SECTIONS):
-            make(name, np.int16, -1)
-        make("tle", np.float64, np.nan, units="1 / dimensionless time",
-             long_name="top Lyapunov exponent")
-        make("status", np.int8, 0, flag_masks=np.array([1, 2, 4, 8], dtype=np.int8),
-             flag_meanings=" ".join(STATUS_MEANINGS))
-        make("n_attractors", np.int8, 0, long_name="distinct attractors over the initial conditions")
-        k = ics.shape[0]
-        if k > 1:
-            ic = f.create_dataset("ic", data=np.arange(k, dtype=np.int32))
-            ic.make_scale("ic")
-            for j, name in enumerate(("ic_x0", "ic_v0")):
-                ds = f.create_dataset(name, data=ics[:, j])
-                ds.dims[0].attach_scale(ic)
-            make("ic_code", np.int16, NO_CODE, dims=(y.name, x.name, "ic"), shape=shape + (k,),
-                 chunks=chunks + (k,), long_name="code index reached from each initial condition")
-        tile = f.create_dataset("tile", data=np.arange(tiles, dtype=np.int32))
-        tile.make_scale("tile")
-        done = f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8))
-        done.dims[0].attach_scale(tile)
-        self.table_written = -1
-
-    def write_tile(self, index: int, rows: slice, data: dict, code_table: list) -> None:
-        f = self.f
-        for name, values in data.items():
-            f[name][rows] = values
-        if len(code_table) != self.table_written:
-            self._write_code_table(code_table)
-            for name in ("code", "ic_code"):
-                if name in f:
-                    f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
-                    f[name].attrs["flag_meanings"] = " ".join(code_table)
-            self.table_written = len(code_table)
-        f["tile_done"][index] = 1
-        f.flush()
-
-    def _write_code_table(self, code_table: list) -> None:
-        """code_table (code_index): the code strings; rewritten whenever a code is new."""
-        f = self.f
-        for name in ("code_table", "code_index"):
-            if name in f:
-                del f[name]
-        index = f.create_dataset("code_index", data=np.arange(len(code_table), dtype=np.int16))
-        index.make_scale("code_index")
-        table = f.create_dataset("code_table", data=np.array(code_table, dtype=object),
-                                 dtype=_string_dtype())
-        table.dims[0].attach_scale(index)
-
-    def finish(self, complete: bool, elapsed: float) -> None:
-        self.f.attrs["complete"] = np.int8(complete)
-        self.f.attrs["elapsed_s"] = float(elapsed)
-        if "code_table" not in self.f:
-            self._write_code_table([])
-        self.f.close()
-        os.replace(self.tmp, self.path)
-
-    def abandon(self) -> None:
-        with contextlib.suppress(Exception):
-            self.f.close()
-        with contextlib.suppress(OSError):
-            os.unlink(self.tmp)
-
-
-def _string_dtype():
-    import h5py
-
-    return h5py.string_dtype("utf-8")
 
 
 @dataclass(frozen=True)
@@ -411,7 +297,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     result = empty_result(plan, ics)
     writer = None
     if out is not None:
-        writer = _Writer(out, x, y, map_attributes(plan, ics), plan.states, plan.tiles)
+        writer = MapWriter(out, x, y, map_attributes(plan, ics), plan.states, plan.tiles)
     codes_index: dict[str, int] = {}
     started = time.monotonic()
     try:
@@ -443,15 +329,12 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
 
 
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
-    """A MapResult with nothing computed yet (codes −1, TLE NaN)."""
+    """A MapResult with nothing computed yet (the fill values of the map file)."""
     x, y, k = plan.x, plan.y, plan.states.shape[0]
-    shape = (y.num, x.num)
+    empty = {f.name: f.empty({"y": y.num, "x": x.num, "ic": k}) for f in MAP_FIELDS}
     return MapResult(
         x=x, y=y, params=plan.base, numerics=plan.numerics, ics=ics, code_table=[],
-        code=np.full(shape, NO_CODE, np.int16), n=np.full(shape, -1, np.int16),
-        pqrs=np.full(shape + (4,), -1, np.int16), kind=np.full(shape, -1, np.int8),
-        tle=np.full(shape, np.nan), status=np.zeros(shape, np.int8),
-        n_attractors=np.zeros(shape, np.int8), ic_code=np.full(shape + (k,), NO_CODE, np.int16),
+        pqrs=np.stack([empty.pop(s) for s in SECTIONS], axis=-1), **empty,
         tile_rows=plan.rows, tile_done=np.zeros(plan.tiles, np.int8), complete=False,
     )
 
@@ -461,13 +344,11 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
     from .runtime import ensure_taichi
 
     x, y = plan.x, plan.y
-    attrs = parameter_attributes(plan.base, plan.numerics, 0)
-    del attrs["steps_per_period"]
+    attrs = parameter_attributes(plan.base, plan.numerics)
     attrs.update(kind="map", x_axis=x.name, y_axis=y.name, x_spec=x.spec(), y_spec=y.spec(),
                  ics=plan.states.shape[0], ics_box=np.array(ics.box, float),
                  ics_random=np.int8(ics.random), ics_seed=ics.seed, tile_rows=plan.rows,
                  complete=np.int8(0), elapsed_s=0.0,
-                 numerics_steps_per_period=str(plan.numerics.steps_per_period or "auto"),
                  arch=ensure_taichi(plan.arch))
     attrs[x.name] = np.nan
     attrs[y.name] = np.nan
@@ -507,16 +388,13 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
             n_attr[i] = labels.max() + 1
             pick[i] = i * k + int(np.argmax(labels == 0))
     shape = (yv.size, x.num)
-    data = {
-        "code_text": np.asarray(cls.code, dtype=object)[pick].reshape(shape),
-        "ic_code_text": np.asarray(cls.code, dtype=object).reshape(shape + (k,)),
-        "n": cls.n[pick].reshape(shape).astype(np.int16),
-        "kind": cls.kind[pick].reshape(shape).astype(np.int8),
-        "tle": cls.tle[pick].reshape(shape), "status": cls.status[pick].reshape(shape).astype(np.int8),
-        "n_attractors": n_attr.reshape(shape),
-    }
-    for i, s in enumerate(SECTIONS):
-        data[s] = cls.pqrs[pick, i].reshape(shape).astype(np.int16)
+    # of each point: its representative outcome, and the number of attractors
+    values = {"n": cls.n[pick], "kind": cls.kind[pick], "tle": cls.tle[pick],
+              "status": cls.status[pick], "n_attractors": n_attr,
+              **{s: cls.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}
+    data = {f.name: f.cast(values[f.name].reshape(shape)) for f in MAP_VALUE_FIELDS}
+    data[text_name("code")] = np.asarray(cls.code, dtype=object)[pick].reshape(shape)
+    data[text_name("ic_code")] = np.asarray(cls.code, dtype=object).reshape(shape + (k,))
     return data
 
 
@@ -529,11 +407,12 @@ def encode_tile(data: dict, code_table: list, codes_index: dict) -> dict:
             code_table.append(text)
         return codes_index[text]
 
-    encoded = {k: v for k, v in data.items() if not k.endswith("code_text")}
+    encoded = {f.name: data[f.name] for f in MAP_VALUE_FIELDS}
     to_index = np.vectorize(index_of, otypes=[np.int16])
-    encoded["code"] = to_index(data["code_text"])
-    if data["ic_code_text"].shape[-1] > 1:
-        encoded["ic_code"] = to_index(data["ic_code_text"])
+    for name in MAP_CODE_FIELDS:
+        text = data[text_name(name)]
+        if name == "code" or text.shape[-1] > 1:  # ic_code only with several ics
+            encoded[name] = to_index(text)
     return encoded
 
 

@@ -21,20 +21,33 @@ class OutputError(OSError):
     """An output path that cannot be written; the message names the path."""
 
 
-def check_writable(path: str | os.PathLike) -> Path:
-    """Fail early, before any computation, if ``path`` cannot be created."""
+def writability_problem(path: str | os.PathLike, folders_made: bool = False) -> str | None:
+    """Why ``path`` could not be created, in one line, or None. With ``folders_made`` its
+    missing folders will be created first, so the nearest existing one is probed."""
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
-        raise OutputError(f"cannot write {str(path)!r}: it is a directory")
+        return f"cannot write {str(path)!r}: it is a directory"
+    folder = path.parent if str(path.parent) else Path(".")
+    while folders_made and not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.exists():
+        return f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist"
     if not folder.is_dir():
-        raise OutputError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
-    try:
+        return f"cannot write {str(path)!r}: {str(folder)!r} is not a folder"
+    try:  # a real probe: permission bits say nothing for root or on special filesystems
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True):
             pass
     except OSError as err:
-        raise OutputError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
-    return path
+        return f"cannot write {str(path)!r}: {err.strerror or err}"
+    return None
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Fail early, before any computation, if ``path`` cannot be created."""
+    problem = writability_problem(path)
+    if problem:
+        raise OutputError(problem)
+    return Path(path)
 
 
 def readable_by_all(path) -> None:
@@ -45,22 +58,38 @@ def readable_by_all(path) -> None:
     os.chmod(path, 0o666 & ~umask)
 
 
+class PendingFile:
+    """A file written under a temporary name in the target folder (mode 0666 & ~umask,
+    like a file created normally), that ``commit`` renames into place and ``discard``
+    deletes: the one way every output of taichi_gear appears whole or not at all."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = check_writable(path)
+        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
+                                        suffix=".part")
+        os.close(fd)
+        readable_by_all(self.tmp)
+
+    def commit(self) -> None:
+        os.replace(self.tmp, self.path)
+
+    def discard(self) -> None:
+        with contextlib.suppress(OSError):
+            os.unlink(self.tmp)
+
+
 @contextlib.contextmanager
 def atomic_h5(path: str | os.PathLike):
     """Open a new HDF5 file that appears at ``path`` only once the block completes."""
     import h5py
 
-    path = check_writable(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    os.close(fd)
-    readable_by_all(tmp)
+    pending = PendingFile(path)
     try:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(pending.tmp, "w") as f:
             yield f
-        os.replace(tmp, path)
+        pending.commit()
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        pending.discard()
         raise
 
 
@@ -77,15 +106,24 @@ def read_toml(path: Path, what: str, error: type[Exception]) -> dict:
         raise error(f"{path}: not valid TOML ({err})") from None
 
 
-def parameter_attributes(params: ModelParams, numerics: Numerics, steps_per_period: int) -> dict:
-    """Every model and numerics parameter as HDF5-storable attributes."""
+def parameter_attributes(params: ModelParams, numerics: Numerics,
+                         steps_per_period: int | None = None) -> dict:
+    """Every model and numerics parameter as HDF5-storable attributes.
+
+    ``steps_per_period``: the S one trajectory ran with, stored as ``steps_per_period``;
+    None for a file of many points (S may differ between them), which stores the numerics'
+    setting as ``numerics_steps_per_period`` (a number, or ``auto``) instead."""
     attrs = {}
     for key, value in params.to_dict().items():
         attrs[key] = value
     attrs["backlash"] = params.traditional_backlash
     for key, value in numerics.to_dict().items():
         attrs[key] = value
-    attrs["steps_per_period"] = int(steps_per_period)
+    if steps_per_period is None:
+        del attrs["steps_per_period"]
+        attrs["numerics_steps_per_period"] = str(numerics.steps_per_period or "auto")
+    else:
+        attrs["steps_per_period"] = int(steps_per_period)
     attrs["version"] = __version__
     # booleans are not valid netCDF attributes: store them as 0/1
     return {k: (np.int8(v) if isinstance(v, bool) else v) for k, v in attrs.items()}
@@ -105,6 +143,10 @@ def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
             return value.decode()
         return value.item() if isinstance(value, np.generic) else value
 
+    attrs = dict(attrs)
+    if "numerics_steps_per_period" in attrs:  # see parameter_attributes
+        spp = plain(attrs["numerics_steps_per_period"])
+        attrs["steps_per_period"] = None if spp == "auto" else int(spp)
     model = {f.name: plain(attrs[f.name]) for f in fields(ModelParams)}
     numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)}
     numerics["lyapunov"] = bool(numerics["lyapunov"])

@@ -14,11 +14,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .axes import Axis, fixed_values
-from .conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
+from .conventions import SECTIONS, STATUS_MEANINGS
 from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
 from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
 from .runner import Batch, Progress, merge_batches, run_batch, run_followed, tile_size
+from .schema import (
+    KIND_MEANINGS,
+    SECTION_RECORD,
+    SWEEP_FIELDS,
+    dimension_scale,
+    read_fields,
+    write_fields,
+)
 
 #: Crossings kept per section line and point in a sweep (both directions).
 SWEEP_MAX_HITS = 256
@@ -76,53 +84,31 @@ class SweepResult:
         ``extra_attrs`` (e.g. a batch's provenance) added to the root attributes."""
         hits = self.sections["p"]["v"].shape[1]
         with atomic_h5(path) as f:
-            attrs = parameter_attributes(self.params, self.numerics, 0)
-            del attrs["steps_per_period"]
+            attrs = parameter_attributes(self.params, self.numerics)
             attrs["max_hits"] = np.int32(hits)  # the H kept per line and point
             attrs[self.param] = np.nan  # swept: see the coordinate
             attrs.update(kind="sweep", param=self.param, direction=self.direction,
                          follow=np.int8(self.follow), passes=self.passes, arch=self.arch,
-                         numerics_steps_per_period=str(self.numerics.steps_per_period or "auto"),
-                         kind_meanings=" ".join(k.replace(" ", "_") for k in KIND_NAMES),
+                         kind_meanings=KIND_MEANINGS,
                          status_meanings=" ".join(STATUS_MEANINGS))
             write_attributes(f, {**attrs, **(extra_attrs or {})})
-            coord = f.create_dataset(self.param, data=self.values)
-            coord.make_scale(self.param)
-            m = self.strobe.shape[1]
-            period = f.create_dataset("period_index", data=np.arange(1, m + 1, dtype=np.int32))
-            period.make_scale("period_index")
-            slot = f.create_dataset("hit", data=np.arange(hits, dtype=np.int32))
-            slot.make_scale("hit")
+            dimension_scale(f, self.param, self.values)
+            dimension_scale(f, "period_index",
+                            np.arange(1, self.strobe.shape[1] + 1, dtype=np.int32))
+            dimension_scale(f, "hit", np.arange(hits, dtype=np.int32))
+            write_fields(f, SWEEP_FIELDS, self._datasets(), {"point": self.param})
 
-            def put(name, data, dims=(self.param,), **attrs):
-                ds = f.create_dataset(name, data=data)
-                for axis, dim in enumerate(dims):
-                    ds.dims[axis].attach_scale(f[dim])
-                for k, v in attrs.items():
-                    ds.attrs[k] = v
-                return ds
-
-            for i, name in enumerate(("n", *SECTIONS)):
-                col = self.n if i == 0 else self.pqrs[:, i - 1]
-                put(name, col.astype(np.int16))
-            put("code", self.code.astype(str).astype(object),
-                long_name="n-p-q-r-s code or chaos / quasi-periodic/unresolved / diverged")
-            put("kind", self.kind.astype(np.int8), flag_values=np.arange(4, dtype=np.int8),
-                flag_meanings=" ".join(k.replace(" ", "_") for k in KIND_NAMES))
-            put("tle", self.tle, units="1 / dimensionless time")
-            put("status", self.status.astype(np.int8), flag_masks=np.array([1, 2, 4, 8], np.int8),
-                flag_meanings=" ".join(STATUS_MEANINGS))
-            put("steps_per_period", self.steps_per_period.astype(np.int32))
-            put("x_end", self.final_state[:, 0])
-            put("v_end", self.final_state[:, 1])
-            put("poincare/x", self.strobe[:, :, 0], dims=(self.param, "period_index"))
-            put("poincare/v", self.strobe[:, :, 1], dims=(self.param, "period_index"))
-            for name in SECTIONS:
-                s = self.sections[name]
-                put(f"sections/{name}/v", s["v"], dims=(self.param, "hit"))
-                put(f"sections/{name}/phase", s["phase"], dims=(self.param, "hit"))
-                put(f"sections/{name}/direction", s["direction"], dims=(self.param, "hit"))
-                put(f"sections/{name}/count", s["count"].astype(np.int32))
+    def _datasets(self) -> dict:
+        """The per-point arrays by their names in the file (schema.SWEEP_FIELDS)."""
+        data = {"n": self.n, "code": self.code, "kind": self.kind, "tle": self.tle,
+                "status": self.status, "steps_per_period": self.steps_per_period,
+                "x_end": self.final_state[:, 0], "v_end": self.final_state[:, 1],
+                "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1]}
+        for i, name in enumerate(SECTIONS):
+            data[name] = self.pqrs[:, i]
+            for key, values in self.sections[name].items():
+                data[f"sections/{name}/{key}"] = values
+        return data
 
     @classmethod
     def load(cls, path) -> SweepResult:
@@ -135,26 +121,20 @@ class SweepResult:
             param = str(a["param"])
             values = f[param][()]
             a[param] = float(values[0])
-            spp = str(a["numerics_steps_per_period"])
-            a["steps_per_period"] = None if spp == "auto" else int(spp)
             params, numerics = model_and_numerics(a)
-            sections = {}
-            for name in SECTIONS:
-                g = f[f"sections/{name}"]
-                sections[name] = {k: g[k][()] for k in ("v", "phase", "direction", "count")}
-            return cls(
-                param=param, values=values, params=params, numerics=numerics,
-                direction=str(a["direction"]), follow=bool(a["follow"]), passes=int(a["passes"]),
-                n=f["n"][()].astype(np.int32),
-                pqrs=np.stack([f[s][()] for s in SECTIONS], axis=1).astype(np.int32),
-                kind=f["kind"][()], code=np.array([c.decode() if isinstance(c, bytes) else c
-                                                    for c in f["code"][()]], dtype=object),
-                tle=f["tle"][()], status=f["status"][()].astype(np.int32),
-                strobe=np.stack([f["poincare/x"][()], f["poincare/v"][()]], axis=2),
-                final_state=np.stack([f["x_end"][()], f["v_end"][()]], axis=1),
-                sections=sections, steps_per_period=f["steps_per_period"][()],
-                arch=str(a["arch"]),
-            )
+            d = read_fields(f, SWEEP_FIELDS)
+        sections = {name: {key: d[f"sections/{name}/{key}"] for key in (*SECTION_RECORD, "count")}
+                    for name in SECTIONS}
+        return cls(
+            param=param, values=values, params=params, numerics=numerics,
+            direction=str(a["direction"]), follow=bool(a["follow"]), passes=int(a["passes"]),
+            n=d["n"].astype(np.int32),
+            pqrs=np.stack([d[s] for s in SECTIONS], axis=1).astype(np.int32),
+            kind=d["kind"], code=d["code"], tle=d["tle"], status=d["status"].astype(np.int32),
+            strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
+            final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
+            sections=sections, steps_per_period=d["steps_per_period"], arch=str(a["arch"]),
+        )
 
     def plot(self, path=None):
         """Four panels: Σ_n strobe x; Σ_p & Σ_q; Σ_r & Σ_s crossing velocities; the TLE."""

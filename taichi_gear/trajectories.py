@@ -24,6 +24,7 @@ from .conventions import (
 from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
 from .launch import point_array, run_points
 from .params import ModelParams, Numerics
+from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
 
 
 @dataclass
@@ -91,8 +92,9 @@ class TrajectoryResult:
             for key, value in self.extremes.items():
                 attrs[key] = float(value)
             write_attributes(f, {**attrs, **(extra_attrs or {})})
-            g = f.create_group("poincare")
-            g["t"], g["x"], g["v"] = self.strobe_t, self.strobe[:, 0], self.strobe[:, 1]
+            write_fields(f, TRAJECTORY_FIELDS, {"poincare/t": self.strobe_t,
+                                                "poincare/x": self.strobe[:, 0],
+                                                "poincare/v": self.strobe[:, 1]}, {})
             sec = f.create_group("sections")
             for name in SECTIONS:
                 s = sec.create_group(name)
@@ -123,14 +125,15 @@ class TrajectoryResult:
                         for n in SECTIONS}
             n_cross = {n: int(f["sections"][n].attrs["n_crossings"]) for n in SECTIONS}
             history = {k: f["history"][k][()] for k in f["history"]}
-            strobe = np.stack([f["poincare/x"][()], f["poincare/v"][()]], axis=1)
+            poincare = read_fields(f, TRAJECTORY_FIELDS)
+            strobe = np.stack([poincare["poincare/x"], poincare["poincare/v"]], axis=1)
             return cls(
                 params=params, numerics=numerics,
                 steps_per_period=int(a["steps_per_period"]), code=str(a["code"]),
                 kind=KIND_NAMES.index(str(a["classification"])), n=int(a["n"]),
                 pqrs=tuple(int(a[s]) for s in SECTIONS), tle=float(a["tle"]),
                 contact_damping=float(a["contact_damping"]), status=int(a["status"]),
-                strobe_t=f["poincare/t"][()], strobe=strobe, sections=sections,
+                strobe_t=poincare["poincare/t"], strobe=strobe, sections=sections,
                 n_crossings=n_cross, history=history,
                 extremes={k: float(a[k]) for k in EXTREME_NAMES}, arch=str(a["arch"]),
             )

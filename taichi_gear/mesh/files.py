@@ -18,12 +18,11 @@ import numpy as np
 
 from .._version import __version__
 from ..files import atomic_h5
+from ..schema import TABLES_FIELDS, read_fields, write_fields
 from ..tables import MeshTables
 from .cycle import MeshCycle
 from .gear import GearPair
 from .geometry import Geometry
-
-TABLE_NAMES = ("k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back")
 
 #: Units by the leading part of a quantity's name.
 UNITS = {"k": "N/m", "roll": "m", "share": "1", "mu": "1", "arm": "1", "film": "m",
@@ -47,10 +46,8 @@ def save_cycle(cycle: MeshCycle, path) -> None:
         zone.attrs["flag_values"] = np.array([0, 1], dtype=np.int8)
         zone.attrs["flag_meanings"] = "double_tooth single_tooth"
         zone.dims[0].attach_scale(phase)
-        for name in TABLE_NAMES:
-            d = f.create_dataset(name, data=getattr(cycle.tables, name).ravel())
-            d.attrs["units"] = "1"
-            d.dims[0].attach_scale(phase)
+        write_fields(f, TABLES_FIELDS,
+                     {fd.name: getattr(cycle.tables, fd.name).ravel() for fd in TABLES_FIELDS}, {})
         physical = f.create_group("physical")
         for name, value in sorted(cycle.values.items()):
             d = physical.create_dataset(name, data=np.asarray(value, dtype=float).ravel())
@@ -82,7 +79,7 @@ def load_cycle(path) -> MeshCycle:
         a = dict(f.attrs)
         n = f["phase"].shape[0] // 2
         phase = f["phase"][:].reshape(2, n)
-        tables = {name: f[name][:].reshape(2, n) for name in TABLE_NAMES}
+        tables = {name: v.reshape(2, n) for name, v in read_fields(f, TABLES_FIELDS).items()}
         values = {k: f["physical"][k][:].reshape(2, n) for k in f["physical"]}
     pair = GearPair(**{fd.name: plain(a[f"gear_{fd.name}"]) for fd in fields(GearPair)})
     geo = Geometry(**{fd.name: plain(a[f"geometry_{fd.name}"]) for fd in fields(Geometry)})

@@ -1,0 +1,194 @@
+"""The datasets of each file kind (trajectory, sweep, map, tables), written once.
+
+Every writer, the batch's crash-safe working file, its finisher, every loader and every
+empty result read these tables, so that a dataset's type, fill value, dimensions and
+netCDF attributes are stated in one place. ``docs/FILES.md`` describes the same layouts
+for readers.
+
+Dimensions are symbolic here and named when a file is written: ``point`` is a sweep's
+parameter, ``y`` and ``x`` a map's axes; ``period_index``, ``hit``, ``ic``, ``phase`` are
+dimension scales of those names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
+
+#: Type of a text dataset (variable-length UTF-8 strings).
+TEXT = "text"
+
+KIND_MEANINGS = " ".join(k.replace(" ", "_") for k in KIND_NAMES)
+KIND_ATTRS = {"flag_values": np.arange(len(KIND_NAMES), dtype=np.int8),
+              "flag_meanings": KIND_MEANINGS}
+STATUS_ATTRS = {"flag_masks": np.array([1 << b for b in range(len(STATUS_MEANINGS))], np.int8),
+                "flag_meanings": " ".join(STATUS_MEANINGS)}
+TLE_ATTRS = {"units": "1 / dimensionless time", "long_name": "top Lyapunov exponent"}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One dataset: its path in the file, type, value where not computed, dimensions and
+    netCDF attributes."""
+
+    name: str
+    dtype: object
+    fill: object
+    dims: tuple
+    attrs: dict = field(default_factory=dict)
+
+    def empty(self, sizes: dict) -> np.ndarray:
+        """An array of this field's shape for ``sizes`` (dimension → length), filled."""
+        shape = tuple(sizes[d] for d in self.dims)
+        if self.dtype == TEXT:
+            return np.full(shape, "", dtype=object)
+        return np.full(shape, self.fill, dtype=self.dtype)
+
+    def cast(self, values) -> np.ndarray:
+        """``values`` in this field's type."""
+        if self.dtype == TEXT:
+            return np.asarray(values).astype(str).astype(object)
+        return np.asarray(values).astype(self.dtype, copy=False)
+
+
+def _counts(dims: tuple) -> tuple:
+    """n and the section counts p, q, r, s: int16, −1 where not computed."""
+    return tuple(Field(name, np.int16, -1, dims) for name in ("n", *SECTIONS))
+
+
+# ---------------------------------------------------------------- map files
+
+MAP_DIMS = ("y", "x")
+#: Per point of the plane; ``ic_code`` only with several initial conditions.
+MAP_FIELDS = (
+    Field("kind", np.int8, -1, MAP_DIMS, KIND_ATTRS),
+    Field("code", np.int16, -1, MAP_DIMS, {"long_name": "n-p-q-r-s code, an index into code_table"}),
+    *_counts(MAP_DIMS),
+    Field("tle", np.float64, np.nan, MAP_DIMS, TLE_ATTRS),
+    Field("status", np.int8, 0, MAP_DIMS, STATUS_ATTRS),
+    Field("n_attractors", np.int8, 0, MAP_DIMS,
+          {"long_name": "distinct attractors over the initial conditions"}),
+    Field("ic_code", np.int16, -1, (*MAP_DIMS, "ic"),
+          {"long_name": "code index reached from each initial condition"}),
+)
+#: The fields whose values are codes: indices into the file's code_table. A computed tile
+#: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
+MAP_CODE_FIELDS = ("code", "ic_code")
+#: The fields a computed tile carries as numbers.
+MAP_VALUE_FIELDS = tuple(f for f in MAP_FIELDS if f.name not in MAP_CODE_FIELDS)
+
+
+def map_fields(ics: int) -> tuple:
+    """The per-point fields of a map with ``ics`` initial conditions per point."""
+    return tuple(f for f in MAP_FIELDS if ics > 1 or "ic" not in f.dims)
+
+
+def text_name(code_field: str) -> str:
+    """Name of a code field in a tile that carries the codes as text."""
+    return f"{code_field}_text"
+
+
+# ---------------------------------------------------------------- sweep files
+
+#: Per point of the sweep (``point`` is the swept parameter).
+SWEEP_FIELDS = (
+    *_counts(("point",)),
+    Field("code", TEXT, "", ("point",),
+          {"long_name": "n-p-q-r-s code or chaos / quasi-periodic/unresolved / diverged"}),
+    Field("kind", np.int8, -1, ("point",), KIND_ATTRS),
+    Field("tle", np.float64, np.nan, ("point",), TLE_ATTRS),
+    Field("status", np.int8, 0, ("point",), STATUS_ATTRS),
+    Field("steps_per_period", np.int32, 0, ("point",)),
+    Field("x_end", np.float64, np.nan, ("point",)),
+    Field("v_end", np.float64, np.nan, ("point",)),
+    Field("poincare/x", np.float64, np.nan, ("point", "period_index")),
+    Field("poincare/v", np.float64, np.nan, ("point", "period_index")),
+    *(Field(f"sections/{s}/{q}", np.float64, np.nan, ("point", "hit"))
+      for s in SECTIONS for q in ("v", "phase")),
+    *(Field(f"sections/{s}/direction", np.int8, 0, ("point", "hit")) for s in SECTIONS),
+    *(Field(f"sections/{s}/count", np.int32, 0, ("point",)) for s in SECTIONS),
+)
+#: The crossing record of each section line, per point of a sweep or along a trajectory.
+SECTION_RECORD = ("v", "phase", "direction")
+
+
+# ---------------------------------------------------------------- trajectory files
+
+#: The trajectory file's strobe points (1-D, without dimension scales); its sections and
+#: history groups hold what the run recorded, each array under its own name.
+TRAJECTORY_FIELDS = tuple(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "txv")
+
+
+# ---------------------------------------------------------------- tables files
+
+#: The dimensionless mesh tables of a tables file, along ``phase`` (zone by zone).
+TABLES_FIELDS = tuple(Field(name, np.float64, np.nan, ("phase",), {"units": "1"})
+                      for name in ("k_drive", "k_back", "D", "h_drive", "h_back",
+                                   "xi_drive", "xi_back"))
+
+
+# ---------------------------------------------------------------- writing and reading
+
+
+def write_fields(f, fields, values: dict, dim_names: dict, **create) -> None:
+    """Create each field of ``fields`` present in ``values`` as a dataset of ``f``, attach
+    its dimension scales (``dim_names`` maps symbolic dimensions to dataset names) and
+    write its attributes. ``create`` goes to h5py's create_dataset (chunks, fill …)."""
+    import h5py
+
+    for fd in fields:
+        if fd.name not in values:
+            continue
+        data = fd.cast(values[fd.name])
+        if fd.dtype == TEXT:
+            ds = f.create_dataset(fd.name, data=data, dtype=h5py.string_dtype("utf-8"))
+        else:
+            ds = f.create_dataset(fd.name, data=data, **create)
+        label(f, ds, fd, dim_names)
+
+
+def allocate_fields(f, fields, sizes: dict, dim_names: dict, chunk: dict | None = None) -> None:
+    """Create each field of ``fields`` in ``f`` at its full size, filled with its fill value
+    (to be written tile by tile); ``chunk`` caps each dimension of the chunk shape."""
+    for fd in fields:
+        shape = tuple(sizes[d] for d in fd.dims)
+        chunks = tuple(min(sizes[d], (chunk or {}).get(d, sizes[d])) for d in fd.dims)
+        ds = f.create_dataset(fd.name, shape=shape, dtype=fd.dtype, fillvalue=fd.fill,
+                              chunks=chunks)
+        if np.issubdtype(fd.dtype, np.floating):
+            ds.attrs["_FillValue"] = np.array(fd.fill, dtype=fd.dtype)
+        else:  # no _FillValue, so that xarray keeps the integers as integers
+            ds.attrs["comment"] = f"{fd.fill} where the tile was not computed (see tile_done)"
+        label(f, ds, fd, dim_names)
+
+
+def label(f, ds, fd: Field, dim_names: dict) -> None:
+    """Attach ``fd``'s dimension scales to the dataset and write its attributes."""
+    for axis, dim in enumerate(fd.dims):
+        ds.dims[axis].attach_scale(f[dim_names.get(dim, dim)])
+    for key, value in fd.attrs.items():
+        ds.attrs[key] = value
+
+
+def read_fields(f, fields) -> dict:
+    """The datasets of ``fields`` that ``f`` holds, as arrays (text decoded)."""
+    out = {}
+    for fd in fields:
+        if fd.name not in f:
+            continue
+        data = f[fd.name][()]
+        if fd.dtype == TEXT:
+            data = np.array([c.decode() if isinstance(c, bytes) else str(c) for c in data],
+                            dtype=object)
+        out[fd.name] = data
+    return out
+
+
+def dimension_scale(f, name: str, values) -> None:
+    """A coordinate dataset ``name`` that is its own dimension scale."""
+    ds = f.create_dataset(name, data=values)
+    ds.make_scale(name)
+    return ds
