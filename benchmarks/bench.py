@@ -160,13 +160,14 @@ def summarise(runs, reference_runs):
 
 
 def classify_arrays(arrays, size, lyapunov):
+    from types import SimpleNamespace
+
     from benchmarks.workload import workload
-    from taichi_gear.classify import classify
+    from taichi_gear.classify import classify_run
 
     points, _, _, numerics, _ = workload(size, size)
     numerics = numerics.replace(lyapunov=lyapunov)
-    return classify(arrays["strobe"], arrays["counts"], arrays["counts_at"], arrays["tle"],
-                    arrays["monodromy"], points[:, 0], arrays["status"], numerics)
+    return classify_run(SimpleNamespace(**arrays), points[:, 0], numerics)
 
 
 def print_targets(rows) -> None:

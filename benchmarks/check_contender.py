@@ -3,11 +3,12 @@
 import importlib
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
 from benchmarks.workload import workload
-from taichi_gear.classify import classify
+from taichi_gear.classify import classify_run
 from taichi_gear.launch import run_points
 
 
@@ -20,10 +21,8 @@ def main(name: str, n: int = 8, lyapunov: bool = True) -> None:
                      lyapunov)
     elapsed = time.perf_counter() - t
     raw = run_points(points, params, numerics, max_hits=0)
-    mine = classify(out["strobe"], out["counts"], out["counts_at"], out["tle"],
-                    out["monodromy"], points[:, 0], out["status"], numerics)
-    ref = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, points[:, 0],
-                   raw.status, numerics)
+    mine = classify_run(SimpleNamespace(**out), points[:, 0], numerics)
+    ref = classify_run(raw, points[:, 0], numerics)
     periodic = ref.kind == 0
     same = (mine.code == ref.code)[periodic].mean()
     diff = np.abs(out["strobe"] - raw.strobe)

@@ -46,8 +46,7 @@ def compute_map(arch: str, size: int, out: str) -> None:
     numerics = Numerics()
     points = point_array(ww.ravel(), ff.ravel(), EPS, numerics.x0, numerics.v0)
     t = time.perf_counter()
-    batch = run_batch(points, ModelParams(omega=1.0, F=0.1, eps=EPS), numerics, max_hits=0,
-                      arch=arch)
+    batch = run_batch(points, ModelParams(omega=1.0, F=0.1, eps=EPS), numerics, max_hits=0)
     seconds = time.perf_counter() - t
     np.savez(out, code=batch.cls.code.astype(str), kind=batch.cls.kind, tle=batch.cls.tle,
              strobe=batch.raw.strobe[:, -1], seconds=seconds, arch=current_arch())
@@ -67,9 +66,9 @@ def throughput(arch: str, max_points: int) -> None:
         points = np.column_stack([rng.uniform(0.2, 2.0, n), rng.uniform(0.02, 0.2, n),
                                   np.full(n, 0.25), np.full(n, numerics.x0),
                                   np.full(n, numerics.v0)])
-        run_points(points[:8], params, numerics, max_hits=0, arch=arch)  # warm
+        run_points(points[:8], params, numerics, max_hits=0)  # warm
         t = time.perf_counter()
-        run_points(points, params, numerics, max_hits=0, arch=arch)
+        run_points(points, params, numerics, max_hits=0)
         seconds = time.perf_counter() - t
         steps = n * (numerics.transient + numerics.record) * numerics.steps_for(1.0)
         print(json.dumps({"points": n, "seconds": seconds, "msteps": steps / seconds / 1e6}),

@@ -298,15 +298,20 @@ def check_outputs(jobs: list[Job], resume: bool) -> dict:
     return states
 
 
-def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None, arch: str = "cpu",
-             stream=None) -> list[str]:
+def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
+             arch: str | None = None, stream=None) -> list[str]:
     """Run every job of a spec (see the module docstring); returns one summary line per
-    job. Every check comes first: nothing is computed or written if one of them fails."""
-    from .runtime import ensure_taichi
+    job. Every check comes first: nothing is computed or written if one of them fails.
+    ``arch``: the backend of this process and of every worker (default: this process's
+    choice, runtime.use_arch)."""
+    from .runtime import ensure_taichi, requested_arch, use_arch
 
     stream = stream or sys.stderr
     states = check_outputs(jobs, resume)
-    used_arch = ensure_taichi(arch)
+    if arch is not None:
+        use_arch(arch)
+    arch = requested_arch()  # what the workers are asked to run on
+    used_arch = ensure_taichi()
     plans = {}
     for job in jobs:  # plan every map before any file is written
         if job.kind == "map" and states[job.index] != "complete":

@@ -242,23 +242,13 @@ def _axis(text: str, key: str) -> Axis:
 
 def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:
     """Build the model parameters of the job's corners, as the run will."""
-    from .axes import fixed_values
-    from .presets import mesh_tables
-    from .tables import check_step_stability
+    from .planning import check_run
 
     if kind == "trajectory":
-        corners = [ModelParams(**options, **model)]
+        check_run((), options, numerics, **model)
     else:
         axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
-        fixed = fixed_values(axes, options["fixed"])
-        corners = []
-        for axis in axes:
-            for v in (axis.start, axis.stop):
-                corners.append(ModelParams(**{**fixed, **{a.name: a.start for a in axes},
-                                              axis.name: v}, **model))
-    for params in corners:
-        check_step_stability(mesh_tables(params), numerics.steps_per_period, params.omega,
-                             numerics)
+        check_run(axes, options["fixed"], numerics, **model)
     if kind == "map":
         from .behaviour_map import InitialConditions
 

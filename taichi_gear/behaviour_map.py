@@ -20,13 +20,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axes import Axis, fixed_values
+from .axes import Axis
+from .classify import on_orbit
 from .conventions import KIND_PERIODIC, SECTIONS
 from .files import check_writable, model_and_numerics, parameter_attributes
 from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
-from .runner import Progress, run_batch, tile_size
+from .planning import check_run
+from .runner import ATTRACTOR_TOL, Progress, run_batch, tile_size
 from .schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
@@ -195,8 +197,7 @@ def distinct_attractors(kind, code, strobe, n, tol):
             if kind[i] != KIND_PERIODIC:
                 labels[i] = lab
                 break
-            orbit = strobe[r, -n[r]:]
-            if np.any(np.all(np.abs(orbit - strobe[i, -1]) <= tol, axis=1)):
+            if on_orbit(strobe[i, -1], strobe[r, -n[r]:], tol):
                 labels[i] = lab
                 break
         if labels[i] < 0:
@@ -216,7 +217,8 @@ class MapPlan:
     Attributes:
         x, y: the axes; fixed: the third parameter's value; base: the model parameters
             (axis parameters at their first values); numerics: numerical settings;
-        states: (K, 2) initial conditions; rows: rows of the map per tile; arch: backend.
+        states: (K, 2) initial conditions; rows: rows of the map per tile; arch: the
+            backend that runs the tiles (runtime.use_arch; None: the process's choice).
     """
 
     x: Axis
@@ -226,7 +228,7 @@ class MapPlan:
     numerics: Numerics
     states: np.ndarray
     rows: int
-    arch: str = "cpu"
+    arch: str | None = None
 
     @property
     def tiles(self) -> int:
@@ -243,20 +245,22 @@ class MapPlan:
 
 def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics | None = None,
              ics: InitialConditions | None = None, tile_points: int | None = None,
-             arch: str = "cpu", **model_options) -> MapPlan:
+             arch: str | None = None, **model_options) -> MapPlan:
     """Validate a map and cut it into tiles of whole rows (``tile_points`` threads each, or
-    the default of :func:`taichi_gear.runner.tile_size`)."""
+    the default of :func:`taichi_gear.runner.tile_size`). Starts nothing."""
+    from .runtime import use_arch
+
     numerics = numerics or Numerics()
     ics = ics or InitialConditions()
-    fixed_vals = fixed_values((x, y), fixed or {})
-    base = ModelParams(**{**fixed_vals, x.name: x.start, y.name: y.start}, **model_options)
-    for axis in (x, y):  # validate the corners of the plane before any work
-        for v in (axis.start, axis.stop):
-            base.replace(**{axis.name: v})
+    base, fixed_vals = check_run((x, y), fixed or {}, numerics, **model_options)
+    if tile_points is not None and (not isinstance(tile_points, int) or tile_points < 1):
+        raise ParameterError(f"tile_points must be >= 1, got {tile_points!r}")
+    if arch is not None:
+        use_arch(arch)
     states = ics.states(numerics)
     k = states.shape[0]
     if tile_points is None:
-        tile_points = tile_size(numerics, omega_floor(x, y, fixed_vals), 0, arch)
+        tile_points = tile_size(numerics, omega_floor(x, y, fixed_vals), 0)
     rows = max(1, tile_points // (x.num * k))
     return MapPlan(x, y, fixed_vals, base, numerics, states, rows, arch)
 
@@ -271,7 +275,7 @@ def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
 
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
-                  out=None, tile_points: int | None = None, arch: str = "cpu",
+                  out=None, tile_points: int | None = None, arch: str | None = None,
                   progress: Progress | None = None, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
@@ -324,7 +328,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         writer.finish(True, result.elapsed)
     from .runtime import ensure_taichi
 
-    result.arch = ensure_taichi(arch)
+    result.arch = ensure_taichi()
     return result
 
 
@@ -349,7 +353,7 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
                  ics=plan.states.shape[0], ics_box=np.array(ics.box, float),
                  ics_random=np.int8(ics.random), ics_seed=ics.seed, tile_rows=plan.rows,
                  complete=np.int8(0), elapsed_s=0.0,
-                 arch=ensure_taichi(plan.arch))
+                 arch=ensure_taichi(plan.arch))  # the map is about to run: start it
     attrs[x.name] = np.nan
     attrs[y.name] = np.nan
     return attrs
@@ -362,6 +366,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     ``n``, ``kind``, ``tle``, ``status``, ``n_attractors``, ``p`` … ``s`` of the point's
     most frequent attractor, ``code_text`` (its code string) and ``ic_code_text`` (rows,
     x, K): the code reached from each initial condition."""
+    from .runtime import use_arch
+
     x, y = plan.x, plan.y
     rows = plan.rows_of(tile)
     yv = y.values[rows]
@@ -375,7 +381,9 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     x0 = np.tile(states[:, 0], yv.size * x.num)
     v0 = np.tile(states[:, 1], yv.size * x.num)
     points = point_array(*cols, x0, v0)
-    batch = run_batch(points, plan.base, plan.numerics, max_hits=0, arch=plan.arch)
+    if plan.arch is not None:  # a worker process runs on the plan's backend
+        use_arch(plan.arch)
+    batch = run_batch(points, plan.base, plan.numerics, max_hits=0)
     cls, raw = batch.cls, batch.raw
     n_pts = yv.size * x.num
     pick = np.arange(n_pts) * k  # the representative outcome of each point
@@ -384,7 +392,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
         for i in range(n_pts):
             sl = slice(i * k, (i + 1) * k)
             labels = distinct_attractors(cls.kind[sl], cls.code[sl], raw.strobe[sl],
-                                         np.maximum(cls.n[sl], 1), 10 * plan.numerics.period_tol)
+                                         np.maximum(cls.n[sl], 1),
+                                         ATTRACTOR_TOL * plan.numerics.period_tol)
             n_attr[i] = labels.max() + 1
             pick[i] = i * k + int(np.argmax(labels == 0))
     shape = (yv.size, x.num)

@@ -40,18 +40,21 @@ def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
     return points, grid, consts, numerics, params
 
 
-def throughput(size: int = 64, arch: str = "cpu") -> list[dict]:
+def throughput(size: int = 64, arch: str | None = None) -> list[dict]:
     """Run the workload with and without Lyapunov, event-located and bare; the rates."""
     from .kernel import SCHEME_BARE, SCHEME_EVENTS
+    from .runtime import ensure_taichi
+
+    ensure_taichi(arch)
 
     points, grid, _, numerics, params = workload(size, size)
     rows = []
     for lyapunov in (True, False):
         num = numerics.replace(lyapunov=lyapunov)
         for scheme, label in ((SCHEME_EVENTS, "event-located"), (SCHEME_BARE, "bare stepping")):
-            run_points(points[:2], params, num, max_hits=0, scheme=scheme, arch=arch)  # warm
+            run_points(points[:2], params, num, max_hits=0, scheme=scheme)  # warm
             t = time.perf_counter()
-            run_points(points, params, num, max_hits=0, scheme=scheme, arch=arch)
+            run_points(points, params, num, max_hits=0, scheme=scheme)
             seconds = time.perf_counter() - t
             steps = points.shape[0] * (num.transient + num.record) * grid.steps
             rows.append({"lyapunov": lyapunov, "scheme": label, "seconds": seconds,

@@ -141,3 +141,19 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
         top[periodic] = floquet_exponent(monodromy, period, np.broadcast_to(omega, period.shape))[
             periodic]
     return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status)
+
+
+def classify_run(raw, omega: np.ndarray, numerics: Numerics) -> Classification:
+    """:func:`classify` of what one launch recorded: ``raw`` has the kernel's records as
+    attributes (a launch.RawRun, or any object with strobe, counts, counts_at, tle,
+    monodromy and status)."""
+    return classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, omega,
+                    raw.status, numerics)
+
+
+def on_orbit(state: np.ndarray, orbit: np.ndarray | None, tol: float) -> bool:
+    """Whether ``state`` (x, v) is one of the strobe points of a periodic ``orbit``
+    (n, 2) within ``tol`` in x and in v: the test of 'the same periodic attractor'."""
+    if orbit is None:
+        return False
+    return bool(np.any(np.all(np.abs(orbit - state) <= tol, axis=1)))

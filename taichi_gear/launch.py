@@ -76,7 +76,6 @@ def run_points(
     tables: MeshTables | None = None,
     history: bool = False,
     max_hits: int | None = None,
-    arch: str = "cpu",
     scheme: int = 0,
     diagnostics: bool = False,
     lanes: int | None = None,
@@ -95,7 +94,6 @@ def run_points(
             numerics.history_periods mesh periods (all points must share one S).
         max_hits: section buffer size per line; default numerics.max_hits (0: keep no
             crossings, only their counts).
-        arch: Taichi arch, see :func:`taichi_gear.runtime.ensure_taichi`.
         scheme: kernel.SCHEME_EVENTS (the engine), or for comparisons SCHEME_FIXED_STEP
             (the branch from each stage's x, sections at grid points), SCHEME_BARE, or
             SCHEME_EVENTS_FULL_SEARCH (the engine without its fast path).
@@ -106,7 +104,6 @@ def run_points(
     """
     from .runtime import ensure_taichi
 
-    ensure_taichi(arch)
     points = np.ascontiguousarray(points, dtype=np.float64)
     tables = tables or mesh_tables(base)
     steps = np.array([numerics.steps_for(w) for w in points[:, 0]], dtype=np.int64)
@@ -115,6 +112,7 @@ def run_points(
         check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
     if history and groups.size > 1:
         raise ValueError("history needs one step count for all points")
+    ensure_taichi()  # on the arch of runtime.use_arch
     hits = numerics.max_hits if max_hits is None else max_hits
     if groups.size == 1:
         return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .classify import Classification, classify
+from .classify import Classification, classify_run, on_orbit
 from .conventions import KIND_PERIODIC
 from .launch import RawRun, merge_runs, run_points
 from .params import ModelParams, Numerics
@@ -28,6 +28,10 @@ TILE_MEMORY_BYTES = 256 * 2**20
 #: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
 #: 128×128 default map, 8e8 182%, 9% faster). A GPU tile is as large as memory allows.
 CPU_TILE_STEPS = 8e8
+#: Two end states lie on the same periodic attractor when one is a strobe point of the
+#: other's orbit within this many times period_tol (the strobe points of a periodic point
+#: repeat within period_tol; the margin covers the difference of two runs' transients).
+ATTRACTOR_TOL = 10
 
 
 @dataclass
@@ -39,11 +43,10 @@ class Batch:
 
 
 def run_batch(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-              max_hits: int | None = None, arch: str = "cpu") -> Batch:
+              max_hits: int | None = None) -> Batch:
     """Integrate and classify the points (rows ω, F, ε, x0, v0)."""
-    raw = run_points(points, params, numerics, max_hits=max_hits, arch=arch)
-    cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, points[:, 0],
-                   raw.status, numerics)
+    raw = run_points(points, params, numerics, max_hits=max_hits)
+    cls = classify_run(raw, points[:, 0], numerics)
     return Batch(raw, cls)
 
 
@@ -80,32 +83,37 @@ def available_memory() -> int:
         return 8 * TILE_MEMORY_BYTES
 
 
-def tile_size(numerics: Numerics, omega_min: float, max_hits: int, arch: str) -> int:
-    """Points per tile: bounded by memory (TILE_MEMORY_BYTES, or an eighth of what is
-    available), and on the CPU by CPU_TILE_STEPS, so that a tile takes seconds."""
-    from .runtime import ensure_taichi
+def tile_size(numerics: Numerics, omega_min: float, max_hits: int) -> int:
+    """Points per tile on this machine: bounded by memory (TILE_MEMORY_BYTES, or an eighth
+    of what is available) and, on the CPU, by CPU_TILE_STEPS, so that a tile takes seconds.
+    Known without starting Taichi (runtime.on_cpu)."""
+    from .runtime import on_cpu
 
     budget = min(TILE_MEMORY_BYTES, available_memory() // 8)
-    by_memory = max(1, budget // bytes_per_point(numerics, max_hits))
-    if ensure_taichi(arch) not in ("x64", "arm64"):  # the backend in use, `auto` resolved
-        return by_memory
-    steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)
-    cores = os.cpu_count() or 1
-    by_work = max(4 * cores, int(CPU_TILE_STEPS // steps))
-    return min(by_memory, by_work)
+    least = 4 * (os.cpu_count() or 1)
+    return _tile_points(numerics, omega_min, max_hits, budget, least if on_cpu() else None)
 
 
 def fixed_tile_size(numerics: Numerics, omega_min: float, max_hits: int = 0) -> int:
     """Points per tile from the work and a fixed memory budget only (not from this
     machine's free memory, cores or backend): the same tiles wherever a batch runs or
     resumes. About CPU_TILE_STEPS steps a tile, at least 64 points."""
+    return _tile_points(numerics, omega_min, max_hits, TILE_MEMORY_BYTES, 64)
+
+
+def _tile_points(numerics: Numerics, omega_min: float, max_hits: int, budget: int,
+                 least: int | None) -> int:
+    """Points per tile: as many as ``budget`` bytes hold; with ``least`` given (a CPU
+    tile), no more than about CPU_TILE_STEPS steps' worth, but at least ``least``."""
+    by_memory = max(1, budget // bytes_per_point(numerics, max_hits))
+    if least is None:
+        return by_memory
     steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)
-    by_memory = max(1, TILE_MEMORY_BYTES // bytes_per_point(numerics, max_hits))
-    return min(by_memory, max(64, int(CPU_TILE_STEPS // steps)))
+    return min(by_memory, max(least, int(CPU_TILE_STEPS // steps)))
 
 
 def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-                 chunks: int | None = None, max_hits: int | None = None, arch: str = "cpu",
+                 chunks: int | None = None, max_hits: int | None = None,
                  progress: Progress | None = None) -> tuple[Batch, int]:
     """Follow the attractor along points given in sweep order; returns (batch, passes).
 
@@ -147,7 +155,7 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
             idx = np.array([bounds[c][0] + k for c in active])
             pts = points[idx].copy()
             pts[:, 3:5] = np.array([current[c] for c in active])
-            batch = run_batch(pts, params, numerics, max_hits=max_hits, arch=arch)
+            batch = run_batch(pts, params, numerics, max_hits=max_hits)
             for j, c in enumerate(active):
                 parts[int(idx[j])] = _take(batch, j)
                 current[c] = batch.raw.final_state[j].copy()
@@ -162,7 +170,8 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
             if not np.all(np.isfinite(end_prev)):
                 continue
             if code == seeded_by[c] and (last.cls.kind[0] != KIND_PERIODIC
-                                          or _on_orbit(end_prev, seed_orbit[c], numerics)):
+                                          or on_orbit(end_prev, seed_orbit[c],
+                                                      ATTRACTOR_TOL * numerics.period_tol)):
                 continue  # the same periodic orbit, or the same aperiodic attractor
             starts[c], seeded_by[c] = end_prev, code
             seed_orbit[c] = last.raw.strobe[0, -max(int(last.cls.n[0]), 1):]
@@ -176,13 +185,6 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
         progress(done, done)
     merged = merge_batches([(np.array([i]), parts[i]) for i in range(n)], n)
     return merged, passes
-
-
-def _on_orbit(state: np.ndarray, orbit: np.ndarray | None, numerics: Numerics) -> bool:
-    """Whether ``state`` is one of the strobe points of a periodic orbit (within tolerance)."""
-    if orbit is None:
-        return False
-    return bool(np.any(np.all(np.abs(orbit - state) <= 10 * numerics.period_tol, axis=1)))
 
 
 def _take(batch: Batch, j: int) -> Batch:

@@ -16,6 +16,8 @@ from pathlib import Path
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
 _initialised: str | None = None
+#: The arch this process was asked to run on (use_arch); the CPU unless said otherwise.
+_requested = "cpu"
 #: The Taichi arch names that each requestable arch may run as.
 _RUNNING_AS = {"cpu": ("x64", "arm64"), "cuda": ("cuda",), "vulkan": ("vulkan",)}
 
@@ -24,22 +26,46 @@ class BackendError(RuntimeError):
     """The requested Taichi backend cannot be started; the message names it."""
 
 
-def ensure_taichi(arch: str = "cpu") -> str:
-    """Initialise Taichi once (float64, IEEE semantics, offline kernel cache on); return the
-    arch in use.
+def use_arch(arch: str) -> None:
+    """Choose the arch of this process, once, without starting Taichi: every computation
+    after this runs there (the job functions call it with their ``arch`` argument).
 
     ``auto`` picks CUDA when present, else the CPU. Taichi runs on one arch per process:
-    a later request for another arch raises :class:`BackendError` (``auto`` takes the one
-    running).
-    """
-    global _initialised
+    a request for another arch than the one running raises :class:`BackendError`
+    (``auto`` takes the one running)."""
+    global _requested
     if arch not in ARCHES:
         raise ValueError(f"arch must be one of {', '.join(ARCHES)}, got {arch!r}")
+    if _initialised is not None and arch != "auto" and _initialised not in _RUNNING_AS[arch]:
+        raise BackendError(f"arch {arch!r} requested, but Taichi is already running on "
+                           f"{_initialised!r} in this process (one arch per process)")
+    if _initialised is None:
+        _requested = arch
+
+
+def requested_arch() -> str:
+    """The arch this process was asked to run on (one of ARCHES)."""
+    return _requested
+
+
+def on_cpu() -> bool:
+    """Whether this process computes on the CPU, known without starting Taichi."""
     if _initialised is not None:
-        if arch != "auto" and _initialised not in _RUNNING_AS[arch]:
-            raise BackendError(f"arch {arch!r} requested, but Taichi is already running on "
-                               f"{_initialised!r} in this process (one arch per process)")
+        return _initialised in _RUNNING_AS["cpu"]
+    if _requested == "auto":
+        return ctypes.util.find_library("cuda") is None
+    return _requested == "cpu"
+
+
+def ensure_taichi(arch: str | None = None) -> str:
+    """Initialise Taichi once (float64, IEEE semantics, offline kernel cache on) on the arch
+    of :func:`use_arch` (or ``arch``, chosen through it); return the arch in use."""
+    global _initialised
+    if arch is not None:
+        use_arch(arch)
+    if _initialised is not None:
         return _initialised
+    arch = _requested
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
@@ -67,9 +93,9 @@ def ensure_taichi(arch: str = "cpu") -> str:
 
 
 def current_arch() -> str:
-    """The Taichi arch this process runs on ("x64", "cuda", …); starts the CPU backend if
-    none was started yet."""
-    return _initialised or ensure_taichi("cpu")
+    """The Taichi arch this process runs on ("x64", "cuda", …); starts the chosen backend
+    if none was started yet."""
+    return _initialised or ensure_taichi()
 
 
 def _plain_source_positions(ti) -> None:

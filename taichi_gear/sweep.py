@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axes import Axis, fixed_values
+from .axes import Axis
 from .conventions import SECTIONS, STATUS_MEANINGS
 from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
 from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
+from .planning import check_run
 from .runner import Batch, Progress, merge_batches, run_batch, run_followed, tile_size
 from .schema import (
     KIND_MEANINGS,
@@ -145,7 +146,8 @@ class SweepResult:
 
 def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follow: bool = True,
           numerics: Numerics | None = None, chunks: int | None = None,
-          max_hits: int = SWEEP_MAX_HITS, arch: str = "cpu", progress: Progress | None = None,
+          max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
+          progress: Progress | None = None,
           **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
@@ -159,16 +161,18 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
             continuation, computed data-parallel); else every point from (x0, v0).
         numerics: numerical settings; chunks: parallel chunks when following.
         max_hits: crossings kept per section line and point.
+        arch: the Taichi backend (runtime.use_arch); default: the process's choice.
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...).
     """
+    from .runtime import use_arch
+
     if direction not in DIRECTIONS:
         raise ParameterError(f"direction must be up or down, got {direction!r}")
     numerics = numerics or Numerics()
-    fixed_vals = fixed_values((axis,), fixed or {})
+    params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
+    if arch is not None:
+        use_arch(arch)
     values = axis.values
-    params = ModelParams(**{**fixed_vals, axis.name: float(values[0])}, **model_options)
-    for v in values:  # validate every point before any work
-        params.replace(**{axis.name: float(v)})
     columns = {**{k: v for k, v in fixed_vals.items()}, axis.name: values}
     points = point_array(columns["omega"], columns["F"], columns["eps"], numerics.x0, numerics.v0)
     order = np.argsort(values, kind="stable")
@@ -176,28 +180,27 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
         order = order[::-1]
     if follow:
         batch, passes = run_followed(points[order], params, numerics, chunks=chunks,
-                                     max_hits=max_hits, arch=arch, progress=progress)
+                                     max_hits=max_hits, progress=progress)
         batch = merge_batches([(order, batch)], len(values))
     else:
-        batch, passes = _run_tiled(points, params, numerics, max_hits, arch, progress), 1
-    return _result(axis, values, params, numerics, direction, follow, passes, batch, arch)
+        batch, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
+    return _result(axis, values, params, numerics, direction, follow, passes, batch)
 
 
-def _run_tiled(points, params, numerics, max_hits, arch, progress) -> Batch:
+def _run_tiled(points, params, numerics, max_hits, progress) -> Batch:
     n = points.shape[0]
-    size = tile_size(numerics, float(points[:, 0].min()), max_hits, arch)
+    size = tile_size(numerics, float(points[:, 0].min()), max_hits)
     parts = []
     for start in range(0, n, size):
         idx = np.arange(start, min(start + size, n))
-        parts.append((idx, run_batch(points[idx], params, numerics, max_hits=max_hits,
-                                     arch=arch)))
+        parts.append((idx, run_batch(points[idx], params, numerics, max_hits=max_hits)))
         if progress:
             progress(int(idx[-1]) + 1, n)
     return merge_batches(parts, n)
 
 
-def _result(axis, values, params, numerics, direction, follow, passes, batch: Batch,
-            arch) -> SweepResult:
+def _result(axis, values, params, numerics, direction, follow, passes,
+            batch: Batch) -> SweepResult:
     from .runtime import ensure_taichi
 
     raw, cls = batch.raw, batch.cls
@@ -215,6 +218,6 @@ def _result(axis, values, params, numerics, direction, follow, passes, batch: Ba
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
         follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
         tle=cls.tle, status=cls.status, strobe=raw.strobe, final_state=raw.final_state,
-        sections=sections, steps_per_period=raw.steps_per_period, arch=ensure_taichi(arch),
+        sections=sections, steps_per_period=raw.steps_per_period, arch=ensure_taichi(),
     )
 

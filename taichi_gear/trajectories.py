@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .classify import classify
+from .classify import classify_run
 from .conventions import (
     KIND_NAMES,
     SECTION_LINES,
@@ -164,7 +164,7 @@ def split_options(options: dict) -> tuple[dict, dict]:
 
 
 def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None = None,
-               arch: str = "cpu", **options) -> TrajectoryResult:
+               arch: str | None = None, **options) -> TrajectoryResult:
     """Integrate and classify one parameter point.
 
     Args:
@@ -185,13 +185,17 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
     return run_trajectory(params, numerics, arch=arch)
 
 
-def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -> TrajectoryResult:
+def run_trajectory(params: ModelParams, numerics: Numerics,
+                   arch: str | None = None) -> TrajectoryResult:
     """:func:`trajectory` for validated parameter objects (what the CLI calls)."""
+    from .runtime import use_arch
+
+    if arch is not None:
+        use_arch(arch)
     omega, F, eps = params.omega, params.F, params.eps
     raw = run_points(point_array(omega, F, eps, numerics.x0, numerics.v0), params, numerics,
-                     history=numerics.history_periods > 0, diagnostics=True, arch=arch)
-    cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy,
-                   np.array([omega]), raw.status, numerics)
+                     history=numerics.history_periods > 0, diagnostics=True)
+    cls = classify_run(raw, np.array([omega]), numerics)
     period = params.period
     first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
     sections, n_cross = {}, {}
@@ -216,5 +220,5 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str = "cpu") -
         contact_damping=float(raw.contact_damping[0]), status=int(cls.status[0]),
         strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
         sections=sections, n_crossings=n_cross, history=history,
-        extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))), arch=ensure_taichi(arch),
+        extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))), arch=ensure_taichi(),
     )

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from taichi_gear.classify import classify
+from taichi_gear.classify import classify_run
 from taichi_gear.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 
@@ -13,6 +13,5 @@ def run(omega, F, eps, *, x0=1.0, v0=0.0, model_kw=None, **numerics_kw):
     base = ModelParams(omega=float(np.min(omega)), F=0.1, eps=0.25, **(model_kw or {}))
     points = point_array(omega, F, eps, x0, v0)
     raw = run_points(points, base, numerics, diagnostics=True)
-    cls = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy,
-                   points[:, 0], raw.status, numerics)
+    cls = classify_run(raw, points[:, 0], numerics)
     return raw, cls, numerics

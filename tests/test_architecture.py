@@ -56,3 +56,32 @@ def test_the_cycle_finder_finds_a_planted_cycle():
             return edges[m]
 
     assert _cycle(Planted(), {"a", "b", "c", "d"}) == ["a", "b", "c", "a"]
+
+
+PLAN_WITHOUT_TAICHI = """
+import sys
+from taichi_gear.axes import Axis
+from taichi_gear.behaviour_map import plan_map
+from taichi_gear.params import ParameterError
+from taichi_gear.planning import check_run
+from taichi_gear.params import Numerics
+
+plan = plan_map(Axis("omega", 0.2, 2.0, 64), Axis("F", 0.02, 0.2, 48), arch="cpu")
+assert plan.tiles >= 1
+try:
+    check_run((Axis("omega", 0.2, 2.0, 8),), {}, Numerics(steps_per_period=8))
+except ParameterError as err:
+    assert "steps_per_period=8" in str(err), err
+else:
+    raise AssertionError("8 steps per period at omega = 0.2 was accepted")
+assert "taichi" not in sys.modules, "planning imported Taichi"
+print("ok")
+"""
+
+
+def test_planning_a_map_validates_it_without_starting_taichi():
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", PLAN_WITHOUT_TAICHI], check=False,
+                         capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]

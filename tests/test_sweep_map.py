@@ -179,8 +179,11 @@ def test_batches_of_many_points_match_in_any_grouping():
 
 def test_tiles_on_the_cpu_are_sized_for_seconds_of_work_whatever_arch_was_asked():
     from taichi_gear.runner import CPU_TILE_STEPS, tile_size
+    from taichi_gear.runtime import on_cpu, use_arch
 
     numerics = Numerics()
-    cpu = tile_size(numerics, 0.2, 0, "cpu")
-    assert tile_size(numerics, 0.2, 0, "auto") == cpu  # `auto` resolves to the CPU here
+    use_arch("cpu")
+    cpu = tile_size(numerics, 0.2, 0)
+    use_arch("auto")  # `auto` takes the backend running: the CPU here
+    assert on_cpu() and tile_size(numerics, 0.2, 0) == cpu
     assert cpu * 600 * numerics.steps_for(0.2) <= max(CPU_TILE_STEPS, 8 * 600 * 768)
