@@ -1,17 +1,27 @@
 """``taichi-gear``: a thin typer layer over the taichi_gear library.
 
 Each command parses its options, calls one library function, prints one line and exits
-with 0, or prints one ``error: ...`` line and exits with 2. Taichi is imported inside the
-commands only, so ``taichi-gear --help`` answers at once.
+with 0, or prints one ``error: ...`` line and exits with 2 (any
+:class:`taichi_gear.errors.UserError`). The options the commands share are declared once,
+in groups whose defaults are those of :class:`~taichi_gear.params.ModelParams` and
+:class:`~taichi_gear.params.Numerics`. Taichi is imported inside the library's computations
+only, so ``taichi-gear --help`` answers at once.
 """
 
 from __future__ import annotations
 
-import sys
+import functools
+import inspect
+import os
+from dataclasses import fields
 from enum import Enum
 from pathlib import Path
+from types import SimpleNamespace
 
 import typer
+
+from taichi_gear.errors import UserError
+from taichi_gear.params import ModelParams, Numerics
 
 app = typer.Typer(
     name="taichi-gear",
@@ -23,8 +33,14 @@ app = typer.Typer(
 )
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 #: click's UsageError, as vendored by typer (the base class of the public BadParameter).
 USAGE_ERROR = typer.BadParameter.__mro__[1]
+#: Where sweeps and maps write when no --out is given.
+OUTPUTS = Path("outputs")
+
+MODEL_DEFAULTS = {f.name: f.default for f in fields(ModelParams)}
+NUMERICS_DEFAULTS = Numerics()
 
 
 def number(value: str) -> float:
@@ -76,6 +92,11 @@ class Arch(str, Enum):
     vulkan = "vulkan"
 
 
+class StiffnessReference(str, Enum):
+    elastic = "elastic"
+    comprehensive = "comprehensive"
+
+
 @app.callback()
 def root() -> None:
     """Five-state nonlinear dynamics of spur gear pairs with backlash, on Taichi.
@@ -89,145 +110,156 @@ def fail(message: str) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
-# Options shared by the commands (typer accepts the same Option object in several commands).
-PRESET = typer.Option(Preset.piecewise, help="Mesh-parameter tables (MODEL.md §8): piecewise, or paper (computed from the paper's gear pair; see `taichi-gear tables`).")
-MODEL = typer.Option(Model.five_state, help="Model variant (MODEL.md §2 or §7).")
-TRANSIENT = typer.Option(500, parser=whole, help="Transient mesh periods, discarded.")
-RECORD = typer.Option(100, parser=whole, help="Recorded mesh periods (>= 2 * n-max).")
-STEPS = typer.Option(None, "--steps-per-period", parser=whole,
-                     help="RK4 steps per mesh period (>= 8) [default: the smallest of 256, 384, 512, "
-                     "768, 1024, ... with time step 2π/(ω S) <= 0.05].")
-X0 = typer.Option(1.0, "--x0", parser=number, help="Initial displacement x(0).")
-V0 = typer.Option(0.0, "--v0", parser=number, help="Initial velocity x'(0).")
-N_MAX = typer.Option(32, "--n-max", parser=whole, help="Largest period looked for.")
-PERIOD_TOL = typer.Option(1e-6, "--period-tol", parser=number,
-                          help="Strobe points repeat when closer than this in x and v.")
-COUNTING = typer.Option(Counting.sections,
-                        help="Convention of p, q, r, s: line crossings (MODEL.md §5) or "
-                        "state entries (§5.1).")
-LYAPUNOV = typer.Option(True, "--lyapunov/--no-lyapunov",
-                        help="Compute the top Lyapunov exponent.")
-ZETA = typer.Option(0.07, parser=number, help="Meshing damping ratio ζ.")
-DS = typer.Option(0.89, "--Ds", parser=number, help="Half-backlash in the single-tooth zone.")
-DD = typer.Option(0.79, "--Dd", parser=number, help="Half-backlash in the double-tooth zone.")
-ARCH = typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when present, else CPU).")
-OUT = typer.Option(None, "--out", help="Write the results to this HDF5 file.")
+# ---------------------------------------------------------------- shared option groups
+
+#: The model (ModelParams fields other than ω, F, ε that the command line sets).
+MODEL_OPTIONS = {
+    "preset": (Preset, typer.Option(
+        Preset(MODEL_DEFAULTS["preset"]), help="Mesh-parameter tables (MODEL.md §8): piecewise, "
+        "or paper (computed from the paper's gear pair; see `taichi-gear tables`).")),
+    "model": (Model, typer.Option(Model(MODEL_DEFAULTS["model"]),
+                                  help="Model variant (MODEL.md §2 or §7).")),
+    "zeta": (float, typer.Option(MODEL_DEFAULTS["zeta"], parser=number,
+                                 help="Meshing damping ratio ζ.")),
+    "Ds": (float, typer.Option(MODEL_DEFAULTS["Ds"], "--Ds", parser=number,
+                               help="Half-backlash in the single-tooth zone.")),
+    "Dd": (float, typer.Option(MODEL_DEFAULTS["Dd"], "--Dd", parser=number,
+                               help="Half-backlash in the double-tooth zone.")),
+}
+#: The numerics (Numerics fields that the command line sets).
+NUMERICS_OPTIONS = {
+    "transient": (int, typer.Option(NUMERICS_DEFAULTS.transient, parser=whole,
+                                    help="Transient mesh periods, discarded.")),
+    "record": (int, typer.Option(NUMERICS_DEFAULTS.record, parser=whole,
+                                 help="Recorded mesh periods (>= 2 * n-max).")),
+    "steps_per_period": (int | None, typer.Option(
+        NUMERICS_DEFAULTS.steps_per_period, "--steps-per-period", parser=whole,
+        help="RK4 steps per mesh period (>= 8) [default: the smallest of 256, 384, 512, 768, "
+        "1024, ... with time step 2π/(ω S) <= 0.05].")),
+    "x0": (float, typer.Option(NUMERICS_DEFAULTS.x0, "--x0", parser=number,
+                               help="Initial displacement x(0).")),
+    "v0": (float, typer.Option(NUMERICS_DEFAULTS.v0, "--v0", parser=number,
+                               help="Initial velocity x'(0).")),
+    "n_max": (int, typer.Option(NUMERICS_DEFAULTS.n_max, "--n-max", parser=whole,
+                                help="Largest period looked for.")),
+    "period_tol": (float, typer.Option(
+        NUMERICS_DEFAULTS.period_tol, "--period-tol", parser=number,
+        help="Strobe points repeat when closer than this in x and v.")),
+    "counting": (Counting, typer.Option(
+        Counting(NUMERICS_DEFAULTS.counting), help="Convention of p, q, r, s: line crossings "
+        "(MODEL.md §5) or state entries (§5.1).")),
+    "lyapunov": (bool, typer.Option(NUMERICS_DEFAULTS.lyapunov, "--lyapunov/--no-lyapunov",
+                                    help="Compute the top Lyapunov exponent.")),
+}
+#: The two of ω, F, ε that a sweep does not run along, or the one a map does not.
+FIXED_OPTIONS = {
+    "omega": (float | None, typer.Option(None, "--omega", parser=number, help="Fixed "
+                                         "meshing frequency ω when it is not swept [default: 1].")),
+    "F": (float | None, typer.Option(None, "--F", parser=number,
+                                     help="Fixed load F [default: 0.1].")),
+    "eps": (float | None, typer.Option(None, "--eps", parser=number,
+                                       help="Fixed error coefficient ε [default: 0.25].")),
+}
+ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
+                                           "present, else CPU)."))}
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 
 
-def numerics_from(steps_per_period, transient, record, x0, v0, n_max, period_tol, lyapunov,
-                  counting: Counting):
-    """The Numerics of the options every computing command shares (validated there)."""
-    from taichi_gear.params import Numerics
+def with_options(*groups: dict):
+    """Add option groups to a command: typer sees them in the signature, the command gets
+    their values as one namespace, ``opts``."""
+    def decorate(command):
+        signature = inspect.signature(command)
+        own = [p for name, p in signature.parameters.items() if name != "opts"]
+        added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option,
+                                   annotation=kind)
+                 for group in groups for name, (kind, option) in group.items()]
 
-    return Numerics(steps_per_period=steps_per_period, transient=transient, record=record,
-                    x0=x0, v0=v0, n_max=n_max, period_tol=period_tol, lyapunov=lyapunov,
-                    counting=counting.value)
+        @functools.wraps(command)
+        def run(**values):
+            opts = SimpleNamespace(**{name: values.pop(name) for group in groups
+                                      for name in group})
+            return command(**values, opts=opts)
+
+        run.__signature__ = signature.replace(parameters=own + added)
+        return run
+    return decorate
 
 
-def checked_steps(params, numerics, omega_min: float) -> None:
-    """Refuse too few steps per period for RK4 stability, before any computation."""
-    from taichi_gear.presets import mesh_tables
-    from taichi_gear.tables import check_step_stability
-
-    check_step_stability(mesh_tables(params), numerics.steps_per_period, omega_min, numerics)
+def model_of(opts) -> dict:
+    """The ModelParams keywords of the model options."""
+    return {name: getattr(opts, name).value if isinstance(getattr(opts, name), Enum)
+            else getattr(opts, name) for name in MODEL_OPTIONS}
 
 
-def checked_outputs(*paths: Path | None) -> None:
-    """Fail before any computation if an output cannot be written."""
-    from taichi_gear.files import check_writable
+def numerics_of(opts) -> Numerics:
+    """The Numerics of the numerics options (validated there)."""
+    return Numerics(**{name: getattr(opts, name).value if isinstance(getattr(opts, name), Enum)
+                       else getattr(opts, name) for name in NUMERICS_OPTIONS})
 
-    for path in paths:
-        if path is None:
-            continue
-        check_writable(path)
-        if path.suffix.lower() not in (".h5", ".hdf5", ".nc") and path.suffix:
-            from matplotlib.figure import Figure
 
-            formats = Figure().canvas.get_supported_filetypes()
-            if path.suffix.lower().lstrip(".") not in formats:
-                fail(f"cannot write {str(path)!r}: unknown figure format {path.suffix!r}")
+def fixed_of(opts) -> dict:
+    return {name: getattr(opts, name) for name in FIXED_OPTIONS
+            if getattr(opts, name) is not None}
+
+
+def guarded(work, interrupted: str | None = None):
+    """Run ``work()``: a user error becomes one ``error:`` line and exit code 2; Ctrl-C
+    (or SIGTERM) one ``interrupted:`` line and exit code 130."""
+    try:
+        return work()
+    except UserError as err:
+        fail(str(err))
+    except OSError as err:  # a write that failed after the checks (disk full, ...)
+        fail(str(err))
+    except KeyboardInterrupt:
+        typer.echo(f"\ninterrupted: {interrupted or 'nothing was written'}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+
+
+def default_out(out: Path | None, name: str) -> Path:
+    """Sweeps and maps always keep their results: by default in outputs/."""
+    if out is not None:
+        return out
+    OUTPUTS.mkdir(exist_ok=True)
+    return OUTPUTS / name
+
+
+def progress_display():
+    from taichi_gear.progress import ProgressDisplay
+
+    return ProgressDisplay()
+
+
+# ---------------------------------------------------------------- commands
 
 
 @app.command()
+@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def trajectory(
     omega: float = typer.Option(..., "--omega", parser=number, help="Meshing frequency ω > 0."),
     F: float = typer.Option(..., "--F", parser=number, help="Dimensionless load F."),
     eps: float = typer.Option(..., "--eps", parser=number, help="Error coefficient ε."),
-    preset: Preset = PRESET,
-    model: Model = MODEL,
-    transient: int = TRANSIENT,
-    record: int = RECORD,
-    steps_per_period: int | None = STEPS,
-    x0: float = X0,
-    v0: float = V0,
-    n_max: int = N_MAX,
-    period_tol: float = PERIOD_TOL,
-    counting: Counting = COUNTING,
-    lyapunov: bool = LYAPUNOV,
-    zeta: float = ZETA,
-    Ds: float = DS,
-    Dd: float = DD,
-    out: Path | None = OUT,
+    out: Path | None = typer.Option(None, "--out", help="Write the results to this HDF5 file."),
     plot: Path | None = PLOT,
-    arch: Arch = ARCH,
+    opts=None,
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
-    from taichi_gear.files import OutputError
-    from taichi_gear.params import ModelParams, ParameterError
-
-    try:
-        params = ModelParams(omega=omega, F=F, eps=eps, zeta=zeta, Ds=Ds, Dd=Dd,
-                             model=model.value, preset=preset.value)
-        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
-                                 period_tol, lyapunov, counting)
-        checked_steps(params, numerics, omega)
-        checked_outputs(out, plot)
-    except (ParameterError, OutputError) as err:
-        fail(str(err))
     from taichi_gear.trajectories import run_trajectory
 
-    _start_taichi(arch)
-    result = run_trajectory(params, numerics, arch=arch.value)
-    try:
-        if out is not None:
-            result.save(out)
-        if plot is not None:
-            result.plot(plot)
-    except OSError as err:
-        fail(str(err))
+    result = guarded(lambda: run_trajectory(
+        ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)), numerics_of(opts),
+        arch=opts.arch.value, out=out, plot=plot))
     typer.echo(result.summary())
 
 
-def _fixed(omega, F, eps) -> dict:
-    return {k: v for k, v in (("omega", omega), ("F", F), ("eps", eps)) if v is not None}
-
-
-def _default_out(out: Path | None, name: str) -> Path:
-    """Sweeps and maps always keep their results: by default in outputs/."""
-    if out is not None:
-        return out
-    folder = Path("outputs")
-    folder.mkdir(exist_ok=True)
-    return folder / name
-
-
-FIXED_OMEGA = typer.Option(None, "--omega", parser=number,
-                           help="Fixed meshing frequency ω when it is not swept [default: 1].")
-FIXED_F = typer.Option(None, "--F", parser=number, help="Fixed load F [default: 0.1].")
-FIXED_EPS = typer.Option(None, "--eps", parser=number,
-                         help="Fixed error coefficient ε [default: 0.25].")
-
-
 @app.command()
+@with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def sweep(
     param: AxisName = typer.Option(..., "--param", help="Swept parameter."),
     start: float = typer.Option(..., "--start", parser=number, help="First value."),
     stop: float = typer.Option(..., "--stop", parser=number, help="Last value."),
     num: int = typer.Option(..., "--num", parser=whole, help="Number of values."),
-    omega: float | None = FIXED_OMEGA,
-    F: float | None = FIXED_F,
-    eps: float | None = FIXED_EPS,
     direction: Direction = typer.Option(Direction.up, help="Direction in which the "
                                         "attractor is followed (the paper sweeps F down)."),
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Start each point from "
@@ -236,72 +268,35 @@ def sweep(
                                       help="Parallel chunks when following [default: 4 per core]."),
     max_hits: int = typer.Option(256, "--max-hits", parser=whole,
                                  help="Crossings kept per section line and point."),
-    preset: Preset = PRESET,
-    model: Model = MODEL,
-    transient: int = TRANSIENT,
-    record: int = RECORD,
-    steps_per_period: int | None = STEPS,
-    x0: float = X0,
-    v0: float = V0,
-    n_max: int = N_MAX,
-    period_tol: float = PERIOD_TOL,
-    counting: Counting = COUNTING,
-    lyapunov: bool = LYAPUNOV,
-    zeta: float = ZETA,
-    Ds: float = DS,
-    Dd: float = DD,
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
                                     "outputs/sweep_<param>.h5]."),
     plot: Path | None = PLOT,
-    arch: Arch = ARCH,
+    opts=None,
 ) -> None:
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
     from taichi_gear.axes import Axis
-    from taichi_gear.files import OutputError
-    from taichi_gear.params import ParameterError
-
-    try:
-        axis = Axis(param.value, start, stop, num)
-        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
-                                 period_tol, lyapunov, counting)
-        if max_hits < 1:
-            fail(f"max_hits must be >= 1, got {max_hits!r}")
-        if chunks is not None and chunks < 1:
-            fail(f"chunks must be >= 1, got {chunks!r}")
-        out = _default_out(out, f"sweep_{param.value}.h5")
-        checked_outputs(out, plot)
-        from taichi_gear.axes import fixed_values
-        from taichi_gear.params import ModelParams
-
-        fixed = fixed_values((axis,), _fixed(omega, F, eps))
-        for v in (start, stop):
-            corner = ModelParams(**{**fixed, param.value: v}, zeta=zeta, Ds=Ds, Dd=Dd,
-                                 model=model.value, preset=preset.value)
-            checked_steps(corner, numerics, corner.omega)
-    except (ParameterError, OutputError) as err:
-        fail(str(err))
-    from taichi_gear.progress import ProgressBar
     from taichi_gear.sweep import sweep as run_sweep
 
-    _start_taichi(arch)
-    result = run_sweep(axis, fixed=fixed, direction=direction.value, follow=follow,
-                       numerics=numerics, chunks=chunks, max_hits=max_hits, arch=arch.value,
-                       progress=ProgressBar("sweep"), zeta=zeta, Ds=Ds, Dd=Dd,
-                       model=model.value, preset=preset.value)
-    result.save(out)
-    if plot is not None:
-        result.plot(plot)
-    typer.echo(f"{result.summary()}; wrote {out}")
+    def work():
+        axis = Axis(param.value, start, stop, num)
+        target = default_out(out, f"sweep_{param.value}.h5")
+        with progress_display() as display:
+            result = run_sweep(axis, fixed=fixed_of(opts), direction=direction.value,
+                               follow=follow, numerics=numerics_of(opts), chunks=chunks,
+                               max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
+                               progress=display.task("sweep"), **model_of(opts))
+        return result, target
+
+    result, target = guarded(work)
+    typer.echo(f"{result.summary()}; wrote {target}")
 
 
 @app.command("map")
+@with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def behaviour_map(
     x: str = typer.Option(..., "--x", help="Horizontal axis name:start:stop:num, e.g. "
                           "omega:0.2:2.0:512."),
     y: str = typer.Option(..., "--y", help="Vertical axis, e.g. F:0.02:0.2:512."),
-    omega: float | None = FIXED_OMEGA,
-    F: float | None = FIXED_F,
-    eps: float | None = FIXED_EPS,
     ics: int = typer.Option(1, "--ics", parser=whole, help="Initial conditions per point, "
                             "each its own thread; coexisting attractors are counted."),
     ics_box: str = typer.Option("-1.5:1.5:-1.5:1.5", "--ics-box",
@@ -312,74 +307,32 @@ def behaviour_map(
     tile_points: int | None = typer.Option(None, "--tile-points", parser=whole,
                                            help="Threads per tile [default: from memory and "
                                            "backend]."),
-    preset: Preset = PRESET,
-    model: Model = MODEL,
-    transient: int = TRANSIENT,
-    record: int = RECORD,
-    steps_per_period: int | None = STEPS,
-    x0: float = X0,
-    v0: float = V0,
-    n_max: int = N_MAX,
-    period_tol: float = PERIOD_TOL,
-    counting: Counting = COUNTING,
-    lyapunov: bool = LYAPUNOV,
-    zeta: float = ZETA,
-    Ds: float = DS,
-    Dd: float = DD,
     out: Path | None = typer.Option(None, "--out", help="HDF5 file, written tile by tile "
                                     "[default: outputs/map_<x>_<y>.h5]."),
     plot: Path | None = PLOT,
-    arch: Arch = ARCH,
+    opts=None,
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
-    from taichi_gear.axes import fixed_values, parse_axis
-    from taichi_gear.behaviour_map import InitialConditions
-    from taichi_gear.files import OutputError
-    from taichi_gear.params import ModelParams, ParameterError
-
-    try:
-        x_axis, y_axis = parse_axis(x), parse_axis(y)
-        fixed = fixed_values((x_axis, y_axis), _fixed(omega, F, eps))
-        numerics = numerics_from(steps_per_period, transient, record, x0, v0, n_max,
-                                 period_tol, lyapunov, counting)
-        try:
-            box = tuple(float(b) for b in ics_box.split(":"))
-        except ValueError:
-            box = ()
-        if len(box) != 4:
-            fail(f"ics box must read xmin:xmax:vmin:vmax, got {ics_box!r}")
-        initial = InitialConditions(ics, box, ics_random, seed)
-        if tile_points is not None and tile_points < 1:
-            fail(f"tile_points must be >= 1, got {tile_points!r}")
-        for ax in (x_axis, y_axis):
-            for v in (ax.start, ax.stop):
-                corner = ModelParams(**{**fixed, x_axis.name: x_axis.start,
-                                        y_axis.name: y_axis.start, ax.name: v},
-                                     zeta=zeta, Ds=Ds, Dd=Dd, model=model.value,
-                                     preset=preset.value)
-                checked_steps(corner, numerics, corner.omega)
-        out = _default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
-        checked_outputs(out, plot)
-    except (ParameterError, OutputError) as err:
-        fail(str(err))
+    from taichi_gear.axes import parse_axis
+    from taichi_gear.behaviour_map import InitialConditions, parse_box
     from taichi_gear.behaviour_map import behaviour_map as run_map
-    from taichi_gear.progress import ProgressBar
 
-    _start_taichi(arch)
-    try:
-        result = run_map(x_axis, y_axis, fixed=fixed, numerics=numerics, ics=initial, out=out,
-                         tile_points=tile_points, arch=arch.value, progress=ProgressBar("map"), zeta=zeta, Ds=Ds, Dd=Dd,
-                         model=model.value, preset=preset.value)
-    except KeyboardInterrupt:
-        typer.echo(f"\ninterrupted: the finished tiles are in {out} (marked incomplete)",
-                   err=True)
-        raise typer.Exit(130) from None
-    if plot is not None:
-        result.plot(plot)
-    typer.echo(f"{result.summary()}; wrote {out}")
+    x_axis, y_axis = guarded(lambda: (parse_axis(x), parse_axis(y)))
+    target = default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
+
+    def work():
+        initial = InitialConditions(ics, parse_box(ics_box), ics_random, seed)
+        with progress_display() as display:
+            return run_map(x_axis, y_axis, fixed=fixed_of(opts), numerics=numerics_of(opts),
+                           ics=initial, out=target, plot=plot, tile_points=tile_points,
+                           arch=opts.arch.value, progress=display.task("map"), **model_of(opts))
+
+    result = guarded(work, f"the finished tiles are in {target} (marked incomplete)")
+    typer.echo(f"{result.summary()}; wrote {target}")
 
 
 @app.command()
+@with_options(ARCH_OPTION)
 def batch(
     spec: Path = typer.Argument(..., help="A batch spec (TOML): jobs of kind map, sweep or "
                                 "trajectory; see examples/batch.toml."),
@@ -390,48 +343,17 @@ def batch(
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the tiles on the "
                                          "Dask cluster at this address, e.g. "
                                          "tcp://host:8786."),
-    arch: Arch = ARCH,
+    opts=None,
 ) -> None:
     """Many maps, sweeps and trajectories from one spec file, into crash-safe, resumable
     HDF5 files with provenance; locally or on a Dask cluster."""
-    from taichi_gear.batch import run_jobs
-    from taichi_gear.batch_spec import SpecError, load_spec
-    from taichi_gear.executors import DaskExecutor, ExecutorError
+    from taichi_gear.batch import run_spec
 
-    if workers is not None and scheduler is not None:
-        fail("give --workers or --scheduler, not both")
-    if workers is not None and workers < 1:
-        fail(f"workers must be >= 1, got {workers!r}")
-    try:
-        jobs = load_spec(spec)
-        from taichi_gear.batch import check_outputs
-
-        check_outputs(jobs, resume)
-    except SpecError as err:
-        fail(str(err))
-    _start_taichi(arch)
-    executor = None
-    try:
-        if workers is not None or scheduler is not None:
-            executor = DaskExecutor(workers=workers, address=scheduler)
-            typer.echo(f"running on {executor.description}", err=True)
-        lines = run_jobs(jobs, resume=resume, executor=executor, arch=arch.value)
-    except (SpecError, ExecutorError) as err:
-        fail(str(err))
-    except KeyboardInterrupt:
-        typer.echo("\ninterrupted: finished tiles are kept; run again with --resume",
-                   err=True)
-        raise typer.Exit(130) from None
-    finally:
-        if executor is not None:
-            executor.close()
+    lines = guarded(lambda: run_spec(spec, resume=resume, workers=workers, scheduler=scheduler,
+                                     arch=opts.arch.value),
+                    "finished tiles are kept; run again with --resume")
     for line in lines:
         typer.echo(line)
-
-
-class StiffnessReference(str, Enum):
-    elastic = "elastic"
-    comprehensive = "comprehensive"
 
 
 @app.command()
@@ -445,46 +367,17 @@ def tables(
         None, "--reference", help="Reference stiffness k_av: mean elastic (so thermal and "
         "oil-film compliance bring k below 1) or mean comprehensive (mean k = 1) [default: "
         "elastic, or the gear file's stiffness_reference]."),
-    out: Path | None = OUT,
+    out: Path | None = typer.Option(None, "--out", help="Write the tables to this HDF5 file."),
     plot: Path | None = PLOT,
 ) -> None:
     """Mesh parameters from gear geometry: print the derived geometry, stiffness and
     backlash; write the dimensionless tables and plot them."""
-    from taichi_gear.files import OutputError
-    from taichi_gear.mesh import GearError, load_gear_file, mesh_cycle
-    from taichi_gear.mesh.cycle import paper_cycle
+    from taichi_gear.mesh.files import mesh_tables_job
 
-    try:
-        checked_outputs(out, plot)
-        if gear is not None:
-            pair = load_gear_file(gear)
-            if reference is not None:
-                pair = pair.replace(stiffness_reference=reference.value)
-            try:
-                cycle = mesh_cycle(pair)
-            except GearError as err:
-                raise GearError(f"{gear}: {err}") from None
-        elif preset == Preset.paper:
-            cycle = paper_cycle((reference or StiffnessReference.elastic).value)
-        else:
-            fail("the piecewise preset has no gear geometry (MODEL.md §8); use --preset "
-                 "paper or --gear FILE.toml")
-    except (GearError, OutputError) as err:
-        fail(str(err))
-    typer.echo(cycle.summary())
-    try:
-        if out is not None:
-            from taichi_gear.mesh.files import save_cycle
-
-            save_cycle(cycle, out)
-            typer.echo(f"wrote {out}")
-        if plot is not None:
-            from taichi_gear.plotting import plot_mesh_cycle
-
-            plot_mesh_cycle(cycle, plot)
-            typer.echo(f"wrote {plot}")
-    except OSError as err:
-        fail(str(err))
+    lines = guarded(lambda: mesh_tables_job(
+        preset.value, gear, reference.value if reference else None, out=out, plot=plot))
+    for line in lines:
+        typer.echo(line)
 
 
 @app.command()
@@ -494,37 +387,31 @@ def plot(
                                     "with .png]."),
 ) -> None:
     """Draw the figure of a trajectory, sweep, map or tables file."""
-    from taichi_gear.files import OutputError
-    from taichi_gear.results import load
+    from taichi_gear.results import replot
 
-    target = out or path.with_suffix(".png")
-    try:
-        result = load(path)
-        checked_outputs(target)
-    except (OSError, ValueError) as err:
-        if isinstance(err, OutputError):
-            fail(str(err))
-        fail(f"cannot read {str(path)!r}: {err}")
-    result.plot(target)
+    target = guarded(lambda: replot(path, out))
     typer.echo(f"wrote {target}")
 
 
 @app.command()
+@with_options(ARCH_OPTION)
 def bench(
     size: int = typer.Option(64, "--size", parser=whole, help="Map of size × size points."),
-    arch: Arch = ARCH,
+    opts=None,
 ) -> None:
     """Throughput of the engine on the benchmark workload (events vs bare stepping)."""
-    if size < 1:
-        fail(f"size must be >= 1, got {size!r}")
     from taichi_gear.benchmark import RECORD, STEPS, TRANSIENT, throughput
 
-    used = _start_taichi(arch)
-    import os
+    def work():
+        if size < 1:
+            fail(f"size must be >= 1, got {size!r}")
+        from taichi_gear.runtime import current_arch
 
+        return throughput(size, opts.arch.value), current_arch()
+
+    rows, used = guarded(work)
     typer.echo(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods, {STEPS} steps per "
                f"period; arch {used}, {os.cpu_count()} CPU threads")
-    rows = throughput(size, arch.value)
     for r in rows:
         typer.echo(f"  Lyapunov {'on ' if r['lyapunov'] else 'off'}  {r['scheme']:14} "
                    f"{r['seconds']:7.2f} s  {r['msteps_per_s']:7.1f} Msteps/s")
@@ -535,15 +422,6 @@ def bench(
                    f"{100 * (full['seconds'] / bare['seconds'] - 1):+.0f}% over bare stepping")
     typer.echo("for NumPy, Numba and C side by side: python -m benchmarks.bench (in the "
                "repository)")
-
-
-def _start_taichi(arch: Arch) -> str:
-    from taichi_gear.runtime import BackendError, ensure_taichi
-
-    try:
-        return ensure_taichi(arch.value)
-    except BackendError as err:
-        fail(str(err))
 
 
 def _stop_on_sigterm(signum, frame):
@@ -560,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
         code = app(args=argv, prog_name="taichi-gear", standalone_mode=False)
     except typer.Abort:
         typer.echo("error: interrupted", err=True)
-        return 130
+        return EXIT_INTERRUPTED
     except USAGE_ERROR as err:
         if type(err).__name__ == "NoArgsIsHelpError":  # bare `taichi-gear`: show the help
             typer.echo(err.format_message())
@@ -571,4 +449,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    raise SystemExit(main())

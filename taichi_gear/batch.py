@@ -219,49 +219,32 @@ def remove_stale_parts(path: Path) -> None:
 
 
 class BatchProgress:
-    """One bar per job and one for the whole batch, on stderr: redrawn on a terminal,
-    a line per finished task (at most one per 10% of a job) elsewhere. Work is counted
-    in point-periods (points × mesh periods), so jobs of different kinds add up."""
+    """A task per job and one for the whole batch (progress.ProgressDisplay). Work is
+    counted in point-periods (points × mesh periods), so that jobs of different kinds add
+    up."""
 
     def __init__(self, totals: dict, names: dict, stream=None):
-        self.totals, self.names = totals, names
+        from .progress import ProgressDisplay
+
+        self.totals = totals
         self.done = dict.fromkeys(totals, 0)
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.started = time.monotonic()
-        self.shown = dict.fromkeys(totals, -1)
+        self.display = ProgressDisplay(stream)
+        self.jobs = {job: self.display.task(names[job], "point-periods") for job in totals}
+        self.batch = self.display.task("all jobs", "point-periods")
 
-    @staticmethod
-    def bar(share: float, width: int = 16) -> str:
-        filled = round(width * share)
-        return "[" + "#" * filled + "." * (width - filled) + "]"
+    def advance(self, job: int, amount: int) -> None:
+        self.done[job] += amount
+        self.jobs[job](self.done[job], self.totals[job])
+        self.batch(sum(self.done.values()), sum(self.totals.values()))
 
-    def advance(self, job: int, points: int) -> None:
-        self.done[job] += points
-        total_all = sum(self.totals.values())
-        done_all = sum(self.done.values())
-        share_job = self.done[job] / self.totals[job]
-        share_all = done_all / total_all
-        elapsed = time.monotonic() - self.started
-        left = elapsed / share_all * (1 - share_all) if share_all > 0 else 0.0
-        line = (f"{self.names[job]:24.24} {self.bar(share_job)} {100 * share_job:3.0f}% | "
-                f"all jobs {self.bar(share_all)} {100 * share_all:3.0f}%  "
-                f"{elapsed:,.0f} s elapsed, {left:,.0f} s left")
-        decile = int(10 * share_job)
-        if self.tty:
-            self.stream.write("\r" + line)
-            if done_all >= total_all:  # one line: the job that advanced, and the batch
-                self.stream.write("\n")
-        elif decile > self.shown[job] or self.done[job] >= self.totals[job]:
-            self.stream.write(line + "\n")
-            self.shown[job] = decile
-        self.stream.flush()
+    def close(self) -> None:
+        self.display.close()
 
 
 # ---------------------------------------------------------------- running a spec
 
 
-def check_outputs(jobs: list[Job], resume: bool) -> dict:
+def output_states(jobs: list[Job], resume: bool) -> dict:
     """Before any work: what each job's output holds. Returns {job index: state} with
     state ``new``, ``complete`` (skipped on --resume) or ``working`` (a map to resume).
     Refuses to overwrite anything, and to resume a file that this job of this spec, with
@@ -298,6 +281,35 @@ def check_outputs(jobs: list[Job], resume: bool) -> dict:
     return states
 
 
+def run_spec(spec, *, resume: bool = False, workers: int | None = None,
+             scheduler: str | None = None, arch: str | None = None, stream=None) -> list[str]:
+    """Run the batch spec file ``spec`` (what ``taichi-gear batch`` does): here, on
+    ``workers`` local Dask worker processes, or on the Dask cluster at ``scheduler``.
+    Every job is checked before any is run; returns one summary line per job."""
+    from .batch_spec import load_spec
+    from .executors import DaskExecutor
+
+    if workers is not None and scheduler is not None:
+        raise SpecError("give --workers or --scheduler, not both")
+    if workers is not None and workers < 1:
+        raise SpecError(f"workers must be >= 1, got {workers!r}")
+    jobs = load_spec(spec)
+    output_states(jobs, resume)
+    if arch is not None:
+        from .runtime import use_arch
+
+        use_arch(arch)
+    executor = None
+    try:
+        if workers is not None or scheduler is not None:
+            executor = DaskExecutor(workers=workers, address=scheduler)
+            print(f"running on {executor.description}", file=stream or sys.stderr, flush=True)
+        return run_jobs(jobs, resume=resume, executor=executor, stream=stream)
+    finally:
+        if executor is not None:
+            executor.close()
+
+
 def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
              arch: str | None = None, stream=None) -> list[str]:
     """Run every job of a spec (see the module docstring); returns one summary line per
@@ -307,7 +319,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     from .runtime import ensure_taichi, requested_arch, use_arch
 
     stream = stream or sys.stderr
-    states = check_outputs(jobs, resume)
+    states = output_states(jobs, resume)
     if arch is not None:
         use_arch(arch)
     arch = requested_arch()  # what the workers are asked to run on
@@ -353,7 +365,28 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     progress = BatchProgress(totals, {i: by_index[i].name for i in totals}, stream)
     remaining = {i: sum(1 for (j, _), _, _ in tasks if j == i) for i in totals}
     started = now()
-    for (index, tile), result in executor.run(tasks):
+    try:
+        _collect(executor.run(tasks), by_index, plans, totals, remaining, finish_attrs, lines,
+                 progress, used_arch, started)
+    finally:
+        progress.close()
+    for index in totals:  # a map whose tiles were all done before this run
+        if by_index[index].kind == "map" and index not in lines:
+            _finish_map_job(by_index[index], plans[index], finish_attrs[index], lines)
+    for job in jobs:  # every figure, also those an interrupted run did not get to
+        if job.plot is not None and not job.plot.exists():
+            from .results import load
+
+            load(job.out).plot(job.plot)
+            lines[job.index] += f"; plotted {job.plot}"
+    return [lines[job.index] for job in jobs]
+
+
+def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, progress,
+             used_arch, started) -> None:
+    """Write each finished task as it arrives: a map tile into its working file (and the
+    map's final file after its last tile), a sweep or trajectory into its file."""
+    for (index, tile), result in results:
         job = by_index[index]
         periods = job.numerics.transient + job.numerics.record
         if job.kind == "map":
@@ -369,16 +402,6 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
         remaining[index] -= 1
         if job.kind == "map" and remaining[index] == 0:
             _finish_map_job(job, plans[index], finish_attrs[index], lines)
-    for index in totals:  # a map whose tiles were all done before this run
-        if by_index[index].kind == "map" and index not in lines:
-            _finish_map_job(by_index[index], plans[index], finish_attrs[index], lines)
-    for job in jobs:  # every figure, also those an interrupted run did not get to
-        if job.plot is not None and not job.plot.exists():
-            from .results import load
-
-            load(job.out).plot(job.plot)
-            lines[job.index] += f"; plotted {job.plot}"
-    return [lines[job.index] for job in jobs]
 
 
 def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:

@@ -37,6 +37,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .axes import Axis, parse_axis
+from .errors import UserError
 from .files import read_toml, writability_problem
 from .params import ModelParams, Numerics, ParameterError
 
@@ -57,7 +58,7 @@ KEY_TYPES = {"name": str, "kind": str, "out": str, "plot": str, "x": str, "y": s
              "stop": float, "num": int, "direction": str, "follow": bool, "chunks": int}
 
 
-class SpecError(ValueError):
+class SpecError(ValueError, UserError):
     """A batch spec that cannot run; the message names the file, the job and the key."""
 
 
@@ -242,10 +243,10 @@ def _axis(text: str, key: str) -> Axis:
 
 def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:
     """Build the model parameters of the job's corners, as the run will."""
-    from .planning import check_run
+    from .planning import check_point, check_run
 
     if kind == "trajectory":
-        check_run((), options, numerics, **model)
+        check_point(ModelParams(**options, **model), numerics)
     else:
         axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
         check_run(axes, options["fixed"], numerics, **model)

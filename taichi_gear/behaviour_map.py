@@ -23,7 +23,7 @@ import numpy as np
 from .axes import Axis
 from .classify import on_orbit
 from .conventions import KIND_PERIODIC, SECTIONS
-from .files import check_writable, model_and_numerics, parameter_attributes
+from .files import check_outputs, model_and_numerics, parameter_attributes
 from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
@@ -39,6 +39,17 @@ from .schema import (
 
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 IC_BOX = (-1.5, 1.5, -1.5, 1.5)
+
+
+def parse_box(text: str) -> tuple:
+    """The box ``xmin:xmax:vmin:vmax`` of the initial conditions, as four numbers."""
+    try:
+        box = tuple(float(b) for b in text.split(":"))
+    except ValueError:
+        box = ()
+    if len(box) != 4:
+        raise ParameterError(f"ics box must read xmin:xmax:vmin:vmax, got {text!r}")
+    return box
 
 
 @dataclass(frozen=True)
@@ -276,7 +287,7 @@ def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
-                  progress: Progress | None = None, **model_options) -> MapResult:
+                  progress: Progress | None = None, plot=None, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -288,14 +299,14 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         tile_points: (point, initial condition) threads per tile; default from memory and
             the backend (:func:`taichi_gear.runner.tile_size`). Tiles hold whole rows.
         progress: called with (points done, points in all) after every tile.
+        plot: the figure to draw at the end (its format checked before any work).
         **model_options: other ModelParams fields.
 
     On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
     interrupt is raised again after the file is closed.
     """
     ics = ics or InitialConditions()
-    if out is not None:
-        check_writable(out)
+    check_outputs(out, plot)
     plan = plan_map(x, y, fixed=fixed, numerics=numerics, ics=ics, tile_points=tile_points,
                     arch=arch, **model_options)
     result = empty_result(plan, ics)
@@ -329,6 +340,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     from .runtime import ensure_taichi
 
     result.arch = ensure_taichi()
+    if plot is not None:
+        result.plot(plot)
     return result
 
 

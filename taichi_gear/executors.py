@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
+from .errors import UserError
 
-class ExecutorError(RuntimeError):
+
+class ExecutorError(RuntimeError, UserError):
     """The distributed engine cannot be started or reached; the message says why."""
 
 

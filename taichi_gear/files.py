@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from .errors import UserError
 from .params import ModelParams, Numerics
 
 
-class OutputError(OSError):
+class OutputError(OSError, UserError):
     """An output path that cannot be written; the message names the path."""
 
 
@@ -48,6 +49,34 @@ def check_writable(path: str | os.PathLike) -> Path:
     if problem:
         raise OutputError(problem)
     return Path(path)
+
+
+#: Suffixes of the HDF5 files taichi_gear writes (the map and sweep files are also netCDF).
+HDF5_SUFFIXES = (".h5", ".hdf5", ".nc")
+
+
+def figure_formats() -> list[str]:
+    """The figure formats matplotlib can write here (png, pdf, svg, …)."""
+    from matplotlib.figure import Figure
+
+    return sorted(Figure().canvas.get_supported_filetypes())
+
+
+def check_outputs(out=None, plot=None) -> None:
+    """Before any work: ``out`` (an HDF5 file) and ``plot`` (a figure) can be written, and
+    each has the suffix of its kind. Raises OutputError naming the path."""
+    for path, hdf5 in ((out, True), (plot, False)):
+        if path is None:
+            continue
+        path = check_writable(path)
+        suffix = path.suffix.lower()
+        if hdf5 and suffix not in HDF5_SUFFIXES:
+            raise OutputError(f"cannot write {str(path)!r}: the results file must be HDF5 "
+                              f"({', '.join(HDF5_SUFFIXES)}), got {path.suffix or 'no suffix'!r}")
+        if not hdf5 and suffix.lstrip(".") not in figure_formats():
+            raise OutputError(f"cannot write {str(path)!r}: unknown figure format "
+                              f"{path.suffix or 'without suffix'!r} (use one of "
+                              f"{', '.join(figure_formats())})")
 
 
 def readable_by_all(path) -> None:

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from .errors import UserError
+
 #: Contact ratio of the paper's gear pair (MODEL.md §1, Table 1).
 CONTACT_RATIO = 1.594988
 #: Meshing damping ratio ζ (MODEL.md §2, eq. 38).
@@ -43,7 +45,7 @@ MAX_PERIODS = 2**30
 AUTO_MAX_DT = 0.05
 
 
-class ParameterError(ValueError):
+class ParameterError(ValueError, UserError):
     """An invalid parameter value; the message names the field and the value."""
 
 

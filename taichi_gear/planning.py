@@ -28,9 +28,15 @@ def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
     """
     fixed_vals = fixed_values(axes, fixed)
     base = ModelParams(**{**fixed_vals, **{a.name: a.start for a in axes}}, **model_options)
-    tables = mesh_tables(base)
+    tables = mesh_tables(base)  # ω, F and ε do not change the tables
     names = [a.name for a in axes]
     for corner in itertools.product(*[(a.start, a.stop) for a in axes]):
-        params = base.replace(**dict(zip(names, corner)))
-        check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+        check_point(base.replace(**dict(zip(names, corner))), numerics, tables)
     return base, fixed_vals
+
+
+def check_point(params: ModelParams, numerics: Numerics, tables=None) -> None:
+    """Validate one parameter point: RK4's step stability at its ω with its tables
+    (``params`` validated itself when it was built)."""
+    tables = tables if tables is not None else mesh_tables(params)
+    check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)

@@ -1,6 +1,30 @@
-"""Open any taichi_gear file by its ``kind`` attribute."""
+"""Open any taichi_gear file by its ``kind`` attribute, and draw its figure again."""
 
 from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import UserError
+
+
+class UnreadableFile(ValueError, UserError):
+    """A file that is not a readable taichi_gear file; the message names it."""
+
+
+def replot(path, out=None) -> Path:
+    """Draw the figure of the file at ``path`` to ``out`` (default: ``path`` with .png);
+    returns the figure's path."""
+    from .files import check_outputs
+
+    path = Path(path)
+    target = Path(out) if out is not None else path.with_suffix(".png")
+    try:
+        result = load(path)
+    except (OSError, ValueError) as err:
+        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+    check_outputs(plot=target)
+    result.plot(target)
+    return target
 
 
 def load(path):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,8 +16,7 @@ from .classify import Classification, classify_run, on_orbit
 from .conventions import KIND_PERIODIC
 from .launch import RawRun, merge_runs, run_points
 from .params import ModelParams, Numerics
-
-Progress = Callable[[int, int], None]
+from .progress import Progress
 
 #: Host memory one tile may use for the kernel's per-point buffers, at most; less when
 #: the machine has less than 8 times this available.

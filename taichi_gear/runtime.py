@@ -13,6 +13,8 @@ import os
 import sys
 from pathlib import Path
 
+from .errors import UserError
+
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
 _initialised: str | None = None
@@ -22,7 +24,7 @@ _requested = "cpu"
 _RUNNING_AS = {"cpu": ("x64", "arm64"), "cuda": ("cuda",), "vulkan": ("vulkan",)}
 
 
-class BackendError(RuntimeError):
+class BackendError(RuntimeError, UserError):
     """The requested Taichi backend cannot be started; the message names it."""
 
 

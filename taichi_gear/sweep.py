@@ -15,7 +15,13 @@ import numpy as np
 
 from .axes import Axis
 from .conventions import SECTIONS, STATUS_MEANINGS
-from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .files import (
+    atomic_h5,
+    check_outputs,
+    model_and_numerics,
+    parameter_attributes,
+    write_attributes,
+)
 from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
 from .planning import check_run
@@ -147,7 +153,7 @@ class SweepResult:
 def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follow: bool = True,
           numerics: Numerics | None = None, chunks: int | None = None,
           max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
-          progress: Progress | None = None,
+          progress: Progress | None = None, out=None, plot=None,
           **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
@@ -162,12 +168,19 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
         numerics: numerical settings; chunks: parallel chunks when following.
         max_hits: crossings kept per section line and point.
         arch: the Taichi backend (runtime.use_arch); default: the process's choice.
+        progress: called with (points done, points in all) as the sweep goes.
+        out, plot: the HDF5 file and the figure to write at the end (checked first).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...).
     """
     from .runtime import use_arch
 
     if direction not in DIRECTIONS:
         raise ParameterError(f"direction must be up or down, got {direction!r}")
+    if not isinstance(max_hits, int) or max_hits < 1:
+        raise ParameterError(f"max_hits must be >= 1, got {max_hits!r}")
+    if chunks is not None and (not isinstance(chunks, int) or chunks < 1):
+        raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
+    check_outputs(out, plot)
     numerics = numerics or Numerics()
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
     if arch is not None:
@@ -184,7 +197,12 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
         batch = merge_batches([(order, batch)], len(values))
     else:
         batch, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
-    return _result(axis, values, params, numerics, direction, follow, passes, batch)
+    result = _result(axis, values, params, numerics, direction, follow, passes, batch)
+    if out is not None:
+        result.save(out)
+    if plot is not None:
+        result.plot(plot)
+    return result
 
 
 def _run_tiled(points, params, numerics, max_hits, progress) -> Batch:

@@ -21,9 +21,16 @@ from .conventions import (
     STATUS_MEANINGS,
     section_levels,
 )
-from .files import atomic_h5, model_and_numerics, parameter_attributes, write_attributes
+from .files import (
+    atomic_h5,
+    check_outputs,
+    model_and_numerics,
+    parameter_attributes,
+    write_attributes,
+)
 from .launch import point_array, run_points
 from .params import ModelParams, Numerics
+from .planning import check_point
 from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
 
 
@@ -177,7 +184,7 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
     Example:
         >>> r = trajectory(0.6, 0.1, 0.25)   # doctest: +SKIP
         >>> r.code, r.tle                     # doctest: +SKIP
-        ('1-1-1-1-1', -0.0439)
+        ('1-1-1-1-1', -0.043489...)
     """
     model_opts, num_opts = split_options(options)
     params = ModelParams(omega=omega, F=F, eps=eps, **model_opts)
@@ -185,13 +192,25 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
     return run_trajectory(params, numerics, arch=arch)
 
 
-def run_trajectory(params: ModelParams, numerics: Numerics,
-                   arch: str | None = None) -> TrajectoryResult:
-    """:func:`trajectory` for validated parameter objects (what the CLI calls)."""
+def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = None, *,
+                   out=None, plot=None) -> TrajectoryResult:
+    """:func:`trajectory` for validated parameter objects (what the CLI calls); the result
+    is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work."""
     from .runtime import use_arch
 
+    check_outputs(out, plot)
+    check_point(params, numerics)
     if arch is not None:
         use_arch(arch)
+    result = _integrate(params, numerics)
+    if out is not None:
+        result.save(out)
+    if plot is not None:
+        result.plot(plot)
+    return result
+
+
+def _integrate(params: ModelParams, numerics: Numerics) -> TrajectoryResult:
     omega, F, eps = params.omega, params.F, params.eps
     raw = run_points(point_array(omega, F, eps, numerics.x0, numerics.v0), params, numerics,
                      history=numerics.history_periods > 0, diagnostics=True)

@@ -85,3 +85,23 @@ def test_planning_a_map_validates_it_without_starting_taichi():
     run = subprocess.run([sys.executable, "-c", PLAN_WITHOUT_TAICHI], check=False,
                          capture_output=True, text=True)
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+
+
+def test_every_computing_command_takes_the_model_and_numerics_defaults_of_params():
+    import typer
+
+    from taichi_gear.params import ModelParams, Numerics
+    from taichi_gear_cli.main import app
+
+    expected = {**{k: getattr(ModelParams(omega=1, F=0.1, eps=0.25), k)
+                   for k in ("preset", "model", "zeta", "Ds", "Dd")},
+                **{k: getattr(Numerics(), k) for k in ("transient", "record", "steps_per_period",
+                                                        "x0", "v0", "n_max", "period_tol",
+                                                        "counting", "lyapunov")}}
+    group = typer.main.get_command(app)
+    for name in ("trajectory", "sweep", "map"):
+        defaults = {p.name: p.default for p in group.commands[name].params}
+        for key, value in expected.items():
+            got = defaults[key]
+            got = getattr(got, "value", got)  # enum options
+            assert got == value, (name, key, got, value)

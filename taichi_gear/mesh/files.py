@@ -86,3 +86,37 @@ def load_cycle(path) -> MeshCycle:
     mesh = MeshTables(eps_m=float(a["eps_m"]), free_damping=float(a["free_damping"]), **tables)
     return MeshCycle(pair, geo, phase, values, float(a["normal_load"]), float(a["hertz"]),
                      float(a["stiffness_scale"]), float(a["length_scale"]), mesh)
+
+
+def mesh_tables_job(preset: str = "paper", gear=None, reference: str | None = None, *,
+                    out=None, plot=None) -> list[str]:
+    """What ``taichi-gear tables`` does: the mesh cycle of the ``paper`` preset's gear pair
+    or of the gear-pair TOML file ``gear`` (with its stiffness ``reference``, if given),
+    saved to ``out`` and drawn to ``plot``. Returns the lines to print: the cycle's summary
+    and what was written."""
+    from ..files import check_outputs
+    from .cycle import mesh_cycle, paper_cycle
+    from .gear import GearError, load_gear_file
+
+    check_outputs(out, plot)
+    if gear is not None:
+        pair = load_gear_file(gear)
+        if reference is not None:
+            pair = pair.replace(stiffness_reference=reference)
+        try:
+            cycle = mesh_cycle(pair)
+        except GearError as err:
+            raise GearError(f"{gear}: {err}") from None
+    elif preset == "paper":
+        cycle = paper_cycle(reference or "elastic")
+    else:
+        raise GearError(f"the {preset} preset has no gear geometry (MODEL.md §8); use "
+                        "--preset paper or --gear FILE.toml")
+    lines = [cycle.summary()]
+    if out is not None:
+        save_cycle(cycle, out)
+        lines.append(f"wrote {out}")
+    if plot is not None:
+        cycle.plot(plot)
+        lines.append(f"wrote {plot}")
+    return lines

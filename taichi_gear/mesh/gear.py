@@ -15,10 +15,11 @@ import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+from ..errors import UserError
 from ..files import read_toml
 
 
-class GearError(ValueError):
+class GearError(ValueError, UserError):
     """An invalid gear-pair field; the message names the field (and the file)."""
 
 
