@@ -38,7 +38,7 @@ def compute_map(arch: str, size: int, out: str) -> None:
     from taichi_gear.benchmark import EPS, LOAD, OMEGA
     from taichi_gear.launch import point_array
     from taichi_gear.params import ModelParams, Numerics
-    from taichi_gear.runner import run_batch
+    from taichi_gear.runner import run_classified
     from taichi_gear.runtime import current_arch, ensure_taichi
 
     ensure_taichi(arch)
@@ -46,10 +46,10 @@ def compute_map(arch: str, size: int, out: str) -> None:
     numerics = Numerics()
     points = point_array(ww.ravel(), ff.ravel(), EPS, numerics.x0, numerics.v0)
     t = time.perf_counter()
-    batch = run_batch(points, ModelParams(omega=1.0, F=0.1, eps=EPS), numerics, max_hits=0)
+    classified = run_classified(points, ModelParams(omega=1.0, F=0.1, eps=EPS), numerics, max_hits=0)
     seconds = time.perf_counter() - t
-    np.savez(out, code=batch.cls.code.astype(str), kind=batch.cls.kind, tle=batch.cls.tle,
-             strobe=batch.raw.strobe[:, -1], seconds=seconds, arch=current_arch())
+    np.savez(out, code=classified.cls.code.astype(str), kind=classified.cls.kind, tle=classified.cls.tle,
+             strobe=classified.raw.strobe[:, -1], seconds=seconds, arch=current_arch())
 
 
 def throughput(arch: str, max_points: int) -> None:

@@ -326,7 +326,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     used_arch = ensure_taichi()
     plans = {}
     for job in jobs:  # plan every map before any file is written
-        if job.kind == "map" and states[job.index] != "complete":
+        if job.command == "map" and states[job.index] != "complete":
             plan, ics = map_plan(job, arch)
             if states[job.index] == "working":
                 attrs, done = working_state(job.out)
@@ -347,7 +347,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
             lines[job.index] = f"{job.label}: {job.out} is complete, skipped"
             continue
         periods = job.numerics.transient + job.numerics.record
-        if job.kind == "map":
+        if job.command == "map":
             plan, ics = plans[job.index]
             if states[job.index] == "new":
                 create_working_file(job.out, plan, _map_attrs(plan, ics, job, used_arch))
@@ -358,8 +358,8 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
             tasks += [((job.index, t), map_tile_task, (plan, t)) for t in missing]
             totals[job.index] = max(1, sum(_tile_points(plan, t) for t in missing)) * periods
         else:
-            function = run_sweep_job if job.kind == "sweep" else run_trajectory_job
-            totals[job.index] = (job.options["axis"].num if job.kind == "sweep" else 1) * periods
+            function = run_sweep_job if job.command == "sweep" else run_trajectory_job
+            totals[job.index] = (job.options["axis"].num if job.command == "sweep" else 1) * periods
             tasks.append(((job.index, 0), function, (job, arch)))
     by_index = {job.index: job for job in jobs}
     progress = BatchProgress(totals, {i: by_index[i].name for i in totals}, stream)
@@ -371,7 +371,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     finally:
         progress.close()
     for index in totals:  # a map whose tiles were all done before this run
-        if by_index[index].kind == "map" and index not in lines:
+        if by_index[index].command == "map" and index not in lines:
             _finish_map_job(by_index[index], plans[index], finish_attrs[index], lines)
     for job in jobs:  # every figure, also those an interrupted run did not get to
         if job.plot is not None and not job.plot.exists():
@@ -389,7 +389,7 @@ def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, p
     for (index, tile), result in results:
         job = by_index[index]
         periods = job.numerics.transient + job.numerics.record
-        if job.kind == "map":
+        if job.command == "map":
             data, seconds = result
             write_working_tile(job.out, plans[index][0], tile, data, seconds)
             progress.advance(index, _tile_points(plans[index][0], tile) * periods)
@@ -400,7 +400,7 @@ def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, p
             progress.advance(index, totals[index])
             lines[index] = f"{job.label}: {result.summary()}; wrote {job.out}"
         remaining[index] -= 1
-        if job.kind == "map" and remaining[index] == 0:
+        if job.command == "map" and remaining[index] == 0:
             _finish_map_job(job, plans[index], finish_attrs[index], lines)
 
 

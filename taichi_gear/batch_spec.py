@@ -67,7 +67,9 @@ class Job:
     """One validated job of a spec.
 
     Attributes:
-        index: position in the spec (1-based); name, kind, out, plot: as given.
+        index: position in the spec (1-based); name, out, plot: as given.
+        command: the spec's ``kind`` of job: map, sweep or trajectory, which does what the
+            command of that name does.
         model: ModelParams keyword arguments other than ω, F, ε; numerics: the Numerics.
         options: the kind's own keys (axes as :class:`Axis`).
         spec: the job's keys exactly as written (with the defaults), for provenance.
@@ -75,7 +77,7 @@ class Job:
 
     index: int
     name: str
-    kind: str
+    command: str
     out: Path
     plot: Path | None
     model: dict

@@ -28,7 +28,7 @@ from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
 from .planning import check_run
-from .runner import ATTRACTOR_TOL, Progress, run_batch, tile_size
+from .runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from .schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
@@ -37,6 +37,8 @@ from .schema import (
     text_name,
 )
 
+#: The MapResult attributes of the map file's code datasets (indices into code_table).
+CODE_ATTRIBUTES = {"code": "code_index", "ic_code": "ic_code_index"}
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 IC_BOX = (-1.5, 1.5, -1.5, 1.5)
 
@@ -93,11 +95,13 @@ class MapResult:
     Attributes:
         x, y: the axes; params: the model (its axis parameters set to the first values);
         numerics, ics: numerical settings and initial conditions.
-        code_table: code strings; code: indices into it (-1 where not computed).
+        code_table: code strings; code_index: indices into it (-1 where not computed),
+            the file's ``code`` dataset; codes() gives the strings.
         n, pqrs (…, 4), kind, tle, status: of the most frequent attractor at each point
             (over the initial conditions; ties go to the first initial condition).
         n_attractors: distinct attractors found from the initial conditions.
-        ic_code: (ny, nx, K) code index reached from each initial condition.
+        ic_code_index: (ny, nx, K) code index reached from each initial condition (the
+            file's ``ic_code``).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
     """
 
@@ -107,14 +111,14 @@ class MapResult:
     numerics: Numerics
     ics: InitialConditions
     code_table: list
-    code: np.ndarray
+    code_index: np.ndarray
     n: np.ndarray
     pqrs: np.ndarray
     kind: np.ndarray
     tle: np.ndarray
     status: np.ndarray
     n_attractors: np.ndarray
-    ic_code: np.ndarray
+    ic_code_index: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
@@ -124,11 +128,11 @@ class MapResult:
     def codes(self) -> np.ndarray:
         """2-D array of code strings ('' where not computed)."""
         table = np.array(list(self.code_table) + [""], dtype=object)
-        return table[self.code]
+        return table[self.code_index]
 
     def summary(self) -> str:
         done = int(self.tile_done.sum())
-        codes, counts = np.unique(self.code[self.code >= 0], return_counts=True)
+        codes, counts = np.unique(self.code_index[self.code_index >= 0], return_counts=True)
         order = np.argsort(-counts)[:4]
         common = ", ".join(f"{self.code_table[codes[i]]} ×{counts[i]}" for i in order)
         state = "" if self.complete else f" [incomplete: {done}/{self.tile_done.size} tiles]"
@@ -143,7 +147,7 @@ class MapResult:
         import xarray as xr
 
         dims = (self.y.name, self.x.name)
-        data = {"code": (dims, self.code), "n": (dims, self.n), "kind": (dims, self.kind),
+        data = {"code": (dims, self.code_index), "n": (dims, self.n), "kind": (dims, self.kind),
                 "tle": (dims, self.tle), "status": (dims, self.status),
                 "n_attractors": (dims, self.n_attractors)}
         for i, s in enumerate(SECTIONS):
@@ -169,6 +173,8 @@ class MapResult:
             data = read_fields(f, MAP_FIELDS)
             if "ic_code" not in data:
                 data["ic_code"] = data["code"][..., None]
+            for name, attribute in CODE_ATTRIBUTES.items():
+                data[attribute] = data.pop(name)
             return cls(
                 x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
                 pqrs=np.stack([data.pop(s) for s in SECTIONS], axis=-1), **data,
@@ -348,7 +354,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
     """A MapResult with nothing computed yet (the fill values of the map file)."""
     x, y, k = plan.x, plan.y, plan.states.shape[0]
-    empty = {f.name: f.empty({"y": y.num, "x": x.num, "ic": k}) for f in MAP_FIELDS}
+    empty = {CODE_ATTRIBUTES.get(f.name, f.name): f.empty({"y": y.num, "x": x.num, "ic": k})
+             for f in MAP_FIELDS}
     return MapResult(
         x=x, y=y, params=plan.base, numerics=plan.numerics, ics=ics, code_table=[],
         pqrs=np.stack([empty.pop(s) for s in SECTIONS], axis=-1), **empty,
@@ -396,8 +403,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     points = point_array(*cols, x0, v0)
     if plan.arch is not None:  # a worker process runs on the plan's backend
         use_arch(plan.arch)
-    batch = run_batch(points, plan.base, plan.numerics, max_hits=0)
-    cls, raw = batch.cls, batch.raw
+    classified = run_classified(points, plan.base, plan.numerics, max_hits=0)
+    cls, raw = classified.cls, classified.raw
     n_pts = yv.size * x.num
     pick = np.arange(n_pts) * k  # the representative outcome of each point
     n_attr = np.ones(n_pts, dtype=np.int8)
@@ -443,9 +450,7 @@ def store_tile(result: MapResult, rows: slice, data: dict) -> None:
     for name, values in data.items():
         if name in SECTIONS:
             result.pqrs[rows, :, SECTIONS.index(name)] = values
-        elif name == "ic_code":
-            result.ic_code[rows] = values
         else:
-            getattr(result, name)[rows] = values
+            getattr(result, CODE_ATTRIBUTES.get(name, name))[rows] = values
     if "ic_code" not in data:
-        result.ic_code[rows] = data["code"][..., None]
+        result.ic_code_index[rows] = data["code"][..., None]

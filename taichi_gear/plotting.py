@@ -157,8 +157,8 @@ def plot_map(result, path=None):
         dy = (y.values[-1] - y.values[0]) / (y.num - 1) / 2
         extent = (*extent[:2], extent[2] - dy, extent[3] + dy)
     table = list(result.code_table)
-    valid = result.code >= 0
-    counts = np.bincount(result.code[valid].ravel(), minlength=len(table))
+    valid = result.code_index >= 0
+    counts = np.bincount(result.code_index[valid].ravel(), minlength=len(table))
     periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
     shown = periodic[:MAX_CODE_COLOURS]
     palette = plt.get_cmap("tab20").colors
@@ -177,9 +177,9 @@ def plot_map(result, path=None):
         colours.append("#dbdb8d")
         labels.append(f"{len(periodic) - len(shown)} other periodic codes")
     colours.append("#ffffff")  # not computed (an interrupted map)
-    category = np.full(result.code.shape, len(colours) - 1)
+    category = np.full(result.code_index.shape, len(colours) - 1)
     for i in range(len(table)):
-        category[result.code == i] = lookup.get(i, other)
+        category[result.code_index == i] = lookup.get(i, other)
 
     panels = 3 if result.ics.count > 1 else 2
     fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), constrained_layout=True)

@@ -32,27 +32,27 @@ def load(path):
     import h5py
 
     with h5py.File(path, "r") as f:
-        kind = f.attrs.get("kind")
+        file_kind = f.attrs.get("kind")
         stage = f.attrs.get("batch_stage")
     if stage is not None:
         raise ValueError(f"{path} is an unfinished batch file; complete it with "
                          "taichi-gear batch SPEC --resume")
-    if isinstance(kind, bytes):
-        kind = kind.decode()
-    if kind == "trajectory":
+    if isinstance(file_kind, bytes):
+        file_kind = file_kind.decode()
+    if file_kind == "trajectory":
         from .trajectories import TrajectoryResult
 
         return TrajectoryResult.load(path)
-    if kind == "sweep":
+    if file_kind == "sweep":
         from .sweep import SweepResult
 
         return SweepResult.load(path)
-    if kind == "map":
+    if file_kind == "map":
         from .behaviour_map import MapResult
 
         return MapResult.load(path)
-    if kind == "tables":
+    if file_kind == "tables":
         from .mesh.files import load_cycle
 
         return load_cycle(path)
-    raise ValueError(f"not a taichi_gear file (kind={kind!r})")
+    raise ValueError(f"not a taichi_gear file (kind={file_kind!r})")

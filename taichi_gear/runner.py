@@ -1,4 +1,4 @@
-"""Orchestration of many points: classified batches, tile sizes, and attractor following.
+"""Orchestration of many points: classified runs of points, tile sizes, and attractor following.
 
 Everything here calls :func:`taichi_gear.launch.run_points` and
 :func:`taichi_gear.classify.classify`; nothing here knows the model.
@@ -33,22 +33,22 @@ ATTRACTOR_TOL = 10
 
 
 @dataclass
-class Batch:
-    """Raw records and their classification for a batch of points, in point order."""
+class Classified:
+    """Raw records and their classification for some points, in point order."""
 
     raw: RawRun
     cls: Classification
 
 
-def run_batch(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-              max_hits: int | None = None) -> Batch:
+def run_classified(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
+                   max_hits: int | None = None) -> Classified:
     """Integrate and classify the points (rows ω, F, ε, x0, v0)."""
     raw = run_points(points, params, numerics, max_hits=max_hits)
     cls = classify_run(raw, points[:, 0], numerics)
-    return Batch(raw, cls)
+    return Classified(raw, cls)
 
 
-def merge_batches(parts: list[tuple[np.ndarray, Batch]], n: int) -> Batch:
+def merge_classified(parts: list[tuple[np.ndarray, Classified]], n: int) -> Classified:
     raw = merge_runs([(idx, b.raw) for idx, b in parts], n)
     cls_fields = {}
     for name in Classification.__dataclass_fields__:
@@ -57,7 +57,7 @@ def merge_batches(parts: list[tuple[np.ndarray, Batch]], n: int) -> Batch:
         for idx, b in parts:
             full[idx] = getattr(b.cls, name)
         cls_fields[name] = full
-    return Batch(raw, Classification(**cls_fields))
+    return Classified(raw, Classification(**cls_fields))
 
 
 def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
@@ -112,8 +112,8 @@ def _tile_points(numerics: Numerics, omega_min: float, max_hits: int, budget: in
 
 def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
                  chunks: int | None = None, max_hits: int | None = None,
-                 progress: Progress | None = None) -> tuple[Batch, int]:
-    """Follow the attractor along points given in sweep order; returns (batch, passes).
+                 progress: Progress | None = None) -> tuple[Classified, int]:
+    """Follow the attractor along points given in sweep order; returns (classified, passes).
 
     Sequential continuation (each point starts from the state its predecessor ended in)
     is done data-parallel: the sweep is cut into C contiguous chunks that are followed
@@ -138,7 +138,7 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
     seeded_by: list[str | None] = [None] * len(bounds)  # code of the point a start came from
     seed_orbit: list[np.ndarray | None] = [None] * len(bounds)  # and its strobe orbit
     todo = list(range(len(bounds)))
-    parts: dict[int, Batch] = {}
+    parts: dict[int, Classified] = {}
     passes = 0
     # expect two passes: every chunk but the first is normally run twice
     total_work = n + (n - (bounds[0][1] - bounds[0][0]))
@@ -153,10 +153,10 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
             idx = np.array([bounds[c][0] + k for c in active])
             pts = points[idx].copy()
             pts[:, 3:5] = np.array([current[c] for c in active])
-            batch = run_batch(pts, params, numerics, max_hits=max_hits)
+            classified = run_classified(pts, params, numerics, max_hits=max_hits)
             for j, c in enumerate(active):
-                parts[int(idx[j])] = _take(batch, j)
-                current[c] = batch.raw.final_state[j].copy()
+                parts[int(idx[j])] = _take(classified, j)
+                current[c] = classified.raw.final_state[j].copy()
             done += len(active)
             if progress:
                 progress(min(done, total_work), total_work)
@@ -181,17 +181,17 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
         todo = new_todo
     if progress and done < total_work:  # fewer repairs than expected
         progress(done, done)
-    merged = merge_batches([(np.array([i]), parts[i]) for i in range(n)], n)
+    merged = merge_classified([(np.array([i]), parts[i]) for i in range(n)], n)
     return merged, passes
 
 
-def _take(batch: Batch, j: int) -> Batch:
-    """Point j of a batch as a batch of one point."""
+def _take(classified: Classified, j: int) -> Classified:
+    """Point j of a run as a run of one point."""
     sel = slice(j, j + 1)
     raw_fields = {}
     for name in RawRun.__dataclass_fields__:
-        value = getattr(batch.raw, name)
+        value = getattr(classified.raw, name)
         raw_fields[name] = None if value is None else value[sel]
-    cls_fields = {name: getattr(batch.cls, name)[sel]
+    cls_fields = {name: getattr(classified.cls, name)[sel]
                   for name in Classification.__dataclass_fields__}
-    return Batch(RawRun(**raw_fields), Classification(**cls_fields))
+    return Classified(RawRun(**raw_fields), Classification(**cls_fields))

@@ -25,7 +25,7 @@ from .files import (
 from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
 from .planning import check_run
-from .runner import Batch, Progress, merge_batches, run_batch, run_followed, tile_size
+from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
 from .schema import (
     KIND_MEANINGS,
     SECTION_RECORD,
@@ -192,12 +192,12 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
     if direction == "down":
         order = order[::-1]
     if follow:
-        batch, passes = run_followed(points[order], params, numerics, chunks=chunks,
+        classified, passes = run_followed(points[order], params, numerics, chunks=chunks,
                                      max_hits=max_hits, progress=progress)
-        batch = merge_batches([(order, batch)], len(values))
+        classified = merge_classified([(order, classified)], len(values))
     else:
-        batch, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
-    result = _result(axis, values, params, numerics, direction, follow, passes, batch)
+        classified, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
+    result = _result(axis, values, params, numerics, direction, follow, passes, classified)
     if out is not None:
         result.save(out)
     if plot is not None:
@@ -205,23 +205,23 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
     return result
 
 
-def _run_tiled(points, params, numerics, max_hits, progress) -> Batch:
+def _run_tiled(points, params, numerics, max_hits, progress) -> Classified:
     n = points.shape[0]
     size = tile_size(numerics, float(points[:, 0].min()), max_hits)
     parts = []
     for start in range(0, n, size):
         idx = np.arange(start, min(start + size, n))
-        parts.append((idx, run_batch(points[idx], params, numerics, max_hits=max_hits)))
+        parts.append((idx, run_classified(points[idx], params, numerics, max_hits=max_hits)))
         if progress:
             progress(int(idx[-1]) + 1, n)
-    return merge_batches(parts, n)
+    return merge_classified(parts, n)
 
 
 def _result(axis, values, params, numerics, direction, follow, passes,
-            batch: Batch) -> SweepResult:
+            classified: Classified) -> SweepResult:
     from .runtime import ensure_taichi
 
-    raw, cls = batch.raw, batch.cls
+    raw, cls = classified.raw, classified.cls
     sections = {}
     for i, name in enumerate(SECTIONS):
         stored = np.minimum(raw.n_hits[:, i], raw.hit_v.shape[2])

@@ -9,7 +9,7 @@ import taichi_gear as tg
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.behaviour_map import InitialConditions, MapResult, behaviour_map
 from taichi_gear.params import Numerics, ParameterError
-from taichi_gear.runner import run_batch
+from taichi_gear.runner import run_classified
 from taichi_gear.sweep import SweepResult, sweep
 
 SHORT = Numerics(transient=200, record=64)
@@ -86,7 +86,7 @@ def test_map_with_several_initial_conditions_finds_coexisting_attractors():
     singles = {tg.trajectory(2.0, 0.1, 0.2, x0=float(x), v0=float(v)).code for x, v in states}
     assert singles == {"1-1-0-1-0", "3-1-1-1-1"}
     assert result.n_attractors[0, 0] == 2
-    assert {result.code_table[i] for i in result.ic_code[0, 0]} == singles
+    assert {result.code_table[i] for i in result.ic_code_index[0, 0]} == singles
 
 
 def test_map_file_opens_in_xarray_with_parameter_dimensions(tmp_path):
@@ -147,7 +147,7 @@ def test_interrupted_map_keeps_finished_tiles_readable(tmp_path, monkeypatch):
     np.testing.assert_array_equal(partial.tile_done, [1, 1, 0, 0])
     full = behaviour_map(Axis("omega", 0.5, 2.0, 8), Axis("F", 0.05, 0.2, 4), numerics=SHORT)
     np.testing.assert_array_equal(partial.codes()[:2], full.codes()[:2])
-    assert np.all(partial.code[2:] == -1)
+    assert np.all(partial.code_index[2:] == -1)
     assert list(tmp_path.iterdir()) == [path]
 
 
@@ -170,8 +170,8 @@ def test_batches_of_many_points_match_in_any_grouping():
     omegas = np.array([0.25, 2.0, 0.4, 1.0])
     points = np.column_stack([omegas, np.full(4, 0.1), np.full(4, 0.25), np.ones(4),
                               np.zeros(4)])
-    together = run_batch(points, tg.ModelParams(omega=1, F=0.1, eps=0.25), SHORT)
-    apart = [run_batch(points[i:i + 1], tg.ModelParams(omega=1, F=0.1, eps=0.25), SHORT)
+    together = run_classified(points, tg.ModelParams(omega=1, F=0.1, eps=0.25), SHORT)
+    apart = [run_classified(points[i:i + 1], tg.ModelParams(omega=1, F=0.1, eps=0.25), SHORT)
              for i in range(4)]
     for i in range(4):
         np.testing.assert_array_equal(together.raw.strobe[i], apart[i].raw.strobe[0])
