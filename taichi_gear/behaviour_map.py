@@ -23,7 +23,7 @@ import numpy as np
 from .axes import Axis
 from .classify import on_orbit
 from .conventions import KIND_PERIODIC, SECTIONS
-from .files import check_outputs, model_and_numerics, parameter_attributes
+from .files import check_outputs, model_and_numerics, open_results, parameter_attributes
 from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
@@ -157,12 +157,7 @@ class MapResult:
 
     @classmethod
     def load(cls, path) -> MapResult:
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            a = dict(f.attrs)
-            if a.get("kind") != "map":
-                raise ValueError(f"{path} is not a map file (kind={a.get('kind')!r})")
+        with open_results(path, "map") as (f, a):
             x = Axis(str(a["x_axis"]), *_axis_numbers(f, str(a["x_axis"])))
             y = Axis(str(a["y_axis"]), *_axis_numbers(f, str(a["y_axis"])))
             a[x.name], a[y.name] = x.start, y.start

@@ -122,6 +122,19 @@ def atomic_h5(path: str | os.PathLike):
         raise
 
 
+@contextlib.contextmanager
+def open_results(path, file_kind: str):
+    """Open a taichi_gear file that should be of kind ``file_kind`` (its ``kind``
+    attribute) for reading; yields (the h5py file, its root attributes as a dict)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        attrs = dict(f.attrs)
+        if attrs.get("kind") != file_kind:
+            raise ValueError(f"{path} is not a {file_kind} file (kind={attrs.get('kind')!r})")
+        yield f, attrs
+
+
 def read_toml(path: Path, what: str, error: type[Exception]) -> dict:
     """The TOML table in ``path``; a missing file or bad TOML raises ``error`` with one
     line naming the file (``what`` says which kind of file it should be)."""

@@ -19,6 +19,7 @@ from .files import (
     atomic_h5,
     check_outputs,
     model_and_numerics,
+    open_results,
     parameter_attributes,
     write_attributes,
 )
@@ -119,12 +120,7 @@ class SweepResult:
 
     @classmethod
     def load(cls, path) -> SweepResult:
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            a = dict(f.attrs)
-            if a.get("kind") != "sweep":
-                raise ValueError(f"{path} is not a sweep file (kind={a.get('kind')!r})")
+        with open_results(path, "sweep") as (f, a):
             param = str(a["param"])
             values = f[param][()]
             a[param] = float(values[0])

@@ -25,6 +25,7 @@ from .files import (
     atomic_h5,
     check_outputs,
     model_and_numerics,
+    open_results,
     parameter_attributes,
     write_attributes,
 )
@@ -121,12 +122,7 @@ class TrajectoryResult:
     @classmethod
     def load(cls, path) -> TrajectoryResult:
         """Read a file written by :meth:`save`."""
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            a = dict(f.attrs)
-            if a.get("kind") != "trajectory":
-                raise ValueError(f"{path} is not a trajectory file (kind={a.get('kind')!r})")
+        with open_results(path, "trajectory") as (f, a):
             params, numerics = model_and_numerics(a)
             sections = {n: {k: f["sections"][n][k][()] for k in f["sections"][n]}
                         for n in SECTIONS}
