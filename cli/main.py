@@ -163,6 +163,9 @@ FIXED_OPTIONS = {
 ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
                                            "present, else CPU)."))}
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
+MAX_MEMORY = typer.Option(None, "--max-memory", parser=number, help="Memory the run may use, "
+                          "in GiB; a larger run is refused before it starts [default: half of "
+                          "the memory available].")
 
 
 def with_options(*groups: dict):
@@ -271,6 +274,7 @@ def sweep(
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
                                     "outputs/sweep_<param>.h5]."),
     plot: Path | None = PLOT,
+    max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
@@ -284,7 +288,8 @@ def sweep(
             result = run_sweep(axis, fixed=fixed_of(opts), direction=direction.value,
                                follow=follow, numerics=numerics_of(opts), chunks=chunks,
                                max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
-                               progress=display.task("sweep"), **model_of(opts))
+                               progress=display.task("sweep"), max_memory_gib=max_memory,
+                               **model_of(opts))
         return result, target
 
     result, target = guarded(work)
@@ -310,6 +315,7 @@ def behaviour_map(
     out: Path | None = typer.Option(None, "--out", help="HDF5 file, written tile by tile "
                                     "[default: outputs/map_<x>_<y>.h5]."),
     plot: Path | None = PLOT,
+    max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
@@ -325,7 +331,8 @@ def behaviour_map(
         with progress_display() as display:
             return run_map(x_axis, y_axis, fixed=fixed_of(opts), numerics=numerics_of(opts),
                            ics=initial, out=target, plot=plot, tile_points=tile_points,
-                           arch=opts.arch.value, progress=display.task("map"), **model_of(opts))
+                           arch=opts.arch.value, progress=display.task("map"),
+                           max_memory_gib=max_memory, **model_of(opts))
 
     result = guarded(work, f"the finished tiles are in {target} (marked incomplete)")
     typer.echo(f"{result.summary()}; wrote {target}")
@@ -343,6 +350,7 @@ def batch(
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the tiles on the "
                                          "Dask cluster at this address, e.g. "
                                          "tcp://host:8786."),
+    max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
     """Many maps, sweeps and trajectories from one spec file, into crash-safe, resumable
@@ -350,7 +358,7 @@ def batch(
     from taichi_gear.batch import run_spec
 
     lines = guarded(lambda: run_spec(spec, resume=resume, workers=workers, scheduler=scheduler,
-                                     arch=opts.arch.value),
+                                     arch=opts.arch.value, max_memory_gib=max_memory),
                     "finished tiles are kept; run again with --resume")
     for line in lines:
         typer.echo(line)

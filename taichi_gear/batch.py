@@ -32,10 +32,10 @@ import numpy as np
 from ._version import __version__
 from .batch_spec import Job, SpecError
 from .executors import LocalExecutor
+from .planning import CODE_BYTES
 
 WORKING = "working"
 #: Fixed length of a code string in a working file ("quasi-periodic/unresolved" is 25).
-CODE_BYTES = 32
 
 
 # ---------------------------------------------------------------- provenance
@@ -282,7 +282,8 @@ def output_states(jobs: list[Job], resume: bool) -> dict:
 
 
 def run_spec(spec, *, resume: bool = False, workers: int | None = None,
-             scheduler: str | None = None, arch: str | None = None, stream=None) -> list[str]:
+             scheduler: str | None = None, arch: str | None = None,
+             max_memory_gib: float | None = None, stream=None) -> list[str]:
     """Run the batch spec file ``spec`` (what ``taichi-gear batch`` does): here, on
     ``workers`` local Dask worker processes, or on the Dask cluster at ``scheduler``.
     Every job is checked before any is run; returns one summary line per job."""
@@ -293,7 +294,7 @@ def run_spec(spec, *, resume: bool = False, workers: int | None = None,
         raise SpecError("give --workers or --scheduler, not both")
     if workers is not None and workers < 1:
         raise SpecError(f"workers must be >= 1, got {workers!r}")
-    jobs = load_spec(spec)
+    jobs = load_spec(spec, max_memory_gib)
     output_states(jobs, resume)
     if arch is not None:
         from .runtime import use_arch

@@ -38,7 +38,7 @@ from pathlib import Path
 
 from .axes import Axis, parse_axis
 from .errors import UserError
-from .files import read_toml, writability_problem
+from .files import HDF5_SUFFIXES, figure_formats, read_toml, writability_problem
 from .params import ModelParams, Numerics, ParameterError
 
 KINDS = ("map", "sweep", "trajectory")
@@ -114,8 +114,10 @@ def _check_type(key: str, value):
     return value
 
 
-def load_spec(path: str | Path) -> list[Job]:
-    """Read and validate a spec file; raises SpecError naming the file, job and key."""
+def load_spec(path: str | Path, max_memory_gib: float | None = None) -> list[Job]:
+    """Read and validate a spec file; raises SpecError naming the file, job and key.
+    Each job's memory and disk are estimated and checked too (planning.check_resources,
+    with ``max_memory_gib`` as the memory limit if given)."""
     path = Path(path)
     data = read_toml(path, "spec", SpecError)
     unknown = sorted(set(data) - {"defaults", "job"})
@@ -128,7 +130,17 @@ def load_spec(path: str | Path) -> list[Job]:
         raise SpecError(f"{path}: [defaults] must be a table and [[job]] an array of tables")
     if not raw_jobs:
         raise SpecError(f"{path}: no [[job]] in the spec")
-    jobs = [_job(path, i, {**defaults, **raw}) for i, raw in enumerate(raw_jobs, start=1)]
+    every_key = COMMON_KEYS | MODEL_KEYS | NUMERICS_KEYS | set().union(*KIND_KEYS.values())
+    for key in defaults:
+        if key not in every_key:
+            raise SpecError(f"{path}: [defaults]: unknown key {key!r}")
+    jobs = []
+    for i, raw in enumerate(raw_jobs, start=1):
+        kind_keys = KIND_KEYS.get(raw.get("kind"), set())
+        # a default applies to the jobs of the kinds that have the key
+        applicable = {k: v for k, v in defaults.items()
+                      if k in COMMON_KEYS | MODEL_KEYS | NUMERICS_KEYS | kind_keys}
+        jobs.append(_job(path, i, {**applicable, **raw}, max_memory_gib))
     seen: dict[Path, Job] = {}
     for job in jobs:
         for name, target in (("out", job.out), ("plot", job.plot)):
@@ -139,10 +151,16 @@ def load_spec(path: str | Path) -> list[Job]:
                 raise SpecError(f"{path}: {job.label}: key {name!r}: {str(target)!r} is "
                                 f"written by {seen[key].label} too")
             seen[key] = job
+    names: dict[str, Job] = {}
+    for job in jobs:
+        if job.name in names:
+            raise SpecError(f"{path}: {job.label}: key 'name': {job.name!r} is the name of "
+                            f"{names[job.name].label} too")
+        names[job.name] = job
     return jobs
 
 
-def _job(path: Path, index: int, raw: dict) -> Job:
+def _job(path: Path, index: int, raw: dict, max_memory_gib: float | None = None) -> Job:
     label = f"job {index}" + (f" ({raw['name']!r})" if isinstance(raw.get("name"), str) else "")
 
     def fail(key, message):
@@ -177,15 +195,15 @@ def _job(path: Path, index: int, raw: dict) -> Job:
             problem = writability_problem(target, folders_made=True)
             if problem:
                 fail(key, problem)
-    if out.suffix.lower() not in (".h5", ".hdf5", ".nc"):
+    if out.suffix.lower() not in HDF5_SUFFIXES:
         fail("out", f"must be an HDF5 file (.h5), got {str(out)!r}")
-    if plot is not None:
-        from matplotlib.figure import Figure
-
-        formats = Figure().canvas.get_supported_filetypes()
-        if plot.suffix.lower().lstrip(".") not in formats:
-            fail("plot", f"unknown figure format {plot.suffix!r} (use one of "
-                         f"{', '.join(sorted(formats))})")
+    if plot is not None and plot.suffix.lower().lstrip(".") not in figure_formats():
+        fail("plot", f"unknown figure format {plot.suffix!r} (use one of "
+                     f"{', '.join(figure_formats())})")
+    try:  # after the outputs are known to be writable
+        _check_resources(kind, options, numerics, values, max_memory_gib)
+    except ParameterError as err:
+        fail(None, str(err))
     return Job(index, values.get("name", f"job {index}"), kind, out, plot, model, numerics,
                options, {k: raw[k] for k in raw})
 
@@ -241,6 +259,25 @@ def _axis(text: str, key: str) -> Axis:
         return parse_axis(text)
     except ParameterError as err:
         raise ParameterError(f"{key} {err}") from None
+
+
+def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
+                     max_memory_gib: float | None) -> None:
+    """The memory and disk of a map or sweep job (a trajectory's are small)."""
+    from .planning import check_resources, map_needs, sweep_needs
+
+    if kind == "map":
+        x, y = options["x"], options["y"]
+        needs = map_needs(x.num * y.num, options["ics"], numerics, batch=True)
+        what = f"a {x.num}×{y.num} map"
+    elif kind == "sweep":
+        from .sweep import SWEEP_MAX_HITS
+
+        needs = sweep_needs(options["axis"].num, numerics, values.get("max_hits", SWEEP_MAX_HITS))
+        what = f"a {options['axis'].num}-point sweep"
+    else:
+        return
+    check_resources(what, *needs, out=values["out"], max_memory_gib=max_memory_gib)
 
 
 def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:

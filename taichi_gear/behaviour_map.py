@@ -27,7 +27,7 @@ from .files import check_outputs, model_and_numerics, open_results, parameter_at
 from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError
-from .planning import check_run
+from .planning import check_resources, check_run, map_needs
 from .runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from .schema import (
     MAP_CODE_FIELDS,
@@ -288,7 +288,8 @@ def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
-                  progress: Progress | None = None, plot=None, **model_options) -> MapResult:
+                  progress: Progress | None = None, plot=None,
+                  max_memory_gib: float | None = None, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -301,6 +302,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
             the backend (:func:`taichi_gear.runner.tile_size`). Tiles hold whole rows.
         progress: called with (points done, points in all) after every tile.
         plot: the figure to draw at the end (its format checked before any work).
+        max_memory_gib: the memory the map may use (default: half of what is available);
+            a larger map is refused before any work (planning.check_resources).
         **model_options: other ModelParams fields.
 
     On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
@@ -310,6 +313,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     check_outputs(out, plot)
     plan = plan_map(x, y, fixed=fixed, numerics=numerics, ics=ics, tile_points=tile_points,
                     arch=arch, **model_options)
+    check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
+                    out=out, max_memory_gib=max_memory_gib)
     result = empty_result(plan, ics)
     writer = None
     if out is not None:

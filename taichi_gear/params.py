@@ -216,10 +216,18 @@ class Numerics:
             )
 
     def steps_for(self, omega: float) -> int:
-        """Steps per mesh period at meshing frequency omega (see AUTO_MAX_DT)."""
+        """Steps per mesh period at meshing frequency omega (see AUTO_MAX_DT); at most
+        MAX_STEPS, as for an explicit steps_per_period: a slower mesh is refused."""
         if self.steps_per_period is not None:
             return self.steps_per_period
         needed = 2.0 * math.pi / (omega * AUTO_MAX_DT)
+        if needed > MAX_STEPS:
+            periods = self.transient + self.record
+            raise ParameterError(
+                f"omega={omega:g} needs {needed:,.0f} RK4 steps per mesh period for a time "
+                f"step <= {AUTO_MAX_DT} (at most {MAX_STEPS:,}): {periods} mesh periods would "
+                f"take {needed * periods:.2g} steps per point; give omega >= "
+                f"{2.0 * math.pi / (MAX_STEPS * AUTO_MAX_DT):.3g}")
         steps = AUTO_MIN_STEPS
         while steps < needed:  # 256, 384, 512, 768, ...
             steps = steps * 3 // 2 if steps & (steps - 1) == 0 else steps * 4 // 3

@@ -1,5 +1,6 @@
 """Validation of a run before any work, in one place: the library's job functions, the
-command line and the batch spec all call :func:`check_run`.
+command line and the batch spec all call :func:`check_run`, and :func:`check_resources`
+with the memory and disk a run will need (:func:`map_needs`, :func:`sweep_needs`).
 
 Nothing here starts Taichi or allocates the run's memory: a bad value is refused in
 milliseconds, with one line that names it.
@@ -8,11 +9,26 @@ milliseconds, with one line that names it.
 from __future__ import annotations
 
 import itertools
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
 
 from .axes import Axis, fixed_values
-from .params import ModelParams, Numerics
+from .params import ModelParams, Numerics, ParameterError
 from .presets import mesh_tables
+from .schema import MAP_CODE_FIELDS, map_fields
 from .tables import check_step_stability
+
+GIB = 2**30
+#: Host memory one tile may use for the kernel's per-point buffers, at most; less when
+#: the machine has less than 8 times this available.
+TILE_MEMORY_BYTES = 256 * 2**20
+#: Of the memory available when a run starts, the share it may plan to use by default.
+MEMORY_SHARE = 0.5
+#: Bytes of a map's code as text in the batch's working file (see batch.create_working_file).
+CODE_BYTES = 32
 
 
 def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
@@ -40,3 +56,87 @@ def check_point(params: ModelParams, numerics: Numerics, tables=None) -> None:
     (``params`` validated itself when it was built)."""
     tables = tables if tables is not None else mesh_tables(params)
     check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+
+
+# ---------------------------------------------------------------- memory and disk
+
+
+class ResourceError(ParameterError):
+    """A run that would need more memory or disk than it may use; the message gives the
+    estimate and the limit."""
+
+
+def available_memory() -> int:
+    """Bytes of memory available now (physical memory if the OS does not say)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * TILE_MEMORY_BYTES
+
+
+def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
+    """Host memory of the kernel's buffers for one point (see launch._launch)."""
+    return (numerics.record * 2 * 8 + numerics.n_max * 8 * 4 + numerics.n_max * 4 * 8
+            + 4 * max(max_hits, 1) * 24 + 512)
+
+
+def map_needs(points: int, ics: int, numerics: Numerics,
+              batch: bool = False) -> tuple[int, int]:
+    """(memory, disk) in bytes of a map of ``points`` points with ``ics`` initial
+    conditions each: the MapResult and the map file hold every field of each point, and a
+    tile's kernel buffers come on top; a batch map also has its working file (the codes as
+    text) beside the final file."""
+    per_point = sum(np.dtype(f.dtype).itemsize * (ics if "ic" in f.dims else 1)
+                    for f in map_fields(ics))
+    disk = points * per_point
+    if batch:
+        text = sum(CODE_BYTES * (ics if name == "ic_code" else 1) for name in MAP_CODE_FIELDS)
+        disk += points * (per_point + text)
+    tile = min(points * ics * bytes_per_point(numerics, 0), TILE_MEMORY_BYTES)
+    return points * per_point + tile, disk
+
+
+def sweep_needs(points: int, numerics: Numerics, max_hits: int) -> tuple[int, int]:
+    """(memory, disk) in bytes of a sweep: every point's records are kept until the sweep
+    is merged (twice, while merging); the file holds them once."""
+    per_point = bytes_per_point(numerics, max_hits)
+    return 2 * points * per_point, points * per_point
+
+
+def size_text(n: float) -> str:
+    """A size in bytes, in GiB, MiB or KiB."""
+    for unit, size in (("GiB", GIB), ("MiB", 2**20)):
+        if n >= size / 10:
+            return f"{n / size:,.1f} {unit}"
+    return f"{n / 1024:,.1f} KiB"
+
+
+def check_resources(what: str, memory: int, disk: int, out=None,
+                    max_memory_gib: float | None = None) -> None:
+    """Refuse a run that would need more memory than ``max_memory_gib`` (default: half
+    of the memory available now) or more disk than the free space where ``out`` goes."""
+    if max_memory_gib is not None:
+        if not max_memory_gib > 0:
+            raise ParameterError(f"max_memory must be > 0 GiB, got {max_memory_gib!r}")
+        limit, why = int(max_memory_gib * GIB), "the --max-memory limit"
+    else:
+        limit = int(MEMORY_SHARE * available_memory())
+        why = "half of the memory available now; raise it with --max-memory GIB"
+    if memory > limit:
+        raise ResourceError(f"{what} needs about {size_text(memory)} of memory, more than "
+                            f"{size_text(limit)} ({why}); make it smaller or cut it in parts")
+    if out is not None and disk > 0:
+        folder = Path(out).resolve().parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        free = shutil.disk_usage(folder).free
+        if disk > free:
+            raise ResourceError(f"{what} needs about {size_text(disk)} of disk for "
+                                f"{str(out)!r}, and only {size_text(free)} is free there")

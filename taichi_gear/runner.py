@@ -16,11 +16,9 @@ from .classify import Classification, classify_run, on_orbit
 from .conventions import KIND_PERIODIC
 from .launch import RawRun, merge_runs, run_points
 from .params import ModelParams, Numerics
+from .planning import TILE_MEMORY_BYTES, available_memory, bytes_per_point
 from .progress import Progress
 
-#: Host memory one tile may use for the kernel's per-point buffers, at most; less when
-#: the machine has less than 8 times this available.
-TILE_MEMORY_BYTES = 256 * 2**20
 #: RK4 steps one CPU tile should hold: a few seconds of work (at the lane-blocked kernel's
 #: 150–250 Msteps/s on 2 cores), so that progress is smooth and Ctrl-C is answered quickly,
 #: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
@@ -58,27 +56,6 @@ def merge_classified(parts: list[tuple[np.ndarray, Classified]], n: int) -> Clas
             full[idx] = getattr(b.cls, name)
         cls_fields[name] = full
     return Classified(raw, Classification(**cls_fields))
-
-
-def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
-    """Host memory of the kernel's buffers for one point (see launch._launch)."""
-    return (numerics.record * 2 * 8 + numerics.n_max * 8 * 4 + numerics.n_max * 4 * 8
-            + 4 * max(max_hits, 1) * 24 + 512)
-
-
-def available_memory() -> int:
-    """Bytes of memory available now (physical memory if the OS does not say)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return 8 * TILE_MEMORY_BYTES
 
 
 def tile_size(numerics: Numerics, omega_min: float, max_hits: int) -> int:

@@ -25,7 +25,7 @@ from .files import (
 )
 from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError
-from .planning import check_run
+from .planning import check_resources, check_run, sweep_needs
 from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
 from .schema import (
     KIND_MEANINGS,
@@ -150,7 +150,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
           numerics: Numerics | None = None, chunks: int | None = None,
           max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
           progress: Progress | None = None, out=None, plot=None,
-          **model_options) -> SweepResult:
+          max_memory_gib: float | None = None, **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
     Args:
@@ -166,6 +166,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
         arch: the Taichi backend (runtime.use_arch); default: the process's choice.
         progress: called with (points done, points in all) as the sweep goes.
         out, plot: the HDF5 file and the figure to write at the end (checked first).
+        max_memory_gib: the memory the sweep may use (default: half of what is available).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...).
     """
     from .runtime import use_arch
@@ -179,6 +180,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
     check_outputs(out, plot)
     numerics = numerics or Numerics()
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
+    check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),
+                    out=out, max_memory_gib=max_memory_gib)
     if arch is not None:
         use_arch(arch)
     values = axis.values
