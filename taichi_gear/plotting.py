@@ -133,10 +133,39 @@ def plot_sweep(result, path=None):
     return fig
 
 
-#: Fixed colours of the aperiodic kinds in maps; periodic codes take the tab20 colours.
+#: Fixed colours of the aperiodic kinds and of the points not computed. No periodic code
+#: can get them: code_colour draws from saturated colours outside the pinks.
 KIND_COLOURS = {"chaos": "#000000", "quasi-periodic/unresolved": "#7f7f7f",
                 "diverged": "#e377c2"}
+OTHER_CODES_COLOUR = "#dbdb8d"  # the periodic codes beyond MAX_CODE_COLOURS, lumped
+NOT_COMPUTED_COLOUR = "#ffffff"
 MAX_CODE_COLOURS = 14
+#: The codes met most often in this model, each with a colour of its own (tab20 without its
+#: pinks and greys, which the fixed categories use); any other code gets a colour from
+#: its hash (code_colour).
+COMMON_CODES = ("1-1-1-1-1", "1-1-0-1-0", "1-1-0-0-0", "1-0-0-0-0", "2-1-0-1-0", "2-2-0-2-0",
+                "2-1-1-1-1", "2-2-1-2-1", "3-1-1-1-1", "1-2-0-0-0", "4-3-0-3-0", "2-2-2-2-2",
+                "1-1-1-1-0", "3-3-0-3-0", "2-1-0-0-0", "1-0-0-1-0")
+COMMON_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+                  "#bcbd22", "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896",
+                  "#c5b0d5", "#c49c94", "#9edae5", "#393b79")
+
+
+def code_colour(code: str) -> str:
+    """The colour of a periodic code in every map: one of COMMON_COLOURS for the common
+    codes, else a saturated colour from the code's CRC-32, with hues from red to violet
+    but not the pinks (290°–345°) of ``diverged``."""
+    import colorsys
+    import zlib
+
+    if code in COMMON_CODES:
+        return COMMON_COLOURS[COMMON_CODES.index(code)]
+    h = zlib.crc32(code.encode())
+    hue = (h % 290) / 360.0
+    saturation = (0.55, 0.75, 0.95)[(h >> 9) % 3]
+    value = (0.55, 0.75, 0.9)[(h >> 12) % 3]
+    r, g, b = colorsys.hsv_to_rgb(hue, saturation, value)
+    return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
 
 
 def plot_map(result, path=None):
@@ -161,11 +190,10 @@ def plot_map(result, path=None):
     counts = np.bincount(result.code_index[valid].ravel(), minlength=len(table))
     periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
     shown = periodic[:MAX_CODE_COLOURS]
-    palette = plt.get_cmap("tab20").colors
     colours, labels, lookup = [], [], {}
     for i in shown:
         lookup[i] = len(colours)
-        colours.append(palette[len(colours) % len(palette)])
+        colours.append(code_colour(table[i]))
         labels.append(f"{table[i]} ({100 * counts[i] / max(valid.sum(), 1):.1f}%)")
     for name, colour in KIND_COLOURS.items():
         if name in table and counts[table.index(name)]:
@@ -174,9 +202,9 @@ def plot_map(result, path=None):
             labels.append(f"{name} ({100 * counts[table.index(name)] / valid.sum():.1f}%)")
     other = len(colours)
     if len(periodic) > len(shown):
-        colours.append("#dbdb8d")
+        colours.append(OTHER_CODES_COLOUR)
         labels.append(f"{len(periodic) - len(shown)} other periodic codes")
-    colours.append("#ffffff")  # not computed (an interrupted map)
+    colours.append(NOT_COMPUTED_COLOUR)  # not computed (an interrupted map)
     category = np.full(result.code_index.shape, len(colours) - 1)
     for i in range(len(table)):
         category[result.code_index == i] = lookup.get(i, other)

@@ -107,3 +107,57 @@ def test_a_figure_or_results_file_of_the_wrong_kind_is_refused_before_work(
     one_error(code, stdout, err, words)
     assert time.monotonic() - started < 5
     assert not list(tmp_path.rglob("sw.*"))
+
+
+# ---------------------------------------------------------------- 2. stable map colours
+
+
+def _legend_colours(fig):
+    from matplotlib.colors import to_hex
+
+    legend = fig.axes[0].get_legend()
+    return {t.get_text().split(" (")[0]: to_hex(p.get_facecolor())
+            for t, p in zip(legend.get_texts(), legend.get_patches())}
+
+
+def test_a_code_has_the_same_colour_in_every_map_whatever_its_rank():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from taichi_gear.axes import Axis
+    from taichi_gear.behaviour_map import InitialConditions, empty_result, plan_map
+    from taichi_gear.plotting import plot_map
+
+    colours = []
+    for common in (0, 1):  # first 1-1-1-1-1 is the most frequent code, then 3-1-1-1-1
+        plan = plan_map(Axis("omega", 0.5, 2.0, 4), Axis("F", 0.05, 0.2, 3), tile_points=12)
+        result = empty_result(plan, InitialConditions())
+        result.code_table = ["1-1-1-1-1", "3-1-1-1-1", "chaos"]
+        result.code_index[:] = common
+        result.code_index[0, :2] = 1 - common
+        result.code_index[2, 3] = 2
+        result.tile_done[:] = 1
+        colours.append(_legend_colours(plot_map(result)))
+    assert colours[0] == colours[1]
+    assert colours[0]["1-1-1-1-1"] != colours[0]["3-1-1-1-1"]
+    assert colours[0]["chaos"] == "#000000"
+
+
+def test_no_periodic_code_gets_the_colour_of_a_fixed_category():
+    from matplotlib.colors import to_rgb
+
+    from taichi_gear.plotting import (
+        KIND_COLOURS,
+        NOT_COMPUTED_COLOUR,
+        OTHER_CODES_COLOUR,
+        code_colour,
+    )
+
+    fixed = [to_rgb(c) for c in (*KIND_COLOURS.values(), OTHER_CODES_COLOUR, NOT_COMPUTED_COLOUR)]
+    codes = [f"{n}-{p}-{q}-{r}-{s}" for n in range(1, 9) for p in range(4) for q in range(4)
+             for r in range(4) for s in range(4)]
+    for code in codes:
+        rgb = to_rgb(code_colour(code))
+        assert code_colour(code) == code_colour(code)
+        nearest = min(sum((a - b) ** 2 for a, b in zip(rgb, f)) ** 0.5 for f in fixed)
+        assert nearest > 0.15, (code, code_colour(code))
