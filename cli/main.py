@@ -263,8 +263,10 @@ def sweep(
     start: float = typer.Option(..., "--start", parser=number, help="First value."),
     stop: float = typer.Option(..., "--stop", parser=number, help="Last value."),
     num: int = typer.Option(..., "--num", parser=whole, help="Number of values."),
-    direction: Direction = typer.Option(Direction.up, help="Direction in which the "
-                                        "attractor is followed (the paper sweeps F down)."),
+    direction: Direction | None = typer.Option(
+        None, help="Direction in which the attractor is followed; it must agree with "
+        "--start and --stop (the paper sweeps F down: --start 0.2 --stop 0.02) [default: "
+        "from start to stop]."),
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Start each point from "
                                 "its neighbour's final state, as bifurcation diagrams do."),
     chunks: int | None = typer.Option(None, "--chunks", parser=whole,
@@ -280,12 +282,14 @@ def sweep(
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
     from taichi_gear.axes import Axis
     from taichi_gear.sweep import sweep as run_sweep
+    from taichi_gear.sweep import sweep_direction
 
     def work():
         axis = Axis(param.value, start, stop, num)
+        way = sweep_direction(axis, direction.value if direction else None)
         target = default_out(out, f"sweep_{param.value}.h5")
         with progress_display() as display:
-            result = run_sweep(axis, fixed=fixed_of(opts), direction=direction.value,
+            result = run_sweep(axis, fixed=fixed_of(opts), direction=way,
                                follow=follow, numerics=numerics_of(opts), chunks=chunks,
                                max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
                                progress=display.task("sweep"), max_memory_gib=max_memory,

@@ -239,9 +239,9 @@ def _kind_options(kind: str, values: dict) -> dict:
             if key not in values:
                 raise ParameterError(f"{key} missing: a sweep needs param, start, stop, num")
         axis = Axis(values["param"], values["start"], values["stop"], values["num"])
-        direction = values.get("direction", "up")
-        if direction not in ("up", "down"):
-            raise ParameterError(f"direction must be up or down, got {direction!r}")
+        from .sweep import sweep_direction
+
+        direction = sweep_direction(axis, values.get("direction"))
         chunks = values.get("chunks")
         if chunks is not None and chunks < 1:
             raise ParameterError(f"chunks must be >= 1, got {chunks!r}")

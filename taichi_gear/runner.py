@@ -103,6 +103,9 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
     where on its predecessor's attractor that state lies: a chunk may start from another
     strobe point of the same periodic orbit, or another state of the same aperiodic
     attractor. Two passes usually suffice; C passes always do.
+
+    ``progress`` gets (points, n): the share of the work done, counted in the n points of
+    the sweep (a repair pass adds work, not points), and (n, n) at the end.
     """
     n = points.shape[0]
     if chunks is None:
@@ -135,8 +138,8 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
                 parts[int(idx[j])] = _take(classified, j)
                 current[c] = classified.raw.final_state[j].copy()
             done += len(active)
-            if progress:
-                progress(min(done, total_work), total_work)
+            if progress:  # in the sweep's points: the share of the work expected so far
+                progress(min(n - 1, n * done // total_work), n)
         # the next start of chunk c is the end of chunk c-1
         new_todo = []
         for c in range(1, len(bounds)):
@@ -156,8 +159,8 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
         if new_todo and passes > 1:
             total_work += sum(bounds[c][1] - bounds[c][0] for c in new_todo)
         todo = new_todo
-    if progress and done < total_work:  # fewer repairs than expected
-        progress(done, done)
+    if progress:
+        progress(n, n)
     merged = merge_classified([(np.array([i]), parts[i]) for i in range(n)], n)
     return merged, passes
 

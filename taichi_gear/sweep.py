@@ -146,7 +146,24 @@ class SweepResult:
         return plot_sweep(self, path)
 
 
-def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follow: bool = True,
+def sweep_direction(axis: Axis, direction: str | None = None) -> str:
+    """The direction in which a sweep from axis.start to axis.stop follows the attractor:
+    ``direction`` if given and consistent with that order, else inferred from it."""
+    inferred = "down" if axis.start > axis.stop else "up"
+    if direction is None:
+        return inferred
+    if direction not in DIRECTIONS:
+        raise ParameterError(f"direction must be up or down, got {direction!r}")
+    if axis.start != axis.stop and direction != inferred:
+        raise ParameterError(
+            f"direction {direction!r} contradicts start {axis.start:g} "
+            f"{'>' if inferred == 'down' else '<'} stop {axis.stop:g}: a sweep runs from "
+            "start to stop (leave the direction out, or swap start and stop)")
+    return direction
+
+
+def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None,
+          follow: bool = True,
           numerics: Numerics | None = None, chunks: int | None = None,
           max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
           progress: Progress | None = None, out=None, plot=None,
@@ -158,7 +175,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
         fixed: values of the two other parameters of ω, F, ε (defaults ω = 1, F = 0.1,
             ε = 0.25).
         direction: ``up`` follows the attractor towards increasing values, ``down``
-            towards decreasing ones (the paper sweeps F downwards).
+            towards decreasing ones (the paper sweeps F downwards); default: from start
+            towards stop.
         follow: start each point from its predecessor's final state (sequential
             continuation, computed data-parallel); else every point from (x0, v0).
         numerics: numerical settings; chunks: parallel chunks when following.
@@ -171,6 +189,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str = "up", follo
     """
     from .runtime import use_arch
 
+    if direction is None:
+        direction = sweep_direction(axis)
     if direction not in DIRECTIONS:
         raise ParameterError(f"direction must be up or down, got {direction!r}")
     if not isinstance(max_hits, int) or max_hits < 1:
