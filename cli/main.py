@@ -250,9 +250,13 @@ def trajectory(
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
     from taichi_gear.trajectories import run_trajectory
 
-    result = guarded(lambda: run_trajectory(
-        ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)), numerics_of(opts),
-        arch=opts.arch.value, out=out, plot=plot))
+    def work():
+        with progress_display() as display:
+            return run_trajectory(ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)),
+                                  numerics_of(opts), arch=opts.arch.value, out=out, plot=plot,
+                                  progress=display.task("trajectory", "periods"))
+
+    result = guarded(work)
     typer.echo(result.summary())
 
 

@@ -32,8 +32,11 @@ from .files import (
 from .launch import point_array, run_points
 from .params import ModelParams, Numerics
 from .planning import check_point
+from .progress import Progress
 from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
 
+#: RK4 steps of one launch of a long trajectory's transient: about a second on one core.
+CHUNK_STEPS = 3e7
 
 @dataclass
 class TrajectoryResult:
@@ -189,16 +192,17 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
 
 
 def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = None, *,
-                   out=None, plot=None) -> TrajectoryResult:
+                   out=None, plot=None, progress: Progress | None = None) -> TrajectoryResult:
     """:func:`trajectory` for validated parameter objects (what the CLI calls); the result
-    is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work."""
+    is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work.
+    ``progress`` is called with (mesh periods done, in all) on long runs."""
     from .runtime import use_arch
 
     check_outputs(out, plot)
     check_point(params, numerics)
     if arch is not None:
         use_arch(arch)
-    result = _integrate(params, numerics)
+    result = _integrate(params, numerics, progress)
     if out is not None:
         result.save(out)
     if plot is not None:
@@ -206,10 +210,32 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = N
     return result
 
 
-def _integrate(params: ModelParams, numerics: Numerics) -> TrajectoryResult:
+def _integrate(params: ModelParams, numerics: Numerics,
+               progress: Progress | None = None) -> TrajectoryResult:
+    """Integrate and classify the point. A long transient runs as several launches of
+    about CHUNK_STEPS steps, each from the state the last one ended in (the forcing and
+    the mesh are T-periodic, so a launch at t = mT starts where the last one stopped): a
+    long trajectory shows progress and answers Ctrl-C between launches."""
     omega, F, eps = params.omega, params.F, params.eps
-    raw = run_points(point_array(omega, F, eps, numerics.x0, numerics.v0), params, numerics,
-                     history=numerics.history_periods > 0, diagnostics=True)
+    steps = numerics.steps_for(omega)
+    shortest = 2 * numerics.n_max  # the shortest record a launch may keep
+    per_launch = max(int(CHUNK_STEPS // steps), shortest + 1)
+    total = numerics.transient + numerics.record
+    x0, v0, left = numerics.x0, numerics.v0, numerics.transient
+    history = numerics.history_periods > 0
+    while left > per_launch:  # the same kernel variant as the last launch: no compilation
+        part = numerics.replace(transient=per_launch - shortest, record=shortest, x0=x0, v0=v0)
+        raw = run_points(point_array(omega, F, eps, x0, v0), params, part, history=history,
+                         diagnostics=True)
+        x0, v0 = (float(c) for c in raw.final_state[0])
+        left -= per_launch
+        if progress:
+            progress(numerics.transient - left, total)
+    last = numerics.replace(transient=left, x0=x0, v0=v0)
+    raw = run_points(point_array(omega, F, eps, x0, v0), params, last, history=history,
+                     diagnostics=True)
+    if progress:
+        progress(total, total)
     cls = classify_run(raw, np.array([omega]), numerics)
     period = params.period
     first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
