@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axes import Axis
+from .axes import Axis, parse_axis
 from .classify import on_orbit
 from .conventions import KIND_PERIODIC, SECTIONS
 from .files import check_outputs, model_and_numerics, open_results, parameter_attributes
@@ -33,6 +33,7 @@ from .schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
+    map_fields,
     read_fields,
     text_name,
 )
@@ -158,14 +159,20 @@ class MapResult:
     @classmethod
     def load(cls, path) -> MapResult:
         with open_results(path, "map") as (f, a):
-            x = Axis(str(a["x_axis"]), *_axis_numbers(f, str(a["x_axis"])))
-            y = Axis(str(a["y_axis"]), *_axis_numbers(f, str(a["y_axis"])))
+            working = a.get("batch_stage") is not None  # a batch's working file
+            x, y = (parse_axis(str(a[f"{n}_spec"])) if working else
+                    Axis(str(a[f"{n}_axis"]), *_axis_numbers(f, str(a[f"{n}_axis"])))
+                    for n in "xy")
             a[x.name], a[y.name] = x.start, y.start
             params, numerics = model_and_numerics(a)
             ics = InitialConditions(int(a["ics"]), tuple(a["ics_box"]), bool(a["ics_random"]),
                                     int(a["ics_seed"]))
-            table = [c.decode() if isinstance(c, bytes) else str(c) for c in f["code_table"][()]]
-            data = read_fields(f, MAP_FIELDS)
+            if working:  # the codes as text
+                table, data = _working_codes(f)
+            else:
+                table = [c.decode() if isinstance(c, bytes) else str(c)
+                         for c in f["code_table"][()]]
+                data = read_fields(f, map_fields(int(a["ics"])))
             if "ic_code" not in data:
                 data["ic_code"] = data["code"][..., None]
             for name, attribute in CODE_ATTRIBUTES.items():
@@ -182,6 +189,21 @@ class MapResult:
         from .plotting import plot_map
 
         return plot_map(self, path)
+
+
+def _working_codes(f) -> tuple[list, dict]:
+    """(code table, datasets) of a batch's working map file, whose codes are still text
+    (see batch.create_working_file): the unfinished tiles have empty codes."""
+    data = read_fields(f, MAP_VALUE_FIELDS)
+    texts = {name: np.char.decode(f[text_name(name)][()], "utf-8")
+             for name in MAP_CODE_FIELDS}
+    table = sorted(set(np.unique(np.concatenate([t.ravel() for t in texts.values()]))) - {""})
+    index = {c: i for i, c in enumerate(table)}
+    for name, text in texts.items():
+        data[name] = np.vectorize(lambda c: index.get(c, -1), otypes=[np.int16])(text)
+    if data["ic_code"].shape[-1] == 1:
+        del data["ic_code"]
+    return table, data
 
 
 def _axis_numbers(f, name):

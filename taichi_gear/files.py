@@ -126,13 +126,21 @@ def atomic_h5(path: str | os.PathLike):
 def open_results(path, file_kind: str):
     """Open a taichi_gear file that should be of kind ``file_kind`` (its ``kind``
     attribute) for reading; yields (the h5py file, its root attributes as a dict)."""
+    import re
+
     import h5py
 
     with h5py.File(path, "r") as f:
         attrs = dict(f.attrs)
         if attrs.get("kind") != file_kind:
             raise ValueError(f"{path} is not a {file_kind} file (kind={attrs.get('kind')!r})")
-        yield f, attrs
+        try:
+            yield f, attrs
+        except KeyError as err:  # a dataset (h5py) or an attribute (dict) that is not there
+            found = re.search(r"object '([^']+)' doesn't exist", str(err))
+            what = f"dataset {found.group(1)!r}" if found else f"attribute {err}"
+            raise ValueError(f"{path} is a damaged {file_kind} file: its {what} is "
+                             "missing") from None
 
 
 def read_toml(path: Path, what: str, error: type[Exception]) -> dict:

@@ -114,7 +114,9 @@ def plot_sweep(result, path=None):
                                       label=f"$\\Sigma_{n}$: $x = {sgn}{line}$")
                            for n, c, sgn in ((pair[0], "C0", "+"), (pair[1], "C3", "-"))],
                   fontsize=7, loc="best")
-    axes[3].plot(values, result.tle, c="k", lw=0.8)
+    axes[3].plot(values, result.tle, c="k", lw=0.8, marker="." if values.size < 50 else None)
+    if values.size == 1:  # a one-point sweep: a window around its value
+        axes[3].set_xlim(*_cell_edges(values))
     axes[3].axhline(0.0, c="C3", lw=0.8, ls="--")
     axes[3].set_ylabel("TLE")
     axes[3].set_xlabel(SYMBOLS[result.param])
@@ -178,13 +180,7 @@ def plot_map(result, path=None):
     from .conventions import SYMBOLS
 
     x, y = result.x, result.y
-    extent = (x.values[0], x.values[-1], y.values[0], y.values[-1])
-    if x.num > 1:
-        dx = (x.values[-1] - x.values[0]) / (x.num - 1) / 2
-        extent = (extent[0] - dx, extent[1] + dx, *extent[2:])
-    if y.num > 1:
-        dy = (y.values[-1] - y.values[0]) / (y.num - 1) / 2
-        extent = (*extent[:2], extent[2] - dy, extent[3] + dy)
+    extent = (*_cell_edges(x.values), *_cell_edges(y.values))
     table = list(result.code_table)
     valid = result.code_index >= 0
     counts = np.bincount(result.code_index[valid].ravel(), minlength=len(table))
@@ -205,6 +201,8 @@ def plot_map(result, path=None):
         colours.append(OTHER_CODES_COLOUR)
         labels.append(f"{len(periodic) - len(shown)} other periodic codes")
     colours.append(NOT_COMPUTED_COLOUR)  # not computed (an interrupted map)
+    if not valid.all():
+        labels.append(f"not computed ({100 * (1 - valid.mean()):.0f}%)")
     category = np.full(result.code_index.shape, len(colours) - 1)
     for i in range(len(table)):
         category[result.code_index == i] = lookup.get(i, other)
@@ -214,7 +212,8 @@ def plot_map(result, path=None):
     ax = axes[0]
     ax.imshow(category, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
               cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5)
-    ax.legend(handles=[Patch(color=c, label=lab) for c, lab in zip(colours, labels)],
+    ax.legend(handles=[Patch(facecolor=c, edgecolor="0.6", label=lab)
+                       for c, lab in zip(colours, labels)],
               fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
     ax.set_title("n-p-q-r-s code", fontsize=10)
     tle = result.tle
@@ -241,11 +240,23 @@ def plot_map(result, path=None):
     p = result.params
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
                       if k not in (x.name, y.name))
-    status = "" if result.complete else " (incomplete)"
+    done = int(result.tile_done.sum())
+    status = ("" if result.complete else
+              f" (incomplete: {done} of {result.tile_done.size} tiles computed)")
     fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}", fontsize=11)
     if path is not None:
         fig.savefig(path, dpi=150)
     return fig
+
+
+def _cell_edges(values) -> tuple[float, float]:
+    """The outer edges of the cells centred on ``values`` (a linear axis); a one-point
+    axis gets a cell 10% of its value wide (or 0.1 at 0), so that it is drawn."""
+    if values.size > 1:
+        half = (values[-1] - values[0]) / (values.size - 1) / 2
+        return values[0] - half, values[-1] + half
+    half = 0.05 * abs(values[0]) or 0.05
+    return values[0] - half, values[0] + half
 
 
 def plot_mesh_cycle(cycle, path=None):

@@ -22,6 +22,9 @@ def replot(path, out=None) -> Path:
         result = load(path)
     except (OSError, ValueError) as err:
         raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+    if getattr(result, "tile_done", None) is not None and not result.tile_done.any():
+        raise UnreadableFile(f"{str(path)!r} holds no finished tile yet: nothing to draw "
+                             "(the map was stopped before its first tile)")
     check_outputs(plot=target)
     result.plot(target)
     return target
@@ -33,10 +36,6 @@ def load(path):
 
     with h5py.File(path, "r") as f:
         file_kind = f.attrs.get("kind")
-        stage = f.attrs.get("batch_stage")
-    if stage is not None:
-        raise ValueError(f"{path} is an unfinished batch file; complete it with "
-                         "taichi-gear batch SPEC --resume")
     if isinstance(file_kind, bytes):
         file_kind = file_kind.decode()
     if file_kind == "trajectory":

@@ -174,11 +174,10 @@ def label(f, ds, fd: Field, dim_names: dict) -> None:
 
 
 def read_fields(f, fields) -> dict:
-    """The datasets of ``fields`` that ``f`` holds, as arrays (text decoded)."""
+    """The datasets of ``fields``, as arrays (text decoded); a missing one raises
+    KeyError (a damaged file)."""
     out = {}
     for fd in fields:
-        if fd.name not in f:
-            continue
         data = f[fd.name][()]
         if fd.dtype == TEXT:
             data = np.array([c.decode() if isinstance(c, bytes) else str(c) for c in data],

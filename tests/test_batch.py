@@ -189,13 +189,18 @@ def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
         done = f["tile_done"][()]
         assert f.attrs["batch_stage"] == "working" and f.attrs["complete"] == 0
     assert 0 < done.sum() < done.size
+    # an unfinished batch map is drawn like an interrupted map: what is done, marked so
     unfinished = subprocess.run([sys.executable, "-c", entry, "plot", str(out)], capture_output=True,
                                 text=True, check=False)
-    assert unfinished.returncode == 2 and "unfinished batch file" in unfinished.stderr
+    assert unfinished.returncode == 0 and (killed_dir / "map.png").exists(), unfinished.stderr
     resumed = subprocess.run(cmd + ["--resume"], cwd=killed_dir, capture_output=True,
                              text=True, check=False)
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{done.size - done.sum()} of {done.size} tiles" not in resumed.stdout  # finished
+    # the resumed run computes the missing tiles only: its work in point-periods (16 × 2
+    # points a tile, 60 + 64 periods) is theirs, and it counts up to it
+    missing = int(done.size - done.sum())
+    last = [line for line in resumed.stderr.splitlines() if line.startswith("all jobs")][-1]
+    assert f"{missing * 32 * 124:,}/{missing * 32 * 124:,} point-periods" in last, last
     clean = subprocess.run(cmd, cwd=clean_dir, capture_output=True, text=True, check=False)
     assert clean.returncode == 0, clean.stderr
     with h5py.File(out, "r") as f:
