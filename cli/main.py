@@ -92,6 +92,12 @@ class Arch(str, Enum):
     vulkan = "vulkan"
 
 
+class GearPreset(str, Enum):
+    """The presets with a gear geometry (the piecewise preset has none, MODEL.md §8)."""
+
+    paper = "paper"
+
+
 class StiffnessReference(str, Enum):
     elastic = "elastic"
     comprehensive = "comprehensive"
@@ -237,7 +243,7 @@ def progress_display():
 # ---------------------------------------------------------------- commands
 
 
-@app.command()
+@app.command(short_help="One parameter point: its code and top Lyapunov exponent.")
 @with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def trajectory(
     omega: float = typer.Option(..., "--omega", parser=number, help="Meshing frequency ω > 0."),
@@ -260,7 +266,7 @@ def trajectory(
     typer.echo(result.summary())
 
 
-@app.command()
+@app.command(short_help="Bifurcation diagram along one of ω, F, ε.")
 @with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def sweep(
     param: AxisName = typer.Option(..., "--param", help="Swept parameter."),
@@ -304,7 +310,7 @@ def sweep(
     typer.echo(f"{result.summary()}; wrote {target}")
 
 
-@app.command("map")
+@app.command("map", short_help="Behaviour map over two of ω, F, ε.")
 @with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def behaviour_map(
     x: str = typer.Option(..., "--x", help="Horizontal axis name:start:stop:num, e.g. "
@@ -346,10 +352,10 @@ def behaviour_map(
     typer.echo(f"{result.summary()}; wrote {target}")
 
 
-@app.command()
+@app.command(short_help="Maps, sweeps and trajectories from a spec file.")
 @with_options(ARCH_OPTION)
 def batch(
-    spec: Path = typer.Argument(..., help="A batch spec (TOML): jobs of kind map, sweep or "
+    spec: Path = typer.Argument(..., metavar="SPEC", help="A batch spec (TOML): jobs of kind map, sweep or "
                                 "trajectory; see examples/batch.toml."),
     resume: bool = typer.Option(False, "--resume", help="Complete the outputs of an "
                                 "interrupted run: only missing tiles are computed."),
@@ -372,9 +378,9 @@ def batch(
         typer.echo(line)
 
 
-@app.command()
+@app.command(short_help="Mesh parameters from gear geometry.")
 def tables(
-    preset: Preset = typer.Option(Preset.paper, help="Preset gear pair (paper: MODEL.md "
+    preset: GearPreset = typer.Option(GearPreset.paper, help="Preset gear pair (paper: MODEL.md "
                                   "Table 1, torque calibrated to Ds = 0.89, Dd = 0.79)."),
     gear: Path | None = typer.Option(None, "--gear", help="A gear-pair TOML file instead of "
                                      "the preset (fields: docs/MESH.md, example: "
@@ -396,9 +402,10 @@ def tables(
         typer.echo(line)
 
 
-@app.command()
+@app.command(short_help="Draw the figure of a file again.")
 def plot(
-    path: Path = typer.Argument(..., help="A trajectory, sweep, map or tables file."),
+    path: Path = typer.Argument(..., metavar="FILE",
+                                help="A trajectory, sweep, map or tables file."),
     out: Path | None = typer.Option(None, "--out", help="Figure file [default: the input "
                                     "with .png]."),
 ) -> None:
@@ -409,7 +416,7 @@ def plot(
     typer.echo(f"wrote {target}")
 
 
-@app.command()
+@app.command(short_help="Throughput of the engine.")
 @with_options(ARCH_OPTION)
 def bench(
     size: int = typer.Option(64, "--size", parser=whole, help="Map of size × size points."),
@@ -440,6 +447,23 @@ def bench(
                "repository)")
 
 
+def usage_message(err) -> str:
+    """click's message of a usage error, in the words of the other errors: an unknown
+    option with a suggestion only when one is close, a bad choice with the choices."""
+    import difflib
+    import re
+
+    if type(err).__name__ == "NoSuchOption":
+        close = difflib.get_close_matches(err.option_name, sorted(err.possibilities or ()),
+                                          n=1, cutoff=0.75)
+        hint = f"did you mean {close[0]}?" if close else "--help lists the options"
+        return f"no such option: {err.option_name} ({hint})"
+    message = err.format_message().replace("Value error, ", "")
+    message = re.sub(r"^Invalid value for '([^']+)'", r"invalid value for \1", message)
+    message = re.sub(r"^Missing option '([^']+)'", r"missing option \1", message)
+    return message.rstrip(".")
+
+
 def _stop_on_sigterm(signum, frame):
     """SIGTERM stops a long run like Ctrl-C: finished tiles are kept and the file closed."""
     raise KeyboardInterrupt
@@ -459,7 +483,7 @@ def main(argv: list[str] | None = None) -> int:
         if type(err).__name__ == "NoArgsIsHelpError":  # bare `taichi-gear`: show the help
             typer.echo(err.format_message())
             return 0
-        typer.echo(f"error: {err.format_message()}", err=True)
+        typer.echo(f"error: {usage_message(err)}", err=True)
         return EXIT_BAD_INPUT
     return code if isinstance(code, int) else 0
 

@@ -26,7 +26,7 @@ from .conventions import KIND_PERIODIC, SECTIONS
 from .files import check_outputs, model_and_numerics, open_results, parameter_attributes
 from .launch import point_array
 from .map_file import MapWriter
-from .params import ModelParams, Numerics, ParameterError
+from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_resources, check_run, map_needs
 from .runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from .schema import (
@@ -284,7 +284,7 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     the default of :func:`taichi_gear.runner.tile_size`). Starts nothing."""
     from .runtime import use_arch
 
-    numerics = numerics or Numerics()
+    model_options, numerics = split_options(model_options, numerics)
     ics = ics or InitialConditions()
     base, fixed_vals = check_run((x, y), fixed or {}, numerics, **model_options)
     if tile_points is not None and (not isinstance(tile_points, int) or tile_points < 1):
@@ -326,7 +326,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         plot: the figure to draw at the end (its format checked before any work).
         max_memory_gib: the memory the map may use (default: half of what is available);
             a larger map is refused before any work (planning.check_resources).
-        **model_options: other ModelParams fields.
+        **model_options: other ModelParams fields, or Numerics fields (transient, record,
+            ...), as for :func:`taichi_gear.trajectories.trajectory`.
 
     On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
     interrupt is raised again after the file is closed.

@@ -28,6 +28,8 @@ def writability_problem(path: str | os.PathLike, folders_made: bool = False) -> 
     path = Path(path)
     if path.is_dir():
         return f"cannot write {str(path)!r}: it is a directory"
+    if path.exists() and not os.access(path, os.W_OK):
+        return f"cannot write {str(path)!r}: it exists and is read-only"
     folder = path.parent if str(path.parent) else Path(".")
     while folders_made and not folder.exists() and folder != folder.parent:
         folder = folder.parent
@@ -73,10 +75,12 @@ def check_outputs(out=None, plot=None) -> None:
         if hdf5 and suffix not in HDF5_SUFFIXES:
             raise OutputError(f"cannot write {str(path)!r}: the results file must be HDF5 "
                               f"({', '.join(HDF5_SUFFIXES)}), got {path.suffix or 'no suffix'!r}")
+        if not hdf5 and not suffix:
+            raise OutputError(f"cannot write {str(path)!r}: a figure needs a suffix that "
+                              f"names its format ({', '.join(figure_formats())})")
         if not hdf5 and suffix.lstrip(".") not in figure_formats():
             raise OutputError(f"cannot write {str(path)!r}: unknown figure format "
-                              f"{path.suffix or 'without suffix'!r} (use one of "
-                              f"{', '.join(figure_formats())})")
+                              f"{path.suffix!r} (use one of {', '.join(figure_formats())})")
 
 
 def readable_by_all(path) -> None:
@@ -100,7 +104,12 @@ class PendingFile:
         readable_by_all(self.tmp)
 
     def commit(self) -> None:
-        os.replace(self.tmp, self.path)
+        try:
+            os.replace(self.tmp, self.path)
+        except OSError as err:
+            self.discard()
+            raise OutputError(f"cannot write {str(self.path)!r}: "
+                              f"{err.strerror or err}") from None
 
     def discard(self) -> None:
         with contextlib.suppress(OSError):

@@ -238,3 +238,17 @@ class Numerics:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def split_options(options: dict, numerics: Numerics | None = None) -> tuple[dict, Numerics]:
+    """Keyword options of the Python API split into ModelParams fields (returned as a dict)
+    and Numerics fields (applied to ``numerics``, default Numerics()); any other name is a
+    ParameterError."""
+    model_keys = {f.name for f in fields(ModelParams)}
+    num_keys = {f.name for f in fields(Numerics)}
+    unknown = set(options) - model_keys - num_keys
+    if unknown:
+        raise ParameterError(f"unknown option(s): {', '.join(sorted(unknown))}")
+    numerics = (numerics or Numerics()).replace(
+        **{k: v for k, v in options.items() if k in num_keys})
+    return {k: v for k, v in options.items() if k in model_keys}, numerics

@@ -75,6 +75,9 @@ def ensure_taichi(arch: str | None = None) -> str:
     # auto: CUDA when its driver library is there (Taichi falls back to the CPU if the
     # device then fails), else straight to the CPU without Taichi's warnings
     cuda_driver = ctypes.util.find_library("cuda") is not None
+    if arch == "cuda" and not cuda_driver:  # say so before Taichi logs its own warning
+        raise BackendError("arch 'cuda' is not available here: no CUDA driver (libcuda) "
+                           "found; use --arch cpu or auto")
     choice = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan,
               "auto": ti.cuda if cuda_driver else ti.cpu}[arch]
     try:

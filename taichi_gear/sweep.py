@@ -24,7 +24,7 @@ from .files import (
     write_attributes,
 )
 from .launch import point_array
-from .params import ModelParams, Numerics, ParameterError
+from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_resources, check_run, sweep_needs
 from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
 from .schema import (
@@ -79,8 +79,10 @@ class SweepResult:
         codes, counts = np.unique(self.code.astype(str), return_counts=True)
         order = np.argsort(-counts)[:4]
         common = ", ".join(f"{codes[i]} ×{counts[i]}" for i in order)
-        how = f"followed {self.direction} in {self.passes} passes" if self.follow else "no following"
-        return f"{self.param} sweep of {self.values.size} points, {how} ({common})"
+        passes = f"{self.passes} pass" + ("es" if self.passes != 1 else "")
+        how = f"followed {self.direction} in {passes}" if self.follow else "no following"
+        points = f"{self.values.size} point" + ("s" if self.values.size != 1 else "")
+        return f"{self.param} sweep of {points}, {how} ({common})"
 
     def point(self, i: int) -> dict:
         return {"code": str(self.code[i]), "tle": float(self.tle[i]), "strobe": self.strobe[i]}
@@ -185,7 +187,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         progress: called with (points done, points in all) as the sweep goes.
         out, plot: the HDF5 file and the figure to write at the end (checked first).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
-        **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...).
+        **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...) or
+            Numerics fields (transient, record, ...), as for :func:`trajectory`.
     """
     from .runtime import use_arch
 
@@ -198,7 +201,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     if chunks is not None and (not isinstance(chunks, int) or chunks < 1):
         raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
     check_outputs(out, plot)
-    numerics = numerics or Numerics()
+    model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
     check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),
                     out=out, max_memory_gib=max_memory_gib)

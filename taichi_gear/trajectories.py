@@ -8,7 +8,7 @@ history of the last few mesh periods; it saves to the HDF5 layout documented in 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,7 +30,7 @@ from .files import (
     write_attributes,
 )
 from .launch import point_array, run_points
-from .params import ModelParams, Numerics
+from .params import ModelParams, Numerics, split_options
 from .planning import check_point
 from .progress import Progress
 from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
@@ -156,19 +156,6 @@ class TrajectoryResult:
 EXTREME_NAMES = ("x_min", "x_max", "v_min", "v_max", "Fm_min", "Fm_max")
 
 
-def split_options(options: dict) -> tuple[dict, dict]:
-    """Split keyword options into ModelParams and Numerics fields; reject the rest."""
-    model_keys = {f.name for f in fields(ModelParams)}
-    num_keys = {f.name for f in fields(Numerics)}
-    unknown = set(options) - model_keys - num_keys
-    if unknown:
-        from .params import ParameterError
-
-        raise ParameterError(f"unknown option(s): {', '.join(sorted(unknown))}")
-    return ({k: v for k, v in options.items() if k in model_keys},
-            {k: v for k, v in options.items() if k in num_keys})
-
-
 def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None = None,
                arch: str | None = None, **options) -> TrajectoryResult:
     """Integrate and classify one parameter point.
@@ -185,10 +172,9 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
         >>> r.code, r.tle                     # doctest: +SKIP
         ('1-1-1-1-1', -0.043489...)
     """
-    model_opts, num_opts = split_options(options)
-    params = ModelParams(omega=omega, F=F, eps=eps, **model_opts)
-    numerics = (numerics or Numerics()).replace(**num_opts)
-    return run_trajectory(params, numerics, arch=arch)
+    model_opts, numerics = split_options(options, numerics)
+    return run_trajectory(ModelParams(omega=omega, F=F, eps=eps, **model_opts), numerics,
+                          arch=arch)
 
 
 def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = None, *,
@@ -223,6 +209,8 @@ def _integrate(params: ModelParams, numerics: Numerics,
     total = numerics.transient + numerics.record
     x0, v0, left = numerics.x0, numerics.v0, numerics.transient
     history = numerics.history_periods > 0
+    if left <= per_launch:  # one launch, seconds at most: no progress to show
+        progress = None
     while left > per_launch:  # the same kernel variant as the last launch: no compilation
         part = numerics.replace(transient=per_launch - shortest, record=shortest, x0=x0, v0=v0)
         raw = run_points(point_array(omega, F, eps, x0, v0), params, part, history=history,
