@@ -280,7 +280,8 @@ def sweep(
     follow: bool = typer.Option(True, "--follow/--no-follow", help="Start each point from "
                                 "its neighbour's final state, as bifurcation diagrams do."),
     chunks: int | None = typer.Option(None, "--chunks", parser=whole,
-                                      help="Parallel chunks when following [default: 4 per core]."),
+                                      help="Parallel chunks when following; 1 is the strictly "
+                                      "sequential sweep [default: 32, on any machine]."),
     max_hits: int = typer.Option(256, "--max-hits", parser=whole,
                                  help="Crossings kept per section line and point."),
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "

@@ -24,6 +24,10 @@ from .progress import Progress
 #: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
 #: 128×128 default map, 8e8 182%, 9% faster). A GPU tile is as large as memory allows.
 CPU_TILE_STEPS = 8e8
+#: Chunks of a followed sweep unless told: a constant, not a share of this machine's cores,
+#: so that a sweep reaches the same attractors on every machine (where attractors coexist
+#: the chunk count can change which one a branch ends on); 32 points fill 4 lane blocks.
+FOLLOW_CHUNKS = 32
 #: Two end states lie on the same periodic attractor when one is a strobe point of the
 #: other's orbit within this many times period_tol (the strobe points of a periodic point
 #: repeat within period_tol; the margin covers the difference of two runs' transients).
@@ -109,7 +113,7 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
     """
     n = points.shape[0]
     if chunks is None:
-        chunks = 4 * (os.cpu_count() or 1)
+        chunks = FOLLOW_CHUNKS
     chunks = max(1, min(chunks, n))
     length = math.ceil(n / chunks)
     bounds = [(c * length, min((c + 1) * length, n)) for c in range(chunks)]

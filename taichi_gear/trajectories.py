@@ -2,7 +2,7 @@
 
 The result knows its parameters and numerics, the code and top Lyapunov exponent, the
 stroboscopic points of the recorded window, every recorded section crossing and the
-history of the last few mesh periods; it saves to the HDF5 layout documented in the README
+history of the last few mesh periods; it saves to the HDF5 layout documented in docs/FILES.md
 (``save``/``load``) and draws the phase portrait with the meshing-force history (``plot``).
 """
 
@@ -49,7 +49,7 @@ class TrajectoryResult:
         tle: top Lyapunov exponent per unit dimensionless time (NaN if not computed).
         contact_damping: time average of c0 + h ξ·[in contact]; the two Lyapunov
             exponents sum to minus this.
-        status: status bits (classify.STATUS_MEANINGS).
+        status: status bits (conventions.STATUS_MEANINGS).
         strobe_t, strobe: times (M,) and states (M, 2) at t = mT in the recorded window.
         sections: per section p, q, r, s, arrays ``t``, ``phase``, ``v``, ``direction`` of
             the stored crossings; n_crossings: all crossings, stored or not.
@@ -90,7 +90,7 @@ class TrajectoryResult:
     # ------------------------------------------------------------------ I/O
 
     def save(self, path, extra_attrs: dict | None = None) -> None:
-        """Write the HDF5 file described in the README (atomically), with ``extra_attrs``
+        """Write the HDF5 file described in docs/FILES.md (atomically), with ``extra_attrs``
         (e.g. a batch's provenance) added to the root attributes."""
         with atomic_h5(path) as f:
             attrs = parameter_attributes(self.params, self.numerics, self.steps_per_period)
