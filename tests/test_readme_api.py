@@ -1,0 +1,31 @@
+"""The README's "From Python" section runs as written (its maps and sweeps made smaller)."""
+
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def python_blocks():
+    text = README.read_text()
+    section = text.split("## From Python", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
+
+
+def test_the_readme_python_examples_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    blocks = python_blocks()
+    assert len(blocks) == 2
+    namespace = {}
+    exec(compile(blocks[0], "README trajectory example", "exec"), namespace)  # noqa: S102
+    assert namespace["r"].code == "1-1-1-1-1" and (tmp_path / "run.png").exists()
+    # the same calls on fewer points: 400 → 12 sweep points, 256 × 256 → 6 × 6 map points
+    small = re.sub(r"\b400\b", "12", blocks[1])
+    small = re.sub(r"\b256\b", "6", small)
+    exec(compile(small, "README sweep and map example", "exec"), namespace)  # noqa: S102
+    assert namespace["s"].values.size == 12 and namespace["m"].codes().shape == (6, 6)
+    assert (tmp_path / "map.h5").exists()
