@@ -473,8 +473,20 @@ def _stop_on_sigterm(signum, frame):
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: usage errors become one ``error:`` line and exit code 2."""
     import signal
+    import warnings
+
+    from taichi_gear.planning import NumericsWarning
 
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
+    show_other = warnings.showwarning
+
+    def show(message, category, *args, **kwargs):
+        if issubclass(category, NumericsWarning):  # one line, like the errors
+            typer.echo(f"warning: {message}", err=True)
+        else:
+            show_other(message, category, *args, **kwargs)
+
+    warnings.showwarning = show
     try:
         code = app(args=argv, prog_name="taichi-gear", standalone_mode=False)
     except typer.Abort:

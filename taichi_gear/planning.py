@@ -9,8 +9,10 @@ milliseconds, with one line that names it.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,16 +48,66 @@ def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
     base = ModelParams(**{**fixed_vals, **{a.name: a.start for a in axes}}, **model_options)
     tables = mesh_tables(base)  # ω, F and ε do not change the tables
     names = [a.name for a in axes]
-    for corner in itertools.product(*[(a.start, a.stop) for a in axes]):
-        check_point(base.replace(**dict(zip(names, corner))), numerics, tables)
+    corners = [base.replace(**dict(zip(names, c)))
+               for c in itertools.product(*[(a.start, a.stop) for a in axes])]
+    for params in corners:
+        check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+    warn_numerics([p.omega for p in corners], base.zeta, numerics, tables)
     return base, fixed_vals
 
 
 def check_point(params: ModelParams, numerics: Numerics, tables=None) -> None:
     """Validate one parameter point: RK4's step stability at its ω with its tables
-    (``params`` validated itself when it was built)."""
+    (``params`` validated itself when it was built), and warn where its numerics cannot
+    be trusted (:func:`warn_numerics`)."""
     tables = tables if tables is not None else mesh_tables(params)
     check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+    warn_numerics([params.omega], params.zeta, numerics, tables)
+
+
+class NumericsWarning(UserWarning):
+    """Numerics that run but whose results cannot be trusted (docs/NUMERICS.md)."""
+
+
+#: Above this h·√k_max (time step times the stiffest contact's natural frequency) RK4's
+#: error is no longer small: at ω = 0.6 the TLE moves by 2e-4 at 0.70 (S = 16) and by
+#: 2e-5 at 0.47 (S = 24) from its converged value; S = 8 (1.4) gives a wrong code. The
+#: automatic step count keeps it below 0.06.
+ACCURATE_STEP = 0.5
+#: A transient shorter than this many contact damping times 1/(ζ √k_mean) may not have
+#: settled on the attractor.
+SETTLING_TIMES = 10
+
+
+def warn_numerics(omegas, zeta: float, numerics: Numerics, tables) -> None:
+    """Warn (NumericsWarning) once per criterion where the numerics cannot be trusted at
+    any of the meshing frequencies ``omegas``: a time step too coarse for RK4's accuracy
+    (h·√k_max > ACCURATE_STEP), or a transient too short to settle (shorter than
+    SETTLING_TIMES damping times; with ζ = 0 nothing damps the transient)."""
+    stiffest = math.sqrt(float(max(np.max(tables.h_drive * tables.k_drive),
+                                   np.max(tables.h_back * tables.k_back))))
+    coarse = max(2.0 * math.pi / (w * numerics.steps_for(w)) * stiffest for w in omegas)
+    if coarse > ACCURATE_STEP:
+        w = min(omegas) if numerics.steps_per_period else max(omegas)
+        warnings.warn(NumericsWarning(
+            f"steps_per_period={numerics.steps_for(w)} is coarse at omega={w:g}: time step × "
+            f"contact frequency = {coarse:.2f} > {ACCURATE_STEP}, RK4's error is not small and "
+            "the code or TLE may be wrong; use more steps (or the automatic count)"),
+            stacklevel=3)
+    if zeta <= 0:
+        warnings.warn(NumericsWarning(
+            "zeta = 0: nothing damps the transient, so the motion need not settle on an "
+            "attractor (its code and TLE describe the last recorded periods only)"),
+            stacklevel=3)
+        return
+    settle = SETTLING_TIMES / (zeta * math.sqrt(tables.mean("k_drive")))
+    shortest = numerics.transient * 2.0 * math.pi / max(omegas)
+    if shortest < settle:
+        warnings.warn(NumericsWarning(
+            f"the transient of {numerics.transient} mesh periods lasts {shortest:.3g} time "
+            f"units at omega={max(omegas):g}, less than {SETTLING_TIMES} damping times "
+            f"1/(zeta sqrt(k)) = {settle:.3g}: the motion may not be on its attractor yet; "
+            "use a longer transient"), stacklevel=3)
 
 
 # ---------------------------------------------------------------- memory and disk

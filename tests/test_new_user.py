@@ -453,3 +453,45 @@ def test_a_figure_without_a_suffix_is_refused(tmp_path, capsys):
                                  "--plot", str(tmp_path / "name")], capsys)
     one_error(code, stdout, err, "a figure needs a suffix")
     assert not list(tmp_path.iterdir())
+
+
+# ---------------------------------------------------------------- 11. numerics warnings
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--omega", "0.6", "--steps-per-period", "8"], "steps_per_period=8 is coarse"),
+    (["--omega", "1e6"], "the transient of 500 mesh periods lasts 0.00314 time units"),
+    (["--omega", "0.6", "--zeta", "0"], "zeta = 0: nothing damps the transient"),
+])
+def test_numerics_that_cannot_be_trusted_are_warned_about(args, words, capsys):
+    code, stdout, err = run_cli(["trajectory", "--F", "0.1", "--eps", "0.25", *args], capsys)
+    assert code == 0 and stdout.strip()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: ") and words in lines[0], err
+
+
+def test_the_default_numerics_give_no_warning(capsys):
+    code, _, err = run_cli(["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"],
+                           capsys)
+    assert code == 0 and err == ""
+
+
+def test_the_coarse_step_criterion_matches_the_convergence_it_is_drawn_from():
+    """ACCURATE_STEP's comment: at ω = 0.6 the TLE is off by ~2e-4 with S = 16 (h√k = 0.70,
+    warned) and by ~2e-5 with S = 24 (0.47, not warned), against S = 256."""
+    import warnings
+
+    import taichi_gear as tg
+    from taichi_gear.planning import NumericsWarning
+
+    reference = tg.trajectory(0.6, 0.1, 0.25, steps_per_period=256).tle
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        off16 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=16).tle - reference)
+        warned16 = any(issubclass(w.category, NumericsWarning) for w in caught)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        off24 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=24).tle - reference)
+        warned24 = any(issubclass(w.category, NumericsWarning) for w in caught)
+    assert warned16 and not warned24
+    assert 1e-4 < off16 < 1e-3 and off24 < 5e-5
