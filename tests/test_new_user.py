@@ -495,3 +495,38 @@ def test_the_coarse_step_criterion_matches_the_convergence_it_is_drawn_from():
         warned24 = any(issubclass(w.category, NumericsWarning) for w in caught)
     assert warned16 and not warned24
     assert 1e-4 < off16 < 1e-3 and off24 < 5e-5
+
+
+# ---------------------------------------------------------------- 13. batch spec
+
+
+def test_an_unknown_key_in_defaults_is_blamed_on_defaults(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[defaults]\nrecrod = 64\n\n[[job]]\nname = "t"\nkind = "trajectory"\n'
+                    'out = "t.h5"\nomega = 0.6\nF = 0.1\neps = 0.25\n')
+    code, stdout, err = run_cli(["batch", str(spec)], capsys)
+    one_error(code, stdout, err, "[defaults]: unknown key 'recrod'")
+    assert "job 1" not in err
+
+
+def test_a_default_applies_only_to_the_kinds_of_job_that_have_it(tmp_path, capsys):
+    from taichi_gear.batch_spec import load_spec
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[defaults]\nics = 2\nrecord = 64\n\n'
+                    '[[job]]\nname = "t"\nkind = "trajectory"\nout = "t.h5"\nomega = 0.6\n'
+                    'F = 0.1\neps = 0.25\n\n'
+                    '[[job]]\nname = "m"\nkind = "map"\nout = "m.h5"\nx = "omega:0.5:2:4"\n'
+                    'y = "F:0.05:0.2:3"\n')
+    trajectory, mapping = load_spec(spec)
+    assert trajectory.numerics.record == mapping.numerics.record == 64
+    assert mapping.options["ics"] == 2 and "ics" not in trajectory.options
+
+
+def test_two_jobs_with_one_name_are_refused(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    job = ('[[job]]\nname = "same"\nkind = "trajectory"\nout = "{out}"\nomega = 0.6\n'
+           'F = 0.1\neps = 0.25\n')
+    spec.write_text(job.format(out="a.h5") + "\n" + job.format(out="b.h5"))
+    code, stdout, err = run_cli(["batch", str(spec)], capsys)
+    one_error(code, stdout, err, "job 2 ('same'): key 'name': 'same' is the name of job 1")
