@@ -31,8 +31,40 @@ def _state_line(ax, x, y, state):
     ax.autoscale()
 
 
-def plot_trajectory(result, path=None):
-    """Phase portrait (x, dx/dt) with strobe points and ±Ds, ±Dd; F_m(t) below."""
+def _panel_letter(ax, letter: str) -> None:
+    ax.text(0.01, 0.98, f"({letter})", transform=ax.transAxes, fontsize=10,
+            fontweight="bold", va="top", ha="left")
+
+
+def _contact_lines(ax, p, lo: float, hi: float, moving=None) -> list[str]:
+    """The lines x = ±Ds, ±Dd on an x axis from lo to hi, labelled on a top axis; with
+    ``moving`` (the range of D(φ) of the paper preset) a band shows how far D moves.
+    Returns the labels of the lines outside the axis."""
+    levels = {"$-D_s$": -p.Ds, "$-D_d$": -p.Dd, "$+D_d$": p.Dd, "$+D_s$": p.Ds}
+    inside = {k: v for k, v in levels.items() if lo <= v <= hi}
+    for name, level in inside.items():
+        ax.axvline(level, ls="--" if "s" in name else ":", lw=0.9, c="0.3")
+    if moving is not None:
+        for sign in (1, -1):
+            ax.axvspan(sign * moving[0], sign * moving[1], color="0.85", lw=0, zorder=0)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks(list(inside.values()), list(inside.keys()), fontsize=8, rotation=90)
+    return [f"{k} = {v:+.3g}" for k, v in levels.items() if k not in inside]
+
+
+def _uniform(t, x, n):
+    """x(t) on n equally spaced times over t's range (the steps of a mesh period are not
+    equally long: the zones have their own step lengths)."""
+    grid = np.linspace(t[0], t[-1], n)
+    return grid, np.interp(grid, t, x)
+
+
+def plot_trajectory(result, path=None, d_range=None):
+    """(a) phase portrait coloured by meshing state with the contact lines and the Poincaré
+    points, (b) the Poincaré section (all recorded strobe points), (c) x over the last
+    mesh periods, (d) the amplitude spectrum of x over them, (e) the meshing force.
+    ``d_range``: (min, max) of the half-backlash D(φ) where it moves with the mesh phase
+    (the ``paper`` preset), drawn as a band about each contact line."""
     plt = _pyplot()
     from matplotlib.lines import Line2D
 
@@ -40,53 +72,124 @@ def plot_trajectory(result, path=None):
 
     p = result.params
     h = result.history
-    fig, (ax_phase, ax_force) = plt.subplots(
-        2, 1, figsize=(7.0, 8.0), gridspec_kw={"height_ratios": [3, 2]}, constrained_layout=True
-    )
+    fig = plt.figure(figsize=(12.0, 11.0), constrained_layout=True)
+    grid = fig.add_gridspec(3, 2, height_ratios=[3, 2, 2])
+    ax_phase, ax_map = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    ax_x, ax_spec = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
+    ax_force = fig.add_subplot(grid[2, :])
+    strobe = result.strobe[np.isfinite(result.strobe).all(axis=1)]
+    visited = sorted({int(s) for s in h["state"] if 0 <= s < 5}) if h else []
+    xs = np.concatenate([strobe[:, 0], h["x"] if h else []])
+    moving = d_range
+    if xs.size:
+        span = max(float(np.ptp(xs)), 1e-3)
+        lo, hi = float(xs.min()) - 0.08 * span, float(xs.max()) + 0.08 * span
+    else:
+        lo, hi = -1.2 * p.Ds, 1.2 * p.Ds
     if h:
         _state_line(ax_phase, h["x"], h["v"], h["state"])
-    ax_phase.plot(result.strobe[:, 0], result.strobe[:, 1], "o", ms=4, mfc="none", mec="C3",
-                  label="Poincaré points $t = mT$")
-    for level, name, y, style in ((p.Ds, "D_s", 0.97, "--"), (p.Dd, "D_d", 0.03, ":")):
-        for sign in (1, -1):
-            ax_phase.axvline(sign * level, ls=style, lw=0.9, c="0.3")
-            ax_phase.annotate(f"${'-' if sign < 0 else '+'}{name}$", (sign * level, y),
-                              xycoords=("data", "axes fraction"), xytext=(3, 0),
-                              textcoords="offset points", fontsize=8, va="center")
+    ax_phase.plot(strobe[:, 0], strobe[:, 1], "o", ms=5, mfc="none", mec="C3")
+    ax_phase.set_xlim(lo, hi)
+    outside = _contact_lines(ax_phase, p, lo, hi, moving)
+    if outside:
+        ax_phase.text(0.99, 0.02, "beyond the orbit: " + ", ".join(outside),
+                      transform=ax_phase.transAxes, ha="right", va="bottom", fontsize=7)
     ax_phase.set_xlabel("$x$")
     ax_phase.set_ylabel("$\\dot x$")
-    title = (f"{p.model}, {p.preset}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "
-             f"$\\varepsilon$ = {p.eps:g}\ncode {result.code},  TLE = {result.tle:+.4g}")
-    ax_phase.set_title(title, fontsize=10)
-    handles = [Line2D([], [], color=c, lw=2, label=n) for c, n in zip(STATE_COLOURS, STATE_NAMES)]
+    handles = [Line2D([], [], color=STATE_COLOURS[i], lw=2, label=STATE_NAMES[i])
+               for i in visited]
     handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="C3",
-                          label="Poincaré points"))
-    ax_phase.legend(handles=handles, fontsize=7, loc="best", framealpha=0.8)
+                          label="Poincaré points $t = mT$"))
+    if moving is not None:
+        handles.append(plt.Rectangle((0, 0), 1, 1, color="0.85", label="range of $\\pm D(\\varphi)$"))
+    fig.legend(handles=handles, fontsize=8, loc="outside lower center", ncol=len(handles))
+    _panel_letter(ax_phase, "a")
+
+    ax_map.plot(strobe[:, 0], strobe[:, 1], ".", c="C3", ms=4)
+    if len(strobe) and np.ptp(strobe, axis=0).max() < 1e-3 * max(hi - lo, 1e-9):
+        # a periodic orbit's few points: in the coordinates of (a), not zoomed to nothing
+        ax_map.set_xlim(lo, hi)
+        ax_map.set_ylim(ax_phase.get_ylim())
+    ax_map.ticklabel_format(useOffset=False)
+    ax_map.set_xlabel("$x(mT)$")
+    ax_map.set_ylabel("$\\dot x(mT)$")
+    ax_map.set_title(f"Poincaré section: the {len(strobe)} recorded periods", fontsize=9)
+    _panel_letter(ax_map, "b")
 
     if h:
-        _state_line(ax_force, h["t"], h["Fm"], h["state"])
+        period = p.period
+        cycles = h["t"] / period
+        _state_line(ax_x, cycles, h["x"], h["state"])
+        for level in (p.Dd, p.Ds):
+            for sign in (1, -1):
+                ax_x.axhline(sign * level, lw=0.6, c="0.5", ls="--" if level == p.Ds else ":")
+        ax_x.set_xlabel("time in mesh periods $t/T$")
+        ax_x.set_ylabel("$x$")
+        n = 8 * len(cycles)
+        t_u, x_u = _uniform(cycles, h["x"], n)
+        amplitude = np.abs(np.fft.rfft(x_u - x_u.mean())) * 2 / n
+        order = np.fft.rfftfreq(n, d=(t_u[1] - t_u[0]))  # in multiples of the mesh frequency
+        keep = (order > 0) & (order <= 6)
+        ax_spec.semilogy(order[keep], np.maximum(amplitude[keep], 1e-12), c="k", lw=0.9)
+        ax_spec.set_xlabel("frequency / mesh frequency $\\omega$")
+        ax_spec.set_ylabel("amplitude of $x$")
+        ax_spec.set_title(f"spectrum of $x$ over {result.numerics.history_periods} periods "
+                          f"(resolution $\\omega$/{result.numerics.history_periods})", fontsize=9)
+        _state_line(ax_force, cycles, h["Fm"], h["state"])
         ax_force.axhline(0.0, lw=0.6, c="0.5")
-    ax_force.set_xlabel("dimensionless time $t$")
+        ax_force.set_xlabel("time in mesh periods $t/T$")
+    else:
+        for ax in (ax_x, ax_spec, ax_force):
+            ax.text(0.5, 0.5, "no history recorded (history_periods = 0)", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=9)
     ax_force.set_ylabel("meshing force $F_m$")
-    ax_force.set_title(f"last {result.numerics.history_periods} mesh periods", fontsize=9)
+    _panel_letter(ax_x, "c")
+    _panel_letter(ax_spec, "d")
+    _panel_letter(ax_force, "e")
+    n = result.numerics
+    fig.suptitle(f"{p.model}, {p.preset}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "
+                 f"$\\varepsilon$ = {p.eps:g};  code {result.code},  TLE = {result.tle:+.4g}\n"
+                 f"{n.transient} + {n.record} mesh periods, {result.steps_per_period} steps "
+                 "per period", fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=130)
     return fig
 
 
-def periodic_windows(values, codes, kinds, min_share=0.03):
-    """(start, stop, code) of runs of one periodic code covering ≥ min_share of the sweep."""
-    out = []
+def periodic_windows(values, codes, kinds, most: int = 10):
+    """(start, stop, code) of the ``most`` widest runs of one periodic code (two points at
+    least), in sweep order: the windows the diagram labels, however narrow."""
+    runs = []
     n = len(codes)
     i = 0
     while i < n:
         j = i
         while j + 1 < n and codes[j + 1] == codes[i]:
             j += 1
-        if kinds[i] == 0 and (j - i + 1) >= max(2, min_share * n):
-            out.append((values[i], values[j], str(codes[i])))
+        if kinds[i] == 0 and j > i:
+            runs.append((abs(values[j] - values[i]), i, values[i], values[j], str(codes[i])))
         i = j + 1
-    return out
+    widest = sorted(runs, key=lambda r: (-r[0], r[1]))[:most]
+    return [(lo, hi, code) for _, _, lo, hi, code in sorted(widest, key=lambda r: r[1])]
+
+
+#: The paper's colours for the two lines of a panel: magenta for +D, green for −D.
+SECTION_COLOURS = ("#c2185b", "#2e7d32")
+
+
+def _robust_scale(ax, data) -> None:
+    """A y axis on which one far-reaching branch does not flatten the rest: where the
+    largest |value| exceeds five times the typical one (the 75th percentile of |value|),
+    the axis is linear up to twice that and logarithmic beyond (matplotlib's symlog),
+    and says so."""
+    finite = np.abs(np.asarray(data)[np.isfinite(data)])
+    if finite.size < 20:
+        return
+    typical = float(np.percentile(finite, 75))
+    if typical > 0 and finite.max() > 5 * typical:
+        ax.set_yscale("symlog", linthresh=2 * typical, linscale=2.0)
+        ax.text(0.01, 0.02, f"linear within ±{2 * typical:.2g}, logarithmic beyond",
+                transform=ax.transAxes, ha="left", va="bottom", fontsize=7, color="0.3")
 
 
 def plot_sweep(result, path=None):
@@ -98,22 +201,34 @@ def plot_sweep(result, path=None):
     p = result.params
     values = result.values
     fig, axes = plt.subplots(4, 1, figsize=(8.0, 10.0), sharex=True, constrained_layout=True)
-    dot = {"s": 0.6, "lw": 0, "rasterized": True}
+    size = float(np.clip(600.0 / max(values.size, 1), 0.6, 8.0))  # dots grow as points thin
+    dot = {"s": size, "lw": 0, "rasterized": True}
     m = result.strobe.shape[1]
     axes[0].scatter(np.repeat(values, m), result.strobe[:, :, 0].ravel(), c="k", **dot)
+    _robust_scale(axes[0], result.strobe[:, :, 0])
     axes[0].set_ylabel("$x$ at $t = mT$\n($\\Sigma_n$)")
     for ax, pair in ((axes[1], ("p", "q")), (axes[2], ("r", "s"))):
-        for name, colour in zip(pair, ("C0", "C3")):
+        line = {"p": "D_s", "r": "D_d"}[pair[0]]
+        handles, shown = [], []
+        # the first line's dots larger, under the second's: both stay visible where they meet
+        for name, colour, sign, grow in zip(pair, SECTION_COLOURS, "+-", (2.0, 1.0)):
             s = result.sections[name]
             back = s["direction"] < 0
             hits = back.sum(axis=1)
-            ax.scatter(np.repeat(values, hits), s["v"][back], c=colour, **dot)
-        line = {"p": "D_s", "r": "D_d"}[pair[0]]
+            if hits.sum() == 0:
+                continue
+            ax.scatter(np.repeat(values, hits), s["v"][back], c=colour,
+                       **{**dot, "s": grow * size})
+            shown.append(s["v"][back])
+            handles.append(plt.Line2D([], [], ls="none", marker="o", ms=4, c=colour,
+                                      label=f"$\\Sigma_{name}$: $x = {sign}{line}$"))
+        if shown:
+            _robust_scale(ax, np.concatenate(shown))
+            ax.legend(handles=handles, fontsize=7, loc="lower right")
+        else:
+            ax.text(0.5, 0.5, f"no crossing of $x = \\pm {line}$ towards the back side",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8)
         ax.set_ylabel(f"$\\dot x$ at $x = \\pm {line}$\n($\\Sigma_{pair[0]}$, $\\Sigma_{pair[1]}$)")
-        ax.legend(handles=[plt.Line2D([], [], ls="none", marker="o", ms=4, c=c,
-                                      label=f"$\\Sigma_{n}$: $x = {sgn}{line}$")
-                           for n, c, sgn in ((pair[0], "C0", "+"), (pair[1], "C3", "-"))],
-                  fontsize=7, loc="best")
     axes[3].plot(values, result.tle, c="k", lw=0.8, marker="." if values.size < 50 else None)
     if values.size == 1:  # a one-point sweep: a window around its value
         axes[3].set_xlim(*_cell_edges(values))
@@ -125,11 +240,16 @@ def plot_sweep(result, path=None):
                          ha="center", va="top", fontsize=7, rotation=90,
                          bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
         axes[0].axvspan(lo, hi, color="0.92", zorder=0)
+    for ax, letter in zip(axes, "abcd"):
+        _panel_letter(ax, letter)
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
                       if k != result.param)
     arrow = {"up": "→", "down": "←"}[result.direction]
     follow = f"following {arrow}" if result.follow else "no following"
-    fig.suptitle(f"{p.model}, {p.preset}: {fixed}; {follow}", fontsize=10)
+    n = result.numerics
+    fig.suptitle(f"{p.model}, {p.preset}: {fixed}; {follow}\n{n.transient} + {n.record} "
+                 f"mesh periods, S {n.steps_per_period or 'auto'}; shaded: the widest "
+                 "periodic windows", fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=150)
     return fig
@@ -139,18 +259,18 @@ def plot_sweep(result, path=None):
 #: can get them: code_colour draws from saturated colours outside the pinks.
 KIND_COLOURS = {"chaos": "#000000", "quasi-periodic/unresolved": "#7f7f7f",
                 "diverged": "#e377c2"}
-OTHER_CODES_COLOUR = "#dbdb8d"  # the periodic codes beyond MAX_CODE_COLOURS, lumped
+OTHER_CODES_COLOUR = "#eadbc8"  # the periodic codes beyond MAX_CODE_COLOURS, lumped
 NOT_COMPUTED_COLOUR = "#ffffff"
 MAX_CODE_COLOURS = 14
 #: The codes met most often in this model, each with a colour of its own (tab20 without its
 #: pinks and greys, which the fixed categories use); any other code gets a colour from
 #: its hash (code_colour).
-COMMON_CODES = ("1-1-1-1-1", "1-1-0-1-0", "1-1-0-0-0", "1-0-0-0-0", "2-1-0-1-0", "2-2-0-2-0",
-                "2-1-1-1-1", "2-2-1-2-1", "3-1-1-1-1", "1-2-0-0-0", "4-3-0-3-0", "2-2-2-2-2",
-                "1-1-1-1-0", "3-3-0-3-0", "2-1-0-0-0", "1-0-0-1-0")
+COMMON_CODES = ("1-1-1-1-1", "1-1-0-1-0", "3-1-1-1-1", "2-1-1-1-1", "1-1-0-0-0", "2-1-0-1-0",
+                "2-2-0-2-0", "1-0-0-0-0", "2-2-1-2-1", "1-2-0-0-0", "4-3-0-3-0", "2-2-2-2-2",
+                "1-1-1-1-0", "3-3-0-3-0", "2-1-0-0-0", "4-1-1-1-1")
 COMMON_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
                   "#bcbd22", "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896",
-                  "#c5b0d5", "#c49c94", "#9edae5", "#393b79")
+                  "#c5b0d5", "#c49c94", "#9edae5", "#393b79")  # tab10's first, then lighter
 
 
 def code_colour(code: str) -> str:
@@ -215,16 +335,23 @@ def plot_map(result, path=None):
     ax.legend(handles=[Patch(facecolor=c, edgecolor="0.6", label=lab)
                        for c, lab in zip(colours, labels)],
               fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
-    ax.set_title("n-p-q-r-s code", fontsize=10)
+    k = result.ics.count
+    ax.set_title("n-p-q-r-s code" + (f" of the attractor most of the {k} initial states reach"
+                                     if k > 1 else ""), fontsize=10)
     tle = result.tle
     finite = np.isfinite(tle)
     ax2 = axes[1]
     if finite.any():
         lim = float(np.nanmax(np.abs(tle)))
-        im = ax2.imshow(tle, origin="lower", extent=extent, aspect="auto",
-                        interpolation="nearest", cmap="RdBu_r",
+        cmap = plt.get_cmap("RdBu_r").with_extremes(bad="#bdbdbd")  # no value: not white
+        im = ax2.imshow(np.ma.masked_invalid(tle), origin="lower", extent=extent,
+                        aspect="auto", interpolation="nearest", cmap=cmap,
                         norm=TwoSlopeNorm(0.0, -lim - 1e-12, lim + 1e-12))
-        fig.colorbar(im, ax=ax2, label="top Lyapunov exponent")
+        fig.colorbar(im, ax=ax2, label="top Lyapunov exponent"
+                     + (" (grey: no value)" if not finite.all() else ""))
+    else:
+        ax2.text(0.5, 0.5, "no TLE computed (--no-lyapunov, or no point finished)",
+                 transform=ax2.transAxes, ha="center", va="center", fontsize=9)
     ax2.set_title("top Lyapunov exponent", fontsize=10)
     if panels == 3:
         n_max = max(int(result.n_attractors.max()), 1)
@@ -243,7 +370,10 @@ def plot_map(result, path=None):
     done = int(result.tile_done.sum())
     status = ("" if result.complete else
               f" (incomplete: {done} of {result.tile_done.size} tiles computed)")
-    fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}", fontsize=11)
+    n = result.numerics
+    fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
+                 f"periods, S {n.steps_per_period or 'auto'}, TLE "
+                 f"{'on' if n.lyapunov else 'off'}, {n.counting} counting", fontsize=11)
     if path is not None:
         fig.savefig(path, dpi=150)
     return fig
@@ -261,13 +391,14 @@ def _cell_edges(values) -> tuple[float, float]:
 
 def plot_mesh_cycle(cycle, path=None):
     """The mesh parameters over one mesh cycle, in the manner of the paper's figures of
-    stiffness and backlash along the line of action: stiffness models, the elastic parts of
-    one tooth pair, backlash with its jumps at the zone switches, friction, friction
-    factors, load sharing and the dimensionless tables."""
+    stiffness and backlash along the line of action: (a) the elastic and comprehensive
+    stiffness, on a linear axis, (b) the elastic parts of one tooth pair, (c) the thermal
+    and oil-film stiffness in series with them, (d) the backlash, (e) friction, (f) the
+    friction factors, (g) load sharing, (h) the dimensionless stiffness tables."""
     plt = _pyplot()
     v, phase = cycle.values, cycle.phase
     split = cycle.geometry.contact_ratio - 1.0
-    fig, axes = plt.subplots(3, 2, figsize=(11.0, 10.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(4, 2, figsize=(11.0, 13.0), sharex=True, constrained_layout=True)
 
     def zones(ax):
         ax.axvspan(0.0, split, color="0.93", lw=0)
@@ -279,15 +410,11 @@ def plot_mesh_cycle(cycle, path=None):
 
     ax = axes[0, 0]
     zones(ax)
-    for name, label, c in (("k_elastic_drive", "elastic $k_e$", "C0"),
-                           ("k_thermal_drive", "temperature $k_t$", "C3"),
-                           ("k_oil_drive", "oil film $k_{oil}$", "C2"),
-                           ("k_mesh_drive", "comprehensive $k_m$", "k")):
-        line(ax, name, label, c=c)
-    ax.set_yscale("log")
-    ax.set_ylabel("mesh stiffness (N/m)")
-    ax.set_title("stiffness models, drive side (eq. 33–37)", fontsize=10)
-    ax.legend(fontsize=8, loc="center right")
+    line(ax, "k_elastic_drive", "elastic $k_e$", scale=1e-8, c="C0")
+    line(ax, "k_mesh_drive", "comprehensive $k_m$", scale=1e-8, c="k", lw=1.6)
+    ax.set_ylabel("mesh stiffness ($10^8$ N/m)")
+    ax.set_title("mesh stiffness, drive side (eq. 33–37)", fontsize=10)
+    ax.legend(fontsize=8)
 
     ax = axes[0, 1]
     zones(ax)
@@ -302,18 +429,27 @@ def plot_mesh_cycle(cycle, path=None):
 
     ax = axes[1, 0]
     zones(ax)
-    line(ax, "backlash_drive", "backlash $d_0 + d$ (µm)", scale=1e6, c="C0")
-    ax.set_ylabel("backlash (µm)")
-    twin = ax.twinx()
-    for z in (0, 1):
-        twin.plot(phase[z], cycle.tables.D[z], c="C1", ls="--")
-    twin.axhline(cycle.Ds, c="C1", lw=0.6, ls=":")
-    twin.axhline(cycle.Dd, c="C1", lw=0.6, ls=":")
-    twin.set_ylabel("dimensionless half-backlash $D$ (dashed)", color="C1")
-    ax.set_title(f"backlash (eq. 31–32): $D_s$ = {cycle.Ds:.3f}, $D_d$ = {cycle.Dd:.3f}",
-                 fontsize=10)
+    line(ax, "k_thermal_drive", "temperature $k_t$", c="C3")
+    line(ax, "k_oil_drive", "oil film $k_{oil}$", c="C2")
+    ax.set_yscale("log")
+    ax.set_ylabel("stiffness (N/m)")
+    ax.set_title("in series with $k_e$: thermal and oil-film stiffness", fontsize=10)
+    ax.legend(fontsize=8)
 
     ax = axes[1, 1]
+    zones(ax)
+    for z in (0, 1):
+        ax.plot(phase[z], cycle.tables.D[z], c="C0")
+    ax.axhline(cycle.Ds, c="C0", lw=0.6, ls=":")
+    ax.axhline(cycle.Dd, c="C0", lw=0.6, ls=":")
+    ax.set_ylabel("dimensionless half-backlash $D$")
+    microns = 2e6 * cycle.length_scale  # D → backlash d0 + d in µm (eq. 31–32)
+    ax.secondary_yaxis("right", functions=(lambda d: d * microns, lambda b: b / microns)
+                       ).set_ylabel("backlash $d_0 + d$ (µm)")
+    ax.set_title(f"backlash (eq. 31–32): $D_s$ = {cycle.Ds:.3f}, $D_d$ = {cycle.Dd:.3f} "
+                 "(zone means, dotted)", fontsize=10)
+
+    ax = axes[2, 0]
     zones(ax)
     line(ax, "mu_1_drive", "$\\mu$, pair entering at φ = 0", c="C0")
     line(ax, "mu_2_drive", "$\\mu$, pair ahead", c="C1")
@@ -322,29 +458,39 @@ def plot_mesh_cycle(cycle, path=None):
     ax.set_title("EHL friction, drive side (eq. 39–41)", fontsize=10)
     ax.legend(fontsize=8)
 
-    ax = axes[2, 0]
+    ax = axes[2, 1]
     zones(ax)
     line(ax, "h_drive", "$h_d$ (drive side)", c="C0")
     line(ax, "h_back", "$h_k$ (back side)", c="C3")
     ax.set_ylabel("friction factor $h$")
+    ax.legend(fontsize=8)
+
+    ax = axes[3, 0]
+    zones(ax)
+    line(ax, "share_1_drive", "pair entering at φ = 0, $L_1$", c="C0")
+    line(ax, "share_2_drive", "pair ahead, $L_2$", c="C1")
+    ax.set_ylabel("load share")
     ax.set_xlabel("mesh phase φ (shaded: double-tooth zone)")
     ax.legend(fontsize=8)
 
-    ax = axes[2, 1]
+    ax = axes[3, 1]
     zones(ax)
-    line(ax, "share_1_drive", "load share $L_1$", c="C0", ls="--")
-    line(ax, "share_2_drive", "load share $L_2$", c="C1", ls="--")
     for z in (0, 1):
-        ax.plot(phase[z], cycle.tables.k_drive[z], c="k", label="$k_d$ (dimensionless)" if z == 0 else None)
-        ax.plot(phase[z], cycle.tables.k_back[z], c="0.5", ls=":", label="$k_k$" if z == 0 else None)
-    ax.set_ylabel("load share, dimensionless stiffness")
+        ax.plot(phase[z], cycle.tables.k_drive[z], c="k",
+                label="$k_d$, drive side" if z == 0 else None)
+        ax.plot(phase[z], cycle.tables.k_back[z], c="0.5", ls=":",
+                label="$k_k$, back side" if z == 0 else None)
+    ax.set_ylabel("dimensionless stiffness")
     ax.set_xlabel("mesh phase φ (shaded: double-tooth zone)")
     ax.legend(fontsize=8)
+    for ax, letter in zip(axes.ravel(), "abcdefgh"):
+        _panel_letter(ax, letter)
 
     g = cycle.geometry
-    fig.suptitle(f"mesh parameters: z = {g.teeth[0]}/{g.teeth[1]}, m = {cycle.pair.module_mm:g} mm, "
-                 f"ε_m = {g.contact_ratio:.6f}, T_p = {cycle.pair.pinion_torque_nm:.4g} N·m, "
-                 f"k_av = {cycle.stiffness_scale:.4g} N/m", fontsize=11)
+    fig.suptitle(f"mesh parameters: $z$ = {g.teeth[0]}/{g.teeth[1]}, $m$ = "
+                 f"{cycle.pair.module_mm:g} mm, $\\varepsilon_m$ = {g.contact_ratio:.6f}, "
+                 f"$T_p$ = {cycle.pair.pinion_torque_nm:.4g} N·m, $k_{{av}}$ = "
+                 f"{cycle.stiffness_scale:.4g} N/m", fontsize=11)
     if path is not None:
         fig.savefig(path, dpi=130)
     return fig

@@ -145,12 +145,16 @@ class TrajectoryResult:
             )
 
     def plot(self, path=None):
-        """Phase portrait with Poincaré points and the lines ±Ds, ±Dd, over the F_m history.
+        """Phase portrait with Poincaré points and the lines ±Ds, ±Dd, the Poincaré
+        section, x and its spectrum, and F_m over the last periods (plotting.plot_trajectory).
 
         Returns the matplotlib figure; writes it to ``path`` when given."""
         from .plotting import plot_trajectory
+        from .presets import mesh_tables
 
-        return plot_trajectory(self, path)
+        d = mesh_tables(self.params).D
+        d_range = (float(d.min()), float(d.max())) if np.ptp(d) > 0 else None
+        return plot_trajectory(self, path, d_range=d_range)
 
 
 EXTREME_NAMES = ("x_min", "x_max", "v_min", "v_max", "Fm_min", "Fm_max")

@@ -1,0 +1,128 @@
+"""The figures, as a gear-dynamics reader looks at them: what each panel shows and says."""
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+
+SHORT = {"transient": 100, "record": 64}
+
+
+@pytest.fixture(scope="module")
+def orbit():
+    import taichi_gear as tg
+
+    return tg.trajectory(0.6, 0.1, 0.25, **SHORT)
+
+
+def test_the_trajectory_legend_lies_outside_the_orbit_and_lists_the_states_visited(orbit):
+    from taichi_gear.conventions import STATE_NAMES
+
+    fig = orbit.plot()
+    phase = fig.axes[0]
+    assert phase.get_legend() is None and len(fig.legends) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    visited = {STATE_NAMES[int(s)] for s in orbit.history["state"]}
+    assert {label for label in labels if label in STATE_NAMES} == visited
+    assert len(visited) < 5  # this orbit never touches one state: it is not listed
+
+
+def test_the_phase_portrait_is_sized_to_the_orbit_and_names_its_lines(orbit):
+    fig = orbit.plot()
+    phase = fig.axes[0]
+    lo, hi = phase.get_xlim()
+    x = orbit.history["x"]
+    assert np.ptp(x) / (hi - lo) > 0.8
+    top = phase.child_axes[0]  # the secondary x axis on top
+    assert {t.get_text() for t in top.get_xticklabels()} == {"$-D_s$", "$-D_d$", "$+D_d$",
+                                                             "$+D_s$"}
+
+
+def test_the_trajectory_figure_has_x_the_poincare_section_and_a_spectrum(orbit):
+    fig = orbit.plot()
+    texts = " ".join(t.get_text() for a in fig.axes for t in a.texts)
+    for letter in "abcde":
+        assert f"({letter})" in texts
+    labels = " ".join(a.get_xlabel() + a.get_title() for a in fig.axes)
+    assert "Poincaré section" in labels and "spectrum" in labels and "t/T" in labels
+
+
+def test_the_paper_preset_shows_how_far_the_contact_lines_move():
+    import taichi_gear as tg
+
+    fig = tg.trajectory(0.6, 0.1, 0.25, preset="paper", **SHORT).plot()
+    assert "range of" in " ".join(t.get_text() for t in fig.legends[0].get_texts())
+
+
+def test_narrow_periodic_windows_are_labelled_too():
+    from taichi_gear.plotting import periodic_windows
+
+    codes = ["chaos"] * 98 + ["3-1-1-1-1"] * 2  # a window of 2% of the sweep
+    windows = periodic_windows(np.arange(100.0), codes, [1] * 98 + [0] * 2)
+    assert windows == [(98.0, 99.0, "3-1-1-1-1")]
+
+
+@pytest.fixture(scope="module")
+def diagram():
+    from taichi_gear.axes import Axis
+    from taichi_gear.sweep import sweep
+
+    return sweep(Axis("omega", 0.5, 2.5, 40), fixed={"F": 0.13}, **SHORT)
+
+
+def test_the_sweep_panels_are_lettered_and_both_lines_are_drawn_in_their_colours(diagram):
+    from matplotlib.colors import to_hex
+
+    from taichi_gear.plotting import SECTION_COLOURS
+
+    fig = diagram.plot()
+    for ax, letter in zip(fig.axes, "abcd"):
+        assert f"({letter})" in [t.get_text() for t in ax.texts]
+    for ax in fig.axes[1:3]:
+        colours = {to_hex(c.get_facecolor()[0]) for c in ax.collections}
+        assert colours == set(SECTION_COLOURS)
+        sizes = sorted(float(c.get_sizes()[0]) for c in ax.collections)
+        assert sizes[1] == 2 * sizes[0]  # the first line's dots under and larger
+        assert len(ax.get_legend().get_texts()) == 2
+
+
+def test_a_far_reaching_branch_gets_a_scale_that_keeps_the_rest_readable():
+    from taichi_gear.plotting import _pyplot, _robust_scale
+
+    _, ax = _pyplot().subplots()
+    data = np.r_[np.random.default_rng(0).normal(0, 1, 1000), np.linspace(5, 22, 80)]
+    _robust_scale(ax, data)
+    assert ax.get_yscale() == "symlog"
+    _, ax2 = _pyplot().subplots()
+    _robust_scale(ax2, np.random.default_rng(0).normal(0, 1, 1000))
+    assert ax2.get_yscale() == "linear"
+
+
+def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
+    from taichi_gear.axes import Axis
+    from taichi_gear.behaviour_map import InitialConditions, behaviour_map
+
+    m = behaviour_map(Axis("omega", 0.5, 2.0, 4), Axis("F", 0.05, 0.2, 3),
+                      ics=InitialConditions(2), **SHORT)
+    m.tle[0, 0] = np.nan
+    fig = m.plot()
+    title = fig._suptitle.get_text()
+    assert "100 + 64 mesh periods" in title and "S auto" in title and "TLE on" in title
+    assert "most of the 2 initial states reach" in fig.axes[0].get_title()
+    image = fig.axes[1].get_images()[0]
+    assert image.get_cmap().get_bad() is not None
+    assert matplotlib.colors.to_hex(image.get_cmap().get_bad()) == "#bdbdbd"
+
+
+def test_the_tables_figure_shows_the_key_stiffness_on_a_linear_axis_and_the_backlash_once():
+    from taichi_gear.mesh.cycle import paper_cycle
+
+    fig = paper_cycle().plot()
+    stiffness, backlash = fig.axes[0], fig.axes[3]
+    assert stiffness.get_yscale() == "linear" and "10^8" in stiffness.get_ylabel()
+    curves = [line for line in backlash.get_lines()
+              if np.ptp(line.get_xdata()) > 0 and np.ptp(line.get_ydata()) > 0]
+    assert len(curves) == 2 and len(fig.axes) == 8  # D once per zone; µm on a second scale
+    assert "_" not in fig._suptitle.get_text().replace("$k_{av}$", "").replace(
+        "$\\varepsilon_m$", "").replace("$T_p$", "")
