@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -236,3 +237,71 @@ def test_resume_refuses_a_file_made_by_another_spec(tmp_path):
         run_jobs(load_spec(other), resume=True)
     with h5py.File(out, "r") as f:
         assert f["F"].shape == (4,)
+
+
+KILL_WRITER = r"""
+import sys
+import time
+import numpy as np
+from taichi_gear.axes import Axis
+from taichi_gear.batch import create_working_file, write_working_tile
+from taichi_gear.behaviour_map import plan_map
+from taichi_gear.schema import MAP_VALUE_FIELDS
+
+plan = plan_map(Axis("omega", 0.5, 2.0, 512), Axis("F", 0.05, 0.2, 1024), tile_points=512)
+path = sys.argv[1]
+if sys.argv[2] == "create":
+    create_working_file(path, plan, {"kind": "map", "tile_rows": plan.rows})
+    sys.exit(0)
+import h5py
+
+with h5py.File(path, "r") as f:
+    missing = [t for t, d in enumerate(f["tile_done"][()]) if not d]
+print("writing", flush=True)
+for tile in missing:  # as a resumed batch does: the tiles not done, each with its index
+    rows = plan.rows_of(tile)
+    shape = (rows.stop - rows.start, plan.x.num)
+    data = {f.name: np.full(shape, tile % 100, dtype=f.dtype) for f in MAP_VALUE_FIELDS}
+    data["code_text"] = np.full(shape, f"code {tile}", dtype=object)
+    data["ic_code_text"] = np.full(shape + (1,), f"code {tile}", dtype=object)
+    write_working_tile(path, plan, tile, data, 1.0)
+"""
+
+
+def test_a_kill_in_the_middle_of_a_tile_write_leaves_a_readable_file_whose_done_tiles_hold(
+        tmp_path):
+    """SIGKILL at random moments of a run that writes the missing tiles of a working file:
+    the file always opens, every tile flagged done holds the data written for it (the
+    datasets are allocated in full at creation, so a write changes raw data only), and a
+    run to the end completes the file."""
+    import random
+
+    path = tmp_path / "w.h5"
+    script = tmp_path / "writer.py"
+    script.write_text(KILL_WRITER)
+    subprocess.run([sys.executable, str(script), str(path), "create"], check=True)
+    rng = random.Random(7)
+    cut_short = 0
+    for _ in range(6):
+        proc = subprocess.Popen([sys.executable, str(script), str(path), "write"],
+                                stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "writing"
+        time.sleep(rng.uniform(0.05, 0.3))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        with h5py.File(path, "r") as f:
+            done = f["tile_done"][()]
+            rows = int(f.attrs["tile_rows"])
+            tle, code = f["tle"][()], f["code_text"][()]
+        cut_short += not done.all()
+        for tile in np.nonzero(done)[0]:
+            block = slice(tile * rows, (tile + 1) * rows)
+            assert np.all(tle[block] == tile % 100)
+            assert np.all(code[block] == f"code {tile}".encode())
+    assert cut_short >= 3  # most kills came in the middle of the writes
+    subprocess.run([sys.executable, str(script), str(path), "write"], check=True,
+                   capture_output=True)
+    with h5py.File(path, "r") as f:
+        assert f["tile_done"][()].all()
+        tiles = np.arange(f["tile_done"].size) % 100
+        assert np.all(f["tle"][()] == np.repeat(tiles, int(f.attrs["tile_rows"]))[:, None])

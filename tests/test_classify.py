@@ -90,3 +90,19 @@ def test_counts_that_differ_between_blocks_are_flagged_irregular():
                    np.ones(2), np.zeros(2, dtype=np.int32), numerics)
     np.testing.assert_array_equal(cls.status & STATUS_IRREGULAR_COUNTS, [0, 8])
     np.testing.assert_array_equal(cls.pqrs[:, 0], [1, 1])
+
+
+def test_the_chaos_threshold_decides_between_chaos_and_unresolved():
+    """Aperiodic points with TLE 5e-4, 2e-3 and 0.03: chaos only above chaos_threshold."""
+    strobe = np.concatenate([orbit(40), orbit(40), orbit(40)])
+    counts = np.zeros((3, 8), dtype=np.int32)
+    counts_at = np.zeros((3, N_MAX, 8), dtype=np.int32)
+    tle = np.array([5e-4, 2e-3, 0.03])
+    monodromy = np.broadcast_to(np.eye(2), (3, N_MAX, 2, 2))
+    kinds = {}
+    for threshold in (0.0, 1e-3, 0.01, 0.05):
+        numerics = Numerics(record=M, n_max=N_MAX, chaos_threshold=threshold)
+        kinds[threshold] = list(classify(strobe, counts, counts_at, tle, monodromy,
+                                         np.full(3, 1.0), np.zeros(3, np.int32), numerics).kind)
+    C, U = KIND_CHAOS, KIND_UNRESOLVED
+    assert kinds == {0.0: [C, C, C], 1e-3: [U, C, C], 0.01: [U, U, C], 0.05: [U, U, U]}

@@ -7,10 +7,18 @@ from taichi_gear.conventions import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_O
 
 
 def test_diverged_point_is_flagged_has_no_period_and_no_tle():
-    raw, cls, _ = run([0.6, 0.6], 0.1, 0.25, divergence_limit=0.5)
+    """A real blow-up: the traditional model without damping, forced at resonance
+    (ω = 1, ε = 1), grows from x0 = 1 past |x| = 50 within a few dozen periods."""
+    raw, cls, _ = run([1.0, 1.0], 0.1, 1.0, model_kw={"model": "traditional", "zeta": 0.0},
+                      divergence_limit=50.0, transient=0, record=600)
     assert np.all(raw.status & STATUS_DIVERGED)
     assert np.all(cls.kind == KIND_DIVERGED) and list(cls.code) == ["diverged"] * 2
-    assert np.all(np.isnan(cls.tle)) and np.all(np.isnan(raw.strobe))
+    assert np.all(np.isnan(cls.tle))
+    x = raw.strobe[0, :, 0]
+    finite = np.isfinite(x)
+    first_nan = int(np.argmin(finite))
+    assert 5 < first_nan < 600 and not finite[first_nan:].any()  # grew, then stopped
+    assert np.abs(x[first_nan - 3:first_nan]).max() > 5 * np.abs(x[:3]).max()
 
 
 def test_full_section_buffer_keeps_counts_exact_and_sets_a_flag():

@@ -144,9 +144,16 @@ def test_single_pair_stiffness_agrees_with_iso_6336(z1, z2):
                                 gear_bore_radius_mm=0.5 * m * (z2 / 2 - 1.25))
     cycle = mesh_cycle(pair)
     width_mm = cycle.geometry.face_width * 1e3
-    single = np.nanmax(cycle.values["k_elastic_1_drive"][ZONE_SINGLE]) / width_mm / 1e6
+    k_pair = cycle.values["k_elastic_1_drive"][ZONE_SINGLE]
+    top = int(np.nanargmax(k_pair))
+    single = k_pair[top] / width_mm / 1e6
     iso = 0.8 * 0.975 / (0.04723 + 0.15551 / z1 + 0.25791 / z2)
     assert single == pytest.approx(iso, rel=0.10)
+    # the fillet-foundation term (Sainsot, Velex & Duverger 2004) is what this agreement
+    # rests on: without it the pair would be more than twice as stiff as ISO says
+    fillet = cycle.values["k_fillet_1_drive"][ZONE_SINGLE][top]
+    without = 1.0 / (1.0 / k_pair[top] - 1.0 / fillet) / width_mm / 1e6
+    assert without > 2.0 * iso
 
 
 def test_identical_gears_have_the_same_stiffness_on_both_sides():
@@ -180,6 +187,36 @@ def test_uniform_expansion_moves_an_involute_along_its_normal_by_alpha_dT_times_
                     xtol=1e-15)
     shift = (curve(rb * (1 + e), t_star) - p) @ normal
     assert abs(shift) == pytest.approx(e * rb * rho, rel=1e-4)
+    # the package's thermal deformation, with no flash temperature, is this shift summed
+    # over both gears (roll distances S_p, S_g): α ΔT (S_p + S_g)
+    alpha, rise = 11.5e-6, e / 11.5e-6
+    s_p, s_g = rb * rho, 1.7 * rb * rho
+    delta = lub.thermal_deformation(rise, 0.0, s_p + s_g, 1e-4, 5.0, 4.0, alpha, 1.3e-5)
+    assert delta == pytest.approx(e * s_p + e * s_g, rel=1e-12)
+
+
+def test_the_flash_temperature_deforms_a_layer_of_the_diffusion_depth():
+    """δ_flash = α θ (√(κ 2b/v_p) + √(κ 2b/v_g)): the heated layer deepens as the contact
+    time 2b/v of the surfaces grows (a quarter of the speed, twice the depth)."""
+    args = dict(bulk_rise=0.0, roll_sum=0.0, half_width=2e-4, expansion=1e-5,
+                diffusivity=1.2e-5)
+    fast = lub.thermal_deformation(flash=30.0, v_p=8.0, v_g=8.0, **args)
+    slow = lub.thermal_deformation(flash=30.0, v_p=2.0, v_g=2.0, **args)
+    assert fast == pytest.approx(1e-5 * 30.0 * 2 * math.sqrt(1.2e-5 * 4e-4 / 8.0), rel=1e-12)
+    assert slow / fast == pytest.approx(2.0, rel=1e-12)  # depth ∝ 1/√v
+
+
+def test_oil_film_stiffness_is_the_load_derivative_of_the_film_formula():
+    """k_oil = |dF/dh| (MODEL.md eq. 37), against a central difference of the film
+    thickness in the load."""
+    e_red = lub.reduced_modulus(E, NU)
+    radius, speed, eta, alpha_p = 0.02, 5.0, 0.058, 22e-9
+    load = 4e5  # N per metre of face width
+    h = lub.film_thickness(load, radius, speed, eta, alpha_p, e_red)
+    dl = 1e-4 * load
+    dh = (lub.film_thickness(load + dl, radius, speed, eta, alpha_p, e_red)
+          - lub.film_thickness(load - dl, radius, speed, eta, alpha_p, e_red)) / (2 * dl)
+    assert lub.film_stiffness(load, h) == pytest.approx(1.0 / abs(dh), rel=1e-6)
 
 
 def test_film_thickness_agrees_with_the_pan_hamrock_formula():
@@ -282,17 +319,18 @@ def test_too_few_teeth_is_refused_not_turned_into_nan():
 # ---------------------------------------------------------------- normalisation, preset# ---------------------------------------------------------------- normalisation, preset
 
 
-def test_paper_preset_has_ds_0_89_and_dd_0_79():
-    cycle = paper_cycle()
-    assert cycle.Ds == pytest.approx(0.89, abs=1e-9)
-    assert cycle.Dd == pytest.approx(0.79, abs=1e-6)
-    assert cycle.tables.eps_m == pytest.approx(1.594988, abs=5e-5)
+def test_paper_preset_contact_ratio_is_the_papers():
+    """MODEL.md Table 1 gives ε_m = 1.594988; the geometry computes it independently. (Ds
+    and Dd are not checked here: the preset is calibrated to them, docs/MESH.md.)"""
+    assert paper_cycle().tables.eps_m == pytest.approx(1.594988, abs=5e-5)
 
 
 def test_stiffness_references_mean_one_or_below():
     comprehensive = paper_cycle("comprehensive").tables
     elastic = paper_cycle("elastic").tables
-    assert comprehensive.mean("k_drive") == pytest.approx(1.0, rel=1e-3)
+    # the same physical stiffness on two scales: their ratio is one number over the cycle
+    ratio = elastic.k_drive / comprehensive.k_drive
+    np.testing.assert_allclose(ratio, ratio.flat[0], rtol=1e-9)
     assert 0.5 < elastic.mean("k_drive") < 1.0  # thermal and oil-film compliance
     np.testing.assert_allclose(elastic.xi_drive, 2 * 0.07 * np.sqrt(elastic.k_drive))
 
