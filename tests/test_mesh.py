@@ -198,8 +198,8 @@ def test_uniform_expansion_moves_an_involute_along_its_normal_by_alpha_dT_times_
 def test_the_flash_temperature_deforms_a_layer_of_the_diffusion_depth():
     """δ_flash = α θ (√(κ 2b/v_p) + √(κ 2b/v_g)): the heated layer deepens as the contact
     time 2b/v of the surfaces grows (a quarter of the speed, twice the depth)."""
-    args = dict(bulk_rise=0.0, roll_sum=0.0, half_width=2e-4, expansion=1e-5,
-                diffusivity=1.2e-5)
+    args = {"bulk_rise": 0.0, "roll_sum": 0.0, "half_width": 2e-4, "expansion": 1e-5,
+            "diffusivity": 1.2e-5}
     fast = lub.thermal_deformation(flash=30.0, v_p=8.0, v_g=8.0, **args)
     slow = lub.thermal_deformation(flash=30.0, v_p=2.0, v_g=2.0, **args)
     assert fast == pytest.approx(1e-5 * 30.0 * 2 * math.sqrt(1.2e-5 * 4e-4 / 8.0), rel=1e-12)
