@@ -23,7 +23,7 @@ def test_linear_limit_matches_closed_form_steady_state(omega):
     raw, cls, _ = run(omega, F, eps, transient=300, model_kw=LINEAR)
     x, v = steady_state_strobe(omega, F, eps)
     np.testing.assert_allclose(raw.strobe[0, :, 0], x, atol=1e-6, rtol=0)
-    np.testing.assert_allclose(raw.strobe[0, :, 1], v, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(raw.strobe[0, :, 1], v, atol=5e-7, rtol=0)  # measured 2.2e-8
     assert cls.n[0] == 1
 
 

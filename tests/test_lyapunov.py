@@ -23,7 +23,7 @@ def test_tle_of_periodic_orbit_equals_floquet_exponent_of_reference_monodromy(om
     monodromy = reference_monodromy(omega, F, eps, x0=x0, v0=v0, n_periods=n)
     T = 2 * np.pi / omega
     expected = np.log(np.max(np.abs(np.linalg.eigvals(monodromy)))) / (n * T)
-    assert cls.tle[0] == pytest.approx(expected, abs=2e-6)
+    assert cls.tle[0] == pytest.approx(expected, abs=1e-7)  # measured 6.3e-9
 
 
 @pytest.mark.parametrize("omega, F, eps", [(0.6, 0.1, 0.25), (1.8, 0.1, 0.25)])
@@ -42,7 +42,7 @@ def test_exponents_sum_to_minus_mean_contact_damping(omega, F, eps):
     ref = reference_orbit(omega, F, eps, x0=x0, v0=v0, n_periods=n)
     mean_damping = ref["contact_time_integral"] / (n * T)
     assert np.log(abs(np.linalg.det(product))) / (n * T) == pytest.approx(-mean_damping, rel=1e-6)
-    assert raw.contact_damping[0] == pytest.approx(mean_damping, rel=1e-6)
+    assert raw.contact_damping[0] == pytest.approx(mean_damping, rel=5e-7)  # measured 2.3e-8
 
 
 def test_chaotic_point_has_positive_tle_that_survives_step_refinement():

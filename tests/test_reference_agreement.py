@@ -171,7 +171,7 @@ def test_reference_catches_a_contact_shorter_than_its_solver_steps():
     ref = reference_orbit(omega, F, eps, x0=1.0, v0=0.0, n_periods=periods)
     brief = [(t, new) for t, _, _, _, new in ref["contact_events"] if 137.44 < t < 137.48]
     assert [new for _, new in brief] == [1, 0]
-    assert brief[1][0] - brief[0][0] == pytest.approx(0.0247, abs=1e-3)
+    assert brief[1][0] - brief[0][0] == pytest.approx(0.0247, abs=5e-4)  # measured 2.9e-5
     raw, _, _ = run(omega, F, eps, transient=0, record=periods, lyapunov=False, n_max=8)
     assert np.abs(raw.strobe[0] - ref["strobe"][1:]).max() < 1e-6
     assert list(raw.n_hits[0]) == [ref["crossings"][s]["t"].size for s in "pqrs"]
@@ -202,12 +202,12 @@ def test_reference_catches_brief_excursions_inside_one_solver_step(depth):
         assert list(c["direction"][near]) == [1, -1], zone
         # where the analytic motion is on the line (|v| ~ sqrt(2·depth·|x''|) there, so the
         # crossing time is known to ~1e-13/|v| only)
-        assert abs(x(c["t"][near][0]) - Dd) < 1e-11
+        assert abs(x(c["t"][near][0]) - Dd) < 5e-12  # measured 4.7e-13
         t_in = brentq(lambda t, x=x: x(t) - Dd, t_peak - 0.2, t_peak)
         assert c["t"][near][0] == pytest.approx(t_in, abs=1e-7)
         contacts = [e for e in ref["contact_events"] if abs(e[0] - t_peak) < 0.2]
         if zone == "single":
-            assert abs(x(c["t"][near][1]) - Dd) < 1e-11
+            assert abs(x(c["t"][near][1]) - Dd) < 5e-12  # measured 3.6e-13
             assert contacts == []
         else:
             assert [(old, new) for _, _, _, old, new in contacts] == [(0, 1), (1, 0)]
