@@ -10,6 +10,15 @@ import numpy as np
 STATE_COLOURS = ("#1b5e20", "#66bb6a", "#9e9e9e", "#ef9a9a", "#b71c1c")
 
 
+def _saved(fig, path, dpi: int):
+    """Write ``fig`` to ``path`` (if given) and release it from pyplot, which would
+    otherwise keep every figure of a long session; the figure is returned either way."""
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+        _pyplot().close(fig)
+    return fig
+
+
 def _pyplot():
     import matplotlib.pyplot as plt  # matplotlib falls back to Agg without a display
 
@@ -151,9 +160,7 @@ def plot_trajectory(result, path=None, d_range=None):
                  f"$\\varepsilon$ = {p.eps:g};  code {result.code},  TLE = {result.tle:+.4g}\n"
                  f"{n.transient} + {n.record} mesh periods, {result.steps_per_period} steps "
                  "per period", fontsize=10)
-    if path is not None:
-        fig.savefig(path, dpi=130)
-    return fig
+    return _saved(fig, path, 130)
 
 
 def periodic_windows(values, codes, kinds, most: int = 10):
@@ -250,9 +257,7 @@ def plot_sweep(result, path=None):
     fig.suptitle(f"{p.model}, {p.preset}: {fixed}; {follow}\n{n.transient} + {n.record} "
                  f"mesh periods, S {n.steps_per_period or 'auto'}; shaded: the widest "
                  "periodic windows", fontsize=10)
-    if path is not None:
-        fig.savefig(path, dpi=150)
-    return fig
+    return _saved(fig, path, 150)
 
 
 #: Fixed colours of the aperiodic kinds and of the points not computed. No periodic code
@@ -374,9 +379,7 @@ def plot_map(result, path=None):
     fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
                  f"periods, S {n.steps_per_period or 'auto'}, TLE "
                  f"{'on' if n.lyapunov else 'off'}, {n.counting} counting", fontsize=11)
-    if path is not None:
-        fig.savefig(path, dpi=150)
-    return fig
+    return _saved(fig, path, 150)
 
 
 def _cell_edges(values) -> tuple[float, float]:
@@ -491,6 +494,4 @@ def plot_mesh_cycle(cycle, path=None):
                  f"{cycle.pair.module_mm:g} mm, $\\varepsilon_m$ = {g.contact_ratio:.6f}, "
                  f"$T_p$ = {cycle.pair.pinion_torque_nm:.4g} N·m, $k_{{av}}$ = "
                  f"{cycle.stiffness_scale:.4g} N/m", fontsize=11)
-    if path is not None:
-        fig.savefig(path, dpi=130)
-    return fig
+    return _saved(fig, path, 130)

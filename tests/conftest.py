@@ -29,3 +29,11 @@ def taichi_cpu():
     from taichi_gear.runtime import ensure_taichi
 
     ensure_taichi("cpu")
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    """Figures a test made and kept (plot() without a path returns an open one)."""
+    yield
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")
