@@ -125,9 +125,9 @@ def create_working_file(path: Path, plan, attrs: dict) -> None:
     """The map's working file, every dataset allocated and filled now, a tile of rows at a
     time (so memory stays bounded); written atomically."""
     from .files import atomic_h5
-    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, map_fields, text_name
+    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, map_fields, map_sizes, text_name
 
-    sizes = {"y": plan.y.num, "x": plan.x.num, "ic": plan.states.shape[0]}
+    sizes = map_sizes(plan.x.num, plan.y.num, plan.states.shape[0])
     # the codes as fixed-length text until the code table is known (see finish_map)
     layout = {f.name: (tuple(sizes[d] for d in f.dims), f.dtype, f.fill)
               for f in MAP_VALUE_FIELDS}

@@ -34,12 +34,15 @@ from .schema import (
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
     map_fields,
+    map_sizes,
     read_fields,
     text_name,
 )
 
-#: The MapResult attributes of the map file's code datasets (indices into code_table).
-CODE_ATTRIBUTES = {"code": "code_index", "ic_code": "ic_code_index"}
+#: The MapResult attributes of the map file's datasets whose names are not attribute names:
+#: the codes (indices into code_table) and the Floquet multipliers' parts.
+CODE_ATTRIBUTES = {"code": "code_index", "ic_code": "ic_code_index",
+                   "floquet/re": "floquet_re", "floquet/im": "floquet_im"}
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 IC_BOX = (-1.5, 1.5, -1.5, 1.5)
 
@@ -103,6 +106,8 @@ class MapResult:
         n_attractors: distinct attractors found from the initial conditions.
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
             file's ``ic_code``).
+        floquet_re, floquet_im: (ny, nx, 2) the Floquet multipliers' parts (``floquet``
+            gives them as complex numbers), NaN where not periodic.
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
     """
 
@@ -120,11 +125,18 @@ class MapResult:
     status: np.ndarray
     n_attractors: np.ndarray
     ic_code_index: np.ndarray
+    floquet_re: np.ndarray
+    floquet_im: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
     elapsed: float = 0.0
     arch: str = field(default="cpu")
+
+    @property
+    def floquet(self) -> np.ndarray:
+        """(ny, nx, 2) complex Floquet multipliers, largest modulus first."""
+        return self.floquet_re + 1j * self.floquet_im
 
     def codes(self) -> np.ndarray:
         """2-D array of code strings ('' where not computed)."""
@@ -172,7 +184,8 @@ class MapResult:
             else:
                 table = [c.decode() if isinstance(c, bytes) else str(c)
                          for c in f["code_table"][()]]
-                data = read_fields(f, map_fields(int(a["ics"])))
+                data = read_fields(f, map_fields(int(a["ics"])),
+                                   map_sizes(x.num, y.num, int(a["ics"])))
             if "ic_code" not in data:
                 data["ic_code"] = data["code"][..., None]
             for name, attribute in CODE_ATTRIBUTES.items():
@@ -377,7 +390,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
     """A MapResult with nothing computed yet (the fill values of the map file)."""
     x, y, k = plan.x, plan.y, plan.states.shape[0]
-    empty = {CODE_ATTRIBUTES.get(f.name, f.name): f.empty({"y": y.num, "x": x.num, "ic": k})
+    empty = {CODE_ATTRIBUTES.get(f.name, f.name): f.empty(map_sizes(x.num, y.num, k))
              for f in MAP_FIELDS}
     return MapResult(
         x=x, y=y, params=plan.base, numerics=plan.numerics, ics=ics, code_table=[],
@@ -443,8 +456,10 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     # of each point: its representative outcome, and the number of attractors
     values = {"n": cls.n[pick], "kind": cls.kind[pick], "tle": cls.tle[pick],
               "status": cls.status[pick], "n_attractors": n_attr,
+              "floquet/re": cls.floquet[pick].real, "floquet/im": cls.floquet[pick].imag,
               **{s: cls.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}
-    data = {f.name: f.cast(values[f.name].reshape(shape)) for f in MAP_VALUE_FIELDS}
+    data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
+            for f in MAP_VALUE_FIELDS}
     data[text_name("code")] = np.asarray(cls.code, dtype=object)[pick].reshape(shape)
     data[text_name("ic_code")] = np.asarray(cls.code, dtype=object).reshape(shape + (k,))
     return data

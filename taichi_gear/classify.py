@@ -48,6 +48,9 @@ class Classification:
         code: code strings, ``n-p-q-r-s`` or the kind's name.
         tle: top Lyapunov exponent (Floquet for periodic points, finite-time otherwise).
         status: the kernel's status bits, with STATUS_IRREGULAR_COUNTS added.
+        floquet: (P, 2) complex Floquet multipliers of periodic points (the eigenvalues of
+            the n-period monodromy matrix, saltation included), largest modulus first; NaN
+            where not periodic or without Lyapunov.
     """
 
     kind: np.ndarray
@@ -56,6 +59,7 @@ class Classification:
     code: np.ndarray
     tle: np.ndarray
     status: np.ndarray
+    floquet: np.ndarray
 
 
 def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
@@ -94,20 +98,30 @@ def window_counts(counts: np.ndarray, counts_at: np.ndarray, period: np.ndarray,
     return out
 
 
-def floquet_exponent(monodromy: np.ndarray, period: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """log ρ(Φ_{M−1} ··· Φ_{M−n}) / (n T) for points of period n > 0, NaN elsewhere.
+def floquet_multipliers(monodromy: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """(P, 2) eigenvalues of M = Φ_{M−1} ··· Φ_{M−n} for points of period n > 0, the one
+    of largest modulus first; NaN elsewhere.
 
     monodromy: (P, n_max, 2, 2) tangent maps of the last n_max recorded mesh periods."""
-    out = np.full(period.shape, np.nan)
+    out = np.full(period.shape + (2,), np.nan + 0j)
     n_max = monodromy.shape[1]
     for n in np.unique(period[period > 0]):
         idx = np.nonzero(period == n)[0]
         prod = np.broadcast_to(np.eye(2), (idx.size, 2, 2)).copy()
         for k in range(n_max - n, n_max):
             prod = monodromy[idx, k] @ prod
-        rho = np.max(np.abs(np.linalg.eigvals(prod)), axis=1)
-        out[idx] = np.log(rho) / (n * 2.0 * np.pi / omega[idx])
+        mu = np.linalg.eigvals(prod)
+        order = np.argsort(-np.abs(mu), axis=1, kind="stable")
+        out[idx] = np.take_along_axis(mu, order, axis=1)
     return out
+
+
+def floquet_exponent(multipliers: np.ndarray, period: np.ndarray,
+                     omega: np.ndarray) -> np.ndarray:
+    """log |μ_1| / (n T) of the largest Floquet multiplier, NaN where not periodic."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(period > 0, np.log(np.abs(multipliers[:, 0]))
+                        / (np.maximum(period, 1) * 2.0 * np.pi / omega), np.nan)
 
 
 def code_string(kind: int, n: int, pqrs) -> str:
@@ -136,11 +150,14 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
     status = np.where(irregular, status | STATUS_IRREGULAR_COUNTS, status)
     codes = np.array([code_string(k, n, c) for k, n, c in zip(kind, period, pqrs)], dtype=object)
     top = np.array(tle, dtype=float, copy=True)
+    multipliers = np.full(period.shape + (2,), np.nan + 0j)
     if numerics.lyapunov:
         periodic = kind == KIND_PERIODIC
-        top[periodic] = floquet_exponent(monodromy, period, np.broadcast_to(omega, period.shape))[
-            periodic]
-    return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status)
+        multipliers[periodic] = floquet_multipliers(monodromy, period)[periodic]
+        top[periodic] = floquet_exponent(multipliers, period,
+                                         np.broadcast_to(omega, period.shape))[periodic]
+    return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status,
+                          floquet=multipliers)
 
 
 def classify_run(raw, omega: np.ndarray, numerics: Numerics) -> Classification:

@@ -14,7 +14,14 @@ import numpy as np
 
 from .axes import Axis
 from .files import PendingFile, write_attributes
-from .schema import MAP_CODE_FIELDS, allocate_fields, dimension_scale, map_fields
+from .schema import (
+    MAP_CODE_FIELDS,
+    N_MULTIPLIERS,
+    allocate_fields,
+    dimension_scale,
+    map_fields,
+    map_sizes,
+)
 
 #: Chunk shape of the map's datasets, at most (rows, columns).
 CHUNK = {"y": 64, "x": 512}
@@ -37,7 +44,8 @@ class MapWriter:
             ic = dimension_scale(f, "ic", np.arange(k, dtype=np.int32))
             for j, name in enumerate(("ic_x0", "ic_v0")):
                 f.create_dataset(name, data=ics[:, j]).dims[0].attach_scale(ic)
-        allocate_fields(f, map_fields(k), {"y": y.num, "x": x.num, "ic": k},
+        dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
+        allocate_fields(f, map_fields(k), map_sizes(x.num, y.num, k),
                         {"y": y.name, "x": x.name}, chunk=CHUNK)
         tile = dimension_scale(f, "tile", np.arange(tiles, dtype=np.int32))
         f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8)).dims[0].attach_scale(tile)

@@ -20,7 +20,7 @@ import numpy as np
 from .axes import Axis, fixed_values
 from .params import ModelParams, Numerics, ParameterError
 from .presets import mesh_tables
-from .schema import MAP_CODE_FIELDS, map_fields
+from .schema import MAP_CODE_FIELDS, map_fields, map_sizes
 from .tables import check_step_stability
 
 GIB = 2**30
@@ -145,7 +145,8 @@ def map_needs(points: int, ics: int, numerics: Numerics,
     conditions each: the MapResult and the map file hold every field of each point, and a
     tile's kernel buffers come on top; a batch map also has its working file (the codes as
     text) beside the final file."""
-    per_point = sum(np.dtype(f.dtype).itemsize * (ics if "ic" in f.dims else 1)
+    sizes = map_sizes(1, 1, ics)  # one point: the other dimensions' lengths
+    per_point = sum(np.dtype(f.dtype).itemsize * math.prod(sizes[d] for d in f.dims)
                     for f in map_fields(ics))
     disk = points * per_point
     if batch:

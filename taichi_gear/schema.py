@@ -6,8 +6,8 @@ netCDF attributes are stated in one place. ``docs/FILES.md`` describes the same 
 for readers.
 
 Dimensions are symbolic here and named when a file is written: ``point`` is a sweep's
-parameter, ``y`` and ``x`` a map's axes; ``period_index``, ``hit``, ``ic``, ``phase`` are
-dimension scales of those names.
+parameter, ``y`` and ``x`` a map's axes; ``period_index``, ``hit``, ``ic``, ``phase`` and
+``multiplier`` (the two Floquet multipliers) are dimension scales of those names.
 """
 
 from __future__ import annotations
@@ -54,6 +54,17 @@ class Field:
         return np.asarray(values).astype(self.dtype, copy=False)
 
 
+FLOQUET_ATTRS = {"long_name": "Floquet multipliers of the n-period monodromy matrix "
+                 "(saltation included), largest modulus first; NaN where not periodic"}
+#: The two Floquet multipliers of each periodic point, as real and imaginary parts.
+N_MULTIPLIERS = 2
+
+
+def _floquet(dims: tuple) -> tuple:
+    return tuple(Field(f"floquet/{part}", np.float64, np.nan, (*dims, "multiplier"),
+                       {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im"))
+
+
 def _counts(dims: tuple) -> tuple:
     """n and the section counts p, q, r, s: int16, −1 where not computed."""
     return tuple(Field(name, np.int16, -1, dims) for name in ("n", *SECTIONS))
@@ -73,12 +84,18 @@ MAP_FIELDS = (
           {"long_name": "distinct attractors over the initial conditions"}),
     Field("ic_code", np.int16, -1, (*MAP_DIMS, "ic"),
           {"long_name": "code index reached from each initial condition"}),
+    *_floquet(MAP_DIMS),
 )
 #: The fields whose values are codes: indices into the file's code_table. A computed tile
 #: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
 MAP_CODE_FIELDS = ("code", "ic_code")
 #: The fields a computed tile carries as numbers.
 MAP_VALUE_FIELDS = tuple(f for f in MAP_FIELDS if f.name not in MAP_CODE_FIELDS)
+
+
+def map_sizes(x_num: int, y_num: int, ics: int) -> dict:
+    """The length of each dimension of a map's fields."""
+    return {"y": y_num, "x": x_num, "ic": ics, "multiplier": N_MULTIPLIERS}
 
 
 def map_fields(ics: int) -> tuple:
@@ -101,6 +118,7 @@ SWEEP_FIELDS = (
     Field("kind", np.int8, -1, ("point",), KIND_ATTRS),
     Field("tle", np.float64, np.nan, ("point",), TLE_ATTRS),
     Field("status", np.int8, 0, ("point",), STATUS_ATTRS),
+    *_floquet(("point",)),
     Field("steps_per_period", np.int32, 0, ("point",)),
     Field("x_end", np.float64, np.nan, ("point",)),
     Field("v_end", np.float64, np.nan, ("point",)),
@@ -119,7 +137,11 @@ SECTION_RECORD = ("v", "phase", "direction")
 
 #: The trajectory file's strobe points (1-D, without dimension scales); its sections and
 #: history groups hold what the run recorded, each array under its own name.
-TRAJECTORY_FIELDS = tuple(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "txv")
+TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "txv"),
+                     *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
+                       for part in ("re", "im")))
+#: Datasets a file written before they existed may lack; a loader fills them with NaN.
+ADDED_LATER = ("floquet/re", "floquet/im")
 
 
 # ---------------------------------------------------------------- tables files
@@ -173,11 +195,15 @@ def label(f, ds, fd: Field, dim_names: dict) -> None:
         ds.attrs[key] = value
 
 
-def read_fields(f, fields) -> dict:
+def read_fields(f, fields, sizes: dict | None = None) -> dict:
     """The datasets of ``fields``, as arrays (text decoded); a missing one raises
-    KeyError (a damaged file)."""
+    KeyError (a damaged file), except those ADDED_LATER, which come filled (``sizes``
+    gives their shape) as in a file of an earlier version."""
     out = {}
     for fd in fields:
+        if fd.name in ADDED_LATER and fd.name not in f:
+            out[fd.name] = fd.empty(sizes or {})
+            continue
         data = f[fd.name][()]
         if fd.dtype == TEXT:
             data = np.array([c.decode() if isinstance(c, bytes) else str(c) for c in data],

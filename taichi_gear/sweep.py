@@ -29,6 +29,7 @@ from .planning import check_resources, check_run, sweep_needs
 from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
 from .schema import (
     KIND_MEANINGS,
+    N_MULTIPLIERS,
     SECTION_RECORD,
     SWEEP_FIELDS,
     dimension_scale,
@@ -50,6 +51,7 @@ class SweepResult:
         params: the other model parameters (its ω, F or ε along the sweep is replaced by
             the values); numerics: the numerics; direction, follow, passes: how it ran.
         n, pqrs, kind, code, tle, status: per-point classification (see classify).
+        floquet: (N, 2) complex Floquet multipliers of the periodic points (NaN elsewhere).
         strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
         sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
             with NaN / 0, and ``count`` (N,) crossings recorded (both directions).
@@ -73,6 +75,7 @@ class SweepResult:
     final_state: np.ndarray
     sections: dict
     steps_per_period: np.ndarray
+    floquet: np.ndarray = None
     arch: str = field(default="cpu")
 
     def summary(self) -> str:
@@ -106,6 +109,7 @@ class SweepResult:
             dimension_scale(f, "period_index",
                             np.arange(1, self.strobe.shape[1] + 1, dtype=np.int32))
             dimension_scale(f, "hit", np.arange(hits, dtype=np.int32))
+            dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
             write_fields(f, SWEEP_FIELDS, self._datasets(), {"point": self.param})
 
     def _datasets(self) -> dict:
@@ -113,7 +117,8 @@ class SweepResult:
         data = {"n": self.n, "code": self.code, "kind": self.kind, "tle": self.tle,
                 "status": self.status, "steps_per_period": self.steps_per_period,
                 "x_end": self.final_state[:, 0], "v_end": self.final_state[:, 1],
-                "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1]}
+                "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1],
+                "floquet/re": self.floquet.real, "floquet/im": self.floquet.imag}
         for i, name in enumerate(SECTIONS):
             data[name] = self.pqrs[:, i]
             for key, values in self.sections[name].items():
@@ -127,7 +132,7 @@ class SweepResult:
             values = f[param][()]
             a[param] = float(values[0])
             params, numerics = model_and_numerics(a)
-            d = read_fields(f, SWEEP_FIELDS)
+            d = read_fields(f, SWEEP_FIELDS, {"point": values.size, "multiplier": N_MULTIPLIERS})
         sections = {name: {key: d[f"sections/{name}/{key}"] for key in (*SECTION_RECORD, "count")}
                     for name in SECTIONS}
         return cls(
@@ -138,7 +143,8 @@ class SweepResult:
             kind=d["kind"], code=d["code"], tle=d["tle"], status=d["status"].astype(np.int32),
             strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
             final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
-            sections=sections, steps_per_period=d["steps_per_period"], arch=str(a["arch"]),
+            sections=sections, steps_per_period=d["steps_per_period"],
+            floquet=d["floquet/re"] + 1j * d["floquet/im"], arch=str(a["arch"]),
         )
 
     def plot(self, path=None):
@@ -258,6 +264,7 @@ def _result(axis, values, params, numerics, direction, follow, passes,
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
         follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
         tle=cls.tle, status=cls.status, strobe=raw.strobe, final_state=raw.final_state,
-        sections=sections, steps_per_period=raw.steps_per_period, arch=ensure_taichi(),
+        sections=sections, steps_per_period=raw.steps_per_period, floquet=cls.floquet,
+        arch=ensure_taichi(),
     )
 

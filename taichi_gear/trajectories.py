@@ -38,6 +38,13 @@ from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
 #: RK4 steps of one launch of a long trajectory's transient: about a second on one core.
 CHUNK_STEPS = 3e7
 
+
+def multipliers_text(mu) -> str:
+    """Two Floquet multipliers as ``a ± bi`` (a complex pair) or ``a, b`` (real)."""
+    if abs(mu[0].imag) > 1e-12:
+        return f"{mu[0].real:+.4f} ± {abs(mu[0].imag):.4f}i (|μ| = {abs(mu[0]):.4f})"
+    return f"{mu[0].real:+.4f}, {mu[1].real:+.4f}"
+
 @dataclass
 class TrajectoryResult:
     """One parameter point, integrated and classified.
@@ -55,6 +62,7 @@ class TrajectoryResult:
             the stored crossings; n_crossings: all crossings, stored or not.
         history: arrays t, x, v, Fm, state over the last history_periods mesh periods.
         extremes: min/max of x, v and F_m over the recorded window.
+        floquet: (2,) complex Floquet multipliers if periodic (NaN otherwise).
     """
 
     params: ModelParams
@@ -73,6 +81,7 @@ class TrajectoryResult:
     n_crossings: dict
     history: dict
     extremes: dict
+    floquet: np.ndarray = field(default_factory=lambda: np.full(2, np.nan + 0j))
     arch: str = field(default="cpu")
 
     @property
@@ -83,6 +92,8 @@ class TrajectoryResult:
     def summary(self) -> str:
         """One line: the code and the top Lyapunov exponent."""
         line = f"{self.code}  TLE = {self.tle:+.6f}"
+        if np.all(np.isfinite(self.floquet)):
+            line += f"  Floquet multipliers {multipliers_text(self.floquet)}"
         if self.status:
             line += f"  [{self.status_text}]"
         return line
@@ -105,7 +116,9 @@ class TrajectoryResult:
             write_attributes(f, {**attrs, **(extra_attrs or {})})
             write_fields(f, TRAJECTORY_FIELDS, {"poincare/t": self.strobe_t,
                                                 "poincare/x": self.strobe[:, 0],
-                                                "poincare/v": self.strobe[:, 1]}, {})
+                                                "poincare/v": self.strobe[:, 1],
+                                                "floquet/re": self.floquet.real,
+                                                "floquet/im": self.floquet.imag}, {})
             sec = f.create_group("sections")
             for name in SECTIONS:
                 s = sec.create_group(name)
@@ -132,6 +145,9 @@ class TrajectoryResult:
             n_cross = {n: int(f["sections"][n].attrs["n_crossings"]) for n in SECTIONS}
             history = {k: f["history"][k][()] for k in f["history"]}
             poincare = read_fields(f, TRAJECTORY_FIELDS)
+            floquet = poincare["floquet/re"] + 1j * poincare["floquet/im"]
+            if floquet.shape != (2,):  # a file of an earlier version: none stored
+                floquet = np.full(2, np.nan + 0j)
             strobe = np.stack([poincare["poincare/x"], poincare["poincare/v"]], axis=1)
             return cls(
                 params=params, numerics=numerics,
@@ -141,7 +157,8 @@ class TrajectoryResult:
                 contact_damping=float(a["contact_damping"]), status=int(a["status"]),
                 strobe_t=poincare["poincare/t"], strobe=strobe, sections=sections,
                 n_crossings=n_cross, history=history,
-                extremes={k: float(a[k]) for k in EXTREME_NAMES}, arch=str(a["arch"]),
+                extremes={k: float(a[k]) for k in EXTREME_NAMES}, floquet=floquet,
+                arch=str(a["arch"]),
             )
 
     def plot(self, path=None):
@@ -253,5 +270,6 @@ def _integrate(params: ModelParams, numerics: Numerics,
         contact_damping=float(raw.contact_damping[0]), status=int(cls.status[0]),
         strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
         sections=sections, n_crossings=n_cross, history=history,
-        extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))), arch=ensure_taichi(),
+        extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))),
+        floquet=cls.floquet[0], arch=ensure_taichi(),
     )

@@ -261,7 +261,8 @@ print("writing", flush=True)
 for tile in missing:  # as a resumed batch does: the tiles not done, each with its index
     rows = plan.rows_of(tile)
     shape = (rows.stop - rows.start, plan.x.num)
-    data = {f.name: np.full(shape, tile % 100, dtype=f.dtype) for f in MAP_VALUE_FIELDS}
+    data = {f.name: np.full(shape + (2,) * ("multiplier" in f.dims), tile % 100, dtype=f.dtype)
+            for f in MAP_VALUE_FIELDS}
     data["code_text"] = np.full(shape, f"code {tile}", dtype=object)
     data["ic_code_text"] = np.full(shape + (1,), f"code {tile}", dtype=object)
     write_working_tile(path, plan, tile, data, 1.0)

@@ -28,7 +28,7 @@ def test_trajectory_prints_one_line_with_code_and_tle(tmp_path, capsys):
     # to minus the mean damping (Liouville), so TLE ≥ −(mean damping)/2; here the Floquet
     # multipliers are a complex pair, and the bound holds with equality (to the 6 printed
     # decimals)
-    tle = float(lines[0].split("TLE = ")[1])
+    tle = float(lines[0].split("TLE = ")[1].split()[0])
     import taichi_gear as tg
 
     damping = tg.trajectory(0.6, 0.1, 0.25).contact_damping
