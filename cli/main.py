@@ -284,13 +284,19 @@ def sweep(
                                       "sequential sweep [default: 32, on any machine]."),
     max_hits: int = typer.Option(256, "--max-hits", parser=whole,
                                  help="Crossings kept per section line and point."),
+    bifurcations: bool = typer.Option(True, "--bifurcations/--no-bifurcations",
+                                      help="Locate and name every change of code."),
+    bifurcation_tol: float | None = typer.Option(
+        None, "--bifurcation-tol", parser=number,
+        help="Locate bifurcations to this width [default: 1e-4 of the span]."),
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
                                     "outputs/sweep_<param>.h5]."),
     plot: Path | None = PLOT,
     max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
-    """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found."""
+    """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found and
+    the table of located bifurcations."""
     from taichi_gear.axes import Axis
     from taichi_gear.sweep import sweep as run_sweep
     from taichi_gear.sweep import sweep_direction
@@ -304,11 +310,16 @@ def sweep(
                                follow=follow, numerics=numerics_of(opts), chunks=chunks,
                                max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
                                progress=display.task("sweep"), max_memory_gib=max_memory,
+                               bifurcations=bifurcations, bifurcation_tol=bifurcation_tol,
                                **model_of(opts))
         return result, target
 
+    from taichi_gear.bifurcations import table
+
     result, target = guarded(work)
     typer.echo(f"{result.summary()}; wrote {target}")
+    if bifurcations:
+        typer.echo(table(result.bifurcations, result.param))
 
 
 @app.command("map", short_help="Behaviour map over two of ω, F, ε.")
@@ -401,6 +412,19 @@ def tables(
         preset.value, gear, reference.value if reference else None, out=out, plot=plot))
     for line in lines:
         typer.echo(line)
+
+
+@app.command("bifurcations", short_help="The located bifurcations of a sweep file.")
+def bifurcations_table(
+    path: Path = typer.Argument(..., metavar="FILE", help="A sweep file."),
+) -> None:
+    """Print the table of the bifurcations a sweep located (label, parameter, mechanism,
+    codes before and after)."""
+    from taichi_gear.bifurcations import table
+    from taichi_gear.results import read_sweep
+
+    result = guarded(lambda: read_sweep(path))
+    typer.echo(table(result.bifurcations, result.param))
 
 
 @app.command(short_help="Draw the figure of a file again.")

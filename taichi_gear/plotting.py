@@ -247,6 +247,12 @@ def plot_sweep(result, path=None):
                          ha="center", va="top", fontsize=7, rotation=90,
                          bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
         axes[0].axvspan(lo, hi, color="0.92", zorder=0)
+    for b in getattr(result, "bifurcations", []):  # the paper's black dots, labelled
+        axes[0].plot(b.param, b.x, "o", ms=6, mfc="k", mec="w", zorder=5)
+        axes[0].annotate(b.label, (b.param, b.x), xytext=(3, 4), textcoords="offset points",
+                         fontsize=8, fontweight="bold", zorder=6)
+        for ax in axes[1:]:
+            ax.axvline(b.param, c="0.6", lw=0.5, ls=":", zorder=0)
     for ax, letter in zip(axes, "abcd"):
         _panel_letter(ax, letter)
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")

@@ -11,6 +11,16 @@ class UnreadableFile(ValueError, UserError):
     """A file that is not a readable taichi_gear file; the message names it."""
 
 
+def read_sweep(path):
+    """The SweepResult in ``path``; any other file is an UnreadableFile error."""
+    from .sweep import SweepResult
+
+    try:
+        return SweepResult.load(path)
+    except (OSError, ValueError) as err:
+        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+
+
 def replot(path, out=None) -> Path:
     """Draw the figure of the file at ``path`` to ``out`` (default: ``path`` with .png);
     returns the figure's path."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .axes import Axis
+from .bifurcations import Bifurcation, locate
 from .conventions import SECTIONS, STATUS_MEANINGS
 from .files import (
     atomic_h5,
@@ -37,6 +38,10 @@ from .schema import (
     write_fields,
 )
 
+#: Bifurcations are located to this share of the sweep's span unless told.
+BIFURCATION_TOL = 1e-4
+BIFURCATION_COLUMNS = ("param", "width", "kind", "label", "code_before", "code_after", "line",
+                       "x")
 #: Crossings kept per section line and point in a sweep (both directions).
 SWEEP_MAX_HITS = 256
 DIRECTIONS = ("up", "down")
@@ -76,6 +81,7 @@ class SweepResult:
     sections: dict
     steps_per_period: np.ndarray
     floquet: np.ndarray = None
+    bifurcations: list = field(default_factory=list)
     arch: str = field(default="cpu")
 
     def summary(self) -> str:
@@ -95,6 +101,8 @@ class SweepResult:
     def save(self, path, extra_attrs: dict | None = None) -> None:
         """HDF5: coordinate ``<param>`` (dimension scale) and per-point datasets; with
         ``extra_attrs`` (e.g. a batch's provenance) added to the root attributes."""
+        import h5py
+
         hits = self.sections["p"]["v"].shape[1]
         with atomic_h5(path) as f:
             attrs = parameter_attributes(self.params, self.numerics)
@@ -111,6 +119,16 @@ class SweepResult:
             dimension_scale(f, "hit", np.arange(hits, dtype=np.int32))
             dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
             write_fields(f, SWEEP_FIELDS, self._datasets(), {"point": self.param})
+            g = f.create_group("bifurcations")
+            g.attrs["long_name"] = ("transitions located by parallel bisection and named by "
+                                    "mechanism (taichi_gear.bifurcations)")
+            for name in BIFURCATION_COLUMNS:
+                column = [getattr(b, name) for b in self.bifurcations]
+                if name in ("param", "width", "x"):
+                    g[name] = np.array(column, dtype=np.float64)
+                else:
+                    g.create_dataset(name, data=np.array(column, dtype=object),
+                                     dtype=h5py.string_dtype("utf-8"))
 
     def _datasets(self) -> dict:
         """The per-point arrays by their names in the file (schema.SWEEP_FIELDS)."""
@@ -133,6 +151,12 @@ class SweepResult:
             a[param] = float(values[0])
             params, numerics = model_and_numerics(a)
             d = read_fields(f, SWEEP_FIELDS, {"point": values.size, "multiplier": N_MULTIPLIERS})
+            found = []
+            if "bifurcations" in f:  # absent from files of earlier versions
+                g = f["bifurcations"]
+                columns = {name: [c.decode() if isinstance(c, bytes) else c
+                                  for c in g[name][()]] for name in BIFURCATION_COLUMNS}
+                found = [Bifurcation(**dict(zip(columns, row))) for row in zip(*columns.values())]
         sections = {name: {key: d[f"sections/{name}/{key}"] for key in (*SECTION_RECORD, "count")}
                     for name in SECTIONS}
         return cls(
@@ -144,7 +168,8 @@ class SweepResult:
             strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
             final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
             sections=sections, steps_per_period=d["steps_per_period"],
-            floquet=d["floquet/re"] + 1j * d["floquet/im"], arch=str(a["arch"]),
+            floquet=d["floquet/re"] + 1j * d["floquet/im"], bifurcations=found,
+            arch=str(a["arch"]),
         )
 
     def plot(self, path=None):
@@ -175,7 +200,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
           numerics: Numerics | None = None, chunks: int | None = None,
           max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
           progress: Progress | None = None, out=None, plot=None,
-          max_memory_gib: float | None = None, **model_options) -> SweepResult:
+          max_memory_gib: float | None = None, bifurcations: bool = True,
+          bifurcation_tol: float | None = None, **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
     Args:
@@ -193,6 +219,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         progress: called with (points done, points in all) as the sweep goes.
         out, plot: the HDF5 file and the figure to write at the end (checked first).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
+        bifurcations: locate and name every change of code between neighbours
+            (taichi_gear.bifurcations), to ``bifurcation_tol`` (default 1e-4 of the span).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...) or
             Numerics fields (transient, record, ...), as for :func:`trajectory`.
     """
@@ -226,6 +254,13 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     else:
         classified, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
     result = _result(axis, values, params, numerics, direction, follow, passes, classified)
+    if bifurcations and values.size > 1:
+        span = abs(axis.stop - axis.start)
+        tol = bifurcation_tol if bifurcation_tol is not None else BIFURCATION_TOL * span
+        if not tol > 0:
+            raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
+        result.bifurcations = locate(values, classified, order, fixed_vals, axis.name, params,
+                                     numerics, tol)
     if out is not None:
         result.save(out)
     if plot is not None:
