@@ -12,8 +12,10 @@ than the tolerance. The mechanism is read from the two sides of the located inte
 * ``fold``: a real multiplier near +1 (or a jump to another attractor where a multiplier
   nears +1: the branch ends);
 * ``neimark-sacker``: a complex pair of modulus near 1;
-* ``grazing``: the period is the same on both sides but a count p, q, r or s changes (an
-  extremum of x reaches that section line); ``line`` names it;
+* ``grazing``: the period is the same on both sides but a count p, q, r or s changes, and
+  the grazing indicator of that line (the distance at which an extremum of x turns short
+  of it) is below GRAZING_NEAR on one side: the extremum reaches the line; ``line``
+  names it;
 * ``chaos-onset`` / ``chaos-end``: the TLE changes sign between periodic and chaos;
 * ``jump``: none of these.
 
@@ -38,6 +40,9 @@ from .runner import run_classified
 PROBES = 7
 #: How close to its critical value a multiplier must be to name the mechanism.
 CRITICAL = 0.2
+#: How close an extremum of x must come to a section line (the grazing indicator, on one
+#: side of the located transition) to name a change of its count a grazing.
+GRAZING_NEAR = 0.02
 MECHANISMS = ("period-doubling", "fold", "neimark-sacker", "grazing", "chaos-onset",
               "chaos-end", "jump")
 
@@ -54,6 +59,7 @@ class Side:
     tle: float
     floquet: np.ndarray
     state: np.ndarray  # the end state (where the next probe starts)
+    graze: np.ndarray  # (4,) the grazing indicator of each section line
 
 
 @dataclass(frozen=True)
@@ -76,7 +82,7 @@ class Bifurcation:
 def _side(value, cls, raw, i) -> Side:
     return Side(float(value), str(cls.code[i]), int(cls.kind[i]), int(cls.n[i]),
                 tuple(int(c) for c in cls.pqrs[i]), float(cls.tle[i]), cls.floquet[i].copy(),
-                raw.final_state[i].copy())
+                raw.final_state[i].copy(), raw.graze[i].copy())
 
 
 def mechanism(before: Side, after: Side) -> tuple[str, str]:
@@ -95,7 +101,9 @@ def mechanism(before: Side, after: Side) -> tuple[str, str]:
     if (before.kind == after.kind == KIND_PERIODIC and before.n == after.n
             and before.pqrs != after.pqrs):
         changed = next(i for i, (a, b) in enumerate(zip(before.pqrs, after.pqrs)) if a != b)
-        return "grazing", SECTION_LINES[SECTIONS[changed]]
+        near = np.nanmin([before.graze[changed], after.graze[changed], np.inf])
+        if near < GRAZING_NEAR:  # an extremum of x at the line: it grazes
+            return "grazing", SECTION_LINES[SECTIONS[changed]]
     if before.kind != KIND_CHAOS and after.kind == KIND_CHAOS:
         return "chaos-onset", ""
     if before.kind == KIND_CHAOS and after.kind != KIND_CHAOS:
@@ -162,7 +170,8 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
             # unit circle), so a probe can end unresolved: the sweep's own next point says
             # where the branch goes
             a = Side(a.value, *(getattr(landed[index], f) for f in
-                                ("code", "kind", "n", "pqrs", "tle", "floquet", "state")))
+                                ("code", "kind", "n", "pqrs", "tle", "floquet", "state",
+                                 "graze")))
         kind, line = mechanism(b, a)
         where = _by_multiplier(kind, branch[index], landed[index].value)
         found.append(Bifurcation(where if where is not None else 0.5 * (b.value + a.value),

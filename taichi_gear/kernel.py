@@ -72,7 +72,11 @@ N_POINT_PARAMS = 5
 O_TLE, O_X_END, O_V_END, O_CONTACT_DAMPING = range(4)
 N_OUT = 4
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
-N_EXTREMES = 6
+# Columns 6..9: the grazing indicator of section lines 0..3 (track_grazing).
+E_GRAZE = 6
+N_EXTREMES = 10
+#: The grazing indicator of a line no extremum turned short of.
+NO_GRAZE = 1e300
 # Counters (conventions.COUNTER_COLUMNS): 0..3 crossings of Ds, -Ds, Dd, -Dd towards the
 # back side (MODEL.md §5); 4..7 entries into the states that p, q, r, s count under the
 # `events` convention (§5.1).
@@ -138,6 +142,9 @@ def block_type(lanes: int):
         phi00=vec, phi01=vec, phi10=vec, phi11=vec, u0=vec, u1=vec,
         log_growth=vec, damping=vec,
         x_min=vec, x_max=vec, v_min=vec, v_max=vec, fm_min=vec, fm_max=vec,
+        # the smallest distance to section line 0..3 at which an extremum of x turned
+        # short of it, over the recorded window (track_grazing)
+        graze0=vec, graze1=vec, graze2=vec, graze3=vec,
         flags=ivec, alive=ti.types.vector(lanes, ti.u1),  # alive: a boolean mask
     )
 
@@ -239,6 +246,10 @@ def take_lane(one: ti.template(), s: ti.template(), lane):
     one.phi10[0] = lane_value(s.phi10, lane)
     one.phi11[0] = lane_value(s.phi11, lane)
     one.damping[0] = lane_value(s.damping, lane)
+    one.graze0[0] = lane_value(s.graze0, lane)
+    one.graze1[0] = lane_value(s.graze1, lane)
+    one.graze2[0] = lane_value(s.graze2, lane)
+    one.graze3[0] = lane_value(s.graze3, lane)
     one.flags[0] = lane_value(s.flags, lane)
 
 
@@ -255,6 +266,10 @@ def put_lane(s: ti.template(), lane, one: ti.template()):
     s.phi10 = with_lane(s.phi10, lane, one.phi10[0])
     s.phi11 = with_lane(s.phi11, lane, one.phi11[0])
     s.damping = with_lane(s.damping, lane, one.damping[0])
+    s.graze0 = with_lane(s.graze0, lane, one.graze0[0])
+    s.graze1 = with_lane(s.graze1, lane, one.graze1[0])
+    s.graze2 = with_lane(s.graze2, lane, one.graze2[0])
+    s.graze3 = with_lane(s.graze3, lane, one.graze3[0])
     s.flags = with_lane(s.flags, lane, one.flags[0])
 
 
@@ -953,6 +968,36 @@ def record_sections(s: ti.template(), p0, mask, mr, x, v, xb, vb, aa, h, m1, bra
 
 
 @ti.func
+def track_grazing(s: ti.template(), mask, x, v, xb, vb, h, line_single, line_double):
+    """The grazing indicator, in the lanes of mask: where x has an extremum inside the
+    (sub-)step from (x, v) to (xb, vb) (v changes sign), its value x_e on the step's
+    Hermite interpolant; for each section line c that it turns short of (a maximum below
+    c, a minimum above it), the distance |x_e − c| lowers that line's running minimum.
+    As a parameter moves, a count p, q, r or s that changes while this distance goes to 0
+    marks a grazing bifurcation."""
+    turning = mask & (v * vb < 0.0)
+    if any_lane(turning):
+        # dx/dθ = a θ² + b θ + c on the Hermite interpolant (gap_slope_coefficients, sx = 1)
+        a = 6.0 * (x - xb) + 3.0 * h * (v + vb)
+        b = -6.0 * (x - xb) - 4.0 * h * v - 2.0 * h * vb
+        c = h * v
+        xe = hermite(unit_quadratic_root(turning, a, b, c), x, v, xb, vb, h)
+        top = v > 0.0  # a maximum
+        for line in ti.static(range(N_LINES)):
+            level = section_level(line, line_single, line_double)
+            d = ti.select(top, level - xe, xe - level)
+            short = turning & (d > 0.0)
+            if ti.static(line == 0):
+                s.graze0 = ti.select(short, ti.min(s.graze0, d), s.graze0)
+            elif ti.static(line == 1):
+                s.graze1 = ti.select(short, ti.min(s.graze1, d), s.graze1)
+            elif ti.static(line == 2):
+                s.graze2 = ti.select(short, ti.min(s.graze2, d), s.graze2)
+            else:
+                s.graze3 = ti.select(short, ti.min(s.graze3, d), s.graze3)
+
+
+@ti.func
 def add_contact_damping(s: ti.template(), mask, m0, mh, m1, h, free_damping):
     """The integral of c0 + h ξ [in contact] over a (sub-)step of length h, by Simpson's
     rule on the step's mesh values, added in the lanes of mask (its time average over the
@@ -1081,6 +1126,8 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
                                 line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
                                 counts, constant)
         s.sides = ti.select(act, sides_b, s.sides)
+        if recording:
+            track_grazing(s, act, s.x, s.v, xb, vb, h, line_single, line_double)
         if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
             if recording:
                 add_contact_damping(s, act, m0, mh, m1, h, free_damping)
@@ -1117,6 +1164,8 @@ def keep_plain(s: ti.template(), p0, mask, m0, mh, m1, xq, vq, step_dt, recordin
     if ti.static(scheme == SCHEME_EVENTS):
         count_plain_crossings(s, p0, mask, xq, recording, mr, line_single, line_double, hit_f,
                               hit_i, n_hits, counts, keep_hits)
+        if recording:
+            track_grazing(s, mask, s.x, s.v, xq, vq, step_dt, line_single, line_double)
     if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
         if recording:
             add_contact_damping(s, mask, m0, mh, m1, step_dt, free_damping)
@@ -1234,6 +1283,8 @@ def start_block(s: ti.template(), point: ti.template(), p0, stage: ti.template()
         s.x, 1e300)
     s.x_max, s.v_max, s.fm_max = lanes_like(s.x, -1e300), lanes_like(s.x, -1e300), lanes_like(
         s.x, -1e300)
+    s.graze0, s.graze1 = lanes_like(s.x, NO_GRAZE), lanes_like(s.x, NO_GRAZE)
+    s.graze2, s.graze3 = lanes_like(s.x, NO_GRAZE), lanes_like(s.x, NO_GRAZE)
     s.flags = int_lanes_like(s.branch, 0)
     s.alive = mask_like(s.branch, True)
 
@@ -1344,6 +1395,10 @@ def finish_block(s: ti.template(), p0, window, out: ti.template(), extremes: ti.
         extremes[p, E_V_MAX] = lane_value(s.v_max, lane)
         extremes[p, E_FM_MIN] = lane_value(s.fm_min, lane)
         extremes[p, E_FM_MAX] = lane_value(s.fm_max, lane)
+        extremes[p, E_GRAZE] = lane_value(s.graze0, lane)
+        extremes[p, E_GRAZE + 1] = lane_value(s.graze1, lane)
+        extremes[p, E_GRAZE + 2] = lane_value(s.graze2, lane)
+        extremes[p, E_GRAZE + 3] = lane_value(s.graze3, lane)
         status[p] = lane_value(s.flags, lane)
 
 
@@ -1372,7 +1427,7 @@ def integrate_points(
     n_hits: ti.types.ndarray(dtype=ti.i32, ndim=2),    # (P, 4) crossings of each line
     counts: ti.types.ndarray(dtype=ti.i32, ndim=2),    # (P, 8) counters, see N_COUNTERS
     counts_at: ti.types.ndarray(dtype=ti.i32, ndim=3), # (P, n_max, 8) counters at window starts
-    extremes: ti.types.ndarray(dtype=f64, ndim=2),     # (P, 6) min/max of x, v, F_m
+    extremes: ti.types.ndarray(dtype=f64, ndim=2),     # (P, 10) min/max of x, v, F_m; graze
     out: ti.types.ndarray(dtype=f64, ndim=2),          # (P, 4) TLE, final x, v, damping
     monodromy: ti.types.ndarray(dtype=f64, ndim=3),    # (P, n_max, 4) tangent map per period
     status: ti.types.ndarray(dtype=ti.i32, ndim=1),    # (P,) status bits

@@ -31,6 +31,9 @@ class RawRun:
             of the events convention (4–7) over the recorded window.
         counts_at: (P, n_max, 8) the same counters at the start of the window K·n, K = ⌊M/n⌋.
         extremes: (P, 6) min/max of x, v and F_m over the recorded window.
+        graze: (P, 4) grazing indicator of each section line (x = Ds, −Ds, Dd, −Dd): the
+            smallest distance at which an extremum of x turned short of the line in the
+            recorded window (NaN if none did); kernel.track_grazing.
         tle: (P,) finite-time top Lyapunov exponent over the recorded window: the growth
             rate of one tangent vector (NaN when not computed or diverged).
         monodromy: (P, n_max, 2, 2) tangent maps of each of the last n_max recorded mesh
@@ -60,6 +63,7 @@ class RawRun:
     status: np.ndarray
     history: dict | None
     steps_per_period: np.ndarray
+    graze: np.ndarray = None
 
 
 def point_array(omega, F, eps, x0, v0) -> np.ndarray:
@@ -232,7 +236,9 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
         hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
         counts=counts, counts_at=counts_at,
-        extremes=extremes if diagnostics else np.full_like(extremes, np.nan), tle=tle,
+        extremes=(extremes[:, :K.E_GRAZE] if diagnostics
+                  else np.full((n, K.E_GRAZE), np.nan)), tle=tle,
+        graze=np.where(extremes[:, K.E_GRAZE:] >= K.NO_GRAZE, np.nan, extremes[:, K.E_GRAZE:]),
         monodromy=monodromy.reshape(n, n_max, 2, 2),
         contact_damping=out[:, K.O_CONTACT_DAMPING] if diagnostics else np.full(n, np.nan),
         final_state=np.ascontiguousarray(out[:, [K.O_X_END, K.O_V_END]]),

@@ -54,6 +54,8 @@ class Field:
         return np.asarray(values).astype(self.dtype, copy=False)
 
 
+GRAZE_ATTRS = {"long_name": "grazing indicator: the smallest distance at which an extremum "
+               "of x turned short of this section line in the recorded window (NaN: none)"}
 FLOQUET_ATTRS = {"long_name": "Floquet multipliers of the n-period monodromy matrix "
                  "(saltation included), largest modulus first; NaN where not periodic"}
 #: The two Floquet multipliers of each periodic point, as real and imaginary parts.
@@ -128,6 +130,8 @@ SWEEP_FIELDS = (
       for s in SECTIONS for q in ("v", "phase")),
     *(Field(f"sections/{s}/direction", np.int8, 0, ("point", "hit")) for s in SECTIONS),
     *(Field(f"sections/{s}/count", np.int32, 0, ("point",)) for s in SECTIONS),
+    *(Field(f"sections/{s}/min_distance", np.float64, np.nan, ("point",), GRAZE_ATTRS)
+      for s in SECTIONS),
 )
 #: The crossing record of each section line, per point of a sweep or along a trajectory.
 SECTION_RECORD = ("v", "phase", "direction")
@@ -141,7 +145,8 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                      *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
-ADDED_LATER = ("floquet/re", "floquet/im")
+ADDED_LATER = ("floquet/re", "floquet/im",
+               *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 
 # ---------------------------------------------------------------- tables files

@@ -59,7 +59,8 @@ class SweepResult:
         floquet: (N, 2) complex Floquet multipliers of the periodic points (NaN elsewhere).
         strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
         sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
-            with NaN / 0, and ``count`` (N,) crossings recorded (both directions).
+            with NaN / 0, ``count`` (N,) crossings recorded (both directions), and
+            ``min_distance`` (N,) the grazing indicator (launch.RawRun.graze).
         steps_per_period: (N,) S of each point.
     """
 
@@ -157,7 +158,8 @@ class SweepResult:
                 columns = {name: [c.decode() if isinstance(c, bytes) else c
                                   for c in g[name][()]] for name in BIFURCATION_COLUMNS}
                 found = [Bifurcation(**dict(zip(columns, row))) for row in zip(*columns.values())]
-        sections = {name: {key: d[f"sections/{name}/{key}"] for key in (*SECTION_RECORD, "count")}
+        sections = {name: {key: d[f"sections/{name}/{key}"]
+                           for key in (*SECTION_RECORD, "count", "min_distance")}
                     for name in SECTIONS}
         return cls(
             param=param, values=values, params=params, numerics=numerics,
@@ -294,6 +296,7 @@ def _result(axis, values, params, numerics, direction, follow, passes,
             "phase": np.where(mask, raw.hit_phase[:, i], np.nan),
             "direction": np.where(mask, raw.hit_direction[:, i], 0).astype(np.int8),
             "count": raw.n_hits[:, i].copy(),
+            "min_distance": raw.graze[:, i].copy(),
         }
     return SweepResult(
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,

@@ -63,6 +63,8 @@ class TrajectoryResult:
         history: arrays t, x, v, Fm, state over the last history_periods mesh periods.
         extremes: min/max of x, v and F_m over the recorded window.
         floquet: (2,) complex Floquet multipliers if periodic (NaN otherwise).
+        min_distance: per section, the grazing indicator: the smallest distance at which
+            an extremum of x turned short of its line (NaN if none did).
     """
 
     params: ModelParams
@@ -82,6 +84,7 @@ class TrajectoryResult:
     history: dict
     extremes: dict
     floquet: np.ndarray = field(default_factory=lambda: np.full(2, np.nan + 0j))
+    min_distance: dict = field(default_factory=dict)
     arch: str = field(default="cpu")
 
     @property
@@ -125,6 +128,7 @@ class TrajectoryResult:
                 s.attrs["line"] = SECTION_LINES[name]
                 s.attrs["level"] = self._section_level(name)
                 s.attrs["n_crossings"] = int(self.n_crossings[name])
+                s.attrs["min_distance"] = float(self.min_distance[name])
                 for key, values in self.sections[name].items():
                     s[key] = values
             h = f.create_group("history")
@@ -143,6 +147,8 @@ class TrajectoryResult:
             sections = {n: {k: f["sections"][n][k][()] for k in f["sections"][n]}
                         for n in SECTIONS}
             n_cross = {n: int(f["sections"][n].attrs["n_crossings"]) for n in SECTIONS}
+            distance = {n: float(f["sections"][n].attrs.get("min_distance", np.nan))
+                        for n in SECTIONS}  # absent from files of earlier versions
             history = {k: f["history"][k][()] for k in f["history"]}
             poincare = read_fields(f, TRAJECTORY_FIELDS)
             floquet = poincare["floquet/re"] + 1j * poincare["floquet/im"]
@@ -158,6 +164,7 @@ class TrajectoryResult:
                 strobe_t=poincare["poincare/t"], strobe=strobe, sections=sections,
                 n_crossings=n_cross, history=history,
                 extremes={k: float(a[k]) for k in EXTREME_NAMES}, floquet=floquet,
+                min_distance=distance,
                 arch=str(a["arch"]),
             )
 
@@ -272,4 +279,5 @@ def _integrate(params: ModelParams, numerics: Numerics,
         sections=sections, n_crossings=n_cross, history=history,
         extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))),
         floquet=cls.floquet[0], arch=ensure_taichi(),
+        min_distance={name: float(raw.graze[0, i]) for i, name in enumerate(SECTIONS)},
     )

@@ -81,3 +81,37 @@ def test_the_sweep_command_prints_the_table_and_the_bifurcations_command_reads_i
     assert main(args + ["--no-bifurcations", "--out", str(tmp_path / "n.h5")]) == 0
     assert "mechanism" not in capsys.readouterr().out
     assert SweepResult.load(tmp_path / "n.h5").bifurcations == []
+
+
+def test_the_grazing_indicator_is_the_distance_of_the_orbits_extrema_to_each_line():
+    """Independent of the kernel's interpolation: the extrema of x from the trajectory's
+    history (every grid point of 5 periods), each by a parabola through the three samples
+    around it; for each line, the nearest extremum that turns short of it."""
+    import taichi_gear as tg
+
+    r = tg.trajectory(0.2225, 0.13, 0.25)
+    assert r.code == "1-3-0-1-0"
+    x, t = r.history["x"], r.history["t"]
+    extrema = []
+    for k in range(1, len(x) - 1):
+        if (x[k] - x[k - 1]) * (x[k + 1] - x[k]) < 0:
+            c = np.polyfit(t[k - 1:k + 2] - t[k], x[k - 1:k + 2], 2)
+            extrema.append((np.polyval(c, -c[1] / (2 * c[0])), c[0] < 0))  # value, is a max
+    p = r.params
+    for name, level in (("p", p.Ds), ("q", -p.Ds), ("r", p.Dd), ("s", -p.Dd)):
+        short = [level - v if top else v - level for v, top in extrema
+                 if (level - v if top else v - level) > 0]
+        expected = min(short) if short else np.nan
+        np.testing.assert_allclose(r.min_distance[name], expected, atol=2e-5, err_msg=name)
+    assert r.min_distance["r"] < 1e-3  # this point is next to a grazing of Dd
+
+
+def test_a_grazing_is_located_where_its_indicator_reaches_zero_and_named_with_its_line():
+    s = sweep(Axis("omega", 0.2, 0.25, 21), fixed={"F": 0.13, "eps": EPS})
+    graze = [b for b in s.bifurcations if b.code_before == "1-3-0-1-0"]
+    assert len(graze) == 1 and graze[0].kind == "grazing" and graze[0].line == "Dd"
+    # where the indicator of the two last points before the change extrapolates to zero
+    before = [i for i, c in enumerate(s.code) if c == "1-3-0-1-0"][-2:]
+    (w0, w1), (d0, d1) = s.values[before], s.sections["r"]["min_distance"][before]
+    zero = w1 - d1 * (w1 - w0) / (d1 - d0)
+    assert abs(graze[0].param - zero) < 1e-4, (graze[0].param, zero)
