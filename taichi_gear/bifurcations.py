@@ -149,7 +149,8 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
         states = np.array([s for _, s in rows])
         points = point_array(columns["omega"], columns["F"], columns["eps"], states[:, 0],
                              states[:, 1])
-        probed = run_classified(points, params, numerics, max_hits=0)
+        # one hit kept per line: the kernel then tracks the grazing indicator
+        probed = run_classified(points, params, numerics, max_hits=1)
         at = 0
         for k in wide:
             b, a = open_[k]

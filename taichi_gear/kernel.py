@@ -142,9 +142,6 @@ def block_type(lanes: int):
         phi00=vec, phi01=vec, phi10=vec, phi11=vec, u0=vec, u1=vec,
         log_growth=vec, damping=vec,
         x_min=vec, x_max=vec, v_min=vec, v_max=vec, fm_min=vec, fm_max=vec,
-        # the smallest distance to section line 0..3 at which an extremum of x turned
-        # short of it, over the recorded window (track_grazing)
-        graze0=vec, graze1=vec, graze2=vec, graze3=vec,
         flags=ivec, alive=ti.types.vector(lanes, ti.u1),  # alive: a boolean mask
     )
 
@@ -246,10 +243,6 @@ def take_lane(one: ti.template(), s: ti.template(), lane):
     one.phi10[0] = lane_value(s.phi10, lane)
     one.phi11[0] = lane_value(s.phi11, lane)
     one.damping[0] = lane_value(s.damping, lane)
-    one.graze0[0] = lane_value(s.graze0, lane)
-    one.graze1[0] = lane_value(s.graze1, lane)
-    one.graze2[0] = lane_value(s.graze2, lane)
-    one.graze3[0] = lane_value(s.graze3, lane)
     one.flags[0] = lane_value(s.flags, lane)
 
 
@@ -266,10 +259,6 @@ def put_lane(s: ti.template(), lane, one: ti.template()):
     s.phi10 = with_lane(s.phi10, lane, one.phi10[0])
     s.phi11 = with_lane(s.phi11, lane, one.phi11[0])
     s.damping = with_lane(s.damping, lane, one.damping[0])
-    s.graze0 = with_lane(s.graze0, lane, one.graze0[0])
-    s.graze1 = with_lane(s.graze1, lane, one.graze1[0])
-    s.graze2 = with_lane(s.graze2, lane, one.graze2[0])
-    s.graze3 = with_lane(s.graze3, lane, one.graze3[0])
     s.flags = with_lane(s.flags, lane, one.flags[0])
 
 
@@ -968,33 +957,40 @@ def record_sections(s: ti.template(), p0, mask, mr, x, v, xb, vb, aa, h, m1, bra
 
 
 @ti.func
-def track_grazing(s: ti.template(), mask, x, v, xb, vb, h, line_single, line_double):
+def track_grazing(p0, mask, x, v, xb, vb, h, line_single, line_double,
+                  extremes: ti.template()):
     """The grazing indicator, in the lanes of mask: where x has an extremum inside the
     (sub-)step from (x, v) to (xb, vb) (v changes sign), its value x_e on the step's
     Hermite interpolant; for each section line c that it turns short of (a maximum below
-    c, a minimum above it), the distance |x_e − c| lowers that line's running minimum.
-    As a parameter moves, a count p, q, r or s that changes while this distance goes to 0
-    marks a grazing bifurcation."""
+    c, a minimum above it), the distance |x_e − c| lowers that line's running minimum,
+    kept in extremes[p, E_GRAZE + line] (launch sets it to NO_GRAZE: held in memory, not
+    in the block's registers, since turning steps are rare). As a parameter moves, a count
+    p, q, r or s that changes while this distance goes to 0 marks a grazing bifurcation."""
     turning = mask & (v * vb < 0.0)
     if any_lane(turning):
-        # dx/dθ = a θ² + b θ + c on the Hermite interpolant (gap_slope_coefficients, sx = 1)
+        # dx/dθ = a θ² + b θ + c on the Hermite interpolant (gap_slope_coefficients, sx = 1):
+        # c = h v and a + b + c = h vb have opposite signs, so it has one root in (0, 1),
+        # found in closed form (x_e is insensitive to the root's last digits: x' = 0 there)
         a = 6.0 * (x - xb) + 3.0 * h * (v + vb)
         b = -6.0 * (x - xb) - 4.0 * h * v - 2.0 * h * vb
         c = h * v
-        xe = hermite(unit_quadratic_root(turning, a, b, c), x, v, xb, vb, h)
+        root = ti.sqrt(ti.max(b * b - 4.0 * a * c, 0.0))
+        q = -0.5 * (b + ti.select(b >= 0.0, root, -root))
+        r1 = ti.select(a != 0.0, q / ti.select(a != 0.0, a, 1.0), -1.0)
+        r2 = ti.select(q != 0.0, c / ti.select(q != 0.0, q, 1.0), -1.0)
+        te = ti.select((r1 >= 0.0) & (r1 <= 1.0), r1, ti.min(ti.max(r2, 0.0), 1.0))
+        xe = hermite(te, x, v, xb, vb, h)
         top = v > 0.0  # a maximum
-        for line in ti.static(range(N_LINES)):
-            level = section_level(line, line_single, line_double)
-            d = ti.select(top, level - xe, xe - level)
-            short = turning & (d > 0.0)
-            if ti.static(line == 0):
-                s.graze0 = ti.select(short, ti.min(s.graze0, d), s.graze0)
-            elif ti.static(line == 1):
-                s.graze1 = ti.select(short, ti.min(s.graze1, d), s.graze1)
-            elif ti.static(line == 2):
-                s.graze2 = ti.select(short, ti.min(s.graze2, d), s.graze2)
-            else:
-                s.graze3 = ti.select(short, ti.min(s.graze3, d), s.graze3)
+        for lane in range(x.n):  # dynamic: one copy of the update
+            if lane_value(turning, lane) != 0:
+                value = lane_value(xe, lane)
+                is_max = lane_value(top, lane) != 0
+                for line in ti.static(range(N_LINES)):
+                    level = section_level(line, line_single, line_double)
+                    d = ti.select(is_max, level - value, value - level)
+                    if d > 0.0:
+                        extremes[p0 + lane, E_GRAZE + line] = ti.min(
+                            extremes[p0 + lane, E_GRAZE + line], d)
 
 
 @ti.func
@@ -1015,8 +1011,9 @@ def add_contact_damping(s: ti.template(), mask, m0, mh, m1, h, free_damping):
 def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.template(),
                j, zj, step_dt, phase0, dphi, line_single, line_double, free_damping, keep_hits,
                hit_f: ti.template(), hit_i: ti.template(), n_hits: ti.template(),
-               counts: ti.template(), lyapunov: ti.template(), diagnostics: ti.template(),
-               constant: ti.template()):
+               counts: ti.template(), extremes: ti.template(), lyapunov: ti.template(),
+               diagnostics: ti.template(), constant: ti.template(),
+               grazing: ti.template()):
     """Grid step j for the lanes of ``todo`` (masked, for any L; the engine calls it with one
     lane at a time), cut at every contact event: integrate to the step's end on the current
     branch, find the first exit through a contact surface, redo the sub-step up to it (one
@@ -1126,8 +1123,10 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
                                 line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
                                 counts, constant)
         s.sides = ti.select(act, sides_b, s.sides)
-        if recording:
-            track_grazing(s, act, s.x, s.v, xb, vb, h, line_single, line_double)
+        if ti.static(grazing):  # noqa: SIM102 - compile-time branch
+            if recording:
+                track_grazing(p0, act, s.x, s.v, xb, vb, h, line_single, line_double,
+                              extremes)
         if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
             if recording:
                 add_contact_damping(s, act, m0, mh, m1, h, free_damping)
@@ -1158,14 +1157,17 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
 def keep_plain(s: ti.template(), p0, mask, m0, mh, m1, xq, vq, step_dt, recording, mr,
                line_single, line_double, free_damping, keep_hits, hit_f: ti.template(),
                hit_i: ti.template(), n_hits: ti.template(), counts: ti.template(),
+               extremes: ti.template(), grazing: ti.template(),
                lyapunov: ti.template(), diagnostics: ti.template(), scheme: ti.template()):
     """Keep the plain step (xq, vq) in the lanes of mask: its section crossings counted,
     contact damping, tangent step."""
     if ti.static(scheme == SCHEME_EVENTS):
         count_plain_crossings(s, p0, mask, xq, recording, mr, line_single, line_double, hit_f,
                               hit_i, n_hits, counts, keep_hits)
-        if recording:
-            track_grazing(s, mask, s.x, s.v, xq, vq, step_dt, line_single, line_double)
+        if ti.static(grazing):  # noqa: SIM102 - compile-time branch
+            if recording:
+                track_grazing(p0, mask, s.x, s.v, xq, vq, step_dt, line_single, line_double,
+                              extremes)
     if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
         if recording:
             add_contact_damping(s, mask, m0, mh, m1, step_dt, free_damping)
@@ -1179,8 +1181,9 @@ def keep_plain(s: ti.template(), p0, mask, m0, mh, m1, xq, vq, step_dt, recordin
 def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj, step_dt,
                phase0, dphi, line_single, line_double, free_damping, keep_hits,
                hit_f: ti.template(), hit_i: ti.template(), n_hits: ti.template(),
-               counts: ti.template(), lyapunov: ti.template(), diagnostics: ti.template(),
-               scheme: ti.template(), constant: ti.template()):
+               counts: ti.template(), extremes: ti.template(), lyapunov: ti.template(),
+               diagnostics: ti.template(), scheme: ti.template(), constant: ti.template(),
+               grazing: ti.template()):
     """Grid step j of the event-located engine: the plain RK4 step in every lane, kept
     where it is quiet; the other lanes through ``event_step``."""
     m0 = mesh_node(stage, j, 0, s.branch, constant)
@@ -1199,11 +1202,11 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
         # RK4 chain)
         keep_plain(s, p0, mask_like(s.alive, True), m0, mh, m1, xq, vq, step_dt, recording, mr,
                    line_single, line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
-                   counts, lyapunov, diagnostics, scheme)
+                   counts, extremes, grazing, lyapunov, diagnostics, scheme)
     else:
         keep_plain(s, p0, take_plain, m0, mh, m1, xq, vq, step_dt, recording, mr, line_single,
                    line_double, free_damping, keep_hits, hit_f, hit_i, n_hits, counts,
-                   lyapunov, diagnostics, scheme)
+                   extremes, grazing, lyapunov, diagnostics, scheme)
         # The lanes that need the full search take it one at a time, as one-lane blocks:
         # events are rare and their search is long and branchy, so masked lanes would
         # mostly wait for each other (measured: the vector form is slower than one lane).
@@ -1217,7 +1220,7 @@ def plain_step(s: ti.template(), p0, recording, mr, stage: ti.template(), j, zj,
                            lanes_like(one.x, lane_value(aq, lane)), recording, mr, stage, j,
                            zj, lanes_like(one.x, lane_value(step_dt, lane)), phase0, dphi,
                            line_single, line_double, free_damping, keep_hits, hit_f, hit_i,
-                           n_hits, counts, lyapunov, diagnostics, constant)
+                           n_hits, counts, extremes, lyapunov, diagnostics, constant, grazing)
                 put_lane(s, lane, one)
         s.band_lo, s.band_hi = side_band(s.sides, line_single, line_double)
 
@@ -1283,8 +1286,6 @@ def start_block(s: ti.template(), point: ti.template(), p0, stage: ti.template()
         s.x, 1e300)
     s.x_max, s.v_max, s.fm_max = lanes_like(s.x, -1e300), lanes_like(s.x, -1e300), lanes_like(
         s.x, -1e300)
-    s.graze0, s.graze1 = lanes_like(s.x, NO_GRAZE), lanes_like(s.x, NO_GRAZE)
-    s.graze2, s.graze3 = lanes_like(s.x, NO_GRAZE), lanes_like(s.x, NO_GRAZE)
     s.flags = int_lanes_like(s.branch, 0)
     s.alive = mask_like(s.branch, True)
 
@@ -1395,10 +1396,6 @@ def finish_block(s: ti.template(), p0, window, out: ti.template(), extremes: ti.
         extremes[p, E_V_MAX] = lane_value(s.v_max, lane)
         extremes[p, E_FM_MIN] = lane_value(s.fm_min, lane)
         extremes[p, E_FM_MAX] = lane_value(s.fm_max, lane)
-        extremes[p, E_GRAZE] = lane_value(s.graze0, lane)
-        extremes[p, E_GRAZE + 1] = lane_value(s.graze1, lane)
-        extremes[p, E_GRAZE + 2] = lane_value(s.graze2, lane)
-        extremes[p, E_GRAZE + 3] = lane_value(s.graze3, lane)
         status[p] = lane_value(s.flags, lane)
 
 
@@ -1439,6 +1436,7 @@ def integrate_points(
     diagnostics: ti.template(),                        # extremes and contact damping
     lanes: ti.template(),                              # L, points per thread
     constant_tables: ti.template(),                    # all but cos constant within a step
+    grazing: ti.template(),                            # track the grazing indicator
 ):
     """Integrate every point over n_transient + n_record mesh periods; record the window."""
     n_steps = dphi.shape[0]
@@ -1472,8 +1470,8 @@ def integrate_points(
                     else:
                         plain_step(s, p0, recording, mr, stage, j, zj, step_dt, phase0[j],
                                    dphi[j], line_single, line_double, free_damping, keep_hits,
-                                   hit_f, hit_i, n_hits, counts, lyapunov, diagnostics, scheme,
-                                   constant_tables)
+                                   hit_f, hit_i, n_hits, counts, extremes, lyapunov,
+                                   diagnostics, scheme, constant_tables, grazing)
                     check_divergence(s, divergence_limit)
                     if not any_alive(s, scheme):
                         break

@@ -33,7 +33,8 @@ class RawRun:
         extremes: (P, 6) min/max of x, v and F_m over the recorded window.
         graze: (P, 4) grazing indicator of each section line (x = Ds, −Ds, Dd, −Dd): the
             smallest distance at which an extremum of x turned short of the line in the
-            recorded window (NaN if none did); kernel.track_grazing.
+            recorded window (NaN if none did, and when no hits are kept: max_hits = 0, as
+            in maps, which compile without it); kernel.track_grazing.
         tle: (P,) finite-time top Lyapunov exponent over the recorded window: the growth
             rate of one tangent vector (NaN when not computed or diverged).
         monodromy: (P, n_max, 2, 2) tangent maps of each of the last n_max recorded mesh
@@ -190,6 +191,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     counts = np.zeros((padded, K.N_COUNTERS), dtype=np.int32)
     counts_at = np.zeros((padded, n_max, K.N_COUNTERS), dtype=np.int32)
     extremes = np.full((padded, K.N_EXTREMES), np.nan)
+    extremes[:, K.E_GRAZE:] = K.NO_GRAZE  # the grazing indicator's running minima
     out = np.full((padded, K.N_OUT), np.nan)  # TLE, final state, contact damping
     monodromy = np.full((padded, n_max, 4), np.nan)
     status = np.zeros(padded, dtype=np.int32)
@@ -201,7 +203,8 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
                f"history={'on' if history else 'off'}"
                + (", diagnostics" if diagnostics else "")
                + ("" if scheme == 0 else f", scheme={scheme}")
-               + f", lanes={lanes}" + (", constant tables" if constant else ""))
+               + f", lanes={lanes}" + (", constant tables" if constant else "")
+               + (", grazing" if hits > 0 else ""))
     marker = announce_compilation(variant)
     K.integrate_points(
         points, flat_stage_table(grid), grid.dphi, grid.phase0, grid.zone,
@@ -210,7 +213,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         float(numerics.divergence_limit), int(hits > 0), stride,
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
         history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
-        bool(diagnostics), lanes, constant,
+        bool(diagnostics), lanes, constant, hits > 0,
     )
     mark_compiled(marker)
     if padded != n:
