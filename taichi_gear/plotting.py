@@ -247,10 +247,14 @@ def plot_sweep(result, path=None):
                          ha="center", va="top", fontsize=7, rotation=90,
                          bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
         axes[0].axvspan(lo, hi, color="0.92", zorder=0)
+    last_label = -np.inf
+    span = float(np.ptp(values)) if values.size > 1 else 1.0
     for b in getattr(result, "bifurcations", []):  # the paper's black dots, labelled
         axes[0].plot(b.param, b.x, "o", ms=6, mfc="k", mec="w", zorder=5)
-        axes[0].annotate(b.label, (b.param, b.x), xytext=(3, 4), textcoords="offset points",
-                         fontsize=8, fontweight="bold", zorder=6)
+        if abs(b.param - last_label) > 0.015 * span:  # labels that would overlap: the first
+            axes[0].annotate(b.label, (b.param, b.x), xytext=(3, 4), fontsize=8,
+                             textcoords="offset points", fontweight="bold", zorder=6)
+            last_label = b.param
         for ax in axes[1:]:
             ax.axvline(b.param, c="0.6", lw=0.5, ls=":", zorder=0)
     for ax, letter in zip(axes, "abcd"):
