@@ -28,7 +28,7 @@ then the sweep's own next point (its code, kind and multipliers), at the located
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -170,9 +170,7 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
             # next to a bifurcation the motion settles slowly (its multiplier is near the
             # unit circle), so a probe can end unresolved: the sweep's own next point says
             # where the branch goes
-            a = Side(a.value, *(getattr(landed[index], f) for f in
-                                ("code", "kind", "n", "pqrs", "tle", "floquet", "state",
-                                 "graze")))
+            a = replace(landed[index], value=a.value)
         kind, line = mechanism(b, a)
         where = _by_multiplier(kind, branch[index], landed[index].value)
         found.append(Bifurcation(where if where is not None else 0.5 * (b.value + a.value),

@@ -72,4 +72,3 @@ KIND_NAMES = ("periodic", "chaos", "quasi-periodic/unresolved", "diverged")
 AXIS_PARAMETERS = ("omega", "F", "eps")
 #: How figures write each of them.
 SYMBOLS = {"omega": "$\\omega$", "F": "$F$", "eps": "$\\varepsilon$"}
-LONG_NAMES = {"omega": "meshing frequency ω", "F": "load F", "eps": "error coefficient ε"}

@@ -7,6 +7,7 @@ complete, so a failed or interrupted write never leaves a half-written file behi
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import tempfile
 from pathlib import Path
@@ -57,6 +58,7 @@ def check_writable(path: str | os.PathLike) -> Path:
 HDF5_SUFFIXES = (".h5", ".hdf5", ".nc")
 
 
+@functools.cache
 def figure_formats() -> list[str]:
     """The figure formats matplotlib can write here (png, pdf, svg, …)."""
     from matplotlib.figure import Figure

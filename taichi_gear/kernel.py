@@ -957,40 +957,42 @@ def record_sections(s: ti.template(), p0, mask, mr, x, v, xb, vb, aa, h, m1, bra
 
 
 @ti.func
-def track_grazing(p0, mask, x, v, xb, vb, h, line_single, line_double,
-                  extremes: ti.template()):
-    """The grazing indicator, in the lanes of mask: where x has an extremum inside the
+def track_grazing(p0, mask, x, v, xb, vb, h, line_single, line_double, recording,
+                  extremes: ti.template(), grazing: ti.template()):
+    """The grazing indicator (only in the ``grazing`` variant of the kernel, and in the
+    recorded window), in the lanes of mask: where x has an extremum inside the
     (sub-)step from (x, v) to (xb, vb) (v changes sign), its value x_e on the step's
     Hermite interpolant; for each section line c that it turns short of (a maximum below
     c, a minimum above it), the distance |x_e − c| lowers that line's running minimum,
     kept in extremes[p, E_GRAZE + line] (launch sets it to NO_GRAZE: held in memory, not
     in the block's registers, since turning steps are rare). As a parameter moves, a count
     p, q, r or s that changes while this distance goes to 0 marks a grazing bifurcation."""
-    turning = mask & (v * vb < 0.0)
-    if any_lane(turning):
-        # dx/dθ = a θ² + b θ + c on the Hermite interpolant (gap_slope_coefficients, sx = 1):
-        # c = h v and a + b + c = h vb have opposite signs, so it has one root in (0, 1),
-        # found in closed form (x_e is insensitive to the root's last digits: x' = 0 there)
-        a = 6.0 * (x - xb) + 3.0 * h * (v + vb)
-        b = -6.0 * (x - xb) - 4.0 * h * v - 2.0 * h * vb
-        c = h * v
-        root = ti.sqrt(ti.max(b * b - 4.0 * a * c, 0.0))
-        q = -0.5 * (b + ti.select(b >= 0.0, root, -root))
-        r1 = ti.select(a != 0.0, q / ti.select(a != 0.0, a, 1.0), -1.0)
-        r2 = ti.select(q != 0.0, c / ti.select(q != 0.0, q, 1.0), -1.0)
-        te = ti.select((r1 >= 0.0) & (r1 <= 1.0), r1, ti.min(ti.max(r2, 0.0), 1.0))
-        xe = hermite(te, x, v, xb, vb, h)
-        top = v > 0.0  # a maximum
-        for lane in range(x.n):  # dynamic: one copy of the update
-            if lane_value(turning, lane) != 0:
-                value = lane_value(xe, lane)
-                is_max = lane_value(top, lane) != 0
-                for line in ti.static(range(N_LINES)):
-                    level = section_level(line, line_single, line_double)
-                    d = ti.select(is_max, level - value, value - level)
-                    if d > 0.0:
-                        extremes[p0 + lane, E_GRAZE + line] = ti.min(
-                            extremes[p0 + lane, E_GRAZE + line], d)
+    if ti.static(grazing):  # compile-time: the variant for runs that keep hits
+        turning = mask & (v * vb < 0.0)
+        if recording and any_lane(turning):
+            # dx/dθ = a θ² + b θ + c on the Hermite interpolant (gap_slope_coefficients with
+            # sx = 1): c = h v and a + b + c = h vb have opposite signs, so it has one root in
+            # (0, 1), found in closed form (x_e is insensitive to the root's last digits)
+            a = 6.0 * (x - xb) + 3.0 * h * (v + vb)
+            b = -6.0 * (x - xb) - 4.0 * h * v - 2.0 * h * vb
+            c = h * v
+            root = ti.sqrt(ti.max(b * b - 4.0 * a * c, 0.0))
+            q = -0.5 * (b + ti.select(b >= 0.0, root, -root))
+            r1 = ti.select(a != 0.0, q / ti.select(a != 0.0, a, 1.0), -1.0)
+            r2 = ti.select(q != 0.0, c / ti.select(q != 0.0, q, 1.0), -1.0)
+            te = ti.select((r1 >= 0.0) & (r1 <= 1.0), r1, ti.min(ti.max(r2, 0.0), 1.0))
+            xe = hermite(te, x, v, xb, vb, h)
+            top = v > 0.0  # a maximum
+            for lane in range(x.n):  # dynamic: one copy of the update
+                if lane_value(turning, lane) != 0:
+                    value = lane_value(xe, lane)
+                    is_max = lane_value(top, lane) != 0
+                    for line in ti.static(range(N_LINES)):
+                        level = section_level(line, line_single, line_double)
+                        d = ti.select(is_max, level - value, value - level)
+                        if d > 0.0:
+                            extremes[p0 + lane, E_GRAZE + line] = ti.min(
+                                extremes[p0 + lane, E_GRAZE + line], d)
 
 
 @ti.func
@@ -1123,10 +1125,8 @@ def event_step(s: ti.template(), p0, todo, xq, vq, aq, recording, mr, stage: ti.
                                 line_double, free_damping, keep_hits, hit_f, hit_i, n_hits,
                                 counts, constant)
         s.sides = ti.select(act, sides_b, s.sides)
-        if ti.static(grazing):  # noqa: SIM102 - compile-time branch
-            if recording:
-                track_grazing(p0, act, s.x, s.v, xb, vb, h, line_single, line_double,
-                              extremes)
+        track_grazing(p0, act, s.x, s.v, xb, vb, h, line_single, line_double, recording,
+                      extremes, grazing)
         if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
             if recording:
                 add_contact_damping(s, act, m0, mh, m1, h, free_damping)
@@ -1164,10 +1164,8 @@ def keep_plain(s: ti.template(), p0, mask, m0, mh, m1, xq, vq, step_dt, recordin
     if ti.static(scheme == SCHEME_EVENTS):
         count_plain_crossings(s, p0, mask, xq, recording, mr, line_single, line_double, hit_f,
                               hit_i, n_hits, counts, keep_hits)
-        if ti.static(grazing):  # noqa: SIM102 - compile-time branch
-            if recording:
-                track_grazing(p0, mask, s.x, s.v, xq, vq, step_dt, line_single, line_double,
-                              extremes)
+        track_grazing(p0, mask, s.x, s.v, xq, vq, step_dt, line_single, line_double,
+                      recording, extremes, grazing)
     if ti.static(diagnostics):  # noqa: SIM102 - compile-time branch
         if recording:
             add_contact_damping(s, mask, m0, mh, m1, step_dt, free_damping)
