@@ -8,7 +8,8 @@ Each finished tile is written into the output file and flushed, so an interrupte
 File layout (netCDF-compatible HDF5, opens with ``xarray.open_dataset(path,
 engine="h5netcdf")``): coordinates ``<y>`` and ``<x>`` (dimension scales named after the
 parameters); 2-D ``n``, ``p``, ``q``, ``r``, ``s`` (int16), ``kind`` (int8, CF flags),
-``code`` (int16 index into ``code_table``, CF flags), ``tle`` (float64), ``status`` (int8,
+``code`` (int16 index into ``code_table``, CF flags), ``tle`` and ``zero_one`` (float64),
+``status`` (int8,
 CF flag masks), ``n_attractors`` (int8); with several initial conditions also
 ``ic_code`` (y, x, ic) and the ``ic_x0``/``ic_v0`` coordinates; ``tile_done`` (tile).
 """
@@ -101,7 +102,8 @@ class MapResult:
         numerics, ics: numerical settings and initial conditions.
         code_table: code strings; code_index: indices into it (-1 where not computed),
             the file's ``code`` dataset; codes() gives the strings.
-        n, pqrs (…, 4), kind, tle, status: of the most frequent attractor at each point
+        n, pqrs (…, 4), kind, tle, zero_one, status: of the most frequent attractor at
+            each point (zero_one: K of the 0-1 test, NaN unless aperiodic)
             (over the initial conditions; ties go to the first initial condition).
         n_attractors: distinct attractors found from the initial conditions.
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
@@ -122,6 +124,7 @@ class MapResult:
     pqrs: np.ndarray
     kind: np.ndarray
     tle: np.ndarray
+    zero_one: np.ndarray
     status: np.ndarray
     n_attractors: np.ndarray
     ic_code_index: np.ndarray
@@ -161,7 +164,8 @@ class MapResult:
 
         dims = (self.y.name, self.x.name)
         data = {"code": (dims, self.code_index), "n": (dims, self.n), "kind": (dims, self.kind),
-                "tle": (dims, self.tle), "status": (dims, self.status),
+                "tle": (dims, self.tle), "zero_one": (dims, self.zero_one),
+                "status": (dims, self.status),
                 "n_attractors": (dims, self.n_attractors)}
         for i, s in enumerate(SECTIONS):
             data[s] = (dims, self.pqrs[..., i])
@@ -455,6 +459,7 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
     values = {"n": cls.n[pick], "kind": cls.kind[pick], "tle": cls.tle[pick],
+              "zero_one": cls.zero_one[pick],
               "status": cls.status[pick], "n_attractors": n_attr,
               "floquet/re": cls.floquet[pick].real, "floquet/im": cls.floquet[pick].imag,
               **{s: cls.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}

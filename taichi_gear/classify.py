@@ -8,8 +8,11 @@ Host-side NumPy on what the kernel recorded (:class:`taichi_gear.launch.RawRun`)
 * p, q, r, s: with K = ⌊M/n⌋, the counts over the last K·n recorded periods divided by K:
   crossings of x = Ds, −Ds, Dd, −Dd towards the back side (``sections`` convention), or
   entries into the states those lines stand for (``events`` convention, MODEL.md §5.1).
-* an aperiodic response is ``chaos`` when its top Lyapunov exponent exceeds
-  ``chaos_threshold``, else ``quasi-periodic/unresolved``; a diverged point is ``diverged``.
+* an aperiodic response is judged by two independent tests (:func:`aperiodic_kind`): its
+  top Lyapunov exponent, against a threshold that allows for the finite-time bias, and the
+  0-1 test for chaos on its strobe sequence (:mod:`taichi_gear.zero_one`). Both say chaos:
+  ``chaos``; both say regular: ``quasi-periodic``; they disagree, or a test cannot run:
+  ``unresolved``. A diverged point is ``diverged``.
 
 Top Lyapunov exponent (TLE), per unit dimensionless time: for a period-n orbit it is the
 Floquet exponent log ρ(M)/(nT), M the product of the kernel's per-period tangent maps over
@@ -30,11 +33,19 @@ from .conventions import (
     KIND_DIVERGED,
     KIND_NAMES,
     KIND_PERIODIC,
+    KIND_QUASI_PERIODIC,
     KIND_UNRESOLVED,
     STATUS_DIVERGED,
     STATUS_IRREGULAR_COUNTS,
 )
 from .params import Numerics
+from .zero_one import K_CHAOS, zero_one_k
+
+#: How many e-foldings of growth over the recorded window a tangent vector of a
+#: quasi-periodic orbit may show: its exponent is 0, but its length oscillates as it goes
+#: round the invariant curve, so the finite-time TLE of a torus is about ±1/(M·T), not 0.
+#: A TLE within max(chaos_threshold, TORUS_GROWTH/(M·T)) of 0 is compatible with a torus.
+TORUS_GROWTH = 1.0
 
 
 @dataclass(frozen=True)
@@ -42,7 +53,8 @@ class Classification:
     """Per-point classification; arrays of shape (P,).
 
     Attributes:
-        kind: KIND_PERIODIC, KIND_CHAOS, KIND_UNRESOLVED or KIND_DIVERGED.
+        kind: KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC, KIND_UNRESOLVED or
+            KIND_DIVERGED.
         n: period in mesh periods (0 unless periodic).
         pqrs: (P, 4) p, q, r, s per n mesh periods (0 unless periodic).
         code: code strings, ``n-p-q-r-s`` or the kind's name.
@@ -51,6 +63,8 @@ class Classification:
         floquet: (P, 2) complex Floquet multipliers of periodic points (the eigenvalues of
             the n-period monodromy matrix, saltation included), largest modulus first; NaN
             where not periodic or without Lyapunov.
+        zero_one: K of the 0-1 test on the strobe x sequence of aperiodic points (near 1:
+            chaos, near 0: regular); NaN where not run (periodic or diverged points).
     """
 
     kind: np.ndarray
@@ -60,6 +74,7 @@ class Classification:
     tle: np.ndarray
     status: np.ndarray
     floquet: np.ndarray
+    zero_one: np.ndarray
 
 
 def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
@@ -124,6 +139,64 @@ def floquet_exponent(multipliers: np.ndarray, period: np.ndarray,
                         / (np.maximum(period, 1) * 2.0 * np.pi / omega), np.nan)
 
 
+def aperiodic_kind(tle: np.ndarray, window: np.ndarray, k: np.ndarray,
+                   chaos_threshold: float) -> np.ndarray:
+    """Kind of aperiodic points from their two tests of chaos.
+
+    tle: finite-time TLE over the recorded window of length ``window`` (M·T); k: the 0-1
+    test's K. The TLE says chaos above λ* = max(chaos_threshold, TORUS_GROWTH/window) and
+    regular within ±λ*; the 0-1 test says chaos for K > K_CHAOS. Chaos where both say
+    chaos, quasi-periodic where both say regular, unresolved otherwise: where they
+    disagree (a sticky or weakly chaotic orbit too short to tell), where the TLE is below
+    −λ* (a stable orbit not yet settled, or of period above n_max), and where a test
+    could not run (no Lyapunov exponent, a non-finite strobe point)."""
+    band = np.maximum(chaos_threshold, TORUS_GROWTH / window)
+    with np.errstate(invalid="ignore"):
+        chaos_by_tle, regular_by_tle = tle > band, np.abs(tle) <= band
+        chaos_by_k, regular_by_k = k > K_CHAOS, k <= K_CHAOS
+    kind = np.full(tle.shape, KIND_UNRESOLVED, dtype=np.int8)
+    kind[chaos_by_tle & chaos_by_k] = KIND_CHAOS
+    kind[regular_by_tle & regular_by_k] = KIND_QUASI_PERIODIC
+    return kind
+
+
+#: Share of the record over which the distance between strobe points n periods apart must
+#: keep shrinking, or how far its median must fall from the record's first quarter to
+#: its last, for :func:`converging` to call the motion settling.
+SETTLING_SHARE = 0.9
+SETTLING_RATIO = 0.5
+
+
+def converging(strobe: np.ndarray, n_max: int) -> np.ndarray:
+    """Whether each point's strobe points (P, M, 2) are settling onto a period-n orbit
+    (n ≤ n_max) too slowly to repeat within the tolerance in the record: the gap
+    g(i) = |S[i + n] − S[i]| shrinks from one block of n periods to the next,
+    g(i + n) < g(i), for at least SETTLING_SHARE of the record (approaching an orbit of
+    period n along a real multiplier μ, g(i + n) = |μ| g(i): it always shrinks, however
+    slowly), or its median over the record's last quarter is below SETTLING_RATIO times
+    that over its first (a focus, whose complex pair turns the gap round as it shrinks).
+    On an invariant curve, g(i) is the chord of a turn by n times the rotation number at
+    the point's place on the curve, and g(i + n) is that chord one turn further: as often
+    longer as shorter, and as long at the end as at the start. Next to a bifurcation a
+    stable orbit's multiplier is near the unit circle, its TLE is near 0 and its approach
+    looks regular to the 0-1 test."""
+    out = np.zeros(strobe.shape[0], dtype=bool)
+    m = strobe.shape[1]
+    if strobe.shape[0] == 0:
+        return out
+    for n in range(1, n_max + 1):
+        if m - 2 * n < 20:  # too few comparisons to judge
+            break
+        gap = np.linalg.norm(strobe[:, n:] - strobe[:, :-n], axis=2)
+        shrinks = np.mean(gap[:, n:] < gap[:, :-n], axis=1)
+        quarter = max(gap.shape[1] // 4, 1)
+        with np.errstate(invalid="ignore"):
+            falls = (np.median(gap[:, -quarter:], axis=1)
+                     < SETTLING_RATIO * np.median(gap[:, :quarter], axis=1))
+        out |= (shrinks >= SETTLING_SHARE) | falls
+    return out
+
+
 def code_string(kind: int, n: int, pqrs) -> str:
     if kind == KIND_PERIODIC:
         return "-".join(str(int(c)) for c in (n, *pqrs))
@@ -142,7 +215,15 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
     period[diverged] = 0
     kind = np.full(period.shape, KIND_UNRESOLVED, dtype=np.int8)
     kind[period > 0] = KIND_PERIODIC
-    kind[(period == 0) & (tle > numerics.chaos_threshold)] = KIND_CHAOS  # NaN TLE: unresolved
+    aperiodic = (period == 0) & ~diverged
+    k = np.full(period.shape, np.nan)
+    k[aperiodic] = zero_one_k(strobe[aperiodic, :, 0])
+    tle_window = numerics.record * 2.0 * np.pi / np.broadcast_to(omega, period.shape)
+    kind[aperiodic] = aperiodic_kind(tle[aperiodic], tle_window[aperiodic], k[aperiodic],
+                                     numerics.chaos_threshold)
+    candidates = np.nonzero(kind == KIND_QUASI_PERIODIC)[0]
+    settling = converging(strobe[candidates], numerics.n_max)
+    kind[candidates[settling]] = KIND_UNRESOLVED
     kind[diverged] = KIND_DIVERGED
     irregular = np.zeros(period.shape, dtype=bool)
     pqrs = window_counts(counts, counts_at, period, numerics.record, numerics.counting,
@@ -157,7 +238,7 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
         top[periodic] = floquet_exponent(multipliers, period,
                                          np.broadcast_to(omega, period.shape))[periodic]
     return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status,
-                          floquet=multipliers)
+                          floquet=multipliers, zero_one=k)
 
 
 def classify_run(raw, omega: np.ndarray, numerics: Numerics) -> Classification:

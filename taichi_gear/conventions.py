@@ -64,7 +64,11 @@ KIND_PERIODIC = 0
 KIND_CHAOS = 1
 KIND_UNRESOLVED = 2
 KIND_DIVERGED = 3
-KIND_NAMES = ("periodic", "chaos", "quasi-periodic/unresolved", "diverged")
+KIND_QUASI_PERIODIC = 4
+KIND_NAMES = ("periodic", "chaos", "unresolved", "diverged", "quasi-periodic")
+#: What files of earlier versions called kind 2, before quasi-periodic motion was told
+#: apart from what the tests cannot settle.
+LEGACY_KIND_NAMES = {"quasi-periodic/unresolved": KIND_UNRESOLVED}
 
 # ---------------------------------------------------------------- parameters
 

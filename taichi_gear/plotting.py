@@ -272,7 +272,8 @@ def plot_sweep(result, path=None):
 
 #: Fixed colours of the aperiodic kinds and of the points not computed. No periodic code
 #: can get them: code_colour draws from saturated colours outside the pinks.
-KIND_COLOURS = {"chaos": "#000000", "quasi-periodic/unresolved": "#7f7f7f",
+KIND_COLOURS = {"chaos": "#000000", "quasi-periodic": "#5a5a5a", "unresolved": "#9a9a9a",
+                "quasi-periodic/unresolved": "#9a9a9a",  # files of earlier versions
                 "diverged": "#e377c2"}
 OTHER_CODES_COLOUR = "#eadbc8"  # the periodic codes beyond MAX_CODE_COLOURS, lumped
 NOT_COMPUTED_COLOUR = "#ffffff"

@@ -56,6 +56,8 @@ class Field:
 
 GRAZE_ATTRS = {"long_name": "grazing indicator: the smallest distance at which an extremum "
                "of x turned short of this section line in the recorded window (NaN: none)"}
+ZERO_ONE_ATTRS = {"long_name": "K of the 0-1 test for chaos on the strobe x sequence "
+                  "(near 1: chaos, near 0: regular); NaN where not run (periodic, diverged)"}
 FLOQUET_ATTRS = {"long_name": "Floquet multipliers of the n-period monodromy matrix "
                  "(saltation included), largest modulus first; NaN where not periodic"}
 #: The two Floquet multipliers of each periodic point, as real and imaginary parts.
@@ -81,6 +83,7 @@ MAP_FIELDS = (
     Field("code", np.int16, -1, MAP_DIMS, {"long_name": "n-p-q-r-s code, an index into code_table"}),
     *_counts(MAP_DIMS),
     Field("tle", np.float64, np.nan, MAP_DIMS, TLE_ATTRS),
+    Field("zero_one", np.float64, np.nan, MAP_DIMS, ZERO_ONE_ATTRS),
     Field("status", np.int8, 0, MAP_DIMS, STATUS_ATTRS),
     Field("n_attractors", np.int8, 0, MAP_DIMS,
           {"long_name": "distinct attractors over the initial conditions"}),
@@ -116,9 +119,10 @@ def text_name(code_field: str) -> str:
 SWEEP_FIELDS = (
     *_counts(("point",)),
     Field("code", TEXT, "", ("point",),
-          {"long_name": "n-p-q-r-s code or chaos / quasi-periodic/unresolved / diverged"}),
+          {"long_name": "n-p-q-r-s code or chaos / quasi-periodic / unresolved / diverged"}),
     Field("kind", np.int8, -1, ("point",), KIND_ATTRS),
     Field("tle", np.float64, np.nan, ("point",), TLE_ATTRS),
+    Field("zero_one", np.float64, np.nan, ("point",), ZERO_ONE_ATTRS),
     Field("status", np.int8, 0, ("point",), STATUS_ATTRS),
     *_floquet(("point",)),
     Field("steps_per_period", np.int32, 0, ("point",)),
@@ -145,7 +149,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                      *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
-ADDED_LATER = ("floquet/re", "floquet/im",
+ADDED_LATER = ("floquet/re", "floquet/im", "zero_one",
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

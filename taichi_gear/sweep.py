@@ -57,6 +57,7 @@ class SweepResult:
             the values); numerics: the numerics; direction, follow, passes: how it ran.
         n, pqrs, kind, code, tle, status: per-point classification (see classify).
         floquet: (N, 2) complex Floquet multipliers of the periodic points (NaN elsewhere).
+        zero_one: (N,) K of the 0-1 test of the aperiodic points (NaN elsewhere).
         strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
         sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
             with NaN / 0, ``count`` (N,) crossings recorded (both directions), and
@@ -82,6 +83,7 @@ class SweepResult:
     sections: dict
     steps_per_period: np.ndarray
     floquet: np.ndarray = None
+    zero_one: np.ndarray = None
     bifurcations: list = field(default_factory=list)
     arch: str = field(default="cpu")
 
@@ -137,7 +139,8 @@ class SweepResult:
                 "status": self.status, "steps_per_period": self.steps_per_period,
                 "x_end": self.final_state[:, 0], "v_end": self.final_state[:, 1],
                 "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1],
-                "floquet/re": self.floquet.real, "floquet/im": self.floquet.imag}
+                "floquet/re": self.floquet.real, "floquet/im": self.floquet.imag,
+                "zero_one": self.zero_one}
         for i, name in enumerate(SECTIONS):
             data[name] = self.pqrs[:, i]
             for key, values in self.sections[name].items():
@@ -170,7 +173,8 @@ class SweepResult:
             strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
             final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
             sections=sections, steps_per_period=d["steps_per_period"],
-            floquet=d["floquet/re"] + 1j * d["floquet/im"], bifurcations=found,
+            floquet=d["floquet/re"] + 1j * d["floquet/im"], zero_one=d["zero_one"],
+            bifurcations=found,
             arch=str(a["arch"]),
         )
 
@@ -303,6 +307,6 @@ def _result(axis, values, params, numerics, direction, follow, passes,
         follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
         tle=cls.tle, status=cls.status, strobe=raw.strobe, final_state=raw.final_state,
         sections=sections, steps_per_period=raw.steps_per_period, floquet=cls.floquet,
-        arch=ensure_taichi(),
+        zero_one=cls.zero_one, arch=ensure_taichi(),
     )
 

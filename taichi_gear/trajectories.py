@@ -15,6 +15,7 @@ import numpy as np
 from .classify import classify_run
 from .conventions import (
     KIND_NAMES,
+    LEGACY_KIND_NAMES,
     SECTION_LINES,
     SECTIONS,
     STATE_NAMES,
@@ -37,6 +38,11 @@ from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
 
 #: RK4 steps of one launch of a long trajectory's transient: about a second on one core.
 CHUNK_STEPS = 3e7
+
+
+def kind_index(name: str) -> int:
+    """The kind of a classification name, those of earlier versions included."""
+    return LEGACY_KIND_NAMES.get(name, KIND_NAMES.index(name) if name in KIND_NAMES else -1)
 
 
 def multipliers_text(mu) -> str:
@@ -85,6 +91,7 @@ class TrajectoryResult:
     extremes: dict
     floquet: np.ndarray = field(default_factory=lambda: np.full(2, np.nan + 0j))
     min_distance: dict = field(default_factory=dict)
+    zero_one: float = float("nan")
     arch: str = field(default="cpu")
 
     @property
@@ -95,6 +102,8 @@ class TrajectoryResult:
     def summary(self) -> str:
         """One line: the code and the top Lyapunov exponent."""
         line = f"{self.code}  TLE = {self.tle:+.6f}"
+        if np.isfinite(self.zero_one):
+            line += f"  0-1 test K = {self.zero_one:.2f}"
         if np.all(np.isfinite(self.floquet)):
             line += f"  Floquet multipliers {multipliers_text(self.floquet)}"
         if self.status:
@@ -109,6 +118,7 @@ class TrajectoryResult:
         with atomic_h5(path) as f:
             attrs = parameter_attributes(self.params, self.numerics, self.steps_per_period)
             attrs.update(kind="trajectory", code=self.code, tle=float(self.tle),
+                         zero_one=float(self.zero_one),
                          classification=KIND_NAMES[self.kind], n=self.n,
                          contact_damping=float(self.contact_damping), status=self.status,
                          status_text=self.status_text, arch=self.arch)
@@ -158,13 +168,13 @@ class TrajectoryResult:
             return cls(
                 params=params, numerics=numerics,
                 steps_per_period=int(a["steps_per_period"]), code=str(a["code"]),
-                kind=KIND_NAMES.index(str(a["classification"])), n=int(a["n"]),
+                kind=kind_index(str(a["classification"])), n=int(a["n"]),
                 pqrs=tuple(int(a[s]) for s in SECTIONS), tle=float(a["tle"]),
                 contact_damping=float(a["contact_damping"]), status=int(a["status"]),
                 strobe_t=poincare["poincare/t"], strobe=strobe, sections=sections,
                 n_crossings=n_cross, history=history,
                 extremes={k: float(a[k]) for k in EXTREME_NAMES}, floquet=floquet,
-                min_distance=distance,
+                min_distance=distance, zero_one=float(a.get("zero_one", np.nan)),
                 arch=str(a["arch"]),
             )
 
@@ -280,4 +290,5 @@ def _integrate(params: ModelParams, numerics: Numerics,
         extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))),
         floquet=cls.floquet[0], arch=ensure_taichi(),
         min_distance={name: float(raw.graze[0, i]) for i, name in enumerate(SECTIONS)},
+        zero_one=float(cls.zero_one[0]),
     )

@@ -62,4 +62,4 @@ def test_aperiodic_point_without_lyapunov_is_unresolved_not_chaos():
     _, cls, _ = run(1.0, 0.1, 0.25, lyapunov=False)
     assert np.isnan(cls.tle[0])
     assert cls.kind[0] == KIND_UNRESOLVED
-    assert cls.code[0] == "quasi-periodic/unresolved"
+    assert cls.code[0] == "unresolved"

@@ -34,7 +34,7 @@ def test_a_map_larger_than_memory_is_refused_at_once_with_its_estimate(tmp_path,
     code, stdout, err = run_cli(["map", "--x", "omega:0.2:2:100000", "--y", "F:0.02:0.2:100000",
                                  "--out", str(out)], capsys)
     one_error(code, stdout, err, "10", "GiB of memory", "--max-memory")
-    assert "512" in err  # 1e10 points × 55 bytes (MAP_FIELDS), in GiB
+    assert "587" in err  # 1e10 points × 63 bytes (MAP_FIELDS), in GiB
     assert time.monotonic() - started < 5 and not out.exists()
 
 
@@ -55,15 +55,15 @@ def test_the_map_estimate_counts_every_dataset_of_the_map_file():
     from taichi_gear.planning import TILE_MEMORY_BYTES, map_needs
     from taichi_gear.schema import map_fields
 
-    # independent count: kind 1, code 2, n p q r s 5×2, tle 8, status 1, n_attractors 1,
-    # and the two Floquet multipliers' real and imaginary parts 2×2×8
+    # independent count: kind 1, code 2, n p q r s 5×2, tle 8, zero_one 8, status 1,
+    # n_attractors 1, and the two Floquet multipliers' real and imaginary parts 2×2×8
     memory, disk = map_needs(1000, 1, Numerics())
-    assert disk == 1000 * (23 + 32)
+    assert disk == 1000 * (31 + 32)
     assert disk < memory <= disk + TILE_MEMORY_BYTES  # the result in memory, and one tile
     # with K initial conditions, ic_code (int16) per initial condition on top
     _, disk4 = map_needs(1000, 4, Numerics())
-    assert disk4 == 1000 * (55 + 2 * 4)
-    assert sum(np.dtype(f.dtype).itemsize for f in map_fields(1)) == 23 + 2 * 8
+    assert disk4 == 1000 * (63 + 2 * 4)
+    assert sum(np.dtype(f.dtype).itemsize for f in map_fields(1)) == 31 + 2 * 8
 
 
 def test_a_batch_spec_with_a_map_larger_than_memory_is_refused(tmp_path, capsys):
