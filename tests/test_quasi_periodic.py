@@ -130,3 +130,41 @@ def test_the_engine_finds_a_torus_where_the_floquet_pair_reaches_the_unit_circle
     assert short.strobe[:, 0].min() < short.params.Dd  # the curve leaves contact
     assert short.tle > short.numerics.chaos_threshold
     assert long.tle < short.tle / 4
+
+
+def test_k_is_stored_in_every_file_and_files_of_earlier_versions_still_read(tmp_path):
+    """``zero_one`` beside ``tle`` in sweep and map files and the trajectory's attributes,
+    NaN where the test did not run; a file without it (an earlier version) reads as NaN,
+    and its old kind name "quasi-periodic/unresolved" as unresolved."""
+    import h5py
+
+    import taichi_gear as tg
+    from taichi_gear.axes import Axis
+    from taichi_gear.behaviour_map import MapResult, behaviour_map
+    from taichi_gear.conventions import KIND_PERIODIC, KIND_UNRESOLVED
+    from taichi_gear.sweep import SweepResult, sweep
+
+    short = {"transient": 200, "record": 64}
+    s = sweep(Axis("omega", 0.5, 1.2, 8), fixed={"F": 0.1}, out=tmp_path / "s.h5",
+              bifurcations=False, **short)
+    periodic = s.kind == KIND_PERIODIC
+    assert periodic.any() and not periodic.all()
+    assert np.isnan(s.zero_one[periodic]).all() and np.isfinite(s.zero_one[~periodic]).all()
+    with h5py.File(tmp_path / "s.h5", "r+") as f:
+        np.testing.assert_array_equal(f["zero_one"][()], s.zero_one)
+        assert [list(d.keys()) for d in f["zero_one"].dims] == [["omega"]]
+        del f["zero_one"]
+    assert np.isnan(SweepResult.load(tmp_path / "s.h5").zero_one).all()
+    m = behaviour_map(Axis("omega", 0.5, 1.2, 4), Axis("F", 0.05, 0.15, 3),
+                      out=tmp_path / "m.h5", **short)
+    np.testing.assert_array_equal(MapResult.load(tmp_path / "m.h5").zero_one, m.zero_one)
+    assert np.isfinite(m.zero_one[m.kind != KIND_PERIODIC]).all()
+    r = tg.trajectory(1.05, 0.13, 0.25, **short)
+    assert r.code == "chaos" and "0-1 test K" in r.summary()
+    r.save(tmp_path / "t.h5")
+    assert tg.TrajectoryResult.load(tmp_path / "t.h5").zero_one == r.zero_one
+    with h5py.File(tmp_path / "t.h5", "r+") as f:
+        del f.attrs["zero_one"]
+        f.attrs["classification"] = "quasi-periodic/unresolved"
+    old = tg.TrajectoryResult.load(tmp_path / "t.h5")
+    assert old.kind == KIND_UNRESOLVED and np.isnan(old.zero_one)
