@@ -441,6 +441,28 @@ def plot(
     typer.echo(f"wrote {target}")
 
 
+@app.command(short_help="A local web page to browse a map or sweep and inspect its points.")
+def explore(
+    path: Path = typer.Argument(..., metavar="FILE", help="A map or sweep file."),
+    port: int | None = typer.Option(None, "--port", min=1, max=65535,
+                                    help="Port to listen on [default: a free one]."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on; anything "
+                             "but this machine's loopback opens the page to the network."),
+    browser: bool = typer.Option(True, "--browser/--no-browser",
+                                 help="Open the page in the browser."),
+) -> None:
+    """Serve a page that shows the file's code and TLE maps (or its bifurcation diagram):
+    hover for a point's values, click to compute its trajectory, or sweep along a row or
+    column of a map. Ctrl-C stops it."""
+    from taichi_gear.explore import serve
+
+    def announce(url: str) -> None:
+        typer.echo(f"explorer of {path} at {url} (Ctrl-C to stop)")
+
+    guarded(lambda: serve(path, host=host, port=port, open_browser=browser,
+                          announce=announce), interrupted="the explorer stopped")
+
+
 @app.command(short_help="Throughput of the engine.")
 @with_options(ARCH_OPTION)
 def bench(

@@ -238,7 +238,7 @@ def plot_sweep(result, path=None):
         ax.set_ylabel(f"$\\dot x$ at $x = \\pm {line}$\n($\\Sigma_{pair[0]}$, $\\Sigma_{pair[1]}$)")
     axes[3].plot(values, result.tle, c="k", lw=0.8, marker="." if values.size < 50 else None)
     if values.size == 1:  # a one-point sweep: a window around its value
-        axes[3].set_xlim(*_cell_edges(values))
+        axes[3].set_xlim(*cell_edges(values))
     axes[3].axhline(0.0, c="C3", lw=0.8, ls="--")
     axes[3].set_ylabel("TLE")
     axes[3].set_xlabel(SYMBOLS[result.param])
@@ -306,20 +306,16 @@ def code_colour(code: str) -> str:
     return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
 
 
-def plot_map(result, path=None):
-    """Categorical map of the codes (most frequent codes in their own colours) beside the
-    TLE map; with several initial conditions a third panel counts coexisting attractors."""
-    plt = _pyplot()
-    from matplotlib.colors import ListedColormap, TwoSlopeNorm
-    from matplotlib.patches import Patch
-
-    from .conventions import SYMBOLS
-
-    x, y = result.x, result.y
-    extent = (*_cell_edges(x.values), *_cell_edges(y.values))
-    table = list(result.code_table)
-    valid = result.code_index >= 0
-    counts = np.bincount(result.code_index[valid].ravel(), minlength=len(table))
+def map_categories(code_table, code_index) -> tuple[np.ndarray, list, list]:
+    """The colour of every cell of a code map, as in every figure and the explorer:
+    (category (…) index into ``colours``, colours, legend labels). The MAX_CODE_COLOURS
+    most frequent periodic codes get their code_colour, the aperiodic kinds their
+    KIND_COLOURS, the other periodic codes OTHER_CODES_COLOUR, and cells not computed
+    (index −1) NOT_COMPUTED_COLOUR, the last colour; labels name the colours in order
+    (the last only where some cell is not computed)."""
+    table = list(code_table)
+    valid = code_index >= 0
+    counts = np.bincount(code_index[valid].ravel(), minlength=len(table))
     periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
     shown = periodic[:MAX_CODE_COLOURS]
     colours, labels, lookup = [], [], {}
@@ -339,9 +335,22 @@ def plot_map(result, path=None):
     colours.append(NOT_COMPUTED_COLOUR)  # not computed (an interrupted map)
     if not valid.all():
         labels.append(f"not computed ({100 * (1 - valid.mean()):.0f}%)")
-    category = np.full(result.code_index.shape, len(colours) - 1)
-    for i in range(len(table)):
-        category[result.code_index == i] = lookup.get(i, other)
+    by_index = np.array([lookup.get(i, other) for i in range(len(table))] + [len(colours) - 1])
+    return by_index[code_index], colours, labels  # index −1 picks the last entry
+
+
+def plot_map(result, path=None):
+    """Categorical map of the codes (most frequent codes in their own colours) beside the
+    TLE map; with several initial conditions a third panel counts coexisting attractors."""
+    plt = _pyplot()
+    from matplotlib.colors import ListedColormap, TwoSlopeNorm
+    from matplotlib.patches import Patch
+
+    from .conventions import SYMBOLS
+
+    x, y = result.x, result.y
+    extent = (*cell_edges(x.values), *cell_edges(y.values))
+    category, colours, labels = map_categories(result.code_table, result.code_index)
 
     panels = 3 if result.ics.count > 1 else 2
     fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), constrained_layout=True)
@@ -393,14 +402,14 @@ def plot_map(result, path=None):
     return _saved(fig, path, 150)
 
 
-def _cell_edges(values) -> tuple[float, float]:
+def cell_edges(values) -> tuple[float, float]:
     """The outer edges of the cells centred on ``values`` (a linear axis); a one-point
     axis gets a cell 10% of its value wide (or 0.1 at 0), so that it is drawn."""
     if values.size > 1:
         half = (values[-1] - values[0]) / (values.size - 1) / 2
-        return values[0] - half, values[-1] + half
+        return float(values[0] - half), float(values[-1] + half)
     half = 0.05 * abs(values[0]) or 0.05
-    return values[0] - half, values[0] + half
+    return float(values[0] - half), float(values[0] + half)
 
 
 def plot_mesh_cycle(cycle, path=None):

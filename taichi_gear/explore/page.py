@@ -1,0 +1,382 @@
+"""The explorer's page: one Bokeh document per browser tab.
+
+The maps are images (``image_rgba`` for the codes, ``image`` for the TLE): the browser
+draws a map of millions of cells as one canvas bitmap, and the hover readout looks the
+cell's values up in the same arrays. A click hands the request to the one compute thread
+(Taichi's kernels are launched from it alone), says on the page that it computes, and
+updates the panels when the work is done. While a request of this page runs, the page
+refuses another. Every request is checked first (session.point_of, session.line_of); a
+refused or failed one puts its message on the page, and the server goes on.
+"""
+
+from __future__ import annotations
+
+import html
+import secrets
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from ..conventions import SECTIONS, STATE_NAMES, section_levels
+from ..errors import UserError
+from ..plotting import STATE_COLOURS, map_categories
+from . import session
+
+FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
+         "min_border_right": 20, "min_border_top": 30, "min_border_bottom": 50}
+TOOLS = "pan,wheel_zoom,box_zoom,reset,tap"
+#: Seconds between two progress updates of a sweep on the page.
+PROGRESS_EVERY = 0.25
+#: Download names a page can offer (served by server.DownloadHandler).
+DOWNLOADS = ("trajectory.h5", "trajectory.png", "sweep.h5", "sweep.png")
+
+
+def rgba(colours: list, category: np.ndarray) -> np.ndarray:
+    """(…) uint32 RGBA image of ``category`` indices into the hex ``colours``."""
+    table = np.array([[int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16), 255]
+                      for c in colours], dtype=np.uint8)
+    pixels = np.ascontiguousarray(table[category])
+    return pixels.view(np.uint32).reshape(category.shape)
+
+
+def legend_html(colours: list, labels: list) -> str:
+    rows = [f'<div><span style="display:inline-block;width:12px;height:12px;'
+            f'background:{c};border:1px solid #999;margin-right:6px"></span>'
+            f'{html.escape(label)}</div>' for c, label in zip(colours, labels)]
+    return '<div style="font-size:11px;line-height:15px">' + "".join(rows) + "</div>"
+
+
+class Page:
+    """The document of one tab: its models, its state (busy or not), its callbacks."""
+
+    def __init__(self, doc, source: session.Source, workspace: Path, executor):
+        from bokeh.models import Div
+
+        self.doc, self.source, self.executor = doc, source, executor
+        self.token = secrets.token_hex(8)  # this tab's folder of downloads
+        self.folder = Path(workspace) / self.token
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.busy = False
+        self.status = Div(name="status", text="click a point to inspect it", width=900)
+        self.summary = Div(name="point-summary", text="", width=460)
+        self.point_links = Div(name="point-downloads", text="", width=460)
+        self.sweep_status = Div(name="sweep-status", text="", width=900)
+        self.sweep_figure = Div(name="sweep-figure", text="", width=900)
+        self.sweep_links = Div(name="sweep-downloads", text="", width=900)
+        self.mode = None
+        doc.title = f"taichi-gear explore {source.path.name}"
+        doc.add_root(self._layout())
+
+    # ------------------------------------------------------------------ layout
+
+    def _layout(self):
+        from bokeh.layouts import column, row
+        from bokeh.models import Div, RadioButtonGroup
+
+        r = self.source.result
+        p, n = r.params, r.numerics
+        header = Div(name="header", width=900, text=(
+            f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind} of the "
+            f"{p.model} model, {p.preset} preset; {n.transient} + {n.record} mesh periods, "
+            f"{n.counting} counting. Hover for a point's values; click to inspect it."))
+        if self.source.kind == "map":
+            left = self._map_panel()
+            self.mode = RadioButtonGroup(name="mode", labels=["inspect point",
+                                                              "sweep along row",
+                                                              "sweep along column"], active=0)
+            controls = row(Div(text="a click does:"), self.mode)
+        else:
+            left = self._sweep_panel()
+            controls = Div(text="")
+        right = self._trajectory_panel()
+        return column(header, controls, self.status, row(left, right), self.sweep_status,
+                      self.sweep_links, self.sweep_figure)
+
+    def _map_panel(self):
+        from bokeh.events import Tap
+        from bokeh.layouts import column, row
+        from bokeh.models import (
+            ColorBar,
+            CustomJSHover,
+            Div,
+            HoverTool,
+            LinearColorMapper,
+            Range1d,
+            Span,
+        )
+        from bokeh.palettes import RdBu11
+        from bokeh.plotting import figure
+
+        r = self.source.result
+        rows = session.display_indices(r.y.num)
+        cols = session.display_indices(r.x.num)
+        pick = np.ix_(rows, cols)
+        code = r.code_index[pick].astype(np.int32)
+        category, colours, labels = map_categories(r.code_table, code)
+        x_lo, x_hi = session.cell_edges(r.x.values)
+        y_lo, y_hi = session.cell_edges(r.y.values)
+        xv, yv = np.meshgrid(r.x.values[cols], r.y.values[rows])
+        tle = r.tle[pick].astype(np.float64)
+        data = {"image": [rgba(colours, category)], "tle_image": [tle], "code": [code],
+                "tle": [tle], "attractors": [r.n_attractors[pick].astype(np.int32)],
+                "zero_one": [r.zero_one[pick].astype(np.float64)],
+                "xval": [xv], "yval": [yv],
+                "x": [x_lo], "y": [y_lo], "dw": [x_hi - x_lo], "dh": [y_hi - y_lo]}
+        code_text = CustomJSHover(args={"table": list(r.code_table)}, code=(
+            "return value < 0 ? 'not computed' : table[value]"))
+        tooltips = [(r.x.name, "@xval{0.000000}"), (r.y.name, "@yval{0.000000}"),
+                    ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
+                    ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}")]
+        x_range, y_range = Range1d(x_lo, x_hi), Range1d(y_lo, y_hi)
+        figures = []
+        for name, title in (("code-map", "n-p-q-r-s code"), ("tle-map", "top Lyapunov exponent")):
+            fig = figure(name=name, title=title, tools=TOOLS, x_range=x_range,
+                         y_range=y_range, x_axis_label=r.x.name, y_axis_label=r.y.name,
+                         css_classes=[name], **FRAME)
+            fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text}))
+            fig.on_event(Tap, self._on_map_tap)
+            figures.append(fig)
+        figures[0].image_rgba(image="image", x="x", y="y", dw="dw", dh="dh", source=data)
+        finite = np.isfinite(tle)
+        limit = float(np.nanmax(np.abs(tle))) if finite.any() else 1.0
+        mapper = LinearColorMapper(palette=list(RdBu11), low=-limit, high=limit,  # red > 0
+                                   nan_color="#bdbdbd")
+        figures[1].image(image="tle_image", x="x", y="y", dw="dw", dh="dh", source=data,
+                         color_mapper=mapper)
+        figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
+        self.markers = []  # the row or column of the last line sweep, on both maps
+        for fig in figures:
+            for dimension in ("width", "height"):
+                span = Span(location=0.0, dimension=dimension, line_color="#ffffff",
+                            line_width=3, line_alpha=0.9, visible=False)
+                fig.add_layout(span)
+                self.markers.append(span)
+        shown = "" if (rows.size, cols.size) == (r.y.num, r.x.num) else (
+            f" (shown at {cols.size}×{rows.size} of its {r.x.num}×{r.y.num} cells)")
+        legend = Div(name="legend", text=legend_html(colours, labels), width=200)
+        note = Div(text=f"{r.x.num}×{r.y.num} map{shown}", width=420)
+        return column(note, row(figures[0], legend), figures[1])
+
+    def _sweep_panel(self):
+        from bokeh.events import Tap
+        from bokeh.layouts import column
+        from bokeh.models import ColumnDataSource, HoverTool
+        from bokeh.plotting import figure
+
+        r = self.source.result
+        m = r.strobe.shape[1]
+        values = np.repeat(r.values, m)
+        strobe = r.strobe[:, :, 0].ravel()
+        codes = np.repeat(np.asarray(r.code, dtype=str), m)
+        keep = np.isfinite(strobe)
+        dots = ColumnDataSource({"value": values[keep], "x": strobe[keep], "code": codes[keep]})
+        sym = r.param
+        diagram = figure(name="sweep-diagram", title="x at t = mT", tools=TOOLS,
+                         x_axis_label=sym, y_axis_label="x", css_classes=["sweep-diagram"],
+                         **FRAME)
+        diagram.scatter("value", "x", source=dots, size=2, color="black")
+        diagram.add_tools(HoverTool(tooltips=[(sym, "@value{0.000000}"), ("code", "@code")]))
+        if r.bifurcations:
+            marks = ColumnDataSource({"value": [b.param for b in r.bifurcations],
+                                      "x": [b.x for b in r.bifurcations],
+                                      "label": [b.label for b in r.bifurcations]})
+            diagram.scatter("value", "x", source=marks, size=8, color="#d62728")
+            diagram.text("value", "x", text="label", source=marks, x_offset=4, y_offset=-4,
+                         text_font_size="9px")
+        tle = figure(name="sweep-tle", title="top Lyapunov exponent", tools=TOOLS,
+                     x_range=diagram.x_range, x_axis_label=sym, y_axis_label="TLE",
+                     frame_width=FRAME["frame_width"], frame_height=140,
+                     min_border_left=FRAME["min_border_left"])
+        order = np.argsort(r.values)
+        tle.line(r.values[order], r.tle[order], color="black")
+        for fig in (diagram, tle):
+            fig.on_event(Tap, self._on_sweep_tap)
+        return column(diagram, tle)
+
+    def _trajectory_panel(self):
+        from bokeh.layouts import column
+        from bokeh.models import ColumnDataSource, Span
+        from bokeh.plotting import figure
+
+        self.history = ColumnDataSource({"t": [], "x": [], "v": [], "Fm": [], "colour": []})
+        self.poincare = ColumnDataSource({"x": [], "v": []})
+        small = {"frame_width": 360, "frame_height": 150, "min_border_left": 60}
+        phase = figure(name="phase", title="phase portrait (coloured by meshing state)",
+                       x_axis_label="x", y_axis_label="v", tools="pan,wheel_zoom,reset",
+                       frame_width=360, frame_height=260, min_border_left=60)
+        phase.scatter("x", "v", source=self.history, color="colour", size=2)
+        phase.scatter("x", "v", source=self.poincare, color="black", size=6,
+                      legend_label="Poincaré points")
+        phase.legend.location = "top_left"
+        phase.legend.label_text_font_size = "8pt"
+        self.lines = {}
+        for name in SECTIONS:
+            span = Span(location=0.0, dimension="height", line_dash="dashed",
+                        line_color="#555555", visible=False)
+            phase.add_layout(span)
+            self.lines[name] = span
+        x_fig = figure(name="x-history", title="x over the last periods", tools="pan,wheel_zoom,reset",
+                       x_axis_label="t / T", **small)
+        x_fig.line("t", "x", source=self.history, color="black")
+        f_fig = figure(name="force-history", title="meshing force F_m", tools="pan,wheel_zoom,reset",
+                       x_axis_label="t / T", x_range=x_fig.x_range, **small)
+        f_fig.line("t", "Fm", source=self.history, color="#1f77b4")
+        states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
+                          for c, n in zip(STATE_COLOURS, STATE_NAMES))
+        from bokeh.models import Div
+
+        key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
+        return column(self.summary, phase, key, x_fig, f_fig, self.point_links)
+
+    # ------------------------------------------------------------------ requests
+
+    def _on_map_tap(self, event):
+        along = {0: None, 1: "row", 2: "column"}[self.mode.active]
+        if along is None:
+            self._inspect(event.x, event.y)
+        else:
+            self._line(along, event.x, event.y)
+
+    def _on_sweep_tap(self, event):
+        self._inspect(event.x, None)
+
+    def _start(self, message: str) -> bool:
+        if self.busy:
+            self.status.text = ("<b>busy:</b> this page is still computing; the new "
+                                "request was not started")
+            return False
+        self.busy = True
+        self.status.text = f"<b>computing</b> {html.escape(message)} …"
+        return True
+
+    def _refused(self, err: Exception) -> None:
+        self.status.text = f'<span style="color:#b71c1c"><b>error:</b> {html.escape(str(err))}</span>'
+
+    def _run(self, work, done, failed=None) -> None:
+        """``work()`` on the compute thread, then ``done(result)`` on this page's thread;
+        an error goes to the status line, and the page is free again either way."""
+        future = self.executor.submit(work)
+
+        def finish(fut):
+            self.busy = False
+            try:
+                result = fut.result()
+            except (UserError, ValueError, OSError) as err:
+                self._refused(err)
+                if failed:
+                    failed()
+                return
+            except Exception as err:  # noqa: BLE001 - never let a request kill the page
+                self._refused(RuntimeError(f"{type(err).__name__}: {err}"))
+                if failed:
+                    failed()
+                return
+            done(result)
+
+        future.add_done_callback(lambda fut: self.doc.add_next_tick_callback(partial(finish, fut)))
+
+    def _inspect(self, x, y) -> None:
+        try:
+            point = session.point_of(self.source, x, y)
+        except UserError as err:
+            self._refused(err)
+            return
+        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        if not self._start(f"the trajectory at {where}"):
+            return
+        started = time.monotonic()
+        self._run(lambda: session.inspect(self.source, point),
+                  partial(self._show_trajectory, point, started))
+
+    def _show_trajectory(self, point, started, result) -> None:
+        seconds = time.monotonic() - started
+        h = result.history
+        colours = [STATE_COLOURS[int(s)] if 0 <= s < 5 else "#000000" for s in h["state"]]
+        period = 2 * np.pi / result.params.omega
+        self.history.data = {"t": np.asarray(h["t"]) / period, "x": h["x"], "v": h["v"],
+                             "Fm": h["Fm"], "colour": colours}
+        self.poincare.data = {"x": result.strobe[:, 0], "v": result.strobe[:, 1]}
+        for name, level in section_levels(result.params.Ds, result.params.Dd).items():
+            self.lines[name].location = level
+            self.lines[name].visible = True
+        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        same = "" if result.code == point.code else (
+            f" (the file has {html.escape(point.code)} here: the start state differs)")
+        self.summary.text = (f'<div style="font-size:13px">{where}<br>code '
+                             f'<b class="code">{html.escape(result.code)}</b>{same}<br>'
+                             f"{html.escape(result.summary())}</div>")
+        self.status.text = f"inspected {where} in {seconds:.2f} s"
+        self.point_links.text = "writing the files …"
+        self.busy = True  # the files, then the page is free
+        self._run(lambda: self._write(result, "trajectory"),
+                  lambda names: self._links(self.point_links, names),
+                  lambda: setattr(self.point_links, "text", ""))
+
+    def _line(self, along: str, x, y) -> None:
+        try:
+            line = session.line_of(self.source, along, x, y)
+        except UserError as err:
+            self._refused(err)
+            return
+        if not self._start(f"the sweep of {line.describe()}"):
+            return
+        self.sweep_status.text = f"sweep of {html.escape(line.describe())}: starting"
+        r = self.source.result
+        at = line.fixed[r.y.name] if along == "row" else line.fixed[r.x.name]
+        for span in self.markers:
+            span.visible = span.dimension == ("width" if along == "row" else "height")
+            span.location = at
+        self.sweep_links.text = ""
+        last = [0.0]
+
+        def progress(done, total):
+            now = time.monotonic()
+            if now - last[0] < PROGRESS_EVERY and done < total:
+                return
+            last[0] = now
+            text = (f"sweep of {html.escape(line.describe())}: {done} of {total} points "
+                    f"({100 * done // max(total, 1)}%)")
+            self.doc.add_next_tick_callback(partial(setattr, self.sweep_status, "text", text))
+
+        started = time.monotonic()
+
+        def work():
+            result = session.line_sweep(self.source, line, progress)
+            return result, self._write(result, "sweep")
+
+        self._run(work, partial(self._show_sweep, line, started))
+
+    def _show_sweep(self, line, started, outcome) -> None:
+        result, names = outcome
+        seconds = time.monotonic() - started
+        self.sweep_status.text = (f"<b>done</b>: {html.escape(result.summary())}, "
+                                  f"{len(result.bifurcations)} bifurcations located, "
+                                  f"in {seconds:.1f} s")
+        self.status.text = f"swept {html.escape(line.describe())}"
+        self._links(self.sweep_links, names)
+        stamp = int(time.time() * 1000)  # a new image each time
+        self.sweep_figure.text = (f'<img class="sweep-png" src="/download/{self.token}/'
+                                  f'sweep.png?t={stamp}" style="width:880px">')
+
+    # ------------------------------------------------------------------ downloads
+
+    def _write(self, result, stem: str) -> list[str]:
+        """The HDF5 file and the figure the CLI would write, in this page's folder."""
+        h5, png = self.folder / f"{stem}.h5", self.folder / f"{stem}.png"
+        result.save(h5)
+        result.plot(png)
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
+        return [h5.name, png.name]
+
+    def _links(self, div, names: list[str]) -> None:
+        div.text = " ".join(f'<a class="download" href="/download/{self.token}/{n}" '
+                            f'download="{n}">download {n}</a>' for n in names)
+
+
+def build(doc, source, workspace, executor) -> None:
+    """Bokeh's document handler: one Page per tab."""
+    Page(doc, source, workspace, executor)

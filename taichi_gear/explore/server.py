@@ -1,0 +1,98 @@
+"""The explorer's local web server: Bokeh's server on one address and port, with the page
+of :mod:`taichi_gear.explore.page` and a handler for the files a page computed.
+
+It serves the one file it was started on and what its pages compute, nothing else: the
+download handler answers only ``/download/<16 hex digits>/<trajectory|sweep>.<h5|png>``
+inside its own temporary folder. All computation runs on one thread, so a page's
+request queues behind another page's, never beside it.
+"""
+
+from __future__ import annotations
+
+import socket
+import tempfile
+import webbrowser
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
+from pathlib import Path
+
+from ..errors import UserError
+from . import session
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep)\.(?:h5|png))"
+
+
+class ServerError(RuntimeError, UserError):
+    """The server could not start (the port is taken, the host is unknown)."""
+
+
+def free_port(host: str) -> int:
+    """A port that nothing listens on at ``host`` now."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        probe.bind((host, 0))
+        return probe.getsockname()[1]
+
+
+def download_handler(root: Path):
+    """The tornado handler of a page's downloads, from ``root`` only."""
+    from tornado.web import HTTPError, RequestHandler
+
+    class DownloadHandler(RequestHandler):
+        def get(self, token: str, name: str) -> None:
+            path = root / token / name
+            if not path.is_file():
+                raise HTTPError(404)
+            kind = "image/png" if name.endswith(".png") else "application/x-hdf5"
+            self.set_header("Content-Type", kind)
+            self.set_header("Content-Disposition", f'attachment; filename="{name}"')
+            self.set_header("Cache-Control", "no-store")
+            self.write(path.read_bytes())
+
+    return DownloadHandler
+
+
+def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
+          announce=print) -> None:
+    """Serve the explorer of the map or sweep file ``path`` until Ctrl-C.
+
+    ``announce`` is called with the page's address once the server listens."""
+    try:
+        from bokeh.application import Application
+        from bokeh.application.handlers.function import FunctionHandler
+        from bokeh.server.server import Server
+    except ImportError:
+        raise ServerError("the explorer needs Bokeh: pip install -e \".[explore]\"") from None
+    from .page import build
+
+    source = session.open_source(path)  # a bad file is refused before the server starts
+    try:
+        port = port or free_port(host)
+    except OSError as err:
+        raise ServerError(f"cannot listen on {host!r}: {err.strerror or err}") from None
+    origins = ([f"{h}:{port}" for h in ("127.0.0.1", "localhost")]
+               if host in LOOPBACK else ["*"])
+    with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-") as workspace, \
+            ThreadPoolExecutor(1, thread_name_prefix="taichi-gear-compute") as executor:
+        root = Path(workspace)
+        app = Application(FunctionHandler(partial(build, source=source, workspace=root,
+                                                  executor=executor)))
+        try:
+            server = Server({"/": app}, address=host, port=port,
+                            allow_websocket_origin=origins,
+                            extra_patterns=[(DOWNLOAD_PATTERN, download_handler(root))])
+        except (OSError, ValueError) as err:
+            raise ServerError(f"cannot listen on {host}:{port}: "
+                              f"{getattr(err, 'strerror', None) or err}") from None
+        server.start()
+        url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
+        announce(url)
+        if open_browser:
+            server.io_loop.add_callback(webbrowser.open, url)
+        try:
+            server.io_loop.start()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            server.stop()
+            executor.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,188 @@
+"""What the explorer serves, apart from the page: the file it was started on, the requests a
+page may make, and the work they start. Nothing here imports Bokeh.
+
+Every request is checked before any work: its numbers must be finite and inside the
+file's parameter ranges, and a sweep along a row or column has at most MAX_SWEEP_POINTS
+points. The work itself runs through the library's own entry points (``run_trajectory``,
+``sweep``) with the file's model and numerics, so a point inspected here gives what
+``taichi-gear trajectory`` gives for it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from ..plotting import cell_edges
+
+#: Cells per axis sent to the browser; a larger map is shown at every k-th cell (the
+#: values of real cells, never blends), and clicks still resolve the full grid.
+MAX_DISPLAY = 1024
+#: Points of a sweep along a row or column, at most.
+MAX_SWEEP_POINTS = 1001
+#: Plain-text names of the parameters on the page.
+NAMES = {"omega": "ω", "F": "F", "eps": "ε"}
+#: The file kinds the explorer opens.
+KINDS = ("map", "sweep")
+
+
+class RequestError(ValueError, UserError):
+    """A request the explorer refuses; its message is shown on the page."""
+
+
+@dataclass(frozen=True)
+class Source:
+    """The file the explorer serves: its path, its kind (``map`` or ``sweep``), and its
+    results object (MapResult or SweepResult)."""
+
+    path: Path
+    kind: str
+    result: object
+
+
+def open_source(path) -> Source:
+    """The map or sweep file at ``path``; anything else is a UserError naming it."""
+    from ..results import UnreadableFile, load
+
+    path = Path(path)
+    if not path.is_file():
+        raise UnreadableFile(f"no such file: {str(path)!r}")
+    try:
+        result = load(path)
+    except (OSError, ValueError, KeyError) as err:
+        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+    kind = type(result).__name__.removesuffix("Result").lower()
+    if kind not in KINDS:
+        raise UnreadableFile(f"{str(path)!r} is a {kind} file; the explorer opens a map "
+                             "or a sweep file")
+    if kind == "map" and not result.tile_done.any():
+        raise UnreadableFile(f"{str(path)!r} holds no finished tile yet: nothing to explore")
+    return Source(path, kind, result)
+
+
+def display_indices(n: int, most: int = MAX_DISPLAY) -> np.ndarray:
+    """Indices of the cells shown along an axis of ``n``: all of them, or ``most`` evenly
+    spread ones, first and last included."""
+    if n <= most:
+        return np.arange(n)
+    return np.unique(np.round(np.linspace(0, n - 1, most)).astype(int))
+
+
+def _finite(name: str, value) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise RequestError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise RequestError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def nearest_cell(values: np.ndarray, name: str, value) -> int:
+    """Index of the cell of axis ``values`` that holds ``value``; a value outside the
+    axis's cells is refused."""
+    number = _finite(name, value)
+    lo, hi = cell_edges(values)
+    if not lo <= number <= hi:
+        raise RequestError(f"{name} = {number:.6g} is outside the file's range "
+                           f"[{lo:.6g}, {hi:.6g}]")
+    return int(np.argmin(np.abs(values - number)))
+
+
+@dataclass(frozen=True)
+class Point:
+    """A point of the file a request names: its parameters (ω, F, ε), where it is in the
+    file (``index``: (row, column) of a map, the point of a sweep), the code the file
+    holds there, and the initial state the inspection starts from."""
+
+    params: dict
+    index: tuple
+    code: str
+    start: tuple
+
+
+def point_of(source: Source, x, y=None) -> Point:
+    """The point of the map cell or sweep point at (x, y) in the file's coordinates (y is
+    ignored for a sweep, whose x is the swept parameter)."""
+    result = source.result
+    base = {k: getattr(result.params, k) for k in ("omega", "F", "eps")}
+    if source.kind == "map":
+        column = nearest_cell(result.x.values, result.x.name, x)
+        row = nearest_cell(result.y.values, result.y.name, y)
+        if result.code_index[row, column] < 0:
+            raise RequestError("that cell was not computed (the map is incomplete)")
+        params = {**base, result.x.name: float(result.x.values[column]),
+                  result.y.name: float(result.y.values[row])}
+        code = result.code_table[result.code_index[row, column]]
+        numerics = result.numerics
+        return Point(params, (row, column), code, (numerics.x0, numerics.v0))
+    i = nearest_cell(np.sort(result.values), result.param, x)
+    i = int(np.argsort(result.values)[i])
+    params = {**base, result.param: float(result.values[i])}
+    state = tuple(float(s) for s in result.final_state[i])
+    if not all(math.isfinite(s) for s in state):
+        state = (result.numerics.x0, result.numerics.v0)
+    return Point(params, (i,), str(result.code[i]), state)
+
+
+def model_options(source: Source) -> dict:
+    """The file's model parameters other than ω, F, ε (preset, model, ζ, …)."""
+    return {k: v for k, v in asdict(source.result.params).items()
+            if k not in ("omega", "F", "eps")}
+
+
+def inspect(source: Source, point: Point):
+    """The TrajectoryResult of ``point``, with the file's model and numerics, started from
+    the point's initial state (a sweep point's end state: the attractor the sweep was on)."""
+    from ..params import ModelParams
+    from ..trajectories import run_trajectory
+
+    params = ModelParams(**point.params, **model_options(source))
+    numerics = replace(source.result.numerics, x0=point.start[0], v0=point.start[1])
+    return run_trajectory(params, numerics)
+
+
+@dataclass(frozen=True)
+class Line:
+    """A sweep along a row (``along`` = the map's x axis) or a column (its y axis): the
+    axis to sweep and the fixed values of the other two parameters."""
+
+    axis: object
+    fixed: dict
+
+    def describe(self) -> str:
+        fixed = ", ".join(f"{NAMES[k]} = {v:.6g}" for k, v in self.fixed.items())
+        return (f"{NAMES[self.axis.name]} from {self.axis.start:.6g} to "
+                f"{self.axis.stop:.6g} ({self.axis.num} points) at {fixed}")
+
+
+def line_of(source: Source, along: str, x, y) -> Line:
+    """The sweep along the row (``along = "row"``) or column (``"column"``) through the
+    map cell at (x, y), over the map's whole axis, at most MAX_SWEEP_POINTS points."""
+    from ..axes import Axis
+
+    if source.kind != "map":
+        raise RequestError("a line sweep needs a map file")
+    if along not in ("row", "column"):
+        raise RequestError(f"along must be row or column, got {along!r}")
+    result = source.result
+    point = point_of(source, x, y)
+    swept = result.x if along == "row" else result.y
+    if swept.num < 2:
+        raise RequestError(f"the map has one {swept.name} value: nothing to sweep")
+    axis = Axis(swept.name, float(swept.values[0]), float(swept.values[-1]),
+                min(swept.num, MAX_SWEEP_POINTS))
+    fixed = {k: v for k, v in point.params.items() if k != swept.name}
+    return Line(axis, fixed)
+
+
+def line_sweep(source: Source, line: Line, progress=None):
+    """The followed SweepResult along ``line``, with the file's model and numerics."""
+    from ..sweep import sweep
+
+    return sweep(line.axis, fixed=line.fixed, numerics=source.result.numerics,
+                 progress=progress, **model_options(source))

@@ -1,0 +1,134 @@
+"""The explorer without a browser: what it opens, which requests it refuses, how much of
+a large map it sends, and its command line."""
+
+import dataclasses
+import re
+import time
+
+import numpy as np
+import pytest
+
+from taichi_gear.explore import session
+
+SHORT = {"transient": 200, "record": 64}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    from taichi_gear.axes import Axis
+    from taichi_gear.behaviour_map import behaviour_map
+
+    folder = tmp_path_factory.mktemp("explore_unit")
+    behaviour_map(Axis("omega", 0.5, 1.5, 6), Axis("F", 0.05, 0.2, 4), out=folder / "map.h5",
+                  **SHORT)
+    return folder
+
+
+def test_only_map_and_sweep_files_are_opened(small, tmp_path):
+    import taichi_gear as tg
+    from taichi_gear.errors import UserError
+
+    assert session.open_source(small / "map.h5").kind == "map"
+    tg.trajectory(0.6, 0.1, 0.25, **SHORT).save(tmp_path / "t.h5")
+    with pytest.raises(UserError, match="trajectory file; the explorer opens a map or a sweep"):
+        session.open_source(tmp_path / "t.h5")
+    with pytest.raises(UserError, match="no such file"):
+        session.open_source(tmp_path / "missing.h5")
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5")
+    with pytest.raises(UserError, match="cannot read"):
+        session.open_source(tmp_path / "junk.h5")
+
+
+def test_requests_outside_the_file_or_not_numbers_are_refused(small):
+    source = session.open_source(small / "map.h5")
+    x, y = source.result.x.values, source.result.y.values
+    point = session.point_of(source, x[2] + 1e-6, y[1])
+    assert point.index == (1, 2) and point.params["omega"] == x[2]
+    assert point.code == source.result.code_table[source.result.code_index[1, 2]]
+    for bad_x, bad_y, message in ((np.nan, y[0], "must be finite"),
+                                  ("1e0x", y[0], "must be a number"),
+                                  (x[-1] + 0.2, y[0], "outside the file's range"),
+                                  (x[0], np.inf, "must be finite")):
+        with pytest.raises(session.RequestError, match=message):
+            session.point_of(source, bad_x, bad_y)
+    with pytest.raises(session.RequestError, match="along must be row or column"):
+        session.line_of(source, "diagonal", x[0], y[0])
+    line = session.line_of(source, "column", x[3], y[2])
+    assert line.axis.name == "F" and line.axis.num == 4 and line.fixed["omega"] == x[3]
+
+
+def test_a_map_cell_not_computed_is_refused(small):
+    source = session.open_source(small / "map.h5")
+    code = source.result.code_index.copy()
+    code[0, 0] = -1
+    partial = dataclasses.replace(source, result=dataclasses.replace(source.result,
+                                                                     code_index=code))
+    with pytest.raises(session.RequestError, match="not computed"):
+        session.point_of(partial, source.result.x.values[0], source.result.y.values[0])
+
+
+def big_source(small, nx=3000, ny=2500):
+    """The small map's file, stretched to nx × ny cells (for what the page sends)."""
+    from taichi_gear.axes import Axis
+
+    source = session.open_source(small / "map.h5")
+    r = source.result
+    rng = np.random.default_rng(0)
+    code = rng.integers(-1, len(r.code_table), size=(ny, nx)).astype(np.int16)
+    fields = {name: np.broadcast_to(getattr(r, name)[:1, :1], (ny, nx)).copy()
+              for name in ("tle", "zero_one", "n_attractors")}
+    fields["tle"] = rng.normal(size=(ny, nx))
+    result = dataclasses.replace(r, x=Axis("omega", 0.5, 1.5, nx), y=Axis("F", 0.05, 0.2, ny),
+                                 code_index=code, **fields)
+    return dataclasses.replace(source, result=result)
+
+
+def test_a_large_map_is_sent_at_most_1024_cells_a_side_with_its_own_values(small, tmp_path):
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import Page
+
+    source = big_source(small)
+    started = time.monotonic()
+    page = Page(Document(), source, tmp_path, executor=None)
+    built = time.monotonic() - started
+    image = page.doc.get_model_by_name("code-map").renderers[0].data_source.data
+    shown = image["code"][0]
+    assert shown.shape == (1024, 1024)
+    rows = session.display_indices(2500)
+    cols = session.display_indices(3000)
+    np.testing.assert_array_equal(shown, source.result.code_index[np.ix_(rows, cols)])
+    np.testing.assert_array_equal(image["tle"][0], source.result.tle[np.ix_(rows, cols)])
+    np.testing.assert_array_equal(image["xval"][0][0], source.result.x.values[cols])
+    assert rows[0] == 0 and rows[-1] == 2499 and cols[-1] == 2999
+    print(f"page of a 3000×2500 map built in {built:.2f} s")
+
+
+def test_downloads_are_only_the_files_a_page_computes():
+    from taichi_gear.explore.server import DOWNLOAD_PATTERN
+
+    good = "/download/0123456789abcdef/trajectory.png"
+    assert re.fullmatch(DOWNLOAD_PATTERN, good)
+    for bad in ("/download/0123456789abcdef/../map.h5", "/download/xyz/trajectory.h5",
+                "/download/0123456789abcdef/map.h5", "/download/0123456789abcdef/sweep.h5/x",
+                "/download/0123456789ABCDEF/sweep.h5"):
+        assert not re.fullmatch(DOWNLOAD_PATTERN, bad), bad
+
+
+def test_the_command_refuses_a_bad_file_or_port_in_one_line(small, tmp_path, capsys):
+    import socket
+
+    from taichi_gear_cli.main import main
+
+    assert main(["explore", str(tmp_path / "missing.h5"), "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: no such file") and err.count("\n") == 1
+    assert main(["explore", str(small / "map.h5"), "--no-browser", "--port", "0"]) == 2
+    assert "--port" in capsys.readouterr().err
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["explore", str(small / "map.h5"), "--no-browser", "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: cannot listen on 127.0.0.1:{port}") and "Traceback" not in err

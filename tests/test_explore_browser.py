@@ -1,0 +1,190 @@
+"""The explorer in a real browser (headless Chromium): hover readout, a click that
+inspects a cell, a sweep along a row, a sweep file's point, and a refused request.
+
+The expected codes come from the files themselves (read with h5py), not from the page's
+code: a point inspected on the page runs alone with the file's model and numerics, and a
+point gives the same result alone or in any batch (docs/NUMERICS.md)."""
+
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from browser import (
+    Explorer,
+    deep_rects,
+    deep_text,
+    frame_point,
+    model_text,
+    need_browser,
+    open_page,
+    point_to,
+    screenshot,
+    start_browser,
+    wait_for,
+)
+
+SHORT = ["--transient", "200", "--record", "64"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    from taichi_gear_cli.main import main
+
+    folder = tmp_path_factory.mktemp("explore")
+    assert main(["map", "--x", "omega:0.2:2.0:48", "--y", "F:0.02:0.2:36", *SHORT,
+                 "--out", str(folder / "map.h5")]) == 0
+    assert main(["sweep", "--param", "omega", "--start", "0.5", "--stop", "1.2", "--num", "21",
+                 *SHORT, "--out", str(folder / "sweep.h5")]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def browser():
+    need_browser()
+    driver = start_browser()
+    yield driver
+    driver.quit()
+
+
+def serving(path, tmp_path):
+    return Explorer(path, tmp_path / "server.log")
+
+
+def map_geometry(path):
+    from taichi_gear.explore.page import FRAME
+    from taichi_gear.plotting import cell_edges
+
+    with h5py.File(path, "r") as f:
+        x, y = f["omega"][()], f["F"][()]
+        codes = [c.decode() for c in f["code_table"][()]]
+        table = np.array(codes + [""], dtype=object)[f["code"][()]]
+        tle = f["tle"][()]
+    return x, y, table, tle, cell_edges(x), cell_edges(y), FRAME
+
+
+def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, browser, tmp_path):
+    server = serving(files / "map.h5", tmp_path)
+    try:
+        open_page(browser, server.url)
+        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
+        rect = deep_rects(browser, ".code-map")[0]
+        row, col = 20, 12
+        px, py = frame_point(rect, frame, ex, ey, x[col], y[row])
+        point_to(browser, px, py)
+        tip = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip") if "code" in t],
+                       10, what="the hover readout")[0]
+        assert codes[row, col] in tip and f"{x[col]:.6f}" in tip and f"{y[row]:.6f}" in tip
+        assert f"{tle[row, col]:+.6f}" in tip
+        screenshot(browser, "explorer_map.png", tmp_path)
+        started = time.monotonic()
+        point_to(browser, px, py, click=True)
+        wait_for(lambda: "computing" in model_text(browser, "status") or
+                 "inspected" in model_text(browser, "status"), 10, what="the computing notice")
+        summary = wait_for(lambda: "code" in model_text(browser, "point-summary")
+                           and model_text(browser, "point-summary"), 120, what="the trajectory")
+        first = time.monotonic() - started
+        assert f'<b class="code">{codes[row, col]}</b>' in summary
+        assert f"{x[col]:.6g}" in summary
+        # the panel shows it: the summary's visible text and the phase portrait's points
+        assert any(codes[row, col] in t for t in deep_text(browser, ".bk-Div"))
+        links = wait_for(lambda: "download" in model_text(browser, "point-downloads")
+                         and model_text(browser, "point-downloads"), 60, what="the downloads")
+        assert "trajectory.h5" in links and "trajectory.png" in links
+        # a warm click: another cell
+        started = time.monotonic()
+        px2, py2 = frame_point(rect, frame, ex, ey, x[30], y[8])
+        point_to(browser, px2, py2, click=True)
+        wait_for(lambda: f'<b class="code">{codes[8, 30]}</b>' in model_text(browser, "point-summary"),
+                 60, what="the second trajectory")
+        warm = time.monotonic() - started
+        screenshot(browser, "explorer_point.png", tmp_path)
+        print(f"first click {first:.2f} s, warm click {warm:.2f} s")
+        assert warm < 10  # about a second here; generous for a loaded CI machine
+    finally:
+        server.stop()
+
+
+def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
+    import urllib.request
+
+    server = serving(files / "map.h5", tmp_path)
+    try:
+        open_page(browser, server.url)
+        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
+        buttons = deep_rects(browser, ".bk-btn")
+        labels = deep_text(browser, ".bk-btn")
+        row_button = buttons[labels.index("sweep along row")]
+        point_to(browser, row_button[0] + row_button[2] / 2, row_button[1] + row_button[3] / 2,
+                 click=True)
+        wait_for(lambda: browser.execute_script(
+            "return Bokeh.documents[0].get_model_by_name('mode').active") == 1, 10,
+            what="the mode switch")
+        rect = deep_rects(browser, ".code-map")[0]
+        point_to(browser, *frame_point(rect, frame, ex, ey, x[20], y[14]), click=True)
+        done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
+                        and model_text(browser, "sweep-status"), 240, what="the sweep")
+        assert "omega sweep of 48 points" in done
+        wait_for(lambda: deep_rects(browser, "img.sweep-png"), 30, what="the diagram")
+        time.sleep(1.0)
+        screenshot(browser, "explorer_sweep.png", tmp_path)
+        links = model_text(browser, "sweep-downloads")
+        href = links.split('href="')[1].split('"')[0]
+        target = tmp_path / "sweep.h5"
+        target.write_bytes(urllib.request.urlopen(server.url.rstrip("/") + href).read())
+        with h5py.File(target, "r") as f:
+            assert f.attrs["kind"] == "sweep" and f["omega"].shape == (48,)
+            np.testing.assert_allclose(f["omega"][()], x)
+            assert f.attrs["F"] == pytest.approx(y[14])
+    finally:
+        server.stop()
+
+
+def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tmp_path):
+    from taichi_gear.explore.page import FRAME
+
+    server = serving(files / "sweep.h5", tmp_path)
+    try:
+        open_page(browser, server.url)
+        with h5py.File(files / "sweep.h5", "r") as f:
+            values = f["omega"][()]
+            codes = [c.decode() for c in f["code"][()]]
+        i = int(np.nonzero([c[0].isdigit() for c in codes])[0][0])  # a periodic point
+        rect = deep_rects(browser, ".sweep-diagram")[0]
+        ranges = browser.execute_script(
+            "const f = Bokeh.documents[0].get_model_by_name('sweep-diagram');"
+            "return [f.x_range.start, f.x_range.end, f.y_range.start, f.y_range.end]")
+        px, py = frame_point(rect, FRAME, ranges[:2], ranges[2:], values[i],
+                             0.5 * (ranges[2] + ranges[3]))
+        point_to(browser, px, py, click=True)
+        summary = wait_for(lambda: "code" in model_text(browser, "point-summary")
+                           and model_text(browser, "point-summary"), 120, what="the trajectory")
+        assert f'<b class="code">{codes[i]}</b>' in summary
+    finally:
+        server.stop()
+
+
+def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser, tmp_path):
+    server = serving(files / "map.h5", tmp_path)
+    try:
+        open_page(browser, server.url)
+        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
+        # pan the view so that the left of the frame lies outside the map, then click there
+        browser.execute_script(
+            "const f = Bokeh.documents[0].get_model_by_name('code-map');"
+            "f.x_range.start = arguments[0]; f.x_range.end = arguments[1];",
+            ex[0] - (ex[1] - ex[0]), ex[1])
+        time.sleep(0.5)
+        rect = deep_rects(browser, ".code-map")[0]
+        outside = ex[0] - 0.5 * (ex[1] - ex[0])
+        span = (ex[0] - (ex[1] - ex[0]), ex[1])
+        point_to(browser, *frame_point(rect, frame, span, ey, outside, y[3]), click=True)
+        message = wait_for(lambda: "error" in model_text(browser, "status")
+                           and model_text(browser, "status"), 30, what="the error")
+        assert "is outside the file" in message and "range" in message
+        point_to(browser, *frame_point(rect, frame, span, ey, x[4], y[3]), click=True)
+        wait_for(lambda: f'<b class="code">{codes[3, 4]}</b>' in model_text(browser, "point-summary"),
+                 120, what="the next request")
+    finally:
+        server.stop()
