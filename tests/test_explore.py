@@ -132,3 +132,25 @@ def test_the_command_refuses_a_bad_file_or_port_in_one_line(small, tmp_path, cap
         assert main(["explore", str(small / "map.h5"), "--no-browser", "--port", str(port)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: cannot listen on 127.0.0.1:{port}") and "Traceback" not in err
+
+
+def test_ctrl_c_stops_the_server_with_exit_code_0(small, tmp_path):
+    """The page is served, then SIGINT stops the server (the compute thread is a daemon,
+    so a running computation would not hold the exit either)."""
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_gear_cli.main", "explore",
+                             str(small / "map.h5"), "--no-browser"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            env={**__import__("os").environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        url = re.search(r"at (http://\S+/)", proc.stdout.readline()).group(1)
+        assert b"<title>taichi-gear explore map.h5</title>" in urllib.request.urlopen(url).read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()

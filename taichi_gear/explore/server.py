@@ -9,10 +9,12 @@ request queues behind another page's, never beside it.
 
 from __future__ import annotations
 
+import queue
 import socket
 import tempfile
+import threading
 import webbrowser
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future
 from functools import partial
 from pathlib import Path
 
@@ -25,6 +27,30 @@ DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep)\.(?:h5|png))
 
 class ServerError(RuntimeError, UserError):
     """The server could not start (the port is taken, the host is unknown)."""
+
+
+class ComputeThread:
+    """The one thread that runs every computation, in the order submitted. It is a daemon:
+    Ctrl-C stops the server at once, even with a sweep running."""
+
+    def __init__(self):
+        self.jobs: queue.SimpleQueue = queue.SimpleQueue()
+        threading.Thread(target=self._work, name="taichi-gear-compute", daemon=True).start()
+
+    def submit(self, fn) -> Future:
+        future: Future = Future()
+        self.jobs.put((future, fn))
+        return future
+
+    def _work(self) -> None:
+        while True:
+            future, fn = self.jobs.get()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(fn())
+            except BaseException as err:  # noqa: BLE001 - handed to the page
+                future.set_exception(err)
 
 
 def free_port(host: str) -> int:
@@ -72,8 +98,8 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
         raise ServerError(f"cannot listen on {host!r}: {err.strerror or err}") from None
     origins = ([f"{h}:{port}" for h in ("127.0.0.1", "localhost")]
                if host in LOOPBACK else ["*"])
-    with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-") as workspace, \
-            ThreadPoolExecutor(1, thread_name_prefix="taichi-gear-compute") as executor:
+    executor = ComputeThread()
+    with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-") as workspace:
         root = Path(workspace)
         app = Application(FunctionHandler(partial(build, source=source, workspace=root,
                                                   executor=executor)))
@@ -95,4 +121,3 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
             pass
         finally:
             server.stop()
-            executor.shutdown(wait=False, cancel_futures=True)
