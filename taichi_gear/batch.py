@@ -158,8 +158,6 @@ def write_working_tile(path: Path, plan, tile: int, data: dict, seconds: float) 
     rows = plan.rows_of(tile)
     with h5py.File(path, "r+") as f:
         for name, values in data.items():
-            if name not in f:  # a dataset added after this working file was made
-                continue
             if name in texts:
                 values = np.asarray(values, dtype=f"S{CODE_BYTES}")
             f[name][rows] = values
@@ -184,7 +182,7 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
 
     from .behaviour_map import encode_tile
     from .map_file import MapWriter
-    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, map_sizes, text_name
+    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
 
     texts = [text_name(name) for name in MAP_CODE_FIELDS]
     with h5py.File(path, "r") as src:
@@ -201,9 +199,7 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
         try:
             for t in range(plan.tiles):
                 rows = plan.rows_of(t)
-                sizes = map_sizes(plan.x.num, rows.stop - rows.start, plan.states.shape[0])
-                tile = {f.name: src[f.name][rows] if f.name in src else f.empty(sizes)
-                        for f in MAP_VALUE_FIELDS}  # (a dataset added after the file)
+                tile = {f.name: src[f.name][rows] for f in MAP_VALUE_FIELDS}
                 for name in texts:
                     tile[name] = np.char.decode(src[name][rows], "utf-8").astype(object)
                 writer.write_tile(t, rows, encode_tile(tile, list(code_table), codes_index),

@@ -211,7 +211,8 @@ class MapResult:
 def _working_codes(f) -> tuple[list, dict]:
     """(code table, datasets) of a batch's working map file, whose codes are still text
     (see batch.create_working_file): the unfinished tiles have empty codes."""
-    data = read_fields(f, MAP_VALUE_FIELDS)
+    ny, nx = f["kind"].shape  # the sizes of the datasets an earlier version lacked
+    data = read_fields(f, MAP_VALUE_FIELDS, map_sizes(nx, ny, 1))
     texts = {name: np.char.decode(f[text_name(name)][()], "utf-8")
              for name in MAP_CODE_FIELDS}
     table = sorted(set(np.unique(np.concatenate([t.ravel() for t in texts.values()]))) - {""})

@@ -42,7 +42,11 @@ CHUNK_STEPS = 3e7
 
 def kind_index(name: str) -> int:
     """The kind of a classification name, those of earlier versions included."""
-    return LEGACY_KIND_NAMES.get(name, KIND_NAMES.index(name) if name in KIND_NAMES else -1)
+    if name in LEGACY_KIND_NAMES:
+        return LEGACY_KIND_NAMES[name]
+    if name not in KIND_NAMES:
+        raise ValueError(f"unknown classification {name!r}")
+    return KIND_NAMES.index(name)
 
 
 def multipliers_text(mu) -> str:
@@ -57,7 +61,7 @@ class TrajectoryResult:
 
     Attributes:
         params, numerics: what was run; steps_per_period: the S actually used.
-        code: ``n-p-q-r-s``, ``chaos``, ``quasi-periodic/unresolved`` or ``diverged``.
+        code: ``n-p-q-r-s``, ``chaos``, ``quasi-periodic``, ``unresolved`` or ``diverged``.
         kind: index into classify.KIND_NAMES; n, pqrs: period and counts (0 if aperiodic).
         tle: top Lyapunov exponent per unit dimensionless time (NaN if not computed).
         contact_damping: time average of c0 + h ξ·[in contact]; the two Lyapunov

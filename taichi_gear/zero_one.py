@@ -16,10 +16,11 @@ many c discards the few c that resonate with a regular sequence.
 The correlation method and the median follow G. A. Gottwald, I. Melbourne, "On the
 implementation of the 0-1 test for chaos", SIAM J. Appl. Dyn. Syst. 8 (2009) 129–145;
 the mean is removed from φ, which is their modified M_c (D_c) for a centred sequence.
-They take n up to N/10 for N in the thousands. A strobe record is often 100 periods, so n
-runs here up to N/2 (``LAG_FRACTION``): with N = 100, a resonance then spans a c-interval
-of about π/50 instead of π/10, and the median discards it. ``tests/test_zero_one.py``
-pins what this gives on sequences of known nature.
+They take n up to N/10 for N in the thousands. A strobe record is often 100 periods, so
+n runs here up to N/2 for short records, at most SHORT_LAGS, and N/10 beyond
+(:func:`lag_count`): with N = 100, a resonance then spans a c-interval of about π/50
+instead of π/10, and the median discards it. ``tests/test_quasi_periodic.py`` pins what
+this gives on sequences of known nature.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ import numpy as np
 N_FREQUENCIES = 64
 FREQUENCIES = np.sort(np.random.default_rng(2009).uniform(np.pi / 5, 4 * np.pi / 5,
                                                           N_FREQUENCIES))
-#: Largest lag n of M_c(n), as a fraction of the sequence length.
-LAG_FRACTION = 0.5
+#: Lags of M_c(n) of a short record: up to N/2, but at most this many (lag_count).
+SHORT_LAGS = 50
 #: Shortest sequence the test is run on.
 MIN_LENGTH = 20
 #: K above this is chaos (Gottwald & Melbourne's convention: K → 1 chaos, K → 0 regular).
@@ -41,13 +42,15 @@ K_CHAOS = 0.5
 #: explained variance that a smaller period must reach to be taken.
 MAX_BANDS = 6
 BAND_SHARE = 0.9
-#: Sequences per vectorised batch (bounds the memory: about 0.2 MB per sequence at N = 100).
+#: Memory of one vectorised batch of sequences, at most (about 0.3 MB per sequence at
+#: N = 100, 2.5 MB at N = 1000; batch_rows).
+BATCH_BYTES = 64 * 2**20
 BATCH = 256
 
 
 def zero_one_k(series: np.ndarray) -> np.ndarray:
     """K of the 0-1 test for each row of ``series`` (P, N): the median over the
-    frequencies c of the correlation between n and M_c(n), n = 1 … ⌊N·LAG_FRACTION⌋.
+    frequencies c of the correlation between n and M_c(n), n = 1 … lag_count(N).
 
     NaN for a row that has a non-finite value, is constant, or is shorter than MIN_LENGTH.
     """
@@ -61,10 +64,25 @@ def zero_one_k(series: np.ndarray) -> np.ndarray:
     finite = np.all(np.isfinite(series), axis=1)
     rows = np.nonzero(finite)[0]
     rows = rows[np.ptp(series[rows], axis=1) > 0]
-    for start in range(0, rows.size, BATCH):
-        take = rows[start:start + BATCH]
+    step = batch_rows(n_total)
+    for start in range(0, rows.size, step):
+        take = rows[start:start + step]
         k[take] = _median_correlation(without_bands(series[take]))
     return k
+
+
+def lag_count(n_total: int) -> int:
+    """The largest lag n of M_c(n) for a sequence of ``n_total``: N/2 up to SHORT_LAGS,
+    and Gottwald & Melbourne's N/10 for long records."""
+    return max(min(n_total // 2, SHORT_LAGS), n_total // 10, 2)
+
+
+def batch_rows(n_total: int) -> int:
+    """Sequences per batch: at most BATCH, and within BATCH_BYTES (the running sums of
+    the lag products take 3·N·L numbers a sequence, M_c(n) 2·C·L)."""
+    lags = lag_count(n_total)
+    per_row = 8 * (3 * (n_total + 1) * lags + lags * lags + 2 * N_FREQUENCIES * lags)
+    return int(max(1, min(BATCH, BATCH_BYTES // per_row)))
 
 
 def band_period(series: np.ndarray) -> np.ndarray:
@@ -107,7 +125,9 @@ def without_bands(series: np.ndarray) -> np.ndarray:
 def _median_correlation(phi: np.ndarray) -> np.ndarray:
     """Median over c of corr(n, M_c(n)) for centred rows phi (B, N).
 
-    M_c(n) is the mean over the N − n windows s … s + n − 1 (s = 1 … N − n) of
+    M_c(n) is the mean over j = 1 … N − n of |P_c(j + n) − P_c(j)|², the sum of
+    φ_k exp(ikc) over the window k = j + 1 … j + n (Gottwald & Melbourne's j, which leaves
+    φ_1 out of every window): the mean over those N − n windows of
     |Σ_k φ_k exp(ikc)|² = Σ_d w_d(c) A_s(d, n), with w_0 = 1, w_d = 2 cos(dc), and
     A_s(d, n) the window's sum of the lag products φ_k φ_{k+d}. Their sum over s does not
     depend on c: it comes from two running sums of the lag products, and all c at once
@@ -115,7 +135,7 @@ def _median_correlation(phi: np.ndarray) -> np.ndarray:
     the running sums add whole contiguous planes.
     """
     n_total = phi.shape[1]
-    n_lags = max(int(n_total * LAG_FRACTION), 2)
+    n_lags = lag_count(n_total)
     lags = np.arange(1, n_lags + 1)
     d = np.arange(n_lags)
     column = np.ascontiguousarray(phi.T)                           # (N, B)

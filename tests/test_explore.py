@@ -95,13 +95,33 @@ def test_a_large_map_is_sent_at_most_1024_cells_a_side_with_its_own_values(small
     image = page.doc.get_model_by_name("code-map").renderers[0].data_source.data
     shown = image["code"][0]
     assert shown.shape == (1024, 1024)
-    rows = session.display_indices(2500)
-    cols = session.display_indices(3000)
+    rows = session.display_indices(source.result.y.values)
+    cols = session.display_indices(source.result.x.values)
     np.testing.assert_array_equal(shown, source.result.code_index[np.ix_(rows, cols)])
     np.testing.assert_array_equal(image["tle"][0], source.result.tle[np.ix_(rows, cols)])
     np.testing.assert_array_equal(image["xval"][0][0], source.result.x.values[cols])
     assert rows[0] == 0 and rows[-1] == 2499 and cols[-1] == 2999
     print(f"page of a 3000×2500 map built in {built:.2f} s")
+
+
+def test_a_map_whose_axis_runs_downwards_is_shown_and_clicked_in_its_own_values(small,
+                                                                               tmp_path):
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+
+    source = session.open_source(small / "map.h5")
+    r = source.result
+    flipped = dataclasses.replace(source, result=dataclasses.replace(
+        r, x=Axis("omega", r.x.stop, r.x.start, r.x.num), code_index=r.code_index[:, ::-1]))
+    point = session.point_of(flipped, r.x.values[1], r.y.values[2])
+    assert point.params["omega"] == r.x.values[1]
+    assert point.code == r.code_table[r.code_index[2, 1]]
+    data = Page(Document(), flipped, tmp_path, executor=None).doc.get_model_by_name(
+        "code-map").renderers[0].data_source.data
+    np.testing.assert_allclose(data["xval"][0][0], r.x.values)  # drawn left to right
+    np.testing.assert_array_equal(data["code"][0], r.code_index)
 
 
 def test_downloads_are_only_the_files_a_page_computes():
@@ -125,6 +145,8 @@ def test_the_command_refuses_a_bad_file_or_port_in_one_line(small, tmp_path, cap
     assert err.startswith("error: no such file") and err.count("\n") == 1
     assert main(["explore", str(small / "map.h5"), "--no-browser", "--port", "0"]) == 2
     assert "--port" in capsys.readouterr().err
+    assert main(["explore", str(small / "map.h5"), "--no-browser", "--host", "::1"]) == 2
+    assert "IPv6 addresses are not supported" in capsys.readouterr().err
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
@@ -134,12 +156,13 @@ def test_the_command_refuses_a_bad_file_or_port_in_one_line(small, tmp_path, cap
     assert err.startswith(f"error: cannot listen on 127.0.0.1:{port}") and "Traceback" not in err
 
 
-def test_ctrl_c_stops_the_server_with_exit_code_0(small, tmp_path):
-    """The page is served, then SIGINT stops the server (the compute thread is a daemon,
-    so a running computation would not hold the exit either)."""
+def test_the_server_answers_only_its_page_and_ctrl_c_stops_it(small, tmp_path):
+    """The page is served; a download that no page computed, or a path outside the
+    download folder, is a 404; SIGINT then stops the server with exit code 0."""
     import signal
     import subprocess
     import sys
+    import urllib.error
     import urllib.request
 
     proc = subprocess.Popen([sys.executable, "-m", "taichi_gear_cli.main", "explore",
@@ -149,6 +172,11 @@ def test_ctrl_c_stops_the_server_with_exit_code_0(small, tmp_path):
     try:
         url = re.search(r"at (http://\S+/)", proc.stdout.readline()).group(1)
         assert b"<title>taichi-gear explore map.h5</title>" in urllib.request.urlopen(url).read()
+        for path in ("download/0123456789abcdef/trajectory.h5", "download/..%2F..%2Fmap.h5",
+                     "download/0123456789abcdef/..%2Fmap.h5", "map.h5"):
+            with pytest.raises(urllib.error.HTTPError) as refused:
+                urllib.request.urlopen(url + path)
+            assert refused.value.code == 404, path
         proc.send_signal(signal.SIGINT)
         assert proc.wait(15) == 0
     finally:

@@ -8,7 +8,7 @@ import pytest
 from taichi_gear.conventions import KIND_QUASI_PERIODIC
 from taichi_gear.zero_one import (
     FREQUENCIES,
-    LAG_FRACTION,
+    lag_count,
     band_period,
     without_bands,
     zero_one_k,
@@ -45,7 +45,7 @@ def k_by_definition(phi):
     """K straight from Gottwald & Melbourne's definition (mean removed), one c at a time."""
     phi = phi - phi.mean()
     n_total = phi.size
-    lags = np.arange(1, int(n_total * LAG_FRACTION) + 1)
+    lags = np.arange(1, lag_count(n_total) + 1)
     per_c = []
     for c in FREQUENCIES:
         walk = np.cumsum(phi * np.exp(1j * c * np.arange(1, n_total + 1)))

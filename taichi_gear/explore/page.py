@@ -48,6 +48,10 @@ def legend_html(colours: list, labels: list) -> str:
     return '<div style="font-size:11px;line-height:15px">' + "".join(rows) + "</div>"
 
 
+class PageClosed(Exception):
+    """Raised in a running job whose tab has closed, to stop it."""
+
+
 class Page:
     """The document of one tab: its models, its state (busy or not), its callbacks."""
 
@@ -59,6 +63,9 @@ class Page:
         self.folder = Path(workspace) / self.token
         self.folder.mkdir(parents=True, exist_ok=True)
         self.busy = False
+        self.closed = False
+        self.pending: set = set()  # this tab's futures, cancelled when it closes
+        doc.on_session_destroyed(self._closed)
         self.status = Div(name="status", text="click a point to inspect it", width=900)
         self.summary = Div(name="point-summary", text="", width=460)
         self.point_links = Div(name="point-downloads", text="", width=460)
@@ -110,13 +117,13 @@ class Page:
         from bokeh.plotting import figure
 
         r = self.source.result
-        rows = session.display_indices(r.y.num)
-        cols = session.display_indices(r.x.num)
+        rows = session.display_indices(r.y.values)
+        cols = session.display_indices(r.x.values)
         pick = np.ix_(rows, cols)
         code = r.code_index[pick].astype(np.int32)
         category, colours, labels = map_categories(r.code_table, code)
-        x_lo, x_hi = session.cell_edges(r.x.values)
-        y_lo, y_hi = session.cell_edges(r.y.values)
+        x_lo, x_hi = sorted(session.cell_edges(r.x.values))
+        y_lo, y_hi = sorted(session.cell_edges(r.y.values))
         xv, yv = np.meshgrid(r.x.values[cols], r.y.values[rows])
         tle = r.tle[pick].astype(np.float64)
         data = {"image": [rgba(colours, category)], "tle_image": [tle], "code": [code],
@@ -254,12 +261,30 @@ class Page:
     def _refused(self, err: Exception) -> None:
         self.status.text = f'<span style="color:#b71c1c"><b>error:</b> {html.escape(str(err))}</span>'
 
+    def _closed(self, _context) -> None:
+        """The tab is gone: its queued work is dropped, a running sweep stops at its next
+        progress report, and nothing is sent to it any more."""
+        self.closed = True
+        for future in list(self.pending):
+            future.cancel()
+
+    def _later(self, callback) -> None:
+        """``callback`` on this page's thread, unless the tab has closed."""
+        if self.closed:
+            return
+        try:
+            self.doc.add_next_tick_callback(callback)
+        except Exception:  # noqa: BLE001 - the session went away meanwhile
+            self.closed = True
+
     def _run(self, work, done, failed=None) -> None:
         """``work()`` on the compute thread, then ``done(result)`` on this page's thread;
         an error goes to the status line, and the page is free again either way."""
         future = self.executor.submit(work)
+        self.pending.add(future)
 
         def finish(fut):
+            self.pending.discard(fut)
             self.busy = False
             try:
                 result = fut.result()
@@ -275,7 +300,7 @@ class Page:
                 return
             done(result)
 
-        future.add_done_callback(lambda fut: self.doc.add_next_tick_callback(partial(finish, fut)))
+        future.add_done_callback(lambda fut: self._later(partial(finish, fut)))
 
     def _inspect(self, x, y) -> None:
         try:
@@ -332,13 +357,15 @@ class Page:
         last = [0.0]
 
         def progress(done, total):
+            if self.closed:
+                raise PageClosed("the tab closed: the sweep stops")
             now = time.monotonic()
             if now - last[0] < PROGRESS_EVERY and done < total:
                 return
             last[0] = now
             text = (f"sweep of {html.escape(line.describe())}: {done} of {total} points "
                     f"({100 * done // max(total, 1)}%)")
-            self.doc.add_next_tick_callback(partial(setattr, self.sweep_status, "text", text))
+            self._later(partial(setattr, self.sweep_status, "text", text))
 
         started = time.monotonic()
 

@@ -21,7 +21,10 @@ from pathlib import Path
 from ..errors import UserError
 from . import session
 
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
+LOOPBACK = ("127.0.0.1", "localhost")
+#: Hosts that listen on every interface: the page may then be opened by any of the
+#: machine's names or addresses.
+EVERY_INTERFACE = ("0.0.0.0", "")
 DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep)\.(?:h5|png))"
 
 
@@ -51,6 +54,20 @@ class ComputeThread:
                 future.set_result(fn())
             except BaseException as err:  # noqa: BLE001 - handed to the page
                 future.set_exception(err)
+
+
+def page_hosts(host: str) -> list[str]:
+    """The names a browser may use to open the page (its websocket accepts only these
+    origins, so no other site can drive the explorer): the host itself, and for a host
+    that listens everywhere, the machine's names and addresses."""
+    names = {host, "127.0.0.1", "localhost"} if host in LOOPBACK else {host}
+    if host in EVERY_INTERFACE:
+        names = {"127.0.0.1", "localhost", socket.gethostname(), socket.getfqdn()}
+        try:
+            names |= set(socket.gethostbyname_ex(socket.gethostname())[2])
+        except OSError:
+            pass
+    return sorted(n for n in names if n)
 
 
 def free_port(host: str) -> int:
@@ -91,13 +108,15 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
         raise ServerError("the explorer needs Bokeh: pip install -e \".[explore]\"") from None
     from .page import build
 
+    if ":" in host:
+        raise ServerError(f"--host {host!r}: IPv6 addresses are not supported; use an IPv4 "
+                          "address or a name (127.0.0.1 for this machine alone)")
     source = session.open_source(path)  # a bad file is refused before the server starts
     try:
         port = port or free_port(host)
     except OSError as err:
         raise ServerError(f"cannot listen on {host!r}: {err.strerror or err}") from None
-    origins = ([f"{h}:{port}" for h in ("127.0.0.1", "localhost")]
-               if host in LOOPBACK else ["*"])
+    origins = [f"{name}:{port}" for name in page_hosts(host)]
     executor = ComputeThread()
     with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-") as workspace:
         root = Path(workspace)

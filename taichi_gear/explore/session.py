@@ -64,12 +64,14 @@ def open_source(path) -> Source:
     return Source(path, kind, result)
 
 
-def display_indices(n: int, most: int = MAX_DISPLAY) -> np.ndarray:
-    """Indices of the cells shown along an axis of ``n``: all of them, or ``most`` evenly
-    spread ones, first and last included."""
-    if n <= most:
-        return np.arange(n)
-    return np.unique(np.round(np.linspace(0, n - 1, most)).astype(int))
+def display_indices(values: np.ndarray, most: int = MAX_DISPLAY) -> np.ndarray:
+    """Indices of the cells shown along an axis with ``values``, in increasing order of
+    the values (an axis may run downwards): all of them, or ``most`` evenly spread ones,
+    first and last included."""
+    order = np.argsort(values, kind="stable")
+    if values.size <= most:
+        return order
+    return order[np.unique(np.round(np.linspace(0, values.size - 1, most)).astype(int))]
 
 
 def _finite(name: str, value) -> float:
@@ -86,7 +88,7 @@ def nearest_cell(values: np.ndarray, name: str, value) -> int:
     """Index of the cell of axis ``values`` that holds ``value``; a value outside the
     axis's cells is refused."""
     number = _finite(name, value)
-    lo, hi = cell_edges(values)
+    lo, hi = sorted(cell_edges(values))  # an axis may run downwards
     if not lo <= number <= hi:
         raise RequestError(f"{name} = {number:.6g} is outside the file's range "
                            f"[{lo:.6g}, {hi:.6g}]")
