@@ -182,3 +182,23 @@ def test_the_server_answers_only_its_page_and_ctrl_c_stops_it(small, tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_a_cell_of_a_map_with_several_initial_states_is_inspected_from_one_that_reached_it(
+        tmp_path):
+    """With --ics the map shows the attractor most initial states reach; the click starts
+    from the first initial state that reached it, and finds that code again."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.behaviour_map import InitialConditions, behaviour_map
+
+    behaviour_map(Axis("omega", 1.9, 2.2, 3), Axis("F", 0.1, 0.1, 1), ics=InitialConditions(9),
+                  out=tmp_path / "ics.h5", **SHORT)
+    source = session.open_source(tmp_path / "ics.h5")
+    r = source.result
+    states = r.ics.states(r.numerics)
+    for column in range(3):
+        point = session.point_of(source, r.x.values[column], r.y.values[0])
+        first = int(np.nonzero(r.ic_code_index[0, column] == r.code_index[0, column])[0][0])
+        assert point.start == tuple(states[first])
+        assert session.inspect(source, point).code == point.code
+    assert (r.numerics.x0, r.numerics.v0) not in [tuple(s) for s in states]  # not (x0, v0)

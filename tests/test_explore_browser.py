@@ -161,6 +161,8 @@ def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tm
         summary = wait_for(lambda: "code" in model_text(browser, "point-summary")
                            and model_text(browser, "point-summary"), 120, what="the trajectory")
         assert f'<b class="code">{codes[i]}</b>' in summary
+        time.sleep(0.5)
+        screenshot(browser, "explorer_sweep_file.png", tmp_path)
     finally:
         server.stop()
 

@@ -73,6 +73,7 @@ class Page:
         self.sweep_figure = Div(name="sweep-figure", text="", width=900)
         self.sweep_links = Div(name="sweep-downloads", text="", width=900)
         self.mode = None
+        self.picked = None  # where the inspected point is drawn (a marker, or a line)
         doc.title = f"taichi-gear explore {source.path.name}"
         doc.add_root(self._layout())
 
@@ -142,19 +143,27 @@ class Page:
             fig = figure(name=name, title=title, tools=TOOLS, x_range=x_range,
                          y_range=y_range, x_axis_label=r.x.name, y_axis_label=r.y.name,
                          css_classes=[name], **FRAME)
-            fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text}))
             fig.on_event(Tap, self._on_map_tap)
             figures.append(fig)
-        figures[0].image_rgba(image="image", x="x", y="y", dw="dw", dh="dh", source=data)
+        images = [figures[0].image_rgba(image="image", x="x", y="y", dw="dw", dh="dh",
+                                        source=data)]
         finite = np.isfinite(tle)
         limit = float(np.nanmax(np.abs(tle))) if finite.any() else 1.0
         mapper = LinearColorMapper(palette=list(RdBu11), low=-limit, high=limit,  # red > 0
                                    nan_color="#bdbdbd")
-        figures[1].image(image="tle_image", x="x", y="y", dw="dw", dh="dh", source=data,
-                         color_mapper=mapper)
+        images.append(figures[1].image(image="tle_image", x="x", y="y", dw="dw", dh="dh",
+                                       source=data, color_mapper=mapper))
+        for fig, image in zip(figures, images):  # the readout of the cells, not the marks
+            fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text},
+                                    renderers=[image]))
         figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
+        from bokeh.models import ColumnDataSource
+
+        self.picked = ColumnDataSource({"x": [], "y": []})
         self.markers = []  # the row or column of the last line sweep, on both maps
         for fig in figures:
+            fig.scatter("x", "y", source=self.picked, marker="circle_x", size=14,
+                        fill_color=None, line_color="#ffffff", line_width=2)
             for dimension in ("width", "height"):
                 span = Span(location=0.0, dimension=dimension, line_color="#ffffff",
                             line_width=3, line_alpha=0.9, visible=False)
@@ -198,8 +207,15 @@ class Page:
                      min_border_left=FRAME["min_border_left"])
         order = np.argsort(r.values)
         tle.line(r.values[order], r.tle[order], color="black")
+        from bokeh.models import Span
+
+        self.picked = []
         for fig in (diagram, tle):
             fig.on_event(Tap, self._on_sweep_tap)
+            span = Span(location=0.0, dimension="height", line_color="#1f77b4", line_width=2,
+                        visible=False)
+            fig.add_layout(span)
+            self.picked.append(span)
         return column(diagram, tle)
 
     def _trajectory_panel(self):
@@ -333,11 +349,22 @@ class Page:
                              f'<b class="code">{html.escape(result.code)}</b>{same}<br>'
                              f"{html.escape(result.summary())}</div>")
         self.status.text = f"inspected {where} in {seconds:.2f} s"
+        self._mark(point)
         self.point_links.text = "writing the files …"
         self.busy = True  # the files, then the page is free
         self._run(lambda: self._write(result, "trajectory"),
                   lambda names: self._links(self.point_links, names),
                   lambda: setattr(self.point_links, "text", ""))
+
+    def _mark(self, point) -> None:
+        """Draw where the inspected point is: a ring on the maps, a line on the diagram."""
+        r = self.source.result
+        if self.source.kind == "map":
+            self.picked.data = {"x": [point.params[r.x.name]], "y": [point.params[r.y.name]]}
+            return
+        for span in self.picked:
+            span.location = point.params[r.param]
+            span.visible = True
 
     def _line(self, along: str, x, y) -> None:
         try:

@@ -119,9 +119,9 @@ def point_of(source: Source, x, y=None) -> Point:
             raise RequestError("that cell was not computed (the map is incomplete)")
         params = {**base, result.x.name: float(result.x.values[column]),
                   result.y.name: float(result.y.values[row])}
-        code = result.code_table[result.code_index[row, column]]
-        numerics = result.numerics
-        return Point(params, (row, column), code, (numerics.x0, numerics.v0))
+        code_index = result.code_index[row, column]
+        return Point(params, (row, column), result.code_table[code_index],
+                     start_of(result, row, column, code_index))
     i = nearest_cell(np.sort(result.values), result.param, x)
     i = int(np.argsort(result.values)[i])
     params = {**base, result.param: float(result.values[i])}
@@ -129,6 +129,19 @@ def point_of(source: Source, x, y=None) -> Point:
     if not all(math.isfinite(s) for s in state):
         state = (result.numerics.x0, result.numerics.v0)
     return Point(params, (i,), str(result.code[i]), state)
+
+
+def start_of(result, row: int, column: int, code_index: int) -> tuple:
+    """The initial state of a map cell's inspection: (x0, v0) of the numerics, or with
+    several initial conditions the first one that reached the attractor the map shows
+    there (its ``ic_code``), so that the click finds that attractor again."""
+    numerics = result.numerics
+    if result.ics.count > 1:
+        reached = np.nonzero(result.ic_code_index[row, column] == code_index)[0]
+        if reached.size:
+            x0, v0 = result.ics.states(numerics)[reached[0]]
+            return float(x0), float(v0)
+    return numerics.x0, numerics.v0
 
 
 def model_options(source: Source) -> dict:
