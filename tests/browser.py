@@ -83,7 +83,7 @@ class Explorer:
     """``taichi-gear explore FILE --no-browser`` in a subprocess, on a free port."""
 
     def __init__(self, path: Path, log: Path):
-        self.log = open(log, "w")
+        self.log = open(log, "w")  # noqa: SIM115 - open for the server's lifetime
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "taichi_gear_cli.main", "explore", str(path), "--no-browser"],
             stdout=subprocess.PIPE, stderr=self.log, text=True,
@@ -144,7 +144,7 @@ def point_to(driver, x, y, click=False):
     from selenium.webdriver.common.actions.action_builder import ActionBuilder
 
     actions = ActionBuilder(driver)
-    actions.pointer_action.move_to_location(int(round(x)), int(round(y)))
+    actions.pointer_action.move_to_location(round(x), round(y))
     if click:
         actions.pointer_action.click()
     actions.perform()

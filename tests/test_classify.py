@@ -1,7 +1,6 @@
 """Classification into the n-p-q-r-s code (MODEL.md §5), on synthetic records."""
 
 import numpy as np
-
 import pytest
 
 from taichi_gear.classify import classify, converging, detect_period, window_counts
@@ -74,7 +73,10 @@ def chaotic(m=M):
     return np.stack([x[:-1], x[1:]], axis=1)[None]
 
 
-def rotation(m=M, turn=(np.sqrt(5) - 1) / 2, decay=1.0):
+GOLDEN_TURN = (np.sqrt(5) - 1) / 2
+
+
+def rotation(m=M, turn=GOLDEN_TURN, decay=1.0):
     """Strobe points going round an ellipse by an irrational turn per period (a torus);
     with ``decay`` < 1 spiralling into its centre (a focus approached slowly)."""
     i = np.arange(m)

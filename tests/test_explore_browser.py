@@ -5,12 +5,12 @@ The expected codes come from the files themselves (read with h5py), not from the
 code: a point inspected on the page runs alone with the file's model and numerics, and a
 point gives the same result alone or in any batch (docs/NUMERICS.md)."""
 
+import contextlib
 import time
 
 import h5py
 import numpy as np
 import pytest
-
 from browser import (
     Explorer,
     deep_rects,
@@ -48,8 +48,15 @@ def browser():
     driver.quit()
 
 
-def serving(path, tmp_path):
-    return Explorer(path, tmp_path / "server.log")
+@contextlib.contextmanager
+def explorer_page(path, browser, tmp_path):
+    """The explorer of ``path`` served and open in ``browser``; stopped afterwards."""
+    server = Explorer(path, tmp_path / "server.log")
+    try:
+        open_page(browser, server.url)
+        yield server
+    finally:
+        server.stop()
 
 
 def map_geometry(path):
@@ -65,9 +72,7 @@ def map_geometry(path):
 
 
 def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, browser, tmp_path):
-    server = serving(files / "map.h5", tmp_path)
-    try:
-        open_page(browser, server.url)
+    with explorer_page(files / "map.h5", browser, tmp_path):
         x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
         rect = deep_rects(browser, ".code-map")[0]
         row, col = 20, 12
@@ -102,17 +107,13 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         screenshot(browser, "explorer_point.png", tmp_path)
         print(f"first click {first:.2f} s, warm click {warm:.2f} s")
         assert warm < 10  # about a second here; generous for a loaded CI machine
-    finally:
-        server.stop()
 
 
 def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
     import urllib.request
 
-    server = serving(files / "map.h5", tmp_path)
-    try:
-        open_page(browser, server.url)
-        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
+    with explorer_page(files / "map.h5", browser, tmp_path) as server:
+        x, y, _codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
         buttons = deep_rects(browser, ".bk-btn")
         labels = deep_text(browser, ".bk-btn")
         row_button = buttons[labels.index("sweep along row")]
@@ -137,16 +138,12 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
             assert f.attrs["kind"] == "sweep" and f["omega"].shape == (48,)
             np.testing.assert_allclose(f["omega"][()], x)
             assert f.attrs["F"] == pytest.approx(y[14])
-    finally:
-        server.stop()
 
 
 def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tmp_path):
     from taichi_gear.explore.page import FRAME
 
-    server = serving(files / "sweep.h5", tmp_path)
-    try:
-        open_page(browser, server.url)
+    with explorer_page(files / "sweep.h5", browser, tmp_path):
         with h5py.File(files / "sweep.h5", "r") as f:
             values = f["omega"][()]
             codes = [c.decode() for c in f["code"][()]]
@@ -163,15 +160,11 @@ def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tm
         assert f'<b class="code">{codes[i]}</b>' in summary
         time.sleep(0.5)
         screenshot(browser, "explorer_sweep_file.png", tmp_path)
-    finally:
-        server.stop()
 
 
 def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser, tmp_path):
-    server = serving(files / "map.h5", tmp_path)
-    try:
-        open_page(browser, server.url)
-        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
+    with explorer_page(files / "map.h5", browser, tmp_path):
+        x, y, codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
         # pan the view so that the left of the frame lies outside the map, then click there
         browser.execute_script(
             "const f = Bokeh.documents[0].get_model_by_name('code-map');"
@@ -188,5 +181,3 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
         point_to(browser, *frame_point(rect, frame, span, ey, x[4], y[3]), click=True)
         wait_for(lambda: f'<b class="code">{codes[3, 4]}</b>' in model_text(browser, "point-summary"),
                  120, what="the next request")
-    finally:
-        server.stop()

@@ -8,8 +8,8 @@ import pytest
 from taichi_gear.conventions import KIND_QUASI_PERIODIC
 from taichi_gear.zero_one import (
     FREQUENCIES,
-    lag_count,
     band_period,
+    lag_count,
     without_bands,
     zero_one_k,
 )

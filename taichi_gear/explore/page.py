@@ -220,7 +220,7 @@ class Page:
 
     def _trajectory_panel(self):
         from bokeh.layouts import column
-        from bokeh.models import ColumnDataSource, Span
+        from bokeh.models import ColumnDataSource, Div, Span
         from bokeh.plotting import figure
 
         self.history = ColumnDataSource({"t": [], "x": [], "v": [], "Fm": [], "colour": []})
@@ -248,8 +248,6 @@ class Page:
         f_fig.line("t", "Fm", source=self.history, color="#1f77b4")
         states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
                           for c, n in zip(STATE_COLOURS, STATE_NAMES))
-        from bokeh.models import Div
-
         key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
         return column(self.summary, phase, key, x_fig, f_fig, self.point_links)
 
