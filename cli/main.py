@@ -168,6 +168,10 @@ FIXED_OPTIONS = {
 }
 ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
                                            "present, else CPU)."))}
+#: One parameter point (trajectory, orbit).
+OMEGA = typer.Option(..., "--omega", parser=number, help="Meshing frequency ω > 0.")
+LOAD = typer.Option(..., "--F", parser=number, help="Dimensionless load F.")
+ERROR = typer.Option(..., "--eps", parser=number, help="Error coefficient ε.")
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 MAX_MEMORY = typer.Option(None, "--max-memory", parser=number, help="Memory the run may use, "
                           "in GiB; a larger run is refused before it starts [default: half of "
@@ -201,10 +205,10 @@ def model_of(opts) -> dict:
             else getattr(opts, name) for name in MODEL_OPTIONS}
 
 
-def numerics_of(opts) -> Numerics:
-    """The Numerics of the numerics options (validated there)."""
+def numerics_of(opts, group: dict = NUMERICS_OPTIONS) -> Numerics:
+    """The Numerics of the numerics options of ``group`` (validated there)."""
     return Numerics(**{name: getattr(opts, name).value if isinstance(getattr(opts, name), Enum)
-                       else getattr(opts, name) for name in NUMERICS_OPTIONS})
+                       else getattr(opts, name) for name in group})
 
 
 def fixed_of(opts) -> dict:
@@ -246,9 +250,9 @@ def progress_display():
 @app.command(short_help="One parameter point: its code and top Lyapunov exponent.")
 @with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
 def trajectory(
-    omega: float = typer.Option(..., "--omega", parser=number, help="Meshing frequency ω > 0."),
-    F: float = typer.Option(..., "--F", parser=number, help="Dimensionless load F."),
-    eps: float = typer.Option(..., "--eps", parser=number, help="Error coefficient ε."),
+    omega: float = OMEGA,
+    F: float = LOAD,
+    eps: float = ERROR,
     out: Path | None = typer.Option(None, "--out", help="Write the results to this HDF5 file."),
     plot: Path | None = PLOT,
     opts=None,
@@ -264,6 +268,46 @@ def trajectory(
 
     result = guarded(work)
     typer.echo(result.summary())
+
+
+#: The numerics an orbit's Newton shooting uses (the start, the step grid, the counting).
+ORBIT_NUMERICS = {name: NUMERICS_OPTIONS[name]
+                  for name in ("steps_per_period", "x0", "v0", "n_max", "counting")}
+
+
+@app.command(short_help="A periodic orbit by Newton shooting: its code and multipliers.")
+@with_options(MODEL_OPTIONS, ORBIT_NUMERICS, ARCH_OPTION)
+def orbit(
+    omega: float = OMEGA,
+    F: float = LOAD,
+    eps: float = ERROR,
+    n: int = typer.Option(..., "--n", parser=whole, help="Period sought, in mesh periods "
+                          "(1 <= n <= --n-max)."),
+    transient: int = typer.Option(0, "--transient", parser=whole, help="Mesh periods "
+                                  "simulated from (x0, v0) before Newton's method starts."),
+    tol: float = typer.Option(1e-10, "--tol", parser=number,
+                              help="Converged when |P^n(z) - z| <= this."),
+    max_iterations: int = typer.Option(40, "--max-iterations", parser=whole,
+                                       help="Newton steps at most."),
+    out: Path | None = typer.Option(None, "--out", help="Write the orbit to this HDF5 file."),
+    opts=None,
+) -> None:
+    """Solve P^n(z) = z by Newton's method on the kernel's monodromy, from (x0, v0) or
+    from where --transient periods of simulation end; print the orbit's code, Floquet
+    multipliers, stable or saddle, and the iterations. Exit code 1 when it does not
+    converge (the file, if asked for, says so)."""
+    from taichi_gear.orbits import run_orbit
+
+    def work():
+        return run_orbit(ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)),
+                         numerics_of(opts, ORBIT_NUMERICS),
+                         n, transient=transient, tol=tol, max_iterations=max_iterations,
+                         arch=opts.arch.value, out=out)
+
+    result = guarded(work)
+    typer.echo(result.summary())
+    if not result.converged:
+        raise typer.Exit(1)
 
 
 @app.command(short_help="Bifurcation diagram along one of ω, F, ε.")

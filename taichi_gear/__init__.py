@@ -14,9 +14,11 @@ from .params import ModelParams, Numerics, ParameterError
 __all__ = [
     "ModelParams",
     "Numerics",
+    "Orbit",
     "ParameterError",
     "TrajectoryResult",
     "__version__",
+    "periodic_orbit",
     "trajectory",
 ]
 
@@ -27,4 +29,8 @@ def __getattr__(name):
         from . import trajectories
 
         return getattr(trajectories, name)
+    if name in ("periodic_orbit", "Orbit"):
+        from . import orbits
+
+        return getattr(orbits, name)
     raise AttributeError(name)

@@ -113,21 +113,40 @@ def window_counts(counts: np.ndarray, counts_at: np.ndarray, period: np.ndarray,
     return out
 
 
+def monodromy_matrix(tangent_maps: np.ndarray, n: int, first: int | None = None) -> np.ndarray:
+    """(P, 2, 2) products Φ_{first+n−1} ··· Φ_first of n consecutive per-period tangent
+    maps (P, K, 2, 2); by default the last n of the K: the n-period monodromy matrix."""
+    first = tangent_maps.shape[1] - n if first is None else first
+    prod = np.broadcast_to(np.eye(2), (tangent_maps.shape[0], 2, 2)).copy()
+    for k in range(first, first + n):
+        prod = tangent_maps[:, k] @ prod
+    return prod
+
+
+def sorted_eigenvalues(matrices: np.ndarray) -> np.ndarray:
+    """(P, 2) complex eigenvalues of (P, 2, 2) matrices, the one of largest modulus first."""
+    mu = np.linalg.eigvals(matrices).astype(complex)
+    order = np.argsort(-np.abs(mu), axis=1, kind="stable")
+    return np.take_along_axis(mu, order, axis=1)
+
+
+def multipliers_text(mu, digits: int = 4) -> str:
+    """Two Floquet multipliers as ``a ± bi`` (a complex pair) or ``a, b`` (real)."""
+    if abs(mu[0].imag) > 1e-12:
+        return (f"{mu[0].real:+.{digits}f} ± {abs(mu[0].imag):.{digits}f}i "
+                f"(|μ| = {abs(mu[0]):.{digits}f})")
+    return f"{mu[0].real:+.{digits}f}, {mu[1].real:+.{digits}f}"
+
+
 def floquet_multipliers(monodromy: np.ndarray, period: np.ndarray) -> np.ndarray:
     """(P, 2) eigenvalues of M = Φ_{M−1} ··· Φ_{M−n} for points of period n > 0, the one
     of largest modulus first; NaN elsewhere.
 
     monodromy: (P, n_max, 2, 2) tangent maps of the last n_max recorded mesh periods."""
     out = np.full(period.shape + (2,), np.nan + 0j)
-    n_max = monodromy.shape[1]
     for n in np.unique(period[period > 0]):
         idx = np.nonzero(period == n)[0]
-        prod = np.broadcast_to(np.eye(2), (idx.size, 2, 2)).copy()
-        for k in range(n_max - n, n_max):
-            prod = monodromy[idx, k] @ prod
-        mu = np.linalg.eigvals(prod)
-        order = np.argsort(-np.abs(mu), axis=1, kind="stable")
-        out[idx] = np.take_along_axis(mu, order, axis=1)
+        out[idx] = sorted_eigenvalues(monodromy_matrix(monodromy[idx], int(n)))
     return out
 
 

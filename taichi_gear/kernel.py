@@ -72,10 +72,12 @@ N_POINT_PARAMS = 5
 O_TLE, O_X_END, O_V_END, O_CONTACT_DAMPING = range(4)
 N_OUT = 4
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
-# Columns 6..9: the grazing indicator of section lines 0..3 (track_grazing).
+# Columns 6..9: the grazing indicator of section lines 0..3; columns 10..13: the grazing
+# test function of lines 0..3 (both in track_grazing).
 E_GRAZE = 6
-N_EXTREMES = 10
-#: The grazing indicator of a line no extremum turned short of.
+E_NEAREST = 10
+N_EXTREMES = 14
+#: The grazing indicator or test function of a line no extremum came near.
 NO_GRAZE = 1e300
 # Counters (conventions.COUNTER_COLUMNS): 0..3 crossings of Ds, -Ds, Dd, -Dd towards the
 # back side (MODEL.md §5); 4..7 entries into the states that p, q, r, s count under the
@@ -966,7 +968,11 @@ def track_grazing(p0, mask, x, v, xb, vb, h, line_single, line_double, recording
     c, a minimum above it), the distance |x_e − c| lowers that line's running minimum,
     kept in extremes[p, E_GRAZE + line] (launch sets it to NO_GRAZE: held in memory, not
     in the block's registers, since turning steps are rare). As a parameter moves, a count
-    p, q, r or s that changes while this distance goes to 0 marks a grazing bifurcation."""
+    p, q, r or s that changes while this distance goes to 0 marks a grazing bifurcation.
+
+    The same extrema give each line's grazing test function of MODEL.md §10, kept in
+    extremes[p, E_NEAREST + line]: x_e − c of the extremum nearest the line, whichever way
+    it turns (signed: it changes sign where a pair of crossings appears or disappears)."""
     if ti.static(grazing):  # compile-time: the variant for runs that keep hits
         turning = mask & (v * vb < 0.0)
         if recording and any_lane(turning):
@@ -993,6 +999,9 @@ def track_grazing(p0, mask, x, v, xb, vb, h, line_single, line_double, recording
                         if d > 0.0:
                             extremes[p0 + lane, E_GRAZE + line] = ti.min(
                                 extremes[p0 + lane, E_GRAZE + line], d)
+                        g = value - level  # the test function g_L = x_e − L (MODEL.md §10)
+                        if ti.abs(g) < ti.abs(extremes[p0 + lane, E_NEAREST + line]):
+                            extremes[p0 + lane, E_NEAREST + line] = g
 
 
 @ti.func
@@ -1422,7 +1431,7 @@ def integrate_points(
     n_hits: ti.types.ndarray(dtype=ti.i32, ndim=2),    # (P, 4) crossings of each line
     counts: ti.types.ndarray(dtype=ti.i32, ndim=2),    # (P, 8) counters, see N_COUNTERS
     counts_at: ti.types.ndarray(dtype=ti.i32, ndim=3), # (P, n_max, 8) counters at window starts
-    extremes: ti.types.ndarray(dtype=f64, ndim=2),     # (P, 10) min/max of x, v, F_m; graze
+    extremes: ti.types.ndarray(dtype=f64, ndim=2),     # (P, 14) min/max of x, v, F_m; graze
     out: ti.types.ndarray(dtype=f64, ndim=2),          # (P, 4) TLE, final x, v, damping
     monodromy: ti.types.ndarray(dtype=f64, ndim=3),    # (P, n_max, 4) tangent map per period
     status: ti.types.ndarray(dtype=ti.i32, ndim=1),    # (P,) status bits

@@ -35,6 +35,9 @@ class RawRun:
             smallest distance at which an extremum of x turned short of the line in the
             recorded window (NaN if none did, and when no hits are kept: max_hits = 0, as
             in maps, which compile without it); kernel.track_grazing.
+        nearest: (P, 4) the grazing test function of each section line (MODEL.md §10):
+            x_e − L of the extremum of x in the recorded window nearest to the line L,
+            signed (NaN where no extremum, and when no hits are kept).
         tle: (P,) finite-time top Lyapunov exponent over the recorded window: the growth
             rate of one tangent vector (NaN when not computed or diverged).
         monodromy: (P, n_max, 2, 2) tangent maps of each of the last n_max recorded mesh
@@ -65,6 +68,24 @@ class RawRun:
     history: dict | None
     steps_per_period: np.ndarray
     graze: np.ndarray = None
+    nearest: np.ndarray = None
+
+
+@dataclass(frozen=True)
+class Window:
+    """The mesh periods of one launch: ``transient`` discarded, then ``record`` recorded,
+    of which the last ``n_max`` keep their tangent maps."""
+
+    transient: int
+    record: int
+    n_max: int
+
+
+def _found(values: np.ndarray) -> np.ndarray:
+    """A running minimum of the kernel (NO_GRAZE where nothing was found) with NaN there."""
+    from .kernel import NO_GRAZE
+
+    return np.where(np.abs(values) >= NO_GRAZE, np.nan, values)
 
 
 def point_array(omega, F, eps, x0, v0) -> np.ndarray:
@@ -84,6 +105,7 @@ def run_points(
     scheme: int = 0,
     diagnostics: bool = False,
     lanes: int | None = None,
+    window: Window | None = None,
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
@@ -106,6 +128,8 @@ def run_points(
             average (NaN otherwise); single trajectories need them, maps do not.
         lanes: points per kernel thread (kernel.LANE_CHOICES); default from the arch in
             use (kernel.lanes_for), one for a history. The results do not depend on it.
+        window: the transient, recorded periods and tangent maps kept; default those of
+            ``numerics`` (a Window need not satisfy Numerics' record >= 2·n_max).
     """
     from .runtime import ensure_taichi
 
@@ -119,14 +143,28 @@ def run_points(
         raise ValueError("history needs one step count for all points")
     ensure_taichi()  # on the arch of runtime.use_arch
     hits = numerics.max_hits if max_hits is None else max_hits
+    window = window or Window(numerics.transient, numerics.record, numerics.n_max)
     if groups.size == 1:
         return _launch(points, int(groups[0]), base, numerics, tables, history, hits, scheme,
-                       diagnostics, lanes)
+                       diagnostics, lanes, window)
     parts = [(np.nonzero(steps == s)[0], _launch(points[steps == s], int(s), base, numerics,
                                                  tables, False, hits, scheme, diagnostics,
-                                                 lanes))
+                                                 lanes, window))
              for s in groups]
     return merge_runs(parts, points.shape[0])
+
+
+def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods: int, *,
+               tables: MeshTables | None = None, max_hits: int = 1) -> RawRun:
+    """One pass of ``periods`` mesh periods from each point's (x0, v0) at t = 0, all
+    recorded, with no transient: the period map P^periods, its per-period tangent maps
+    (``monodromy`` holds all ``periods`` of them, with the Lyapunov tangent forced on), the
+    counts of the pass and the grazing test functions (``nearest``). What Newton shooting
+    evaluates (taichi_gear.orbits); the kernel variant is a sweep's."""
+    if not isinstance(periods, int) or periods < 1:
+        raise ValueError(f"periods must be a positive integer, got {periods!r}")
+    return run_points(points, base, numerics.replace(lyapunov=True), tables=tables,
+                      max_hits=max(1, max_hits), window=Window(0, periods, periods))
 
 
 def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
@@ -158,7 +196,8 @@ def constant_within_steps(grid: StepGrid) -> bool:
 
 def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
             tables: MeshTables, history: bool, hits: int, scheme: int = 0,
-            diagnostics: bool = False, lanes: int | None = None) -> RawRun:
+            diagnostics: bool = False, lanes: int | None = None,
+            window: Window | None = None) -> RawRun:
     """One kernel launch for points that share the step count ``steps``.
 
     The points run in blocks of L lanes (L from the arch in use unless given); the last
@@ -179,7 +218,8 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
     grid: StepGrid = build_step_grid(tables, steps)
     constant = constant_within_steps(grid)
-    m, n_max = numerics.record, numerics.n_max
+    window = window or Window(numerics.transient, numerics.record, numerics.n_max)
+    m, n_max = window.record, window.n_max
     hist_periods = numerics.history_periods if history else 0
     hist_len = max(hist_periods * steps, 1)
     n_hist_points = padded if history else 1
@@ -191,13 +231,13 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     counts = np.zeros((padded, K.N_COUNTERS), dtype=np.int32)
     counts_at = np.zeros((padded, n_max, K.N_COUNTERS), dtype=np.int32)
     extremes = np.full((padded, K.N_EXTREMES), np.nan)
-    extremes[:, K.E_GRAZE:] = K.NO_GRAZE  # the grazing indicator's running minima
+    extremes[:, K.E_GRAZE:] = K.NO_GRAZE  # the grazing indicator's and test function's minima
     out = np.full((padded, K.N_OUT), np.nan)  # TLE, final state, contact damping
     monodromy = np.full((padded, n_max, 4), np.nan)
     status = np.zeros(padded, dtype=np.int32)
     history_f = np.full((n_hist_points, hist_len, 3), np.nan)
     history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
-    total = numerics.transient + numerics.record
+    total = window.transient + window.record
 
     variant = (f"lyapunov={'on' if numerics.lyapunov else 'off'}, "
                f"history={'on' if history else 'off'}"
@@ -208,7 +248,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     marker = announce_compilation(variant)
     K.integrate_points(
         points, flat_stage_table(grid), grid.dphi, grid.phase0, grid.zone,
-        numerics.transient, numerics.record, total - hist_periods,
+        window.transient, window.record, total - hist_periods,
         float(tables.free_damping), float(base.Ds), float(base.Dd),
         float(numerics.divergence_limit), int(hits > 0), stride,
         strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
@@ -241,7 +281,8 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         counts=counts, counts_at=counts_at,
         extremes=(extremes[:, :K.E_GRAZE] if diagnostics
                   else np.full((n, K.E_GRAZE), np.nan)), tle=tle,
-        graze=np.where(extremes[:, K.E_GRAZE:] >= K.NO_GRAZE, np.nan, extremes[:, K.E_GRAZE:]),
+        graze=_found(extremes[:, K.E_GRAZE:K.E_NEAREST]),
+        nearest=_found(extremes[:, K.E_NEAREST:]),
         monodromy=monodromy.reshape(n, n_max, 2, 2),
         contact_damping=out[:, K.O_CONTACT_DAMPING] if diagnostics else np.full(n, np.nan),
         final_state=np.ascontiguousarray(out[:, [K.O_X_END, K.O_V_END]]),

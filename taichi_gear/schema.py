@@ -153,6 +153,20 @@ ADDED_LATER = ("floquet/re", "floquet/im", "zero_one",
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 
+# ---------------------------------------------------------------- orbit files
+
+#: The orbit file's datasets (taichi_gear.orbits.Orbit); the grazing test functions are
+#: attributes of its sections groups.
+ORBIT_FIELDS = (
+    Field("strobe", np.float64, np.nan, ("period_index", "state"),
+          {"long_name": "strobe points z, P(z), ..., P^(n-1)(z) of the orbit at t = mT; "
+           "columns x, v"}),
+    *_floquet(()),
+    Field("residuals", np.float64, np.nan, ("iteration",),
+          {"long_name": "|P^n(z) - z| at the start and after each Newton step"}),
+)
+
+
 # ---------------------------------------------------------------- tables files
 
 #: The dimensionless mesh tables of a tables file, along ``phase`` (zone by zone).

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .classify import classify_run
+from .classify import classify_run, multipliers_text
 from .conventions import (
     KIND_NAMES,
     LEGACY_KIND_NAMES,
@@ -49,11 +49,6 @@ def kind_index(name: str) -> int:
     return KIND_NAMES.index(name)
 
 
-def multipliers_text(mu) -> str:
-    """Two Floquet multipliers as ``a ± bi`` (a complex pair) or ``a, b`` (real)."""
-    if abs(mu[0].imag) > 1e-12:
-        return f"{mu[0].real:+.4f} ± {abs(mu[0].imag):.4f}i (|μ| = {abs(mu[0]):.4f})"
-    return f"{mu[0].real:+.4f}, {mu[1].real:+.4f}"
 
 @dataclass
 class TrajectoryResult:

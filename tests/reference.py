@@ -154,6 +154,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
                            contact-line crossing; the state of MODEL.md section 3 at any time
                            is the last entry at or before it (several entries may share a t);
       contact_time_integral  int_0^{nT} xi(phi) [in contact] dt (traditional: 2*zeta*nT);
+      extrema              (E, 2) array of (t, x) at every turning point of x (v = 0);
       n_pieces             number of solve_ivp pieces (diagnostics).
     """
     if model not in ("five-state", "traditional"):
@@ -173,6 +174,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
 
     cross = {n: [] for n in LINES}          # n -> list of (t, v, direction)
     contact_events, zone_events, zone_switches, branch_log = [], [], [], []
+    extrema = []                             # (t, x) where v = 0 (every turning point of x)
     strobe = [(float(x0), float(v0))]
     y = np.array([x0, v0], dtype=float)
     branch = None
@@ -250,6 +252,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
                         del bounds[i:]
                         break
                 bounds.append((t_end, y_end))
+                extrema.extend((te, ye[0]) for te, ye in bounds[1:-1])
                 # recording lines: one crossing per sub-interval whose ends lie on different
                 # sides (side: x >= line); the solver's root if it has one, else located here
                 for li, (n, c) in enumerate(zip(rec_names, rec)):
@@ -293,6 +296,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
             "contact_events": contact_events, "zone_switch_events": zone_events,
             "zone_switches": zone_switches, "branch_log": branch_log,
             "contact_time_integral": integral,
+            "extrema": np.array(extrema, dtype=float).reshape(-1, 2),
             "n_pieces": n_pieces}
 
 
@@ -309,3 +313,118 @@ def reference_monodromy(omega, F, eps, *, x0, v0, n_periods, h=1e-6, **kw):
                                 n_periods=n_periods, **kw)["strobe"][-1]
         J[:, j] = (plus - minus) / (2.0 * h)
     return J
+
+
+def reference_periodic_orbit(omega, F, eps, *, x0, v0, n, tol=1e-11, h=1e-6,
+                             max_iterations=20, **kw):
+    """Newton shooting on the reference's n-fold period map, its Jacobian by central
+    differences (reference_monodromy): returns (z, multipliers sorted by modulus, the
+    residual |P^n(z) - z|).  Stops when the residual is below tol or the step below
+    tol / 10 (the reference map is exact only to about its rtol)."""
+    z = np.array([x0, v0], dtype=float)
+    for _ in range(max_iterations):
+        image = reference_orbit(omega, F, eps, x0=z[0], v0=z[1], n_periods=n,
+                                **kw)["strobe"][-1]
+        r = image - z
+        jac = reference_monodromy(omega, F, eps, x0=z[0], v0=z[1], n_periods=n, h=h, **kw)
+        if np.linalg.norm(r) < tol:
+            break
+        step = np.linalg.solve(jac - np.eye(2), -r)
+        z = z + step
+        if np.linalg.norm(step) < tol / 10:
+            break
+    else:
+        raise RuntimeError(f"reference shooting did not converge at omega={omega}")
+    mu = np.linalg.eigvals(jac).astype(complex)
+    return z, mu[np.argsort(-np.abs(mu))], float(np.linalg.norm(r))
+
+
+def reference_grazing(omega, F, eps, *, z, n, line, **kw):
+    """The grazing test function x_e - line of the orbit through z (MODEL.md section 10):
+    the turning point of x over one pass nearest the line, signed."""
+    extrema = reference_orbit(omega, F, eps, x0=z[0], v0=z[1], n_periods=n, **kw)["extrema"]
+    g = extrema[:, 1] - line
+    return float(g[np.argmin(np.abs(g))])
+
+
+def _shoot_at(param, value, fixed, z, n, **kw):
+    point = {**fixed, param: value}
+    return reference_periodic_orbit(point["omega"], point["F"], point["eps"], x0=z[0],
+                                    v0=z[1], n=n, **kw)
+
+
+def reference_period_doubling(param, lo, hi, fixed, *, z, n, xtol=1e-10, **kw):
+    """The parameter value in (lo, hi) where the reference's period-n orbit through z has
+    a multiplier -1: the root of det(M + I) by brentq, each evaluation a reference Newton
+    shooting warm-started from the last orbit.  Returns (value, multipliers there)."""
+    state = {"z": np.array(z, dtype=float)}
+
+    def det_plus(value):
+        zz, mu, _ = _shoot_at(param, value, fixed, state["z"], n, **kw)
+        state["z"], state["mu"] = zz, mu
+        return float(((1.0 + mu[0]) * (1.0 + mu[1])).real)
+
+    root = brentq(det_plus, lo, hi, xtol=xtol)
+    det_plus(root)
+    return root, state["mu"]
+
+
+def reference_grazing_point(param, lo, hi, fixed, *, z, n, line, xtol=1e-10, **kw):
+    """The parameter value in (lo, hi) where the turning point of x of the reference's
+    period-n orbit nearest ``line`` reaches it (the root of reference_grazing by brentq).
+    Returns (value, multipliers there)."""
+    state = {"z": np.array(z, dtype=float)}
+
+    def g(value):
+        zz, mu, _ = _shoot_at(param, value, fixed, state["z"], n, **kw)
+        state["z"], state["mu"] = zz, mu
+        point = {**fixed, param: value}
+        return reference_grazing(point["omega"], point["F"], point["eps"], z=zz, n=n,
+                                 line=line)
+
+    root = brentq(g, lo, hi, xtol=xtol)
+    g(root)
+    return root, state["mu"]
+
+
+def reference_fold(param, fixed, *, z, value, n, x_lo, x_hi, maximum=True, h=1e-6, **kw):
+    """The fold (turning point) of the reference's branch of period-n orbits through
+    (z, value): with x at t = 0 as the branch's parameter, Newton on (v, lambda) for
+    P^n(x, v; lambda) = (x, v) (Jacobian by central differences), and the extremum of
+    lambda(x) over [x_lo, x_hi] by Brent's method (scipy.optimize.minimize_scalar; lambda
+    is quadratic in x there, so its extreme value is found to far below the x tolerance).
+    ``maximum``: the branch turns back at a largest lambda (else at a smallest).
+    Returns (lambda at the fold, x there, the multipliers there)."""
+    from scipy.optimize import minimize_scalar
+
+    state = {"v": float(z[1]), "lam": float(value)}
+
+    def image(x, v, lam):
+        point = {**fixed, param: lam}
+        return reference_orbit(point["omega"], point["F"], point["eps"], x0=x, v0=v,
+                               n_periods=n, **kw)["strobe"][-1]
+
+    def lam_of(x):
+        v, lam = state["v"], state["lam"]
+        for _ in range(30):
+            r = image(x, v, lam) - np.array([x, v])
+            if np.linalg.norm(r) < 1e-11:
+                break
+            jv = (image(x, v + h, lam) - image(x, v - h, lam)) / (2 * h)
+            jl = (image(x, v, lam + h) - image(x, v, lam - h)) / (2 * h)
+            jac = np.column_stack([jv - np.array([0.0, 1.0]), jl])
+            dv, dl = np.linalg.solve(jac, -r)
+            v, lam = v + dv, lam + dl
+        else:
+            raise RuntimeError(f"reference fold: no orbit at x = {x}")
+        state["v"], state["lam"] = v, lam
+        return lam
+
+    sign = 1.0 if maximum else -1.0
+    best = minimize_scalar(lambda x: -sign * lam_of(x), bounds=(x_lo, x_hi),
+                           method="bounded", options={"xatol": 1e-7})
+    lam = lam_of(best.x)
+    point = {**fixed, param: lam}
+    _, mu, _ = reference_periodic_orbit(point["omega"], point["F"], point["eps"], x0=best.x,
+                                        v0=state["v"], n=n, **kw)
+    return lam, best.x, mu

@@ -1,0 +1,449 @@
+"""Branches of periodic orbits continued in one parameter, and their bifurcations located
+on test functions (MODEL.md §10).
+
+A branch is a curve y(s) = (x, v, λ) of solutions of G(y) = Pⁿ(z; λ) − z = 0, with
+s its arclength and λ one of ω, F, ε. It is followed by pseudo-arclength continuation
+(Keller 1977; Seydel, *Practical Bifurcation and Stability Analysis*, §4.4; the
+``PALC`` of BifurcationKit.jl). From a point y with unit tangent t:
+
+* predictor: y + h t;
+* corrector: Newton's method on G(y) = 0 together with t·(y − y_pred) = 0. Its 3 × 3
+  Jacobian is [[M − I, ∂Pⁿ/∂λ], tᵀ]. M is the kernel's monodromy. ∂Pⁿ/∂λ is a central
+  difference, and its two probes run in the same launch as the point itself;
+* the new tangent is the null vector of [M − I | ∂Pⁿ/∂λ]: the cross product of its two
+  rows, oriented along the old one. A fold (where λ turns back) is passed like any other
+  point, and the unstable side is followed;
+* the step h grows after easy corrections and is halved after failed ones.
+
+Every branch of a call advances together. One launch evaluates every branch's corrector
+point and its finite-difference probes.
+
+Test functions at every point of the branch (MODEL.md §10): period-doubling
+det(M + I) = (1 + μ₁)(1 + μ₂), fold the λ-component of the tangent (the branch turns back
+in λ), Neimark–Sacker det M − 1 (for a complex pair) and, for each section line L, the
+grazing function g_L = x_e − L. At a smooth fold det(M − I) = 0 there too (a multiplier
++1); where the monodromy jumps (the orbit meets a contact line exactly at a zone switch)
+the branch can turn at a kink with no multiplier at +1, a non-smooth fold. Where one changes
+sign between two points, its root is located on the branch by the Illinois method in the
+arclength from the first of the two. Each trial point is corrected onto the branch, and
+the search stops when the bracket is narrower than ``tol`` in λ. The located value is the
+last Illinois iterate. Its ± is half the final bracket. A grazing root is kept only
+where |g_L| there is below GRAZING_ZERO. The nearest extremum to a line can change from
+one turning point to another, and g_L then jumps sign without passing through zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .classify import sorted_eigenvalues
+from .conventions import SECTION_LINES, SECTIONS
+from .orbits import NEWTON_TOL, PassRecord, evaluate_passes
+from .params import ModelParams, Numerics, ParameterError
+
+#: The column of each continuation parameter in a kernel point row (launch.point_array).
+PARAM_COLUMN = {"omega": 0, "F": 1, "eps": 2}
+#: Corrector iterations per step, at most.
+CORRECTOR_ITERATIONS = 8
+#: Central-difference step of ∂Pⁿ/∂λ, relative to max(1, |λ|): its truncation error is
+#: ~1e-12 and its rounding error ~1e-15/1e-6 = 1e-9. Newton's method only needs the
+#: derivative approximately, and the tangent is renormalised at every point.
+PARAM_STEP = 1e-6
+#: Root-finding iterations per located point, at most.
+LOCATE_ITERATIONS = 60
+#: A grazing root is a grazing only where |g_L| there is below this.
+GRAZING_ZERO = 1e-6
+#: A multiplier's root (period-doubling, fold, Neimark–Sacker) is smooth where its test
+#: function there is below this; above it the multipliers jumped across the critical value
+#: (the monodromy is discontinuous where the orbit meets a contact line exactly at a zone
+#: switch), and the point is kept with ``smooth = False``.
+SMOOTH_ZERO = 1e-6
+#: The names of the test functions, in column order: PD, fold, NS, then grazings.
+TEST_FUNCTIONS = ("period-doubling", "fold", "neimark-sacker",
+                  *(f"grazing {SECTION_LINES[s]}" for s in SECTIONS))
+
+
+@dataclass(frozen=True)
+class SpecialPoint:
+    """A bifurcation located on a branch.
+
+    Attributes:
+        kind: ``period-doubling``, ``fold``, ``neimark-sacker`` or ``grazing``.
+        line: the grazed line (Ds, -Ds, Dd, -Dd), else ''.
+        param: λ at the root; width: the final bracket's width in λ (± width/2).
+        z: (2,) the orbit's point at t = 0 there; floquet: (2,) its multipliers.
+        code_before, code_after: the branch's codes on either side (in branch order).
+        index: the branch point after which it lies.
+        smooth: the test function passed through zero; False where it jumped across it
+            (a discontinuity of the monodromy: a non-smooth bifurcation).
+    """
+
+    kind: str
+    line: str
+    param: float
+    width: float
+    z: np.ndarray
+    floquet: np.ndarray
+    code_before: str
+    code_after: str
+    index: int
+    smooth: bool = True
+
+
+@dataclass
+class Branch:
+    """A continued branch of period-n orbits: K points in arclength order.
+
+    Attributes:
+        param: the continued parameter; n: the period; fixed: the other two of ω, F, ε.
+        values: (K,) λ; z: (K, 2) the orbit's point at t = 0; floquet: (K, 2) and
+        monodromy: (K, 2, 2) the multipliers and the n-period monodromy;
+        stable: (K,); code: (K,); grazing: (K, 4) g_L of Ds, −Ds, Dd, −Dd;
+        tests: (K, 7) the test functions (TEST_FUNCTIONS);
+        arclength: (K,) s.
+        special: the located bifurcations; end: why the branch stopped.
+    """
+
+    param: str
+    n: int
+    fixed: dict
+    values: np.ndarray
+    z: np.ndarray
+    floquet: np.ndarray
+    monodromy: np.ndarray
+    stable: np.ndarray
+    code: np.ndarray
+    grazing: np.ndarray
+    tests: np.ndarray
+    arclength: np.ndarray
+    tangents: np.ndarray
+    special: list = field(default_factory=list)
+    end: str = ""
+
+
+@dataclass
+class _Corrected:
+    y: np.ndarray  # (J, 3) x, v, λ
+    converged: np.ndarray  # (J,)
+    iterations: np.ndarray  # (J,)
+    jacobian: np.ndarray  # (J, 2, 3) [M − I | ∂Pⁿ/∂λ]
+    record: PassRecord  # the evaluation at y
+
+
+class _Problem:
+    """The period map of one continuation: parameter, fixed values, model, numerics."""
+
+    def __init__(self, param: str, fixed: dict, params: ModelParams, numerics: Numerics,
+                 tables=None):
+        from .presets import mesh_tables
+
+        self.param, self.params, self.numerics = param, params, numerics
+        self.column = PARAM_COLUMN[param]
+        self.fixed = fixed
+        self.tables = tables if tables is not None else mesh_tables(params)
+
+    def rows(self, y: np.ndarray) -> np.ndarray:
+        """Kernel point rows (J, 5) of the states and parameter values y (J, 3)."""
+        out = np.empty((y.shape[0], 5))
+        for name, col in PARAM_COLUMN.items():
+            out[:, col] = self.fixed.get(name, np.nan)
+        out[:, self.column] = y[:, 2]
+        out[:, 3:5] = y[:, :2]
+        return out
+
+    def correct(self, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
+                tol: float) -> _Corrected:
+        """Newton's method on Pⁿ(z; λ) = z and normal·(y − y_pred) = 0, for J jobs at once:
+        each iteration is one launch of 3J orbits (each y, and λ ± a step)."""
+        jobs = y_pred.shape[0]
+        y = y_pred.copy()
+        done = np.zeros(jobs, bool)
+        failed = np.zeros(jobs, bool)
+        iterations = np.zeros(jobs, np.int64)
+        jac = np.full((jobs, 2, 3), np.nan)
+        longest = int(n.max()) if jobs else 1
+        record = PassRecord.empty(jobs, longest)
+        probes = PassRecord.empty(3 * jobs, longest)
+        n3 = np.concatenate([n, n, n])
+        for _ in range(CORRECTOR_ITERATIONS):
+            live = np.nonzero(~done & ~failed)[0]
+            if live.size == 0:
+                break
+            step = PARAM_STEP * np.maximum(1.0, np.abs(y[live, 2]))
+            trial = np.concatenate([y, y, y])
+            trial[jobs + live, 2] += step
+            trial[2 * jobs + live, 2] -= step
+            rows = np.concatenate([live, jobs + live, 2 * jobs + live])
+            evaluate_passes(self.rows(trial), n3, rows, self.params, self.numerics, self.tables,
+                      probes)
+            residual = probes.image[live] - y[live, :2]
+            d_param = (probes.image[jobs + live] - probes.image[2 * jobs + live]) / (
+                2.0 * step[:, None])
+            block = np.concatenate([probes.jacobian[live] - np.eye(2), d_param[:, :, None]],
+                                   axis=2)
+            jac[live] = block
+            for name in record.__dataclass_fields__:
+                getattr(record, name)[live] = getattr(probes, name)[live]
+            constraint = np.einsum("ij,ij->i", normal[live], y[live] - y_pred[live])
+            norm = np.linalg.norm(residual, axis=1)
+            ok = (norm <= tol) & (np.abs(constraint) <= tol)
+            bad = ~np.isfinite(norm) | ~np.all(np.isfinite(block), axis=(1, 2))
+            done[live[ok & ~bad]] = True
+            failed[live[bad]] = True
+            go = live[~ok & ~bad]
+            if go.size == 0:
+                continue
+            sel = ~ok & ~bad
+            system = np.concatenate([block[sel], normal[go][:, None, :]], axis=1)
+            rhs = -np.concatenate([residual[sel], constraint[sel][:, None]], axis=1)
+            with np.errstate(all="ignore"):
+                det = np.linalg.det(system)
+            singular = ~(np.abs(det) > 1e-300)
+            failed[go[singular]] = True
+            go, system, rhs = go[~singular], system[~singular], rhs[~singular]
+            if go.size:
+                y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
+                iterations[go] += 1
+        return _Corrected(y, done, iterations, jac, record)
+
+
+def tangent_of(jacobian: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Unit null vectors (J, 3) of the 2 × 3 Jacobians [M − I | ∂Pⁿ/∂λ]: the cross
+    product of their rows, turned to point along ``previous``."""
+    t = np.cross(jacobian[:, 0], jacobian[:, 1])
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    flip = np.einsum("ij,ij->i", t, previous) < 0
+    t[flip] *= -1.0
+    return t
+
+
+def test_functions(monodromy: np.ndarray, grazing: np.ndarray,
+                   tangent: np.ndarray) -> np.ndarray:
+    """(J, 7) the test functions TEST_FUNCTIONS of orbits with these monodromies (J, 2, 2),
+    grazing functions (J, 4) and branch tangents (J, 3)."""
+    det_plus = np.linalg.det(monodromy + np.eye(2))
+    mu = sorted_eigenvalues(monodromy)
+    complex_pair = np.abs(mu[:, 0].imag) > 0
+    ns = np.where(complex_pair, np.linalg.det(monodromy) - 1.0, np.nan)
+    return np.column_stack([det_plus, tangent[:, 2], ns, grazing])
+
+
+def smooth_value(kind: str, monodromy: np.ndarray, value: float) -> float:
+    """What is zero at a smooth bifurcation of this kind: its test function, and for a
+    fold det(M − I) (its test function, the tangent's λ-component, is zero at a kink's
+    turning point too, and the located point lies within the tolerance of it)."""
+    if kind == "fold":
+        return float(np.linalg.det(monodromy - np.eye(2)))
+    return value
+
+
+def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict,
+                      params: ModelParams, numerics: Numerics, *, step: float | None = None,
+                      max_step: float | None = None, min_step: float | None = None,
+                      max_points: int = 2000, tol: float = NEWTON_TOL,
+                      bifurcation_tol: float = 1e-9, bounds: tuple | None = None,
+                      tables=None) -> list[Branch]:
+    """Continue B branches at once from converged orbits to λ = ``stop``.
+
+    Args:
+        seeds: (B, 3) x, v, λ of a point of each branch's orbit at t = 0 (converged,
+            e.g. by taichi_gear.orbits.solve_orbits).
+        n: the period of each branch (int or (B,)).
+        param: the continued parameter (omega, F or eps); stop: where to end.
+        fixed: the values of the other two of ω, F, ε.
+        params, numerics: the model and numerics; an automatic step count is fixed for
+            the whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth
+            in ω.
+        step, max_step, min_step: the first, largest and smallest arclength steps
+            (defaults 1/200, 1/50 and 1e-9 of the span |stop − λ₀|).
+        max_points: branch points at most.
+        tol: the corrector's tolerance on ‖Pⁿ(z) − z‖ and on the arclength constraint.
+        bifurcation_tol: the width in λ to which test-function roots are located.
+        bounds: (lo, hi) of λ, leaving which ends a branch (default the span).
+    """
+    if param not in PARAM_COLUMN:
+        raise ParameterError(f"param must be one of omega, F, eps, got {param!r}")
+    if not bifurcation_tol > 0:
+        raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
+    seeds = np.atleast_2d(np.asarray(seeds, dtype=float))
+    count = seeds.shape[0]
+    n = np.broadcast_to(np.asarray(n), (count,)).astype(np.int64)
+    start = seeds[:, 2]
+    span = np.abs(stop - start)
+    span = np.where(span > 0, span, 1.0)
+    lo_hi = bounds or (float(min(start.min(), stop)), float(max(start.max(), stop)))
+    if param == "omega" and numerics.steps_per_period is None:
+        numerics = numerics.replace(steps_per_period=numerics.steps_for(lo_hi[0]))
+    problem = _Problem(param, fixed, params, numerics, tables)
+    h = np.asarray(step if step is not None else span / 200, dtype=float) * np.ones(count)
+    h_max = np.asarray(max_step if max_step is not None else span / 50) * np.ones(count)
+    h_min = np.asarray(min_step if min_step is not None else span * 1e-9) * np.ones(count)
+    direction = np.sign(stop - start)
+    direction[direction == 0] = 1.0
+    # the first point: corrected with λ held, for its Jacobian and tangent
+    along = np.zeros((count, 3))
+    along[:, 2] = 1.0
+    first = problem.correct(seeds, along, n, tol)
+    if not np.all(first.converged):
+        bad = np.nonzero(~first.converged)[0][0]
+        raise ParameterError(f"the seed of branch {bad} at {param} = {start[bad]:g} is not a "
+                             f"period-{n[bad]} orbit (Newton's method did not converge)")
+    points = [[_point(first, i, numerics.counting)] for i in range(count)]
+    tangent = tangent_of(first.jacobian, along * direction[:, None])
+    tangents = [[tangent[i].copy()] for i in range(count)]
+    y = first.y.copy()
+    active = np.ones(count, bool)
+    ends = [""] * count
+    while active.any():
+        idx = np.nonzero(active)[0]
+        pred = y[idx] + h[idx, None] * tangent[idx]
+        normal = tangent[idx].copy()
+        # a step that would pass stop ends on it: λ = stop
+        past = (pred[:, 2] - stop) * direction[idx] > 0
+        pred[past, 2] = stop
+        normal[past] = [0.0, 0.0, 1.0]
+        got = problem.correct(pred, normal, n[idx], tol)
+        for j, i in enumerate(idx):
+            if got.converged[j]:
+                new_t = tangent_of(got.jacobian[j:j + 1], tangent[i:i + 1])[0]
+                if np.dot(new_t, tangent[i]) < 0.5 and not past[j]:  # too sharp a turn
+                    got.converged[j] = False
+            if not got.converged[j]:
+                h[i] *= 0.5
+                if h[i] < h_min[i]:
+                    active[i], ends[i] = False, "no convergence"
+                continue
+            y[i], tangent[i] = got.y[j], new_t
+            points[i].append(_point(got, j, numerics.counting))
+            tangents[i].append(new_t.copy())
+            if got.iterations[j] <= 3:
+                h[i] = min(h[i] * 1.5, h_max[i])
+            elif got.iterations[j] >= 6:
+                h[i] *= 0.5
+            if past[j]:
+                active[i], ends[i] = False, "stop"
+            elif not lo_hi[0] <= y[i, 2] <= lo_hi[1]:
+                active[i], ends[i] = False, "left the range"
+            elif len(points[i]) >= max_points:
+                active[i], ends[i] = False, "max points"
+    branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
+                for i in range(count)]
+    _locate_all(problem, branches, tol, bifurcation_tol)
+    return branches
+
+
+def _point(c: _Corrected, j: int, counting: str = "sections") -> dict:
+    """One branch point from a corrected job."""
+    from .classify import code_string, monodromy_matrix
+    from .conventions import COUNTER_COLUMNS, KIND_PERIODIC
+
+    rec = c.record
+    k = int(np.sum(np.isfinite(rec.strobe[j, :, 0])))
+    mono = monodromy_matrix(rec.tangent[j:j + 1, :k], k, first=0)
+    pqrs = rec.counts[j, COUNTER_COLUMNS[counting]]
+    return {"y": c.y[j].copy(), "monodromy": mono[0], "grazing": rec.nearest[j].copy(),
+            "code": code_string(KIND_PERIODIC, k, pqrs), "counts": rec.counts[j].copy(),
+            "jacobian": c.jacobian[j].copy()}
+
+
+def _branch_point(branch: Branch, k: int) -> dict:
+    """Point k of a branch in the form of :func:`_point` (its monodromy rebuilt from the
+    multipliers is not needed: only λ, z, the grazing values and the multipliers are)."""
+    return {"y": np.r_[branch.z[k], branch.values[k]], "grazing": branch.grazing[k],
+            "monodromy": branch.monodromy[k]}
+
+
+def _branch(param, n, fixed, points: list, tangents: list, end: str) -> Branch:
+    ys = np.array([p["y"] for p in points])
+    mono = np.array([p["monodromy"] for p in points])
+    grazing = np.array([p["grazing"] for p in points])
+    floquet = sorted_eigenvalues(mono)
+    step = np.linalg.norm(np.diff(ys, axis=0), axis=1)
+    return Branch(param=param, n=n, fixed=dict(fixed), values=ys[:, 2], z=ys[:, :2],
+                  floquet=floquet, monodromy=mono, stable=np.abs(floquet[:, 0]) < 1.0,
+                  code=np.array([p["code"] for p in points], dtype=object), grazing=grazing,
+                  tests=test_functions(mono, grazing, np.array(tangents)),
+                  arclength=np.r_[0.0, np.cumsum(step)], tangents=np.array(tangents), end=end)
+
+
+def _locate_all(problem: _Problem, branches: list[Branch], tol: float,
+                bifurcation_tol: float) -> None:
+    """Locate every sign change of every test function of every branch, all together."""
+    jobs = []  # (branch, index a, column, y_a, t_a, s_b, g_a, g_b)
+    for b, branch in enumerate(branches):
+        tests = branch.tests
+        for k in range(len(branch.values) - 1):
+            for col in range(tests.shape[1]):
+                ga, gb = tests[k, col], tests[k + 1, col]
+                if np.isfinite(ga) and np.isfinite(gb) and ga * gb < 0:
+                    ya = np.r_[branch.z[k], branch.values[k]]
+                    yb = np.r_[branch.z[k + 1], branch.values[k + 1]]
+                    ta = branch.tangents[k]
+                    jobs.append([b, k, col, ya, ta, float(np.dot(yb - ya, ta)), ga, gb])
+    if not jobs:
+        return
+    count = len(jobs)
+    lo = np.zeros(count)
+    hi = np.array([j[5] for j in jobs])
+    g_lo = np.array([j[6] for j in jobs])
+    g_hi = np.array([j[7] for j in jobs])
+    lam_lo = np.array([j[3][2] for j in jobs])
+    lam_hi = np.array([branches[j[0]].values[j[1] + 1] for j in jobs])
+    side = np.zeros(count, np.int8)  # Illinois: which end was kept last time
+    best = [None] * count
+    open_ = np.abs(lam_hi - lam_lo) > bifurcation_tol
+    ya = np.array([j[3] for j in jobs])
+    ta = np.array([j[4] for j in jobs])
+    cols = np.array([j[2] for j in jobs])
+    n = np.array([branches[j[0]].n for j in jobs])
+    for _ in range(LOCATE_ITERATIONS):
+        idx = np.nonzero(open_)[0]
+        if idx.size == 0:
+            break
+        sigma = (lo[idx] * g_hi[idx] - hi[idx] * g_lo[idx]) / (g_hi[idx] - g_lo[idx])
+        pred = ya[idx] + sigma[:, None] * ta[idx]
+        got = problem.correct(pred, ta[idx], n[idx], tol)
+        for j, i in enumerate(idx):
+            if not got.converged[j]:  # at a kink of the branch: the bracket stays as it is
+                open_[i] = False
+                continue
+            pt = _point(got, j, problem.numerics.counting)
+            pt["tangent"] = tangent_of(pt["jacobian"][None], ta[i][None])[0]
+            g = test_functions(pt["monodromy"][None], pt["grazing"][None],
+                               pt["tangent"][None])[0, cols[i]]
+            best[i] = pt
+            if g * g_lo[i] > 0:
+                lo[i], g_lo[i], lam_lo[i] = sigma[j], g, pt["y"][2]
+                if side[i] == -1:
+                    g_hi[i] *= 0.5
+                side[i] = -1
+            else:
+                hi[i], g_hi[i], lam_hi[i] = sigma[j], g, pt["y"][2]
+                if side[i] == 1:
+                    g_lo[i] *= 0.5
+                side[i] = 1
+            if abs(lam_hi[i] - lam_lo[i]) <= bifurcation_tol or g == 0.0:
+                open_[i] = False
+    for i, (b, k, col, *_rest) in enumerate(jobs):
+        pt = best[i]
+        if pt is None:  # no trial point converged: the bracket is the two branch points
+            pt = {**_branch_point(branches[b], k), "tangent": ta[i]}
+        name = TEST_FUNCTIONS[col]
+        kind, line = (("grazing", name.split()[1]) if name.startswith("grazing")
+                      else (name, ""))
+        value = test_functions(pt["monodromy"][None], pt["grazing"][None],
+                               pt["tangent"][None])[0, col]
+        if kind == "grazing" and abs(value) > GRAZING_ZERO:
+            continue  # the nearest extremum changed: a jump of g, not a root
+        value = smooth_value(kind, pt["monodromy"], value)
+        branch = branches[b]
+        branch.special.append(SpecialPoint(
+            kind=kind, line=line, param=float(pt["y"][2]),
+            width=float(abs(lam_hi[i] - lam_lo[i])), z=pt["y"][:2].copy(),
+            floquet=sorted_eigenvalues(pt["monodromy"][None])[0],
+            code_before=str(branch.code[k]), code_after=str(branch.code[k + 1]), index=k,
+            smooth=bool(abs(value) <= SMOOTH_ZERO)))
+    for branch in branches:
+        branch.special.sort(key=lambda p: (p.index, abs(p.param - branch.values[p.index])))
