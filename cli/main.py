@@ -329,10 +329,11 @@ def sweep(
     max_hits: int = typer.Option(256, "--max-hits", parser=whole,
                                  help="Crossings kept per section line and point."),
     bifurcations: bool = typer.Option(True, "--bifurcations/--no-bifurcations",
-                                      help="Locate and name every change of code."),
+                                      help="Continue the periodic orbits met and locate "
+                                      "their bifurcations; name every change of code."),
     bifurcation_tol: float | None = typer.Option(
         None, "--bifurcation-tol", parser=number,
-        help="Locate bifurcations to this width [default: 1e-4 of the span]."),
+        help="Locate bifurcations to this width in the parameter [default: 1e-9]."),
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
                                     "outputs/sweep_<param>.h5]."),
     plot: Path | None = PLOT,

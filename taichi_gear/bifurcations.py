@@ -1,28 +1,19 @@
-"""Bifurcations along a followed sweep: located by parallel bisection, named by mechanism.
+"""Changes along a followed sweep that only simulation sees, located by parallel bisection.
 
-Wherever the code changes between neighbours of a sweep (in the order it was followed),
-the parameter interval between them is cut into ``PROBES + 1`` parts; each probe starts
-from the state the last point before the change ended in (so it stays on that branch as
-long as the branch exists), all probes of all intervals in one kernel launch. The first
-probe whose code differs closes the interval; this repeats until the interval is shorter
-than the tolerance. The mechanism is read from the two sides of the located interval
-(the last point with the old code, the first with the new one):
+The bifurcations of periodic orbits (period-doubling, fold, Neimark–Sacker, grazing) are
+located on the continued branches, on their test functions (taichi_gear.continuation,
+taichi_gear.branching). What is left is a change of the simulated attractor that no
+branch explains: periodic motion turning chaotic (``chaos-onset``), chaos ending
+(``chaos-end``), and any other loss of the attractor (``jump``).
 
-* ``period-doubling``: a real Floquet multiplier near −1 on either side;
-* ``fold``: a real multiplier near +1 (or a jump to another attractor where a multiplier
-  nears +1: the branch ends);
-* ``neimark-sacker``: a complex pair of modulus near 1;
-* ``grazing``: the period is the same on both sides but a count p, q, r or s changes, and
-  the grazing indicator of that line (the distance at which an extremum of x turns short
-  of it) is below GRAZING_NEAR on one side: the extremum reaches the line; ``line``
-  names it;
-* ``chaos-onset`` / ``chaos-end``: the TLE changes sign between periodic and chaos;
-* ``jump``: none of these.
-
-"Near" is within CRITICAL of the critical value: at the located point, within the
-tolerance of the bifurcation, a smooth multiplier is that close. Next to a bifurcation the
-motion settles slowly, so a probe on the new side may end unresolved; the side after is
-then the sweep's own next point (its code, kind and multipliers), at the located value.
+Each such change between neighbours of the sweep, in the order it was followed, is
+placed as follows. The parameter interval between them is cut into ``PROBES + 1`` parts.
+Each probe starts from the state the last point before the change ended in, so it stays
+on that attractor as long as it exists. All probes of all intervals run in one kernel
+launch. The first probe whose code differs closes the interval. This repeats until the
+interval is shorter than the tolerance. The located value is the midpoint of the final
+interval, and its ± is half that interval. The mechanism is read from the kinds of the
+two sides.
 """
 
 from __future__ import annotations
@@ -32,19 +23,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .conventions import KIND_CHAOS, KIND_PERIODIC, SECTION_LINES, SECTIONS
+from .conventions import KIND_CHAOS, KIND_PERIODIC
 from .launch import point_array
 from .runner import run_classified
 
 #: Probes per interval and pass: one kernel launch shrinks every interval 8-fold.
 PROBES = 7
-#: How close to its critical value a multiplier must be to name the mechanism.
-CRITICAL = 0.2
-#: How close an extremum of x must come to a section line (the grazing indicator, on one
-#: side of the located transition) to name a change of its count a grazing.
-GRAZING_NEAR = 0.02
 MECHANISMS = ("period-doubling", "fold", "neimark-sacker", "grazing", "chaos-onset",
               "chaos-end", "jump")
+#: The mechanisms this module names; the others come from the branches.
+SIMULATED = ("chaos-onset", "chaos-end", "jump")
 
 
 @dataclass(frozen=True)
@@ -64,10 +52,21 @@ class Side:
 
 @dataclass(frozen=True)
 class Bifurcation:
-    """One located transition: the parameter (for a period-doubling, fold or
-    Neimark–Sacker, where the old branch's multiplier reaches its critical value; else the
-    midpoint of the final interval) and the width of the final interval, the mechanism, its label (A, B, … in sweep order), the codes on
-    both sides, and the section line of a grazing (else empty)."""
+    """One located change along a sweep.
+
+    Attributes:
+        param: where it is; width: the final bracket (± width/2), of the test function's
+            root on a branch, or of the bisection for what only simulation sees.
+        kind: one of MECHANISMS; label: A, B, … in sweep order; line: the section line
+            of a grazing, else ''.
+        code_before, code_after: the codes on either side (of the branch, or of the
+            simulated attractor).
+        x: x at t = mT there (on the branch, or the last state before): where to draw it.
+        branch: the id of the branch it was located on (-1: only simulation sees it).
+        smooth: the test function passed through zero (False: the multipliers jumped
+            across the critical value, a non-smooth bifurcation).
+        mu1, mu2: the Floquet multipliers at the point (NaN for what only simulation sees).
+    """
 
     param: float
     width: float
@@ -76,7 +75,11 @@ class Bifurcation:
     code_before: str
     code_after: str
     line: str
-    x: float = float("nan")  # x at t = mT on the old branch at the point: where to draw it
+    x: float = float("nan")
+    branch: int = -1
+    smooth: bool = True
+    mu1: complex = complex(float("nan"), float("nan"))
+    mu2: complex = complex(float("nan"), float("nan"))
 
 
 def _side(value, cls, raw, i) -> Side:
@@ -86,24 +89,7 @@ def _side(value, cls, raw, i) -> Side:
 
 
 def mechanism(before: Side, after: Side) -> tuple[str, str]:
-    """(mechanism, line) of a transition from its two sides (see the module docstring)."""
-    for side in (before, after):
-        mu = side.floquet
-        if side.kind != KIND_PERIODIC or not np.all(np.isfinite(mu)):
-            continue
-        real = abs(mu[0].imag) < 1e-9
-        if real and np.min(np.abs(mu.real + 1.0)) < CRITICAL:
-            return "period-doubling", ""
-        if real and np.min(np.abs(mu.real - 1.0)) < CRITICAL:
-            return "fold", ""
-        if not real and abs(abs(mu[0]) - 1.0) < CRITICAL:
-            return "neimark-sacker", ""
-    if (before.kind == after.kind == KIND_PERIODIC and before.n == after.n
-            and before.pqrs != after.pqrs):
-        changed = next(i for i, (a, b) in enumerate(zip(before.pqrs, after.pqrs)) if a != b)
-        near = np.nanmin([before.graze[changed], after.graze[changed], np.inf])
-        if near < GRAZING_NEAR:  # an extremum of x at the line: it grazes
-            return "grazing", SECTION_LINES[SECTIONS[changed]]
+    """(mechanism, line) of a change that only simulation sees, from its two sides."""
     if before.kind != KIND_CHAOS and after.kind == KIND_CHAOS:
         return "chaos-onset", ""
     if before.kind == KIND_CHAOS and after.kind != KIND_CHAOS:
@@ -122,34 +108,31 @@ def label_of(index: int) -> str:
 
 
 def locate(values, classified, order, fixed: dict, param: str, params, numerics,
-           tol: float) -> list[Bifurcation]:
-    """The transitions of a followed sweep, located to ``tol`` and named.
+           tol: float, pairs=None) -> list[Bifurcation]:
+    """Changes of a followed sweep, located to ``tol`` by bisection and named from the
+    kinds of their sides (chaos-onset, chaos-end, jump).
 
     values: the sweep's parameter values; classified: its Classified run (point order);
-    order: the order in which it was followed; fixed: the other two of ω, F, ε."""
+    order: the order in which it was followed; fixed: the other two of ω, F, ε;
+    pairs: the (before, after) neighbours to locate (default every change of code)."""
     cls, raw = classified.cls, classified.raw
-    open_ = []  # [before, after] per transition, in sweep order
-    for i, j in itertools.pairwise(order):
-        if cls.code[i] != cls.code[j]:
-            open_.append([_side(values[i], cls, raw, i), _side(values[j], cls, raw, j)])
+    if pairs is None:
+        pairs = [(i, j) for i, j in itertools.pairwise(order) if cls.code[i] != cls.code[j]]
+    open_ = [[_side(values[i], cls, raw, i), _side(values[j], cls, raw, j)] for i, j in pairs]
     landed = [after for _, after in open_]  # where the sweep itself went
-    branch = [[before] for before, _ in open_]  # the old branch's points, nearest last
     while True:
         wide = [k for k, (b, a) in enumerate(open_) if abs(a.value - b.value) > tol]
         if not wide:
             break
-        rows, owners = [], []
+        rows = []
         for k in wide:
             b, a = open_[k]
-            for p in range(1, PROBES + 1):
-                v = b.value + (a.value - b.value) * p / (PROBES + 1)
-                rows.append((v, b.state))
-                owners.append(k)
+            rows += [(b.value + (a.value - b.value) * p / (PROBES + 1), b.state)
+                     for p in range(1, PROBES + 1)]
         columns = {**fixed, param: np.array([v for v, _ in rows])}
         states = np.array([s for _, s in rows])
         points = point_array(columns["omega"], columns["F"], columns["eps"], states[:, 0],
                              states[:, 1])
-        # one hit kept per line: the kernel then tracks the grazing indicator
         probed = run_classified(points, params, numerics, max_hits=1)
         at = 0
         for k in wide:
@@ -161,51 +144,44 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
                     new_after = side
                     break
                 new_before = side
-                branch[k].append(side)
             open_[k] = [new_before, new_after]
             at += PROBES
     found = []
     for index, (b, a) in enumerate(open_):
-        if a.kind != KIND_PERIODIC and a.kind != KIND_CHAOS and landed[index].kind == KIND_PERIODIC:
-            # next to a bifurcation the motion settles slowly (its multiplier is near the
-            # unit circle), so a probe can end unresolved: the sweep's own next point says
-            # where the branch goes
+        if a.kind not in (KIND_PERIODIC, KIND_CHAOS) and landed[index].kind == KIND_PERIODIC:
+            # next to a change the motion settles slowly, so a probe can end unresolved:
+            # the sweep's own next point says where the attractor goes
             a = replace(landed[index], value=a.value)
         kind, line = mechanism(b, a)
-        where = _by_multiplier(kind, branch[index], landed[index].value)
-        found.append(Bifurcation(where if where is not None else 0.5 * (b.value + a.value),
-                                 abs(a.value - b.value), kind, label_of(index), b.code,
-                                 a.code, line, float(b.state[0])))
+        found.append(Bifurcation(0.5 * (b.value + a.value), abs(a.value - b.value), kind,
+                                 label_of(index), b.code, a.code, line, float(b.state[0])))
     return found
 
 
-def _by_multiplier(kind: str, branch: list, limit: float) -> float | None:
-    """Where the old branch's multiplier reaches its critical value (−1, +1 or modulus 1),
-    by linear interpolation through its two points nearest the transition, kept within
-    the sweep's own interval of the change (up to ``limit``); None if the
-    mechanism has no multiplier or the branch gives no two. Next to a bifurcation the
-    motion settles slowly, so the code changes a little before the multiplier reaches the
-    critical value: the multiplier places the bifurcation better than the code."""
-    metric = {"period-doubling": lambda mu: np.min(mu.real) + 1.0,
-              "fold": lambda mu: np.max(mu.real) - 1.0,
-              "neimark-sacker": lambda mu: np.abs(mu[0]) - 1.0}.get(kind)
-    points = [s for s in branch if s.kind == KIND_PERIODIC and np.all(np.isfinite(s.floquet))]
-    if metric is None or len(points) < 2:
-        return None
-    (v0, f0), (v1, f1) = ((s.value, metric(s.floquet)) for s in points[-2:])
-    if f1 == f0:
-        return None
-    root = v1 - f1 * (v1 - v0) / (f1 - f0)
-    lo, hi = sorted((v1, limit))
-    return float(min(max(root, lo), hi))  # within the sweep's interval of the change
+def mechanism_text(b: Bifurcation) -> str:
+    """The mechanism with its line and, where the multipliers jumped, ``non-smooth``."""
+    text = b.kind + (f" ({b.line})" if b.line else "")
+    return text + (" non-smooth" if not b.smooth else "")
+
+
+def multiplier_text(mu: complex) -> str:
+    if not np.isfinite(mu.real):
+        return ""
+    if abs(mu.imag) > 1e-12:
+        return f"{mu.real:+.6f}{mu.imag:+.6f}i"
+    return f"{mu.real:+.6f}"
 
 
 def table(bifurcations: list[Bifurcation], param: str) -> str:
-    """The located bifurcations as a text table, a row each."""
+    """The located bifurcations as a text table, a row each: the branch they lie on
+    (- for what only simulation sees) and the multipliers there."""
     if not bifurcations:
         return "no bifurcation: the code is the same along the whole sweep"
-    head = f"{'':2} {param:>10} {'± width/2':>10}  {'mechanism':16} {'before':>18} → after"
-    rows = [f"{b.label:2} {b.param:10.6f} {b.width / 2:10.2g}  "
-            f"{b.kind + (f' ({b.line})' if b.line else ''):16} {b.code_before:>18} → "
-            f"{b.code_after}" for b in bifurcations]
+    head = (f"{'':2} {param:>12} {'± width/2':>9}  {'mechanism':26} {'before':>16} → "
+            f"{'after':16} {'branch':>6}  multipliers")
+    rows = [f"{b.label:2} {b.param:12.9f} {b.width / 2:9.1e}  {mechanism_text(b):26} "
+            f"{b.code_before:>16} → {b.code_after:16} "
+            f"{(str(b.branch) if b.branch >= 0 else '-'):>6}  "
+            f"{multiplier_text(b.mu1)} {multiplier_text(b.mu2)}".rstrip()
+            for b in bifurcations]
     return "\n".join([head, *rows])

@@ -34,6 +34,7 @@ one turning point to another, and g_L then jumps sign without passing through ze
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,7 +99,8 @@ class Branch:
 
     Attributes:
         param: the continued parameter; n: the period; fixed: the other two of ω, F, ε.
-        values: (K,) λ; z: (K, 2) the orbit's point at t = 0; floquet: (K, 2) and
+        values: (K,) λ; z: (K, 2) the orbit's point at t = 0; strobe: (K, n, 2) all its
+        strobe points z, …, P^{n−1}(z); floquet: (K, 2) and
         monodromy: (K, 2, 2) the multipliers and the n-period monodromy;
         stable: (K,); code: (K,); grazing: (K, 4) g_L of Ds, −Ds, Dd, −Dd;
         tests: (K, 7) the test functions (TEST_FUNCTIONS);
@@ -111,6 +113,7 @@ class Branch:
     fixed: dict
     values: np.ndarray
     z: np.ndarray
+    strobe: np.ndarray
     floquet: np.ndarray
     monodromy: np.ndarray
     stable: np.ndarray
@@ -136,10 +139,11 @@ class _Problem:
     """The period map of one continuation: parameter, fixed values, model, numerics."""
 
     def __init__(self, param: str, fixed: dict, params: ModelParams, numerics: Numerics,
-                 tables=None):
+                 tables=None, bounds: tuple = (-np.inf, np.inf)):
         from .presets import mesh_tables
 
         self.param, self.params, self.numerics = param, params, numerics
+        self.bounds = bounds  # a corrector iterate beyond these fails (it never runs there)
         self.column = PARAM_COLUMN[param]
         self.fixed = fixed
         self.tables = tables if tables is not None else mesh_tables(params)
@@ -206,6 +210,8 @@ class _Problem:
             if go.size:
                 y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
                 iterations[go] += 1
+                lo, hi = self.bounds
+                failed[go[~((y[go, 2] >= lo) & (y[go, 2] <= hi))]] = True
         return _Corrected(y, done, iterations, jac, record)
 
 
@@ -244,7 +250,9 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
                       max_step: float | None = None, min_step: float | None = None,
                       max_points: int = 2000, tol: float = NEWTON_TOL,
                       bifurcation_tol: float = 1e-9, bounds: tuple | None = None,
-                      tables=None) -> list[Branch]:
+                      tables=None, strict: bool = True,
+                      max_multiplier: float = np.inf,
+                      fixed_steps: bool = True) -> list[Branch | None]:
     """Continue B branches at once from converged orbits to λ = ``stop``.
 
     Args:
@@ -253,15 +261,20 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
         n: the period of each branch (int or (B,)).
         param: the continued parameter (omega, F or eps); stop: where to end.
         fixed: the values of the other two of ω, F, ε.
-        params, numerics: the model and numerics; an automatic step count is fixed for
-            the whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth
-            in ω.
+        params, numerics: the model and numerics.
+        fixed_steps: in a continuation in ω, an automatic step count is fixed for the
+            whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth in
+            ω; without it each ω takes its own (numerics.steps_for: the ladder's steps
+            change Pⁿ by the integration error, ~1e-7, far cheaper over a wide range).
         step, max_step, min_step: the first, largest and smallest arclength steps
             (defaults 1/200, 1/50 and 1e-9 of the span |stop − λ₀|).
         max_points: branch points at most.
         tol: the corrector's tolerance on ‖Pⁿ(z) − z‖ and on the arclength constraint.
         bifurcation_tol: the width in λ to which test-function roots are located.
         bounds: (lo, hi) of λ, leaving which ends a branch (default the span).
+        strict: a seed on which Newton's method does not converge is a ParameterError;
+            else its branch is None.
+        max_multiplier: a branch ends where |μ₁| exceeds this.
     """
     if param not in PARAM_COLUMN:
         raise ParameterError(f"param must be one of omega, F, eps, got {param!r}")
@@ -274,9 +287,11 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
     span = np.abs(stop - start)
     span = np.where(span > 0, span, 1.0)
     lo_hi = bounds or (float(min(start.min(), stop)), float(max(start.max(), stop)))
-    if param == "omega" and numerics.steps_per_period is None:
+    if param == "omega" and numerics.steps_per_period is None and fixed_steps:
         numerics = numerics.replace(steps_per_period=numerics.steps_for(lo_hi[0]))
-    problem = _Problem(param, fixed, params, numerics, tables)
+    margin = 0.05 * (lo_hi[1] - lo_hi[0])
+    problem = _Problem(param, fixed, params, numerics, tables,
+                       (lo_hi[0] - margin, lo_hi[1] + margin))
     h = np.asarray(step if step is not None else span / 200, dtype=float) * np.ones(count)
     h_max = np.asarray(max_step if max_step is not None else span / 50) * np.ones(count)
     h_min = np.asarray(min_step if min_step is not None else span * 1e-9) * np.ones(count)
@@ -286,7 +301,7 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
     along = np.zeros((count, 3))
     along[:, 2] = 1.0
     first = problem.correct(seeds, along, n, tol)
-    if not np.all(first.converged):
+    if strict and not np.all(first.converged):
         bad = np.nonzero(~first.converged)[0][0]
         raise ParameterError(f"the seed of branch {bad} at {param} = {start[bad]:g} is not a "
                              f"period-{n[bad]} orbit (Newton's method did not converge)")
@@ -294,15 +309,18 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
     tangent = tangent_of(first.jacobian, along * direction[:, None])
     tangents = [[tangent[i].copy()] for i in range(count)]
     y = first.y.copy()
-    active = np.ones(count, bool)
-    ends = [""] * count
+    active = first.converged.copy()
+    ends = ["" if ok else "seed did not converge" for ok in first.converged]
     while active.any():
         idx = np.nonzero(active)[0]
         pred = y[idx] + h[idx, None] * tangent[idx]
         normal = tangent[idx].copy()
-        # a step that would pass stop ends on it: λ = stop
+        # a step that would pass stop, or leave the range, ends on its edge: λ held there
         past = (pred[:, 2] - stop) * direction[idx] > 0
         pred[past, 2] = stop
+        below, above = pred[:, 2] < lo_hi[0], pred[:, 2] > lo_hi[1]
+        pred[below, 2], pred[above, 2] = lo_hi[0], lo_hi[1]
+        past |= below | above
         normal[past] = [0.0, 0.0, 1.0]
         got = problem.correct(pred, normal, n[idx], tol)
         for j, i in enumerate(idx):
@@ -323,15 +341,62 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
             elif got.iterations[j] >= 6:
                 h[i] *= 0.5
             if past[j]:
-                active[i], ends[i] = False, "stop"
+                at_stop = abs(y[i, 2] - stop) <= abs(stop) * 1e-15 + 1e-300
+                active[i], ends[i] = False, "stop" if at_stop else "left the range"
             elif not lo_hi[0] <= y[i, 2] <= lo_hi[1]:
                 active[i], ends[i] = False, "left the range"
             elif len(points[i]) >= max_points:
                 active[i], ends[i] = False, "max points"
+            elif np.max(np.abs(np.linalg.eigvals(points[i][-1]["monodromy"]))) > max_multiplier:
+                active[i], ends[i] = False, "too unstable"
+            elif _halved(points[i][-1], int(n[i])):
+                active[i], ends[i] = False, "reached the orbit of half the period"
+            elif _closed(points[i], h[i]):
+                active[i], ends[i] = False, "closed"
     branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
-                for i in range(count)]
-    _locate_all(problem, branches, tol, bifurcation_tol)
+                if first.converged[i] else None for i in range(count)]
+    _locate_all(problem, [b for b in branches if b is not None], tol, bifurcation_tol)
     return branches
+
+
+#: A period-n branch ends where its orbit repeats after n/2 periods to within this: it has
+#: come back to the period-doubling it was born at, from the doubled side.
+HALVED = 1e-6
+
+
+def _halved(point: dict, n: int) -> bool:
+    """Whether the orbit of a branch point has period n/2 (to HALVED)."""
+    strobe = point["strobe"]
+    return n % 2 == 0 and bool(np.linalg.norm(strobe[n // 2] - strobe[0]) <= HALVED)
+
+
+#: Where a branch comes back to an orbit it has passed (another of its strobe points, or
+#: its first point), to within this share of the step: a closed branch, which would
+#: otherwise be traced round again and again.
+CLOSED = 0.2
+
+
+def _closed(points: list, h: float) -> bool:
+    """Whether the last point is an orbit the branch passed before: a strobe point other
+    than z of a branch point at that λ (the curve of fixed points of Pⁿ joins the n
+    copies of one family of orbits), by interpolation between the branch points on
+    either side, or its first point once the branch has moved away from it."""
+    if len(points) < 4:
+        return False
+    last = points[-1]["y"]
+    first = points[0]["y"]
+    if np.linalg.norm(last - first) <= CLOSED * h and len(points) > 8:
+        return True
+    lam = last[2]
+    for a, b in itertools.pairwise(points[:-2]):
+        la, lb = a["y"][2], b["y"][2]
+        if (la - lam) * (lb - lam) > 0 or la == lb:
+            continue
+        w = (lam - la) / (lb - la)
+        shifted = (1 - w) * a["strobe"][1:] + w * b["strobe"][1:]
+        if shifted.size and np.min(np.linalg.norm(shifted - last[:2], axis=1)) <= CLOSED * h:
+            return True
+    return False
 
 
 def _point(c: _Corrected, j: int, counting: str = "sections") -> dict:
@@ -345,7 +410,8 @@ def _point(c: _Corrected, j: int, counting: str = "sections") -> dict:
     pqrs = rec.counts[j, COUNTER_COLUMNS[counting]]
     return {"y": c.y[j].copy(), "monodromy": mono[0], "grazing": rec.nearest[j].copy(),
             "code": code_string(KIND_PERIODIC, k, pqrs), "counts": rec.counts[j].copy(),
-            "jacobian": c.jacobian[j].copy()}
+            "jacobian": c.jacobian[j].copy(),
+            "strobe": np.concatenate([c.y[j:j + 1, :2], rec.strobe[j, :k - 1]])}
 
 
 def _branch_point(branch: Branch, k: int) -> dict:
@@ -362,7 +428,8 @@ def _branch(param, n, fixed, points: list, tangents: list, end: str) -> Branch:
     floquet = sorted_eigenvalues(mono)
     step = np.linalg.norm(np.diff(ys, axis=0), axis=1)
     return Branch(param=param, n=n, fixed=dict(fixed), values=ys[:, 2], z=ys[:, :2],
-                  floquet=floquet, monodromy=mono, stable=np.abs(floquet[:, 0]) < 1.0,
+                  strobe=np.array([p["strobe"] for p in points]), floquet=floquet,
+                  monodromy=mono, stable=np.abs(floquet[:, 0]) < 1.0,
                   code=np.array([p["code"] for p in points], dtype=object), grazing=grazing,
                   tests=test_functions(mono, grazing, np.array(tangents)),
                   arclength=np.r_[0.0, np.cumsum(step)], tangents=np.array(tangents), end=end)

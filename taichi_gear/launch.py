@@ -182,6 +182,25 @@ def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
     return RawRun(**merged)
 
 
+#: The step grids built last, by (tables, steps): Newton shooting and continuation launch
+#: thousands of short runs on one grid. The tables are kept with their grid, so that an
+#: id is never that of another, later tables object.
+_GRIDS: dict = {}
+_GRIDS_KEPT = 8
+
+
+def _step_grid(tables: MeshTables, steps: int) -> tuple[StepGrid, np.ndarray]:
+    """The step grid of ``steps`` steps per period and its flat stage table (built once
+    for the last few tables and steps)."""
+    key = (id(tables), steps)
+    if key not in _GRIDS:
+        if len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        grid = build_step_grid(tables, steps)
+        _GRIDS[key] = (tables, (grid, flat_stage_table(grid)))
+    return _GRIDS[key][1]
+
+
 def flat_stage_table(grid: StepGrid) -> np.ndarray:
     """The grid's (8, S, 3) stage table as the kernel reads it: flat, step-major [j, q, i]."""
     return np.ascontiguousarray(grid.stage.transpose(1, 0, 2)).ravel()
@@ -216,7 +235,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     padded = -(-n // lanes) * lanes
     if padded != n:
         points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
-    grid: StepGrid = build_step_grid(tables, steps)
+    grid, flat_stage = _step_grid(tables, steps)
     constant = constant_within_steps(grid)
     window = window or Window(numerics.transient, numerics.record, numerics.n_max)
     m, n_max = window.record, window.n_max
@@ -247,7 +266,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
                + (", grazing" if hits > 0 else ""))
     marker = announce_compilation(variant)
     K.integrate_points(
-        points, flat_stage_table(grid), grid.dphi, grid.phase0, grid.zone,
+        points, flat_stage, grid.dphi, grid.phase0, grid.zone,
         window.transient, window.record, total - hist_periods,
         float(tables.free_damping), float(base.Ds), float(base.Dd),
         float(numerics.divergence_limit), int(hits > 0), stride,

@@ -199,6 +199,43 @@ def _robust_scale(ax, data) -> None:
                 transform=ax.transAxes, ha="left", va="bottom", fontsize=7, color="0.3")
 
 
+#: Colour of the continued branches in a sweep's panel (a).
+BRANCH_COLOUR = "C0"
+
+
+def branch_segments(branches: dict) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    """(values, x, stable) of each run of branch points of one branch and one stability,
+    for each of its strobe points: the lines a diagram draws (a run includes the first
+    point of the next, so that the line is unbroken where stability changes)."""
+    out = []
+    ids, stable = branches["branch"], branches["stable"].astype(bool)
+    for b in np.unique(ids):
+        rows = np.nonzero(ids == b)[0]
+        cuts = np.nonzero(np.diff(stable[rows]))[0] + 1
+        for part in np.split(np.arange(rows.size), cuts):
+            take = rows[part[0]:min(part[-1] + 2, rows.size)] if part.size else rows[:0]
+            if take.size < 2:
+                continue
+            for j in range(int(branches["n"][rows[0]])):
+                out.append((branches["value"][take], branches["strobe_x"][take, j],
+                            bool(stable[take[0]])))
+    return out
+
+
+def _draw_branches(ax, branches: dict | None) -> None:
+    """Continued branches as AUTO draws them: stable solid, unstable dashed."""
+    if branches is None or branches["value"].size == 0:
+        return
+    for values, x, stable in branch_segments(branches):
+        ax.plot(values, x, c=BRANCH_COLOUR, lw=2.2 if stable else 1.3,
+                ls="-" if stable else (0, (4, 2)), zorder=1)
+    ax.legend(handles=[ax.plot([], [], c=BRANCH_COLOUR, lw=2.2, label="stable orbit")[0],
+                       ax.plot([], [], c=BRANCH_COLOUR, lw=1.3, ls=(0, (4, 2)),
+                               label="unstable orbit")[0],
+                       ax.scatter([], [], c="k", s=6, label="simulated")],
+              fontsize=7, loc="best", framealpha=0.85)
+
+
 def plot_sweep(result, path=None):
     """The paper's bifurcation figure: (a) Σ_n strobe x, (b) Σ_p/Σ_q and (c) Σ_r/Σ_s
     crossing velocities towards the back side, (d) the TLE, on one parameter axis."""
@@ -211,6 +248,7 @@ def plot_sweep(result, path=None):
     size = float(np.clip(600.0 / max(values.size, 1), 0.6, 8.0))  # dots grow as points thin
     dot = {"s": size, "lw": 0, "rasterized": True}
     m = result.strobe.shape[1]
+    _draw_branches(axes[0], getattr(result, "branches", None))
     axes[0].scatter(np.repeat(values, m), result.strobe[:, :, 0].ravel(), c="k", **dot)
     _robust_scale(axes[0], result.strobe[:, :, 0])
     axes[0].set_ylabel("$x$ at $t = mT$\n($\\Sigma_n$)")

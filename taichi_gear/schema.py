@@ -126,6 +126,9 @@ SWEEP_FIELDS = (
     Field("status", np.int8, 0, ("point",), STATUS_ATTRS),
     *_floquet(("point",)),
     Field("steps_per_period", np.int32, 0, ("point",)),
+    Field("orbit_code", TEXT, "", ("point",),
+          {"long_name": "code of the stable periodic orbit Newton's method reaches from the "
+           "point's final state ('' where none)"}),
     Field("x_end", np.float64, np.nan, ("point",)),
     Field("v_end", np.float64, np.nan, ("point",)),
     Field("poincare/x", np.float64, np.nan, ("point", "period_index")),
@@ -136,6 +139,24 @@ SWEEP_FIELDS = (
     *(Field(f"sections/{s}/count", np.int32, 0, ("point",)) for s in SECTIONS),
     *(Field(f"sections/{s}/min_distance", np.float64, np.nan, ("point",), GRAZE_ATTRS)
       for s in SECTIONS),
+)
+#: The continued branches of a sweep (its ``branches`` group): a row per branch point,
+#: ``branch_point``; ``value`` is written under the swept parameter's name.
+BRANCH_FIELDS = (
+    Field("branch", np.int16, -1, ("branch_point",), {"long_name": "branch id"}),
+    Field("value", np.float64, np.nan, ("branch_point",),
+          {"long_name": "the swept parameter at the branch point"}),
+    Field("n", np.int16, 0, ("branch_point",), {"long_name": "period of the orbit"}),
+    Field("x", np.float64, np.nan, ("branch_point",),
+          {"long_name": "x of the orbit's strobe point at t = 0"}),
+    Field("v", np.float64, np.nan, ("branch_point",),
+          {"long_name": "v of the orbit's strobe point at t = 0"}),
+    Field("stable", np.int8, 0, ("branch_point",),
+          {"long_name": "1: stable (|mu_1| < 1), 0: unstable"}),
+    Field("code", TEXT, "", ("branch_point",), {"long_name": "n-p-q-r-s code of the orbit"}),
+    Field("strobe_x", np.float64, np.nan, ("branch_point", "orbit_point"),
+          {"long_name": "x of all n strobe points of the orbit (NaN-padded)"}),
+    *_floquet(("branch_point",)),
 )
 #: The crossing record of each section line, per point of a sweep or along a trajectory.
 SECTION_RECORD = ("v", "phase", "direction")
@@ -149,7 +170,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                      *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
-ADDED_LATER = ("floquet/re", "floquet/im", "zero_one",
+ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

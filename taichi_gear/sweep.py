@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .axes import Axis
-from .bifurcations import Bifurcation, locate
+from .bifurcations import Bifurcation
+from .branching import bifurcation_table, sweep_branches
 from .conventions import SECTIONS, STATUS_MEANINGS
 from .files import (
     atomic_h5,
@@ -29,6 +30,7 @@ from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_resources, check_run, sweep_needs
 from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
 from .schema import (
+    BRANCH_FIELDS,
     KIND_MEANINGS,
     N_MULTIPLIERS,
     SECTION_RECORD,
@@ -38,10 +40,13 @@ from .schema import (
     write_fields,
 )
 
-#: Bifurcations are located to this share of the sweep's span unless told.
-BIFURCATION_TOL = 1e-4
+#: Bifurcations are located to this width in the parameter unless told.
+BIFURCATION_TOL = 1e-9
 BIFURCATION_COLUMNS = ("param", "width", "kind", "label", "code_before", "code_after", "line",
-                       "x")
+                       "x", "branch", "smooth", "mu1", "mu2")
+#: Columns a bifurcations group of an earlier version lacks, with what they then mean.
+BIFURCATION_DEFAULTS = {"branch": -1, "smooth": True, "mu1": complex(np.nan, np.nan),
+                        "mu2": complex(np.nan, np.nan)}
 #: Crossings kept per section line and point in a sweep (both directions).
 SWEEP_MAX_HITS = 256
 DIRECTIONS = ("up", "down")
@@ -63,6 +68,11 @@ class SweepResult:
             with NaN / 0, ``count`` (N,) crossings recorded (both directions), and
             ``min_distance`` (N,) the grazing indicator (launch.RawRun.graze).
         steps_per_period: (N,) S of each point.
+        orbit_code: (N,) the code of the stable periodic orbit Newton's method reaches
+            from each point's final state ('' where none; taichi_gear.branching).
+        branches: the continued branches, a row per branch point (schema.BRANCH_FIELDS:
+            branch, value, n, x, v, stable, code, strobe_x, floquet), or None.
+        bifurcations: the located bifurcations (taichi_gear.branching.bifurcation_table).
     """
 
     param: str
@@ -85,6 +95,8 @@ class SweepResult:
     floquet: np.ndarray = None
     zero_one: np.ndarray = None
     bifurcations: list = field(default_factory=list)
+    orbit_code: np.ndarray = None
+    branches: dict | None = None
     arch: str = field(default="cpu")
 
     def summary(self) -> str:
@@ -123,15 +135,41 @@ class SweepResult:
             dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
             write_fields(f, SWEEP_FIELDS, self._datasets(), {"point": self.param})
             g = f.create_group("bifurcations")
-            g.attrs["long_name"] = ("transitions located by parallel bisection and named by "
-                                    "mechanism (taichi_gear.bifurcations)")
+            g.attrs["long_name"] = ("bifurcations located on the test functions of the "
+                                    "continued branches, and the changes only simulation "
+                                    "sees (taichi_gear.branching)")
             for name in BIFURCATION_COLUMNS:
                 column = [getattr(b, name) for b in self.bifurcations]
                 if name in ("param", "width", "x"):
                     g[name] = np.array(column, dtype=np.float64)
+                elif name in ("mu1", "mu2"):
+                    g[f"{name}_re"] = np.array([c.real for c in column], dtype=np.float64)
+                    g[f"{name}_im"] = np.array([c.imag for c in column], dtype=np.float64)
+                elif name == "branch":
+                    g[name] = np.array(column, dtype=np.int16)
+                elif name == "smooth":
+                    g[name] = np.array(column, dtype=np.int8)
                 else:
                     g.create_dataset(name, data=np.array(column, dtype=object),
                                      dtype=h5py.string_dtype("utf-8"))
+            if self.branches is not None:
+                self._save_branches(f)
+
+    def _save_branches(self, f) -> None:
+        """The ``branches`` group: its own dimension scales, so that
+        xarray.open_dataset(path, group="branches") names its dimensions."""
+        g = f.create_group("branches")
+        g.attrs["long_name"] = ("periodic orbits continued along the sweep by "
+                                "pseudo-arclength shooting (taichi_gear.continuation)")
+        b = self.branches
+        rows = b["value"].size
+        dimension_scale(g, "branch_point", np.arange(rows, dtype=np.int32))
+        dimension_scale(g, "orbit_point", np.arange(b["strobe_x"].shape[1], dtype=np.int32))
+        dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
+        data = {**{k: v for k, v in b.items() if k != "floquet"},
+                "floquet/re": b["floquet"].real, "floquet/im": b["floquet"].imag}
+        write_fields(g, BRANCH_FIELDS, data, {})
+        g.move("value", self.param)  # the parameter under its own name
 
     def _datasets(self) -> dict:
         """The per-point arrays by their names in the file (schema.SWEEP_FIELDS)."""
@@ -140,7 +178,9 @@ class SweepResult:
                 "x_end": self.final_state[:, 0], "v_end": self.final_state[:, 1],
                 "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1],
                 "floquet/re": self.floquet.real, "floquet/im": self.floquet.imag,
-                "zero_one": self.zero_one}
+                "zero_one": self.zero_one,
+                "orbit_code": (self.orbit_code if self.orbit_code is not None
+                               else np.full(self.values.size, "", dtype=object))}
         for i, name in enumerate(SECTIONS):
             data[name] = self.pqrs[:, i]
             for key, values in self.sections[name].items():
@@ -155,12 +195,8 @@ class SweepResult:
             a[param] = float(values[0])
             params, numerics = model_and_numerics(a)
             d = read_fields(f, SWEEP_FIELDS, {"point": values.size, "multiplier": N_MULTIPLIERS})
-            found = []
-            if "bifurcations" in f:  # absent from files of earlier versions
-                g = f["bifurcations"]
-                columns = {name: [c.decode() if isinstance(c, bytes) else c
-                                  for c in g[name][()]] for name in BIFURCATION_COLUMNS}
-                found = [Bifurcation(**dict(zip(columns, row))) for row in zip(*columns.values())]
+            found = _load_bifurcations(f["bifurcations"]) if "bifurcations" in f else []
+            branches = _load_branches(f["branches"], param) if "branches" in f else None
         sections = {name: {key: d[f"sections/{name}/{key}"]
                            for key in (*SECTION_RECORD, "count", "min_distance")}
                     for name in SECTIONS}
@@ -174,7 +210,7 @@ class SweepResult:
             final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
             sections=sections, steps_per_period=d["steps_per_period"],
             floquet=d["floquet/re"] + 1j * d["floquet/im"], zero_one=d["zero_one"],
-            bifurcations=found,
+            bifurcations=found, orbit_code=d["orbit_code"], branches=branches,
             arch=str(a["arch"]),
         )
 
@@ -183,6 +219,62 @@ class SweepResult:
         from .plotting import plot_sweep
 
         return plot_sweep(self, path)
+
+
+def _load_bifurcations(g) -> list[Bifurcation]:
+    """The rows of a bifurcations group (the columns a file of an earlier version lacks
+    take BIFURCATION_DEFAULTS)."""
+    rows = g["param"].shape[0]
+    columns = {}
+    for name in BIFURCATION_COLUMNS:
+        if name in ("mu1", "mu2"):
+            if f"{name}_re" in g:
+                columns[name] = [complex(a, b) for a, b in zip(g[f"{name}_re"][()],
+                                                               g[f"{name}_im"][()])]
+                continue
+        elif name in g:
+            values = g[name][()]
+            columns[name] = [c.decode() if isinstance(c, bytes) else c.item()
+                             if isinstance(c, np.generic) else c for c in values]
+            if name == "smooth":
+                columns[name] = [bool(c) for c in columns[name]]
+            continue
+        columns[name] = [BIFURCATION_DEFAULTS[name]] * rows
+    return [Bifurcation(**dict(zip(columns, row))) for row in zip(*columns.values())]
+
+
+def _load_branches(g, param: str) -> dict:
+    rows = g[param].shape[0]
+    sizes = {"branch_point": rows, "orbit_point": g["orbit_point"].shape[0],
+             "multiplier": N_MULTIPLIERS}
+    fields_ = tuple(fd for fd in BRANCH_FIELDS if fd.name != "value")
+    d = read_fields(g, fields_, sizes)
+    d["value"] = g[param][()]
+    d["floquet"] = d.pop("floquet/re") + 1j * d.pop("floquet/im")
+    return d
+
+
+def branch_table(branches: list) -> dict:
+    """The rows of the ``branches`` group from continued branches (continuation.Branch)."""
+    longest = max((b.n for b in branches), default=1)
+    rows = {"branch": [], "value": [], "n": [], "x": [], "v": [], "stable": [], "code": [],
+            "strobe_x": [], "floquet": []}
+    for k, b in enumerate(branches):
+        size = b.values.size
+        rows["branch"].append(np.full(size, k))
+        rows["value"].append(b.values)
+        rows["n"].append(np.full(size, b.n))
+        rows["x"].append(b.z[:, 0])
+        rows["v"].append(b.z[:, 1])
+        rows["stable"].append(b.stable.astype(np.int8))
+        rows["code"].append(b.code.astype(object))
+        padded = np.full((size, longest), np.nan)
+        padded[:, :b.n] = b.strobe[:, :, 0]
+        rows["strobe_x"].append(padded)
+        rows["floquet"].append(b.floquet)
+    empty = {"strobe_x": np.zeros((0, longest)), "floquet": np.zeros((0, 2), complex),
+             "code": np.zeros(0, dtype=object)}
+    return {k: (np.concatenate(v) if v else empty.get(k, np.zeros(0))) for k, v in rows.items()}
 
 
 def sweep_direction(axis: Axis, direction: str | None = None) -> str:
@@ -225,8 +317,10 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         progress: called with (points done, points in all) as the sweep goes.
         out, plot: the HDF5 file and the figure to write at the end (checked first).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
-        bifurcations: locate and name every change of code between neighbours
-            (taichi_gear.bifurcations), to ``bifurcation_tol`` (default 1e-4 of the span).
+        bifurcations: continue the periodic orbits the sweep meets and locate their
+            bifurcations on test functions, with the changes only simulation sees
+            (taichi_gear.branching), to ``bifurcation_tol`` (default 1e-9 in the
+            parameter).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...) or
             Numerics fields (transient, record, ...), as for :func:`trajectory`.
     """
@@ -241,6 +335,9 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     if chunks is not None and (not isinstance(chunks, int) or chunks < 1):
         raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
     check_outputs(out, plot)
+    tol = BIFURCATION_TOL if bifurcation_tol is None else bifurcation_tol
+    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
     model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
     check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),
@@ -261,12 +358,12 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         classified, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
     result = _result(axis, values, params, numerics, direction, follow, passes, classified)
     if bifurcations and values.size > 1:
-        span = abs(axis.stop - axis.start)
-        tol = bifurcation_tol if bifurcation_tol is not None else BIFURCATION_TOL * span
-        if not tol > 0:
-            raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
-        result.bifurcations = locate(values, classified, order, fixed_vals, axis.name, params,
-                                     numerics, tol)
+        found = sweep_branches(values, classified, order, fixed_vals, axis.name, params,
+                               numerics, bifurcation_tol=tol)
+        result.orbit_code = found.orbit_code
+        result.branches = branch_table(found.branches)
+        result.bifurcations = bifurcation_table(values, classified, order, fixed_vals,
+                                                axis.name, params, numerics, found, tol)
     if out is not None:
         result.save(out)
     if plot is not None:

@@ -1,10 +1,13 @@
-"""Bifurcations located along a followed sweep and named by mechanism, against answers
-known independently."""
+"""Bifurcations along a followed sweep: located on the test functions of the continued
+branches (taichi_gear.branching), against the independent reference (tests/reference.py:
+the reference's own Newton shooting and brentq on its test functions), and the sweeps
+of the issue that found the settled code misplacing and misnaming them."""
+
+import math
 
 import numpy as np
 import pytest
-from engine import run
-from reference import reference_monodromy
+from reference import reference_grazing_point, reference_period_doubling
 
 from taichi_gear.axes import Axis
 from taichi_gear.bifurcations import label_of, table
@@ -13,47 +16,66 @@ from taichi_gear.sweep import SweepResult, sweep
 F, EPS = 0.15, 0.25
 
 
-def reference_crossing_of_minus_one(omegas):
-    """ω where a multiplier of the 2-2-0-2-0 orbit reaches −1, from the reference
-    integrator's own period map (finite differences, tests/reference.py) at two ω on the
-    branch close to it, interpolated linearly. (A long transient puts the start on the
-    orbit: next to the bifurcation the motion settles slowly.)"""
-    lowest = []
-    for omega in omegas:
-        raw, cls, _ = run(omega, F, EPS, transient=3000)
-        assert cls.code[0] == "2-2-0-2-0", cls.code[0]
-        x0, v0 = raw.strobe[0, -1]
-        mu = np.linalg.eigvals(reference_monodromy(omega, F, EPS, x0=x0, v0=v0, n_periods=2))
-        assert np.all(np.abs(mu.imag) < 1e-9)
-        lowest.append(mu.real.min())
-    (w0, w1), (m0, m1) = omegas, lowest
-    return w0 + (-1.0 - m0) * (w1 - w0) / (m1 - m0)
+def same_rows(a, b):
+    """Bifurcation rows equal field by field (NaN multipliers equal to NaN)."""
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        for name in x.__dataclass_fields__:
+            u, v = getattr(x, name), getattr(y, name)
+            if isinstance(u, complex):
+                assert (u == v) or (math.isnan(u.real) and math.isnan(v.real)), name
+            else:
+                assert u == v, name
 
 
 @pytest.fixture(scope="module")
 def period_doubling_sweep():
-    return sweep(Axis("omega", 0.78, 0.808, 8), fixed={"F": F, "eps": EPS},
-                 bifurcation_tol=1e-5)
+    return sweep(Axis("omega", 0.78, 0.808, 8), fixed={"F": F, "eps": EPS})
 
 
-def test_a_period_doubling_is_located_where_the_independent_multiplier_reaches_minus_one(
+def test_a_period_doubling_is_located_where_the_reference_multiplier_reaches_minus_one(
         period_doubling_sweep):
-    found = [b for b in period_doubling_sweep.bifurcations if b.code_before == "2-2-0-2-0"]
+    found = [b for b in period_doubling_sweep.bifurcations if b.code_before == "2-2-0-2-0"
+             and b.kind == "period-doubling"]
     assert len(found) == 1
     b = found[0]
-    assert b.kind == "period-doubling" and b.code_after == "4-4-0-4-0"
-    assert b.width <= 1e-5
-    expected = reference_crossing_of_minus_one((0.8010, 0.8012))  # 0.80133
-    # both interpolate μ linearly near −1; the kernel and the reference agree on μ to 1e-5
-    assert abs(b.param - expected) < 3e-5, (b.param, expected)
+    assert b.code_after == "4-4-0-4-0" and b.smooth and b.branch >= 0
+    assert b.width <= 1e-9  # the default tolerance: the final bracket of det(M + I)
+    z = branch_point_near(period_doubling_sweep, b)
+    expected, mu = reference_period_doubling("omega", b.param - 2e-3, b.param + 2e-3,
+                                             {"F": F, "eps": EPS}, z=z, n=2)
+    assert abs(b.param - expected) <= 1e-6, (b.param, expected)
+    np.testing.assert_allclose([b.mu1, b.mu2], mu, atol=1e-7, rtol=0)
+
+
+def multipliers_agree_with_the_reference(load, omega, near, n, atol=1e-7):
+    """The orbit through ``near`` at (ω, F): both multipliers, ours against the
+    reference's, to ``atol``."""
+    from reference import reference_periodic_orbit
+
+    from taichi_gear.orbits import periodic_orbit
+
+    z, mu, _ = reference_periodic_orbit(omega, load, EPS, x0=near[0], v0=near[1], n=n)
+    ours = periodic_orbit(omega, load, EPS, n=n, x0=z[0], v0=z[1]).floquet
+    if abs(mu[0].imag) > 1e-9:  # a complex pair: match up to conjugation
+        mu = np.where(np.sign(mu.imag) == np.sign(ours.imag), mu, mu.conj())
+    np.testing.assert_allclose(ours, mu, atol=atol, rtol=0)
+
+
+def branch_point_near(result, b):
+    """(x, v) of the point of b's branch nearest to it: a start for the reference."""
+    rows = np.nonzero(result.branches["branch"] == b.branch)[0]
+    k = rows[np.argmin(np.abs(result.branches["value"][rows] - b.param))]
+    return [result.branches["x"][k], result.branches["v"][k]]
 
 
 def test_the_bifurcations_are_saved_and_read_back_and_printed(period_doubling_sweep, tmp_path):
     period_doubling_sweep.save(tmp_path / "s.h5")
     again = SweepResult.load(tmp_path / "s.h5")
-    assert again.bifurcations == period_doubling_sweep.bifurcations
+    same_rows(again.bifurcations, period_doubling_sweep.bifurcations)
     text = table(again.bifurcations, "omega")
     assert "period-doubling" in text and "2-2-0-2-0 → 4-4-0-4-0" in text
+    assert "-1.000000" in text  # the multiplier at the point
 
 
 def test_labels_run_a_to_z_then_aa():
@@ -106,12 +128,90 @@ def test_the_grazing_indicator_is_the_distance_of_the_orbits_extrema_to_each_lin
     assert r.min_distance["r"] < 1e-3  # this point is next to a grazing of Dd
 
 
-def test_a_grazing_is_located_where_its_indicator_reaches_zero_and_named_with_its_line():
+def test_a_grazing_is_located_where_the_reference_orbit_touches_its_line():
     s = sweep(Axis("omega", 0.2, 0.25, 21), fixed={"F": 0.13, "eps": EPS})
     graze = [b for b in s.bifurcations if b.code_before == "1-3-0-1-0"]
     assert len(graze) == 1 and graze[0].kind == "grazing" and graze[0].line == "Dd"
-    # where the indicator of the two last points before the change extrapolates to zero
+    b = graze[0]
+    expected, _mu = reference_grazing_point("omega", b.param - 2e-3, b.param + 2e-3,
+                                           {"F": 0.13, "eps": EPS},
+                                           z=branch_point_near(s, b), n=1, line=0.79)
+    assert abs(b.param - expected) <= 1e-6, (b.param, expected)
+    # the monodromy jumps at a grazing (a contact appears or goes), so the multipliers
+    # are compared just either side of it, where both integrators are on the same side
+    # (at ω = 0.22 the automatic step is 0.037 and RK4's own error in μ is 1.3e-7)
+    for side in (-1e-4, 1e-4):
+        multipliers_agree_with_the_reference(0.13, b.param + side, branch_point_near(s, b), 1,
+                                             atol=1e-6)
+    # the simulation's grazing indicator, on its own, says the same to its grid: where
+    # the distance of its two last points before the change extrapolates to zero
     before = [i for i, c in enumerate(s.code) if c == "1-3-0-1-0"][-2:]
     (w0, w1), (d0, d1) = s.values[before], s.sections["r"]["min_distance"][before]
     zero = w1 - d1 * (w1 - w0) / (d1 - d0)
-    assert abs(graze[0].param - zero) < 1e-4, (graze[0].param, zero)
+    assert abs(b.param - zero) < 1e-4, (b.param, zero)
+
+
+@pytest.fixture(scope="module")
+def omega_sweep():
+    """The issue's ω sweep: down through the period-3 orbit's period-doubling."""
+    return sweep(Axis("omega", 1.8, 1.7, 101), fixed={"F": 0.13, "eps": 0.25},
+                 direction="down", transient=1000, record=120)
+
+
+def test_the_omega_sweep_has_one_period_doubling_where_mu_is_minus_one_and_no_artefacts(
+        omega_sweep):
+    """Before the continuation, this sweep placed the doubling at 1.758 (the grid point
+    where the slowly settling simulation first read period 6) and named three artefacts
+    after it (two folds and a jump within 2e-3)."""
+    s = omega_sweep
+    pd = [b for b in s.bifurcations if b.kind == "period-doubling"
+          and b.code_before == "3-1-1-1-1"]
+    assert len(pd) == 1 and pd[0].code_after == "6-2-2-2-2"
+    b = pd[0]
+    expected, _mu = reference_period_doubling("omega", 1.750, 1.759, {"F": 0.13, "eps": 0.25},
+                                             z=branch_point_near(s, b), n=3)
+    assert abs(b.param - expected) <= 1e-5, (b.param, expected)  # measured 1.5e-10
+    near = [c for c in s.bifurcations if c is not b and abs(c.param - b.param) <= 1e-3]
+    assert not [c for c in near if c.kind in ("fold", "neimark-sacker", "jump")], near
+    # the continued 3-1-1-1-1 branch is stable above the point and a saddle below it
+    rows = s.branches["branch"] == b.branch
+    value, stable = s.branches["value"][rows], s.branches["stable"][rows].astype(bool)
+    assert stable[value > b.param + 1e-6].all() and not stable[value < b.param - 1e-6].any()
+    assert (value < b.param - 1e-2).any()  # followed well past it
+    # the points the simulation read as period 6 or unresolved settle on the period-3 orbit
+    for omega in (1.758, 1.757, 1.756):
+        i = int(np.argmin(np.abs(s.values - omega)))
+        assert s.code[i] != "3-1-1-1-1" and s.orbit_code[i] == "3-1-1-1-1", (omega, s.code[i])
+
+
+def test_what_only_simulation_sees_stays_in_the_table(omega_sweep):
+    onset = [b for b in omega_sweep.bifurcations if b.kind == "chaos-onset"]
+    assert onset and all(b.branch == -1 and math.isnan(b.mu1.real) for b in onset)
+
+
+def test_the_sweep_file_has_its_branches_for_xarray(omega_sweep, tmp_path):
+    import xarray as xr
+
+    path = tmp_path / "s.h5"
+    omega_sweep.save(path)
+    ds = xr.open_dataset(path, group="branches", engine="h5netcdf")
+    assert ds["omega"].dims == ("branch_point",) and ds["strobe_x"].dims == (
+        "branch_point", "orbit_point")
+    assert set(np.unique(ds["branch"])) == set(np.unique(omega_sweep.branches["branch"]))
+    ds.close()
+    again = SweepResult.load(path)
+    np.testing.assert_array_equal(again.branches["value"], omega_sweep.branches["value"])
+    np.testing.assert_array_equal(again.orbit_code, omega_sweep.orbit_code)
+
+
+def test_the_load_sweep_names_its_grazing_with_its_line_and_no_neimark_sacker():
+    """Before the continuation, this transition was named neimark-sacker (its complex pair
+    has |μ| ≈ 0.95 on both sides) and placed on the grid point 0.022750."""
+    s = sweep(Axis("F", 0.03, 0.015, 61), fixed={"omega": 2.2, "eps": 0.25},
+              direction="down", transient=1000, record=120)
+    assert [b.kind for b in s.bifurcations] == ["grazing"]
+    b = s.bifurcations[0]
+    assert b.line == "Ds" and (b.code_before, b.code_after) == ("1-1-0-1-0", "1-0-0-1-0")
+    expected, _ = reference_grazing_point("F", 0.0225, 0.0235, {"omega": 2.2, "eps": 0.25},
+                                          z=branch_point_near(s, b), n=1, line=0.89)
+    assert abs(b.param - expected) <= 1e-5, (b.param, expected)  # measured 1e-10

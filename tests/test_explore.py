@@ -202,3 +202,29 @@ def test_a_cell_of_a_map_with_several_initial_states_is_inspected_from_one_that_
         assert point.start == tuple(states[first])
         assert session.inspect(source, point).code == point.code
     assert (r.numerics.x0, r.numerics.v0) not in [tuple(s) for s in states]  # not (x0, v0)
+
+
+def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
+    """Stable branches solid and unstable ones dashed, under the simulated points."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from bokeh.document import Document
+    from bokeh.models import GlyphRenderer, MultiLine, Scatter
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import build
+    from taichi_gear.sweep import sweep
+
+    sweep(Axis("omega", 1.8, 1.74, 13), fixed={"F": 0.13, "eps": 0.25}, direction="down",
+          out=tmp_path / "s.h5", **SHORT)
+    doc = Document()
+    with ThreadPoolExecutor(1) as executor:
+        build(doc, session.open_source(tmp_path / "s.h5"), tmp_path, executor)
+    diagram = doc.get_model_by_name("sweep-diagram")
+    renderers = [r for r in diagram.renderers if isinstance(r, GlyphRenderer)]
+    kinds = [type(r.glyph).__name__ for r in renderers]
+    lines = [r for r in renderers if isinstance(r.glyph, MultiLine)]
+    # the sweep passes the period-3 orbit's period-doubling at 1.7559: both kinds of line
+    assert sorted(str(r.glyph.line_dash) for r in lines) == ["dashed", "solid"], kinds
+    first_dots = next(i for i, r in enumerate(renderers) if isinstance(r.glyph, Scatter))
+    assert all(renderers.index(r) < first_dots for r in lines)  # drawn under the dots

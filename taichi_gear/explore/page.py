@@ -192,6 +192,7 @@ class Page:
         diagram = figure(name="sweep-diagram", title="x at t = mT", tools=TOOLS,
                          x_axis_label=sym, y_axis_label="x", css_classes=["sweep-diagram"],
                          **FRAME)
+        self._draw_branches(diagram, getattr(r, "branches", None))
         diagram.scatter("value", "x", source=dots, size=2, color="black")
         diagram.add_tools(HoverTool(tooltips=[(sym, "@value{0.000000}"), ("code", "@code")]))
         if r.bifurcations:
@@ -217,6 +218,30 @@ class Page:
             fig.add_layout(span)
             self.picked.append(span)
         return column(diagram, tle)
+
+    @staticmethod
+    def _draw_branches(diagram, branches) -> None:
+        """The continued branches under the simulated points: stable solid, unstable
+        dashed (plotting.branch_segments)."""
+        from bokeh.models import ColumnDataSource
+
+        from ..plotting import branch_segments
+
+        if branches is None or branches["value"].size == 0:
+            return
+        segments = branch_segments(branches)
+        for stable, dash, width in ((True, "solid", 2.0), (False, "dashed", 1.2)):
+            chosen = [(v, x) for v, x, s in segments if s == stable]
+            if not chosen:
+                continue
+            lines = ColumnDataSource({"xs": [list(v) for v, _ in chosen],
+                                      "ys": [list(np.where(np.isfinite(x), x, np.nan))
+                                             for _, x in chosen]})
+            diagram.multi_line("xs", "ys", source=lines, line_color="#1f77b4",
+                               line_width=width, line_dash=dash,
+                               legend_label="stable orbit" if stable else "unstable orbit")
+        diagram.legend.location = "bottom_right"
+        diagram.legend.label_text_font_size = "8pt"
 
     def _trajectory_panel(self):
         from bokeh.layouts import column

@@ -1,0 +1,345 @@
+"""The continued branches of a sweep, and its bifurcation table.
+
+A followed sweep simulates every point (the bifurcation diagram of the paper). On top of
+that simulation, :func:`sweep_branches` does four things:
+
+1. **Seeds.** Where the simulation meets a periodic attractor (the first point of each
+   run of periodic points of one code, in the order followed), Newton shooting polishes
+   its last strobe point into the exact orbit (taichi_gear.orbits).
+2. **Continuation.** Every seed is continued to the end of the sweep, all together
+   (taichi_gear.continuation). A branch is kept through its loss of stability, and its
+   bifurcations are located on test functions.
+3. **Switching.** At a smooth period-doubling, the doubled orbit is sought at a small
+   step past the point. The start is the branch's orbit pushed along the eigenvector of
+   μ = −1, with amplitudes SWITCH_AMPLITUDES. The doubled branch is then continued in its
+   turn, down a cascade of at most MAX_DEPTH doublings. A seed whose orbit is one that an
+   earlier branch already passes through at that parameter (the same n and the same
+   strobe points, MODEL.md §10) is dropped.
+4. **The attractor of each simulated point.** From each point's final state, Newton's
+   method is tried for the period simulation found and for each branch's period. The
+   first stable orbit it reaches is the attractor the point settles on (``orbit_code``).
+   Next to a bifurcation the simulation has not settled yet and reads another period, or
+   ``unresolved``, but the exact orbit is there.
+
+The bifurcation table (:func:`bifurcation_table`) lists every located point of every
+branch. It adds only what simulation alone sees: ``chaos-onset``, ``chaos-end`` and
+``jump``, where the attractor changes between two neighbours (by ``orbit_code`` where there
+is one) and no branch has a located point between them. Those are placed by the parallel
+bisection of taichi_gear.bifurcations.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bifurcations import Bifurcation, label_of, locate
+from .continuation import Branch, continue_branches
+from .conventions import KIND_CHAOS, KIND_PERIODIC
+from .launch import point_array
+from .orbits import solve_orbits
+from .params import ModelParams, Numerics
+
+#: Period-doublings followed down a cascade from each simulated branch, at most.
+MAX_DEPTH = 2
+#: A branch stops where |μ₁| exceeds this: so unstable an orbit is no longer worth
+#: following in a sweep, and Newton's method on it loses its basin of convergence.
+MAX_MULTIPLIER = 100.0
+#: Points per branch in a sweep, at most.
+MAX_BRANCH_POINTS = 400
+#: Branches a sweep continues, at most (simulated seeds first, then doubled ones).
+MAX_BRANCHES = 64
+#: The parameter step past a period-doubling at which the doubled orbit is sought, as a
+#: share of the sweep's span, and the displacements along the eigenvector of μ = −1 tried
+#: there (its amplitude grows like the square root of the distance to the point).
+SWITCH_STEP = 1e-4
+SWITCH_AMPLITUDES = (1e-2, 3e-2, 1e-1)
+#: Newton steps for a doubled orbit, a simulated point's orbit or a check that a seed is
+#: on a branch: each starts close to its orbit, or there is none worth waiting for.
+NEAR_ITERATIONS = 15
+#: Two orbits are the same when their strobe points coincide within this (MODEL.md §10).
+SAME_ORBIT = 1e-6
+#: Two seeds are the same when their parameters and their strobe points coincide within
+#: this: doubled orbits found past the same period-doubling located on two branches.
+SAME_SEED = 1e-5
+#: A simulated point has settled onto a stable orbit when its final state is this close to
+#: one of the orbit's strobe points (Newton's method from far away may reach another).
+SETTLED = 1e-2
+#: A change between simulated neighbours is explained by a located point of a branch
+#: within this many grid steps of it (the simulation lags behind where it settles slowly).
+EXPLAINED_STEPS = 2
+
+
+@dataclass
+class SweepBranches:
+    """The continued branches of a sweep and the attractor of each of its points.
+
+    Attributes:
+        branches: the branches, in the order they were seeded (ids 0, 1, …).
+        orbit_code: (N,) per sweep point, the code of the stable periodic orbit Newton's
+            method reaches from the point's final state ('' where none).
+    """
+
+    branches: list
+    orbit_code: np.ndarray
+
+
+def sweep_branches(values, classified, order, fixed: dict, param: str, params: ModelParams,
+                   numerics: Numerics, *, bifurcation_tol: float) -> SweepBranches:
+    """Seeds, continuation, switching and the attractor of each point (module docstring).
+
+    values: the sweep's parameter values (point order); classified: its simulation;
+    order: the order it was followed in; fixed: the other two of ω, F, ε."""
+    cls, raw = classified.cls, classified.raw
+    stop = float(values[order[-1]])
+    span = float(np.ptp(values)) or 1.0
+    bounds = (float(values.min()), float(values.max()))
+    steps = {"step": span / 200, "max_step": span / 50, "min_step": span * 1e-9}
+
+    def continued(seeds):  # seeds: list of (z, n, λ)
+        if not seeds:
+            return []
+        array = np.array([[*strobe[0], lam] for strobe, _, lam in seeds])
+        return continue_branches(array, np.array([n for _, n, _ in seeds]), param, stop,
+                                 fixed, params, numerics, bifurcation_tol=bifurcation_tol,
+                                 bounds=bounds, strict=False, max_points=MAX_BRANCH_POINTS,
+                                 max_multiplier=MAX_MULTIPLIER, fixed_steps=False, **steps)
+
+    seeds, chained = _simulated_seeds(values, cls, raw, order, fixed, param, params, numerics)
+    kept: list[tuple] = []  # (seed, branch)
+    wave = seeds
+    for depth in range(MAX_DEPTH + 1):
+        wave = _new_seeds(wave, kept, fixed, param, params, numerics)
+        if depth == 1:  # the seeds left out as likely on a first wave's branch, if not
+            wave += _new_seeds(chained, kept, fixed, param, params, numerics)
+        room = MAX_BRANCHES - len(kept)
+        wave = wave[:max(room, 0)]
+        if not wave:
+            break
+        added = []
+        for seed, branch in zip(wave, continued(wave)):
+            # a later seed of the same wave on a branch continued from an earlier one
+            if branch is None or any(_on_branch(seed, b, fixed, param, params, numerics)
+                                     for b in added):
+                continue
+            kept.append((seed, branch))
+            added.append(branch)
+        if depth == MAX_DEPTH:
+            break
+        wave = _doubled_seeds(added, fixed, param, params, numerics,
+                              span * SWITCH_STEP * np.sign(stop - values[order[0]]))
+    branches = _distinct(kept, np.sign(stop - values[order[0]]) or 1.0, fixed, param, params,
+                         numerics)
+    orbit_code = _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics)
+    return SweepBranches(branches, orbit_code)
+
+
+def _points(fixed, param, lam, z):
+    columns = {**fixed, param: np.asarray(lam, dtype=float)}
+    z = np.asarray(z, dtype=float).reshape(-1, 2)
+    return point_array(columns["omega"], columns["F"], columns["eps"], z[:, 0], z[:, 1])
+
+
+def _simulated_seeds(values, cls, raw, order, fixed, param, params,
+                     numerics) -> tuple[list, list]:
+    """(strobe, n, λ) of the exact orbit at the first point of each run of periodic points
+    of one code, in the order followed (those Newton's method does not reach dropped):
+    the runs that follow a run of the same period with no other point between (likely a
+    grazing of the same branch, to be checked once it is continued) apart."""
+    firsts, chained, previous = [], [], None
+    for i in order:
+        periodic = cls.kind[i] == KIND_PERIODIC and cls.n[i] <= numerics.n_max
+        code = cls.code[i] if periodic else None
+        if code is not None and code != previous:
+            same_n = previous is not None and previous.split("-")[0] == code.split("-")[0]
+            (chained if same_n else firsts).append(i)
+        previous = code
+    out = []
+    for group in (firsts, chained):
+        if not group:
+            out.append([])
+            continue
+        idx = np.array(group)
+        found = solve_orbits(_points(fixed, param, values[idx], raw.strobe[idx, -1]),
+                             cls.n[idx], params, numerics)
+        out.append([(found.strobe[k, :found.n[k]].copy(), int(found.n[k]), float(values[i]))
+                    for k, i in enumerate(idx) if found.converged[k]])
+    return out[0], out[1]
+
+
+def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
+                   step: float) -> list:
+    """(strobe, 2n, λ) of the doubled orbit past each smooth period-doubling of the
+    branches (in the sweep's direction, ``step`` past the point), where it is found."""
+    trials, owners = [], []  # (z, eigenvector, λ past the point); (branch, point)
+    for b, branch in enumerate(branches):
+        if 2 * branch.n > numerics.n_max:
+            continue
+        for p in branch.special:
+            if p.kind != "period-doubling" or not p.smooth:
+                continue
+            k = p.index
+            mono = branch.monodromy[k]
+            mu, vec = np.linalg.eig(mono)
+            e = np.real(vec[:, np.argmin(np.abs(mu + 1.0))])
+            e /= np.linalg.norm(e)
+            trials.append((p.z, e, p.param + step))
+            owners.append((b, p.param))
+    seeds, done = [], set()
+    for amp in SWITCH_AMPLITUDES:  # the smallest push first; a larger one where it fails
+        left = [k for k, owner in enumerate(owners) if owner not in done]
+        if not left:
+            break
+        starts = [trials[k][0] + sign * amp * trials[k][1] for k in left for sign in (1, -1)]
+        lams = [trials[k][2] for k in left for _ in (1, -1)]
+        which = [k for k in left for _ in (1, -1)]
+        n = np.array([2 * branches[owners[k][0]].n for k in which])
+        found = solve_orbits(_points(fixed, param, lams, starts), n, params, numerics,
+                             max_iterations=NEAR_ITERATIONS)
+        for j, k in enumerate(which):
+            owner = owners[k]
+            if owner in done or not found.converged[j] or found.n[j] != n[j]:
+                continue
+            done.add(owner)
+            seeds.append((found.strobe[j, :n[j]].copy(), int(n[j]), float(lams[j])))
+            _name_doubled(branches[owner[0]], owner[1], str(found.code[j]))
+    return seeds
+
+
+def _name_doubled(branch: Branch, at: float, code: str) -> None:
+    """The code after a period-doubling is that of the doubled orbit found past it."""
+    from dataclasses import replace
+
+    branch.special = [replace(p, code_after=code) if p.kind == "period-doubling"
+                      and p.param == at else p for p in branch.special]
+
+
+def _new_seeds(seeds: list, kept: list, fixed, param, params, numerics) -> list:
+    """The seeds whose orbit no kept branch, nor an earlier seed of the list, passes
+    through at the seed's parameter value."""
+    fresh = []
+    for seed in seeds:
+        strobe, _n, lam = seed
+        if any(_same_orbit(strobe, other[0], SAME_SEED) for other in fresh
+               if abs(other[2] - lam) <= SAME_SEED):
+            continue
+        if any(_on_branch(seed, branch, fixed, param, params, numerics) for _, branch in kept):
+            continue
+        fresh.append(seed)
+    return fresh
+
+
+def _distinct(kept: list, direction: float, fixed, param, params, numerics) -> list:
+    """The branches in the order they start along the sweep, without those whose seed
+    lies on a branch that starts before them (the same family of orbits, reached first
+    from another seed)."""
+    ordered = sorted(kept, key=lambda sb: direction * sb[0][2])
+    out = []
+    for seed, branch in ordered:
+        if not any(_on_branch(seed, other, fixed, param, params, numerics) for other in out):
+            out.append(branch)
+    return out
+
+
+def _same_orbit(a: np.ndarray, b: np.ndarray, tol: float = SAME_ORBIT) -> bool:
+    """Same period and the same strobe points in any cyclic order (MODEL.md §10)."""
+    if a.shape != b.shape:
+        return False
+    return all(np.any(np.all(np.abs(b - point) <= tol, axis=1)) for point in a)
+
+
+def _on_branch(seed, branch: Branch, fixed, param, params, numerics) -> bool:
+    """Whether the seed's orbit is an orbit of the branch at the seed's parameter: the
+    branch's orbit there, from its points on either side, polished by Newton's method."""
+    strobe, n, lam = seed
+    if n != branch.n:
+        return False
+    v = branch.values
+    cross = np.nonzero((v[:-1] - lam) * (v[1:] - lam) <= 0)[0]
+    if cross.size == 0:
+        return False
+    starts = []
+    for k in cross:
+        w = 0.0 if v[k + 1] == v[k] else (lam - v[k]) / (v[k + 1] - v[k])
+        starts.append((1 - w) * branch.z[k] + w * branch.z[k + 1])
+    found = solve_orbits(_points(fixed, param, np.full(len(starts), lam), starts), n, params,
+                         numerics, max_iterations=NEAR_ITERATIONS)
+    return any(found.converged[k] and _same_orbit(found.strobe[k, :n], strobe)
+               for k in range(len(starts)))
+
+
+def _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics) -> np.ndarray:
+    """Per point, the code of the stable orbit that Newton's method reaches from its final
+    state and that passes within SETTLED of that state: trying the period simulation
+    found first, then the period of each branch that is stable there, smallest first."""
+    size = values.size
+    out = np.full(size, "", dtype=object)
+    candidates = [{int(cls.n[i])} - {0} for i in range(size)]
+    for b in branches:
+        stable = b.stable
+        for k in np.nonzero(stable[:-1] | stable[1:])[0]:
+            lo, hi = sorted((b.values[k], b.values[k + 1]))
+            for i in np.nonzero((values >= lo) & (values <= hi))[0]:
+                candidates[i].add(b.n)
+    pairs = [(i, n) for i in range(size) for n in sorted(candidates[i])
+             if n <= numerics.n_max and np.all(np.isfinite(raw.final_state[i]))]
+    if not pairs:
+        return out
+    rows = np.array([i for i, _ in pairs])
+    n = np.array([k for _, k in pairs])
+    found = solve_orbits(_points(fixed, param, values[rows], raw.final_state[rows]), n,
+                         params, numerics, max_iterations=NEAR_ITERATIONS)
+    first = np.where(n == cls.n[rows], 0, 1)  # the simulated period first
+    for k in np.lexsort((n, first)):
+        i = rows[k]
+        if out[i] != "" or not (found.converged[k] and found.stable[k]):
+            continue
+        orbit = found.strobe[k, :found.n[k]]
+        if np.min(np.linalg.norm(orbit - raw.final_state[i], axis=1)) <= SETTLED:
+            out[i] = found.code[k]
+    return out
+
+
+def bifurcation_table(values, classified, order, fixed: dict, param: str,
+                      params: ModelParams, numerics: Numerics, found: SweepBranches,
+                      tol: float) -> list[Bifurcation]:
+    """The located points of every branch, and the changes that only simulation sees
+    (module docstring), in the sweep's order, labelled A, B, …"""
+    cls = classified.cls
+    entries = []
+    for b, branch in enumerate(found.branches):
+        for p in branch.special:
+            entries.append(Bifurcation(
+                param=p.param, width=p.width, kind=p.kind, label="",
+                code_before=p.code_before, code_after=p.code_after, line=p.line,
+                x=float(p.z[0]), branch=b, smooth=p.smooth,
+                mu1=complex(p.floquet[0]), mu2=complex(p.floquet[1])))
+    located = np.array([e.param for e in entries])
+    grid = float(np.min(np.abs(np.diff(np.sort(values))))) if values.size > 1 else 0.0
+    reach = EXPLAINED_STEPS * grid
+    attractor = np.array([found.orbit_code[i] or cls.code[i] for i in range(values.size)],
+                         dtype=object)
+    pairs = []
+    for i, j in itertools.pairwise(order):
+        if attractor[i] == attractor[j]:
+            continue
+        lo, hi = sorted((values[i], values[j]))
+        chaos = KIND_CHAOS in (cls.kind[i], cls.kind[j])
+        if not chaos and located.size and np.any((located >= lo - reach)
+                                                 & (located <= hi + reach)):
+            continue  # a branch's located point explains it (a side that reads unresolved
+            # or quasi-periodic there has not settled yet)
+        pairs.append((i, j))
+    entries += locate(values, classified, order, fixed, param, params, numerics, tol,
+                      pairs=pairs)
+    sign = 1.0 if values[order[-1]] >= values[order[0]] else -1.0
+    entries.sort(key=lambda e: sign * e.param)
+    return [_labelled(e, label_of(k)) for k, e in enumerate(entries)]
+
+
+def _labelled(entry: Bifurcation, label: str) -> Bifurcation:
+    from dataclasses import replace
+
+    return replace(entry, label=label)
