@@ -355,6 +355,7 @@ def sweep(
                                follow=follow, numerics=numerics_of(opts), chunks=chunks,
                                max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
                                progress=display.task("sweep"), max_memory_gib=max_memory,
+                               branch_progress=display.task("branches", "stages"),
                                bifurcations=bifurcations, bifurcation_tol=bifurcation_tol,
                                **model_of(opts))
         return result, target

@@ -49,6 +49,10 @@ MAX_DEPTH = 2
 MAX_MULTIPLIER = 100.0
 #: Points per branch in a sweep, at most.
 MAX_BRANCH_POINTS = 400
+#: The longest period a sweep continues (seeds and doubled orbits): the windows of
+#: longer periods inside chaotic bands are simulated, not continued. Their branches cost
+#: the most (n periods a launch) and turn too unstable within a few steps.
+MAX_BRANCH_PERIOD = 16
 #: Branches a sweep continues, at most (simulated seeds first, then doubled ones).
 MAX_BRANCHES = 64
 #: The parameter step past a period-doubling at which the doubled orbit is sought, as a
@@ -86,12 +90,24 @@ class SweepBranches:
     orbit_code: np.ndarray
 
 
+#: The stages :func:`sweep_branches` reports to its progress callable.
+STAGES = ("seeds", *(f"continuation {k}" for k in range(MAX_DEPTH + 1)), "merging",
+          "settled orbits")
+
+
 def sweep_branches(values, classified, order, fixed: dict, param: str, params: ModelParams,
-                   numerics: Numerics, *, bifurcation_tol: float) -> SweepBranches:
+                   numerics: Numerics, *, bifurcation_tol: float,
+                   progress=None) -> SweepBranches:
     """Seeds, continuation, switching and the attractor of each point (module docstring).
 
     values: the sweep's parameter values (point order); classified: its simulation;
-    order: the order it was followed in; fixed: the other two of ω, F, ε."""
+    order: the order it was followed in; fixed: the other two of ω, F, ε; progress:
+    called with (stages done, len(STAGES)) as each stage ends."""
+
+    def report(stage: str) -> None:
+        if progress:
+            progress(STAGES.index(stage) + 1, len(STAGES))
+
     cls, raw = classified.cls, classified.raw
     stop = float(values[order[-1]])
     span = float(np.ptp(values)) or 1.0
@@ -108,6 +124,7 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
                                  max_multiplier=MAX_MULTIPLIER, fixed_steps=False, **steps)
 
     seeds, chained = _simulated_seeds(values, cls, raw, order, fixed, param, params, numerics)
+    report("seeds")
     kept: list[tuple] = []  # (seed, branch)
     wave = seeds
     for depth in range(MAX_DEPTH + 1):
@@ -126,13 +143,16 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
                 continue
             kept.append((seed, branch))
             added.append(branch)
+        report(f"continuation {depth}")
         if depth == MAX_DEPTH:
             break
         wave = _doubled_seeds(added, fixed, param, params, numerics,
                               span * SWITCH_STEP * np.sign(stop - values[order[0]]))
     branches = _distinct(kept, np.sign(stop - values[order[0]]) or 1.0, fixed, param, params,
                          numerics)
+    report("merging")
     orbit_code = _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics)
+    report("settled orbits")
     return SweepBranches(branches, orbit_code)
 
 
@@ -150,7 +170,8 @@ def _simulated_seeds(values, cls, raw, order, fixed, param, params,
     grazing of the same branch, to be checked once it is continued) apart."""
     firsts, chained, previous = [], [], None
     for i in order:
-        periodic = cls.kind[i] == KIND_PERIODIC and cls.n[i] <= numerics.n_max
+        periodic = cls.kind[i] == KIND_PERIODIC and cls.n[i] <= min(numerics.n_max,
+                                                                    MAX_BRANCH_PERIOD)
         code = cls.code[i] if periodic else None
         if code is not None and code != previous:
             same_n = previous is not None and previous.split("-")[0] == code.split("-")[0]
@@ -175,7 +196,7 @@ def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
     branches (in the sweep's direction, ``step`` past the point), where it is found."""
     trials, owners = [], []  # (z, eigenvector, λ past the point); (branch, point)
     for b, branch in enumerate(branches):
-        if 2 * branch.n > numerics.n_max:
+        if 2 * branch.n > min(numerics.n_max, MAX_BRANCH_PERIOD):
             continue
         for p in branch.special:
             if p.kind != "period-doubling" or not p.smooth:
@@ -238,9 +259,48 @@ def _distinct(kept: list, direction: float, fixed, param, params, numerics) -> l
     ordered = sorted(kept, key=lambda sb: direction * sb[0][2])
     out = []
     for seed, branch in ordered:
-        if not any(_on_branch(seed, other, fixed, param, params, numerics) for other in out):
-            out.append(branch)
+        if any(_on_branch(seed, other, fixed, param, params, numerics) for other in out):
+            continue
+        cut = min((_joins(branch, other) for other in out if other.n == branch.n),
+                  default=branch.values.size)
+        if cut < 2:
+            continue
+        out.append(_cut(branch, cut) if cut < branch.values.size else branch)
     return out
+
+
+#: A branch point lies on another branch when one of that branch's strobe points,
+#: interpolated between its two points on either side in λ, is this close to it: two
+#: branches that reach the same family of orbits from different seeds (through folds and
+#: kinks) share their points from there on.
+JOINED = 1e-3
+
+
+def _joins(branch: Branch, other: Branch) -> int:
+    """The index of the first point of ``branch`` (after its first) that lies on
+    ``other`` (JOINED), or its length if none does."""
+    v, w = branch.values, other.values
+    lo, hi = np.minimum(w[:-1], w[1:]), np.maximum(w[:-1], w[1:])
+    inside = (v[1:, None] >= lo[None, :]) & (v[1:, None] <= hi[None, :]) & (hi > lo)[None, :]
+    for i, k in zip(*np.nonzero(inside)):
+        t = (v[i + 1] - w[k]) / (w[k + 1] - w[k])
+        strobe = (1 - t) * other.strobe[k] + t * other.strobe[k + 1]
+        if np.min(np.linalg.norm(strobe - branch.z[i + 1], axis=1)) <= JOINED:
+            return int(i + 1)
+    return int(v.size)
+
+
+def _cut(branch: Branch, size: int) -> Branch:
+    """The branch up to its point ``size`` (where it joins another), with the located
+    points before it, and its end saying so."""
+    from dataclasses import replace
+
+    keep = slice(0, size + 1)  # the joining point too, so that the lines meet
+    arrays = {name: getattr(branch, name)[keep] for name in
+              ("values", "z", "strobe", "floquet", "monodromy", "stable", "code", "grazing",
+               "tests", "arclength", "tangents")}
+    return replace(branch, **arrays, special=[p for p in branch.special if p.index < size],
+                   end="joined another branch")
 
 
 def _same_orbit(a: np.ndarray, b: np.ndarray, tol: float = SAME_ORBIT) -> bool:
@@ -316,6 +376,7 @@ def bifurcation_table(values, classified, order, fixed: dict, param: str,
                 code_before=p.code_before, code_after=p.code_after, line=p.line,
                 x=float(p.z[0]), branch=b, smooth=p.smooth,
                 mu1=complex(p.floquet[0]), mu2=complex(p.floquet[1])))
+    entries = _once(entries, tol)
     located = np.array([e.param for e in entries])
     grid = float(np.min(np.abs(np.diff(np.sort(values))))) if values.size > 1 else 0.0
     reach = EXPLAINED_STEPS * grid
@@ -337,6 +398,18 @@ def bifurcation_table(values, classified, order, fixed: dict, param: str,
     sign = 1.0 if values[order[-1]] >= values[order[0]] else -1.0
     entries.sort(key=lambda e: sign * e.param)
     return [_labelled(e, label_of(k)) for k, e in enumerate(entries)]
+
+
+def _once(entries: list, tol: float) -> list:
+    """Each located point once: a branch that passes the same orbit again (through a kink
+    or a loop the closing test did not catch) locates its points again."""
+    out = []
+    for e in entries:
+        if not any(o.branch == e.branch and o.kind == e.kind and o.line == e.line
+                   and abs(o.param - e.param) <= max(10 * tol, o.width + e.width)
+                   for o in out):
+            out.append(e)
+    return out
 
 
 def _labelled(entry: Bifurcation, label: str) -> Bifurcation:

@@ -34,7 +34,6 @@ one turning point to another, and g_L then jumps sign without passing through ze
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +47,9 @@ from .params import ModelParams, Numerics, ParameterError
 PARAM_COLUMN = {"omega": 0, "F": 1, "eps": 2}
 #: Corrector iterations per step, at most.
 CORRECTOR_ITERATIONS = 8
+#: A corrected point farther than this many steps h from its prediction is refused (the
+#: step is halved): Newton's method has jumped to another family of orbits.
+CORRECTION = 0.5
 #: Central-difference step of ∂Pⁿ/∂λ, relative to max(1, |λ|): its truncation error is
 #: ~1e-12 and its rounding error ~1e-15/1e-6 = 1e-9. Newton's method only needs the
 #: derivative approximately, and the tangent is renormalised at every point.
@@ -328,6 +330,10 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
                 new_t = tangent_of(got.jacobian[j:j + 1], tangent[i:i + 1])[0]
                 if np.dot(new_t, tangent[i]) < 0.5 and not past[j]:  # too sharp a turn
                     got.converged[j] = False
+                # a corrector that went far from its prediction has left the branch for
+                # another family of orbits
+                if np.linalg.norm(got.y[j] - pred[j]) > CORRECTION * max(h[i], h_min[i]):
+                    got.converged[j] = False
             if not got.converged[j]:
                 h[i] *= 0.5
                 if h[i] < h_min[i]:
@@ -350,7 +356,7 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
             elif np.max(np.abs(np.linalg.eigvals(points[i][-1]["monodromy"]))) > max_multiplier:
                 active[i], ends[i] = False, "too unstable"
             elif _halved(points[i][-1], int(n[i])):
-                active[i], ends[i] = False, "reached the orbit of half the period"
+                active[i], ends[i] = False, "reached an orbit of a shorter period"
             elif _closed(points[i], h[i]):
                 active[i], ends[i] = False, "closed"
     branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
@@ -359,15 +365,17 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
     return branches
 
 
-#: A period-n branch ends where its orbit repeats after n/2 periods to within this: it has
-#: come back to the period-doubling it was born at, from the doubled side.
+#: A period-n branch ends where its orbit repeats after a proper divisor d of n periods to
+#: within this: it has come back to the period-doubling it was born at (d = n/2), from the
+#: doubled side, or reached an orbit of period d, which it would go on tracing n/d times.
 HALVED = 1e-6
 
 
 def _halved(point: dict, n: int) -> bool:
-    """Whether the orbit of a branch point has period n/2 (to HALVED)."""
+    """Whether the orbit of a branch point has a period d < n that divides n (to HALVED)."""
     strobe = point["strobe"]
-    return n % 2 == 0 and bool(np.linalg.norm(strobe[n // 2] - strobe[0]) <= HALVED)
+    return any(n % d == 0 and np.linalg.norm(strobe[d] - strobe[0]) <= HALVED
+               for d in range(1, n // 2 + 1))
 
 
 #: Where a branch comes back to an orbit it has passed (another of its strobe points, or
@@ -379,21 +387,24 @@ CLOSED = 0.2
 def _closed(points: list, h: float) -> bool:
     """Whether the last point is an orbit the branch passed before: a strobe point other
     than z of a branch point at that λ (the curve of fixed points of Pⁿ joins the n
-    copies of one family of orbits), by interpolation between the branch points on
-    either side, or its first point once the branch has moved away from it."""
+    copies of one family of orbits), or z itself some points back (the branch retraces
+    its way), by interpolation between the branch points on either side; or its first
+    point once the branch has moved away from it."""
     if len(points) < 4:
         return False
     last = points[-1]["y"]
-    first = points[0]["y"]
-    if np.linalg.norm(last - first) <= CLOSED * h and len(points) > 8:
+    if np.linalg.norm(last - points[0]["y"]) <= CLOSED * h and len(points) > 8:
         return True
-    lam = last[2]
-    for a, b in itertools.pairwise(points[:-2]):
-        la, lb = a["y"][2], b["y"][2]
-        if (la - lam) * (lb - lam) > 0 or la == lb:
-            continue
-        w = (lam - la) / (lb - la)
-        shifted = (1 - w) * a["strobe"][1:] + w * b["strobe"][1:]
+    lam = np.array([p["y"][2] for p in points[:-2]])
+    lo, hi = lam[:-1], lam[1:]
+    segments = np.nonzero(((lo - last[2]) * (hi - last[2]) <= 0) & (lo != hi))[0]
+    for k in segments:
+        a, b = points[k], points[k + 1]
+        w = (last[2] - lam[k]) / (lam[k + 1] - lam[k])
+        # its other strobe points; and z itself on points well behind (a branch that
+        # turns back at a kink and retraces its way)
+        first = 0 if k < len(points) - 6 else 1
+        shifted = (1 - w) * a["strobe"][first:] + w * b["strobe"][first:]
         if shifted.size and np.min(np.linalg.norm(shifted - last[:2], axis=1)) <= CLOSED * h:
             return True
     return False
@@ -473,7 +484,9 @@ def _locate_all(problem: _Problem, branches: list[Branch], tol: float,
         pred = ya[idx] + sigma[:, None] * ta[idx]
         got = problem.correct(pred, ta[idx], n[idx], tol)
         for j, i in enumerate(idx):
-            if not got.converged[j]:  # at a kink of the branch: the bracket stays as it is
+            reach = max(abs(sigma[j]), abs(hi[i]), abs(lo[i]))  # the step from point a
+            far = np.linalg.norm(got.y[j] - pred[j]) > CORRECTION * reach + tol
+            if not got.converged[j] or far:  # at a kink of the branch: the bracket stays
                 open_[i] = False
                 continue
             pt = _point(got, j, problem.numerics.counting)

@@ -226,14 +226,26 @@ def _draw_branches(ax, branches: dict | None) -> None:
     """Continued branches as AUTO draws them: stable solid, unstable dashed."""
     if branches is None or branches["value"].size == 0:
         return
+    unstable = {"lw": 0.9, "ls": (0, (4, 2)), "alpha": 0.7}
     for values, x, stable in branch_segments(branches):
-        ax.plot(values, x, c=BRANCH_COLOUR, lw=2.2 if stable else 1.3,
-                ls="-" if stable else (0, (4, 2)), zorder=1)
-    ax.legend(handles=[ax.plot([], [], c=BRANCH_COLOUR, lw=2.2, label="stable orbit")[0],
-                       ax.plot([], [], c=BRANCH_COLOUR, lw=1.3, ls=(0, (4, 2)),
-                               label="unstable orbit")[0],
-                       ax.scatter([], [], c="k", s=6, label="simulated")],
+        ax.plot(values, x, c=BRANCH_COLOUR, zorder=1,
+                **({"lw": 2.0, "ls": "-"} if stable else unstable))
+    ax.legend(handles=[ax.plot([], [], c=BRANCH_COLOUR, lw=2.0, label="stable orbit")[0],
+                       ax.plot([], [], c=BRANCH_COLOUR, label="unstable orbit",
+                               **unstable)[0],
+                       ax.scatter([], [], c="k", s=6, label="simulated"),
+                       ax.plot([], [], "o", ms=6, mfc="k", mec="w",
+                               label="bifurcation (stable orbit or attractor)")[0]],
               fontsize=7, loc="best", framealpha=0.85)
+
+
+def attractor_bifurcations(bifurcations: list) -> list:
+    """The bifurcations a diagram marks: those of the simulated attractor (what only
+    simulation sees) and those of stable orbits (|μ₁| ≤ 1 at the point, which includes
+    every period-doubling and fold of a stable branch). The events of unstable orbits
+    stay in the table and the file."""
+    return [b for b in bifurcations if b.branch < 0 or not np.isfinite(b.mu1.real)
+            or abs(b.mu1) <= 1.0 + 1e-6]
 
 
 def plot_sweep(result, path=None):
@@ -287,7 +299,7 @@ def plot_sweep(result, path=None):
         axes[0].axvspan(lo, hi, color="0.92", zorder=0)
     last_label = -np.inf
     span = float(np.ptp(values)) if values.size > 1 else 1.0
-    for b in getattr(result, "bifurcations", []):  # the paper's black dots, labelled
+    for b in attractor_bifurcations(getattr(result, "bifurcations", [])):  # labelled dots
         axes[0].plot(b.param, b.x, "o", ms=6, mfc="k", mec="w", zorder=5)
         if abs(b.param - last_label) > 0.015 * span:  # labels that would overlap: the first
             axes[0].annotate(b.label, (b.param, b.x), xytext=(3, 4), fontsize=8,

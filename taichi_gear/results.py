@@ -32,6 +32,13 @@ def replot(path, out=None) -> Path:
         result = load(path)
     except (OSError, ValueError) as err:
         raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+    if getattr(result, "plot", None) is None:  # an orbit file: numbers, no figure
+        z = result.strobe[0] if getattr(result, "converged", False) else result.start
+        raise UnreadableFile(
+            f"{str(path)!r} is an orbit file, which has no figure of its own; its motion is "
+            f"drawn by taichi-gear trajectory --omega {result.params.omega:g} --F "
+            f"{result.params.F:g} --eps {result.params.eps:g} --x0 {z[0]:.12g} --v0 "
+            f"{z[1]:.12g} --transient 0 --plot FILE.png")
     if getattr(result, "tile_done", None) is not None and not result.tile_done.any():
         raise UnreadableFile(f"{str(path)!r} holds no finished tile yet: nothing to draw "
                              "(the map was stopped before its first tile)")
@@ -41,7 +48,8 @@ def replot(path, out=None) -> Path:
 
 
 def load(path):
-    """TrajectoryResult, SweepResult, MapResult or MeshCycle, whichever ``path`` holds."""
+    """TrajectoryResult, SweepResult, MapResult, MeshCycle or Orbit, whichever ``path``
+    holds."""
     import h5py
 
     with h5py.File(path, "r") as f:
@@ -64,4 +72,8 @@ def load(path):
         from .mesh.files import load_cycle
 
         return load_cycle(path)
+    if file_kind == "orbit":
+        from .orbits import Orbit
+
+        return Orbit.load(path)
     raise ValueError(f"not a taichi_gear file (kind={file_kind!r})")

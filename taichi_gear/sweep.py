@@ -71,7 +71,8 @@ class SweepResult:
         orbit_code: (N,) the code of the stable periodic orbit Newton's method reaches
             from each point's final state ('' where none; taichi_gear.branching).
         branches: the continued branches, a row per branch point (schema.BRANCH_FIELDS:
-            branch, value, n, x, v, stable, code, strobe_x, floquet), or None.
+            branch, value, n, x, v, stable, code, strobe_x, floquet; and ``ends``, why
+            each branch stopped, by id), or None.
         bifurcations: the located bifurcations (taichi_gear.branching.bifurcation_table).
     """
 
@@ -166,9 +167,10 @@ class SweepResult:
         dimension_scale(g, "branch_point", np.arange(rows, dtype=np.int32))
         dimension_scale(g, "orbit_point", np.arange(b["strobe_x"].shape[1], dtype=np.int32))
         dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
-        data = {**{k: v for k, v in b.items() if k != "floquet"},
+        data = {**{k: v for k, v in b.items() if k not in ("floquet", "ends")},
                 "floquet/re": b["floquet"].real, "floquet/im": b["floquet"].imag}
         write_fields(g, BRANCH_FIELDS, data, {})
+        g.attrs["ends"] = "; ".join(b.get("ends", []))  # why branch 0, 1, … stopped
         g.move("value", self.param)  # the parameter under its own name
 
     def _datasets(self) -> dict:
@@ -251,6 +253,9 @@ def _load_branches(g, param: str) -> dict:
     d = read_fields(g, fields_, sizes)
     d["value"] = g[param][()]
     d["floquet"] = d.pop("floquet/re") + 1j * d.pop("floquet/im")
+    ends = g.attrs.get("ends", "")
+    ends = ends.decode() if isinstance(ends, bytes) else str(ends)
+    d["ends"] = ends.split("; ") if ends else []
     return d
 
 
@@ -274,7 +279,9 @@ def branch_table(branches: list) -> dict:
         rows["floquet"].append(b.floquet)
     empty = {"strobe_x": np.zeros((0, longest)), "floquet": np.zeros((0, 2), complex),
              "code": np.zeros(0, dtype=object)}
-    return {k: (np.concatenate(v) if v else empty.get(k, np.zeros(0))) for k, v in rows.items()}
+    table = {k: (np.concatenate(v) if v else empty.get(k, np.zeros(0))) for k, v in rows.items()}
+    table["ends"] = [b.end for b in branches]  # why each branch stopped, by id
+    return table
 
 
 def sweep_direction(axis: Axis, direction: str | None = None) -> str:
@@ -299,7 +306,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
           max_hits: int = SWEEP_MAX_HITS, arch: str | None = None,
           progress: Progress | None = None, out=None, plot=None,
           max_memory_gib: float | None = None, bifurcations: bool = True,
-          bifurcation_tol: float | None = None, **model_options) -> SweepResult:
+          bifurcation_tol: float | None = None, branch_progress: Progress | None = None,
+          **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
     Args:
@@ -314,7 +322,9 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         numerics: numerical settings; chunks: parallel chunks when following.
         max_hits: crossings kept per section line and point.
         arch: the Taichi backend (runtime.use_arch); default: the process's choice.
-        progress: called with (points done, points in all) as the sweep goes.
+        progress: called with (points done, points in all) as the sweep goes;
+            branch_progress: with (stages done, stages) as the continuation goes
+            (taichi_gear.branching.STAGES).
         out, plot: the HDF5 file and the figure to write at the end (checked first).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
         bifurcations: continue the periodic orbits the sweep meets and locate their
@@ -359,7 +369,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     result = _result(axis, values, params, numerics, direction, follow, passes, classified)
     if bifurcations and values.size > 1:
         found = sweep_branches(values, classified, order, fixed_vals, axis.name, params,
-                               numerics, bifurcation_tol=tol)
+                               numerics, bifurcation_tol=tol, progress=branch_progress)
         result.orbit_code = found.orbit_code
         result.branches = branch_table(found.branches)
         result.bifurcations = bifurcation_table(values, classified, order, fixed_vals,

@@ -215,3 +215,22 @@ def test_the_load_sweep_names_its_grazing_with_its_line_and_no_neimark_sacker():
     expected, _ = reference_grazing_point("F", 0.0225, 0.0235, {"omega": 2.2, "eps": 0.25},
                                           z=branch_point_near(s, b), n=1, line=0.89)
     assert abs(b.param - expected) <= 1e-5, (b.param, expected)  # measured 1e-10
+
+
+def test_a_sweep_file_of_an_earlier_version_reads_without_branches_or_multipliers(
+        period_doubling_sweep, tmp_path):
+    import h5py
+
+    path = tmp_path / "old.h5"
+    period_doubling_sweep.save(path)
+    with h5py.File(path, "a") as f:  # as the version before continuation wrote it
+        del f["branches"], f["orbit_code"]
+        for name in ("branch", "smooth", "mu1_re", "mu1_im", "mu2_re", "mu2_im"):
+            del f["bifurcations"][name]
+    old = SweepResult.load(path)
+    assert old.branches is None and set(old.orbit_code) == {""}
+    assert [b.param for b in old.bifurcations] == [
+        b.param for b in period_doubling_sweep.bifurcations]
+    assert all(b.branch == -1 and b.smooth and math.isnan(b.mu1.real)
+               for b in old.bifurcations)
+    assert "period-doubling" in table(old.bifurcations, "omega")

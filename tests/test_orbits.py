@@ -173,3 +173,13 @@ def test_orbit_command_bad_input_one_error_line_exit_2_nothing_written(tmp_path,
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and message in err[0]
     assert not path.exists() and not list(tmp_path.iterdir())
+
+
+def test_plotting_an_orbit_file_says_how_to_draw_its_motion(tmp_path, capsys):
+    path = tmp_path / "o.h5"
+    periodic_orbit(1.76, F, EPS, n=3, x0=NEAR_P3[0], v0=NEAR_P3[1], out=path)
+    code = main(["plot", str(path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "is an orbit file" in err[0]
+    assert "taichi-gear trajectory --omega 1.76" in err[0] and "--transient 0" in err[0]
+    assert not (tmp_path / "o.png").exists()
