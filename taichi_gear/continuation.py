@@ -47,6 +47,11 @@ from .params import ModelParams, Numerics, ParameterError
 PARAM_COLUMN = {"omega": 0, "F": 1, "eps": 2}
 #: Corrector iterations per step, at most.
 CORRECTOR_ITERATIONS = 8
+#: The corrector's tolerance at the points of a branch between its first point and its
+#: located points, which are solved to ``tol``: the points only carry the test functions'
+#: signs (wrong only within ~1e-8 of a root, which the location then finds to ``tol``) and
+#: the curve drawn, and one Newton step fewer per point makes continuation a third faster.
+STEP_TOL = 1e-8
 #: A corrected point farther than this many steps h from its prediction is refused (the
 #: step is halved): Newton's method has jumped to another family of orbits.
 CORRECTION = 0.5
@@ -271,7 +276,8 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
         step, max_step, min_step: the first, largest and smallest arclength steps
             (defaults 1/200, 1/50 and 1e-9 of the span |stop − λ₀|).
         max_points: branch points at most.
-        tol: the corrector's tolerance on ‖Pⁿ(z) − z‖ and on the arclength constraint.
+        tol: the corrector's tolerance on ‖Pⁿ(z) − z‖ and on the arclength constraint, at
+            the first point and the located ones (the points between: STEP_TOL).
         bifurcation_tol: the width in λ to which test-function roots are located.
         bounds: (lo, hi) of λ, leaving which ends a branch (default the span).
         strict: a seed on which Newton's method does not converge is a ParameterError;
@@ -324,7 +330,7 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
         pred[below, 2], pred[above, 2] = lo_hi[0], lo_hi[1]
         past |= below | above
         normal[past] = [0.0, 0.0, 1.0]
-        got = problem.correct(pred, normal, n[idx], tol)
+        got = problem.correct(pred, normal, n[idx], max(tol, STEP_TOL))
         for j, i in enumerate(idx):
             if got.converged[j]:
                 new_t = tangent_of(got.jacobian[j:j + 1], tangent[i:i + 1])[0]
