@@ -101,7 +101,9 @@ def run_sweep_job(job: Job, arch: str):
     # (for a trajectory it sizes the whole run's buffer, hence its larger default)
     return sweep(o["axis"], fixed=o["fixed"], direction=o["direction"], follow=o["follow"],
                  numerics=job.numerics, chunks=o["chunks"], arch=arch,
-                 max_hits=job.spec.get("max_hits", SWEEP_MAX_HITS), **job.model)
+                 max_hits=job.spec.get("max_hits", SWEEP_MAX_HITS),
+                 bifurcations=o.get("bifurcations", True),
+                 bifurcation_tol=o.get("bifurcation_tol"), **job.model)
 
 
 def run_trajectory_job(job: Job, arch: str):

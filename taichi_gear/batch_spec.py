@@ -22,7 +22,8 @@ directory), ``plot`` (optional figure), the model fields of :class:`ModelParams`
 * map: ``x``, ``y`` (axes ``name:start:stop:num``), the third of ``omega``, ``F``, ``eps``,
   ``ics``, ``ics_box`` (array of 4), ``ics_random``, ``seed``, ``tile_points``;
 * sweep: ``param``, ``start``, ``stop``, ``num``, the other two of ω, F, ε, ``direction``,
-  ``follow``, ``chunks``;
+  ``follow``, ``chunks``, ``bifurcations`` (continue the periodic orbits and locate their
+  bifurcations, default true), ``bifurcation_tol`` (default 1e-9);
 * trajectory: ``omega``, ``F``, ``eps``.
 
 Every problem is found before any work starts: an unknown key, a wrong type, an impossible
@@ -48,14 +49,15 @@ NUMERICS_KEYS = {f.name for f in fields(Numerics)}
 KIND_KEYS = {
     "map": {"x", "y", "omega", "F", "eps", "ics", "ics_box", "ics_random", "seed", "tile_points"},
     "sweep": {"param", "start", "stop", "num", "omega", "F", "eps", "direction", "follow",
-              "chunks"},
+              "chunks", "bifurcations", "bifurcation_tol"},
     "trajectory": {"omega", "F", "eps"},
 }
 #: Types of the keys that are not ModelParams / Numerics fields.
 KEY_TYPES = {"name": str, "kind": str, "out": str, "plot": str, "x": str, "y": str,
              "omega": float, "F": float, "eps": float, "ics": int, "ics_box": list,
              "ics_random": bool, "seed": int, "tile_points": int, "param": str, "start": float,
-             "stop": float, "num": int, "direction": str, "follow": bool, "chunks": int}
+             "stop": float, "num": int, "direction": str, "follow": bool, "chunks": int,
+             "bifurcations": bool, "bifurcation_tol": float}
 
 
 class SpecError(ValueError, UserError):
@@ -245,9 +247,13 @@ def _kind_options(kind: str, values: dict) -> dict:
         chunks = values.get("chunks")
         if chunks is not None and chunks < 1:
             raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
+        tol = values.get("bifurcation_tol")
+        if tol is not None and not (math.isfinite(tol) and tol > 0):
+            raise ParameterError(f"bifurcation_tol must be > 0, got {tol!r}")
         return {"axis": axis, "fixed": {k: values[k] for k in ("omega", "F", "eps")
                                         if k in values},
-                "direction": direction, "follow": values.get("follow", True), "chunks": chunks}
+                "direction": direction, "follow": values.get("follow", True), "chunks": chunks,
+                "bifurcations": values.get("bifurcations", True), "bifurcation_tol": tol}
     for key in ("omega", "F", "eps"):
         if key not in values:
             raise ParameterError(f"{key} missing: a trajectory needs omega, F and eps")

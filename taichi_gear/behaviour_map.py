@@ -169,7 +169,14 @@ class MapResult:
                 "n_attractors": (dims, self.n_attractors)}
         for i, s in enumerate(SECTIONS):
             data[s] = (dims, self.pqrs[..., i])
+        # the multipliers, as the file stores them, and the code index reached from each
+        # initial condition (a map of several)
+        data["floquet_re"] = ((*dims, "multiplier"), self.floquet_re)
+        data["floquet_im"] = ((*dims, "multiplier"), self.floquet_im)
+        if self.ics.count > 1:
+            data["ic_code"] = ((*dims, "ic"), self.ic_code_index)
         return xr.Dataset(data, coords={self.x.name: self.x.values, self.y.name: self.y.values,
+                                        "multiplier": np.arange(1, 3, dtype=np.int8),
                                         "code_table": np.array(self.code_table, dtype=object)})
 
     @classmethod

@@ -107,6 +107,37 @@ def test_values_that_would_crash_later_are_refused_up_front(tmp_path, capsys, ed
     assert code == 2 and err.count("\n") == 1 and message in err, err
 
 
+SWEEP_JOB = '''
+[[job]]
+name = "sweep"
+kind = "sweep"
+out = "{out}"
+param = "omega"
+start = 0.78
+stop = 0.808
+num = 8
+F = 0.15
+{extra}
+''' + SHORT
+
+
+def test_a_sweep_job_takes_the_bifurcation_options_of_the_sweep_command(tmp_path, capsys):
+    from taichi_gear.sweep import SweepResult
+
+    bad = write(tmp_path, SWEEP_JOB.format(out=tmp_path / "s.h5", extra="bifurcation_tol = 0.0"))
+    code, _, err = run_cli(["batch", str(bad)], capsys)
+    assert code == 2 and "key 'bifurcation_tol': bifurcation_tol must be > 0, got 0.0" in err
+    spec = write(tmp_path, SWEEP_JOB.format(out=tmp_path / "s.h5",
+                                            extra="bifurcation_tol = 1e-7"))
+    assert run_cli(["batch", str(spec)], capsys)[0] == 0
+    located = SweepResult.load(tmp_path / "s.h5").bifurcations
+    assert located and all(b.width <= 1e-7 for b in located)
+    off = write(tmp_path, SWEEP_JOB.format(out=tmp_path / "n.h5", extra="bifurcations = false"))
+    assert run_cli(["batch", str(off)], capsys)[0] == 0
+    again = SweepResult.load(tmp_path / "n.h5")
+    assert again.bifurcations == [] and again.branches is None
+
+
 def test_an_output_the_filesystem_refuses_is_caught_by_a_probe(tmp_path, capsys):
     spec = write(tmp_path, MAP_JOB.format(out="/proc/m.h5", rows=6))  # root may "write" /proc
     code, _, err = run_cli(["batch", str(spec)], capsys)

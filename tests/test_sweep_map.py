@@ -109,6 +109,19 @@ def test_map_file_opens_in_xarray_with_parameter_dimensions(tmp_path):
     np.testing.assert_array_equal(loaded.codes(), result.codes())
 
 
+def test_a_map_as_xarray_holds_its_multipliers_and_the_codes_of_each_initial_condition():
+    pytest.importorskip("xarray")
+    x, y = Axis("omega", 0.5, 2.0, 3), Axis("F", 0.05, 0.2, 2)
+    one = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=SHORT).to_xarray()
+    assert one["floquet_re"].dims == ("F", "omega", "multiplier") and "ic_code" not in one
+    several = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=SHORT,
+                            ics=InitialConditions(2))
+    ds = several.to_xarray()
+    assert ds["ic_code"].dims == ("F", "omega", "ic")
+    np.testing.assert_array_equal(ds["ic_code"].values, several.ic_code_index)
+    np.testing.assert_array_equal(ds["floquet_im"].values, several.floquet_im)
+
+
 def test_sweep_file_has_the_swept_parameter_as_dimension(tmp_path):
     path = tmp_path / "sweep.h5"
     result = sweep(Axis("eps", 0.1, 0.5, 5), fixed={"omega": 1.5, "F": 0.1}, numerics=SHORT)
