@@ -50,6 +50,21 @@ import math
 
 import taichi as ti
 
+from .buffers import (
+    E_FM_MAX,
+    E_FM_MIN,
+    E_GRAZE,
+    E_NEAREST,
+    E_V_MAX,
+    E_V_MIN,
+    E_X_MAX,
+    E_X_MIN,
+    N_LINES,
+    O_CONTACT_DAMPING,
+    O_TLE,
+    O_V_END,
+    O_X_END,
+)
 from .conventions import (
     BRANCH_BACK,
     BRANCH_DRIVE,
@@ -66,23 +81,12 @@ STEP_ROW = 8 * 3  # values per step in the flat stage table (see stage_value)
 # Rows of a mesh-values matrix (5 × L): what mesh_node and mesh_at return per lane.
 M_COS, M_K, M_D, M_H, M_XI = range(5)
 
-# Columns of the per-point input and output arrays.
+# Columns of the per-point input array, and the column layouts of the output buffers
+# (taichi_gear.buffers, the one declaration of the buffers).
 P_OMEGA, P_LOAD, P_EPS, P_X0, P_V0 = range(5)
-N_POINT_PARAMS = 5
-O_TLE, O_X_END, O_V_END, O_CONTACT_DAMPING = range(4)
-N_OUT = 4
-E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
-# Columns 6..9: the grazing indicator of section lines 0..3; columns 10..13: the grazing
-# test function of lines 0..3 (both in track_grazing).
-E_GRAZE = 6
-E_NEAREST = 10
-N_EXTREMES = 14
-#: The grazing indicator or test function of a line no extremum came near.
-NO_GRAZE = 1e300
 # Counters (conventions.COUNTER_COLUMNS): 0..3 crossings of Ds, -Ds, Dd, -Dd towards the
 # back side (MODEL.md §5); 4..7 entries into the states that p, q, r, s count under the
 # `events` convention (§5.1).
-N_LINES = 4
 
 # Integration schemes (template argument of the kernel). SCHEME_EVENTS is the engine;
 # the two fixed-step schemes exist for comparison (benchmarks): with section counting at

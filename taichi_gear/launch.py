@@ -11,6 +11,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import buffers as B
 from .params import ModelParams, Numerics
 from .presets import mesh_tables
 from .tables import MeshTables, StepGrid, build_step_grid, check_step_stability
@@ -83,9 +84,7 @@ class Window:
 
 def _found(values: np.ndarray) -> np.ndarray:
     """A running minimum of the kernel (NO_GRAZE where nothing was found) with NaN there."""
-    from .kernel import NO_GRAZE
-
-    return np.where(np.abs(values) >= NO_GRAZE, np.nan, values)
+    return np.where(np.abs(values) >= B.NO_GRAZE, np.nan, values)
 
 
 def point_array(omega, F, eps, x0, v0) -> np.ndarray:
@@ -243,17 +242,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     hist_len = max(hist_periods * steps, 1)
     n_hist_points = padded if history else 1
 
-    strobe = np.full((padded, m, 2), np.nan)
-    hit_f = np.full((padded, K.N_LINES, max(hits, 1), 2), np.nan)
-    hit_i = np.zeros((padded, K.N_LINES, max(hits, 1), 2), dtype=np.int32)
-    n_hits = np.zeros((padded, K.N_LINES), dtype=np.int32)
-    counts = np.zeros((padded, K.N_COUNTERS), dtype=np.int32)
-    counts_at = np.zeros((padded, n_max, K.N_COUNTERS), dtype=np.int32)
-    extremes = np.full((padded, K.N_EXTREMES), np.nan)
-    extremes[:, K.E_GRAZE:] = K.NO_GRAZE  # the grazing indicator's and test function's minima
-    out = np.full((padded, K.N_OUT), np.nan)  # TLE, final state, contact damping
-    monodromy = np.full((padded, n_max, 4), np.nan)
-    status = np.zeros(padded, dtype=np.int32)
+    buffers = B.allocate(padded, B.Sizes(record=m, n_max=n_max, hits=max(hits, 1)))
     history_f = np.full((n_hist_points, hist_len, 3), np.nan)
     history_state = np.full((n_hist_points, hist_len), -1, dtype=np.int32)
     total = window.transient + window.record
@@ -270,19 +259,18 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         window.transient, window.record, total - hist_periods,
         float(tables.free_damping), float(base.Ds), float(base.Dd),
         float(numerics.divergence_limit), int(hits > 0), stride,
-        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status,
-        history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
+        *buffers.values(), history_f, history_state, bool(numerics.lyapunov), bool(history), scheme,
         bool(diagnostics), lanes, constant, hits > 0,
     )
     mark_compiled(marker)
     if padded != n:
-        strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out, monodromy, status = (
-            a[:n] for a in (strobe, hit_f, hit_i, n_hits, counts, counts_at, extremes, out,
-                            monodromy, status))
+        buffers = {name: a[:n] for name, a in buffers.items()}
         history_f, history_state = history_f[:n], history_state[:n]
         points = points[:n]
-    tle = out[:, K.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
-    diverged = (status & K.STATUS_DIVERGED) != 0
+    strobe, hit_f, hit_i, out, extremes = (buffers[k] for k in ("strobe", "hit_f", "hit_i",
+                                                                  "out", "extremes"))
+    tle = out[:, B.O_TLE] if numerics.lyapunov else np.full(n, np.nan)
+    diverged = (buffers["status"] & K.STATUS_DIVERGED) != 0
     tle = np.where(diverged, np.nan, tle)
     hist = None
     if history:
@@ -296,14 +284,14 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
         }
     return RawRun(
         strobe=strobe, hit_phase=hit_f[..., 0], hit_v=hit_f[..., 1],
-        hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=n_hits,
-        counts=counts, counts_at=counts_at,
-        extremes=(extremes[:, :K.E_GRAZE] if diagnostics
-                  else np.full((n, K.E_GRAZE), np.nan)), tle=tle,
-        graze=_found(extremes[:, K.E_GRAZE:K.E_NEAREST]),
-        nearest=_found(extremes[:, K.E_NEAREST:]),
-        monodromy=monodromy.reshape(n, n_max, 2, 2),
-        contact_damping=out[:, K.O_CONTACT_DAMPING] if diagnostics else np.full(n, np.nan),
-        final_state=np.ascontiguousarray(out[:, [K.O_X_END, K.O_V_END]]),
-        status=status, history=hist, steps_per_period=np.full(n, steps),
+        hit_period=hit_i[..., 0], hit_direction=hit_i[..., 1], n_hits=buffers["n_hits"],
+        counts=buffers["counts"], counts_at=buffers["counts_at"],
+        extremes=(extremes[:, :B.E_GRAZE] if diagnostics
+                  else np.full((n, B.E_GRAZE), np.nan)), tle=tle,
+        graze=_found(extremes[:, B.E_GRAZE:B.E_NEAREST]),
+        nearest=_found(extremes[:, B.E_NEAREST:]),
+        monodromy=buffers["monodromy"].reshape(n, n_max, 2, 2),
+        contact_damping=out[:, B.O_CONTACT_DAMPING] if diagnostics else np.full(n, np.nan),
+        final_state=np.ascontiguousarray(out[:, [B.O_X_END, B.O_V_END]]),
+        status=buffers["status"], history=hist, steps_per_period=np.full(n, steps),
     )

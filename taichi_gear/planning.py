@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .axes import Axis, fixed_values
+from .buffers import Sizes
+from .buffers import bytes_per_point as buffer_bytes
 from .params import ModelParams, Numerics, ParameterError
 from .presets import mesh_tables
 from .schema import MAP_CODE_FIELDS, map_fields, map_sizes
@@ -133,10 +135,16 @@ def available_memory() -> int:
         return 8 * TILE_MEMORY_BYTES
 
 
+#: A point's share, in bytes, of what a run holds beside the kernel's buffers (its row of
+#: the classification and of the results object).
+HOST_BYTES_PER_POINT = 512
+
+
 def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
-    """Host memory of the kernel's buffers for one point (see launch._launch)."""
-    return (numerics.record * 2 * 8 + numerics.n_max * 8 * 4 + numerics.n_max * 4 * 8
-            + 4 * max(max_hits, 1) * 24 + 512)
+    """Host memory for one point: the kernel's buffers (taichi_gear.buffers, the one
+    declaration launch allocates from) and HOST_BYTES_PER_POINT."""
+    sizes = Sizes(record=numerics.record, n_max=numerics.n_max, hits=max(max_hits, 1))
+    return buffer_bytes(sizes) + HOST_BYTES_PER_POINT
 
 
 def map_needs(points: int, ics: int, numerics: Numerics,
