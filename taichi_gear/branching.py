@@ -31,14 +31,13 @@ bisection of taichi_gear.bifurcations.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .bifurcations import Bifurcation, label_of, locate
-from .continuation import Branch, continue_branches
+from .continuation import Branch, continue_branches, parameter_rows
 from .conventions import KIND_CHAOS, KIND_PERIODIC
-from .launch import point_array
 from .orbits import solve_orbits
 from .params import ModelParams, Numerics
 
@@ -156,12 +155,6 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
     return SweepBranches(branches, orbit_code)
 
 
-def _points(fixed, param, lam, z):
-    columns = {**fixed, param: np.asarray(lam, dtype=float)}
-    z = np.asarray(z, dtype=float).reshape(-1, 2)
-    return point_array(columns["omega"], columns["F"], columns["eps"], z[:, 0], z[:, 1])
-
-
 def _simulated_seeds(values, cls, raw, order, fixed, param, params,
                      numerics) -> tuple[list, list]:
     """(strobe, n, λ) of the exact orbit at the first point of each run of periodic points
@@ -183,7 +176,7 @@ def _simulated_seeds(values, cls, raw, order, fixed, param, params,
             out.append([])
             continue
         idx = np.array(group)
-        found = solve_orbits(_points(fixed, param, values[idx], raw.strobe[idx, -1]),
+        found = solve_orbits(parameter_rows(fixed, param, values[idx], raw.strobe[idx, -1]),
                              cls.n[idx], params, numerics)
         out.append([(found.strobe[k, :found.n[k]].copy(), int(found.n[k]), float(values[i]))
                     for k, i in enumerate(idx) if found.converged[k]])
@@ -217,7 +210,7 @@ def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
         lams = [trials[k][2] for k in left for _ in (1, -1)]
         which = [k for k in left for _ in (1, -1)]
         n = np.array([2 * branches[owners[k][0]].n for k in which])
-        found = solve_orbits(_points(fixed, param, lams, starts), n, params, numerics,
+        found = solve_orbits(parameter_rows(fixed, param, lams, starts), n, params, numerics,
                              max_iterations=NEAR_ITERATIONS)
         for j, k in enumerate(which):
             owner = owners[k]
@@ -231,8 +224,6 @@ def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
 
 def _name_doubled(branch: Branch, at: float, code: str) -> None:
     """The code after a period-doubling is that of the doubled orbit found past it."""
-    from dataclasses import replace
-
     branch.special = [replace(p, code_after=code) if p.kind == "period-doubling"
                       and p.param == at else p for p in branch.special]
 
@@ -293,8 +284,6 @@ def _joins(branch: Branch, other: Branch) -> int:
 def _cut(branch: Branch, size: int) -> Branch:
     """The branch up to its point ``size`` (where it joins another), with the located
     points before it, and its end saying so."""
-    from dataclasses import replace
-
     keep = slice(0, size + 1)  # the joining point too, so that the lines meet
     arrays = {name: getattr(branch, name)[keep] for name in
               ("values", "z", "strobe", "floquet", "monodromy", "stable", "code", "grazing",
@@ -324,7 +313,7 @@ def _on_branch(seed, branch: Branch, fixed, param, params, numerics) -> bool:
     for k in cross:
         w = 0.0 if v[k + 1] == v[k] else (lam - v[k]) / (v[k + 1] - v[k])
         starts.append((1 - w) * branch.z[k] + w * branch.z[k + 1])
-    found = solve_orbits(_points(fixed, param, np.full(len(starts), lam), starts), n, params,
+    found = solve_orbits(parameter_rows(fixed, param, np.full(len(starts), lam), starts), n, params,
                          numerics, max_iterations=NEAR_ITERATIONS)
     return any(found.converged[k] and _same_orbit(found.strobe[k, :n], strobe)
                for k in range(len(starts)))
@@ -349,7 +338,7 @@ def _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics) 
         return out
     rows = np.array([i for i, _ in pairs])
     n = np.array([k for _, k in pairs])
-    found = solve_orbits(_points(fixed, param, values[rows], raw.final_state[rows]), n,
+    found = solve_orbits(parameter_rows(fixed, param, values[rows], raw.final_state[rows]), n,
                          params, numerics, max_iterations=NEAR_ITERATIONS)
     first = np.where(n == cls.n[rows], 0, 1)  # the simulated period first
     for k in np.lexsort((n, first)):
@@ -413,6 +402,4 @@ def _once(entries: list, tol: float) -> list:
 
 
 def _labelled(entry: Bifurcation, label: str) -> Bifurcation:
-    from dataclasses import replace
-
     return replace(entry, label=label)

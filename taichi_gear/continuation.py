@@ -38,8 +38,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .classify import sorted_eigenvalues
-from .conventions import SECTION_LINES, SECTIONS
+from .classify import code_string, monodromy_matrix, sorted_eigenvalues
+from .conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
+from .launch import point_array
 from .orbits import NEWTON_TOL, PassRecord, evaluate_passes
 from .params import ModelParams, Numerics, ParameterError
 
@@ -142,6 +143,14 @@ class _Corrected:
     record: PassRecord  # the evaluation at y
 
 
+def parameter_rows(fixed: dict, param: str, values, z) -> np.ndarray:
+    """Kernel point rows (launch.point_array) with ``param`` at ``values``, the other two
+    of ω, F, ε from ``fixed``, and the starts z (J, 2)."""
+    columns = {**fixed, param: np.asarray(values, dtype=float)}
+    z = np.asarray(z, dtype=float).reshape(-1, 2)
+    return point_array(columns["omega"], columns["F"], columns["eps"], z[:, 0], z[:, 1])
+
+
 class _Problem:
     """The period map of one continuation: parameter, fixed values, model, numerics."""
 
@@ -151,18 +160,12 @@ class _Problem:
 
         self.param, self.params, self.numerics = param, params, numerics
         self.bounds = bounds  # a corrector iterate beyond these fails (it never runs there)
-        self.column = PARAM_COLUMN[param]
         self.fixed = fixed
         self.tables = tables if tables is not None else mesh_tables(params)
 
     def rows(self, y: np.ndarray) -> np.ndarray:
         """Kernel point rows (J, 5) of the states and parameter values y (J, 3)."""
-        out = np.empty((y.shape[0], 5))
-        for name, col in PARAM_COLUMN.items():
-            out[:, col] = self.fixed.get(name, np.nan)
-        out[:, self.column] = y[:, 2]
-        out[:, 3:5] = y[:, :2]
-        return out
+        return parameter_rows(self.fixed, self.param, y[:, 2], y[:, :2])
 
     def correct(self, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
                 tol: float) -> _Corrected:
@@ -195,8 +198,7 @@ class _Problem:
             block = np.concatenate([probes.jacobian[live] - np.eye(2), d_param[:, :, None]],
                                    axis=2)
             jac[live] = block
-            for name in record.__dataclass_fields__:
-                getattr(record, name)[live] = getattr(probes, name)[live]
+            record.take(probes, live)
             constraint = np.einsum("ij,ij->i", normal[live], y[live] - y_pred[live])
             norm = np.linalg.norm(residual, axis=1)
             ok = (norm <= tol) & (np.abs(constraint) <= tol)
@@ -418,9 +420,6 @@ def _closed(points: list, h: float) -> bool:
 
 def _point(c: _Corrected, j: int, counting: str = "sections") -> dict:
     """One branch point from a corrected job."""
-    from .classify import code_string, monodromy_matrix
-    from .conventions import COUNTER_COLUMNS, KIND_PERIODIC
-
     rec = c.record
     k = int(np.sum(np.isfinite(rec.strobe[j, :, 0])))
     mono = monodromy_matrix(rec.tangent[j:j + 1, :k], k, first=0)

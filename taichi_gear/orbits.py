@@ -73,8 +73,6 @@ SINGULAR = 1e-14
 #: Crossings kept per line and orbit in a pass (only their counts are used).
 PASS_HITS = 1
 
-OUTCOMES = ("converged", "max-iterations", "no-descent", "singular", "diverged")
-
 
 @dataclass
 class OrbitSet:
@@ -120,11 +118,6 @@ class OrbitSet:
     grazing: np.ndarray
     status: np.ndarray
     steps_per_period: np.ndarray
-
-    @property
-    def residual(self) -> np.ndarray:
-        """(P,) the residual at the last accepted iterate."""
-        return self.residuals[np.arange(self.points.shape[0]), self.iterations]
 
     def __len__(self) -> int:
         return self.points.shape[0]
