@@ -40,10 +40,11 @@ LABELS = {"taichi_gear": "taichi_gear", "c_engine": "C (OpenMP, -O3 -march=nativ
           "taichi_paper": "taichi_gear, paper preset",
           "taichi_bare": "SIMD bare stepping (no events)",
           "taichi_fixed": "fixed-step RK4 (no events)"}
-#: taichi_gear's own rows: (kernel scheme, lanes (None: the arch's), preset)
-SCHEMES = {"taichi_gear": (0, None, "piecewise"), "taichi_one_lane": (0, 1, "piecewise"),
-           "taichi_paper": (0, None, "paper"), "taichi_fixed": (1, None, "piecewise"),
-           "taichi_bare": (2, None, "piecewise")}
+#: taichi_gear's own rows: (scheme: None for the engine, else benchmarks.fixed_step's
+#: "fixed" or "bare"; lanes (None: the arch's); preset)
+SCHEMES = {"taichi_gear": (None, None, "piecewise"), "taichi_one_lane": (None, 1, "piecewise"),
+           "taichi_paper": (None, None, "paper"), "taichi_fixed": ("fixed", None, "piecewise"),
+           "taichi_bare": ("bare", None, "piecewise")}
 #: rows measured beside the contenders, not compared with them
 EXTRA_ROWS = ("taichi_one_lane", "taichi_paper", "taichi_bare")
 #: the targets: taichi_gear at least this much faster than each scalar contender, and at
@@ -57,7 +58,7 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
     started = time.perf_counter()
     from benchmarks.workload import workload
 
-    scheme, lanes, preset = SCHEMES.get(name, (0, None, "piecewise"))
+    scheme, lanes, preset = SCHEMES.get(name, (None, None, "piecewise"))
     points, grid, consts, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)
     if steps:
@@ -67,17 +68,22 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
         numerics = numerics.replace(steps_per_period=steps)
         grid = build_step_grid(mesh_tables(params), steps)
     if name in SCHEMES:
-        from taichi_gear.launch import run_points
+        from taichi_gear.engine.launch import run_points
+
+        def run(some):
+            if scheme is None:
+                return run_points(some, params, numerics, max_hits=0, lanes=lanes)
+            from benchmarks.fixed_step import run_fixed_step
+
+            return run_fixed_step(some, params, numerics, bare=scheme == "bare", lanes=lanes)
 
         def call():
-            raw = run_points(points, params, numerics, max_hits=0, scheme=scheme, lanes=lanes)
+            raw = run(points)
             return {"strobe": raw.strobe, "counts": raw.counts, "counts_at": raw.counts_at,
                     "tle": raw.tle, "monodromy": raw.monodromy, "status": raw.status}
 
         t = time.perf_counter()
-        call_small = run_points(points[:2], params, numerics, max_hits=0, scheme=scheme,
-                                lanes=lanes)
-        del call_small
+        run(points[:2])
         compile_s = time.perf_counter() - t
     else:
         module = importlib.import_module(f"benchmarks.contenders.{name}")

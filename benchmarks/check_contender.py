@@ -9,7 +9,7 @@ import numpy as np
 
 from benchmarks.workload import workload
 from taichi_gear.classify import classify_run
-from taichi_gear.launch import run_points
+from taichi_gear.engine.launch import run_points
 
 
 def main(name: str, n: int = 8, lyapunov: bool = True) -> None:

@@ -36,7 +36,7 @@ TLE_TOL = 1e-6
 def compute_map(arch: str, size: int, out: str) -> None:
     """In a child process: the check map on ``arch``, saved to ``out`` (.npz)."""
     from taichi_gear.benchmark import EPS, LOAD, OMEGA
-    from taichi_gear.launch import point_array
+    from taichi_gear.engine.launch import point_array
     from taichi_gear.params import ModelParams, Numerics
     from taichi_gear.runner import run_classified
     from taichi_gear.runtime import current_arch, ensure_taichi
@@ -55,7 +55,7 @@ def compute_map(arch: str, size: int, out: str) -> None:
 def throughput(arch: str, max_points: int) -> None:
     """In a child process: Msteps/s per tile size on ``arch``, printed as JSON lines."""
     from taichi_gear.benchmark import workload
-    from taichi_gear.launch import run_points
+    from taichi_gear.engine.launch import run_points
     from taichi_gear.runtime import ensure_taichi
 
     ensure_taichi(arch)

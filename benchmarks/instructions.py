@@ -42,7 +42,7 @@ def run_points(name: str, n: int, lyapunov: bool) -> None:
     points = np.ascontiguousarray(points[pick])
     numerics = numerics.replace(lyapunov=lyapunov)
     if name == "taichi_gear":
-        from taichi_gear.launch import run_points as engine
+        from taichi_gear.engine.launch import run_points as engine
 
         engine(points, params, numerics, max_hits=0)
         return

@@ -21,7 +21,7 @@ import time
 
 def run_one(lanes: int, size: int, lyapunov: bool, preset: str) -> dict:
     from taichi_gear.benchmark import workload
-    from taichi_gear.launch import run_points
+    from taichi_gear.engine.launch import run_points
 
     points, grid, _, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)

@@ -26,7 +26,7 @@ import numpy as np
 
 
 def orbit_rate(count: int, n: int, omegas: tuple, near: tuple) -> dict:
-    from taichi_gear.launch import point_array
+    from taichi_gear.engine.launch import point_array
     from taichi_gear.orbits import solve_orbits
     from taichi_gear.params import ModelParams, Numerics
 

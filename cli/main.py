@@ -515,7 +515,7 @@ def bench(
     size: int = typer.Option(64, "--size", parser=whole, help="Map of size × size points."),
     opts=None,
 ) -> None:
-    """Throughput of the engine on the benchmark workload (events vs bare stepping)."""
+    """Throughput of the engine on the benchmark workload, with and without Lyapunov."""
     from taichi_gear.benchmark import RECORD, STEPS, TRANSIENT, throughput
 
     def work():
@@ -529,15 +529,10 @@ def bench(
     typer.echo(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods, {STEPS} steps per "
                f"period; arch {used}, {os.cpu_count()} CPU threads")
     for r in rows:
-        typer.echo(f"  Lyapunov {'on ' if r['lyapunov'] else 'off'}  {r['scheme']:14} "
-                   f"{r['seconds']:7.2f} s  {r['msteps_per_s']:7.1f} Msteps/s")
-    for on in (True, False):
-        full, bare = (next(r for r in rows if r["lyapunov"] == on and r["scheme"] == s)
-                      for s in ("event-located", "bare stepping"))
-        typer.echo(f"  Lyapunov {'on ' if on else 'off'}: event location and sections cost "
-                   f"{100 * (full['seconds'] / bare['seconds'] - 1):+.0f}% over bare stepping")
-    typer.echo("for NumPy, Numba and C side by side: python -m benchmarks.bench (in the "
-               "repository)")
+        typer.echo(f"  Lyapunov {'on ' if r['lyapunov'] else 'off'}  {r['seconds']:7.2f} s  "
+                   f"{r['msteps_per_s']:7.1f} Msteps/s  {r['points_per_s']:9.0f} points/s")
+    typer.echo("for bare stepping, NumPy, Numba and C side by side: python -m benchmarks.bench "
+               "(in the repository)")
 
 
 def usage_message(err) -> str:

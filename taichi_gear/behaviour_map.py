@@ -24,8 +24,8 @@ import numpy as np
 from .axes import Axis, parse_axis
 from .classify import on_orbit
 from .conventions import KIND_PERIODIC, SECTIONS
+from .engine.launch import point_array
 from .files import check_outputs, model_and_numerics, open_results, parameter_attributes
-from .launch import point_array
 from .map_file import MapWriter
 from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_resources, check_run, map_needs

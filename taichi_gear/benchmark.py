@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .launch import point_array, run_points
+from .engine.launch import point_array, run_points
 from .params import ModelParams, Numerics
 from .presets import mesh_tables
 from .tables import build_step_grid
@@ -41,8 +41,8 @@ def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
 
 
 def throughput(size: int = 64, arch: str | None = None) -> list[dict]:
-    """Run the workload with and without Lyapunov, event-located and bare; the rates."""
-    from .kernel import SCHEME_BARE, SCHEME_EVENTS
+    """Run the workload with and without Lyapunov; the rates (the comparison with bare
+    stepping and the other implementations is benchmarks/bench.py's)."""
     from .runtime import ensure_taichi
 
     ensure_taichi(arch)
@@ -51,12 +51,12 @@ def throughput(size: int = 64, arch: str | None = None) -> list[dict]:
     rows = []
     for lyapunov in (True, False):
         num = numerics.replace(lyapunov=lyapunov)
-        for scheme, label in ((SCHEME_EVENTS, "event-located"), (SCHEME_BARE, "bare stepping")):
-            run_points(points[:2], params, num, max_hits=0, scheme=scheme)  # warm
-            t = time.perf_counter()
-            run_points(points, params, num, max_hits=0, scheme=scheme)
-            seconds = time.perf_counter() - t
-            steps = points.shape[0] * (num.transient + num.record) * grid.steps
-            rows.append({"lyapunov": lyapunov, "scheme": label, "seconds": seconds,
-                         "msteps_per_s": steps / seconds / 1e6})
+        run_points(points[:2], params, num, max_hits=0)  # compile, or load the cached kernel
+        t = time.perf_counter()
+        run_points(points, params, num, max_hits=0)
+        seconds = time.perf_counter() - t
+        steps = points.shape[0] * (num.transient + num.record) * grid.steps
+        rows.append({"lyapunov": lyapunov, "seconds": seconds,
+                     "msteps_per_s": steps / seconds / 1e6,
+                     "points_per_s": points.shape[0] / seconds})
     return rows

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .conventions import KIND_CHAOS, KIND_PERIODIC
-from .launch import point_array
+from .engine.launch import point_array
 from .runner import run_classified
 
 #: Probes per interval and pass: one kernel launch shrinks every interval 8-fold.

@@ -40,7 +40,7 @@ import numpy as np
 
 from .classify import code_string, monodromy_matrix, sorted_eigenvalues
 from .conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
-from .launch import point_array
+from .engine.launch import point_array
 from .orbits import NEWTON_TOL, PassRecord, evaluate_passes
 from .params import ModelParams, Numerics, ParameterError
 

@@ -43,6 +43,7 @@ from .conventions import (
     STATUS_DIVERGED,
     section_levels,
 )
+from .engine.launch import Window, point_array, run_passes, run_points
 from .files import (
     atomic_h5,
     check_outputs,
@@ -51,7 +52,6 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .launch import Window, point_array, run_passes, run_points
 from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_point
 from .schema import N_MULTIPLIERS, ORBIT_FIELDS, dimension_scale, read_fields, write_fields

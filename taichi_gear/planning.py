@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .axes import Axis, fixed_values
-from .buffers import Sizes
-from .buffers import bytes_per_point as buffer_bytes
+from .engine.contract import Sizes
+from .engine.contract import bytes_per_point as buffer_bytes
 from .params import ModelParams, Numerics, ParameterError
 from .presets import mesh_tables
 from .schema import MAP_CODE_FIELDS, map_fields, map_sizes

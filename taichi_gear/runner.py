@@ -14,7 +14,7 @@ import numpy as np
 
 from .classify import Classification, classify_run, on_orbit
 from .conventions import KIND_PERIODIC
-from .launch import RawRun, merge_runs, run_points
+from .engine.launch import RawRun, merge_runs, run_points
 from .params import ModelParams, Numerics
 from .planning import TILE_MEMORY_BYTES, available_memory, bytes_per_point
 from .progress import Progress

@@ -17,6 +17,7 @@ from .axes import Axis
 from .bifurcations import Bifurcation
 from .branching import bifurcation_table, sweep_branches
 from .conventions import SECTIONS, STATUS_MEANINGS
+from .engine.launch import point_array
 from .files import (
     atomic_h5,
     check_outputs,
@@ -25,7 +26,6 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .launch import point_array
 from .params import ModelParams, Numerics, ParameterError, split_options
 from .planning import check_resources, check_run, sweep_needs
 from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size

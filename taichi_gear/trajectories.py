@@ -22,6 +22,7 @@ from .conventions import (
     STATUS_MEANINGS,
     section_levels,
 )
+from .engine.launch import point_array, run_points
 from .files import (
     atomic_h5,
     check_outputs,
@@ -30,7 +31,6 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .launch import point_array, run_points
 from .params import ModelParams, Numerics, split_options
 from .planning import check_point
 from .progress import Progress

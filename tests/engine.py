@@ -3,7 +3,7 @@
 import numpy as np
 
 from taichi_gear.classify import classify_run
-from taichi_gear.launch import point_array, run_points
+from taichi_gear.engine.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 
 

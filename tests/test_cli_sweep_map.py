@@ -127,7 +127,7 @@ def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
 def test_bench_prints_the_engine_throughput(capsys):
     code, out, _ = run_cli(["bench", "--size", "2"], capsys)
     assert code == 0
-    assert "event location and sections cost" in out and "Msteps/s" in out
+    assert "Msteps/s" in out and "points/s" in out and "benchmarks.bench" in out
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

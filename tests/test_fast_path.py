@@ -5,7 +5,8 @@ the full event and section search at every step gives identical arrays."""
 import numpy as np
 import pytest
 
-from taichi_gear.launch import point_array, run_points
+from taichi_gear.engine.contract import KERNEL_BUFFERS
+from taichi_gear.engine.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 from taichi_gear.runtime import ensure_taichi
 
@@ -14,17 +15,13 @@ from taichi_gear.runtime import ensure_taichi
 @pytest.mark.parametrize("lyapunov", [False, True])
 def test_fast_path_gives_the_bits_of_the_full_search(preset, lyapunov):
     ensure_taichi("cpu")
-    from taichi_gear.kernel import SCHEME_EVENTS, SCHEME_EVENTS_FULL_SEARCH  # needs Taichi
-
     omega, F = np.meshgrid(np.linspace(0.3, 2.4, 12), np.linspace(0.03, 0.2, 6))
     points = point_array(omega.ravel(), F.ravel(), 0.25, 1.0, 0.0)
     params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
     numerics = Numerics(transient=60, record=64, lyapunov=lyapunov)
     fast, full = (run_points(points, params, numerics, max_hits=64, diagnostics=True,
-                             scheme=scheme) for scheme in (SCHEME_EVENTS,
-                                                           SCHEME_EVENTS_FULL_SEARCH))
-    for name in ("strobe", "hit_phase", "hit_v", "hit_period", "hit_direction", "n_hits",
-                 "counts", "counts_at", "extremes", "tle", "monodromy", "contact_damping",
-                 "final_state", "status"):
-        np.testing.assert_array_equal(getattr(fast, name), getattr(full, name), err_msg=name)
+                             fast_path=fast_path) for fast_path in (True, False))
+    for buffer in KERNEL_BUFFERS:
+        np.testing.assert_array_equal(getattr(fast, buffer.name), getattr(full, buffer.name),
+                                      err_msg=buffer.name)
     assert np.isfinite(fast.strobe).all()

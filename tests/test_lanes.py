@@ -4,13 +4,12 @@ both Lyapunov settings, with a point count that is not a multiple of L; and read
 piecewise-constant table once per step (the ``constant_tables`` specialisation) gives the
 arrays of the general table reads."""
 
-from dataclasses import fields
-
 import numpy as np
 import pytest
 
-from taichi_gear import launch
-from taichi_gear.launch import RawRun, point_array
+from taichi_gear.engine import launch
+from taichi_gear.engine.contract import KERNEL_BUFFERS
+from taichi_gear.engine.launch import RawRun, point_array
 from taichi_gear.params import ModelParams, Numerics
 from taichi_gear.presets import mesh_tables
 from taichi_gear.runtime import ensure_taichi
@@ -25,21 +24,20 @@ def _run(preset, lyapunov, lanes, max_hits, diagnostics=False):
     params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
     numerics = Numerics(transient=40, record=64, lyapunov=lyapunov, steps_per_period=STEPS)
     points = point_array(OMEGA.ravel(), LOAD.ravel(), 0.25, 1.0, 0.0)
-    return launch._launch(points, STEPS, params, numerics, mesh_tables(params), False,
-                             max_hits, diagnostics=diagnostics, lanes=lanes)
+    return launch.run_points(points, params, numerics, max_hits=max_hits,
+                             diagnostics=diagnostics, lanes=lanes)
 
 
 def _assert_same(a: RawRun, b: RawRun):
-    for f in fields(RawRun):
-        if f.name != "history":
-            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name),
-                                          err_msg=f.name)
+    for buffer in KERNEL_BUFFERS:
+        np.testing.assert_array_equal(getattr(a, buffer.name), getattr(b, buffer.name),
+                                      err_msg=buffer.name)
 
 
 @pytest.mark.parametrize("preset", ["piecewise", "paper"])
 @pytest.mark.parametrize("lyapunov", [False, True])
 def test_lane_blocks_give_the_bits_of_one_point_per_thread(preset, lyapunov):
-    from taichi_gear.kernel import CPU_LANES
+    from taichi_gear.engine.lanes import CPU_LANES
 
     for max_hits in (0, 16):  # crossings only counted (maps), or located and kept
         one = _run(preset, lyapunov, 1, max_hits)
@@ -50,7 +48,7 @@ def test_lane_blocks_give_the_bits_of_one_point_per_thread(preset, lyapunov):
 
 
 def test_constant_table_reads_give_the_bits_of_the_general_reads(monkeypatch):
-    from taichi_gear.kernel import CPU_LANES
+    from taichi_gear.engine.lanes import CPU_LANES
 
     special = _run("piecewise", True, CPU_LANES, 16, diagnostics=True)
     monkeypatch.setattr(launch, "constant_within_steps", lambda grid: False)
@@ -67,7 +65,7 @@ def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
 
 
 def test_a_request_for_another_arch_than_the_one_running_is_refused():
-    from taichi_gear.kernel import CPU_LANES, lanes_for
+    from taichi_gear.engine.lanes import CPU_LANES, lanes_for
     from taichi_gear.runtime import BackendError, current_arch
 
     running = ensure_taichi("cpu")

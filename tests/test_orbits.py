@@ -15,7 +15,7 @@ from reference import (
 )
 
 from taichi_gear.conventions import SECTIONS, section_levels
-from taichi_gear.launch import point_array
+from taichi_gear.engine.launch import point_array
 from taichi_gear.orbits import Orbit, periodic_orbit, solve_orbits
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 from taichi_gear_cli.main import main

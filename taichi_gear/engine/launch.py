@@ -1,0 +1,248 @@
+"""Host side of the engine: parameters → step grid → kernel → raw per-point arrays.
+
+:func:`run_points` allocates the output buffers of one batch (a tile) of parameter points
+from the contract's declarations, launches :func:`taichi_gear.engine.kernel.integrate_points`
+once per step count and returns a :class:`~taichi_gear.engine.contract.RawRun` with plain
+NumPy arrays. Classification and results objects build on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..conventions import STATUS_DIVERGED
+from ..params import ModelParams, Numerics
+from ..presets import mesh_tables
+from ..tables import MeshTables, StepGrid, build_step_grid, check_step_stability
+from . import contract as C
+from .contract import RawRun
+
+__all__ = ["RawRun", "Window", "merge_runs", "point_array", "run_passes", "run_points"]
+
+
+@dataclass(frozen=True)
+class Window:
+    """The mesh periods of one launch: ``transient`` discarded, then ``record`` recorded,
+    of which the last ``n_max`` keep their tangent maps."""
+
+    transient: int
+    record: int
+    n_max: int
+
+
+def point_array(omega, F, eps, x0, v0) -> np.ndarray:
+    """(P, 5) kernel input from broadcastable ω, F, ε, x0, v0."""
+    cols = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (omega, F, eps, x0, v0)))
+    return np.ascontiguousarray(np.stack([c.ravel() for c in cols], axis=1))
+
+
+def run_points(
+    points: np.ndarray,
+    base: ModelParams,
+    numerics: Numerics,
+    *,
+    tables: MeshTables | None = None,
+    history: bool = False,
+    max_hits: int | None = None,
+    diagnostics: bool = False,
+    lanes: int | None = None,
+    window: Window | None = None,
+    fast_path: bool = True,
+    scheme: object = None,
+) -> RawRun:
+    """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
+
+    Each point runs with S = numerics.steps_for(its ω); points sharing an S share one
+    kernel launch, so a point gives the same result alone or in any batch.
+
+    Args:
+        points: (P, 5) array, see :func:`point_array`.
+        base: the model parameters shared by all points (its ω, F, ε are ignored).
+        numerics: numerical settings.
+        tables: mesh tables; default those of ``base.preset``.
+        history: keep x, v, F_m and the state at every step of the last
+            numerics.history_periods mesh periods (all points must share one S).
+        max_hits: section buffer size per line; default numerics.max_hits (0: keep no
+            crossings, only their counts).
+        diagnostics: also record the extremes of x, v, F_m and the contact-damping
+            average (NaN otherwise); single trajectories need them, maps do not.
+        lanes: points per kernel thread (lanes.LANE_CHOICES); default from the arch in
+            use (lanes.lanes_for), one for a history. The results do not depend on it.
+        window: the transient, recorded periods and tangent maps kept; default those of
+            ``numerics`` (a Window need not satisfy Numerics' record >= 2·n_max).
+        fast_path: off, every step takes the full event and section search (the same
+            results, bit for bit: what the fast path's test compares).
+        scheme: a replacement grid step for comparisons (contract.Variant.scheme; the
+            fixed-step schemes of the repository's benchmarks/).
+    """
+    from ..runtime import ensure_taichi
+
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    tables = tables or mesh_tables(base)
+    steps = np.array([numerics.steps_for(w) for w in points[:, 0]], dtype=np.int64)
+    groups = np.unique(steps)
+    for s in groups:  # the smallest ω of each group has the largest time step
+        check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
+    if history and groups.size > 1:
+        raise ValueError("history needs one step count for all points")
+    ensure_taichi()  # on the arch of runtime.use_arch
+    hits = numerics.max_hits if max_hits is None else max_hits
+    window = window or Window(numerics.transient, numerics.record, numerics.n_max)
+    options = {"history": history, "hits": hits, "diagnostics": diagnostics, "lanes": lanes,
+               "window": window, "fast_path": fast_path, "scheme": scheme}
+    if groups.size == 1:
+        return _launch(points, int(groups[0]), base, numerics, tables, **options)
+    options["history"] = False
+    parts = [(np.nonzero(steps == s)[0],
+              _launch(points[steps == s], int(s), base, numerics, tables, **options))
+             for s in groups]
+    return merge_runs(parts, points.shape[0])
+
+
+def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods: int, *,
+               tables: MeshTables | None = None, max_hits: int = 1) -> RawRun:
+    """One pass of ``periods`` mesh periods from each point's (x0, v0) at t = 0, all
+    recorded, with no transient: the period map P^periods, its per-period tangent maps
+    (``monodromy`` holds all ``periods`` of them, with the Lyapunov tangent forced on), the
+    counts of the pass and the grazing test functions (``nearest``). What Newton shooting
+    evaluates (taichi_gear.orbits); the kernel variant is a sweep's."""
+    if not isinstance(periods, int) or periods < 1:
+        raise ValueError(f"periods must be a positive integer, got {periods!r}")
+    return run_points(points, base, numerics.replace(lyapunov=True), tables=tables,
+                      max_hits=max(1, max_hits), window=Window(0, periods, periods))
+
+
+def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
+    """One RawRun of n points from parts (indices, RawRun of those points); no history."""
+    merged = {}
+    for f in fields(RawRun):
+        if f.name == "history":
+            merged[f.name] = None
+            continue
+        first = getattr(parts[0][1], f.name)
+        full = np.empty((n,) + first.shape[1:], dtype=first.dtype)
+        for idx, part in parts:
+            full[idx] = getattr(part, f.name)
+        merged[f.name] = full
+    return RawRun(**merged)
+
+
+#: The step grids built last, by (tables, steps): Newton shooting and continuation launch
+#: thousands of short runs on one grid. The tables are kept with their grid, so that an
+#: id is never that of another, later tables object.
+_GRIDS: dict = {}
+_GRIDS_KEPT = 8
+
+
+def _step_grid(tables: MeshTables, steps: int) -> tuple[StepGrid, np.ndarray]:
+    """The step grid of ``steps`` steps per period and its flat stage table (built once
+    for the last few tables and steps)."""
+    key = (id(tables), steps)
+    if key not in _GRIDS:
+        if len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        grid = build_step_grid(tables, steps)
+        _GRIDS[key] = (tables, (grid, flat_stage_table(grid)))
+    return _GRIDS[key][1]
+
+
+def flat_stage_table(grid: StepGrid) -> np.ndarray:
+    """The grid's (8, S, 3) stage table as the kernel reads it: flat, step-major [j, q, i]."""
+    return np.ascontiguousarray(grid.stage.transpose(1, 0, 2)).ravel()
+
+
+def constant_within_steps(grid: StepGrid) -> bool:
+    """Whether every table but the forcing cosine is constant over each step (the
+    piecewise preset on its zone-aligned grid): the kernel then reads one value per
+    quantity per step (its ``constant_tables`` specialisation, the same results)."""
+    return bool(np.all(grid.stage[1:, :, 1:] == grid.stage[1:, :, :1]))
+
+
+def _variant(numerics: Numerics, grid: StepGrid, history: bool, hits: int, diagnostics: bool,
+             lanes: int, fast_path: bool, scheme: object) -> C.Variant:
+    return C.Variant(lanes=lanes, lyapunov=bool(numerics.lyapunov), history=bool(history),
+                     diagnostics=bool(diagnostics), constant_tables=constant_within_steps(grid),
+                     grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme)
+
+
+def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
+            tables: MeshTables, *, history: bool, hits: int, diagnostics: bool,
+            lanes: int | None, window: Window, fast_path: bool = True,
+            scheme: object = None) -> RawRun:
+    """One kernel launch for points that share the step count ``steps``.
+
+    The points run in blocks of L lanes (L from the arch in use unless given); the last
+    block is padded with copies of the last point, whose results are dropped."""
+    from ..runtime import announce_compilation, current_arch, mark_compiled
+    from . import kernel as K
+    from .lanes import LANE_CHOICES, lanes_for, max_points_per_launch
+
+    n = points.shape[0]
+    arch_lanes, stride = lanes_for(current_arch())
+    lanes = lanes or (1 if history else arch_lanes)  # a single trajectory needs one lane
+    if lanes not in LANE_CHOICES:
+        raise ValueError(f"lanes must be one of {LANE_CHOICES}, got {lanes}")
+    limit = max_points_per_launch(lanes, stride)
+    if n > limit:
+        raise ValueError(f"{n} points in one launch; at most {limit}")
+    padded = -(-n // lanes) * lanes
+    if padded != n:
+        points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
+    grid, flat_stage = _step_grid(tables, steps)
+    variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme)
+    hist_periods = numerics.history_periods if history else 0
+    total = window.transient + window.record
+    buffers = C.allocate(padded, C.Sizes(record=window.record, n_max=window.n_max,
+                                         hits=max(hits, 1)))
+    trace = _history_buffers(padded if history else 1, max(hist_periods * steps, 1))
+    settings = {"n_transient": window.transient, "n_record": window.record,
+                "history_from": total - hist_periods, "free_damping": float(tables.free_damping),
+                "line_single": float(base.Ds), "line_double": float(base.Dd),
+                "divergence_limit": float(numerics.divergence_limit),
+                "keep_hits": int(hits > 0), "block_stride": stride}
+    inputs = {"point": points, "stage": flat_stage, "dphi": grid.dphi, "phase0": grid.phase0,
+              "zone": grid.zone}
+    marker = announce_compilation(variant.describe())
+    K.integrate_points(K.RUN_PACK(**inputs, **buffers, **trace, **settings), variant)
+    mark_compiled(marker)
+    if padded != n:
+        buffers = {name: a[:n] for name, a in buffers.items()}
+        trace = {name: a[:n] for name, a in trace.items()}
+        points = points[:n]
+    history_arrays = None
+    if history:
+        history_arrays = _history(trace, points, grid, hist_periods, total, steps)
+    return _raw_run(buffers, numerics, diagnostics, history_arrays, np.full(n, steps))
+
+
+def _history_buffers(points: int, length: int) -> dict[str, np.ndarray]:
+    return {"history_f": np.full((points, length, 3), np.nan),
+            "history_state": np.full((points, length), -1, dtype=np.int32)}
+
+
+def _history(trace, points, grid, periods, total, steps) -> dict[str, np.ndarray]:
+    """The history arrays t, x, v, Fm, state of the points (one row each)."""
+    period = 2.0 * np.pi / points[:, 0]
+    phase = np.r_[[grid.phase0] * periods].ravel()
+    cycle = np.repeat(np.arange(total - periods, total), steps)
+    f = trace["history_f"]
+    return {"t": (cycle + phase)[None, :] * period[:, None],
+            "x": f[:, :, 0], "v": f[:, :, 1], "Fm": f[:, :, 2],
+            "state": trace["history_state"].astype(np.int8)}
+
+
+def _raw_run(buffers: dict, numerics: Numerics, diagnostics: bool, history, steps) -> RawRun:
+    """The RawRun of the kernel's buffers: NaN where a quantity was not computed (the TLE
+    without Lyapunov or after divergence, the diagnostics without them) and where no
+    extremum came near a line."""
+    out = dict(buffers)
+    diverged = (out["status"] & STATUS_DIVERGED) != 0
+    out["tle"] = np.where(diverged | (not numerics.lyapunov), np.nan, out["tle"])
+    if not diagnostics:
+        out["extremes"] = np.full_like(out["extremes"], np.nan)
+        out["contact_damping"] = np.full_like(out["contact_damping"], np.nan)
+    for name in ("graze", "nearest"):
+        out[name] = np.where(np.abs(out[name]) >= C.NO_GRAZE, np.nan, out[name])
+    return RawRun(**out, history=history, steps_per_period=steps)
