@@ -62,8 +62,8 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
     points, grid, consts, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)
     if steps:
-        from taichi_gear.presets import mesh_tables
-        from taichi_gear.tables import build_step_grid
+        from taichi_gear.mesh.presets import mesh_tables
+        from taichi_gear.mesh.tables import build_step_grid
 
         numerics = numerics.replace(steps_per_period=steps)
         grid = build_step_grid(mesh_tables(params), steps)
@@ -169,7 +169,7 @@ def classify_arrays(arrays, size, lyapunov):
     from types import SimpleNamespace
 
     from benchmarks.workload import workload
-    from taichi_gear.classify import classify_run
+    from taichi_gear.analysis.classify import classify_run
 
     points, _, _, numerics, _ = workload(size, size)
     numerics = numerics.replace(lyapunov=lyapunov)

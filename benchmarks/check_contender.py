@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from benchmarks.workload import workload
-from taichi_gear.classify import classify_run
+from taichi_gear.analysis.classify import classify_run
 from taichi_gear.engine.launch import run_points
 
 

@@ -54,7 +54,7 @@ def stage_branch_mesh(k: ti.template(), x, j, node):
 @ti.func
 def stage_acceleration(s: ti.template(), k: ti.template(), x, v, j, node):
     b, m = stage_branch_mesh(k, x, j, node)
-    return acceleration(x, v, m, b, s.load, s.amplitude, k.run.free_damping)
+    return acceleration(x, v, m, b, s.F, s.eps_omega2, k.run.free_damping)
 
 
 @ti.func

@@ -35,11 +35,11 @@ TLE_TOL = 1e-6
 
 def compute_map(arch: str, size: int, out: str) -> None:
     """In a child process: the check map on ``arch``, saved to ``out`` (.npz)."""
-    from taichi_gear.benchmark import EPS, LOAD, OMEGA
+    from taichi_gear.analysis.runner import run_classified
     from taichi_gear.engine.launch import point_array
+    from taichi_gear.engine.runtime import current_arch, ensure_taichi
+    from taichi_gear.jobs.benchmark import EPS, LOAD, OMEGA
     from taichi_gear.params import ModelParams, Numerics
-    from taichi_gear.runner import run_classified
-    from taichi_gear.runtime import current_arch, ensure_taichi
 
     ensure_taichi(arch)
     ww, ff = np.meshgrid(np.linspace(*OMEGA, size), np.linspace(*LOAD, size))
@@ -48,15 +48,15 @@ def compute_map(arch: str, size: int, out: str) -> None:
     t = time.perf_counter()
     classified = run_classified(points, ModelParams(omega=1.0, F=0.1, eps=EPS), numerics, max_hits=0)
     seconds = time.perf_counter() - t
-    np.savez(out, code=classified.cls.code.astype(str), kind=classified.cls.kind, tle=classified.cls.tle,
+    np.savez(out, code=classified.classification.code.astype(str), kind=classified.classification.kind, tle=classified.classification.tle,
              strobe=classified.raw.strobe[:, -1], seconds=seconds, arch=current_arch())
 
 
 def throughput(arch: str, max_points: int) -> None:
     """In a child process: Msteps/s per tile size on ``arch``, printed as JSON lines."""
-    from taichi_gear.benchmark import workload
     from taichi_gear.engine.launch import run_points
-    from taichi_gear.runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
+    from taichi_gear.jobs.benchmark import workload
 
     ensure_taichi(arch)
     _, _, _, numerics, params = workload(2, 2)

@@ -20,8 +20,8 @@ import time
 
 
 def run_one(lanes: int, size: int, lyapunov: bool, preset: str) -> dict:
-    from taichi_gear.benchmark import workload
     from taichi_gear.engine.launch import run_points
+    from taichi_gear.jobs.benchmark import workload
 
     points, grid, _, numerics, params = workload(size, size, preset)
     numerics = numerics.replace(lyapunov=lyapunov)

@@ -5,7 +5,7 @@ without its continued branches, side by side in one run.
 
 1. Orbits: ``--orbits`` solves of the period-1 orbit (ω spread over [1.95, 2.05]) and of
    the period-3 orbit (ω over [1.757, 1.77]) at F = 0.13, ε = 0.25, each started 1e-3 off
-   the orbit, all in one taichi_gear.orbits.solve_orbits call. It prints the orbits
+   the orbit, all in one taichi_gear.analysis.orbits.solve_orbits call. It prints the orbits
    solved per second, the share converged and the Newton steps. (The exact starts are found
    first by a short solve at each ω, which is not timed.)
 2. Sweep: the README's ω sweep (0.2 … 3, ``--sweep`` points, F = 0.13, ε = 0.25, followed
@@ -26,8 +26,8 @@ import numpy as np
 
 
 def orbit_rate(count: int, n: int, omegas: tuple, near: tuple) -> dict:
+    from taichi_gear.analysis.orbits import solve_orbits
     from taichi_gear.engine.launch import point_array
-    from taichi_gear.orbits import solve_orbits
     from taichi_gear.params import ModelParams, Numerics
 
     params, numerics = ModelParams(1.0, 0.13, 0.25), Numerics()
@@ -48,7 +48,7 @@ def orbit_rate(count: int, n: int, omegas: tuple, near: tuple) -> dict:
 
 def sweep_seconds(points: int, bifurcations: bool) -> tuple[float, int]:
     from taichi_gear.axes import Axis
-    from taichi_gear.sweep import sweep
+    from taichi_gear.jobs.sweep import sweep
 
     began = time.perf_counter()
     s = sweep(Axis("omega", 0.2, 3.0, points), fixed={"F": 0.13, "eps": 0.25},
@@ -64,7 +64,7 @@ def main(argv=None) -> None:
     parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args(argv)
 
-    from taichi_gear.runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     arch = ensure_taichi("cpu")
     orbit_rate(64, 1, (1.95, 2.05), (0.5534, 0.0315))  # compile, warm the caches

@@ -14,10 +14,10 @@ Illinois regula falsi, one Newton step on the RK4 solution), the same section co
 the same tangent dynamics with saltation. Inputs:
 
     points  (P, 5) float64: ω, F, ε, x0, v0
-    grid    taichi_gear.tables.StepGrid: stage (8, S, 3), dphi (S,), phase0 (S,), zone (S,)
+    grid    taichi_gear.mesh.tables.StepGrid: stage (8, S, 3), dphi (S,), phase0 (S,), zone (S,)
     consts  dict: free_damping, line_single (Ds), line_double (Dd), divergence_limit
 
-Output dict of NumPy arrays (what taichi_gear.classify.classify reads):
+Output dict of NumPy arrays (what taichi_gear.analysis.classify.classify reads):
 
     strobe     (P, record, 2)  x, v at the ends of the recorded periods
     counts     (P, 8) int32    counters (kernel.N_COUNTERS)
@@ -27,4 +27,4 @@ Output dict of NumPy arrays (what taichi_gear.classify.classify reads):
     status     (P,) int32
 """
 
-from taichi_gear.benchmark import workload  # noqa: F401  (the single definition)
+from taichi_gear.jobs.benchmark import workload  # noqa: F401  (the single definition)

@@ -258,7 +258,7 @@ def trajectory(
     opts=None,
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
-    from taichi_gear.trajectories import run_trajectory
+    from taichi_gear.jobs.trajectories import run_trajectory
 
     def work():
         with progress_display() as display:
@@ -296,7 +296,7 @@ def orbit(
     from where --transient periods of simulation end; print the orbit's code, Floquet
     multipliers, stable or saddle, and the iterations. Exit code 1 when it does not
     converge (the file, if asked for, says so)."""
-    from taichi_gear.orbits import run_orbit
+    from taichi_gear.analysis.orbits import run_orbit
 
     def work():
         return run_orbit(ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)),
@@ -343,8 +343,8 @@ def sweep(
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found and
     the table of located bifurcations."""
     from taichi_gear.axes import Axis
-    from taichi_gear.sweep import sweep as run_sweep
-    from taichi_gear.sweep import sweep_direction
+    from taichi_gear.jobs.sweep import sweep as run_sweep
+    from taichi_gear.jobs.sweep import sweep_direction
 
     def work():
         axis = Axis(param.value, start, stop, num)
@@ -360,7 +360,7 @@ def sweep(
                                **model_of(opts))
         return result, target
 
-    from taichi_gear.bifurcations import table
+    from taichi_gear.analysis.bifurcations import table
 
     result, target = guarded(work)
     typer.echo(f"{result.summary()}; wrote {target}")
@@ -392,8 +392,8 @@ def behaviour_map(
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
     from taichi_gear.axes import parse_axis
-    from taichi_gear.behaviour_map import InitialConditions, parse_box
-    from taichi_gear.behaviour_map import behaviour_map as run_map
+    from taichi_gear.jobs.maps import InitialConditions, parse_box
+    from taichi_gear.jobs.maps import behaviour_map as run_map
 
     x_axis, y_axis = guarded(lambda: (parse_axis(x), parse_axis(y)))
     target = default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
@@ -427,7 +427,7 @@ def batch(
 ) -> None:
     """Many maps, sweeps and trajectories from one spec file, into crash-safe, resumable
     HDF5 files with provenance; locally or on a Dask cluster."""
-    from taichi_gear.batch import run_spec
+    from taichi_gear.jobs.batch import run_spec
 
     lines = guarded(lambda: run_spec(spec, resume=resume, workers=workers, scheduler=scheduler,
                                      arch=opts.arch.value, max_memory_gib=max_memory),
@@ -466,8 +466,8 @@ def bifurcations_table(
 ) -> None:
     """Print the table of the bifurcations a sweep located (label, parameter, mechanism,
     codes before and after)."""
-    from taichi_gear.bifurcations import table
-    from taichi_gear.results import read_sweep
+    from taichi_gear.analysis.bifurcations import table
+    from taichi_gear.jobs.results import read_sweep
 
     result = guarded(lambda: read_sweep(path))
     typer.echo(table(result.bifurcations, result.param))
@@ -481,7 +481,7 @@ def plot(
                                     "with .png]."),
 ) -> None:
     """Draw the figure of a trajectory, sweep, map or tables file."""
-    from taichi_gear.results import replot
+    from taichi_gear.jobs.results import replot
 
     target = guarded(lambda: replot(path, out))
     typer.echo(f"wrote {target}")
@@ -516,12 +516,12 @@ def bench(
     opts=None,
 ) -> None:
     """Throughput of the engine on the benchmark workload, with and without Lyapunov."""
-    from taichi_gear.benchmark import RECORD, STEPS, TRANSIENT, throughput
+    from taichi_gear.jobs.benchmark import RECORD, STEPS, TRANSIENT, throughput
 
     def work():
         if size < 1:
             fail(f"size must be >= 1, got {size!r}")
-        from taichi_gear.runtime import current_arch
+        from taichi_gear.engine.runtime import current_arch
 
         return throughput(size, opts.arch.value), current_arch()
 

@@ -8,8 +8,8 @@ Importing the package does not start Taichi; the first computation does.
     >>> print(r.summary()); r.save("run.h5"); r.plot("run.png")  # doctest: +SKIP
 """
 
-from ._version import __version__
-from .params import ModelParams, Numerics, ParameterError
+from taichi_gear._version import __version__
+from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 __all__ = [
     "ModelParams",
@@ -26,11 +26,11 @@ __all__ = [
 def __getattr__(name):
     # results objects pull in h5py and the engine: load them on first use
     if name in ("trajectory", "TrajectoryResult"):
-        from . import trajectories
+        from taichi_gear.jobs import trajectories
 
         return getattr(trajectories, name)
     if name in ("periodic_orbit", "Orbit"):
-        from . import orbits
+        from taichi_gear.analysis import orbits
 
         return getattr(orbits, name)
     raise AttributeError(name)

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import AXIS_PARAMETERS
-from .params import ParameterError
+from taichi_gear.conventions import AXIS_PARAMETERS
+from taichi_gear.params import ParameterError
 
 #: Values of the parameters that are not axes, unless given.
 DEFAULT_FIXED = {"omega": 1.0, "F": 0.1, "eps": 0.25}

@@ -7,6 +7,8 @@ each other.
 
 from __future__ import annotations
 
+import math
+
 # ---------------------------------------------------------------- the model (MODEL.md §1–§3)
 
 #: Zones of the mesh cycle (MODEL.md §1): rows of every per-zone table.
@@ -76,3 +78,8 @@ LEGACY_KIND_NAMES = {"quasi-periodic/unresolved": KIND_UNRESOLVED}
 AXIS_PARAMETERS = ("omega", "F", "eps")
 #: How figures write each of them.
 SYMBOLS = {"omega": "$\\omega$", "F": "$F$", "eps": "$\\varepsilon$"}
+
+
+def mesh_period(omega):
+    """The mesh period T = 2π/ω in dimensionless time (a number or an array of ω)."""
+    return 2.0 * math.pi / omega

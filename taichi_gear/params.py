@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-from .errors import UserError
+from taichi_gear.conventions import mesh_period
+from taichi_gear.errors import UserError
 
 #: Contact ratio of the paper's gear pair (MODEL.md §1, Table 1).
 CONTACT_RATIO = 1.594988
@@ -117,7 +118,7 @@ class ModelParams:
     @property
     def period(self) -> float:
         """Mesh period T = 2π/ω in dimensionless time."""
-        return 2.0 * math.pi / self.omega
+        return mesh_period(self.omega)
 
     @property
     def traditional_backlash(self) -> float:

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .axes import Axis, fixed_values
-from .engine.contract import Sizes
-from .engine.contract import bytes_per_point as buffer_bytes
-from .params import ModelParams, Numerics, ParameterError
-from .presets import mesh_tables
-from .schema import MAP_CODE_FIELDS, map_fields, map_sizes
-from .tables import check_step_stability
+from taichi_gear.axes import Axis, fixed_values
+from taichi_gear.engine.contract import Sizes
+from taichi_gear.engine.contract import bytes_per_point as buffer_bytes
+from taichi_gear.files.schema import MAP_CODE_FIELDS, map_fields, map_sizes
+from taichi_gear.mesh.presets import mesh_tables
+from taichi_gear.mesh.tables import check_step_stability
+from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 GIB = 2**30
 #: Host memory one tile may use for the kernel's per-point buffers, at most; less when

@@ -68,6 +68,36 @@ def _uniform(t, x, n):
     return grid, np.interp(grid, t, x)
 
 
+def _history_panels(ax_x, ax_spec, ax_force, result) -> None:
+    """Panels (c)–(e) of ``plot_trajectory``: x over the history, its spectrum, F_m."""
+    p, h = result.params, result.history
+    if not h:
+        for ax in (ax_x, ax_spec, ax_force):
+            ax.text(0.5, 0.5, "no history recorded (history_periods = 0)", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=9)
+        return
+    cycles = h["t"] / p.period
+    _state_line(ax_x, cycles, h["x"], h["state"])
+    for level in (p.Dd, p.Ds):
+        for sign in (1, -1):
+            ax_x.axhline(sign * level, lw=0.6, c="0.5", ls="--" if level == p.Ds else ":")
+    ax_x.set_xlabel("time in mesh periods $t/T$")
+    ax_x.set_ylabel("$x$")
+    n = 8 * len(cycles)
+    t_u, x_u = _uniform(cycles, h["x"], n)
+    amplitude = np.abs(np.fft.rfft(x_u - x_u.mean())) * 2 / n
+    order = np.fft.rfftfreq(n, d=(t_u[1] - t_u[0]))  # in multiples of the mesh frequency
+    keep = (order > 0) & (order <= 6)
+    ax_spec.semilogy(order[keep], np.maximum(amplitude[keep], 1e-12), c="k", lw=0.9)
+    ax_spec.set_xlabel("frequency / mesh frequency $\\omega$")
+    ax_spec.set_ylabel("amplitude of $x$")
+    ax_spec.set_title(f"spectrum of $x$ over {result.numerics.history_periods} periods "
+                      f"(resolution $\\omega$/{result.numerics.history_periods})", fontsize=9)
+    _state_line(ax_force, cycles, h["Fm"], h["state"])
+    ax_force.axhline(0.0, lw=0.6, c="0.5")
+    ax_force.set_xlabel("time in mesh periods $t/T$")
+
+
 def plot_trajectory(result, path=None, d_range=None):
     """(a) phase portrait coloured by meshing state with the contact lines and the Poincaré
     points, (b) the Poincaré section (all recorded strobe points), (c) x over the last
@@ -77,7 +107,7 @@ def plot_trajectory(result, path=None, d_range=None):
     plt = _pyplot()
     from matplotlib.lines import Line2D
 
-    from .conventions import STATE_NAMES
+    from taichi_gear.conventions import STATE_NAMES
 
     p = result.params
     h = result.history
@@ -125,32 +155,7 @@ def plot_trajectory(result, path=None, d_range=None):
     ax_map.set_title(f"Poincaré section: the {len(strobe)} recorded periods", fontsize=9)
     _panel_letter(ax_map, "b")
 
-    if h:
-        period = p.period
-        cycles = h["t"] / period
-        _state_line(ax_x, cycles, h["x"], h["state"])
-        for level in (p.Dd, p.Ds):
-            for sign in (1, -1):
-                ax_x.axhline(sign * level, lw=0.6, c="0.5", ls="--" if level == p.Ds else ":")
-        ax_x.set_xlabel("time in mesh periods $t/T$")
-        ax_x.set_ylabel("$x$")
-        n = 8 * len(cycles)
-        t_u, x_u = _uniform(cycles, h["x"], n)
-        amplitude = np.abs(np.fft.rfft(x_u - x_u.mean())) * 2 / n
-        order = np.fft.rfftfreq(n, d=(t_u[1] - t_u[0]))  # in multiples of the mesh frequency
-        keep = (order > 0) & (order <= 6)
-        ax_spec.semilogy(order[keep], np.maximum(amplitude[keep], 1e-12), c="k", lw=0.9)
-        ax_spec.set_xlabel("frequency / mesh frequency $\\omega$")
-        ax_spec.set_ylabel("amplitude of $x$")
-        ax_spec.set_title(f"spectrum of $x$ over {result.numerics.history_periods} periods "
-                          f"(resolution $\\omega$/{result.numerics.history_periods})", fontsize=9)
-        _state_line(ax_force, cycles, h["Fm"], h["state"])
-        ax_force.axhline(0.0, lw=0.6, c="0.5")
-        ax_force.set_xlabel("time in mesh periods $t/T$")
-    else:
-        for ax in (ax_x, ax_spec, ax_force):
-            ax.text(0.5, 0.5, "no history recorded (history_periods = 0)", ha="center",
-                    va="center", transform=ax.transAxes, fontsize=9)
+    _history_panels(ax_x, ax_spec, ax_force, result)
     ax_force.set_ylabel("meshing force $F_m$")
     _panel_letter(ax_x, "c")
     _panel_letter(ax_spec, "d")
@@ -252,7 +257,7 @@ def plot_sweep(result, path=None):
     """The paper's bifurcation figure: (a) Σ_n strobe x, (b) Σ_p/Σ_q and (c) Σ_r/Σ_s
     crossing velocities towards the back side, (d) the TLE, on one parameter axis."""
     plt = _pyplot()
-    from .conventions import SYMBOLS
+    from taichi_gear.conventions import SYMBOLS
 
     p = result.params
     values = result.values
@@ -396,7 +401,7 @@ def plot_map(result, path=None):
     from matplotlib.colors import ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch
 
-    from .conventions import SYMBOLS
+    from taichi_gear.conventions import SYMBOLS
 
     x, y = result.x, result.y
     extent = (*cell_edges(x.values), *cell_edges(y.values))
@@ -462,53 +467,10 @@ def cell_edges(values) -> tuple[float, float]:
     return float(values[0] - half), float(values[0] + half)
 
 
-def plot_mesh_cycle(cycle, path=None):
-    """The mesh parameters over one mesh cycle, in the manner of the paper's figures of
-    stiffness and backlash along the line of action: (a) the elastic and comprehensive
-    stiffness, on a linear axis, (b) the elastic parts of one tooth pair, (c) the thermal
-    and oil-film stiffness in series with them, (d) the backlash, (e) friction, (f) the
-    friction factors, (g) load sharing, (h) the dimensionless stiffness tables."""
-    plt = _pyplot()
-    v, phase = cycle.values, cycle.phase
-    split = cycle.geometry.contact_ratio - 1.0
-    fig, axes = plt.subplots(4, 2, figsize=(11.0, 13.0), sharex=True, constrained_layout=True)
-
-    def zones(ax):
-        ax.axvspan(0.0, split, color="0.93", lw=0)
-        ax.axvline(split, c="0.5", lw=0.6)
-
-    def line(ax, name, label, scale=1.0, **style):
-        for z in (0, 1):  # zone by zone: a jump stays a jump
-            ax.plot(phase[z], v[name][z] * scale, label=label if z == 0 else None, **style)
-
-    ax = axes[0, 0]
-    zones(ax)
-    line(ax, "k_elastic_drive", "elastic $k_e$", scale=1e-8, c="C0")
-    line(ax, "k_mesh_drive", "comprehensive $k_m$", scale=1e-8, c="k", lw=1.6)
-    ax.set_ylabel("mesh stiffness ($10^8$ N/m)")
-    ax.set_title("mesh stiffness, drive side (eq. 33–37)", fontsize=10)
-    ax.legend(fontsize=8)
-
-    ax = axes[0, 1]
-    zones(ax)
-    for name, c in (("bending", "C0"), ("shear", "C1"), ("axial", "C2"), ("fillet", "C4")):
-        line(ax, f"k_{name}_1_drive", name, c=c)
-    ax.axhline(cycle.hertz, c="C3", label="Hertzian")
-    line(ax, "k_elastic_1_drive", "pair $k_e$", c="k", lw=1.8)
-    ax.set_yscale("log")
-    ax.set_ylabel("stiffness of one pair (N/m)")
-    ax.set_title("elastic parts of the pair entering at φ = 0 (eq. 34)", fontsize=10)
-    ax.legend(fontsize=8, ncol=2, loc="upper right")
-
-    ax = axes[1, 0]
-    zones(ax)
-    line(ax, "k_thermal_drive", "temperature $k_t$", c="C3")
-    line(ax, "k_oil_drive", "oil film $k_{oil}$", c="C2")
-    ax.set_yscale("log")
-    ax.set_ylabel("stiffness (N/m)")
-    ax.set_title("in series with $k_e$: thermal and oil-film stiffness", fontsize=10)
-    ax.legend(fontsize=8)
-
+def _mesh_cycle_lower_panels(axes, cycle, zones, line) -> None:
+    """Panels (d)–(h) of ``plot_mesh_cycle``: backlash, friction, friction factors, load
+    sharing and the dimensionless stiffness tables."""
+    phase = cycle.phase
     ax = axes[1, 1]
     zones(ax)
     for z in (0, 1):
@@ -556,6 +518,56 @@ def plot_mesh_cycle(cycle, path=None):
     ax.set_ylabel("dimensionless stiffness")
     ax.set_xlabel("mesh phase φ (shaded: double-tooth zone)")
     ax.legend(fontsize=8)
+
+
+def plot_mesh_cycle(cycle, path=None):
+    """The mesh parameters over one mesh cycle, in the manner of the paper's figures of
+    stiffness and backlash along the line of action: (a) the elastic and comprehensive
+    stiffness, on a linear axis, (b) the elastic parts of one tooth pair, (c) the thermal
+    and oil-film stiffness in series with them, (d) the backlash, (e) friction, (f) the
+    friction factors, (g) load sharing, (h) the dimensionless stiffness tables."""
+    plt = _pyplot()
+    v, phase = cycle.values, cycle.phase
+    split = cycle.geometry.contact_ratio - 1.0
+    fig, axes = plt.subplots(4, 2, figsize=(11.0, 13.0), sharex=True, constrained_layout=True)
+
+    def zones(ax):
+        ax.axvspan(0.0, split, color="0.93", lw=0)
+        ax.axvline(split, c="0.5", lw=0.6)
+
+    def line(ax, name, label, scale=1.0, **style):
+        for z in (0, 1):  # zone by zone: a jump stays a jump
+            ax.plot(phase[z], v[name][z] * scale, label=label if z == 0 else None, **style)
+
+    ax = axes[0, 0]
+    zones(ax)
+    line(ax, "k_elastic_drive", "elastic $k_e$", scale=1e-8, c="C0")
+    line(ax, "k_mesh_drive", "comprehensive $k_m$", scale=1e-8, c="k", lw=1.6)
+    ax.set_ylabel("mesh stiffness ($10^8$ N/m)")
+    ax.set_title("mesh stiffness, drive side (eq. 33–37)", fontsize=10)
+    ax.legend(fontsize=8)
+
+    ax = axes[0, 1]
+    zones(ax)
+    for name, c in (("bending", "C0"), ("shear", "C1"), ("axial", "C2"), ("fillet", "C4")):
+        line(ax, f"k_{name}_1_drive", name, c=c)
+    ax.axhline(cycle.hertz, c="C3", label="Hertzian")
+    line(ax, "k_elastic_1_drive", "pair $k_e$", c="k", lw=1.8)
+    ax.set_yscale("log")
+    ax.set_ylabel("stiffness of one pair (N/m)")
+    ax.set_title("elastic parts of the pair entering at φ = 0 (eq. 34)", fontsize=10)
+    ax.legend(fontsize=8, ncol=2, loc="upper right")
+
+    ax = axes[1, 0]
+    zones(ax)
+    line(ax, "k_thermal_drive", "temperature $k_t$", c="C3")
+    line(ax, "k_oil_drive", "oil film $k_{oil}$", c="C2")
+    ax.set_yscale("log")
+    ax.set_ylabel("stiffness (N/m)")
+    ax.set_title("in series with $k_e$: thermal and oil-film stiffness", fontsize=10)
+    ax.legend(fontsize=8)
+
+    _mesh_cycle_lower_panels(axes, cycle, zones, line)
     for ax, letter in zip(axes.ravel(), "abcdefgh"):
         _panel_letter(ax, letter)
 

@@ -26,7 +26,7 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session", autouse=True)
 def taichi_cpu():
-    from taichi_gear.runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     ensure_taichi("cpu")
 

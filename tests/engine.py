@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from taichi_gear.classify import classify_run
+from taichi_gear.analysis.classify import classify_run
 from taichi_gear.engine.launch import point_array, run_points
 from taichi_gear.params import ModelParams, Numerics
 

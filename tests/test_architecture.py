@@ -45,6 +45,7 @@ def test_no_import_cycle_in_the_package_or_the_cli():
     graph = grimp.build_graph("taichi_gear", "taichi_gear_cli")
     # a package's __init__ re-exporting its own submodules is not a cycle of layers
     modules = {m for m in graph.modules if m not in ("taichi_gear", "taichi_gear.mesh")}
+    assert "taichi_gear.engine.kernel" in modules and "taichi_gear.jobs.maps" in modules
     assert _cycle(graph, modules) is None
 
 
@@ -61,7 +62,7 @@ def test_the_cycle_finder_finds_a_planted_cycle():
 PLAN_WITHOUT_TAICHI = """
 import sys
 from taichi_gear.axes import Axis
-from taichi_gear.behaviour_map import plan_map
+from taichi_gear.jobs.maps import plan_map
 from taichi_gear.params import ParameterError
 from taichi_gear.planning import check_run
 from taichi_gear.params import Numerics

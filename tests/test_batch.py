@@ -13,8 +13,8 @@ import h5py
 import numpy as np
 import pytest
 
-from taichi_gear.batch import run_jobs
-from taichi_gear.batch_spec import SpecError, load_spec
+from taichi_gear.jobs.batch import run_jobs
+from taichi_gear.jobs.batch_spec import SpecError, load_spec
 from taichi_gear_cli.main import main
 
 SHORT = 'transient = 60\nrecord = 64\n'
@@ -122,7 +122,7 @@ F = 0.15
 
 
 def test_a_sweep_job_takes_the_bifurcation_options_of_the_sweep_command(tmp_path, capsys):
-    from taichi_gear.sweep import SweepResult
+    from taichi_gear.jobs.sweep import SweepResult
 
     bad = write(tmp_path, SWEEP_JOB.format(out=tmp_path / "s.h5", extra="bifurcation_tol = 0.0"))
     code, _, err = run_cli(["batch", str(bad)], capsys)
@@ -242,7 +242,7 @@ def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
 
 def test_dask_local_cluster_map_equals_the_single_process_run(tmp_path):
     pytest.importorskip("dask.distributed")
-    from taichi_gear.executors import DaskExecutor
+    from taichi_gear.jobs.executors import DaskExecutor
 
     local = write(tmp_path, MAP_JOB.format(out=tmp_path / "local.h5", rows=8), "local.toml")
     dask = write(tmp_path, MAP_JOB.format(out=tmp_path / "dask.h5", rows=8), "dask.toml")
@@ -275,9 +275,9 @@ import sys
 import time
 import numpy as np
 from taichi_gear.axes import Axis
-from taichi_gear.batch import create_working_file, write_working_tile
-from taichi_gear.behaviour_map import plan_map
-from taichi_gear.schema import MAP_VALUE_FIELDS
+from taichi_gear.jobs.batch import create_working_file, write_working_tile
+from taichi_gear.jobs.maps import plan_map
+from taichi_gear.files.schema import MAP_VALUE_FIELDS
 
 plan = plan_map(Axis("omega", 0.5, 2.0, 512), Axis("F", 0.05, 0.2, 1024), tile_points=512)
 path = sys.argv[1]

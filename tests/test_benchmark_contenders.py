@@ -10,8 +10,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository's benchmarks/
 
-from taichi_gear.benchmark import workload
 from taichi_gear.engine.launch import run_points
+from taichi_gear.jobs.benchmark import workload
 
 
 @pytest.mark.parametrize("name", ["c_engine", "numba_engine", "numpy_engine"])

@@ -1,5 +1,5 @@
 """Bifurcations along a followed sweep: located on the test functions of the continued
-branches (taichi_gear.branching), against the independent reference (tests/reference.py:
+branches (taichi_gear.analysis.branching), against the independent reference (tests/reference.py:
 the reference's own Newton shooting and brentq on its test functions), and the sweeps
 of the issue that found the settled code misplacing and misnaming them."""
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from reference import reference_grazing_point, reference_period_doubling
 
+from taichi_gear.analysis.bifurcations import label_of, table
 from taichi_gear.axes import Axis
-from taichi_gear.bifurcations import label_of, table
-from taichi_gear.sweep import SweepResult, sweep
+from taichi_gear.jobs.sweep import SweepResult, sweep
 
 F, EPS = 0.15, 0.25
 
@@ -53,7 +53,7 @@ def multipliers_agree_with_the_reference(load, omega, near, n, atol=1e-7):
     reference's, to ``atol``."""
     from reference import reference_periodic_orbit
 
-    from taichi_gear.orbits import periodic_orbit
+    from taichi_gear.analysis.orbits import periodic_orbit
 
     z, mu, _ = reference_periodic_orbit(omega, load, EPS, x0=near[0], v0=near[1], n=n)
     ours = periodic_orbit(omega, load, EPS, n=n, x0=z[0], v0=z[1]).floquet

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from taichi_gear.classify import classify, converging, detect_period, window_counts
+from taichi_gear.analysis.classify import classify, converging, detect_period, window_counts
 from taichi_gear.conventions import (
     KIND_CHAOS,
     KIND_DIVERGED,

@@ -1,5 +1,5 @@
 """Continued branches of periodic orbits and their bifurcations on test functions
-(taichi_gear.continuation), against the independent reference (tests/reference.py: the
+(taichi_gear.analysis.continuation), against the independent reference (tests/reference.py: the
 reference's Newton shooting, and brentq on its own test functions)."""
 
 import numpy as np
@@ -11,8 +11,8 @@ from reference import (
     reference_period_doubling,
 )
 
-from taichi_gear.continuation import continue_branches
-from taichi_gear.orbits import periodic_orbit
+from taichi_gear.analysis.continuation import continue_branches
+from taichi_gear.analysis.orbits import periodic_orbit
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()

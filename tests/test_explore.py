@@ -16,7 +16,7 @@ SHORT = {"transient": 200, "record": 64}
 @pytest.fixture(scope="module")
 def small(tmp_path_factory):
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import behaviour_map
+    from taichi_gear.jobs.maps import behaviour_map
 
     folder = tmp_path_factory.mktemp("explore_unit")
     behaviour_map(Axis("omega", 0.5, 1.5, 6), Axis("F", 0.05, 0.2, 4), out=folder / "map.h5",
@@ -189,7 +189,7 @@ def test_a_cell_of_a_map_with_several_initial_states_is_inspected_from_one_that_
     """With --ics the map shows the attractor most initial states reach; the click starts
     from the first initial state that reached it, and finds that code again."""
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import InitialConditions, behaviour_map
+    from taichi_gear.jobs.maps import InitialConditions, behaviour_map
 
     behaviour_map(Axis("omega", 1.9, 2.2, 3), Axis("F", 0.1, 0.1, 1), ics=InitialConditions(9),
                   out=tmp_path / "ics.h5", **SHORT)
@@ -213,7 +213,7 @@ def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
 
     from taichi_gear.axes import Axis
     from taichi_gear.explore.page import build
-    from taichi_gear.sweep import sweep
+    from taichi_gear.jobs.sweep import sweep
 
     sweep(Axis("omega", 1.8, 1.74, 13), fixed={"F": 0.13, "eps": 0.25}, direction="down",
           out=tmp_path / "s.h5", **SHORT)

@@ -7,8 +7,8 @@ import pytest
 
 from taichi_gear.engine.contract import KERNEL_BUFFERS
 from taichi_gear.engine.launch import point_array, run_points
+from taichi_gear.engine.runtime import ensure_taichi
 from taichi_gear.params import ModelParams, Numerics
-from taichi_gear.runtime import ensure_taichi
 
 
 @pytest.mark.parametrize("preset", ["piecewise", "paper"])

@@ -66,7 +66,7 @@ def test_narrow_periodic_windows_are_labelled_too():
 @pytest.fixture(scope="module")
 def diagram():
     from taichi_gear.axes import Axis
-    from taichi_gear.sweep import sweep
+    from taichi_gear.jobs.sweep import sweep
 
     return sweep(Axis("omega", 0.5, 2.5, 40), fixed={"F": 0.13}, **SHORT)
 
@@ -101,7 +101,7 @@ def test_a_far_reaching_branch_gets_a_scale_that_keeps_the_rest_readable():
 
 def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import InitialConditions, behaviour_map
+    from taichi_gear.jobs.maps import InitialConditions, behaviour_map
 
     m = behaviour_map(Axis("omega", 0.5, 2.0, 4), Axis("F", 0.05, 0.2, 3),
                       ics=InitialConditions(2), **SHORT)

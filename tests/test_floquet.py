@@ -53,8 +53,8 @@ def test_aperiodic_points_have_no_multipliers():
 def test_sweep_map_and_trajectory_files_carry_the_multipliers(tmp_path):
     import taichi_gear as tg
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import MapResult, behaviour_map
-    from taichi_gear.sweep import SweepResult, sweep
+    from taichi_gear.jobs.maps import MapResult, behaviour_map
+    from taichi_gear.jobs.sweep import SweepResult, sweep
 
     short = {"transient": 200, "record": 64}
     s = sweep(Axis("omega", 0.5, 1.2, 8), fixed={"F": 0.1}, out=tmp_path / "s.h5", **short)

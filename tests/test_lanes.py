@@ -10,9 +10,9 @@ import pytest
 from taichi_gear.engine import launch
 from taichi_gear.engine.contract import KERNEL_BUFFERS
 from taichi_gear.engine.launch import RawRun, point_array
+from taichi_gear.engine.runtime import ensure_taichi
+from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.params import ModelParams, Numerics
-from taichi_gear.presets import mesh_tables
-from taichi_gear.runtime import ensure_taichi
 
 #: 13 × 7 = 91 points: eleven full blocks of 8 and a padded one
 OMEGA, LOAD = np.meshgrid(np.linspace(0.3, 2.4, 13), np.linspace(0.03, 0.2, 7))
@@ -57,7 +57,7 @@ def test_constant_table_reads_give_the_bits_of_the_general_reads(monkeypatch):
 
 
 def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
-    from taichi_gear.tables import build_step_grid
+    from taichi_gear.mesh.tables import build_step_grid
 
     for preset, expected in (("piecewise", True), ("paper", False)):
         grid = build_step_grid(mesh_tables(ModelParams(omega=1.0, F=0.1, eps=0.25, preset=preset)), STEPS)
@@ -66,7 +66,7 @@ def test_piecewise_tables_are_constant_within_steps_and_paper_tables_are_not():
 
 def test_a_request_for_another_arch_than_the_one_running_is_refused():
     from taichi_gear.engine.lanes import CPU_LANES, lanes_for
-    from taichi_gear.runtime import BackendError, current_arch
+    from taichi_gear.engine.runtime import BackendError, current_arch
 
     running = ensure_taichi("cpu")
     assert ensure_taichi("auto") == running == current_arch()

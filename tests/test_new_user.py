@@ -51,9 +51,9 @@ def test_max_memory_sets_the_limit_that_a_small_map_is_checked_against(tmp_path,
 def test_the_map_estimate_counts_every_dataset_of_the_map_file():
     import numpy as np
 
+    from taichi_gear.files.schema import map_fields
     from taichi_gear.params import Numerics
     from taichi_gear.planning import TILE_MEMORY_BYTES, map_needs
-    from taichi_gear.schema import map_fields
 
     # independent count: kind 1, code 2, n p q r s 5×2, tle 8, zero_one 8, status 1,
     # n_attractors 1, and the two Floquet multipliers' real and imaginary parts 2×2×8
@@ -126,7 +126,7 @@ def test_a_code_has_the_same_colour_in_every_map_whatever_its_rank():
 
     matplotlib.use("Agg")
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import InitialConditions, empty_result, plan_map
+    from taichi_gear.jobs.maps import InitialConditions, empty_result, plan_map
     from taichi_gear.plotting import plot_map
 
     colours = []
@@ -188,8 +188,8 @@ def test_a_direction_against_start_and_stop_is_an_error(tmp_path, capsys):
 @pytest.mark.parametrize("num, follow", [(10, True), (23, True), (10, False)])
 def test_sweep_progress_counts_the_points_asked_for_and_never_goes_back(num, follow):
     from taichi_gear.axes import Axis
+    from taichi_gear.jobs.sweep import sweep
     from taichi_gear.params import Numerics
-    from taichi_gear.sweep import sweep
 
     calls = []
     sweep(Axis("F", 0.2, 0.02, num), fixed={"omega": 1.5}, follow=follow, chunks=4,
@@ -205,7 +205,7 @@ def test_sweep_progress_counts_the_points_asked_for_and_never_goes_back(num, fol
 def test_a_trajectory_cut_into_launches_gives_the_bits_of_one_launch(monkeypatch):
     import numpy as np
 
-    from taichi_gear import trajectories
+    from taichi_gear.jobs import trajectories
     from taichi_gear.params import ModelParams, Numerics
 
     params = ModelParams(omega=0.6, F=0.1, eps=0.25)
@@ -295,8 +295,8 @@ def test_plot_of_a_damaged_file_says_what_is_missing(kind, damage, words, tmp_pa
 
 
 def test_plot_draws_an_unfinished_batch_map_as_it_draws_an_interrupted_map(tmp_path, capsys):
-    from taichi_gear import batch
-    from taichi_gear.batch_spec import load_spec
+    from taichi_gear.jobs import batch
+    from taichi_gear.jobs.batch_spec import load_spec
 
     spec = tmp_path / "spec.toml"
     spec.write_text('[[job]]\nname = "m"\nkind = "map"\nout = "w.h5"\nx = "omega:0.5:2:8"\n'
@@ -309,7 +309,7 @@ def test_plot_draws_an_unfinished_batch_map_as_it_draws_an_interrupted_map(tmp_p
     batch.write_working_tile(job.out, plan, 0, batch.map_tile_task(plan, 0)[0], 1.0)
     code, _, err = run_cli(["plot", str(job.out)], capsys)
     assert code == 0, err
-    from taichi_gear.results import load
+    from taichi_gear.jobs.results import load
 
     partial = load(job.out)
     assert not partial.complete and list(partial.tile_done) == [1, 0]
@@ -333,7 +333,7 @@ def test_plot_of_a_map_stopped_before_its_first_tile_says_so(tmp_path, capsys):
 def test_a_one_point_map_axis_draws_its_column_without_warnings(tmp_path, capsys):
     import warnings
 
-    from taichi_gear.results import load
+    from taichi_gear.jobs.results import load
 
     out = tmp_path / "m1.h5"
     assert run_cli(["map", "--x", "omega:1.0:1.0:1", "--y", "F:0.05:0.2:3", "--out",
@@ -347,8 +347,8 @@ def test_a_one_point_map_axis_draws_its_column_without_warnings(tmp_path, capsys
 
 def test_a_one_point_sweep_shows_its_tle():
     from taichi_gear.axes import Axis
+    from taichi_gear.jobs.sweep import sweep
     from taichi_gear.params import Numerics
-    from taichi_gear.sweep import sweep
 
     fig = sweep(Axis("F", 0.1, 0.1, 1), numerics=Numerics(transient=100, record=64)).plot()
     line = fig.axes[3].get_lines()[0]
@@ -413,7 +413,7 @@ def test_a_read_only_output_is_refused_before_work(tmp_path, capsys, monkeypatch
 def test_a_failed_rename_names_the_output_not_the_temporary_file(tmp_path, monkeypatch):
     import os
 
-    from taichi_gear.files import OutputError, atomic_h5
+    from taichi_gear.files.hdf5 import OutputError, atomic_h5
 
     def refuse(src, dst):
         raise PermissionError(1, "Operation not permitted")
@@ -427,8 +427,8 @@ def test_a_failed_rename_names_the_output_not_the_temporary_file(tmp_path, monke
 
 def test_sweep_and_map_take_numerics_keywords_like_trajectory():
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import behaviour_map
-    from taichi_gear.sweep import sweep
+    from taichi_gear.jobs.maps import behaviour_map
+    from taichi_gear.jobs.sweep import sweep
 
     s = sweep(Axis("F", 0.2, 0.1, 2), transient=100, record=64, zeta=0.07)
     assert s.numerics.transient == 100 and s.strobe.shape[1] == 64
@@ -443,7 +443,7 @@ def test_sweep_and_map_take_numerics_keywords_like_trajectory():
 
 def test_one_point_one_pass_read_in_the_singular():
     from taichi_gear.axes import Axis
-    from taichi_gear.sweep import sweep
+    from taichi_gear.jobs.sweep import sweep
 
     s = sweep(Axis("F", 0.1, 0.1, 1), transient=100, record=64)
     assert "sweep of 1 point, followed up in 1 pass (" in s.summary()
@@ -511,7 +511,7 @@ def test_an_unknown_key_in_defaults_is_blamed_on_defaults(tmp_path, capsys):
 
 
 def test_a_default_applies_only_to_the_kinds_of_job_that_have_it(tmp_path, capsys):
-    from taichi_gear.batch_spec import load_spec
+    from taichi_gear.jobs.batch_spec import load_spec
 
     spec = tmp_path / "s.toml"
     spec.write_text('[defaults]\nics = 2\nrecord = 64\n\n'

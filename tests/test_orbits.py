@@ -1,4 +1,4 @@
-"""Periodic orbits by Newton shooting (taichi_gear.orbits): the orbits, their multipliers,
+"""Periodic orbits by Newton shooting (taichi_gear.analysis.orbits): the orbits, their multipliers,
 codes and grazing test functions against the independent reference (tests/reference.py:
 scipy DOP853 with located events, Newton on its own period map differentiated by central
 differences), the convergence rate, saddles, batching, files and the command line."""
@@ -14,9 +14,9 @@ from reference import (
     reference_periodic_orbit,
 )
 
+from taichi_gear.analysis.orbits import Orbit, periodic_orbit, solve_orbits
 from taichi_gear.conventions import SECTIONS, section_levels
 from taichi_gear.engine.launch import point_array
-from taichi_gear.orbits import Orbit, periodic_orbit, solve_orbits
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 from taichi_gear_cli.main import main
 

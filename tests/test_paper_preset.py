@@ -10,9 +10,9 @@ from engine import run
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
+from taichi_gear.jobs.trajectories import run_trajectory
 from taichi_gear.mesh.cycle import paper_cycle
 from taichi_gear.params import ModelParams, Numerics
-from taichi_gear.trajectories import run_trajectory
 from taichi_gear_cli.main import main
 
 PAPER = {"preset": "paper"}

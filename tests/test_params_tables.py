@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from taichi_gear.conventions import ZONE_DOUBLE, ZONE_SINGLE
+from taichi_gear.mesh.presets import mesh_tables, piecewise_stiffness
+from taichi_gear.mesh.tables import STAGE_QUANTITIES, build_step_grid
 from taichi_gear.params import ModelParams, Numerics, ParameterError
-from taichi_gear.presets import mesh_tables, piecewise_stiffness
-from taichi_gear.tables import STAGE_QUANTITIES, build_step_grid
 
 EPS_M = 1.594988
 
@@ -91,7 +91,7 @@ def test_automatic_steps_are_the_smallest_ladder_rung_with_time_step_below_bound
 
 
 def test_too_few_steps_for_rk4_stability_are_refused_with_the_numbers():
-    from taichi_gear.tables import check_step_stability
+    from taichi_gear.mesh.tables import check_step_stability
 
     params = ModelParams(omega=0.1, F=0.1, eps=0.25)
     tables = mesh_tables(params)

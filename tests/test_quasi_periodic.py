@@ -5,14 +5,14 @@ a period-1 orbit reaches the unit circle (ζ → 0)."""
 import numpy as np
 import pytest
 
-from taichi_gear.conventions import KIND_QUASI_PERIODIC
-from taichi_gear.zero_one import (
+from taichi_gear.analysis.zero_one import (
     FREQUENCIES,
     band_period,
     lag_count,
     without_bands,
     zero_one_k,
 )
+from taichi_gear.conventions import KIND_QUASI_PERIODIC
 
 
 def logistic(r, n, x=0.3, burn=1000):
@@ -140,9 +140,9 @@ def test_k_is_stored_in_every_file_and_files_of_earlier_versions_still_read(tmp_
 
     import taichi_gear as tg
     from taichi_gear.axes import Axis
-    from taichi_gear.behaviour_map import MapResult, behaviour_map
     from taichi_gear.conventions import KIND_PERIODIC, KIND_UNRESOLVED
-    from taichi_gear.sweep import SweepResult, sweep
+    from taichi_gear.jobs.maps import MapResult, behaviour_map
+    from taichi_gear.jobs.sweep import SweepResult, sweep
 
     short = {"transient": 200, "record": 64}
     s = sweep(Axis("omega", 0.5, 1.2, 8), fixed={"F": 0.1}, out=tmp_path / "s.h5",

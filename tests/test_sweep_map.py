@@ -6,11 +6,11 @@ import pytest
 from engine import run
 
 import taichi_gear as tg
+from taichi_gear.analysis.runner import run_classified
 from taichi_gear.axes import Axis, parse_axis
-from taichi_gear.behaviour_map import InitialConditions, MapResult, behaviour_map
+from taichi_gear.jobs.maps import InitialConditions, MapResult, behaviour_map
+from taichi_gear.jobs.sweep import SweepResult, sweep
 from taichi_gear.params import Numerics, ParameterError
-from taichi_gear.runner import run_classified
-from taichi_gear.sweep import SweepResult, sweep
 
 SHORT = Numerics(transient=200, record=64)
 
@@ -141,7 +141,7 @@ def test_sweep_file_has_the_swept_parameter_as_dimension(tmp_path):
 
 
 def test_interrupted_map_keeps_finished_tiles_readable(tmp_path, monkeypatch):
-    import taichi_gear.behaviour_map as bm
+    import taichi_gear.jobs.maps as bm
 
     monkeypatch.setattr(bm, "tile_size", lambda *a: 8)  # one row of 8 points per tile
     calls = []
@@ -191,8 +191,8 @@ def test_batches_of_many_points_match_in_any_grouping():
 
 
 def test_tiles_on_the_cpu_are_sized_for_seconds_of_work_whatever_arch_was_asked():
-    from taichi_gear.runner import CPU_TILE_STEPS, tile_size
-    from taichi_gear.runtime import on_cpu, use_arch
+    from taichi_gear.analysis.runner import CPU_TILE_STEPS, tile_size
+    from taichi_gear.engine.runtime import on_cpu, use_arch
 
     numerics = Numerics()
     use_arch("cpu")

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..conventions import N_COUNTERS
+from taichi_gear.conventions import N_COUNTERS
 
 #: Section lines x = Ds, −Ds, Dd, −Dd (conventions.SECTION_LINES), the kernel's lines 0..3.
 N_LINES = 4
@@ -36,7 +36,7 @@ N_EXTREMES = 6
 #: ``nearest`` (NaN in a RawRun).
 NO_GRAZE = 1e300
 #: Columns of a point row of the kernel's input (launch.point_array): ω, F, ε, x0, v0.
-P_OMEGA, P_LOAD, P_EPS, P_X0, P_V0 = range(5)
+P_OMEGA, P_F, P_EPS, P_X0, P_V0 = range(5)
 N_POINT_PARAMS = 5
 
 

@@ -18,7 +18,8 @@ grazing, contact damping), ``saltation`` (the tangent through the event) and
 
 import taichi as ti
 
-from ..conventions import BRANCH_BACK, BRANCH_DRIVE, BRANCH_FREE, STATUS_EVENT_LIMIT
+from taichi_gear.conventions import BRANCH_BACK, BRANCH_DRIVE, BRANCH_FREE, STATUS_EVENT_LIMIT
+
 from .contract import N_LINES
 from .integrate import (
     HULL_MARGIN,
@@ -172,15 +173,15 @@ def plain_step(s: ti.template(), k: ti.template(), step: ti.template()):
     m0 = mesh_node(k, j, NODE_START, s.branch)
     mh = mesh_node(k, j, NODE_MIDDLE, s.branch)
     m1 = mesh_node(k, j, NODE_END, s.branch)
-    xq, vq, aq = rk4_step(s, k, m0, mh, m1, step.dt)
-    piece = make_piece(s.x, s.v, xq, vq, step.dt, 0.0, 1.0, j)
+    x_plain, v_plain, a_plain = rk4_step(s, k, m0, mh, m1, step.dt)
+    piece = make_piece(s.x, s.v, x_plain, v_plain, step.dt, 0.0, 1.0, j)
     take_plain = mask_like(s.alive, False)
     if ti.static(k.variant.fast_path):
         take_plain = as_mask(s.alive) & quiet_step(s, k, piece)
     todo = as_mask(s.alive) & lnot(take_plain)
     if not any_lane(lnot(take_plain)):
         # every lane alive and quiet, the common case, as a branch: the next step starts
-        # from xq, vq without waiting for the tests (a lane mask would put them in the
+        # from x_plain, v_plain without waiting for the tests (a lane mask would put them in the
         # RK4 chain)
         keep_plain(s, k, piece, mask_like(s.alive, True), m0, mh, m1)
     else:
@@ -192,9 +193,9 @@ def plain_step(s: ti.template(), k: ti.template(), step: ti.template()):
             if lane_value(todo, lane) != 0:
                 one = BLOCK_TYPES[1](0)
                 take_lane(one, s, lane)
-                event_step(one, k, lane_step(step, lane), lanes_like(one.x, lane_value(xq, lane)),
-                           lanes_like(one.x, lane_value(vq, lane)),
-                           lanes_like(one.x, lane_value(aq, lane)))
+                event_step(one, k, lane_step(step, lane), lanes_like(one.x, lane_value(x_plain, lane)),
+                           lanes_like(one.x, lane_value(v_plain, lane)),
+                           lanes_like(one.x, lane_value(a_plain, lane)))
                 put_lane(s, lane, one)
         s.band_lo, s.band_hi = side_band(s.sides, k)
 
@@ -227,15 +228,15 @@ def detect_exit(s: ti.template(), k: ti.template(), piece: ti.template(), act, n
     sx, sd = lanes_like(piece.x, 0.0), lanes_like(piece.x, 0.0)
     searching = act & (n_events < MAX_EVENTS_PER_STEP)
     for surface_index in range(2):  # dynamic: one copy of the search in the kernel
-        cx = ti.select(free, ti.select(surface_index == 0, -1.0, 1.0), 1.0 * s.branch)
-        cd = ti.select(free, -1.0, 1.0)
+        try_sx = ti.select(free, ti.select(surface_index == 0, -1.0, 1.0), 1.0 * s.branch)
+        try_sd = ti.select(free, -1.0, 1.0)
         looking = searching & (free | (surface_index == 0))
         if any(looking != 0):
-            t_s = first_exit(looking, cx, cd, piece, k)
+            t_s = first_exit(looking, try_sx, try_sd, piece, k)
             better = looking & (t_s >= 0.0) & ((theta < 0.0) | (t_s < theta))
             theta = ti.select(better, t_s, theta)
-            sx = ti.select(better, cx, sx)
-            sd = ti.select(better, cd, sd)
+            sx = ti.select(better, try_sx, sx)
+            sd = ti.select(better, try_sd, sd)
     stuck = act & lnot(searching) & (lnot(free) | (stage_value(k, Q_D, piece.j, 0) > 0.0))
     s.flags |= ti.select(stuck, STATUS_EVENT_LIMIT, 0)
     return theta, sx, sd
@@ -321,8 +322,8 @@ def saltation(s: ti.template(), k: ti.template(), piece: ti.template(), sub: ti.
     jumps = event & (sub.rate != 0.0)
     if any(jumps != 0):
         c0 = k.run.free_damping
-        a_minus = acceleration(piece.xb, piece.vb, sub.m1, s.branch, s.load, s.amplitude, c0)
-        a_plus = acceleration(piece.xb, piece.vb, m_next, new_branch, s.load, s.amplitude, c0)
+        a_minus = acceleration(piece.xb, piece.vb, sub.m1, s.branch, s.F, s.eps_omega2, c0)
+        a_plus = acceleration(piece.xb, piece.vb, m_next, new_branch, s.F, s.eps_omega2, c0)
         jump = (a_plus - a_minus) * sx / sub.rate
         # S·Φ for the saltation S = [[1, 0], [jump, 1]]
         s.phi10 = ti.select(jumps, jump * s.phi00 + s.phi10, s.phi10)
@@ -345,13 +346,13 @@ def accept_substep(s: ti.template(), k: ti.template(), step: ti.template(),
 
 
 @ti.func
-def event_step(s: ti.template(), k: ti.template(), step: ti.template(), xq, vq, aq):
+def event_step(s: ti.template(), k: ti.template(), step: ti.template(), x_plain, v_plain, a_plain):
     """The grid step of a one-lane block, cut at every contact event: integrate to the
     step's end on the current branch, find the first exit through a contact surface, redo
     the sub-step up to it, record the section crossings of the sub-step, map the tangent
     through the saltation matrix, switch branch, and go on from there until the step ends.
 
-    (xq, vq, aq): the plain RK4 step's end state and start acceleration, which is the first
+    (x_plain, v_plain, a_plain): the plain RK4 step's end state and start acceleration, which is the first
     sub-step's integration to the step's end. (Masked, it would serve any L.)"""
     ta = lanes_like(step.dt, 0.0)
     n_events = int_lanes_like(s.branch, 0)
@@ -362,8 +363,8 @@ def event_step(s: ti.template(), k: ti.template(), step: ti.template(), xq, vq, 
         act = lnot(finished)
         sub = SUBSTEP_TYPES[s.x.n](0)
         substep_mesh(s, k, step, ta, m_next, sub, act)
-        piece = make_piece(s.x, s.v, xq, vq, (1.0 - ta) * step.dt, ta, 1.0, step.j)
-        sub.aa = aq
+        piece = make_piece(s.x, s.v, x_plain, v_plain, (1.0 - ta) * step.dt, ta, 1.0, step.j)
+        sub.aa = a_plain
         if not first:
             piece.xb, piece.vb, sub.aa = rk4_step(s, k, sub.m0, sub.mh, sub.m1, piece.h)
         first = False

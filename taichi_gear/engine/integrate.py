@@ -48,16 +48,16 @@ def rk4_step(s: ti.template(), k: ti.template(), m0, mh, m1, h):
     m0, mh, m1: mesh values at the start, middle and end of the step.
     Returns (x, v, a0) with a0 the acceleration at the start.
     """
-    x, v, branch, load, amplitude = s.x, s.v, s.branch, s.load, s.amplitude
+    x, v, branch, F, eps_omega2 = s.x, s.v, s.branch, s.F, s.eps_omega2
     free_damping = k.run.free_damping
     k1x = v
-    k1v = acceleration(x, v, m0, branch, load, amplitude, free_damping)
+    k1v = acceleration(x, v, m0, branch, F, eps_omega2, free_damping)
     k2x = v + 0.5 * h * k1v
-    k2v = acceleration(x + 0.5 * h * k1x, k2x, mh, branch, load, amplitude, free_damping)
+    k2v = acceleration(x + 0.5 * h * k1x, k2x, mh, branch, F, eps_omega2, free_damping)
     k3x = v + 0.5 * h * k2v
-    k3v = acceleration(x + 0.5 * h * k2x, k3x, mh, branch, load, amplitude, free_damping)
+    k3v = acceleration(x + 0.5 * h * k2x, k3x, mh, branch, F, eps_omega2, free_damping)
     k4x = v + h * k3v
-    k4v = acceleration(x + h * k3x, k4x, m1, branch, load, amplitude, free_damping)
+    k4v = acceleration(x + h * k3x, k4x, m1, branch, F, eps_omega2, free_damping)
     return rk4_sum(x, h, k1x, k2x, k3x, k4x), rk4_sum(v, h, k1v, k2v, k3v, k4v), k1v
 
 

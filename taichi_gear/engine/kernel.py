@@ -17,13 +17,14 @@ the sub-step's ``piece``.
 import numpy as np
 import taichi as ti
 
-from ..conventions import STATUS_DIVERGED
+from taichi_gear.conventions import STATUS_DIVERGED
+
 from .contract import (
     HISTORY_BUFFERS,
     INPUTS,
     KERNEL_BUFFERS,
     P_EPS,
-    P_LOAD,
+    P_F,
     P_OMEGA,
     P_V0,
     P_X0,
@@ -89,8 +90,8 @@ def start_block(s: ti.template(), k: ti.template(), p0):
     points."""
     s.p0 = p0
     s.omega = load_lanes(k.run.point, p0, P_OMEGA, s.x)
-    s.load = load_lanes(k.run.point, p0, P_LOAD, s.x)
-    s.amplitude = load_lanes(k.run.point, p0, P_EPS, s.x) * s.omega * s.omega
+    s.F = load_lanes(k.run.point, p0, P_F, s.x)
+    s.eps_omega2 = load_lanes(k.run.point, p0, P_EPS, s.x) * s.omega * s.omega
     s.period = TWO_PI / s.omega
     s.x = load_lanes(k.run.point, p0, P_X0, s.x)
     s.v = load_lanes(k.run.point, p0, P_V0, s.x)

@@ -52,7 +52,7 @@ def max_points_per_launch(lanes: int, stride: int) -> int:
 #: x on or above section line i) and the band [lo, hi) in which x keeps its sides; the
 #: tangent map since the period began (phi) and the running tangent vector (u); the
 #: window's sums and extremes; the status bits and the alive mask.
-BLOCK_F64 = ("omega", "load", "amplitude", "period", "x", "v", "band_lo", "band_hi",
+BLOCK_F64 = ("omega", "F", "eps_omega2", "period", "x", "v", "band_lo", "band_hi",
              "phi00", "phi01", "phi10", "phi11", "u0", "u1", "log_growth", "damping",
              "x_min", "x_max", "v_min", "v_max", "fm_min", "fm_max")
 BLOCK_I32 = ("branch", "state", "sides", "flags")
@@ -60,7 +60,7 @@ BLOCK_I32 = ("branch", "state", "sides", "flags")
 #: reads besides: the members a one-lane block copies in and out.
 ONE_LANE_WRITES = ("x", "v", "branch", "state", "sides", "phi00", "phi01", "phi10", "phi11",
                    "damping", "flags")
-ONE_LANE_READS = ("load", "amplitude") + ONE_LANE_WRITES
+ONE_LANE_READS = ("F", "eps_omega2") + ONE_LANE_WRITES
 
 
 def block_type(lanes: int):

@@ -12,10 +12,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..conventions import STATUS_DIVERGED
-from ..params import ModelParams, Numerics
-from ..presets import mesh_tables
-from ..tables import MeshTables, StepGrid, build_step_grid, check_step_stability
+from taichi_gear.conventions import STATUS_DIVERGED, mesh_period
+from taichi_gear.mesh.presets import mesh_tables
+from taichi_gear.mesh.tables import MeshTables, StepGrid, build_step_grid, check_step_stability
+from taichi_gear.params import ModelParams, Numerics
+
 from . import contract as C
 from .contract import RawRun
 
@@ -77,7 +78,7 @@ def run_points(
         scheme: a replacement grid step for comparisons (contract.Variant.scheme; the
             fixed-step schemes of the repository's benchmarks/).
     """
-    from ..runtime import ensure_taichi
+    from .runtime import ensure_taichi
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     tables = tables or mesh_tables(base)
@@ -107,7 +108,7 @@ def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, period
     recorded, with no transient: the period map P^periods, its per-period tangent maps
     (``monodromy`` holds all ``periods`` of them, with the Lyapunov tangent forced on), the
     counts of the pass and the grazing test functions (``nearest``). What Newton shooting
-    evaluates (taichi_gear.orbits); the kernel variant is a sweep's."""
+    evaluates (taichi_gear.analysis.orbits); the kernel variant is a sweep's."""
     if not isinstance(periods, int) or periods < 1:
         raise ValueError(f"periods must be a positive integer, got {periods!r}")
     return run_points(points, base, numerics.replace(lyapunov=True), tables=tables,
@@ -175,9 +176,9 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
 
     The points run in blocks of L lanes (L from the arch in use unless given); the last
     block is padded with copies of the last point, whose results are dropped."""
-    from ..runtime import announce_compilation, current_arch, mark_compiled
-    from . import kernel as K
+    from . import kernel
     from .lanes import LANE_CHOICES, lanes_for, max_points_per_launch
+    from .runtime import announce_compilation, current_arch, mark_compiled
 
     n = points.shape[0]
     arch_lanes, stride = lanes_for(current_arch())
@@ -205,7 +206,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     inputs = {"point": points, "stage": flat_stage, "dphi": grid.dphi, "phase0": grid.phase0,
               "zone": grid.zone}
     marker = announce_compilation(variant.describe())
-    K.integrate_points(K.RUN_PACK(**inputs, **buffers, **trace, **settings), variant)
+    kernel.integrate_points(kernel.RUN_PACK(**inputs, **buffers, **trace, **settings), variant)
     mark_compiled(marker)
     if padded != n:
         buffers = {name: a[:n] for name, a in buffers.items()}
@@ -224,7 +225,7 @@ def _history_buffers(points: int, length: int) -> dict[str, np.ndarray]:
 
 def _history(trace, points, grid, periods, total, steps) -> dict[str, np.ndarray]:
     """The history arrays t, x, v, Fm, state of the points (one row each)."""
-    period = 2.0 * np.pi / points[:, 0]
+    period = mesh_period(points[:, 0])
     phase = np.r_[[grid.phase0] * periods].ravel()
     cycle = np.repeat(np.arange(total - periods, total), steps)
     f = trace["history_f"]

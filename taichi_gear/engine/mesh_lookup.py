@@ -1,4 +1,4 @@
-"""Mesh lookups: the stage tables of :mod:`taichi_gear.tables`, read per step.
+"""Mesh lookups: the stage tables of :mod:`taichi_gear.mesh.tables`, read per step.
 
 The host samples every table at the start, middle and end of each zone-aligned step (the
 RK4 stage nodes); a step's values are read here, with the branch's stiffness, friction
@@ -12,7 +12,8 @@ import math
 
 import taichi as ti
 
-from ..conventions import BRANCH_BACK
+from taichi_gear.conventions import BRANCH_BACK
+
 from .lanes import f64, lanes_like
 
 # Rows of the stage table (tables.STAGE_QUANTITIES).

@@ -5,7 +5,8 @@
 
 import taichi as ti
 
-from ..conventions import BRANCH_BACK, BRANCH_DRIVE, BRANCH_FREE
+from taichi_gear.conventions import BRANCH_BACK, BRANCH_DRIVE, BRANCH_FREE
+
 from .mesh_lookup import M_COS, M_D, M_H, M_K, M_XI, mesh_row
 
 
@@ -35,9 +36,9 @@ def mesh_force(x, v, m, branch):
 
 
 @ti.func
-def acceleration(x, v, m, branch, load, amplitude, free_damping):
+def acceleration(x, v, m, branch, F, eps_omega2, free_damping):
     """x'' = F + ε ω² cos ωt − c0 v − h f (MODEL.md eq. 20–30; c0 > 0 only in §7)."""
-    return load + amplitude * mesh_row(m, M_COS) - free_damping * v - mesh_force(x, v, m, branch)
+    return F + eps_omega2 * mesh_row(m, M_COS) - free_damping * v - mesh_force(x, v, m, branch)
 
 
 @ti.func

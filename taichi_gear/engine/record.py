@@ -9,7 +9,8 @@ plain stores, never atomics. Loops over the lanes of a mask are dynamic (``range
 
 import taichi as ti
 
-from ..conventions import BRANCH_FREE, N_COUNTERS, STATUS_HIT_OVERFLOW
+from taichi_gear.conventions import BRANCH_FREE, N_COUNTERS, STATUS_HIT_OVERFLOW
+
 from .contract import E_FM_MAX, E_FM_MIN, E_V_MAX, E_V_MIN, E_X_MAX, E_X_MIN, N_LINES
 from .integrate import (
     gap,
@@ -154,7 +155,7 @@ def record_sections(s: ti.template(), k: ti.template(), step: ti.template(),
     aa, m1: the acceleration at the piece's start and the mesh values at its end; sides_b:
     the side mask at its end."""
     x, v, xb, vb, h = piece.x, piece.v, piece.xb, piece.vb, piece.h
-    ab = acceleration(xb, vb, m1, s.branch, s.load, s.amplitude, k.run.free_damping)
+    ab = acceleration(xb, vb, m1, s.branch, s.F, s.eps_omega2, k.run.free_damping)
     te = lanes_like(x, 1.0)
     turning = mask & (v * vb < 0.0)
     if any(turning != 0):

@@ -1,6 +1,6 @@
 """``taichi-gear explore``: a local web page that shows a map or sweep file and inspects any
 of its points in a click (docs/EXPLORE.md). Needs Bokeh (``pip install -e ".[explore]"``);
-importing this package does not import it."""
+importing this package does not import it. May import everything but the CLI."""
 
 from .session import RequestError, Source, open_source
 

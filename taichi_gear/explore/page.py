@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..conventions import SECTIONS, STATE_NAMES, section_levels
-from ..errors import UserError
-from ..plotting import STATE_COLOURS, map_categories
+from taichi_gear.conventions import SECTIONS, STATE_NAMES, section_levels
+from taichi_gear.errors import UserError
+from taichi_gear.plotting import STATE_COLOURS, map_categories
+
 from . import session
 
 FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
@@ -225,7 +226,7 @@ class Page:
         dashed (plotting.branch_segments)."""
         from bokeh.models import ColumnDataSource
 
-        from ..plotting import branch_segments
+        from taichi_gear.plotting import branch_segments
 
         if branches is None or branches["value"].size == 0:
             return
@@ -358,7 +359,7 @@ class Page:
         seconds = time.monotonic() - started
         h = result.history
         colours = [STATE_COLOURS[int(s)] if 0 <= s < 5 else "#000000" for s in h["state"]]
-        period = 2 * np.pi / result.params.omega
+        period = result.params.period
         self.history.data = {"t": np.asarray(h["t"]) / period, "x": h["x"], "v": h["v"],
                              "Fm": h["Fm"], "colour": colours}
         self.poincare.data = {"x": result.strobe[:, 0], "v": result.strobe[:, 1]}

@@ -18,7 +18,8 @@ from concurrent.futures import Future
 from functools import partial
 from pathlib import Path
 
-from ..errors import UserError
+from taichi_gear.errors import UserError
+
 from . import session
 
 LOOPBACK = ("127.0.0.1", "localhost")

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError
-from ..plotting import cell_edges
+from taichi_gear.errors import UserError
+from taichi_gear.plotting import cell_edges
 
 #: Cells per axis sent to the browser; a larger map is shown at every k-th cell (the
 #: values of real cells, never blends), and clicks still resolve the full grid.
@@ -46,7 +46,7 @@ class Source:
 
 def open_source(path) -> Source:
     """The map or sweep file at ``path``; anything else is a UserError naming it."""
-    from ..results import UnreadableFile, load
+    from taichi_gear.jobs.results import UnreadableFile, load
 
     path = Path(path)
     if not path.is_file():
@@ -153,8 +153,8 @@ def model_options(source: Source) -> dict:
 def inspect(source: Source, point: Point):
     """The TrajectoryResult of ``point``, with the file's model and numerics, started from
     the point's initial state (a sweep point's end state: the attractor the sweep was on)."""
-    from ..params import ModelParams
-    from ..trajectories import run_trajectory
+    from taichi_gear.jobs.trajectories import run_trajectory
+    from taichi_gear.params import ModelParams
 
     params = ModelParams(**point.params, **model_options(source))
     numerics = replace(source.result.numerics, x0=point.start[0], v0=point.start[1])
@@ -178,7 +178,7 @@ class Line:
 def line_of(source: Source, along: str, x, y) -> Line:
     """The sweep along the row (``along = "row"``) or column (``"column"``) through the
     map cell at (x, y), over the map's whole axis, at most MAX_SWEEP_POINTS points."""
-    from ..axes import Axis
+    from taichi_gear.axes import Axis
 
     if source.kind != "map":
         raise RequestError("a line sweep needs a map file")
@@ -197,7 +197,7 @@ def line_of(source: Source, along: str, x, y) -> Line:
 
 def line_sweep(source: Source, line: Line, progress=None):
     """The followed SweepResult along ``line``, with the file's model and numerics."""
-    from ..sweep import sweep
+    from taichi_gear.jobs.sweep import sweep
 
     return sweep(line.axis, fixed=line.fixed, numerics=source.result.numerics,
                  progress=progress, **model_options(source))

@@ -11,7 +11,13 @@ The chain, one module a step:
 * :mod:`.lubrication` — Hertz contact, EHL film thickness and oil-film stiffness, flash
   temperature and thermal deformation, the EHL friction coefficient;
 * :mod:`.cycle` — all of it along one mesh cycle, load sharing, friction arms and
-  factors, backlash, comprehensive stiffness, and the dimensionless tables the kernel reads.
+  factors, backlash, comprehensive stiffness, and the dimensionless tables the kernel reads;
+* :mod:`.tables` — the mesh-phase tables (:class:`MeshTables`) and the zone-aligned step
+  grid the kernel reads; :mod:`.presets` — the ``piecewise`` and ``paper`` tables that a
+  ``ModelParams`` names; :mod:`.files` — gear and table files.
+
+May import the files, the parameters and the conventions; never the engine, the analyses
+or the jobs.
 """
 
 from .cycle import MeshCycle, mesh_cycle, paper_tables

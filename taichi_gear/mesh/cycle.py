@@ -1,7 +1,7 @@
 """The mesh parameters along one mesh cycle, and the dimensionless tables of the kernel.
 
 For each mesh phase of each zone (sampled with the zone's endpoints, as
-:class:`taichi_gear.tables.MeshTables` wants) and each side (drive, back):
+:class:`taichi_gear.mesh.tables.MeshTables` wants) and each side (drive, back):
 
 1. where the tooth pairs touch (:mod:`.geometry`): one pair in the single-tooth zone, two
    in the double-tooth zone;
@@ -35,12 +35,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..conventions import ZONE_DOUBLE, ZONE_SINGLE
-from ..tables import MeshTables
+from taichi_gear.conventions import ZONE_DOUBLE, ZONE_SINGLE
+
 from . import lubrication as lub
 from .gear import GearError, GearPair, paper_pair
 from .geometry import Geometry, involute_geometry
 from .stiffness import Tooth, hertz_stiffness, tooth_compliance
+from .tables import MeshTables
 
 #: Samples per zone of the tables (endpoints included).
 SAMPLES_PER_ZONE = 121
@@ -88,7 +89,7 @@ class MeshCycle:
         return zone_mean(self.tables.D[ZONE_DOUBLE])
 
     def plot(self, path=None):
-        from ..plotting import plot_mesh_cycle
+        from taichi_gear.plotting import plot_mesh_cycle
 
         return plot_mesh_cycle(self, path)
 
@@ -164,9 +165,40 @@ def _pair_stiffness(pinion: Tooth, gear: Tooth, hertz: float, g: Geometry, roll_
     return 1.0 / (1.0 / hertz + cp.total + cg.total), parts
 
 
-def mesh_cycle(pair: GearPair, samples: int = SAMPLES_PER_ZONE) -> MeshCycle:
-    """Every mesh parameter of ``pair`` along one mesh cycle, and the kernel's tables."""
-    g = involute_geometry(pair)
+@dataclass(frozen=True)
+class _Operating:
+    """What every tooth pair of one gear pair shares at its operating point."""
+
+    pair: GearPair
+    g: Geometry
+    pinion: Tooth
+    gear: Tooth
+    k_h: float  # Hertzian stiffness
+    load_n: float  # normal load, N
+    omega_p: float  # pinion and gear speeds, rad/s
+    omega_g: float
+    e_red: float  # reduced modulus
+    thermal_b: float  # thermal contact coefficient
+    diffusivity: float
+
+
+def _operating(pair: GearPair, g: Geometry) -> _Operating:
+    pinion, gear = _teeth(pair, g)
+    omega_p = 2.0 * math.pi * pair.pinion_speed_rpm / 60.0
+    return _Operating(
+        pair, g, pinion, gear,
+        k_h=hertz_stiffness(g.face_width, pinion.youngs_modulus, pinion.poisson_ratio,
+                            gear.youngs_modulus, gear.poisson_ratio),
+        load_n=pair.pinion_torque_nm / g.base_radius[0], omega_p=omega_p,
+        omega_g=omega_p * g.teeth[0] / g.teeth[1],
+        e_red=lub.reduced_modulus(pinion.youngs_modulus, pair.poisson_ratio),
+        thermal_b=math.sqrt(pair.thermal_conductivity_w_mk * pair.density_kg_m3
+                            * pair.specific_heat_j_kgk),
+        diffusivity=pair.thermal_conductivity_w_mk / (pair.density_kg_m3
+                                                      * pair.specific_heat_j_kgk))
+
+
+def _check_contact(g: Geometry) -> None:
     if not 1.0 < g.contact_ratio < 2.0:
         raise GearError(f"contact ratio {g.contact_ratio:.4f} of this pair is outside (1, 2) "
                         "(pinion_teeth, gear_teeth, addendum_coefficient); the five-state model "
@@ -176,92 +208,95 @@ def mesh_cycle(pair: GearPair, samples: int = SAMPLES_PER_ZONE) -> MeshCycle:
         raise GearError(f"{side}_teeth: the path of contact runs past the {side}'s base-circle "
                         f"tangent point (involute interference, z = {g.teeth[0]}/{g.teeth[1]}); "
                         "more teeth or a smaller addendum_coefficient are needed")
-    split = g.contact_ratio - 1.0
-    phase = np.stack([np.linspace(0.0, split, samples), np.linspace(split, 1.0, samples)])
-    pinion, gear = _teeth(pair, g)
-    k_h = hertz_stiffness(g.face_width, pinion.youngs_modulus, pinion.poisson_ratio,
-                          gear.youngs_modulus, gear.poisson_ratio)
-    load_n = pair.pinion_torque_nm / g.base_radius[0]
-    omega_p = 2.0 * math.pi * pair.pinion_speed_rpm / 60.0
-    omega_g = omega_p * g.teeth[0] / g.teeth[1]
-    e_red = lub.reduced_modulus(pinion.youngs_modulus, pair.poisson_ratio)
-    thermal_b = math.sqrt(pair.thermal_conductivity_w_mk * pair.density_kg_m3
-                          * pair.specific_heat_j_kgk)
-    diffusivity = pair.thermal_conductivity_w_mk / (pair.density_kg_m3 * pair.specific_heat_j_kgk)
+
+
+def _tooth_pair(op: _Operating, roll_p, k_e, share) -> dict:
+    """Contact, lubrication and thermal values of one tooth pair at its roll positions
+    (NaN where it is not in contact), given its elastic stiffness and load share."""
+    pair, g = op.pair, op.g
+    active = np.isfinite(k_e)
+    roll_p = np.where(active, roll_p, np.nan)
+    roll_g = g.line_of_action - roll_p
+    v_p, v_g = op.omega_p * roll_p, op.omega_g * roll_g
+    radius = roll_p * roll_g / (roll_p + roll_g)
+    w = share * op.load_n / g.face_width  # per unit face width
+    b = lub.hertz_half_width(w, radius, op.e_red)
+    p_h = lub.hertz_pressure(w, radius, op.e_red)
+    mean_speed = 0.5 * (v_p + v_g)
+    slide_roll = (v_p - v_g) / mean_speed
+    mu = np.sign(v_p - v_g) * lub.friction_coefficient(
+        p_h / 1e9, slide_roll, mean_speed, pair.oil_viscosity_pa_s * 1e3, radius,
+        pair.roughness_um)
+    film = lub.film_thickness(w, radius, mean_speed, pair.oil_viscosity_pa_s,
+                              pair.pressure_viscosity_per_gpa * 1e-9, op.e_red)
+    k_oil = lub.film_stiffness(share * op.load_n, film)
+    flash = lub.flash_temperature(mu, w, b, v_p, v_g, op.thermal_b)
+    delta_t = lub.thermal_deformation(pair.bulk_temperature_rise_k, flash, g.line_of_action, b,
+                                      v_p, v_g, pair.thermal_expansion_per_k, op.diffusivity)
+    with np.errstate(divide="ignore"):
+        k_t = np.where(delta_t > 0, share * op.load_n / delta_t, np.inf)
+    k_t = np.where(active, k_t, np.nan)
     rbp, rbg = g.base_radius
     ip, ig = pair.pinion_inertia_kg_mm2, pair.gear_inertia_kg_mm2
+    arm = (rbp * ig * roll_p + rbg * ip * roll_g) / (rbp**2 * ig + rbg**2 * ip)
+    return {"roll": roll_p, "k_elastic": k_e, "share": share, "mu": mu, "arm": arm,
+            "film": film, "k_oil": k_oil, "flash": flash, "delta_t": delta_t, "k_thermal": k_t,
+            "pressure": p_h, "slide_roll": slide_roll,
+            "k_comprehensive": 1.0 / (1.0 / k_e + 1.0 / k_t + 1.0 / k_oil)}
+
+
+def _side_values(op: _Operating, phase: np.ndarray, side: str, samples: int) -> dict:
+    """Every value of one side's meshing (drive or back) along the mesh cycle."""
+    g, values = op.g, {}
     in_double = np.zeros((2, samples), dtype=bool)
     in_double[ZONE_DOUBLE] = True
+    # pair 2 is in contact in the double zone only; elsewhere its position is parked at
+    # pair 1's so that nothing is evaluated off the path of contact
+    rolls = g.roll_positions(phase, side)
+    rolls = (rolls[0], np.where(in_double, rolls[1], rolls[0]))
+    k_e = []
+    for i, r in enumerate(rolls):
+        active = in_double | (i == 0)
+        k, parts = _pair_stiffness(op.pinion, op.gear, op.k_h, g, r)
+        k_e.append(np.where(active, k, np.nan))
+        for name, part in parts.items():
+            values[f"k_{name}_{i + 1}_{side}"] = np.where(active, part, np.nan)
+    k_e_mesh = np.nansum(k_e, axis=0)
+    k_c_mesh, h_factor = np.zeros_like(k_e_mesh), np.ones_like(k_e_mesh)
+    delta_t_mesh, film_mesh = np.zeros_like(k_e_mesh), np.zeros_like(k_e_mesh)
+    side_sign = 1.0 if side == "drive" else -1.0
+    for i, roll_p in enumerate(rolls, start=1):
+        active = np.isfinite(k_e[i - 1])
+        share = np.where(active, k_e[i - 1] / k_e_mesh, np.nan)
+        tooth = _tooth_pair(op, roll_p, k_e[i - 1], share)
+        k_c_mesh += np.where(active, tooth.pop("k_comprehensive"), 0.0)
+        h_factor += np.where(active, side_sign * tooth["mu"] * tooth["arm"] * share, 0.0)
+        delta_t_mesh += np.where(active, share * tooth["delta_t"], 0.0)
+        film_mesh += np.where(active, share * tooth["film"], 0.0)
+        values.update({f"{name}_{i}_{side}": v for name, v in tooth.items()})
+    deflection = op.load_n / k_e_mesh
+    values.update({f"k_elastic_{side}": k_e_mesh, f"k_mesh_{side}": k_c_mesh,
+                   f"h_{side}": h_factor, f"deflection_{side}": deflection,
+                   f"delta_t_{side}": delta_t_mesh, f"film_{side}": film_mesh})
+    # temperature and oil-film stiffness of the mesh: the pairs' in parallel
+    for part in ("thermal", "oil"):
+        values[f"k_{part}_{side}"] = np.nansum(
+            [values[f"k_{part}_{i}_{side}"] for i in (1, 2)], axis=0)
+    values[f"backlash_{side}"] = op.pair.static_backlash_um * 1e-6 + (
+        deflection - delta_t_mesh - film_mesh) * math.cos(2.0 * g.pressure_angle)
+    return values
 
+
+def mesh_cycle(pair: GearPair, samples: int = SAMPLES_PER_ZONE) -> MeshCycle:
+    """Every mesh parameter of ``pair`` along one mesh cycle, and the kernel's tables."""
+    g = involute_geometry(pair)
+    _check_contact(g)
+    split = g.contact_ratio - 1.0
+    phase = np.stack([np.linspace(0.0, split, samples), np.linspace(split, 1.0, samples)])
+    op = _operating(pair, g)
     values: dict[str, np.ndarray] = {}
     for side in SIDES:
-        # pair 2 is in contact in the double zone only; elsewhere its position is parked
-        # at pair 1's so that nothing is evaluated off the path of contact
-        rolls = g.roll_positions(phase, side)
-        rolls = (rolls[0], np.where(in_double, rolls[1], rolls[0]))
-        k_e = []
-        for i, r in enumerate(rolls):
-            active = in_double | (i == 0)
-            k, parts = _pair_stiffness(pinion, gear, k_h, g, r)
-            k_e.append(np.where(active, k, np.nan))
-            for name, part in parts.items():
-                values[f"k_{name}_{i + 1}_{side}"] = np.where(active, part, np.nan)
-        k_e_mesh = np.nansum(k_e, axis=0)
-        k_c_mesh = np.zeros_like(k_e_mesh)
-        h_factor = np.ones_like(k_e_mesh)
-        delta_t_mesh = np.zeros_like(k_e_mesh)
-        film_mesh = np.zeros_like(k_e_mesh)
-        for i, roll_p in enumerate(rolls, start=1):
-            active = np.isfinite(k_e[i - 1])
-            share = np.where(active, k_e[i - 1] / k_e_mesh, np.nan)
-            roll_p = np.where(active, roll_p, np.nan)
-            roll_g = g.line_of_action - roll_p
-            v_p, v_g = omega_p * roll_p, omega_g * roll_g
-            radius = roll_p * roll_g / (roll_p + roll_g)
-            w = share * load_n / g.face_width  # per unit face width
-            b = lub.hertz_half_width(w, radius, e_red)
-            p_h = lub.hertz_pressure(w, radius, e_red)
-            mean_speed = 0.5 * (v_p + v_g)
-            slide_roll = (v_p - v_g) / mean_speed
-            mu = np.sign(v_p - v_g) * lub.friction_coefficient(
-                p_h / 1e9, slide_roll, mean_speed, pair.oil_viscosity_pa_s * 1e3, radius,
-                pair.roughness_um)
-            film = lub.film_thickness(w, radius, mean_speed, pair.oil_viscosity_pa_s,
-                                      pair.pressure_viscosity_per_gpa * 1e-9, e_red)
-            k_oil = lub.film_stiffness(share * load_n, film)
-            flash = lub.flash_temperature(mu, w, b, v_p, v_g, thermal_b)
-            delta_t = lub.thermal_deformation(pair.bulk_temperature_rise_k, flash,
-                                              g.line_of_action, b, v_p, v_g,
-                                              pair.thermal_expansion_per_k, diffusivity)
-            with np.errstate(divide="ignore"):
-                k_t = np.where(delta_t > 0, share * load_n / delta_t, np.inf)
-            k_t = np.where(active, k_t, np.nan)
-            k_c = 1.0 / (1.0 / k_e[i - 1] + 1.0 / k_t + 1.0 / k_oil)
-            arm = (rbp * ig * roll_p + rbg * ip * roll_g) / (rbp**2 * ig + rbg**2 * ip)
-            k_c_mesh += np.where(active, k_c, 0.0)
-            side_sign = 1.0 if side == "drive" else -1.0
-            h_factor += np.where(active, side_sign * mu * arm * share, 0.0)
-            delta_t_mesh += np.where(active, share * delta_t, 0.0)
-            film_mesh += np.where(active, share * film, 0.0)
-            for name, v in (("roll", roll_p), ("k_elastic", k_e[i - 1]), ("share", share),
-                            ("mu", mu), ("arm", arm), ("film", film), ("k_oil", k_oil),
-                            ("flash", flash), ("delta_t", delta_t), ("k_thermal", k_t),
-                            ("pressure", p_h), ("slide_roll", slide_roll)):
-                values[f"{name}_{i}_{side}"] = v
-        deflection = load_n / k_e_mesh
-        values[f"k_elastic_{side}"] = k_e_mesh
-        values[f"k_mesh_{side}"] = k_c_mesh
-        values[f"h_{side}"] = h_factor
-        values[f"deflection_{side}"] = deflection
-        values[f"delta_t_{side}"] = delta_t_mesh
-        values[f"film_{side}"] = film_mesh
-        # temperature and oil-film stiffness of the mesh: the pairs' in parallel
-        for part in ("thermal", "oil"):
-            values[f"k_{part}_{side}"] = np.nansum(
-                [values[f"k_{part}_{i}_{side}"] for i in (1, 2)], axis=0)
-        values[f"backlash_{side}"] = pair.static_backlash_um * 1e-6 + (
-            deflection - delta_t_mesh - film_mesh) * math.cos(2.0 * g.pressure_angle)
-
+        values.update(_side_values(op, phase, side, samples))
     reference = "k_elastic_drive" if pair.stiffness_reference == "elastic" else "k_mesh_drive"
     k_av = cycle_mean(phase, values[reference])
     half_backlash = 0.5 * values["backlash_drive"]
@@ -289,7 +324,7 @@ def mesh_cycle(pair: GearPair, samples: int = SAMPLES_PER_ZONE) -> MeshCycle:
         if not np.all(np.isfinite(getattr(tables, name))):
             raise GearError(f"the {name} table of this gear pair is not finite; check its "
                             "geometry and operating point")
-    return MeshCycle(pair, g, phase, values, load_n, k_h, k_av, b_c, tables)
+    return MeshCycle(pair, g, phase, values, op.load_n, op.k_h, k_av, b_c, tables)
 
 
 def dd_over_ds(pair: GearPair) -> float:

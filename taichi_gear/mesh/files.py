@@ -16,13 +16,14 @@ from dataclasses import fields
 
 import numpy as np
 
-from .._version import __version__
-from ..files import atomic_h5
-from ..schema import TABLES_FIELDS, read_fields, write_fields
-from ..tables import MeshTables
+from taichi_gear._version import __version__
+from taichi_gear.files.hdf5 import atomic_h5
+from taichi_gear.files.schema import TABLES_FIELDS, read_fields, write_fields
+
 from .cycle import MeshCycle
 from .gear import GearPair
 from .geometry import Geometry
+from .tables import MeshTables
 
 #: Units by the leading part of a quantity's name.
 UNITS = {"k": "N/m", "roll": "m", "share": "1", "mu": "1", "arm": "1", "film": "m",
@@ -94,7 +95,8 @@ def mesh_tables_job(preset: str = "paper", gear=None, reference: str | None = No
     or of the gear-pair TOML file ``gear`` (with its stiffness ``reference``, if given),
     saved to ``out`` and drawn to ``plot``. Returns the lines to print: the cycle's summary
     and what was written."""
-    from ..files import check_outputs
+    from taichi_gear.files.hdf5 import check_outputs
+
     from .cycle import mesh_cycle, paper_cycle
     from .gear import GearError, load_gear_file
 

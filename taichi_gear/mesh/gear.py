@@ -15,8 +15,8 @@ import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from ..errors import UserError
-from ..files import read_toml
+from taichi_gear.errors import UserError
+from taichi_gear.files.hdf5 import read_toml
 
 
 class GearError(ValueError, UserError):

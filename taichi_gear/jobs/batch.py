@@ -29,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._version import __version__
+from taichi_gear._version import __version__
+from taichi_gear.planning import CODE_BYTES
+
 from .batch_spec import Job, SpecError
 from .executors import LocalExecutor
-from .planning import CODE_BYTES
 
 WORKING = "working"
 #: Fixed length of a code string in a working file (long enough for the
@@ -77,14 +78,15 @@ def provenance(job: Job, arch: str, started: str) -> dict:
 
 def map_plan(job: Job, arch: str):
     """The job's MapPlan, with the spec's tile size or the fixed default."""
-    from .behaviour_map import InitialConditions, omega_floor, plan_map
-    from .runner import fixed_tile_size
+    from taichi_gear.analysis.runner import fixed_tile_size
+
+    from .maps import InitialConditions, omega_floor, plan_map
 
     o = job.options
     ics = InitialConditions(o["ics"], o["ics_box"], o["ics_random"], o["seed"])
     tile_points = o["tile_points"]
     if tile_points is None:
-        from .axes import fixed_values
+        from taichi_gear.axes import fixed_values
 
         fixed = fixed_values((o["x"], o["y"]), o["fixed"])
         tile_points = fixed_tile_size(job.numerics, omega_floor(o["x"], o["y"], fixed))
@@ -107,14 +109,15 @@ def run_sweep_job(job: Job, arch: str):
 
 
 def run_trajectory_job(job: Job, arch: str):
-    from .params import ModelParams
+    from taichi_gear.params import ModelParams
+
     from .trajectories import run_trajectory
 
     return run_trajectory(ModelParams(**job.options, **job.model), job.numerics, arch=arch)
 
 
 def map_tile_task(plan, tile: int) -> tuple[dict, float]:
-    from .behaviour_map import compute_tile
+    from .maps import compute_tile
 
     started = time.perf_counter()
     data = compute_tile(plan, tile)
@@ -127,8 +130,14 @@ def map_tile_task(plan, tile: int) -> tuple[dict, float]:
 def create_working_file(path: Path, plan, attrs: dict) -> None:
     """The map's working file, every dataset allocated and filled now, a tile of rows at a
     time (so memory stays bounded); written atomically."""
-    from .files import atomic_h5
-    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, map_fields, map_sizes, text_name
+    from taichi_gear.files.hdf5 import atomic_h5
+    from taichi_gear.files.schema import (
+        MAP_CODE_FIELDS,
+        MAP_VALUE_FIELDS,
+        map_fields,
+        map_sizes,
+        text_name,
+    )
 
     sizes = map_sizes(plan.x.num, plan.y.num, plan.states.shape[0])
     # the codes as fixed-length text until the code table is known (see finish_map)
@@ -154,7 +163,7 @@ def write_working_tile(path: Path, plan, tile: int, data: dict, seconds: float) 
     """Overwrite one tile's raw data in place, then flag it done; flushed."""
     import h5py
 
-    from .schema import MAP_CODE_FIELDS, text_name
+    from taichi_gear.files.schema import MAP_CODE_FIELDS, text_name
 
     texts = {text_name(name) for name in MAP_CODE_FIELDS}
     rows = plan.rows_of(tile)
@@ -182,9 +191,10 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
     temporary name, and rename it over the working file."""
     import h5py
 
-    from .behaviour_map import encode_tile
-    from .map_file import MapWriter
-    from .schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
+    from taichi_gear.files.map_file import MapWriter
+    from taichi_gear.files.schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
+
+    from .maps import encode_tile
 
     texts = [text_name(name) for name in MAP_CODE_FIELDS]
     with h5py.File(path, "r") as src:
@@ -227,7 +237,7 @@ class BatchProgress:
     up."""
 
     def __init__(self, totals: dict, names: dict, stream=None):
-        from .progress import ProgressDisplay
+        from taichi_gear.progress import ProgressDisplay
 
         self.totals = totals
         self.done = dict.fromkeys(totals, 0)
@@ -300,7 +310,7 @@ def run_spec(spec, *, resume: bool = False, workers: int | None = None,
     jobs = load_spec(spec, max_memory_gib)
     output_states(jobs, resume)
     if arch is not None:
-        from .runtime import use_arch
+        from taichi_gear.engine.runtime import use_arch
 
         use_arch(arch)
     executor = None
@@ -320,7 +330,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     job. Every check comes first: nothing is computed or written if one of them fails.
     ``arch``: the backend of this process and of every worker (default: this process's
     choice, runtime.use_arch)."""
-    from .runtime import ensure_taichi, requested_arch, use_arch
+    from taichi_gear.engine.runtime import ensure_taichi, requested_arch, use_arch
 
     stream = stream or sys.stderr
     states = output_states(jobs, resume)
@@ -379,7 +389,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
             _finish_map_job(by_index[index], plans[index], finish_attrs[index], lines)
     for job in jobs:  # every figure, also those an interrupted run did not get to
         if job.plot is not None and not job.plot.exists():
-            from .results import load
+            from taichi_gear.jobs.results import load
 
             load(job.out).plot(job.plot)
             lines[job.index] += f"; plotted {job.plot}"
@@ -409,7 +419,7 @@ def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, p
 
 
 def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:
-    from .behaviour_map import MapResult
+    from .maps import MapResult
 
     plan, ics = plan_ics
     finish_map(job.out, plan, ics, attrs)
@@ -422,7 +432,7 @@ def _tile_points(plan, tile: int) -> int:
 
 
 def _map_attrs(plan, ics, job: Job, arch: str) -> dict:
-    from .behaviour_map import map_attributes
+    from .maps import map_attributes
 
     attrs = map_attributes(plan, ics)
     attrs.update(provenance(job, arch, now()))

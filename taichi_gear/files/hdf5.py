@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._version import __version__
-from .errors import UserError
-from .params import ModelParams, Numerics
+from taichi_gear._version import __version__
+from taichi_gear.errors import UserError
+from taichi_gear.params import ModelParams, Numerics
 
 
 class OutputError(OSError, UserError):

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .classify import classify_run, multipliers_text
-from .conventions import (
+from taichi_gear.analysis.classify import classify_run, multipliers_text
+from taichi_gear.conventions import (
     KIND_NAMES,
     LEGACY_KIND_NAMES,
     SECTION_LINES,
@@ -22,8 +22,8 @@ from .conventions import (
     STATUS_MEANINGS,
     section_levels,
 )
-from .engine.launch import point_array, run_points
-from .files import (
+from taichi_gear.engine.launch import point_array, run_points
+from taichi_gear.files.hdf5 import (
     atomic_h5,
     check_outputs,
     model_and_numerics,
@@ -31,10 +31,10 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .params import ModelParams, Numerics, split_options
-from .planning import check_point
-from .progress import Progress
-from .schema import TRAJECTORY_FIELDS, read_fields, write_fields
+from taichi_gear.files.schema import TRAJECTORY_FIELDS, read_fields, write_fields
+from taichi_gear.params import ModelParams, Numerics, split_options
+from taichi_gear.planning import check_point
+from taichi_gear.progress import Progress
 
 #: RK4 steps of one launch of a long trajectory's transient: about a second on one core.
 CHUNK_STEPS = 3e7
@@ -182,8 +182,8 @@ class TrajectoryResult:
         section, x and its spectrum, and F_m over the last periods (plotting.plot_trajectory).
 
         Returns the matplotlib figure; writes it to ``path`` when given."""
-        from .plotting import plot_trajectory
-        from .presets import mesh_tables
+        from taichi_gear.mesh.presets import mesh_tables
+        from taichi_gear.plotting import plot_trajectory
 
         d = mesh_tables(self.params).D
         d_range = (float(d.min()), float(d.max())) if np.ptp(d) > 0 else None
@@ -219,7 +219,7 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = N
     """:func:`trajectory` for validated parameter objects (what the CLI calls); the result
     is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work.
     ``progress`` is called with (mesh periods done, in all) on long runs."""
-    from .runtime import use_arch
+    from taichi_gear.engine.runtime import use_arch
 
     check_outputs(out, plot)
     check_point(params, numerics)
@@ -261,7 +261,7 @@ def _integrate(params: ModelParams, numerics: Numerics,
                      diagnostics=True)
     if progress:
         progress(total, total)
-    cls = classify_run(raw, np.array([omega]), numerics)
+    classes = classify_run(raw, np.array([omega]), numerics)
     period = params.period
     first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
     sections, n_cross = {}, {}
@@ -277,17 +277,17 @@ def _integrate(params: ModelParams, numerics: Numerics,
     history = {}
     if raw.history is not None:
         history = {k: np.asarray(v[0]) for k, v in raw.history.items()}
-    from .runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     return TrajectoryResult(
         params=params, numerics=numerics, steps_per_period=int(raw.steps_per_period[0]),
-        code=str(cls.code[0]), kind=int(cls.kind[0]), n=int(cls.n[0]),
-        pqrs=tuple(int(c) for c in cls.pqrs[0]), tle=float(cls.tle[0]),
-        contact_damping=float(raw.contact_damping[0]), status=int(cls.status[0]),
+        code=str(classes.code[0]), kind=int(classes.kind[0]), n=int(classes.n[0]),
+        pqrs=tuple(int(c) for c in classes.pqrs[0]), tle=float(classes.tle[0]),
+        contact_damping=float(raw.contact_damping[0]), status=int(classes.status[0]),
         strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
         sections=sections, n_crossings=n_cross, history=history,
         extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))),
-        floquet=cls.floquet[0], arch=ensure_taichi(),
+        floquet=classes.floquet[0], arch=ensure_taichi(),
         min_distance={name: float(raw.graze[0, i]) for i, name in enumerate(SECTIONS)},
-        zero_one=float(cls.zero_one[0]),
+        zero_one=float(classes.zero_one[0]),
     )

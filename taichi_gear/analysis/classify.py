@@ -10,7 +10,7 @@ Host-side NumPy on what the kernel recorded (:class:`taichi_gear.launch.RawRun`)
   entries into the states those lines stand for (``events`` convention, MODEL.md §5.1).
 * an aperiodic response is judged by two independent tests (:func:`aperiodic_kind`): its
   top Lyapunov exponent, against a threshold that allows for the finite-time bias, and the
-  0-1 test for chaos on its strobe sequence (:mod:`taichi_gear.zero_one`). Both say chaos:
+  0-1 test for chaos on its strobe sequence (:mod:`taichi_gear.analysis.zero_one`). Both say chaos:
   ``chaos``; both say regular: ``quasi-periodic``; they disagree, or a test cannot run:
   ``unresolved``. A diverged point is ``diverged``.
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import (
+from taichi_gear.conventions import (
     COUNTER_COLUMNS,
     KIND_CHAOS,
     KIND_DIVERGED,
@@ -38,7 +38,8 @@ from .conventions import (
     STATUS_DIVERGED,
     STATUS_IRREGULAR_COUNTS,
 )
-from .params import Numerics
+from taichi_gear.params import Numerics
+
 from .zero_one import K_CHAOS, zero_one_k
 
 #: How many e-foldings of growth over the recorded window a tangent vector of a

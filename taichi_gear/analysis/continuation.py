@@ -38,11 +38,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
+from taichi_gear.engine.launch import point_array
+from taichi_gear.params import ModelParams, Numerics, ParameterError
+
 from .classify import code_string, monodromy_matrix, sorted_eigenvalues
-from .conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
-from .engine.launch import point_array
 from .orbits import NEWTON_TOL, PassRecord, evaluate_passes
-from .params import ModelParams, Numerics, ParameterError
 
 #: The column of each continuation parameter in a kernel point row (launch.point_array).
 PARAM_COLUMN = {"omega": 0, "F": 1, "eps": 2}
@@ -156,7 +157,7 @@ class _Problem:
 
     def __init__(self, param: str, fixed: dict, params: ModelParams, numerics: Numerics,
                  tables=None, bounds: tuple = (-np.inf, np.inf)):
-        from .presets import mesh_tables
+        from taichi_gear.mesh.presets import mesh_tables
 
         self.param, self.params, self.numerics = param, params, numerics
         self.bounds = bounds  # a corrector iterate beyond these fails (it never runs there)
@@ -254,6 +255,85 @@ def smooth_value(kind: str, monodromy: np.ndarray, value: float) -> float:
     return value
 
 
+@dataclass
+class _Walk:
+    """The state of B branches being continued: each one's last point y, its tangent and
+    step h (with its bounds), whether it goes on, its points and tangents so far, and why
+    it ended."""
+
+    y: np.ndarray
+    tangent: np.ndarray
+    h: np.ndarray
+    h_min: np.ndarray
+    h_max: np.ndarray
+    active: np.ndarray
+    points: list
+    tangents: list
+    ends: list
+
+
+def _predict(walk: _Walk, idx, stop, direction, lo_hi):
+    """The predictor of the branches idx, and the normal of each one's arclength constraint:
+    a step that would pass stop, or leave the range, ends on its edge, λ held there
+    (``past``)."""
+    pred = walk.y[idx] + walk.h[idx, None] * walk.tangent[idx]
+    normal = walk.tangent[idx].copy()
+    past = (pred[:, 2] - stop) * direction[idx] > 0
+    pred[past, 2] = stop
+    below, above = pred[:, 2] < lo_hi[0], pred[:, 2] > lo_hi[1]
+    pred[below, 2], pred[above, 2] = lo_hi[0], lo_hi[1]
+    past |= below | above
+    normal[past] = [0.0, 0.0, 1.0]
+    return pred, normal, past
+
+
+def _accept(walk: _Walk, got, j: int, i: int, pred, past: bool, counting: str) -> bool:
+    """Branch i's corrected point (row j of ``got``): kept, with the step adapted to the
+    corrector's iterations; or refused, with the step halved (the branch ends where the
+    step falls below its least). Whether it was kept."""
+    new_t = None
+    if got.converged[j]:
+        new_t = tangent_of(got.jacobian[j:j + 1], walk.tangent[i:i + 1])[0]
+        if np.dot(new_t, walk.tangent[i]) < 0.5 and not past:  # too sharp a turn
+            got.converged[j] = False
+        # a corrector that went far from its prediction has left the branch for another
+        # family of orbits
+        if np.linalg.norm(got.y[j] - pred) > CORRECTION * max(walk.h[i], walk.h_min[i]):
+            got.converged[j] = False
+    if not got.converged[j]:
+        walk.h[i] *= 0.5
+        if walk.h[i] < walk.h_min[i]:
+            walk.active[i], walk.ends[i] = False, "no convergence"
+        return False
+    walk.y[i], walk.tangent[i] = got.y[j], new_t
+    walk.points[i].append(_point(got, j, counting))
+    walk.tangents[i].append(new_t.copy())
+    if got.iterations[j] <= 3:
+        walk.h[i] = min(walk.h[i] * 1.5, walk.h_max[i])
+    elif got.iterations[j] >= 6:
+        walk.h[i] *= 0.5
+    return True
+
+
+def _end_reason(walk: _Walk, i: int, past: bool, stop, lo_hi, max_points, max_multiplier,
+                n: int) -> str:
+    """Why branch i ends at its new point, or "" where it goes on."""
+    y, points = walk.y[i], walk.points[i]
+    if past:
+        return "stop" if abs(y[2] - stop) <= abs(stop) * 1e-15 + 1e-300 else "left the range"
+    if not lo_hi[0] <= y[2] <= lo_hi[1]:
+        return "left the range"
+    if len(points) >= max_points:
+        return "max points"
+    if np.max(np.abs(np.linalg.eigvals(points[-1]["monodromy"]))) > max_multiplier:
+        return "too unstable"
+    if _halved(points[-1], n):
+        return "reached an orbit of a shorter period"
+    if _closed(points, walk.h[i]):
+        return "closed"
+    return ""
+
+
 def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict,
                       params: ModelParams, numerics: Numerics, *, step: float | None = None,
                       max_step: float | None = None, min_step: float | None = None,
@@ -266,7 +346,7 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
 
     Args:
         seeds: (B, 3) x, v, λ of a point of each branch's orbit at t = 0 (converged,
-            e.g. by taichi_gear.orbits.solve_orbits).
+            e.g. by taichi_gear.analysis.orbits.solve_orbits).
         n: the period of each branch (int or (B,)).
         param: the continued parameter (omega, F or eps); stop: where to end.
         fixed: the values of the other two of ω, F, ε.
@@ -318,55 +398,19 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
     points = [[_point(first, i, numerics.counting)] for i in range(count)]
     tangent = tangent_of(first.jacobian, along * direction[:, None])
     tangents = [[tangent[i].copy()] for i in range(count)]
-    y = first.y.copy()
-    active = first.converged.copy()
-    ends = ["" if ok else "seed did not converge" for ok in first.converged]
-    while active.any():
-        idx = np.nonzero(active)[0]
-        pred = y[idx] + h[idx, None] * tangent[idx]
-        normal = tangent[idx].copy()
-        # a step that would pass stop, or leave the range, ends on its edge: λ held there
-        past = (pred[:, 2] - stop) * direction[idx] > 0
-        pred[past, 2] = stop
-        below, above = pred[:, 2] < lo_hi[0], pred[:, 2] > lo_hi[1]
-        pred[below, 2], pred[above, 2] = lo_hi[0], lo_hi[1]
-        past |= below | above
-        normal[past] = [0.0, 0.0, 1.0]
+    walk = _Walk(y=first.y.copy(), tangent=tangent, h=h, h_min=h_min, h_max=h_max,
+                 active=first.converged.copy(), points=points, tangents=tangents,
+                 ends=["" if ok else "seed did not converge" for ok in first.converged])
+    while walk.active.any():
+        idx = np.nonzero(walk.active)[0]
+        pred, normal, past = _predict(walk, idx, stop, direction, lo_hi)
         got = problem.correct(pred, normal, n[idx], max(tol, STEP_TOL))
         for j, i in enumerate(idx):
-            if got.converged[j]:
-                new_t = tangent_of(got.jacobian[j:j + 1], tangent[i:i + 1])[0]
-                if np.dot(new_t, tangent[i]) < 0.5 and not past[j]:  # too sharp a turn
-                    got.converged[j] = False
-                # a corrector that went far from its prediction has left the branch for
-                # another family of orbits
-                if np.linalg.norm(got.y[j] - pred[j]) > CORRECTION * max(h[i], h_min[i]):
-                    got.converged[j] = False
-            if not got.converged[j]:
-                h[i] *= 0.5
-                if h[i] < h_min[i]:
-                    active[i], ends[i] = False, "no convergence"
-                continue
-            y[i], tangent[i] = got.y[j], new_t
-            points[i].append(_point(got, j, numerics.counting))
-            tangents[i].append(new_t.copy())
-            if got.iterations[j] <= 3:
-                h[i] = min(h[i] * 1.5, h_max[i])
-            elif got.iterations[j] >= 6:
-                h[i] *= 0.5
-            if past[j]:
-                at_stop = abs(y[i, 2] - stop) <= abs(stop) * 1e-15 + 1e-300
-                active[i], ends[i] = False, "stop" if at_stop else "left the range"
-            elif not lo_hi[0] <= y[i, 2] <= lo_hi[1]:
-                active[i], ends[i] = False, "left the range"
-            elif len(points[i]) >= max_points:
-                active[i], ends[i] = False, "max points"
-            elif np.max(np.abs(np.linalg.eigvals(points[i][-1]["monodromy"]))) > max_multiplier:
-                active[i], ends[i] = False, "too unstable"
-            elif _halved(points[i][-1], int(n[i])):
-                active[i], ends[i] = False, "reached an orbit of a shorter period"
-            elif _closed(points[i], h[i]):
-                active[i], ends[i] = False, "closed"
+            if _accept(walk, got, j, i, pred[j], past[j], numerics.counting):
+                walk.ends[i] = _end_reason(walk, i, past[j], stop, lo_hi, max_points,
+                                           max_multiplier, int(n[i]))
+                walk.active[i] = not walk.ends[i]
+    points, tangents, ends = walk.points, walk.tangents, walk.ends
     branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
                 if first.converged[i] else None for i in range(count)]
     _locate_all(problem, [b for b in branches if b is not None], tol, bifurcation_tol)

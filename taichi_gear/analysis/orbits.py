@@ -34,8 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .classify import code_string, monodromy_matrix, multipliers_text, sorted_eigenvalues
-from .conventions import (
+from taichi_gear.conventions import (
     COUNTER_COLUMNS,
     KIND_PERIODIC,
     SECTION_LINES,
@@ -43,8 +42,8 @@ from .conventions import (
     STATUS_DIVERGED,
     section_levels,
 )
-from .engine.launch import Window, point_array, run_passes, run_points
-from .files import (
+from taichi_gear.engine.launch import Window, point_array, run_passes, run_points
+from taichi_gear.files.hdf5 import (
     atomic_h5,
     check_outputs,
     model_and_numerics,
@@ -52,9 +51,17 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .params import ModelParams, Numerics, ParameterError, split_options
-from .planning import check_point
-from .schema import N_MULTIPLIERS, ORBIT_FIELDS, dimension_scale, read_fields, write_fields
+from taichi_gear.files.schema import (
+    N_MULTIPLIERS,
+    ORBIT_FIELDS,
+    dimension_scale,
+    read_fields,
+    write_fields,
+)
+from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
+from taichi_gear.planning import check_point
+
+from .classify import code_string, monodromy_matrix, multipliers_text, sorted_eigenvalues
 
 #: Newton's method stops when ‖Pⁿ(z) − z‖₂ is at most this.
 NEWTON_TOL = 1e-10
@@ -463,7 +470,7 @@ def run_orbit(params: ModelParams, numerics: Numerics, n: int, *, transient: int
               arch: str | None = None, out=None) -> Orbit:
     """:func:`periodic_orbit` for validated parameter objects (what the CLI calls); the
     start is numerics.x0, numerics.v0."""
-    from .runtime import ensure_taichi, use_arch
+    from taichi_gear.engine.runtime import ensure_taichi, use_arch
 
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
         raise ParameterError(f"the period n must be an integer, got {n!r}")

@@ -12,10 +12,10 @@ import time
 
 import numpy as np
 
-from .engine.launch import point_array, run_points
-from .params import ModelParams, Numerics
-from .presets import mesh_tables
-from .tables import build_step_grid
+from taichi_gear.engine.launch import point_array, run_points
+from taichi_gear.mesh.presets import mesh_tables
+from taichi_gear.mesh.tables import build_step_grid
+from taichi_gear.params import ModelParams, Numerics
 
 OMEGA = (0.2, 2.0)
 LOAD = (0.02, 0.2)
@@ -43,7 +43,7 @@ def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
 def throughput(size: int = 64, arch: str | None = None) -> list[dict]:
     """Run the workload with and without Lyapunov; the rates (the comparison with bare
     stepping and the other implementations is benchmarks/bench.py's)."""
-    from .runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     ensure_taichi(arch)
 

@@ -37,10 +37,10 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from .axes import Axis, parse_axis
-from .errors import UserError
-from .files import HDF5_SUFFIXES, figure_formats, read_toml, writability_problem
-from .params import ModelParams, Numerics, ParameterError
+from taichi_gear.axes import Axis, parse_axis
+from taichi_gear.errors import UserError
+from taichi_gear.files.hdf5 import HDF5_SUFFIXES, figure_formats, read_toml, writability_problem
+from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 KINDS = ("map", "sweep", "trajectory")
 COMMON_KEYS = {"name", "kind", "out", "plot"}
@@ -270,7 +270,7 @@ def _axis(text: str, key: str) -> Axis:
 def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
                      max_memory_gib: float | None) -> None:
     """The memory and disk of a map or sweep job (a trajectory's are small)."""
-    from .planning import check_resources, map_needs, sweep_needs
+    from taichi_gear.planning import check_resources, map_needs, sweep_needs
 
     if kind == "map":
         x, y = options["x"], options["y"]
@@ -288,7 +288,7 @@ def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
 
 def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:
     """Build the model parameters of the job's corners, as the run will."""
-    from .planning import check_point, check_run
+    from taichi_gear.planning import check_point, check_run
 
     if kind == "trajectory":
         check_point(ModelParams(**options, **model), numerics)
@@ -296,7 +296,7 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
         axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
         check_run(axes, options["fixed"], numerics, **model)
     if kind == "map":
-        from .behaviour_map import InitialConditions
+        from .maps import InitialConditions
 
         InitialConditions(options["ics"], options["ics_box"], options["ics_random"],
                           options["seed"])

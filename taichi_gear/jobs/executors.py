@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
-from .errors import UserError
+from taichi_gear.errors import UserError
 
 
 class ExecutorError(RuntimeError, UserError):

@@ -1,7 +1,7 @@
 """Orchestration of many points: classified runs of points, tile sizes, and attractor following.
 
 Everything here calls :func:`taichi_gear.launch.run_points` and
-:func:`taichi_gear.classify.classify`; nothing here knows the model.
+:func:`taichi_gear.analysis.classify.classify`; nothing here knows the model.
 """
 
 from __future__ import annotations
@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from taichi_gear.conventions import KIND_PERIODIC
+from taichi_gear.engine.launch import RawRun, merge_runs, run_points
+from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.planning import TILE_MEMORY_BYTES, available_memory, bytes_per_point
+from taichi_gear.progress import Progress
+
 from .classify import Classification, classify_run, on_orbit
-from .conventions import KIND_PERIODIC
-from .engine.launch import RawRun, merge_runs, run_points
-from .params import ModelParams, Numerics
-from .planning import TILE_MEMORY_BYTES, available_memory, bytes_per_point
-from .progress import Progress
 
 #: RK4 steps one CPU tile should hold: a few seconds of work (at the lane-blocked kernel's
 #: 150–250 Msteps/s on 2 cores), so that progress is smooth and Ctrl-C is answered quickly,
@@ -39,34 +40,34 @@ class Classified:
     """Raw records and their classification for some points, in point order."""
 
     raw: RawRun
-    cls: Classification
+    classification: Classification
 
 
 def run_classified(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
                    max_hits: int | None = None) -> Classified:
     """Integrate and classify the points (rows ω, F, ε, x0, v0)."""
     raw = run_points(points, params, numerics, max_hits=max_hits)
-    cls = classify_run(raw, points[:, 0], numerics)
-    return Classified(raw, cls)
+    classes = classify_run(raw, points[:, 0], numerics)
+    return Classified(raw, classes)
 
 
 def merge_classified(parts: list[tuple[np.ndarray, Classified]], n: int) -> Classified:
     raw = merge_runs([(idx, b.raw) for idx, b in parts], n)
-    cls_fields = {}
+    classes_fields = {}
     for name in Classification.__dataclass_fields__:
-        first = getattr(parts[0][1].cls, name)
+        first = getattr(parts[0][1].classification, name)
         full = np.empty((n,) + first.shape[1:], dtype=first.dtype)
         for idx, b in parts:
-            full[idx] = getattr(b.cls, name)
-        cls_fields[name] = full
-    return Classified(raw, Classification(**cls_fields))
+            full[idx] = getattr(b.classification, name)
+        classes_fields[name] = full
+    return Classified(raw, Classification(**classes_fields))
 
 
 def tile_size(numerics: Numerics, omega_min: float, max_hits: int) -> int:
     """Points per tile on this machine: bounded by memory (TILE_MEMORY_BYTES, or an eighth
     of what is available) and, on the CPU, by CPU_TILE_STEPS, so that a tile takes seconds.
     Known without starting Taichi (runtime.on_cpu)."""
-    from .runtime import on_cpu
+    from taichi_gear.engine.runtime import on_cpu
 
     budget = min(TILE_MEMORY_BYTES, available_memory() // 8)
     least = 4 * (os.cpu_count() or 1)
@@ -148,15 +149,15 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
         new_todo = []
         for c in range(1, len(bounds)):
             last = parts[bounds[c - 1][1] - 1]
-            end_prev, code = last.raw.final_state[0], str(last.cls.code[0])
+            end_prev, code = last.raw.final_state[0], str(last.classification.code[0])
             if not np.all(np.isfinite(end_prev)):
                 continue
-            if code == seeded_by[c] and (last.cls.kind[0] != KIND_PERIODIC
+            if code == seeded_by[c] and (last.classification.kind[0] != KIND_PERIODIC
                                           or on_orbit(end_prev, seed_orbit[c],
                                                       ATTRACTOR_TOL * numerics.period_tol)):
                 continue  # the same periodic orbit, or the same aperiodic attractor
             starts[c], seeded_by[c] = end_prev, code
-            seed_orbit[c] = last.raw.strobe[0, -max(int(last.cls.n[0]), 1):]
+            seed_orbit[c] = last.raw.strobe[0, -max(int(last.classification.n[0]), 1):]
             new_todo.append(c)
         if passes >= len(bounds):
             break
@@ -176,6 +177,6 @@ def _take(classified: Classified, j: int) -> Classified:
     for name in RawRun.__dataclass_fields__:
         value = getattr(classified.raw, name)
         raw_fields[name] = None if value is None else value[sel]
-    cls_fields = {name: getattr(classified.cls, name)[sel]
+    classes_fields = {name: getattr(classified.classification, name)[sel]
                   for name in Classification.__dataclass_fields__}
-    return Classified(RawRun(**raw_fields), Classification(**cls_fields))
+    return Classified(RawRun(**raw_fields), Classification(**classes_fields))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import ZONE_DOUBLE, ZONE_SINGLE
+from taichi_gear.conventions import ZONE_DOUBLE, ZONE_SINGLE
 
 #: Rows of :attr:`StepGrid.stage`, in this order.
 STAGE_QUANTITIES = ("cos", "k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back")
@@ -145,7 +145,7 @@ RK4_STABILITY = 2.5
 def check_step_stability(tables: MeshTables, steps_per_period: int | None, omega: float,
                          numerics) -> None:
     """Refuse a step count for which RK4 would blow up in contact (h·k at its largest)."""
-    from .params import ParameterError
+    from taichi_gear.params import ParameterError
 
     steps = numerics.steps_for(omega) if steps_per_period is None else steps_per_period
     dt = 2.0 * math.pi / (omega * steps)

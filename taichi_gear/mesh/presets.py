@@ -1,7 +1,7 @@
 """The mesh-parameter presets (MODEL.md §8): the tables each ``preset`` of ModelParams names.
 
 ``piecewise`` is built here from the model's constants; ``paper`` comes from the gear
-geometry through :mod:`taichi_gear.mesh`. Both return :class:`~taichi_gear.tables.MeshTables`,
+geometry through :mod:`taichi_gear.mesh`. Both return :class:`~taichi_gear.mesh.tables.MeshTables`,
 which the mesh module produces and the step grid reads.
 """
 
@@ -11,8 +11,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from .mesh import paper_tables
-from .params import ModelParams
+from taichi_gear.params import ModelParams
+
+from . import paper_tables
 from .tables import MeshTables
 
 

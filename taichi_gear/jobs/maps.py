@@ -1,7 +1,7 @@
 """2-D behaviour maps: a parameter plane coloured by the n-p-q-r-s code and the TLE.
 
 :func:`behaviour_map` runs every (point, initial condition) as its own Taichi thread, in
-tiles of whole rows whose size keeps memory bounded (see :func:`taichi_gear.runner.tile_size`).
+tiles of whole rows whose size keeps memory bounded (see :func:`taichi_gear.analysis.runner.tile_size`).
 Each finished tile is written into the output file and flushed, so an interrupted run
 (Ctrl-C) leaves a readable file that holds every finished tile and says which are done.
 
@@ -21,16 +21,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axes import Axis, parse_axis
-from .classify import on_orbit
-from .conventions import KIND_PERIODIC, SECTIONS
-from .engine.launch import point_array
-from .files import check_outputs, model_and_numerics, open_results, parameter_attributes
-from .map_file import MapWriter
-from .params import ModelParams, Numerics, ParameterError, split_options
-from .planning import check_resources, check_run, map_needs
-from .runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
-from .schema import (
+from taichi_gear.analysis.classify import on_orbit
+from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
+from taichi_gear.axes import Axis, parse_axis
+from taichi_gear.conventions import KIND_PERIODIC, SECTIONS
+from taichi_gear.engine.launch import point_array
+from taichi_gear.files.hdf5 import (
+    check_outputs,
+    model_and_numerics,
+    open_results,
+    parameter_attributes,
+)
+from taichi_gear.files.map_file import MapWriter
+from taichi_gear.files.schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
@@ -39,6 +42,8 @@ from .schema import (
     read_fields,
     text_name,
 )
+from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
+from taichi_gear.planning import check_resources, check_run, map_needs
 
 #: The MapResult attributes of the map file's datasets whose names are not attribute names:
 #: the codes (indices into code_table) and the Floquet multipliers' parts.
@@ -210,7 +215,7 @@ class MapResult:
 
     def plot(self, path=None):
         """Categorical code map and TLE map side by side (and attractor counts with --ics)."""
-        from .plotting import plot_map
+        from taichi_gear.plotting import plot_map
 
         return plot_map(self, path)
 
@@ -306,8 +311,8 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
              ics: InitialConditions | None = None, tile_points: int | None = None,
              arch: str | None = None, **model_options) -> MapPlan:
     """Validate a map and cut it into tiles of whole rows (``tile_points`` threads each, or
-    the default of :func:`taichi_gear.runner.tile_size`). Starts nothing."""
-    from .runtime import use_arch
+    the default of :func:`taichi_gear.analysis.runner.tile_size`). Starts nothing."""
+    from taichi_gear.engine.runtime import use_arch
 
     model_options, numerics = split_options(model_options, numerics)
     ics = ics or InitialConditions()
@@ -346,13 +351,13 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         ics: initial conditions per point (default: just numerics.x0, v0).
         out: HDF5 path; each finished tile is written and flushed as it completes.
         tile_points: (point, initial condition) threads per tile; default from memory and
-            the backend (:func:`taichi_gear.runner.tile_size`). Tiles hold whole rows.
+            the backend (:func:`taichi_gear.analysis.runner.tile_size`). Tiles hold whole rows.
         progress: called with (points done, points in all) after every tile.
         plot: the figure to draw at the end (its format checked before any work).
         max_memory_gib: the memory the map may use (default: half of what is available);
             a larger map is refused before any work (planning.check_resources).
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
-            ...), as for :func:`taichi_gear.trajectories.trajectory`.
+            ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
     On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
     interrupt is raised again after the file is closed.
@@ -391,7 +396,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     result.elapsed = time.monotonic() - started
     if writer is not None:
         writer.finish(True, result.elapsed)
-    from .runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     result.arch = ensure_taichi()
     if plot is not None:
@@ -413,7 +418,7 @@ def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
 
 def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
     """Root attributes of a map file (see the module docstring)."""
-    from .runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
     x, y = plan.x, plan.y
     attrs = parameter_attributes(plan.base, plan.numerics)
@@ -434,7 +439,7 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     ``n``, ``kind``, ``tle``, ``status``, ``n_attractors``, ``p`` … ``s`` of the point's
     most frequent attractor, ``code_text`` (its code string) and ``ic_code_text`` (rows,
     x, K): the code reached from each initial condition."""
-    from .runtime import use_arch
+    from taichi_gear.engine.runtime import use_arch
 
     x, y = plan.x, plan.y
     rows = plan.rows_of(tile)
@@ -452,29 +457,29 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     if plan.arch is not None:  # a worker process runs on the plan's backend
         use_arch(plan.arch)
     classified = run_classified(points, plan.base, plan.numerics, max_hits=0)
-    cls, raw = classified.cls, classified.raw
+    classes, raw = classified.classification, classified.raw
     n_pts = yv.size * x.num
     pick = np.arange(n_pts) * k  # the representative outcome of each point
     n_attr = np.ones(n_pts, dtype=np.int8)
     if k > 1:
         for i in range(n_pts):
             sl = slice(i * k, (i + 1) * k)
-            labels = distinct_attractors(cls.kind[sl], cls.code[sl], raw.strobe[sl],
-                                         np.maximum(cls.n[sl], 1),
+            labels = distinct_attractors(classes.kind[sl], classes.code[sl], raw.strobe[sl],
+                                         np.maximum(classes.n[sl], 1),
                                          ATTRACTOR_TOL * plan.numerics.period_tol)
             n_attr[i] = labels.max() + 1
             pick[i] = i * k + int(np.argmax(labels == 0))
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
-    values = {"n": cls.n[pick], "kind": cls.kind[pick], "tle": cls.tle[pick],
-              "zero_one": cls.zero_one[pick],
-              "status": cls.status[pick], "n_attractors": n_attr,
-              "floquet/re": cls.floquet[pick].real, "floquet/im": cls.floquet[pick].imag,
-              **{s: cls.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}
+    values = {"n": classes.n[pick], "kind": classes.kind[pick], "tle": classes.tle[pick],
+              "zero_one": classes.zero_one[pick],
+              "status": classes.status[pick], "n_attractors": n_attr,
+              "floquet/re": classes.floquet[pick].real, "floquet/im": classes.floquet[pick].imag,
+              **{s: classes.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}
-    data[text_name("code")] = np.asarray(cls.code, dtype=object)[pick].reshape(shape)
-    data[text_name("ic_code")] = np.asarray(cls.code, dtype=object).reshape(shape + (k,))
+    data[text_name("code")] = np.asarray(classes.code, dtype=object)[pick].reshape(shape)
+    data[text_name("ic_code")] = np.asarray(classes.code, dtype=object).reshape(shape + (k,))
     return data
 
 

@@ -1,7 +1,7 @@
 """1-D sweeps: bifurcation diagrams in the five Poincaré sections with the TLE.
 
 :func:`sweep` runs every parameter value as its own Taichi thread, following the attractor
-along the sweep (``follow=True``, see :func:`taichi_gear.runner.run_followed`) or starting
+along the sweep (``follow=True``, see :func:`taichi_gear.analysis.runner.run_followed`) or starting
 every point from the same initial state. The :class:`SweepResult` knows its coordinate and
 parameters, saves to HDF5 with the swept parameter as a dimension scale, and plots the
 four-panel diagram of the paper's bifurcation figures.
@@ -13,12 +13,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axes import Axis
-from .bifurcations import Bifurcation
-from .branching import bifurcation_table, sweep_branches
-from .conventions import SECTIONS, STATUS_MEANINGS
-from .engine.launch import point_array
-from .files import (
+from taichi_gear.analysis.bifurcations import Bifurcation
+from taichi_gear.analysis.branching import bifurcation_table, sweep_branches
+from taichi_gear.analysis.runner import (
+    Classified,
+    Progress,
+    merge_classified,
+    run_classified,
+    run_followed,
+    tile_size,
+)
+from taichi_gear.axes import Axis
+from taichi_gear.conventions import SECTIONS, STATUS_MEANINGS
+from taichi_gear.engine.launch import point_array
+from taichi_gear.files.hdf5 import (
     atomic_h5,
     check_outputs,
     model_and_numerics,
@@ -26,10 +34,7 @@ from .files import (
     parameter_attributes,
     write_attributes,
 )
-from .params import ModelParams, Numerics, ParameterError, split_options
-from .planning import check_resources, check_run, sweep_needs
-from .runner import Classified, Progress, merge_classified, run_classified, run_followed, tile_size
-from .schema import (
+from taichi_gear.files.schema import (
     BRANCH_FIELDS,
     KIND_MEANINGS,
     N_MULTIPLIERS,
@@ -39,6 +44,8 @@ from .schema import (
     read_fields,
     write_fields,
 )
+from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
+from taichi_gear.planning import check_resources, check_run, sweep_needs
 
 #: Bifurcations are located to this width in the parameter unless told.
 BIFURCATION_TOL = 1e-9
@@ -69,11 +76,11 @@ class SweepResult:
             ``min_distance`` (N,) the grazing indicator (launch.RawRun.graze).
         steps_per_period: (N,) S of each point.
         orbit_code: (N,) the code of the stable periodic orbit Newton's method reaches
-            from each point's final state ('' where none; taichi_gear.branching).
+            from each point's final state ('' where none; taichi_gear.analysis.branching).
         branches: the continued branches, a row per branch point (schema.BRANCH_FIELDS:
             branch, value, n, x, v, stable, code, strobe_x, floquet; and ``ends``, why
             each branch stopped, by id), or None.
-        bifurcations: the located bifurcations (taichi_gear.branching.bifurcation_table).
+        bifurcations: the located bifurcations (taichi_gear.analysis.branching.bifurcation_table).
     """
 
     param: str
@@ -138,7 +145,7 @@ class SweepResult:
             g = f.create_group("bifurcations")
             g.attrs["long_name"] = ("bifurcations located on the test functions of the "
                                     "continued branches, and the changes only simulation "
-                                    "sees (taichi_gear.branching)")
+                                    "sees (taichi_gear.analysis.branching)")
             for name in BIFURCATION_COLUMNS:
                 column = [getattr(b, name) for b in self.bifurcations]
                 if name in ("param", "width", "x"):
@@ -161,7 +168,7 @@ class SweepResult:
         xarray.open_dataset(path, group="branches") names its dimensions."""
         g = f.create_group("branches")
         g.attrs["long_name"] = ("periodic orbits continued along the sweep by "
-                                "pseudo-arclength shooting (taichi_gear.continuation)")
+                                "pseudo-arclength shooting (taichi_gear.analysis.continuation)")
         b = self.branches
         rows = b["value"].size
         dimension_scale(g, "branch_point", np.arange(rows, dtype=np.int32))
@@ -218,7 +225,7 @@ class SweepResult:
 
     def plot(self, path=None):
         """Four panels: Σ_n strobe x; Σ_p & Σ_q; Σ_r & Σ_s crossing velocities; the TLE."""
-        from .plotting import plot_sweep
+        from taichi_gear.plotting import plot_sweep
 
         return plot_sweep(self, path)
 
@@ -324,17 +331,17 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         arch: the Taichi backend (runtime.use_arch); default: the process's choice.
         progress: called with (points done, points in all) as the sweep goes;
             branch_progress: with (stages done, stages) as the continuation goes
-            (taichi_gear.branching.STAGES).
+            (taichi_gear.analysis.branching.STAGES).
         out, plot: the HDF5 file and the figure to write at the end (checked first).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
         bifurcations: continue the periodic orbits the sweep meets and locate their
             bifurcations on test functions, with the changes only simulation sees
-            (taichi_gear.branching), to ``bifurcation_tol`` (default 1e-9 in the
+            (taichi_gear.analysis.branching), to ``bifurcation_tol`` (default 1e-9 in the
             parameter).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...) or
             Numerics fields (transient, record, ...), as for :func:`trajectory`.
     """
-    from .runtime import use_arch
+    from taichi_gear.engine.runtime import use_arch
 
     if direction is None:
         direction = sweep_direction(axis)
@@ -395,9 +402,9 @@ def _run_tiled(points, params, numerics, max_hits, progress) -> Classified:
 
 def _result(axis, values, params, numerics, direction, follow, passes,
             classified: Classified) -> SweepResult:
-    from .runtime import ensure_taichi
+    from taichi_gear.engine.runtime import ensure_taichi
 
-    raw, cls = classified.raw, classified.cls
+    raw, classes = classified.raw, classified.classification
     sections = {}
     for i, name in enumerate(SECTIONS):
         stored = np.minimum(raw.n_hits[:, i], raw.hit_v.shape[2])
@@ -411,9 +418,9 @@ def _result(axis, values, params, numerics, direction, follow, passes,
         }
     return SweepResult(
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
-        follow=follow, passes=passes, n=cls.n, pqrs=cls.pqrs, kind=cls.kind, code=cls.code,
-        tle=cls.tle, status=cls.status, strobe=raw.strobe, final_state=raw.final_state,
-        sections=sections, steps_per_period=raw.steps_per_period, floquet=cls.floquet,
-        zero_one=cls.zero_one, arch=ensure_taichi(),
+        follow=follow, passes=passes, n=classes.n, pqrs=classes.pqrs, kind=classes.kind, code=classes.code,
+        tle=classes.tle, status=classes.status, strobe=raw.strobe, final_state=raw.final_state,
+        sections=sections, steps_per_period=raw.steps_per_period, floquet=classes.floquet,
+        zero_one=classes.zero_one, arch=ensure_taichi(),
     )
 

@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import UserError
+from taichi_gear.errors import UserError
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan")
 
@@ -133,7 +133,7 @@ def announce_compilation(variant: str) -> Path | None:
     Returns the marker file to create once the kernel has run, or None if already there."""
     import taichi as ti
 
-    from ._version import __version__
+    from taichi_gear._version import __version__
 
     folder = Path(ti.lang.impl.current_cfg().offline_cache_file_path)
     marker = folder / f"taichi_gear-{__version__}-{_initialised}-{variant}.compiled"

@@ -5,9 +5,9 @@ that simulation, :func:`sweep_branches` does four things:
 
 1. **Seeds.** Where the simulation meets a periodic attractor (the first point of each
    run of periodic points of one code, in the order followed), Newton shooting polishes
-   its last strobe point into the exact orbit (taichi_gear.orbits).
+   its last strobe point into the exact orbit (taichi_gear.analysis.orbits).
 2. **Continuation.** Every seed is continued to the end of the sweep, all together
-   (taichi_gear.continuation). A branch is kept through its loss of stability, and its
+   (taichi_gear.analysis.continuation). A branch is kept through its loss of stability, and its
    bifurcations are located on test functions.
 3. **Switching.** At a smooth period-doubling, the doubled orbit is sought at a small
    step past the point. The start is the branch's orbit pushed along the eigenvector of
@@ -25,7 +25,7 @@ The bifurcation table (:func:`bifurcation_table`) lists every located point of e
 branch. It adds only what simulation alone sees: ``chaos-onset``, ``chaos-end`` and
 ``jump``, where the attractor changes between two neighbours (by ``orbit_code`` where there
 is one) and no branch has a located point between them. Those are placed by the parallel
-bisection of taichi_gear.bifurcations.
+bisection of taichi_gear.analysis.bifurcations.
 """
 
 from __future__ import annotations
@@ -35,11 +35,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC
+from taichi_gear.params import ModelParams, Numerics
+
 from .bifurcations import Bifurcation, label_of, locate
 from .continuation import Branch, continue_branches, parameter_rows
-from .conventions import KIND_CHAOS, KIND_PERIODIC
 from .orbits import solve_orbits
-from .params import ModelParams, Numerics
 
 #: Period-doublings followed down a cascade from each simulated branch, at most.
 MAX_DEPTH = 2
@@ -107,7 +108,7 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
         if progress:
             progress(STAGES.index(stage) + 1, len(STAGES))
 
-    cls, raw = classified.cls, classified.raw
+    classes, raw = classified.classification, classified.raw
     stop = float(values[order[-1]])
     span = float(np.ptp(values)) or 1.0
     bounds = (float(values.min()), float(values.max()))
@@ -122,7 +123,7 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
                                  bounds=bounds, strict=False, max_points=MAX_BRANCH_POINTS,
                                  max_multiplier=MAX_MULTIPLIER, fixed_steps=False, **steps)
 
-    seeds, chained = _simulated_seeds(values, cls, raw, order, fixed, param, params, numerics)
+    seeds, chained = _simulated_seeds(values, classes, raw, order, fixed, param, params, numerics)
     report("seeds")
     kept: list[tuple] = []  # (seed, branch)
     wave = seeds
@@ -150,12 +151,12 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
     branches = _distinct(kept, np.sign(stop - values[order[0]]) or 1.0, fixed, param, params,
                          numerics)
     report("merging")
-    orbit_code = _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics)
+    orbit_code = _settled_orbits(values, classes, raw, branches, fixed, param, params, numerics)
     report("settled orbits")
     return SweepBranches(branches, orbit_code)
 
 
-def _simulated_seeds(values, cls, raw, order, fixed, param, params,
+def _simulated_seeds(values, classes, raw, order, fixed, param, params,
                      numerics) -> tuple[list, list]:
     """(strobe, n, λ) of the exact orbit at the first point of each run of periodic points
     of one code, in the order followed (those Newton's method does not reach dropped):
@@ -163,9 +164,9 @@ def _simulated_seeds(values, cls, raw, order, fixed, param, params,
     grazing of the same branch, to be checked once it is continued) apart."""
     firsts, chained, previous = [], [], None
     for i in order:
-        periodic = cls.kind[i] == KIND_PERIODIC and cls.n[i] <= min(numerics.n_max,
+        periodic = classes.kind[i] == KIND_PERIODIC and classes.n[i] <= min(numerics.n_max,
                                                                     MAX_BRANCH_PERIOD)
-        code = cls.code[i] if periodic else None
+        code = classes.code[i] if periodic else None
         if code is not None and code != previous:
             same_n = previous is not None and previous.split("-")[0] == code.split("-")[0]
             (chained if same_n else firsts).append(i)
@@ -177,7 +178,7 @@ def _simulated_seeds(values, cls, raw, order, fixed, param, params,
             continue
         idx = np.array(group)
         found = solve_orbits(parameter_rows(fixed, param, values[idx], raw.strobe[idx, -1]),
-                             cls.n[idx], params, numerics)
+                             classes.n[idx], params, numerics)
         out.append([(found.strobe[k, :found.n[k]].copy(), int(found.n[k]), float(values[i]))
                     for k, i in enumerate(idx) if found.converged[k]])
     return out[0], out[1]
@@ -319,13 +320,13 @@ def _on_branch(seed, branch: Branch, fixed, param, params, numerics) -> bool:
                for k in range(len(starts)))
 
 
-def _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics) -> np.ndarray:
+def _settled_orbits(values, classes, raw, branches, fixed, param, params, numerics) -> np.ndarray:
     """Per point, the code of the stable orbit that Newton's method reaches from its final
     state and that passes within SETTLED of that state: trying the period simulation
     found first, then the period of each branch that is stable there, smallest first."""
     size = values.size
     out = np.full(size, "", dtype=object)
-    candidates = [{int(cls.n[i])} - {0} for i in range(size)]
+    candidates = [{int(classes.n[i])} - {0} for i in range(size)]
     for b in branches:
         stable = b.stable
         for k in np.nonzero(stable[:-1] | stable[1:])[0]:
@@ -340,7 +341,7 @@ def _settled_orbits(values, cls, raw, branches, fixed, param, params, numerics) 
     n = np.array([k for _, k in pairs])
     found = solve_orbits(parameter_rows(fixed, param, values[rows], raw.final_state[rows]), n,
                          params, numerics, max_iterations=NEAR_ITERATIONS)
-    first = np.where(n == cls.n[rows], 0, 1)  # the simulated period first
+    first = np.where(n == classes.n[rows], 0, 1)  # the simulated period first
     for k in np.lexsort((n, first)):
         i = rows[k]
         if out[i] != "" or not (found.converged[k] and found.stable[k]):
@@ -356,7 +357,7 @@ def bifurcation_table(values, classified, order, fixed: dict, param: str,
                       tol: float) -> list[Bifurcation]:
     """The located points of every branch, and the changes that only simulation sees
     (module docstring), in the sweep's order, labelled A, B, …"""
-    cls = classified.cls
+    classes = classified.classification
     entries = []
     for b, branch in enumerate(found.branches):
         for p in branch.special:
@@ -369,14 +370,14 @@ def bifurcation_table(values, classified, order, fixed: dict, param: str,
     located = np.array([e.param for e in entries])
     grid = float(np.min(np.abs(np.diff(np.sort(values))))) if values.size > 1 else 0.0
     reach = EXPLAINED_STEPS * grid
-    attractor = np.array([found.orbit_code[i] or cls.code[i] for i in range(values.size)],
+    attractor = np.array([found.orbit_code[i] or classes.code[i] for i in range(values.size)],
                          dtype=object)
     pairs = []
     for i, j in itertools.pairwise(order):
         if attractor[i] == attractor[j]:
             continue
         lo, hi = sorted((values[i], values[j]))
-        chaos = KIND_CHAOS in (cls.kind[i], cls.kind[j])
+        chaos = KIND_CHAOS in (classes.kind[i], classes.kind[j])
         if not chaos and located.size and np.any((located >= lo - reach)
                                                  & (located <= hi + reach)):
             continue  # a branch's located point explains it (a side that reads unresolved

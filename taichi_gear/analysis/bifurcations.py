@@ -1,8 +1,8 @@
 """Changes along a followed sweep that only simulation sees, located by parallel bisection.
 
 The bifurcations of periodic orbits (period-doubling, fold, Neimark–Sacker, grazing) are
-located on the continued branches, on their test functions (taichi_gear.continuation,
-taichi_gear.branching). What is left is a change of the simulated attractor that no
+located on the continued branches, on their test functions (taichi_gear.analysis.continuation,
+taichi_gear.analysis.branching). What is left is a change of the simulated attractor that no
 branch explains: periodic motion turning chaotic (``chaos-onset``), chaos ending
 (``chaos-end``), and any other loss of the attractor (``jump``).
 
@@ -23,8 +23,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .conventions import KIND_CHAOS, KIND_PERIODIC
-from .engine.launch import point_array
+from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC
+from taichi_gear.engine.launch import point_array
+
 from .runner import run_classified
 
 #: Probes per interval and pass: one kernel launch shrinks every interval 8-fold.
@@ -82,9 +83,9 @@ class Bifurcation:
     mu2: complex = complex(float("nan"), float("nan"))
 
 
-def _side(value, cls, raw, i) -> Side:
-    return Side(float(value), str(cls.code[i]), int(cls.kind[i]), int(cls.n[i]),
-                tuple(int(c) for c in cls.pqrs[i]), float(cls.tle[i]), cls.floquet[i].copy(),
+def _side(value, classes, raw, i) -> Side:
+    return Side(float(value), str(classes.code[i]), int(classes.kind[i]), int(classes.n[i]),
+                tuple(int(c) for c in classes.pqrs[i]), float(classes.tle[i]), classes.floquet[i].copy(),
                 raw.final_state[i].copy(), raw.graze[i].copy())
 
 
@@ -115,10 +116,10 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
     values: the sweep's parameter values; classified: its Classified run (point order);
     order: the order in which it was followed; fixed: the other two of ω, F, ε;
     pairs: the (before, after) neighbours to locate (default every change of code)."""
-    cls, raw = classified.cls, classified.raw
+    classes, raw = classified.classification, classified.raw
     if pairs is None:
-        pairs = [(i, j) for i, j in itertools.pairwise(order) if cls.code[i] != cls.code[j]]
-    open_ = [[_side(values[i], cls, raw, i), _side(values[j], cls, raw, j)] for i, j in pairs]
+        pairs = [(i, j) for i, j in itertools.pairwise(order) if classes.code[i] != classes.code[j]]
+    open_ = [[_side(values[i], classes, raw, i), _side(values[j], classes, raw, j)] for i, j in pairs]
     landed = [after for _, after in open_]  # where the sweep itself went
     while True:
         wide = [k for k, (b, a) in enumerate(open_) if abs(a.value - b.value) > tol]
@@ -139,7 +140,7 @@ def locate(values, classified, order, fixed: dict, param: str, params, numerics,
             b, a = open_[k]
             new_before, new_after = b, a
             for p in range(PROBES):
-                side = _side(rows[at + p][0], probed.cls, probed.raw, at + p)
+                side = _side(rows[at + p][0], probed.classification, probed.raw, at + p)
                 if side.code != b.code:
                     new_after = side
                     break

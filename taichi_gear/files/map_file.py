@@ -1,5 +1,5 @@
 """The map file, written tile by tile: the one writer that ``map`` and the batch's finisher
-share (layout: :data:`taichi_gear.schema.MAP_FIELDS`, described in docs/FILES.md).
+share (layout: :data:`taichi_gear.files.schema.MAP_FIELDS`, described in docs/FILES.md).
 
 The file is written under a temporary name in the target folder and renamed into place
 by ``finish``: an interrupted map leaves a readable file that holds every finished tile
@@ -12,8 +12,9 @@ import contextlib
 
 import numpy as np
 
-from .axes import Axis
-from .files import PendingFile, write_attributes
+from taichi_gear.axes import Axis
+
+from .hdf5 import PendingFile, write_attributes
 from .schema import (
     MAP_CODE_FIELDS,
     N_MULTIPLIERS,

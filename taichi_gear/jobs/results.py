@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import UserError
+from taichi_gear.errors import UserError
 
 
 class UnreadableFile(ValueError, UserError):
@@ -13,7 +13,7 @@ class UnreadableFile(ValueError, UserError):
 
 def read_sweep(path):
     """The SweepResult in ``path``; any other file is an UnreadableFile error."""
-    from .sweep import SweepResult
+    from taichi_gear.jobs.sweep import SweepResult
 
     try:
         return SweepResult.load(path)
@@ -24,7 +24,7 @@ def read_sweep(path):
 def replot(path, out=None) -> Path:
     """Draw the figure of the file at ``path`` to ``out`` (default: ``path`` with .png);
     returns the figure's path."""
-    from .files import check_outputs
+    from taichi_gear.files.hdf5 import check_outputs
 
     path = Path(path)
     target = Path(out) if out is not None else path.with_suffix(".png")
@@ -57,23 +57,23 @@ def load(path):
     if isinstance(file_kind, bytes):
         file_kind = file_kind.decode()
     if file_kind == "trajectory":
-        from .trajectories import TrajectoryResult
+        from taichi_gear.jobs.trajectories import TrajectoryResult
 
         return TrajectoryResult.load(path)
     if file_kind == "sweep":
-        from .sweep import SweepResult
+        from taichi_gear.jobs.sweep import SweepResult
 
         return SweepResult.load(path)
     if file_kind == "map":
-        from .behaviour_map import MapResult
+        from taichi_gear.jobs.maps import MapResult
 
         return MapResult.load(path)
     if file_kind == "tables":
-        from .mesh.files import load_cycle
+        from taichi_gear.mesh.files import load_cycle
 
         return load_cycle(path)
     if file_kind == "orbit":
-        from .orbits import Orbit
+        from taichi_gear.analysis.orbits import Orbit
 
         return Orbit.load(path)
     raise ValueError(f"not a taichi_gear file (kind={file_kind!r})")

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
+from taichi_gear.conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
 
 #: Type of a text dataset (variable-length UTF-8 strings).
 TEXT = "text"
@@ -176,7 +176,7 @@ ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
 
 # ---------------------------------------------------------------- orbit files
 
-#: The orbit file's datasets (taichi_gear.orbits.Orbit); the grazing test functions are
+#: The orbit file's datasets (taichi_gear.analysis.orbits.Orbit); the grazing test functions are
 #: attributes of its sections groups.
 ORBIT_FIELDS = (
     Field("strobe", np.float64, np.nan, ("period_index", "state"),
