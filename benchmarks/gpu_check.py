@@ -4,7 +4,7 @@
 
 1. The size×size ω×F map of the benchmark ranges (ε = 0.25, default numerics with the
    step count per ω, Lyapunov on, piecewise preset) is computed twice, each in its own
-   process (Taichi runs one arch per process): on the CPU (L = kernel.CPU_LANES points per
+   process (Taichi runs one arch per process): on the CPU (L = lanes.CPU_LANES points per
    thread) and on --arch (one point per thread). Pass: the same code at ≥ 99.5% of the
    points, and at the points periodic on both, strobe points within 1e-9 and TLE within
    1e-6.

@@ -8,7 +8,7 @@ A contender is a function
 
     run(points, grid, consts, transient, record, n_max, lyapunov) -> dict
 
-implementing the algorithm of taichi_gear/kernel.py (`integrate_points`) exactly: the same
+implementing the algorithm of taichi_gear/engine/ (`kernel.integrate_points`) exactly: the same
 zone-aligned step grid (given), the same contact-event location (Hermite interpolant,
 Illinois regula falsi, one Newton step on the RK4 solution), the same section counting and
 the same tangent dynamics with saltation. Inputs:

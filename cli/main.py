@@ -20,6 +20,7 @@ from types import SimpleNamespace
 
 import typer
 
+from taichi_gear.axes import DEFAULT_FIXED
 from taichi_gear.errors import UserError
 from taichi_gear.params import ModelParams, Numerics
 
@@ -160,11 +161,13 @@ NUMERICS_OPTIONS = {
 #: The two of ω, F, ε that a sweep does not run along, or the one a map does not.
 FIXED_OPTIONS = {
     "omega": (float | None, typer.Option(None, "--omega", parser=number, help="Fixed "
-                                         "meshing frequency ω when it is not swept [default: 1].")),
+                                         "meshing frequency ω when it is not swept [default: "
+                                         f"{DEFAULT_FIXED['omega']:g}].")),
     "F": (float | None, typer.Option(None, "--F", parser=number,
-                                     help="Fixed load F [default: 0.1].")),
+                                     help=f"Fixed load F [default: {DEFAULT_FIXED['F']:g}].")),
     "eps": (float | None, typer.Option(None, "--eps", parser=number,
-                                       help="Fixed error coefficient ε [default: 0.25].")),
+                                       help="Fixed error coefficient ε [default: "
+                                       f"{DEFAULT_FIXED['eps']:g}].")),
 }
 ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
                                            "present, else CPU)."))}

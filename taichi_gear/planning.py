@@ -141,7 +141,7 @@ HOST_BYTES_PER_POINT = 512
 
 
 def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
-    """Host memory for one point: the kernel's buffers (taichi_gear.buffers, the one
+    """Host memory for one point: the kernel's buffers (taichi_gear.engine.contract, the one
     declaration launch allocates from) and HOST_BYTES_PER_POINT."""
     sizes = Sizes(record=numerics.record, n_max=numerics.n_max, hits=max(max_hits, 1))
     return buffer_bytes(sizes) + HOST_BYTES_PER_POINT

@@ -1,6 +1,12 @@
 """Status flags of the kernel: divergence, full section buffers, determinism."""
 
+import os
+import signal
+import sys
+import time
+
 import numpy as np
+import pytest
 from engine import run
 
 from taichi_gear.conventions import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_OVERFLOW
@@ -40,3 +46,18 @@ def test_points_are_independent_of_their_neighbours_in_a_batch():
         alone, _, _ = run(w, 0.1, 0.25)
         np.testing.assert_array_equal(batch.strobe[i], alone.strobe[0])
         assert batch.tle[i] == alone.tle[0]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_an_interrupt_while_the_argument_pack_is_built_is_raised_once_it_is_built():
+    # Taichi 1.7.4's ArgPack, interrupted inside its constructor, prints a traceback from
+    # its __del__; launch holds Ctrl-C back while it builds the pack
+    from taichi_gear.engine import launch
+
+    built = []
+    with pytest.raises(KeyboardInterrupt), launch._interrupts_held():
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler runs here: without the hold, KeyboardInterrupt
+        built.append(True)
+    assert built == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -1,7 +1,7 @@
 /* The engine's algorithm in plain C99 + OpenMP: a benchmark contender.
  *
- * A statement-by-statement port of taichi_gear/kernel.py `integrate_points`, path
- * scheme == SCHEME_EVENTS, record_history off, no section-hit buffers: RK4 on the
+ * A statement-by-statement port of taichi_gear/engine/ `kernel.integrate_points`, path
+ * the engine's grid step, history off, no section-hit buffers: RK4 on the
  * zone-aligned step grid, contact events located on the cubic Hermite interpolant
  * (first_exit, Illinois locate_root) and refined by one Newton step on the RK4 solution,
  * section crossings counted towards the back side, `events` counters, counts_at

@@ -1,6 +1,6 @@
 """Plain C99 + OpenMP port of the engine (c_engine.c), compiled on the spot.
 
-The C source follows taichi_gear/kernel.py ``integrate_points`` (scheme SCHEME_EVENTS, no
+The C source follows taichi_gear/engine/ ``integrate_points`` (the engine's grid step, no
 history, no section-hit buffers) statement by statement. It is compiled with the first of
 cc, gcc, clang found on PATH (``-O3 -march=native -ffp-contract=off -fopenmp -shared
 -fPIC``, no fast-math; $TAICHI_GEAR_BENCH_MARCH replaces ``native``)

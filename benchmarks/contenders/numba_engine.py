@@ -1,4 +1,4 @@
-"""Numba contender: the SCHEME_EVENTS path of taichi_gear.engine.kernel.integrate_points.
+"""Numba contender: the engine path of taichi_gear.engine.kernel.integrate_points.
 
 A statement-by-statement port of the Taichi kernel (RK4 on the zone-aligned step grid,
 contact events located on the Hermite interpolant with the slope-root extremum check,

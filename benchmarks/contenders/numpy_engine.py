@@ -2,7 +2,7 @@
 
 What a user without Taichi would write: the time loop (mesh periods × grid steps) is a
 Python loop and everything per point is a NumPy array operation over all live points at
-once. It follows the SCHEME_EVENTS path of taichi_gear.engine.kernel.integrate_points with no
+once. It follows the engine path of taichi_gear.engine.kernel.integrate_points with no
 history and no section-hit buffers (only the counters):
 
 * classical RK4 on the zone-aligned step grid, the branch's mesh parameters at the three

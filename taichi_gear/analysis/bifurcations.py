@@ -41,12 +41,14 @@ class Side:
     """The classification of one side of a transition."""
 
     value: float
-    code: str
+    code: str  # the classification's fields (classify.POINT_FIELDS), plain values
     kind: int
     n: int
     pqrs: tuple
     tle: float
+    status: int
     floquet: np.ndarray
+    zero_one: float
     state: np.ndarray  # the end state (where the next probe starts)
     graze: np.ndarray  # (4,) the grazing indicator of each section line
 
@@ -84,9 +86,8 @@ class Bifurcation:
 
 
 def _side(value, classes, raw, i) -> Side:
-    return Side(float(value), str(classes.code[i]), int(classes.kind[i]), int(classes.n[i]),
-                tuple(int(c) for c in classes.pqrs[i]), float(classes.tle[i]), classes.floquet[i].copy(),
-                raw.final_state[i].copy(), raw.graze[i].copy())
+    return Side(value=float(value), **classes.point(i), state=raw.final_state[i].copy(),
+                graze=raw.graze[i].copy())
 
 
 def mechanism(before: Side, after: Side) -> tuple[str, str]:

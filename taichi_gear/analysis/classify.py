@@ -1,6 +1,6 @@
 """Classification of recorded responses into the n-p-q-r-s code (MODEL.md §5).
 
-Host-side NumPy on what the kernel recorded (:class:`taichi_gear.launch.RawRun`):
+Host-side NumPy on what the kernel recorded (:class:`taichi_gear.engine.contract.RawRun`):
 
 * n: the smallest period n ≤ n_max for which every strobe point of the recorded window
   repeats n mesh periods later within ``period_tol`` in x and in v. A NaN strobe point
@@ -23,7 +23,8 @@ tangent vector over the recorded window (Benettin), whose error decays like 1/(M
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, make_dataclass
 
 import numpy as np
 
@@ -50,32 +51,57 @@ TORUS_GROWTH = 1.0
 
 
 @dataclass(frozen=True)
-class Classification:
-    """Per-point classification; arrays of shape (P,).
+class PointField:
+    """One field of a point's classification: its name, how one point's entry becomes a
+    plain value (``one``) and what it holds. The one declaration of these fields:
+    :class:`Classification` has one array per field, and the results objects (a sweep's
+    arrays, a trajectory's and a bifurcation side's values) take them from it
+    (``Classification.arrays``, ``Classification.point``)."""
 
-    Attributes:
-        kind: KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC, KIND_UNRESOLVED or
-            KIND_DIVERGED.
-        n: period in mesh periods (0 unless periodic).
-        pqrs: (P, 4) p, q, r, s per n mesh periods (0 unless periodic).
-        code: code strings, ``n-p-q-r-s`` or the kind's name.
-        tle: top Lyapunov exponent (Floquet for periodic points, finite-time otherwise).
-        status: the kernel's status bits, with STATUS_IRREGULAR_COUNTS added.
-        floquet: (P, 2) complex Floquet multipliers of periodic points (the eigenvalues of
-            the n-period monodromy matrix, saltation included), largest modulus first; NaN
-            where not periodic or without Lyapunov.
-        zero_one: K of the 0-1 test on the strobe x sequence of aperiodic points (near 1:
-            chaos, near 0: regular); NaN where not run (periodic or diverged points).
-    """
+    name: str
+    one: Callable
+    doc: str
 
-    kind: np.ndarray
-    n: np.ndarray
-    pqrs: np.ndarray
-    code: np.ndarray
-    tle: np.ndarray
-    status: np.ndarray
-    floquet: np.ndarray
-    zero_one: np.ndarray
+
+def _copy(value):
+    return np.array(value, copy=True)
+
+
+POINT_FIELDS = (
+    PointField("kind", int, "KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC, KIND_UNRESOLVED "
+               "or KIND_DIVERGED"),
+    PointField("n", int, "period in mesh periods (0 unless periodic)"),
+    PointField("pqrs", lambda v: tuple(int(c) for c in v),
+               "(P, 4) p, q, r, s per n mesh periods (0 unless periodic)"),
+    PointField("code", str, "code strings, ``n-p-q-r-s`` or the kind's name"),
+    PointField("tle", float, "top Lyapunov exponent (Floquet for periodic points, finite-time "
+               "otherwise)"),
+    PointField("status", int, "the kernel's status bits, with STATUS_IRREGULAR_COUNTS added"),
+    PointField("floquet", _copy, "(P, 2) complex Floquet multipliers of periodic points (the "
+               "eigenvalues of the n-period monodromy matrix, saltation included), largest "
+               "modulus first; NaN where not periodic or without Lyapunov"),
+    PointField("zero_one", float, "K of the 0-1 test on the strobe x sequence of aperiodic "
+               "points (near 1: chaos, near 0: regular); NaN where not run (periodic or "
+               "diverged points)"),
+)
+
+
+def _point(self, i: int) -> dict:
+    """Point i's fields as plain values, by name."""
+    return {f.name: f.one(getattr(self, f.name)[i]) for f in POINT_FIELDS}
+
+
+def _arrays(self) -> dict:
+    """Every field's array, by name."""
+    return {f.name: getattr(self, f.name) for f in POINT_FIELDS}
+
+
+Classification = make_dataclass(
+    "Classification", [f.name for f in POINT_FIELDS],
+    namespace={"__doc__": "Per-point classification; arrays of shape (P,).\n\nAttributes:\n"
+               + "\n".join(f"    {f.name}: {f.doc}." for f in POINT_FIELDS),
+               "point": _point, "arrays": _arrays}, frozen=True)
+Classification.__module__ = __name__
 
 
 def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
@@ -263,7 +289,7 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
 
 def classify_run(raw, omega: np.ndarray, numerics: Numerics) -> Classification:
     """:func:`classify` of what one launch recorded: ``raw`` has the kernel's records as
-    attributes (a launch.RawRun, or any object with strobe, counts, counts_at, tle,
+    attributes (a contract.RawRun, or any object with strobe, counts, counts_at, tle,
     monodromy and status)."""
     return classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, omega,
                     raw.status, numerics)

@@ -25,7 +25,7 @@ orbit's results come from that same launch:
   first; stable when |μ₁| < 1;
 * its code n-p-q-r-s from the crossings of the pass (MODEL.md §5, §10), per d periods;
 * for each section line L the grazing test function g_L = x_e − L of the orbit's extremum
-  of x nearest to L (MODEL.md §10; kernel.track_grazing).
+  of x nearest to L (MODEL.md §10; record.track_grazing).
 """
 
 from __future__ import annotations

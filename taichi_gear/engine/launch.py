@@ -8,6 +8,9 @@ NumPy arrays. Classification and results objects build on it.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -206,7 +209,9 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     inputs = {"point": points, "stage": flat_stage, "dphi": grid.dphi, "phase0": grid.phase0,
               "zone": grid.zone}
     marker = announce_compilation(variant.describe())
-    kernel.integrate_points(kernel.RUN_PACK(**inputs, **buffers, **trace, **settings), variant)
+    with _interrupts_held():
+        pack = kernel.RUN_PACK(**inputs, **buffers, **trace, **settings)
+    kernel.integrate_points(pack, variant)
     mark_compiled(marker)
     if padded != n:
         buffers = {name: a[:n] for name, a in buffers.items()}
@@ -216,6 +221,31 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     if history:
         history_arrays = _history(trace, points, grid, hist_periods, total, steps)
     return _raw_run(buffers, numerics, diagnostics, history_arrays, np.full(n, steps))
+
+
+@contextlib.contextmanager
+def _interrupts_held():
+    """Ctrl-C and SIGTERM held back while Taichi builds the argument pack, then raised: an
+    interrupt inside the pack's constructor leaves a half-built pack whose ``__del__``
+    prints a traceback (Taichi 1.7.4). Only the main thread receives signals."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, lambda *args: caught.append(args)) for sig in held}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if caught:
+            sig, frame = caught[0]
+            handler = previous[sig]
+            if callable(handler):
+                handler(sig, frame)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(sig)
 
 
 def _history_buffers(points: int, length: int) -> dict[str, np.ndarray]:

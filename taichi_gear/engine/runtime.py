@@ -1,7 +1,8 @@
 """Taichi start-up: one place that initialises Taichi, lazily, for the whole package.
 
-Nothing in taichi_gear imports Taichi at module import time except :mod:`taichi_gear.kernel`,
-which is imported only when a computation starts; ``taichi-gear --help`` stays instant.
+Nothing in taichi_gear imports Taichi at module import time except the kernel's modules
+(engine.kernel and the layers below it), which are imported only when a computation
+starts; ``taichi-gear --help`` stays instant.
 """
 
 from __future__ import annotations

@@ -229,7 +229,9 @@ def _kind_options(kind: str, values: dict) -> dict:
                 "fixed": {k: values[k] for k in ("omega", "F", "eps") if k in values},
                 "ics": values.get("ics", 1), "ics_random": values.get("ics_random", False),
                 "seed": values.get("seed", 0), "tile_points": values.get("tile_points")}
-        box = values.get("ics_box", [-1.5, 1.5, -1.5, 1.5])
+        from .maps import IC_BOX
+
+        box = values.get("ics_box", list(IC_BOX))
         if len(box) != 4 or not all(isinstance(b, (int, float)) for b in box):
             raise ParameterError(f"ics_box must be [xmin, xmax, vmin, vmax], got {box!r}")
         opts["ics_box"] = tuple(float(b) for b in box)

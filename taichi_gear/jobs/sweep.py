@@ -73,7 +73,7 @@ class SweepResult:
         strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
         sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
             with NaN / 0, ``count`` (N,) crossings recorded (both directions), and
-            ``min_distance`` (N,) the grazing indicator (launch.RawRun.graze).
+            ``min_distance`` (N,) the grazing indicator (contract.RawRun.graze).
         steps_per_period: (N,) S of each point.
         orbit_code: (N,) the code of the stable periodic orbit Newton's method reaches
             from each point's final state ('' where none; taichi_gear.analysis.branching).
@@ -418,9 +418,8 @@ def _result(axis, values, params, numerics, direction, follow, passes,
         }
     return SweepResult(
         param=axis.name, values=values, params=params, numerics=numerics, direction=direction,
-        follow=follow, passes=passes, n=classes.n, pqrs=classes.pqrs, kind=classes.kind, code=classes.code,
-        tle=classes.tle, status=classes.status, strobe=raw.strobe, final_state=raw.final_state,
-        sections=sections, steps_per_period=raw.steps_per_period, floquet=classes.floquet,
-        zero_one=classes.zero_one, arch=ensure_taichi(),
+        follow=follow, passes=passes, **classes.arrays(), strobe=raw.strobe,
+        final_state=raw.final_state, sections=sections, steps_per_period=raw.steps_per_period,
+        arch=ensure_taichi(),
     )
 

@@ -281,13 +281,10 @@ def _integrate(params: ModelParams, numerics: Numerics,
 
     return TrajectoryResult(
         params=params, numerics=numerics, steps_per_period=int(raw.steps_per_period[0]),
-        code=str(classes.code[0]), kind=int(classes.kind[0]), n=int(classes.n[0]),
-        pqrs=tuple(int(c) for c in classes.pqrs[0]), tle=float(classes.tle[0]),
-        contact_damping=float(raw.contact_damping[0]), status=int(classes.status[0]),
+        **classes.point(0), contact_damping=float(raw.contact_damping[0]),
         strobe_t=(first + np.arange(numerics.record)) * period, strobe=raw.strobe[0],
         sections=sections, n_crossings=n_cross, history=history,
         extremes=dict(zip(EXTREME_NAMES, map(float, raw.extremes[0]))),
-        floquet=classes.floquet[0], arch=ensure_taichi(),
+        arch=ensure_taichi(),
         min_distance={name: float(raw.graze[0, i]) for i, name in enumerate(SECTIONS)},
-        zero_one=float(classes.zero_one[0]),
     )
