@@ -98,7 +98,6 @@ def run_points(
                "window": window, "fast_path": fast_path, "scheme": scheme}
     if groups.size == 1:
         return _launch(points, int(groups[0]), base, numerics, tables, **options)
-    options["history"] = False
     parts = [(np.nonzero(steps == s)[0],
               _launch(points[steps == s], int(s), base, numerics, tables, **options))
              for s in groups]
