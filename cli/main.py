@@ -20,8 +20,8 @@ from types import SimpleNamespace
 
 import typer
 
-from taichi_gear.axes import DEFAULT_FIXED
 from taichi_gear.errors import UserError
+from taichi_gear.jobs.options import MAP, ORBIT, REQUIRED, SWEEP, TRAJECTORY, JobOptions
 from taichi_gear.params import ModelParams, Numerics
 
 app = typer.Typer(
@@ -60,6 +60,10 @@ def whole(value: str) -> int:
         raise typer.BadParameter(f"{value!r} is not an integer") from None
 
 
+#: The parsers of the typed options, which name a bad value in their error.
+PARSERS = {float: number, int: whole}
+
+
 class Model(str, Enum):
     five_state = "five-state"
     traditional = "traditional"
@@ -73,17 +77,6 @@ class Preset(str, Enum):
 class Counting(str, Enum):
     sections = "sections"
     events = "events"
-
-
-class AxisName(str, Enum):
-    omega = "omega"
-    F = "F"
-    eps = "eps"
-
-
-class Direction(str, Enum):
-    up = "up"
-    down = "down"
 
 
 class Arch(str, Enum):
@@ -158,38 +151,59 @@ NUMERICS_OPTIONS = {
     "lyapunov": (bool, typer.Option(NUMERICS_DEFAULTS.lyapunov, "--lyapunov/--no-lyapunov",
                                     help="Compute the top Lyapunov exponent.")),
 }
-#: The two of ω, F, ε that a sweep does not run along, or the one a map does not.
-FIXED_OPTIONS = {
-    "omega": (float | None, typer.Option(None, "--omega", parser=number, help="Fixed "
-                                         "meshing frequency ω when it is not swept [default: "
-                                         f"{DEFAULT_FIXED['omega']:g}].")),
-    "F": (float | None, typer.Option(None, "--F", parser=number,
-                                     help=f"Fixed load F [default: {DEFAULT_FIXED['F']:g}].")),
-    "eps": (float | None, typer.Option(None, "--eps", parser=number,
-                                       help="Fixed error coefficient ε [default: "
-                                       f"{DEFAULT_FIXED['eps']:g}].")),
-}
 ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
                                            "present, else CPU)."))}
-#: One parameter point (trajectory, orbit).
-OMEGA = typer.Option(..., "--omega", parser=number, help="Meshing frequency ω > 0.")
-LOAD = typer.Option(..., "--F", parser=number, help="Dimensionless load F.")
-ERROR = typer.Option(..., "--eps", parser=number, help="Error coefficient ε.")
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
 MAX_MEMORY = typer.Option(None, "--max-memory", parser=number, help="Memory the run may use, "
                           "in GiB; a larger run is refused before it starts [default: half of "
                           "the memory available].")
 
 
-def with_options(*groups: dict):
-    """Add option groups to a command: typer sees them in the signature, the command gets
-    their values as one namespace, ``opts``."""
+def job_group(job: JobOptions) -> dict:
+    """The typer options of a job's own options (jobs.options): spelling, type, default
+    and help from their declarations; choices as an Enum, a tuple as its text."""
+    group = {}
+    for option in job:
+        if option.choices:
+            kind = Enum(option.name.title(), {c: c for c in option.choices}, type=str)
+            default = option.default if option.default in (REQUIRED, None) else kind(
+                option.default)
+            extra = {}
+        else:
+            kind = str if option.type is tuple else option.type
+            default = (option.text(option.default) if option.type is tuple else
+                       option.default)
+            extra = {"parser": PARSERS[kind]} if kind in PARSERS else {}
+        annotation = kind if option.required or option.default is not None else kind | None
+        group[option.name] = (annotation, typer.Option(default, option.cli_flag,
+                                                       help=option.help, **extra))
+    return group
+
+
+def job_arguments(opts, job: JobOptions) -> dict:
+    """The library arguments of a job's options (checked there, with one-line errors)."""
+    return job.arguments({name: value.value if isinstance(value, Enum) else value
+                          for name in job.names
+                          if (value := getattr(opts, name)) is not None})
+
+
+def with_options(*groups: dict, job: JobOptions | None = None):
+    """Add option groups to a command: typer sees them in the signature (the job's own
+    options first, then the command's, then the groups), the command gets their values
+    as one namespace, ``opts``."""
+    if job is not None:
+        groups = (job_group(job), *groups)
+
     def decorate(command):
         signature = inspect.signature(command)
         own = [p for name, p in signature.parameters.items() if name != "opts"]
         added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option,
                                    annotation=kind)
                  for group in groups for name, (kind, option) in group.items()]
+        if job is not None:  # the job's options lead
+            lead = len(job.options)
+            own = added[:lead] + [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own]
+            added = added[lead:]
 
         @functools.wraps(command)
         def run(**values):
@@ -212,11 +226,6 @@ def numerics_of(opts, group: dict = NUMERICS_OPTIONS) -> Numerics:
     """The Numerics of the numerics options of ``group`` (validated there)."""
     return Numerics(**{name: getattr(opts, name).value if isinstance(getattr(opts, name), Enum)
                        else getattr(opts, name) for name in group})
-
-
-def fixed_of(opts) -> dict:
-    return {name: getattr(opts, name) for name in FIXED_OPTIONS
-            if getattr(opts, name) is not None}
 
 
 def guarded(work, interrupted: str | None = None):
@@ -251,11 +260,8 @@ def progress_display():
 
 
 @app.command(short_help="One parameter point: its code and top Lyapunov exponent.")
-@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
+@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION, job=TRAJECTORY)
 def trajectory(
-    omega: float = OMEGA,
-    F: float = LOAD,
-    eps: float = ERROR,
     out: Path | None = typer.Option(None, "--out", help="Write the results to this HDF5 file."),
     plot: Path | None = PLOT,
     opts=None,
@@ -265,7 +271,8 @@ def trajectory(
 
     def work():
         with progress_display() as display:
-            return run_trajectory(ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)),
+            return run_trajectory(ModelParams(**job_arguments(opts, TRAJECTORY),
+                                              **model_of(opts)),
                                   numerics_of(opts), arch=opts.arch.value, out=out, plot=plot,
                                   progress=display.task("trajectory", "periods"))
 
@@ -279,19 +286,8 @@ ORBIT_NUMERICS = {name: NUMERICS_OPTIONS[name]
 
 
 @app.command(short_help="A periodic orbit by Newton shooting: its code and multipliers.")
-@with_options(MODEL_OPTIONS, ORBIT_NUMERICS, ARCH_OPTION)
+@with_options(MODEL_OPTIONS, ORBIT_NUMERICS, ARCH_OPTION, job=ORBIT)
 def orbit(
-    omega: float = OMEGA,
-    F: float = LOAD,
-    eps: float = ERROR,
-    n: int = typer.Option(..., "--n", parser=whole, help="Period sought, in mesh periods "
-                          "(1 <= n <= --n-max)."),
-    transient: int = typer.Option(0, "--transient", parser=whole, help="Mesh periods "
-                                  "simulated from (x0, v0) before Newton's method starts."),
-    tol: float = typer.Option(1e-10, "--tol", parser=number,
-                              help="Converged when |P^n(z) - z| <= this."),
-    max_iterations: int = typer.Option(40, "--max-iterations", parser=whole,
-                                       help="Newton steps at most."),
     out: Path | None = typer.Option(None, "--out", help="Write the orbit to this HDF5 file."),
     opts=None,
 ) -> None:
@@ -299,13 +295,14 @@ def orbit(
     from where --transient periods of simulation end; print the orbit's code, Floquet
     multipliers, stable or saddle, and the iterations. Exit code 1 when it does not
     converge (the file, if asked for, says so)."""
-    from taichi_gear.analysis.orbits import run_orbit
+    from taichi_gear.jobs.trajectories import run_orbit
 
     def work():
-        return run_orbit(ModelParams(omega=omega, F=F, eps=eps, **model_of(opts)),
-                         numerics_of(opts, ORBIT_NUMERICS),
-                         n, transient=transient, tol=tol, max_iterations=max_iterations,
-                         arch=opts.arch.value, out=out)
+        own = job_arguments(opts, ORBIT)
+        point = {name: own.pop(name) for name in ("omega", "F", "eps")}
+        return run_orbit(ModelParams(**point, **model_of(opts)),
+                         numerics_of(opts, ORBIT_NUMERICS), arch=opts.arch.value, out=out,
+                         **own)
 
     result = guarded(work)
     typer.echo(result.summary())
@@ -314,29 +311,8 @@ def orbit(
 
 
 @app.command(short_help="Bifurcation diagram along one of ω, F, ε.")
-@with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
+@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION, job=SWEEP)
 def sweep(
-    param: AxisName = typer.Option(..., "--param", help="Swept parameter."),
-    start: float = typer.Option(..., "--start", parser=number, help="First value."),
-    stop: float = typer.Option(..., "--stop", parser=number, help="Last value."),
-    num: int = typer.Option(..., "--num", parser=whole, help="Number of values."),
-    direction: Direction | None = typer.Option(
-        None, help="Direction in which the attractor is followed; it must agree with "
-        "--start and --stop (the paper sweeps F down: --start 0.2 --stop 0.02) [default: "
-        "from start to stop]."),
-    follow: bool = typer.Option(True, "--follow/--no-follow", help="Start each point from "
-                                "its neighbour's final state, as bifurcation diagrams do."),
-    chunks: int | None = typer.Option(None, "--chunks", parser=whole,
-                                      help="Parallel chunks when following; 1 is the strictly "
-                                      "sequential sweep [default: 32, on any machine]."),
-    max_hits: int = typer.Option(256, "--max-hits", parser=whole,
-                                 help="Crossings kept per section line and point."),
-    bifurcations: bool = typer.Option(True, "--bifurcations/--no-bifurcations",
-                                      help="Continue the periodic orbits met and locate "
-                                      "their bifurcations; name every change of code."),
-    bifurcation_tol: float | None = typer.Option(
-        None, "--bifurcation-tol", parser=number,
-        help="Locate bifurcations to this width in the parameter [default: 1e-9]."),
     out: Path | None = typer.Option(None, "--out", help="HDF5 file [default: "
                                     "outputs/sweep_<param>.h5]."),
     plot: Path | None = PLOT,
@@ -345,21 +321,18 @@ def sweep(
 ) -> None:
     """Bifurcation diagram: sweep one of ω, F, ε; print a summary of the codes found and
     the table of located bifurcations."""
-    from taichi_gear.axes import Axis
     from taichi_gear.jobs.sweep import sweep as run_sweep
     from taichi_gear.jobs.sweep import sweep_direction
 
     def work():
-        axis = Axis(param.value, start, stop, num)
-        way = sweep_direction(axis, direction.value if direction else None)
-        target = default_out(out, f"sweep_{param.value}.h5")
+        own = job_arguments(opts, SWEEP)
+        own["direction"] = sweep_direction(own["axis"], own["direction"])
+        target = default_out(out, f"sweep_{own['axis'].name}.h5")
         with progress_display() as display:
-            result = run_sweep(axis, fixed=fixed_of(opts), direction=way,
-                               follow=follow, numerics=numerics_of(opts), chunks=chunks,
-                               max_hits=max_hits, arch=opts.arch.value, out=target, plot=plot,
-                               progress=display.task("sweep"), max_memory_gib=max_memory,
+            result = run_sweep(**own, numerics=numerics_of(opts), arch=opts.arch.value,
+                               out=target, plot=plot, progress=display.task("sweep"),
+                               max_memory_gib=max_memory,
                                branch_progress=display.task("branches", "stages"),
-                               bifurcations=bifurcations, bifurcation_tol=bifurcation_tol,
                                **model_of(opts))
         return result, target
 
@@ -367,26 +340,13 @@ def sweep(
 
     result, target = guarded(work)
     typer.echo(f"{result.summary()}; wrote {target}")
-    if bifurcations:
+    if opts.bifurcations:
         typer.echo(table(result.bifurcations, result.param))
 
 
 @app.command("map", short_help="Behaviour map over two of ω, F, ε.")
-@with_options(FIXED_OPTIONS, MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION)
+@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION, job=MAP)
 def behaviour_map(
-    x: str = typer.Option(..., "--x", help="Horizontal axis name:start:stop:num, e.g. "
-                          "omega:0.2:2.0:512."),
-    y: str = typer.Option(..., "--y", help="Vertical axis, e.g. F:0.02:0.2:512."),
-    ics: int = typer.Option(1, "--ics", parser=whole, help="Initial conditions per point, "
-                            "each its own thread; coexisting attractors are counted."),
-    ics_box: str = typer.Option("-1.5:1.5:-1.5:1.5", "--ics-box",
-                                help="Box xmin:xmax:vmin:vmax of the initial conditions."),
-    ics_random: bool = typer.Option(False, "--ics-random/--ics-grid",
-                                    help="Seeded uniform sample instead of a grid."),
-    seed: int = typer.Option(0, "--seed", parser=whole, help="Seed of --ics-random."),
-    tile_points: int | None = typer.Option(None, "--tile-points", parser=whole,
-                                           help="Threads per tile [default: from memory and "
-                                           "backend]."),
     out: Path | None = typer.Option(None, "--out", help="HDF5 file, written tile by tile "
                                     "[default: outputs/map_<x>_<y>.h5]."),
     plot: Path | None = PLOT,
@@ -394,18 +354,14 @@ def behaviour_map(
     opts=None,
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
-    from taichi_gear.axes import parse_axis
-    from taichi_gear.jobs.maps import InitialConditions, parse_box
     from taichi_gear.jobs.maps import behaviour_map as run_map
 
-    x_axis, y_axis = guarded(lambda: (parse_axis(x), parse_axis(y)))
-    target = default_out(out, f"map_{x_axis.name}_{y_axis.name}.h5")
+    own = guarded(lambda: job_arguments(opts, MAP))
+    target = default_out(out, f"map_{own['x'].name}_{own['y'].name}.h5")
 
     def work():
-        initial = InitialConditions(ics, parse_box(ics_box), ics_random, seed)
         with progress_display() as display:
-            return run_map(x_axis, y_axis, fixed=fixed_of(opts), numerics=numerics_of(opts),
-                           ics=initial, out=target, plot=plot, tile_points=tile_points,
+            return run_map(**own, numerics=numerics_of(opts), out=target, plot=plot,
                            arch=opts.arch.value, progress=display.task("map"),
                            max_memory_gib=max_memory, **model_of(opts))
 

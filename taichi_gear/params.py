@@ -1,12 +1,13 @@
 """Parameters of the five-state model, of the numerics, and their validation.
 
-Everything a run depends on is in two frozen dataclasses:
+Everything a run depends on is in frozen dataclasses:
 
 * :class:`ModelParams`: the dimensionless model of MODEL.md §2 (ω, F, ε, ζ, ε_m, Ds, Dd),
   the stiffness ratio of the ``piecewise`` preset (MODEL.md §8), the model variant
   (``five-state`` or ``traditional``, MODEL.md §7) and the preset name;
 * :class:`Numerics`: step grid, transient and recorded mesh periods, initial state, section
-  buffers, classification tolerances.
+  buffers, classification tolerances;
+* :class:`InitialConditions`: the initial states a map starts each point from.
 
 Invalid values raise :class:`ParameterError`, whose message names the field and the value.
 """
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+
+import numpy as np
 
 from taichi_gear.conventions import mesh_period
 from taichi_gear.errors import UserError
@@ -44,6 +47,8 @@ AUTO_MIN_STEPS = 256
 MAX_STEPS = 2**20
 MAX_PERIODS = 2**30
 AUTO_MAX_DT = 0.05
+#: The box (x_min, x_max, v_min, v_max) of a map's initial conditions.
+IC_BOX = (-1.5, 1.5, -1.5, 1.5)
 
 
 class ParameterError(ValueError, UserError):
@@ -239,6 +244,40 @@ class Numerics:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """K initial states per point: a grid (``random=False``) or a seeded uniform sample over
+    the box (x_min, x_max, v_min, v_max). K = 1 means just (x0, v0) of the numerics."""
+
+    count: int = 1
+    box: tuple = IC_BOX
+    random: bool = False
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.count, int) or self.count < 1:
+            raise ParameterError(f"ics must be a whole number >= 1, got {self.count!r}")
+        if not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
+            raise ParameterError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
+        x_lo, x_hi, v_lo, v_hi = self.box
+        if not (np.isfinite(self.box).all() and x_lo < x_hi and v_lo < v_hi):
+            raise ParameterError(f"ics box must be xmin<xmax, vmin<vmax, got {self.box!r}")
+
+    def states(self, numerics: Numerics) -> np.ndarray:
+        """(K, 2) initial (x0, v0)."""
+        if self.count == 1:
+            return np.array([[numerics.x0, numerics.v0]])
+        x_lo, x_hi, v_lo, v_hi = self.box
+        if self.random:
+            rng = np.random.default_rng(self.seed)
+            return np.column_stack([rng.uniform(x_lo, x_hi, self.count),
+                                    rng.uniform(v_lo, v_hi, self.count)])
+        nx = int(np.ceil(np.sqrt(self.count)))
+        ny = int(np.ceil(self.count / nx))
+        gx, gv = np.meshgrid(np.linspace(x_lo, x_hi, nx), np.linspace(v_lo, v_hi, ny))
+        return np.column_stack([gx.ravel(), gv.ravel()])[: self.count]
 
 
 def split_options(options: dict, numerics: Numerics | None = None) -> tuple[dict, Numerics]:

@@ -71,7 +71,7 @@ def write(tmp_path, text, name="spec.toml"):
 @pytest.mark.parametrize("edit, message", [
     (("transient = 60", "trasient = 60"), "job 1 ('map'): key 'trasient': unknown for a map job"),
     (('y = "F:0.05:0.2:6"', 'y = "F:0.05:0.2:-4"'), "key 'y': y F axis needs at least 1 point"),
-    (("eps = 0.25", 'eps = "a lot"'), "key 'eps': must be float"),
+    (("eps = 0.25", 'eps = "a lot"'), "key 'eps': eps must be a number, got 'a lot'"),
     (("kind = \"map\"", "kind = \"mapp\""), "key 'kind': must be one of map, sweep, trajectory"),
 ])
 def test_bad_spec_is_refused_naming_file_job_and_key(tmp_path, capsys, edit, message):

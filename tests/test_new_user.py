@@ -521,7 +521,7 @@ def test_a_default_applies_only_to_the_kinds_of_job_that_have_it(tmp_path, capsy
                     'y = "F:0.05:0.2:3"\n')
     trajectory, mapping = load_spec(spec)
     assert trajectory.numerics.record == mapping.numerics.record == 64
-    assert mapping.options["ics"] == 2 and "ics" not in trajectory.options
+    assert mapping.options["ics"].count == 2 and "ics" not in trajectory.options
 
 
 def test_two_jobs_with_one_name_are_refused(tmp_path, capsys):

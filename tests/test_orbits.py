@@ -160,10 +160,10 @@ def test_orbit_command_exits_1_when_it_does_not_converge(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--n", "0"], "the period n must be >= 1"),
+    (["--n", "0"], "n must be >= 1, got 0"),
     (["--n", "40"], "<= n_max = 32"),
     (["--n", "1", "--x0", "nan"], "x0 must be a finite number, got nan"),
-    (["--n", "1", "--tol", "-1e-9"], "tol must be a finite number > 0, got -1e-09"),
+    (["--n", "1", "--tol", "-1e-9"], "tol must be > 0, got -1e-09"),
 ])
 def test_orbit_command_bad_input_one_error_line_exit_2_nothing_written(tmp_path, capsys,
                                                                        args, message):

@@ -80,10 +80,10 @@ def map_plan(job: Job, arch: str):
     """The job's MapPlan, with the spec's tile size or the fixed default."""
     from taichi_gear.analysis.runner import fixed_tile_size
 
-    from .maps import InitialConditions, omega_floor, plan_map
+    from .maps import omega_floor, plan_map
 
     o = job.options
-    ics = InitialConditions(o["ics"], o["ics_box"], o["ics_random"], o["seed"])
+    ics = o["ics"]
     tile_points = o["tile_points"]
     if tile_points is None:
         from taichi_gear.axes import fixed_values
@@ -96,16 +96,12 @@ def map_plan(job: Job, arch: str):
 
 
 def run_sweep_job(job: Job, arch: str):
-    from .sweep import SWEEP_MAX_HITS, sweep
+    from .sweep import sweep
 
-    o = job.options
-    # a sweep keeps H crossings per line and point: the spec's max_hits when it sets one
-    # (for a trajectory it sizes the whole run's buffer, hence its larger default)
-    return sweep(o["axis"], fixed=o["fixed"], direction=o["direction"], follow=o["follow"],
-                 numerics=job.numerics, chunks=o["chunks"], arch=arch,
-                 max_hits=job.spec.get("max_hits", SWEEP_MAX_HITS),
-                 bifurcations=o.get("bifurcations", True),
-                 bifurcation_tol=o.get("bifurcation_tol"), **job.model)
+    # the sweep's own options (jobs.options.SWEEP), its max_hits among them: the H crossings
+    # kept per line and point (for a trajectory Numerics.max_hits sizes the whole run's
+    # buffer, hence its larger default)
+    return sweep(**job.options, numerics=job.numerics, arch=arch, **job.model)
 
 
 def run_trajectory_job(job: Job, arch: str):

@@ -22,9 +22,12 @@ directory), ``plot`` (optional figure), the model fields of :class:`ModelParams`
 * map: ``x``, ``y`` (axes ``name:start:stop:num``), the third of ``omega``, ``F``, ``eps``,
   ``ics``, ``ics_box`` (array of 4), ``ics_random``, ``seed``, ``tile_points``;
 * sweep: ``param``, ``start``, ``stop``, ``num``, the other two of ω, F, ε, ``direction``,
-  ``follow``, ``chunks``, ``bifurcations`` (continue the periodic orbits and locate their
-  bifurcations, default true), ``bifurcation_tol`` (default 1e-9);
+  ``follow``, ``chunks``, ``max_hits``, ``bifurcations`` (continue the periodic orbits and
+  locate their bifurcations, default true), ``bifurcation_tol`` (default 1e-9);
 * trajectory: ``omega``, ``F``, ``eps``.
+
+A kind's own keys, their types, defaults and checks are the options of its command, as
+:mod:`taichi_gear.jobs.options` declares them.
 
 Every problem is found before any work starts: an unknown key, a wrong type, an impossible
 value, an output that cannot be written, two jobs writing one file. The message names the
@@ -37,27 +40,19 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.errors import UserError
 from taichi_gear.files.hdf5 import HDF5_SUFFIXES, figure_formats, read_toml, writability_problem
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 
-KINDS = ("map", "sweep", "trajectory")
+from .options import BATCH_JOBS, TYPE_WORDS
+
+KINDS = tuple(BATCH_JOBS)
 COMMON_KEYS = {"name", "kind", "out", "plot"}
 MODEL_KEYS = {f.name for f in fields(ModelParams)} - {"omega", "F", "eps"}
 NUMERICS_KEYS = {f.name for f in fields(Numerics)}
-KIND_KEYS = {
-    "map": {"x", "y", "omega", "F", "eps", "ics", "ics_box", "ics_random", "seed", "tile_points"},
-    "sweep": {"param", "start", "stop", "num", "omega", "F", "eps", "direction", "follow",
-              "chunks", "bifurcations", "bifurcation_tol"},
-    "trajectory": {"omega", "F", "eps"},
-}
-#: Types of the keys that are not ModelParams / Numerics fields.
-KEY_TYPES = {"name": str, "kind": str, "out": str, "plot": str, "x": str, "y": str,
-             "omega": float, "F": float, "eps": float, "ics": int, "ics_box": list,
-             "ics_random": bool, "seed": int, "tile_points": int, "param": str, "start": float,
-             "stop": float, "num": int, "direction": str, "follow": bool, "chunks": int,
-             "bifurcations": bool, "bifurcation_tol": float}
+#: A job kind's own keys: its declared options (jobs.options), which take precedence
+#: over a Numerics field of the same name (a sweep's max_hits).
+KIND_KEYS = {kind: set(job.names) for kind, job in BATCH_JOBS.items()}
 
 
 class SpecError(ValueError, UserError):
@@ -73,7 +68,8 @@ class Job:
         command: the spec's ``kind`` of job: map, sweep or trajectory, which does what the
             command of that name does.
         model: ModelParams keyword arguments other than ω, F, ε; numerics: the Numerics.
-        options: the kind's own keys (axes as :class:`Axis`).
+        options: the library arguments the kind's own keys make (jobs.options: axes as
+            :class:`Axis`, a map's initial conditions as InitialConditions).
         spec: the job's keys exactly as written (with the defaults), for provenance.
     """
 
@@ -99,20 +95,24 @@ def _field_types(cls) -> dict:
     return {f.name: names.get(str(f.type), object) for f in fields(cls)}
 
 
-FIELD_TYPES = {**_field_types(ModelParams), **_field_types(Numerics), **KEY_TYPES}
+#: The types of the common, model and numerics keys (a kind's own keys check themselves).
+FIELD_TYPES = {**_field_types(ModelParams), **_field_types(Numerics),
+               **{key: str for key in COMMON_KEYS}}
 
 
-def _check_type(key: str, value):
+def _check_type(kind: str, key: str, value):
     """The value converted to its key's type (an int is a float), or a one-line error."""
+    if key in KIND_KEYS[kind]:
+        return BATCH_JOBS[kind][key].check(value)
     want = FIELD_TYPES.get(key, object)
     if want is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if want is int and isinstance(value, bool):
-        raise ParameterError(f"must be an integer, got {value!r}")
+        raise ParameterError(f"{key} must be an integer, got {value!r}")
     if want is not object and not isinstance(value, want):
-        raise ParameterError(f"must be {want.__name__}, got {value!r}")
+        raise ParameterError(f"{key} must be {TYPE_WORDS[want]}, got {value!r}")
     if want is float and not math.isfinite(value):
-        raise ParameterError(f"must be a finite number, got {value!r}")
+        raise ParameterError(f"{key} must be a finite number, got {value!r}")
     return value
 
 
@@ -178,15 +178,17 @@ def _job(path: Path, index: int, raw: dict, max_memory_gib: float | None = None)
         if key not in allowed:
             fail(key, f"unknown for a {kind} job")
         try:
-            values[key] = _check_type(key, value)
+            values[key] = _check_type(kind, key, value)
         except ParameterError as err:
             fail(key, str(err))
     if "out" not in values:
         fail("out", "missing: every job names its output file")
-    model = {k: v for k, v in values.items() if k in MODEL_KEYS}
+    model = {k: v for k, v in values.items() if k in MODEL_KEYS - KIND_KEYS[kind]}
     try:
-        numerics = Numerics(**{k: v for k, v in values.items() if k in NUMERICS_KEYS})
-        options = _kind_options(kind, values)
+        numerics = Numerics(**{k: v for k, v in values.items()
+                               if k in NUMERICS_KEYS - KIND_KEYS[kind]})
+        options = BATCH_JOBS[kind].arguments({k: v for k, v in values.items()
+                                              if k in KIND_KEYS[kind]})
         _validate_model(kind, model, options, numerics)
     except ParameterError as err:
         fail(_key_named_in(str(err), values), str(err))
@@ -219,56 +221,6 @@ def _key_named_in(message: str, values: dict) -> str | None:
     return None
 
 
-def _kind_options(kind: str, values: dict) -> dict:
-    """The kind's own options, axes parsed, numbers checked."""
-    if kind == "map":
-        for key in ("x", "y"):
-            if key not in values:
-                raise ParameterError(f"{key} missing: a map needs axes x and y")
-        opts = {"x": _axis(values["x"], "x"), "y": _axis(values["y"], "y"),
-                "fixed": {k: values[k] for k in ("omega", "F", "eps") if k in values},
-                "ics": values.get("ics", 1), "ics_random": values.get("ics_random", False),
-                "seed": values.get("seed", 0), "tile_points": values.get("tile_points")}
-        from .maps import IC_BOX
-
-        box = values.get("ics_box", list(IC_BOX))
-        if len(box) != 4 or not all(isinstance(b, (int, float)) for b in box):
-            raise ParameterError(f"ics_box must be [xmin, xmax, vmin, vmax], got {box!r}")
-        opts["ics_box"] = tuple(float(b) for b in box)
-        if opts["tile_points"] is not None and opts["tile_points"] < 1:
-            raise ParameterError(f"tile_points must be >= 1, got {opts['tile_points']!r}")
-        return opts
-    if kind == "sweep":
-        for key in ("param", "start", "stop", "num"):
-            if key not in values:
-                raise ParameterError(f"{key} missing: a sweep needs param, start, stop, num")
-        axis = Axis(values["param"], values["start"], values["stop"], values["num"])
-        from .sweep import sweep_direction
-
-        direction = sweep_direction(axis, values.get("direction"))
-        chunks = values.get("chunks")
-        if chunks is not None and chunks < 1:
-            raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
-        tol = values.get("bifurcation_tol")
-        if tol is not None and not (math.isfinite(tol) and tol > 0):
-            raise ParameterError(f"bifurcation_tol must be > 0, got {tol!r}")
-        return {"axis": axis, "fixed": {k: values[k] for k in ("omega", "F", "eps")
-                                        if k in values},
-                "direction": direction, "follow": values.get("follow", True), "chunks": chunks,
-                "bifurcations": values.get("bifurcations", True), "bifurcation_tol": tol}
-    for key in ("omega", "F", "eps"):
-        if key not in values:
-            raise ParameterError(f"{key} missing: a trajectory needs omega, F and eps")
-    return {k: values[k] for k in ("omega", "F", "eps")}
-
-
-def _axis(text: str, key: str) -> Axis:
-    try:
-        return parse_axis(text)
-    except ParameterError as err:
-        raise ParameterError(f"{key} {err}") from None
-
-
 def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
                      max_memory_gib: float | None) -> None:
     """The memory and disk of a map or sweep job (a trajectory's are small)."""
@@ -276,12 +228,10 @@ def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
 
     if kind == "map":
         x, y = options["x"], options["y"]
-        needs = map_needs(x.num * y.num, options["ics"], numerics, batch=True)
+        needs = map_needs(x.num * y.num, options["ics"].count, numerics, batch=True)
         what = f"a {x.num}×{y.num} map"
     elif kind == "sweep":
-        from .sweep import SWEEP_MAX_HITS
-
-        needs = sweep_needs(options["axis"].num, numerics, values.get("max_hits", SWEEP_MAX_HITS))
+        needs = sweep_needs(options["axis"].num, numerics, options["max_hits"])
         what = f"a {options['axis'].num}-point sweep"
     else:
         return
@@ -294,11 +244,10 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
 
     if kind == "trajectory":
         check_point(ModelParams(**options, **model), numerics)
-    else:
-        axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
-        check_run(axes, options["fixed"], numerics, **model)
-    if kind == "map":
-        from .maps import InitialConditions
+        return
+    axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
+    check_run(axes, options["fixed"], numerics, **model)
+    if kind == "sweep":
+        from .sweep import sweep_direction
 
-        InitialConditions(options["ics"], options["ics_box"], options["ics_random"],
-                          options["seed"])
+        sweep_direction(options["axis"], options["direction"])

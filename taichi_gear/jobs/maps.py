@@ -42,60 +42,22 @@ from taichi_gear.files.schema import (
     read_fields,
     text_name,
 )
-from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
+from taichi_gear.params import (  # noqa: F401 (InitialConditions: a map's, named here too)
+    InitialConditions,
+    ModelParams,
+    Numerics,
+    ParameterError,
+    split_options,
+)
 from taichi_gear.planning import check_resources, check_run, map_needs
+
+from .options import MAP
 
 #: The MapResult attributes of the map file's datasets whose names are not attribute names:
 #: the codes (indices into code_table) and the Floquet multipliers' parts.
 CODE_ATTRIBUTES = {"code": "code_index", "ic_code": "ic_code_index",
                    "floquet/re": "floquet_re", "floquet/im": "floquet_im"}
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
-IC_BOX = (-1.5, 1.5, -1.5, 1.5)
-
-
-def parse_box(text: str) -> tuple:
-    """The box ``xmin:xmax:vmin:vmax`` of the initial conditions, as four numbers."""
-    try:
-        box = tuple(float(b) for b in text.split(":"))
-    except ValueError:
-        box = ()
-    if len(box) != 4:
-        raise ParameterError(f"ics box must read xmin:xmax:vmin:vmax, got {text!r}")
-    return box
-
-
-@dataclass(frozen=True)
-class InitialConditions:
-    """K initial states per point: a grid (``random=False``) or a seeded uniform sample over
-    the box (x_min, x_max, v_min, v_max). K = 1 means just (x0, v0) of the numerics."""
-
-    count: int = 1
-    box: tuple = IC_BOX
-    random: bool = False
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.count, int) or self.count < 1:
-            raise ParameterError(f"ics must be a whole number >= 1, got {self.count!r}")
-        if not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
-            raise ParameterError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
-        x_lo, x_hi, v_lo, v_hi = self.box
-        if not (np.isfinite(self.box).all() and x_lo < x_hi and v_lo < v_hi):
-            raise ParameterError(f"ics box must be xmin<xmax, vmin<vmax, got {self.box!r}")
-
-    def states(self, numerics: Numerics) -> np.ndarray:
-        """(K, 2) initial (x0, v0)."""
-        if self.count == 1:
-            return np.array([[numerics.x0, numerics.v0]])
-        x_lo, x_hi, v_lo, v_hi = self.box
-        if self.random:
-            rng = np.random.default_rng(self.seed)
-            return np.column_stack([rng.uniform(x_lo, x_hi, self.count),
-                                    rng.uniform(v_lo, v_hi, self.count)])
-        nx = int(np.ceil(np.sqrt(self.count)))
-        ny = int(np.ceil(self.count / nx))
-        gx, gv = np.meshgrid(np.linspace(x_lo, x_hi, nx), np.linspace(v_lo, v_hi, ny))
-        return np.column_stack([gx.ravel(), gv.ravel()])[: self.count]
 
 
 @dataclass
@@ -317,8 +279,7 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     model_options, numerics = split_options(model_options, numerics)
     ics = ics or InitialConditions()
     base, fixed_vals = check_run((x, y), fixed or {}, numerics, **model_options)
-    if tile_points is not None and (not isinstance(tile_points, int) or tile_points < 1):
-        raise ParameterError(f"tile_points must be >= 1, got {tile_points!r}")
+    tile_points = MAP["tile_points"].check(tile_points)
     if arch is not None:
         use_arch(arch)
     states = ics.states(numerics)
@@ -337,6 +298,7 @@ def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
     return fixed["omega"]
 
 
+@MAP.takes
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,

@@ -47,16 +47,13 @@ from taichi_gear.files.schema import (
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
 from taichi_gear.planning import check_resources, check_run, sweep_needs
 
-#: Bifurcations are located to this width in the parameter unless told.
-BIFURCATION_TOL = 1e-9
+from .options import BIFURCATION_TOL, DIRECTIONS, SWEEP, SWEEP_MAX_HITS
+
 BIFURCATION_COLUMNS = ("param", "width", "kind", "label", "code_before", "code_after", "line",
                        "x", "branch", "smooth", "mu1", "mu2")
 #: Columns a bifurcations group of an earlier version lacks, with what they then mean.
 BIFURCATION_DEFAULTS = {"branch": -1, "smooth": True, "mu1": complex(np.nan, np.nan),
                         "mu2": complex(np.nan, np.nan)}
-#: Crossings kept per section line and point in a sweep (both directions).
-SWEEP_MAX_HITS = 256
-DIRECTIONS = ("up", "down")
 
 
 @dataclass
@@ -307,6 +304,7 @@ def sweep_direction(axis: Axis, direction: str | None = None) -> str:
     return direction
 
 
+@SWEEP.takes
 def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None,
           follow: bool = True,
           numerics: Numerics | None = None, chunks: int | None = None,
@@ -316,6 +314,9 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
           bifurcation_tol: float | None = None, branch_progress: Progress | None = None,
           **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
+
+    The options of a sweep are declared in :data:`taichi_gear.jobs.options.SWEEP`,
+    which checks them before any work.
 
     Args:
         axis: the swept parameter and its values, e.g. Axis("F", 0.2, 0.02, 400).
@@ -343,18 +344,13 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     """
     from taichi_gear.engine.runtime import use_arch
 
+    # the declared options are checked by SWEEP.takes before this line; the library
+    # follows in the direction given whatever the axis' order (the CLI and batch ask both
+    # to agree: sweep_direction)
     if direction is None:
         direction = sweep_direction(axis)
-    if direction not in DIRECTIONS:
-        raise ParameterError(f"direction must be up or down, got {direction!r}")
-    if not isinstance(max_hits, int) or max_hits < 1:
-        raise ParameterError(f"max_hits must be >= 1, got {max_hits!r}")
-    if chunks is not None and (not isinstance(chunks, int) or chunks < 1):
-        raise ParameterError(f"chunks must be >= 1, got {chunks!r}")
     check_outputs(out, plot)
     tol = BIFURCATION_TOL if bifurcation_tol is None else bifurcation_tol
-    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
-        raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
     model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
     check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),

@@ -4,6 +4,10 @@ The result knows its parameters and numerics, the code and top Lyapunov exponent
 stroboscopic points of the recorded window, every recorded section crossing and the
 history of the last few mesh periods; it saves to the HDF5 layout documented in docs/FILES.md
 (``save``/``load``) and draws the phase portrait with the meshing-force history (``plot``).
+
+:func:`run_orbit`, the other job of one parameter point, is the Newton shooting of
+:func:`taichi_gear.analysis.orbits.run_orbit` with the options declared in
+:data:`taichi_gear.jobs.options.ORBIT`.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from taichi_gear.analysis import orbits
 from taichi_gear.analysis.classify import classify_run, multipliers_text
 from taichi_gear.conventions import (
     KIND_NAMES,
@@ -35,6 +40,8 @@ from taichi_gear.files.schema import TRAJECTORY_FIELDS, read_fields, write_field
 from taichi_gear.params import ModelParams, Numerics, split_options
 from taichi_gear.planning import check_point
 from taichi_gear.progress import Progress
+
+from .options import ORBIT
 
 #: RK4 steps of one launch of a long trajectory's transient: about a second on one core.
 CHUNK_STEPS = 3e7
@@ -288,3 +295,8 @@ def _integrate(params: ModelParams, numerics: Numerics,
         arch=ensure_taichi(),
         min_distance={name: float(raw.graze[0, i]) for i, name in enumerate(SECTIONS)},
     )
+
+
+#: A periodic orbit by Newton shooting at one point (what ``taichi-gear orbit`` runs), its
+#: options checked against their declaration.
+run_orbit = ORBIT.takes(orbits.run_orbit)
