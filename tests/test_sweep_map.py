@@ -119,7 +119,7 @@ def test_a_map_as_xarray_holds_its_multipliers_and_the_codes_of_each_initial_con
     ds = several.to_xarray()
     assert ds["ic_code"].dims == ("F", "omega", "ic")
     np.testing.assert_array_equal(ds["ic_code"].values, several.ic_code_index)
-    np.testing.assert_array_equal(ds["floquet_im"].values, several.floquet_im)
+    np.testing.assert_array_equal(ds["floquet_im"].values, several.floquet.imag)
 
 
 def test_sweep_file_has_the_swept_parameter_as_dimension(tmp_path):

@@ -25,6 +25,7 @@ import numpy as np
 
 from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC
 from taichi_gear.engine.launch import point_array
+from taichi_gear.point_fields import point_dataclass
 
 from .runner import run_classified
 
@@ -36,19 +37,17 @@ MECHANISMS = ("period-doubling", "fold", "neimark-sacker", "grazing", "chaos-ons
 SIMULATED = ("chaos-onset", "chaos-end", "jump")
 
 
+#: A point's classification as plain values (point_fields.POINT_FIELDS).
+PointValues = point_dataclass("PointValues", "One point's classification, plain values.",
+                              frozen=True)
+
+
 @dataclass(frozen=True)
-class Side:
-    """The classification of one side of a transition."""
+class Side(PointValues):
+    """The classification of one side of a transition (the point fields, inherited), where
+    it was found and what the next probe needs."""
 
     value: float
-    code: str  # the classification's fields (classify.POINT_FIELDS), plain values
-    kind: int
-    n: int
-    pqrs: tuple
-    tle: float
-    status: int
-    floquet: np.ndarray
-    zero_one: float
     state: np.ndarray  # the end state (where the next probe starts)
     graze: np.ndarray  # (4,) the grazing indicator of each section line
 

@@ -23,9 +23,6 @@ tangent vector over the recorded window (Benettin), whose error decays like 1/(M
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, make_dataclass
-
 import numpy as np
 
 from taichi_gear.conventions import (
@@ -40,6 +37,7 @@ from taichi_gear.conventions import (
     STATUS_IRREGULAR_COUNTS,
 )
 from taichi_gear.params import Numerics
+from taichi_gear.point_fields import POINT_FIELDS, point_dataclass
 
 from .zero_one import K_CHAOS, zero_one_k
 
@@ -48,42 +46,6 @@ from .zero_one import K_CHAOS, zero_one_k
 #: round the invariant curve, so the finite-time TLE of a torus is about ±1/(M·T), not 0.
 #: A TLE within max(chaos_threshold, TORUS_GROWTH/(M·T)) of 0 is compatible with a torus.
 TORUS_GROWTH = 1.0
-
-
-@dataclass(frozen=True)
-class PointField:
-    """One field of a point's classification: its name, how one point's entry becomes a
-    plain value (``one``) and what it holds. The one declaration of these fields:
-    :class:`Classification` has one array per field, and the results objects (a sweep's
-    arrays, a trajectory's and a bifurcation side's values) take them from it
-    (``Classification.arrays``, ``Classification.point``)."""
-
-    name: str
-    one: Callable
-    doc: str
-
-
-def _copy(value):
-    return np.array(value, copy=True)
-
-
-POINT_FIELDS = (
-    PointField("kind", int, "KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC, KIND_UNRESOLVED "
-               "or KIND_DIVERGED"),
-    PointField("n", int, "period in mesh periods (0 unless periodic)"),
-    PointField("pqrs", lambda v: tuple(int(c) for c in v),
-               "(P, 4) p, q, r, s per n mesh periods (0 unless periodic)"),
-    PointField("code", str, "code strings, ``n-p-q-r-s`` or the kind's name"),
-    PointField("tle", float, "top Lyapunov exponent (Floquet for periodic points, finite-time "
-               "otherwise)"),
-    PointField("status", int, "the kernel's status bits, with STATUS_IRREGULAR_COUNTS added"),
-    PointField("floquet", _copy, "(P, 2) complex Floquet multipliers of periodic points (the "
-               "eigenvalues of the n-period monodromy matrix, saltation included), largest "
-               "modulus first; NaN where not periodic or without Lyapunov"),
-    PointField("zero_one", float, "K of the 0-1 test on the strobe x sequence of aperiodic "
-               "points (near 1: chaos, near 0: regular); NaN where not run (periodic or "
-               "diverged points)"),
-)
 
 
 def _point(self, i: int) -> dict:
@@ -96,11 +58,9 @@ def _arrays(self) -> dict:
     return {f.name: getattr(self, f.name) for f in POINT_FIELDS}
 
 
-Classification = make_dataclass(
-    "Classification", [f.name for f in POINT_FIELDS],
-    namespace={"__doc__": "Per-point classification; arrays of shape (P,).\n\nAttributes:\n"
-               + "\n".join(f"    {f.name}: {f.doc}." for f in POINT_FIELDS),
-               "point": _point, "arrays": _arrays}, frozen=True)
+Classification = point_dataclass(
+    "Classification", "Per-point classification; arrays of shape (P,).", frozen=True,
+    namespace={"point": _point, "arrays": _arrays})
 Classification.__module__ = __name__
 
 

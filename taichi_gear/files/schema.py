@@ -2,8 +2,10 @@
 
 Every writer, the batch's crash-safe working file, its finisher, every loader and every
 empty result read these tables, so that a dataset's type, fill value, dimensions and
-netCDF attributes are stated in one place. ``docs/FILES.md`` describes the same layouts
-for readers.
+netCDF attributes are stated in one place. The datasets of a point's classification are
+those of :data:`taichi_gear.point_fields.POINT_FIELDS` (:func:`point_field_datasets`), and
+:func:`to_datasets` and :func:`from_datasets` turn a results object's point fields into
+them and back. ``docs/FILES.md`` describes the same layouts for readers.
 
 Dimensions are symbolic here and named when a file is written: ``point`` is a sweep's
 parameter, ``y`` and ``x`` a map's axes; ``period_index``, ``hit``, ``ic``, ``phase`` and
@@ -16,17 +18,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taichi_gear.conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
-
-#: Type of a text dataset (variable-length UTF-8 strings).
-TEXT = "text"
-
-KIND_MEANINGS = " ".join(k.replace(" ", "_") for k in KIND_NAMES)
-KIND_ATTRS = {"flag_values": np.arange(len(KIND_NAMES), dtype=np.int8),
-              "flag_meanings": KIND_MEANINGS}
-STATUS_ATTRS = {"flag_masks": np.array([1 << b for b in range(len(STATUS_MEANINGS))], np.int8),
-                "flag_meanings": " ".join(STATUS_MEANINGS)}
-TLE_ATTRS = {"units": "1 / dimensionless time", "long_name": "top Lyapunov exponent"}
+from taichi_gear.conventions import SECTIONS
+from taichi_gear.point_fields import (  # noqa: F401 (KIND_ATTRS, KIND_MEANINGS: named here too)
+    FLOQUET_ATTRS,
+    KIND_ATTRS,
+    KIND_MEANINGS,
+    N_MULTIPLIERS,
+    POINT_FIELDS,
+    TEXT,
+)
 
 
 @dataclass(frozen=True)
@@ -56,12 +56,6 @@ class Field:
 
 GRAZE_ATTRS = {"long_name": "grazing indicator: the smallest distance at which an extremum "
                "of x turned short of this section line in the recorded window (NaN: none)"}
-ZERO_ONE_ATTRS = {"long_name": "K of the 0-1 test for chaos on the strobe x sequence "
-                  "(near 1: chaos, near 0: regular); NaN where not run (periodic, diverged)"}
-FLOQUET_ATTRS = {"long_name": "Floquet multipliers of the n-period monodromy matrix "
-                 "(saltation included), largest modulus first; NaN where not periodic"}
-#: The two Floquet multipliers of each periodic point, as real and imaginary parts.
-N_MULTIPLIERS = 2
 
 
 def _floquet(dims: tuple) -> tuple:
@@ -69,9 +63,61 @@ def _floquet(dims: tuple) -> tuple:
                        {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im"))
 
 
-def _counts(dims: tuple) -> tuple:
-    """n and the section counts p, q, r, s: int16, −1 where not computed."""
-    return tuple(Field(name, np.int16, -1, dims) for name in ("n", *SECTIONS))
+# ---------------------------------------------------------------- the point fields
+
+
+def point_field_datasets(dims: tuple, code: Field | None = None) -> tuple:
+    """The datasets of the point fields (point_fields.POINT_FIELDS) along ``dims``: one
+    per field, one per column of a field with columns (p, q, r, s), a real and an
+    imaginary part of a complex one; ``code`` replaces the code's dataset (a map stores
+    indices into its code table)."""
+    out = []
+    for pf in POINT_FIELDS:
+        if pf.name == "code" and code is not None:
+            out.append(code)
+        elif pf.columns:
+            out += [Field(c, pf.stored_dtype, pf.fill, dims, pf.attrs) for c in pf.columns]
+        elif pf.is_complex:
+            out += [Field(f"{pf.name}/{part}", np.float64, np.nan, (*dims, *pf.extra_dims),
+                          {**pf.attrs, "part": part}) for part in ("re", "im")]
+        else:
+            out.append(Field(pf.name, pf.stored_dtype, pf.fill, (*dims, *pf.extra_dims),
+                             pf.attrs))
+    return tuple(out)
+
+
+def to_datasets(values: dict) -> dict:
+    """The point fields' arrays (by field name; those present) as the arrays of their
+    datasets (by dataset name; see point_field_datasets)."""
+    out = {}
+    for pf in POINT_FIELDS:
+        if pf.name not in values:
+            continue
+        value = np.asarray(values[pf.name])
+        if pf.columns:
+            out.update({c: value[..., i] for i, c in enumerate(pf.columns)})
+        elif pf.is_complex:
+            out[f"{pf.name}/re"], out[f"{pf.name}/im"] = value.real, value.imag
+        else:
+            out[pf.name] = value
+    return out
+
+
+def from_datasets(data: dict, exclude: tuple = ()) -> dict:
+    """The point fields' arrays, in their types in memory, from their datasets' arrays
+    (the inverse of to_datasets); the fields of ``exclude`` are left out."""
+    out = {}
+    for pf in POINT_FIELDS:
+        if pf.name in exclude:
+            continue
+        if pf.columns:
+            value = np.stack([data[c] for c in pf.columns], axis=-1)
+        elif pf.is_complex:
+            value = data[f"{pf.name}/re"] + 1j * data[f"{pf.name}/im"]
+        else:
+            value = data[pf.name]
+        out[pf.name] = value if pf.dtype == TEXT else np.asarray(value).astype(pf.dtype)
+    return out
 
 
 # ---------------------------------------------------------------- map files
@@ -79,17 +125,13 @@ def _counts(dims: tuple) -> tuple:
 MAP_DIMS = ("y", "x")
 #: Per point of the plane; ``ic_code`` only with several initial conditions.
 MAP_FIELDS = (
-    Field("kind", np.int8, -1, MAP_DIMS, KIND_ATTRS),
-    Field("code", np.int16, -1, MAP_DIMS, {"long_name": "n-p-q-r-s code, an index into code_table"}),
-    *_counts(MAP_DIMS),
-    Field("tle", np.float64, np.nan, MAP_DIMS, TLE_ATTRS),
-    Field("zero_one", np.float64, np.nan, MAP_DIMS, ZERO_ONE_ATTRS),
-    Field("status", np.int8, 0, MAP_DIMS, STATUS_ATTRS),
+    *point_field_datasets(MAP_DIMS, code=Field(
+        "code", np.int16, -1, MAP_DIMS, {"long_name": "n-p-q-r-s code, an index into "
+                                         "code_table"})),
     Field("n_attractors", np.int8, 0, MAP_DIMS,
           {"long_name": "distinct attractors over the initial conditions"}),
     Field("ic_code", np.int16, -1, (*MAP_DIMS, "ic"),
           {"long_name": "code index reached from each initial condition"}),
-    *_floquet(MAP_DIMS),
 )
 #: The fields whose values are codes: indices into the file's code_table. A computed tile
 #: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
@@ -117,14 +159,7 @@ def text_name(code_field: str) -> str:
 
 #: Per point of the sweep (``point`` is the swept parameter).
 SWEEP_FIELDS = (
-    *_counts(("point",)),
-    Field("code", TEXT, "", ("point",),
-          {"long_name": "n-p-q-r-s code or chaos / quasi-periodic / unresolved / diverged"}),
-    Field("kind", np.int8, -1, ("point",), KIND_ATTRS),
-    Field("tle", np.float64, np.nan, ("point",), TLE_ATTRS),
-    Field("zero_one", np.float64, np.nan, ("point",), ZERO_ONE_ATTRS),
-    Field("status", np.int8, 0, ("point",), STATUS_ATTRS),
-    *_floquet(("point",)),
+    *point_field_datasets(("point",)),
     Field("steps_per_period", np.int32, 0, ("point",)),
     Field("orbit_code", TEXT, "", ("point",),
           {"long_name": "code of the stable periodic orbit Newton's method reaches from the "

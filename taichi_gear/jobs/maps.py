@@ -24,7 +24,7 @@ import numpy as np
 from taichi_gear.analysis.classify import on_orbit
 from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from taichi_gear.axes import Axis, parse_axis
-from taichi_gear.conventions import KIND_PERIODIC, SECTIONS
+from taichi_gear.conventions import KIND_PERIODIC
 from taichi_gear.engine.launch import point_array
 from taichi_gear.files.hdf5 import (
     check_outputs,
@@ -37,10 +37,13 @@ from taichi_gear.files.schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
+    N_MULTIPLIERS,
+    from_datasets,
     map_fields,
     map_sizes,
     read_fields,
     text_name,
+    to_datasets,
 )
 from taichi_gear.params import (  # noqa: F401 (InitialConditions: a map's, named here too)
     InitialConditions,
@@ -50,33 +53,34 @@ from taichi_gear.params import (  # noqa: F401 (InitialConditions: a map's, name
     split_options,
 )
 from taichi_gear.planning import check_resources, check_run, map_needs
+from taichi_gear.point_fields import point_dataclass
 
 from .options import MAP
 
-#: The MapResult attributes of the map file's datasets whose names are not attribute names:
-#: the codes (indices into code_table) and the Floquet multipliers' parts.
-CODE_ATTRIBUTES = {"code": "code_index", "ic_code": "ic_code_index",
-                   "floquet/re": "floquet_re", "floquet/im": "floquet_im"}
+#: A map's cells: one array (ny, nx, …) per point field of each cell's representative
+#: attractor, but the code, which a map holds as an index into its code table.
+MapCells = point_dataclass("MapCells", "A map's cells: the point fields of each cell's "
+                           "representative attractor, one array (ny, nx, …) each.",
+                           exclude=("code",))
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 
 
 @dataclass
-class MapResult:
+class MapResult(MapCells):
     """A behaviour map over axes (x, y); 2-D arrays have shape (y.num, x.num).
 
     Attributes:
+        the point fields but the code (point_fields.POINT_FIELDS: kind, n, pqrs (…, 4),
+            tle, status, floquet (…, 2) complex, zero_one), inherited from MapCells: of the
+            most frequent attractor at each point over the initial conditions (ties go to
+            the first initial condition); NaN or the field's fill where not computed.
         x, y: the axes; params: the model (its axis parameters set to the first values);
         numerics, ics: numerical settings and initial conditions.
         code_table: code strings; code_index: indices into it (-1 where not computed),
             the file's ``code`` dataset; codes() gives the strings.
-        n, pqrs (…, 4), kind, tle, zero_one, status: of the most frequent attractor at
-            each point (zero_one: K of the 0-1 test, NaN unless aperiodic)
-            (over the initial conditions; ties go to the first initial condition).
         n_attractors: distinct attractors found from the initial conditions.
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
             file's ``ic_code``).
-        floquet_re, floquet_im: (ny, nx, 2) the Floquet multipliers' parts (``floquet``
-            gives them as complex numbers), NaN where not periodic.
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
     """
 
@@ -87,26 +91,13 @@ class MapResult:
     ics: InitialConditions
     code_table: list
     code_index: np.ndarray
-    n: np.ndarray
-    pqrs: np.ndarray
-    kind: np.ndarray
-    tle: np.ndarray
-    zero_one: np.ndarray
-    status: np.ndarray
     n_attractors: np.ndarray
     ic_code_index: np.ndarray
-    floquet_re: np.ndarray
-    floquet_im: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
     elapsed: float = 0.0
     arch: str = field(default="cpu")
-
-    @property
-    def floquet(self) -> np.ndarray:
-        """(ny, nx, 2) complex Floquet multipliers, largest modulus first."""
-        return self.floquet_re + 1j * self.floquet_im
 
     def codes(self) -> np.ndarray:
         """2-D array of code strings ('' where not computed)."""
@@ -125,25 +116,25 @@ class MapResult:
         return (f"{self.x.name} × {self.y.name} map of {self.x.num}×{self.y.num} points in "
                 f"{self.elapsed:.1f} s ({common}{multi}){state}")
 
+    def datasets(self) -> dict:
+        """The map's arrays by the names of the map file's datasets (schema.MAP_FIELDS)."""
+        return {**to_datasets(self.point_fields()), "code": self.code_index,
+                "n_attractors": self.n_attractors, "ic_code": self.ic_code_index}
+
     def to_xarray(self):
-        """The map as an xarray.Dataset (needs xarray)."""
+        """The map as an xarray.Dataset (needs xarray): a variable per dataset of the map
+        file (``floquet/re`` as ``floquet_re``), ``ic_code`` with several initial
+        conditions; the codes are indices into the ``code_table`` coordinate."""
         import xarray as xr
 
-        dims = (self.y.name, self.x.name)
-        data = {"code": (dims, self.code_index), "n": (dims, self.n), "kind": (dims, self.kind),
-                "tle": (dims, self.tle), "zero_one": (dims, self.zero_one),
-                "status": (dims, self.status),
-                "n_attractors": (dims, self.n_attractors)}
-        for i, s in enumerate(SECTIONS):
-            data[s] = (dims, self.pqrs[..., i])
-        # the multipliers, as the file stores them, and the code index reached from each
-        # initial condition (a map of several)
-        data["floquet_re"] = ((*dims, "multiplier"), self.floquet_re)
-        data["floquet_im"] = ((*dims, "multiplier"), self.floquet_im)
-        if self.ics.count > 1:
-            data["ic_code"] = ((*dims, "ic"), self.ic_code_index)
+        names = {"y": self.y.name, "x": self.x.name}
+        values = self.datasets()
+        data = {f.name.replace("/", "_"): (tuple(names.get(d, d) for d in f.dims),
+                                           values[f.name])
+                for f in map_fields(self.ics.count)}
         return xr.Dataset(data, coords={self.x.name: self.x.values, self.y.name: self.y.values,
-                                        "multiplier": np.arange(1, 3, dtype=np.int8),
+                                        "multiplier": np.arange(1, N_MULTIPLIERS + 1,
+                                                                dtype=np.int8),
                                         "code_table": np.array(self.code_table, dtype=object)})
 
     @classmethod
@@ -164,14 +155,9 @@ class MapResult:
                          for c in f["code_table"][()]]
                 data = read_fields(f, map_fields(int(a["ics"])),
                                    map_sizes(x.num, y.num, int(a["ics"])))
-            if "ic_code" not in data:
-                data["ic_code"] = data["code"][..., None]
-            for name, attribute in CODE_ATTRIBUTES.items():
-                data[attribute] = data.pop(name)
             return cls(
                 x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
-                pqrs=np.stack([data.pop(s) for s in SECTIONS], axis=-1), **data,
-                tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
+                **_cells(data), tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
                 complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
             )
 
@@ -180,6 +166,14 @@ class MapResult:
         from taichi_gear.plotting import plot_map
 
         return plot_map(self, path)
+
+
+def _cells(data: dict) -> dict:
+    """MapResult's per-cell attributes from the map file's datasets (by their names)."""
+    code = data["code"]
+    return {**from_datasets(data, exclude=("code",)), "code_index": code,
+            "n_attractors": data["n_attractors"],
+            "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None]}
 
 
 def _working_codes(f) -> tuple[list, dict]:
@@ -369,12 +363,10 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
     """A MapResult with nothing computed yet (the fill values of the map file)."""
     x, y, k = plan.x, plan.y, plan.states.shape[0]
-    empty = {CODE_ATTRIBUTES.get(f.name, f.name): f.empty(map_sizes(x.num, y.num, k))
-             for f in MAP_FIELDS}
+    empty = {f.name: f.empty(map_sizes(x.num, y.num, k)) for f in MAP_FIELDS}
     return MapResult(
         x=x, y=y, params=plan.base, numerics=plan.numerics, ics=ics, code_table=[],
-        pqrs=np.stack([empty.pop(s) for s in SECTIONS], axis=-1), **empty,
-        tile_rows=plan.rows, tile_done=np.zeros(plan.tiles, np.int8), complete=False,
+        **_cells(empty), tile_rows=plan.rows, tile_done=np.zeros(plan.tiles, np.int8), complete=False,
     )
 
 
@@ -433,11 +425,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
             pick[i] = i * k + int(np.argmax(labels == 0))
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
-    values = {"n": classes.n[pick], "kind": classes.kind[pick], "tle": classes.tle[pick],
-              "zero_one": classes.zero_one[pick],
-              "status": classes.status[pick], "n_attractors": n_attr,
-              "floquet/re": classes.floquet[pick].real, "floquet/im": classes.floquet[pick].imag,
-              **{s: classes.pqrs[pick, i] for i, s in enumerate(SECTIONS)}}
+    values = {**to_datasets({name: array[pick] for name, array in classes.arrays().items()
+                             if name != "code"}), "n_attractors": n_attr}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}
     data[text_name("code")] = np.asarray(classes.code, dtype=object)[pick].reshape(shape)
@@ -464,11 +453,6 @@ def encode_tile(data: dict, code_table: list, codes_index: dict) -> dict:
 
 
 def store_tile(result: MapResult, rows: slice, data: dict) -> None:
-    """Copy an encoded tile into the result arrays."""
-    for name, values in data.items():
-        if name in SECTIONS:
-            result.pqrs[rows, :, SECTIONS.index(name)] = values
-        else:
-            getattr(result, CODE_ATTRIBUTES.get(name, name))[rows] = values
-    if "ic_code" not in data:
-        result.ic_code_index[rows] = data["code"][..., None]
+    """Copy an encoded tile (datasets by name) into the result arrays."""
+    for name, values in _cells(data).items():
+        getattr(result, name)[rows] = values

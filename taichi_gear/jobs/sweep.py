@@ -41,11 +41,14 @@ from taichi_gear.files.schema import (
     SECTION_RECORD,
     SWEEP_FIELDS,
     dimension_scale,
+    from_datasets,
     read_fields,
+    to_datasets,
     write_fields,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
 from taichi_gear.planning import check_resources, check_run, sweep_needs
+from taichi_gear.point_fields import point_dataclass
 
 from .options import BIFURCATION_TOL, DIRECTIONS, SWEEP, SWEEP_MAX_HITS
 
@@ -56,17 +59,20 @@ BIFURCATION_DEFAULTS = {"branch": -1, "smooth": True, "mu1": complex(np.nan, np.
                         "mu2": complex(np.nan, np.nan)}
 
 
+#: A sweep's classification: one array (N, …) per point field.
+SweepPoints = point_dataclass("SweepPoints", "A sweep's classification, one array per field.")
+
+
 @dataclass
-class SweepResult:
+class SweepResult(SweepPoints):
     """A 1-D sweep, indexed by the values of ``param`` in ascending-index order.
 
     Attributes:
+        the point fields (point_fields.POINT_FIELDS: kind, n, pqrs, code, tle, status,
+            floquet, zero_one), one array (N, …) each, inherited from SweepPoints.
         param: the swept parameter (omega, F or eps); values: its N values.
         params: the other model parameters (its ω, F or ε along the sweep is replaced by
             the values); numerics: the numerics; direction, follow, passes: how it ran.
-        n, pqrs, kind, code, tle, status: per-point classification (see classify).
-        floquet: (N, 2) complex Floquet multipliers of the periodic points (NaN elsewhere).
-        zero_one: (N,) K of the 0-1 test of the aperiodic points (NaN elsewhere).
         strobe: (N, M, 2) Poincaré points; final_state: (N, 2) end states.
         sections: per section p, q, r, s: ``v``, ``phase``, ``direction`` (N, H) padded
             with NaN / 0, ``count`` (N,) crossings recorded (both directions), and
@@ -87,18 +93,10 @@ class SweepResult:
     direction: str
     follow: bool
     passes: int
-    n: np.ndarray
-    pqrs: np.ndarray
-    kind: np.ndarray
-    code: np.ndarray
-    tle: np.ndarray
-    status: np.ndarray
     strobe: np.ndarray
     final_state: np.ndarray
     sections: dict
     steps_per_period: np.ndarray
-    floquet: np.ndarray = None
-    zero_one: np.ndarray = None
     bifurcations: list = field(default_factory=list)
     orbit_code: np.ndarray = None
     branches: dict | None = None
@@ -179,16 +177,13 @@ class SweepResult:
 
     def _datasets(self) -> dict:
         """The per-point arrays by their names in the file (schema.SWEEP_FIELDS)."""
-        data = {"n": self.n, "code": self.code, "kind": self.kind, "tle": self.tle,
-                "status": self.status, "steps_per_period": self.steps_per_period,
+        data = {**to_datasets(self.point_fields()),
+                "steps_per_period": self.steps_per_period,
                 "x_end": self.final_state[:, 0], "v_end": self.final_state[:, 1],
                 "poincare/x": self.strobe[:, :, 0], "poincare/v": self.strobe[:, :, 1],
-                "floquet/re": self.floquet.real, "floquet/im": self.floquet.imag,
-                "zero_one": self.zero_one,
                 "orbit_code": (self.orbit_code if self.orbit_code is not None
                                else np.full(self.values.size, "", dtype=object))}
-        for i, name in enumerate(SECTIONS):
-            data[name] = self.pqrs[:, i]
+        for name in SECTIONS:
             for key, values in self.sections[name].items():
                 data[f"sections/{name}/{key}"] = values
         return data
@@ -209,13 +204,9 @@ class SweepResult:
         return cls(
             param=param, values=values, params=params, numerics=numerics,
             direction=str(a["direction"]), follow=bool(a["follow"]), passes=int(a["passes"]),
-            n=d["n"].astype(np.int32),
-            pqrs=np.stack([d[s] for s in SECTIONS], axis=1).astype(np.int32),
-            kind=d["kind"], code=d["code"], tle=d["tle"], status=d["status"].astype(np.int32),
-            strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
+            **from_datasets(d), strobe=np.stack([d["poincare/x"], d["poincare/v"]], axis=2),
             final_state=np.stack([d["x_end"], d["v_end"]], axis=1),
             sections=sections, steps_per_period=d["steps_per_period"],
-            floquet=d["floquet/re"] + 1j * d["floquet/im"], zero_one=d["zero_one"],
             bifurcations=found, orbit_code=d["orbit_code"], branches=branches,
             arch=str(a["arch"]),
         )

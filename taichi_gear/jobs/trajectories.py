@@ -36,9 +36,16 @@ from taichi_gear.files.hdf5 import (
     parameter_attributes,
     write_attributes,
 )
-from taichi_gear.files.schema import TRAJECTORY_FIELDS, read_fields, write_fields
+from taichi_gear.files.schema import (
+    TRAJECTORY_FIELDS,
+    from_datasets,
+    read_fields,
+    to_datasets,
+    write_fields,
+)
 from taichi_gear.params import ModelParams, Numerics, split_options
 from taichi_gear.planning import check_point
+from taichi_gear.point_fields import point_dataclass, point_field
 from taichi_gear.progress import Progress
 
 from .options import ORBIT
@@ -57,15 +64,25 @@ def kind_index(name: str) -> int:
 
 
 
+#: One point's classification as plain values (point_fields.POINT_FIELDS).
+TrajectoryPoint = point_dataclass("TrajectoryPoint", "A trajectory's classification.")
+#: The root attributes the trajectory file keeps its point fields in, where the name
+#: differs (the root's ``kind`` is the file's kind; the point's is ``classification``,
+#: by its name).
+ATTRIBUTE_NAMES = {"kind": "classification"}
+
+
 @dataclass
-class TrajectoryResult:
+class TrajectoryResult(TrajectoryPoint):
     """One parameter point, integrated and classified.
 
     Attributes:
+        the point fields (point_fields.POINT_FIELDS: kind, n, pqrs, code, tle, status,
+            floquet, zero_one), plain values, inherited from TrajectoryPoint: code is
+            ``n-p-q-r-s``, ``chaos``, ``quasi-periodic``, ``unresolved`` or ``diverged``,
+            kind an index into conventions.KIND_NAMES, floquet (2,) complex (NaN if not
+            periodic).
         params, numerics: what was run; steps_per_period: the S actually used.
-        code: ``n-p-q-r-s``, ``chaos``, ``quasi-periodic``, ``unresolved`` or ``diverged``.
-        kind: index into classify.KIND_NAMES; n, pqrs: period and counts (0 if aperiodic).
-        tle: top Lyapunov exponent per unit dimensionless time (NaN if not computed).
         contact_damping: time average of c0 + h ξ·[in contact]; the two Lyapunov
             exponents sum to minus this.
         status: status bits (conventions.STATUS_MEANINGS).
@@ -74,7 +91,6 @@ class TrajectoryResult:
             the stored crossings; n_crossings: all crossings, stored or not.
         history: arrays t, x, v, Fm, state over the last history_periods mesh periods.
         extremes: min/max of x, v and F_m over the recorded window.
-        floquet: (2,) complex Floquet multipliers if periodic (NaN otherwise).
         min_distance: per section, the grazing indicator: the smallest distance at which
             an extremum of x turned short of its line (NaN if none did).
     """
@@ -82,22 +98,14 @@ class TrajectoryResult:
     params: ModelParams
     numerics: Numerics
     steps_per_period: int
-    code: str
-    kind: int
-    n: int
-    pqrs: tuple
-    tle: float
     contact_damping: float
-    status: int
     strobe_t: np.ndarray
     strobe: np.ndarray
     sections: dict
     n_crossings: dict
     history: dict
     extremes: dict
-    floquet: np.ndarray = field(default_factory=lambda: np.full(2, np.nan + 0j))
     min_distance: dict = field(default_factory=dict)
-    zero_one: float = float("nan")
     arch: str = field(default="cpu")
 
     @property
@@ -123,21 +131,20 @@ class TrajectoryResult:
         (e.g. a batch's provenance) added to the root attributes."""
         with atomic_h5(path) as f:
             attrs = parameter_attributes(self.params, self.numerics, self.steps_per_period)
-            attrs.update(kind="trajectory", code=self.code, tle=float(self.tle),
-                         zero_one=float(self.zero_one),
-                         classification=KIND_NAMES[self.kind], n=self.n,
-                         contact_damping=float(self.contact_damping), status=self.status,
+            point = to_datasets(self.point_fields())
+            arrays = {name: point.pop(name) for name in ("floquet/re", "floquet/im")}
+            point["kind"] = KIND_NAMES[self.kind]  # by its name
+            attrs.update({ATTRIBUTE_NAMES.get(k, k): v.item() if isinstance(v, np.ndarray)
+                          else v for k, v in point.items()})
+            attrs.update(kind="trajectory", contact_damping=float(self.contact_damping),
                          status_text=self.status_text, arch=self.arch)
-            for name, value in zip(SECTIONS, self.pqrs):
-                attrs[name] = int(value)
             for key, value in self.extremes.items():
                 attrs[key] = float(value)
             write_attributes(f, {**attrs, **(extra_attrs or {})})
             write_fields(f, TRAJECTORY_FIELDS, {"poincare/t": self.strobe_t,
                                                 "poincare/x": self.strobe[:, 0],
                                                 "poincare/v": self.strobe[:, 1],
-                                                "floquet/re": self.floquet.real,
-                                                "floquet/im": self.floquet.imag}, {})
+                                                **arrays}, {})
             sec = f.create_group("sections")
             for name in SECTIONS:
                 s = sec.create_group(name)
@@ -167,21 +174,23 @@ class TrajectoryResult:
                         for n in SECTIONS}  # absent from files of earlier versions
             history = {k: f["history"][k][()] for k in f["history"]}
             poincare = read_fields(f, TRAJECTORY_FIELDS)
-            floquet = poincare["floquet/re"] + 1j * poincare["floquet/im"]
-            if floquet.shape != (2,):  # a file of an earlier version: none stored
-                floquet = np.full(2, np.nan + 0j)
+            if poincare["floquet/re"].shape != (2,):  # a file of an earlier version
+                poincare["floquet/re"] = poincare["floquet/im"] = np.full(2, np.nan)
+            stored = {**{k: a.get(ATTRIBUTE_NAMES.get(k, k), np.nan)
+                         for k in ("n", *SECTIONS, "code", "tle", "status", "zero_one")},
+                      "kind": kind_index(str(a["classification"])),
+                      **{k: poincare[k] for k in ("floquet/re", "floquet/im")}}
+            point = {name: point_field(name).one(value)
+                     for name, value in from_datasets(stored).items()}
             strobe = np.stack([poincare["poincare/x"], poincare["poincare/v"]], axis=1)
             return cls(
-                params=params, numerics=numerics,
-                steps_per_period=int(a["steps_per_period"]), code=str(a["code"]),
-                kind=kind_index(str(a["classification"])), n=int(a["n"]),
-                pqrs=tuple(int(a[s]) for s in SECTIONS), tle=float(a["tle"]),
-                contact_damping=float(a["contact_damping"]), status=int(a["status"]),
+                **point, params=params, numerics=numerics,
+                steps_per_period=int(a["steps_per_period"]),
+                contact_damping=float(a["contact_damping"]),
                 strobe_t=poincare["poincare/t"], strobe=strobe, sections=sections,
                 n_crossings=n_cross, history=history,
-                extremes={k: float(a[k]) for k in EXTREME_NAMES}, floquet=floquet,
-                min_distance=distance, zero_one=float(a.get("zero_one", np.nan)),
-                arch=str(a["arch"]),
+                extremes={k: float(a[k]) for k in EXTREME_NAMES},
+                min_distance=distance, arch=str(a["arch"]),
             )
 
     def plot(self, path=None):
