@@ -1,5 +1,7 @@
 """The benchmark's C, Numba and NumPy versions of the kernel's algorithm agree with it
-bitwise (same operations in the same order, IEEE float64), which cross-checks both sides."""
+bitwise (same operations in the same order, IEEE float64), which cross-checks both sides.
+The C stays bitwise whatever the kernel's refactors; Numba and NumPy may move to a
+relative 1e-10 if a change reorders the kernel's operations (docs/PERFORMANCE.md)."""
 
 import importlib
 import sys

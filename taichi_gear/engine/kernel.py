@@ -16,6 +16,9 @@ the sub-step's ``piece``.
 
 import numpy as np
 import taichi as ti
+from taichi.lang.argpack import ArgPack
+from taichi.types.ndarray_type import NdarrayType
+from taichi.types.primitive_types import integer_types as INTEGER_TYPES
 
 from taichi_gear.conventions import STATUS_DIVERGED
 
@@ -76,6 +79,38 @@ def run_pack_type():
 
 
 RUN_PACK = run_pack_type()
+
+
+class RunPack(ArgPack):
+    """An instance of RUN_PACK, built in one pass. Taichi 1.7.4's ``RUN_PACK(**values)``
+    builds each pack twice (the pack, then its cast), finds each member's device slot by a
+    scan over the members before it, and makes a class per instance for attribute access;
+    with the pack's 40-odd members that doubled the cost of a short launch (2.97 → 6.19
+    ms for one point and one period, the Newton and continuation launches). Here the
+    slots are counted once, the values are cast on the way in, and no class is made (a
+    launch reads the members by key)."""
+
+    _SLOTS = tuple(i - sum(isinstance(a, NdarrayType)
+                           for a in list(RUN_PACK.members.values())[:i])
+                   for i in range(len(RUN_PACK.members)))
+
+    def _calc_element_true_index(self, old_index):
+        return self._SLOTS[old_index]
+
+    def _register_members(self):
+        pass
+
+
+def run_pack(values: dict) -> ArgPack:
+    """The kernel's argument pack of ``values`` (by member name: arrays and settings)."""
+    entries = {}
+    for name, anno in RUN_PACK.members.items():
+        value = values[name]
+        if isinstance(anno, NdarrayType):
+            entries[name] = value
+        else:
+            entries[name] = int(value) if anno in INTEGER_TYPES else float(value)
+    return RunPack(RUN_PACK.members, RUN_PACK.dtype, entries)
 
 
 @ti.func

@@ -209,7 +209,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
               "zone": grid.zone}
     marker = announce_compilation(variant.describe())
     with _interrupts_held():
-        pack = kernel.RUN_PACK(**inputs, **buffers, **trace, **settings)
+        pack = kernel.run_pack({**inputs, **buffers, **trace, **settings})
     kernel.integrate_points(pack, variant)
     mark_compiled(marker)
     if padded != n:

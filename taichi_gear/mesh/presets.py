@@ -7,6 +7,7 @@ which the mesh module produces and the step grid reads.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
 import numpy as np
@@ -67,7 +68,14 @@ def paper_preset_tables(params: ModelParams) -> MeshTables:
 
 
 def mesh_tables(params: ModelParams) -> MeshTables:
-    """Tables of the preset named in ``params``."""
+    """Tables of the preset named in ``params`` (one object for all the ω, F, ε of one
+    model: the tables do not depend on them, and the engine keeps the step grids of the
+    last few tables by their identity). The tables are shared: read them, never write."""
+    return _tables_of(replace(params, omega=1.0, F=0.0, eps=0.0))
+
+
+@functools.lru_cache(maxsize=16)
+def _tables_of(params: ModelParams) -> MeshTables:
     if params.preset == "piecewise":
         return piecewise_tables(params)
     if params.preset == "paper":
