@@ -351,22 +351,88 @@ def behaviour_map(
                                     "[default: outputs/map_<x>_<y>.h5]."),
     plot: Path | None = PLOT,
     max_memory: float | None = MAX_MEMORY,
+    with_curves: bool = typer.Option(False, "--curves", help="Then trace the map's "
+                                     "bifurcation curves into its file, as `taichi-gear "
+                                     "curves` does (and draw them in --plot)."),
     opts=None,
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
     from taichi_gear.jobs.maps import behaviour_map as run_map
 
     own = guarded(lambda: job_arguments(opts, MAP))
+    if with_curves and min(own["x"].num, own["y"].num) < 2:
+        fail(f"--curves needs at least 2 points along each axis, got {own['x'].num}×"
+             f"{own['y'].num}")
     target = default_out(out, f"map_{own['x'].name}_{own['y'].name}.h5")
+    if with_curves:  # its figure is drawn after the curves: its format checked now
+        from taichi_gear.files.hdf5 import check_outputs
+
+        guarded(lambda: check_outputs(plot=plot))
 
     def work():
         with progress_display() as display:
-            return run_map(**own, numerics=numerics_of(opts), out=target, plot=plot,
-                           arch=opts.arch.value, progress=display.task("map"),
-                           max_memory_gib=max_memory, **model_of(opts))
+            return run_map(**own, numerics=numerics_of(opts), out=target,
+                           plot=None if with_curves else plot, arch=opts.arch.value,
+                           progress=display.task("map"), max_memory_gib=max_memory,
+                           **model_of(opts))
 
     result = guarded(work, f"the finished tiles are in {target} (marked incomplete)")
     typer.echo(f"{result.summary()}; wrote {target}")
+    if with_curves:
+        _trace_curves(target)
+        if plot is not None:
+            from taichi_gear.jobs.results import replot
+
+            guarded(lambda: replot(target, plot))
+
+
+@app.command(short_help="The bifurcation curves of a map, traced into its file.")
+def curves(
+    path: Path = typer.Argument(..., metavar="FILE", help="A finished map file."),
+    list_only: bool = typer.Option(False, "--list", help="Print the curves the file holds; "
+                                   "trace nothing."),
+) -> None:
+    """Trace the period-doubling, fold and grazing curves across a map's plane, from
+    seeds where neighbouring cells differ in code, and write them into the map file's
+    `curves` group; print one line per curve."""
+    from taichi_gear.jobs.curves import curve_lines, read_curves
+
+    if list_only:
+        table = guarded(lambda: _curves_of(path, read_curves))
+        for line in curve_lines(table):
+            typer.echo(line)
+        return
+
+    _trace_curves(path)
+
+
+def _trace_curves(path: Path) -> None:
+    """Trace the curves of the map file at ``path`` into it, and say what was found."""
+    from taichi_gear.jobs.curves import map_file_curves
+
+    def work():
+        with progress_display() as display:
+            return map_file_curves(path, progress=display.task("curves", "boundaries"))
+
+    found, elapsed = guarded(work, f"{path} is unchanged")
+    kinds = {}
+    for c in found.curves:
+        kinds[c.label] = kinds.get(c.label, 0) + 1
+    summary = ", ".join(f"{k} ×{v}" for k, v in sorted(kinds.items())) or "none"
+    typer.echo(f"{len(found.curves)} curves ({summary}) from {len(found.seeds)} seeds in "
+               f"{elapsed:.1f} s; {int(found.crossed.sum())} of {found.crossed.size} "
+               f"boundaries between cells lie across a curve; wrote them into {path}")
+
+
+def _curves_of(path: Path, read):
+    from taichi_gear.jobs.curves import CurveFileError, check_map_file
+
+    check_map_file(path, writable=False)
+    table = read(path)
+    if table is None:
+        raise CurveFileError(f"{str(path)!r} holds no curves yet: run taichi-gear curves "
+                             f"{path}")
+    return table
 
 
 @app.command(short_help="Maps, sweeps and trajectories from a spec file.")

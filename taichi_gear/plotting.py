@@ -394,6 +394,46 @@ def map_categories(code_table, code_index) -> tuple[np.ndarray, list, list]:
     return by_index[code_index], colours, labels  # index −1 picks the last entry
 
 
+#: How each kind of bifurcation curve is drawn over a map: colour and line style (grazings
+#: by their line).
+CURVE_STYLES = {"period-doubling": ("black", "-"), "fold": ("#7b3294", "--"),
+                "grazing Ds": ("#d7191c", ":"), "grazing -Ds": ("#fdae61", ":"),
+                "grazing Dd": ("#2c7bb6", ":"), "grazing -Dd": ("#abd9e9", ":")}
+
+
+def draw_curves(axes, table, legend_axis) -> None:
+    """The bifurcation curves of a map (a CurveTable) over each of ``axes``, one style per
+    kind, each edged in white so that it shows on any colour, with a legend beside
+    ``legend_axis`` (below the legend it has); thinner where the bifurcation cannot be
+    seen in the map (its orbit, or the other multiplier, unstable)."""
+    from matplotlib import patheffects
+    from matplotlib.lines import Line2D
+
+    edge = [patheffects.withStroke(linewidth=2.6, foreground="white")]
+    seen = {}
+    for c in range(table.count):
+        rows = table.rows(c)
+        d = {k: v[rows] for k, v in table.data.items()}
+        label = d["kind"][0] + (f" {d['line'][0]}" if d["line"][0] else "")
+        colour, style = CURVE_STYLES.get(label, ("0.3", "-."))
+        stable = d["stable"].astype(bool)
+        for ax in axes:
+            for part, width in ((stable, 1.4), (~stable, 0.6)):
+                if part.any():
+                    ax.plot(np.where(part, d["x_value"], np.nan),
+                            np.where(part, d["y_value"], np.nan), color=colour,
+                            linestyle=style, linewidth=width,
+                            path_effects=edge if width > 1 else None)
+        seen[label] = (colour, style)
+    handles = [Line2D([], [], color=c, linestyle=s, linewidth=1.4, label=lab, path_effects=edge)
+               for lab, (c, s) in sorted(seen.items())]
+    codes = legend_axis.get_legend()
+    legend_axis.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.0, 0.0),
+                       framealpha=0.9, title="curves (thin: not seen)", title_fontsize=7)
+    if codes is not None:
+        legend_axis.add_artist(codes)
+
+
 def plot_map(result, path=None):
     """Categorical map of the codes (most frequent codes in their own colours) beside the
     TLE map; with several initial conditions a third panel counts coexisting attractors."""
@@ -441,6 +481,8 @@ def plot_map(result, path=None):
         fig.colorbar(im, ax=axes[2], label="attractors found", ticks=range(1, n_max + 1))
         axes[2].set_title(f"coexisting attractors ({result.ics.count} initial states)",
                           fontsize=10)
+    if getattr(result, "curves", None) is not None and result.curves.count:
+        draw_curves(axes[:2], result.curves, axes[0])
     for a in axes:
         a.set_xlabel(SYMBOLS[x.name])
         a.set_ylabel(SYMBOLS[y.name])

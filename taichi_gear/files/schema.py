@@ -155,6 +155,38 @@ def text_name(code_field: str) -> str:
     return f"{code_field}_text"
 
 
+# ---------------------------------------------------------------- a map's curves
+
+#: The bifurcation curves of a map (its ``curves`` group): a row per curve point,
+#: ``curve_point``, the points of each curve in order along it; ``x_value`` and
+#: ``y_value`` are written under the map's axis names.
+CURVE_FIELDS = (
+    Field("curve", np.int16, -1, ("curve_point",), {"long_name": "curve id"}),
+    Field("kind", TEXT, "", ("curve_point",),
+          {"long_name": "period-doubling, fold or grazing"}),
+    Field("line", TEXT, "", ("curve_point",),
+          {"long_name": "the section line of a grazing (Ds, -Ds, Dd, -Dd), else ''"}),
+    Field("n", np.int16, 0, ("curve_point",), {"long_name": "period of the orbit"}),
+    Field("code_before", TEXT, "", ("curve_point",),
+          {"long_name": "the code on one side at the curve's seed (its map cell)"}),
+    Field("code_after", TEXT, "", ("curve_point",),
+          {"long_name": "the code on the other side at the curve's seed"}),
+    Field("x_value", np.float64, np.nan, ("curve_point",),
+          {"long_name": "the map's x parameter at the curve point"}),
+    Field("y_value", np.float64, np.nan, ("curve_point",),
+          {"long_name": "the map's y parameter at the curve point"}),
+    Field("state_x", np.float64, np.nan, ("curve_point",),
+          {"long_name": "x of the orbit's strobe point at t = 0"}),
+    Field("state_v", np.float64, np.nan, ("curve_point",),
+          {"long_name": "v of the orbit's strobe point at t = 0"}),
+    Field("stable", np.int8, 0, ("curve_point",),
+          {"long_name": "1: a bifurcation of an attractor (a grazing's orbit stable; on a "
+           "period-doubling or fold curve, the other multiplier inside the unit circle)"}),
+    Field("code", TEXT, "", ("curve_point",), {"long_name": "n-p-q-r-s code of the orbit"}),
+    *_floquet(("curve_point",)),
+)
+
+
 # ---------------------------------------------------------------- sweep files
 
 #: Per point of the sweep (``point`` is the swept parameter).

@@ -26,6 +26,7 @@ from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified,
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.conventions import KIND_PERIODIC
 from taichi_gear.engine.launch import point_array
+from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
     check_outputs,
     model_and_numerics,
@@ -82,6 +83,8 @@ class MapResult(MapCells):
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
             file's ``ic_code``).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
+        curves: the bifurcation curves of the plane, if the file holds them
+            (``taichi-gear curves``; files.curve_table.CurveTable), else None.
     """
 
     x: Axis
@@ -98,6 +101,7 @@ class MapResult(MapCells):
     complete: bool
     elapsed: float = 0.0
     arch: str = field(default="cpu")
+    curves: CurveTable | None = None
 
     def codes(self) -> np.ndarray:
         """2-D array of code strings ('' where not computed)."""
@@ -159,6 +163,7 @@ class MapResult(MapCells):
                 x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
                 **_cells(data), tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
                 complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
+                curves=None if working else curves_in(f),
             )
 
     def plot(self, path=None):

@@ -1,0 +1,128 @@
+"""A map file's ``curves`` group (schema.CURVE_FIELDS): written from traced curves, read
+back as a :class:`CurveTable`.
+
+The group is written into a complete copy of the map file beside it, which then replaces
+the file (``os.replace``), so a run that fails or is interrupted leaves the file as it
+was.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .schema import CURVE_FIELDS, N_MULTIPLIERS, dimension_scale, read_fields, write_fields
+
+#: The curves group of a map file.
+GROUP = "curves"
+
+
+@dataclass(frozen=True)
+class CurveTable:
+    """A map file's curves: the ``curves`` group's datasets (by field name, the map's axis
+    parameters as ``x_value``, ``y_value``), the axis names and why each curve ended."""
+
+    data: dict
+    axes: tuple
+    ends: list
+
+    @property
+    def count(self) -> int:
+        return int(self.data["curve"].max()) + 1 if self.data["curve"].size else 0
+
+    def rows(self, curve: int) -> np.ndarray:
+        return np.nonzero(self.data["curve"] == curve)[0]
+
+
+def curves_table(curves: list) -> dict:
+    """The rows of the curves group from traced curves (analysis.curves.Curve: id, kind,
+    line, n, codes, y, stable, code, floquet)."""
+    columns = {f.name: [] for f in CURVE_FIELDS}
+    for c in curves:
+        k = c.y.shape[0]
+        for name, value in (("curve", c.id), ("kind", c.kind), ("line", c.line), ("n", c.n),
+                            ("code_before", c.code_before), ("code_after", c.code_after)):
+            columns[name].append(np.full(k, value, dtype=object if isinstance(value, str)
+                                         else None))
+        columns["x_value"].append(c.y[:, 2])
+        columns["y_value"].append(c.y[:, 3])
+        columns["state_x"].append(c.y[:, 0])
+        columns["state_v"].append(c.y[:, 1])
+        columns["stable"].append(c.stable.astype(np.int8))
+        columns["code"].append(c.code)
+        columns["floquet/re"].append(c.floquet.real)
+        columns["floquet/im"].append(c.floquet.imag)
+    empty = {"floquet/re": np.empty((0, N_MULTIPLIERS)), "floquet/im": np.empty((0, 2))}
+    return {name: (np.concatenate(parts) if parts else empty.get(name, np.empty(0)))
+            for name, parts in columns.items()}
+
+
+def write_curves(path, curves: list, axes: tuple, elapsed: float,
+                 crossed: tuple = (0, 0)) -> None:
+    """Write the curves into the map file at ``path`` (replacing any there), through a
+    complete copy that replaces the file; ``crossed``: how many of the map's pairs of
+    differing cells a curve passes between, of how many."""
+    import h5py
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.curves-{os.getpid()}.tmp")
+    shutil.copy2(path, tmp)
+    try:
+        with h5py.File(tmp, "r+") as f:
+            if GROUP in f:
+                del f[GROUP]
+            g = f.create_group(GROUP)
+            g.attrs["long_name"] = ("bifurcation curves of the map's plane, traced by "
+                                    "pseudo-arclength continuation of the extended system "
+                                    "(taichi_gear.analysis.curves)")
+            table = curves_table(curves)
+            dimension_scale(g, "curve_point", np.arange(table["curve"].size, dtype=np.int32))
+            dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
+            write_fields(g, CURVE_FIELDS, table, {})
+            g.move("x_value", axes[0])
+            g.move("y_value", axes[1])
+            g.attrs["ends"] = "; ".join(f"{c.ends[0]} / {c.ends[1]}" for c in curves)
+            g.attrs["count"] = len(curves)
+            g.attrs["elapsed_s"] = float(elapsed)
+            g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def read_curves(path) -> CurveTable | None:
+    """The curves group of the map file at ``path``, or None if it has none."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return curves_in(f)
+
+
+def curves_in(f) -> CurveTable | None:
+    """The curves group of an open map file, or None if it has none."""
+    if GROUP not in f:
+        return None
+    g = f[GROUP]
+    axes = (str(f.attrs["x_axis"]), str(f.attrs["y_axis"]))
+    renamed = {axes[0]: "x_value", axes[1]: "y_value"}
+    data = read_fields(_Renamed(g, renamed), CURVE_FIELDS)
+    ends = str(g.attrs.get("ends", "")).split("; ") if g.attrs.get("count", 0) else []
+    return CurveTable(data, axes, ends)
+
+
+class _Renamed:
+    """A group whose datasets are read under other names (the axis parameters')."""
+
+    def __init__(self, group, renamed: dict):
+        self.group, self.by_field = group, {v: k for k, v in renamed.items()}
+
+    def __contains__(self, name):
+        return self.by_field.get(name, name) in self.group
+
+    def __getitem__(self, name):
+        return self.group[self.by_field.get(name, name)]

@@ -1,0 +1,77 @@
+"""The bifurcation curves of a behaviour map, traced and written into its file.
+
+:func:`map_file_curves` reads a finished map file, traces its curves
+(:func:`taichi_gear.analysis.curve_seeds.map_curves`) and writes them into the file's
+``curves`` group (:mod:`taichi_gear.files.curve_table`), which replaces the file only when
+complete, so an interrupted or failed run leaves it as it was. :func:`curve_lines` gives
+one line per curve.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from taichi_gear.errors import UserError
+from taichi_gear.files.curve_table import CurveTable, read_curves, write_curves  # noqa: F401
+from taichi_gear.files.hdf5 import writability_problem
+
+
+class CurveFileError(ValueError, UserError):
+    """A file whose curves cannot be traced or read; the message names it and why."""
+
+
+def curve_lines(table: CurveTable) -> list[str]:
+    """One line per curve: its id, kind, period, codes, end points, points and ends."""
+    lines = []
+    x_name, y_name = table.axes
+    for c in range(table.count):
+        rows = table.rows(c)
+        d = {k: v[rows] for k, v in table.data.items()}
+        label = d["kind"][0] + (f" {d['line'][0]}" if d["line"][0] else "")
+        first = f"({x_name} {d['x_value'][0]:.6g}, {y_name} {d['y_value'][0]:.6g})"
+        last = f"({x_name} {d['x_value'][-1]:.6g}, {y_name} {d['y_value'][-1]:.6g})"
+        ends = table.ends[c] if c < len(table.ends) else ""
+        lines.append(f"curve {c}: {label}, period {int(d['n'][0])}, {d['code_before'][0]} | "
+                     f"{d['code_after'][0]}, from {first} to {last}, {rows.size} points"
+                     + (f" (ends: {ends})" if ends else ""))
+    return lines
+
+
+def check_map_file(path, writable: bool = True):
+    """The map file at ``path`` as a MapResult, if it can have curves: a finished map of at
+    least 2 × 2 points (that can be rewritten, if ``writable``); else a CurveFileError
+    naming the problem."""
+    from .maps import MapResult
+
+    path = Path(path)
+    if not path.is_file():
+        raise CurveFileError(f"cannot read {str(path)!r}: no such file")
+    try:
+        result = MapResult.load(path)
+    except (OSError, ValueError, KeyError) as err:
+        raise CurveFileError(f"cannot read {str(path)!r} as a map file: {err}") from None
+    if not result.complete:
+        raise CurveFileError(f"{str(path)!r} is an unfinished map: finish it first "
+                             "(run the map again, or the batch with --resume)")
+    if result.x.num < 2 or result.y.num < 2:
+        raise CurveFileError(f"{str(path)!r} is a {result.x.num}×{result.y.num} map: its "
+                             "curves need at least 2 points along each axis")
+    problem = writability_problem(path) if writable else None
+    if problem:
+        raise CurveFileError(problem)
+    return result
+
+
+def map_file_curves(path, *, progress=None) -> tuple:
+    """Trace the curves of the map file at ``path`` and write them into it; returns (what
+    was found: analysis.curve_seeds.MapCurves, seconds taken)."""
+    from taichi_gear.analysis.curve_seeds import map_curves
+
+    result = check_map_file(path)
+    started = time.monotonic()
+    found = map_curves(result, result.params, result.numerics, progress=progress)
+    elapsed = time.monotonic() - started
+    write_curves(path, found.curves, (result.x.name, result.y.name), elapsed,
+                 crossed=(int(found.crossed.sum()), int(found.crossed.size)))
+    return found, elapsed

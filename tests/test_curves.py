@@ -1,0 +1,207 @@
+"""Two-parameter bifurcation curves (analysis.curves): a period-doubling curve and a
+grazing curve traced across the ω×F plane agree with the independent reference (Newton
+shooting on a DOP853 period map, tests/reference.py) where they cross three values of the
+second parameter; seeds from a map lead to the same curve."""
+
+import os
+
+import numpy as np
+import pytest
+from reference import reference_grazing_point, reference_period_doubling
+
+from taichi_gear.analysis.continuation import continue_branches
+from taichi_gear.analysis.curve_seeds import differing_pairs, map_curves
+from taichi_gear.analysis.curves import CurveSeed, Plane, crossing, trace_curves
+from taichi_gear.analysis.orbits import periodic_orbit
+from taichi_gear.params import ModelParams, Numerics
+
+PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()
+
+
+def located(param, start, stop, fixed, n, near, kind, line=""):
+    """The bifurcation of ``kind`` on the 1-D branch from the period-n orbit at start."""
+    point = {**fixed, param: start}
+    orbit = periodic_orbit(point["omega"], point["F"], point["eps"], n=n, x0=near[0],
+                           v0=near[1])
+    branch = continue_branches(np.array([[*orbit.z, start]]), n, param, stop, fixed, PARAMS,
+                               NUMERICS)[0]
+    (found,) = [p for p in branch.special if p.kind == kind and p.line == line]
+    return found
+
+
+@pytest.fixture(scope="module")
+def pd_curve():
+    pd = located("omega", 2.0, 1.85, {"F": 0.13, "eps": 0.25}, 1, (0.5534, 0.0315),
+                 "period-doubling")
+    plane = Plane(("omega", "F"), ((1.6, 2.3), (0.11, 0.15)), {"eps": 0.25}, PARAMS, NUMERICS)
+    seed = CurveSeed("period-doubling", "", 1, np.r_[pd.z, pd.param, 0.13], "1-1-0-1-0",
+                     "2-2-0-2-0")
+    (curve,) = trace_curves(plane, [seed])
+    return plane, curve
+
+
+def test_a_period_doubling_curve_crosses_each_load_where_the_reference_doubles(pd_curve):
+    plane, curve = pd_curve
+    assert curve.y.shape[0] > 5 and "border" in curve.ends
+    mu = curve.floquet
+    np.testing.assert_allclose(np.min(np.abs(mu + 1.0), axis=1), 0.0, atol=1e-7)
+    for F in (0.12, 0.13, 0.14):
+        y = crossing(plane, curve, "F", F)
+        assert y is not None and y[3] == F
+        expected, _ = reference_period_doubling("omega", y[2] - 0.02, y[2] + 0.02,
+                                                {"F": F, "eps": 0.25}, z=y[:2], n=1)
+        assert abs(y[2] - expected) <= 1e-5, (F, y[2], expected)
+
+
+def test_a_grazing_curve_crosses_each_frequency_where_the_reference_orbit_touches_Ds():
+    graze = located("F", 0.03, 0.015, {"omega": 2.2, "eps": 0.25}, 1, (0.3884, 0.0035),
+                    "grazing", "Ds")
+    plane = Plane(("omega", "F"), ((2.1, 2.3), (0.01, 0.04)), {"eps": 0.25}, PARAMS, NUMERICS)
+    seed = CurveSeed("grazing", "Ds", 1, np.r_[graze.z, 2.2, graze.param], "1-1-0-1-0",
+                     "1-0-0-1-0")
+    (curve,) = trace_curves(plane, [seed])
+    assert curve.y.shape[0] > 5
+    for omega in (2.15, 2.2, 2.25):
+        y = crossing(plane, curve, "omega", omega)
+        assert y is not None
+        expected, _ = reference_grazing_point("F", y[3] - 1e-3, y[3] + 1e-3,
+                                              {"omega": omega, "eps": 0.25}, z=y[:2], n=1,
+                                              line=0.89)
+        assert abs(y[3] - expected) <= 1e-5, (omega, y[3], expected)
+
+
+def test_neighbouring_cells_that_differ_pair_with_the_periodic_one_first():
+    codes = np.array([["1-1-0-1-0", "2-2-0-2-0", "chaos"],
+                      ["1-1-0-1-0", "1-1-0-1-0", ""]], dtype=object)
+    n = np.array([[1, 2, 0], [1, 1, -1]])
+    pairs = differing_pairs(codes, n)
+    found = {((int(a), int(b)), (int(c), int(d)))
+             for a, b, c, d in zip(pairs.ia, pairs.ja, pairs.ib, pairs.jb)}
+    # along the first row: 1 → 2 (period 1 first) and 2 → chaos; down the middle column:
+    # 1 below → 2 above; a cell not computed ('') pairs with nothing
+    assert found == {((0, 0), (0, 1)), ((0, 1), (0, 2)), ((1, 1), (0, 1))}
+
+
+def test_seeds_from_a_map_lead_to_the_period_doubling_curve(pd_curve):
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+
+    plane, curve = pd_curve
+    result = behaviour_map(Axis("omega", 1.8, 2.0, 5), Axis("F", 0.125, 0.135, 3),
+                           fixed={"eps": 0.25}, numerics=NUMERICS)
+    found = map_curves(result, PARAMS, NUMERICS)
+    seeds, curves = found.seeds, found.curves
+    doubling = [c for c in curves if c.kind == "period-doubling" and c.n == 1]
+    assert seeds and len(doubling) == 1
+    for F in (0.125, 0.13, 0.135):
+        ours, theirs = crossing(plane, doubling[0], "F", F), crossing(plane, curve, "F", F)
+        assert abs(ours[2] - theirs[2]) <= 1e-8
+
+
+@pytest.fixture(scope="module")
+def small_map(tmp_path_factory):
+    """A 5×3 map across the period-1 doubling at ω ≈ 1.91, with its curves traced by the
+    command line."""
+    from cli.main import main
+
+    folder = tmp_path_factory.mktemp("curves")
+    path = folder / "m.h5"
+    code = main(["map", "--x", "omega:1.8:2.0:5", "--y", "F:0.125:0.135:3", "--eps", "0.25",
+                 "--out", str(path), "--curves", "--plot", str(folder / "m.png")])
+    assert code == 0
+    return path
+
+
+def test_the_curves_command_writes_the_curves_group_that_list_plot_and_xarray_read(
+        small_map, capsys, pd_curve):
+    import h5py
+
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    result = MapResult.load(small_map)
+    table = result.curves
+    assert table is not None and table.count >= 1
+    kinds = {table.data["kind"][table.rows(c)[0]] for c in range(table.count)}
+    assert "period-doubling" in kinds
+    with h5py.File(small_map, "r") as f:
+        g = f["curves"]
+        assert {"omega", "F", "curve", "kind", "code_before", "stable"} <= set(g)
+        assert g["floquet/re"].shape == (g["omega"].size, 2)
+        assert g["omega"].dims[0][0].name.endswith("curve_point")
+    # the curve in the file is the one traced from the explicit seed, where they meet F
+    plane, curve = pd_curve
+    rows = next(table.rows(c) for c in range(table.count)
+            if table.data["kind"][table.rows(c)[0]] == "period-doubling")
+    F, omega = table.data["y_value"][rows], table.data["x_value"][rows]
+    at = crossing(plane, curve, "F", 0.13)[2]
+    assert abs(np.interp(0.13, F, omega) - at) <= 1e-4  # the drawn polyline, near it
+    code = main(["curves", str(small_map), "--list"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0 and len(out) == table.count and out[0].startswith("curve 0: ")
+    assert (small_map.parent / "m.png").stat().st_size > 0
+
+
+def _bytes(path):
+    return path.read_bytes()
+
+
+def test_curves_of_what_is_not_a_finished_map_is_one_error_and_the_file_is_untouched(
+        small_map, tmp_path, capsys):
+    import shutil
+
+    import h5py
+
+    from cli.main import main
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+    from taichi_gear.jobs.sweep import sweep
+
+    sweep(Axis("omega", 1.8, 1.9, 3), fixed={"F": 0.13, "eps": 0.25},
+          numerics=NUMERICS.replace(transient=50, record=64), bifurcations=False,
+          out=tmp_path / "sweep.h5")
+    behaviour_map(Axis("omega", 1.8, 2.0, 3), Axis("F", 0.13, 0.13, 1), fixed={"eps": 0.25},
+                  numerics=NUMERICS.replace(transient=50, record=64), out=tmp_path / "row.h5")
+    from taichi_gear.jobs.trajectories import trajectory
+
+    trajectory(1.9, 0.13, 0.25, numerics=NUMERICS.replace(transient=50, record=64)).save(
+        tmp_path / "trajectory.h5")
+    unfinished = tmp_path / "unfinished.h5"
+    shutil.copy(small_map, unfinished)
+    with h5py.File(unfinished, "r+") as f:
+        f.attrs["complete"] = np.int8(0)
+    cases = {"sweep.h5": "is not a map file", "trajectory.h5": "is not a map file",
+             "row.h5": "a 3×1 map",
+             "unfinished.h5": "unfinished map", "missing.h5": "no such file"}
+    for name, words in cases.items():
+        path = tmp_path / name
+        before = _bytes(path) if path.exists() else None
+        code = main(["curves", str(path)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and words in err[0], (
+            name, err)
+        assert (_bytes(path) if path.exists() else None) == before
+    code = main(["curves", str(tmp_path / "row.h5"), "--list"])
+    assert code == 2 and "a 3×1 map" in capsys.readouterr().err
+    if os.geteuid() != 0:  # root may write a read-only file
+        locked = tmp_path / "locked.h5"
+        shutil.copy(small_map, locked)
+        locked.chmod(0o444)
+        before = _bytes(locked)
+        assert main(["curves", str(locked)]) == 2
+        assert "read-only" in capsys.readouterr().err and _bytes(locked) == before
+
+
+def test_a_maps_figure_draws_its_curves_over_both_maps_with_a_legend_of_their_kinds(small_map):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from taichi_gear.jobs.maps import MapResult
+
+    fig = MapResult.load(small_map).plot()
+    code_axis, tle_axis = fig.axes[:2]
+    for ax in (code_axis, tle_axis):
+        assert len([ln for ln in ax.get_lines() if np.isfinite(ln.get_xdata()).any()]) >= 2
+    legends = [t.get_text() for leg in code_axis.findobj(matplotlib.legend.Legend)
+               for t in leg.get_texts()]
+    assert "period-doubling" in legends and any(t.startswith("grazing") for t in legends)
