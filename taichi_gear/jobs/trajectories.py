@@ -176,8 +176,9 @@ class TrajectoryResult(TrajectoryPoint):
             poincare = read_fields(f, TRAJECTORY_FIELDS)
             if poincare["floquet/re"].shape != (2,):  # a file of an earlier version
                 poincare["floquet/re"] = poincare["floquet/im"] = np.full(2, np.nan)
-            stored = {**{k: a.get(ATTRIBUTE_NAMES.get(k, k), np.nan)
-                         for k in ("n", *SECTIONS, "code", "tle", "status", "zero_one")},
+            stored = {**{k: a[ATTRIBUTE_NAMES.get(k, k)]
+                         for k in ("n", *SECTIONS, "code", "tle", "status")},
+                      "zero_one": a.get("zero_one", np.nan),  # absent before its version
                       "kind": kind_index(str(a["classification"])),
                       **{k: poincare[k] for k in ("floquet/re", "floquet/im")}}
             point = {name: point_field(name).one(value)
