@@ -138,7 +138,8 @@ def test_the_curves_command_writes_the_curves_group_that_list_plot_and_xarray_re
     assert abs(np.interp(0.13, F, omega) - at) <= 1e-4  # the drawn polyline, near it
     code = main(["curves", str(small_map), "--list"])
     out = capsys.readouterr().out.splitlines()
-    assert code == 0 and len(out) == table.count and out[0].startswith("curve 0: ")
+    assert code == 0 and out[0].startswith("curve 0: ")
+    assert len([line for line in out if line.startswith("curve ")]) == table.count
     assert (small_map.parent / "m.png").stat().st_size > 0
 
 
@@ -205,3 +206,46 @@ def test_a_maps_figure_draws_its_curves_over_both_maps_with_a_legend_of_their_ki
     legends = [t.get_text() for leg in code_axis.findobj(matplotlib.legend.Legend)
                for t in leg.get_texts()]
     assert "period-doubling" in legends and any(t.startswith("grazing") for t in legends)
+
+
+def test_the_explorer_draws_a_maps_curves_over_both_maps_with_their_kind_in_the_hover(
+        small_map, tmp_path):
+    pytest.importorskip("bokeh")
+    from bokeh.document import Document
+    from bokeh.models import HoverTool
+
+    from taichi_gear.explore import session
+    from taichi_gear.explore.page import Page
+
+    page = Page(Document(), session.open_source(small_map), tmp_path, executor=None)
+    for name in ("code-map", "tle-map"):
+        fig = page.doc.get_model_by_name(name)
+        drawn = [r for r in fig.renderers if (r.name or "").startswith("curves ")]
+        assert {r.name for r in drawn} >= {"curves period-doubling"}
+        hovers = [t for t in fig.tools if isinstance(t, HoverTool) and t.renderers and
+                  set(t.renderers) == set(drawn)]
+        assert hovers and ("curve", "@curve: @kind") in hovers[0].tooltips
+
+
+def test_curves_that_cross_or_end_on_one_another_are_listed_as_meetings():
+    from taichi_gear.analysis.curve_seeds import meetings
+    from taichi_gear.analysis.curves import Curve
+
+    plane = Plane(("omega", "F"), ((0.0 + 1.0, 3.0), (0.0, 0.2)), {"eps": 0.25}, PARAMS,
+                  NUMERICS)
+
+    def line(ident, omegas, loads, ends):
+        y = np.column_stack([np.zeros(len(omegas)), np.zeros(len(omegas)), omegas, loads])
+        return Curve(("omega", "F"), {"eps": 0.25}, "period-doubling", "", 1, "a", "b", y,
+                     np.zeros((len(omegas), 2), complex), np.ones(len(omegas), bool),
+                     np.array(["1-1-0-1-0"] * len(omegas), object), ends, ident)
+
+    rising = line(0, [1.0, 3.0], [0.0, 0.2], ("border", "border"))
+    falling = line(1, [1.0, 3.0], [0.2, 0.0], ("border", "border"))
+    # ends (no convergence) on the rising line at omega 2.5, F 0.15
+    short = line(2, [2.5, 2.9], [0.15, 0.15], ("no convergence", "border"))
+    found = meetings(plane, [rising, falling, short])
+    rows = sorted(zip(found["kind"], found["curve_a"], found["curve_b"],
+                      np.round(found["x_value"], 9), np.round(found["y_value"], 9)))
+    # the short curve's end on the rising one is one meeting, an end, not also a crossing
+    assert rows == [("crossing", 0, 1, 2.0, 0.1), ("end", 2, 0, 2.5, 0.15)]

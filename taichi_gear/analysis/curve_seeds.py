@@ -207,6 +207,72 @@ def _same_curve(plane: Plane, curve: Curve, other: Curve) -> bool:
     return bool(np.all(distance_to_curve(plane, short.y[:, 2:], long_) <= SAME_CURVE))
 
 
+#: A curve's end (other than at the border or where it closes) meets another curve where
+#: it lies within this distance of it, in the plane scaled to the unit square.
+MEETS = 1e-2
+
+
+def meetings(plane: Plane, curves: list) -> dict:
+    """Where curves cross or end on one another: arrays ``curve_a``, ``curve_b`` (ids),
+    ``kind`` (``crossing``, or ``end``: curve_a ends on curve_b), ``x_value``,
+    ``y_value`` (the point, in the plane's parameters)."""
+    scale = plane.scale[2:]
+    found = {"curve_a": [], "curve_b": [], "kind": [], "x_value": [], "y_value": []}
+
+    def add(a, b, kind, point):
+        for key, value in zip(found, (a, b, kind, point[0], point[1])):
+            found[key].append(value)
+
+    polylines = [c.y[:, 2:] / scale for c in curves]
+    boxes = np.array([[p.min(0), p.max(0)] for p in polylines]) if curves else np.empty((0, 2, 2))
+    for i, a in enumerate(polylines):
+        for j in range(i + 1, len(curves)):
+            if np.any(boxes[i, 1] < boxes[j, 0]) or np.any(boxes[j, 1] < boxes[i, 0]):
+                continue
+            for point in _crossings(a, polylines[j]):
+                add(curves[i].id, curves[j].id, "crossing", point * scale)
+    for i, curve in enumerate(curves):
+        for end, reason in zip((curve.y[0, 2:], curve.y[-1, 2:]), curve.ends):
+            if reason in ("border", "closed"):
+                continue
+            others = [c for c in curves if c is not curve]
+            if not others:
+                continue
+            gaps = [distance_to_curve(plane, end[None], c)[0] for c in others]
+            k = int(np.argmin(gaps))
+            if gaps[k] <= MEETS:
+                add(curve.id, others[k].id, "end", end)
+    out = {key: np.array(values, dtype=object if key == "kind" else None)
+           for key, values in found.items()}
+    return _without_crossings_at_ends(out, scale)
+
+
+def _without_crossings_at_ends(found: dict, scale: np.ndarray) -> dict:
+    """The meetings less the crossings of two curves where one of them ends on the other
+    (listed once, as the end)."""
+    point = np.column_stack([found["x_value"], found["y_value"]]).reshape(-1, 2) / scale
+    pair = [frozenset((a, b)) for a, b in zip(found["curve_a"], found["curve_b"])]
+    keep = np.ones(len(pair), bool)
+    for i in np.nonzero(found["kind"] == "end")[0]:
+        near = np.linalg.norm(point - point[i], axis=1) <= MEETS
+        same = np.array([p == pair[i] for p in pair])
+        keep &= ~(near & same & (found["kind"] == "crossing"))
+    return {key: values[keep] for key, values in found.items()}
+
+
+def _crossings(a: np.ndarray, b: np.ndarray) -> list:
+    """The points where polyline a (K, 2) crosses polyline b (L, 2)."""
+    p, r = a[:-1, None], (a[1:] - a[:-1])[:, None]
+    q, s = b[None, :-1], (b[1:] - b[:-1])[None]
+    denom = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((q - p)[..., 0] * s[..., 1] - (q - p)[..., 1] * s[..., 0]) / denom
+        u = ((q - p)[..., 0] * r[..., 1] - (q - p)[..., 1] * r[..., 0]) / denom
+    hit = (denom != 0) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
+    ia, ib = np.nonzero(hit)
+    return [a[k] + t[k, m] * (a[k + 1] - a[k]) for k, m in zip(ia, ib)]
+
+
 @dataclass
 class MapCurves:
     """The curves of a map and how they were found.
@@ -217,6 +283,7 @@ class MapCurves:
         crossed: (P,) whether a traced curve passes between the two cells of each pair
             (the others are boundaries no curve explains: a chaos boundary, a jump between
             coexisting attractors, or a curve not found).
+        meetings: where curves cross or end on one another (:func:`meetings`).
     """
 
     plane: Plane
@@ -224,6 +291,7 @@ class MapCurves:
     seeds: list
     pairs: Pairs
     crossed: np.ndarray
+    meetings: dict
 
 
 def _subset(pairs: Pairs, rows: np.ndarray) -> Pairs:
@@ -256,7 +324,7 @@ def map_curves(result, params: ModelParams, numerics: Numerics, *, progress=None
         pending &= ~crossed
         if progress:
             progress(int((~pending).sum()), pairs.ia.size)
-    return MapCurves(plane, curves, seeds, pairs, crossed)
+    return MapCurves(plane, curves, seeds, pairs, crossed, meetings(plane, curves))
 
 
 def _pair_ends(result, pairs: Pairs) -> np.ndarray:

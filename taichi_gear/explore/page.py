@@ -158,6 +158,8 @@ class Page:
             fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text},
                                     renderers=[image]))
         figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
+        if r.curves is not None and r.curves.count:
+            self._draw_curves(figures, r.curves)
         from bokeh.models import ColumnDataSource
 
         self.picked = ColumnDataSource({"x": [], "y": []})
@@ -175,6 +177,37 @@ class Page:
         legend = Div(name="legend", text=legend_html(colours, labels), width=200)
         note = Div(text=f"{r.x.num}×{r.y.num} map{shown}", width=420)
         return column(note, row(figures[0], legend), figures[1])
+
+    @staticmethod
+    def _draw_curves(figures, table) -> None:
+        """The map's bifurcation curves over both maps, one style per kind (as in the PNG
+        figure, plotting.CURVE_STYLES), hovered for their kind, period and codes."""
+        from bokeh.models import ColumnDataSource, HoverTool
+
+        from taichi_gear.plotting import CURVE_STYLES
+
+        dashes = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dashdot"}
+        by_label: dict = {}
+        for c in range(table.count):
+            d = {k: v[table.rows(c)] for k, v in table.data.items()}
+            label = d["kind"][0] + (f" {d['line'][0]}" if d["line"][0] else "")
+            lines = by_label.setdefault(label, {"xs": [], "ys": [], "curve": [], "n": [],
+                                                "codes": []})
+            lines["xs"].append(list(d["x_value"]))
+            lines["ys"].append(list(d["y_value"]))
+            lines["curve"].append(c)
+            lines["n"].append(int(d["n"][0]))
+            lines["codes"].append(f"{d['code_before'][0]} | {d['code_after'][0]}")
+        for fig in figures:
+            drawn = []
+            for label, lines in sorted(by_label.items()):
+                colour, style = CURVE_STYLES.get(label, ("#4d4d4d", "-."))
+                source = ColumnDataSource({**lines, "kind": [label] * len(lines["xs"])})
+                drawn.append(fig.multi_line("xs", "ys", source=source, line_color=colour,
+                                            line_dash=dashes[style], line_width=2,
+                                            name=f"curves {label}"))
+            fig.add_tools(HoverTool(renderers=drawn, line_policy="nearest", tooltips=[
+                ("curve", "@curve: @kind"), ("period", "@n"), ("codes either side", "@codes")]))
 
     def _sweep_panel(self):
         from bokeh.events import Tap

@@ -15,7 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .schema import CURVE_FIELDS, N_MULTIPLIERS, dimension_scale, read_fields, write_fields
+from .schema import (
+    CURVE_FIELDS,
+    MEETING_FIELDS,
+    N_MULTIPLIERS,
+    dimension_scale,
+    read_fields,
+    write_fields,
+)
 
 #: The curves group of a map file.
 GROUP = "curves"
@@ -24,11 +31,13 @@ GROUP = "curves"
 @dataclass(frozen=True)
 class CurveTable:
     """A map file's curves: the ``curves`` group's datasets (by field name, the map's axis
-    parameters as ``x_value``, ``y_value``), the axis names and why each curve ended."""
+    parameters as ``x_value``, ``y_value``), the axis names, why each curve ended, and
+    where curves meet (the ``meetings`` group's datasets, likewise)."""
 
     data: dict
     axes: tuple
     ends: list
+    meetings: dict | None = None
 
     @property
     def count(self) -> int:
@@ -62,7 +71,7 @@ def curves_table(curves: list) -> dict:
 
 
 def write_curves(path, curves: list, axes: tuple, elapsed: float,
-                 crossed: tuple = (0, 0)) -> None:
+                 crossed: tuple = (0, 0), meetings: dict | None = None) -> None:
     """Write the curves into the map file at ``path`` (replacing any there), through a
     complete copy that replaces the file; ``crossed``: how many of the map's pairs of
     differing cells a curve passes between, of how many."""
@@ -89,10 +98,24 @@ def write_curves(path, curves: list, axes: tuple, elapsed: float,
             g.attrs["count"] = len(curves)
             g.attrs["elapsed_s"] = float(elapsed)
             g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
+            _write_meetings(g, meetings, axes)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _write_meetings(g, meetings: dict | None, axes: tuple) -> None:
+    """The ``meetings`` group of the curves group (schema.MEETING_FIELDS)."""
+    m = g.create_group("meetings")
+    m.attrs["long_name"] = "where the curves cross or end on one another"
+    rows = 0 if meetings is None else len(meetings["curve_a"])
+    dimension_scale(m, "meeting", np.arange(rows, dtype=np.int32))
+    data = meetings if rows else {f.name: np.empty(0, dtype=object if f.dtype == "text" else
+                                                   f.dtype) for f in MEETING_FIELDS}
+    write_fields(m, MEETING_FIELDS, data, {})
+    m.move("x_value", axes[0])
+    m.move("y_value", axes[1])
 
 
 def read_curves(path) -> CurveTable | None:
@@ -112,7 +135,9 @@ def curves_in(f) -> CurveTable | None:
     renamed = {axes[0]: "x_value", axes[1]: "y_value"}
     data = read_fields(_Renamed(g, renamed), CURVE_FIELDS)
     ends = str(g.attrs.get("ends", "")).split("; ") if g.attrs.get("count", 0) else []
-    return CurveTable(data, axes, ends)
+    meetings = (read_fields(_Renamed(g["meetings"], renamed), MEETING_FIELDS)
+                if "meetings" in g else None)
+    return CurveTable(data, axes, ends, meetings)
 
 
 class _Renamed:

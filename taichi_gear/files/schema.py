@@ -186,6 +186,19 @@ CURVE_FIELDS = (
     *_floquet(("curve_point",)),
 )
 
+#: Where the curves of a map cross or end on one another (its ``curves/meetings`` group):
+#: a row per meeting; ``x_value``, ``y_value`` under the map's axis names.
+MEETING_FIELDS = (
+    Field("curve_a", np.int16, -1, ("meeting",), {"long_name": "a curve's id"}),
+    Field("curve_b", np.int16, -1, ("meeting",), {"long_name": "the other curve's id"}),
+    Field("kind", TEXT, "", ("meeting",),
+          {"long_name": "crossing, or end: curve_a ends on curve_b"}),
+    Field("x_value", np.float64, np.nan, ("meeting",),
+          {"long_name": "the map's x parameter at the meeting"}),
+    Field("y_value", np.float64, np.nan, ("meeting",),
+          {"long_name": "the map's y parameter at the meeting"}),
+)
+
 
 # ---------------------------------------------------------------- sweep files
 

@@ -35,6 +35,12 @@ def curve_lines(table: CurveTable) -> list[str]:
         lines.append(f"curve {c}: {label}, period {int(d['n'][0])}, {d['code_before'][0]} | "
                      f"{d['code_after'][0]}, from {first} to {last}, {rows.size} points"
                      + (f" (ends: {ends})" if ends else ""))
+    m = table.meetings
+    for k in range(0 if m is None else len(m["curve_a"])):
+        where = f"({x_name} {m['x_value'][k]:.6g}, {y_name} {m['y_value'][k]:.6g})"
+        a, b = int(m["curve_a"][k]), int(m["curve_b"][k])
+        lines.append(f"meeting: curves {a} and {b} cross at {where}" if m["kind"][k] ==
+                     "crossing" else f"meeting: curve {a} ends on curve {b} at {where}")
     return lines
 
 
@@ -73,5 +79,6 @@ def map_file_curves(path, *, progress=None) -> tuple:
     found = map_curves(result, result.params, result.numerics, progress=progress)
     elapsed = time.monotonic() - started
     write_curves(path, found.curves, (result.x.name, result.y.name), elapsed,
-                 crossed=(int(found.crossed.sum()), int(found.crossed.size)))
+                 crossed=(int(found.crossed.sum()), int(found.crossed.size)),
+                 meetings=found.meetings)
     return found, elapsed
