@@ -157,6 +157,13 @@ def text_name(code_field: str) -> str:
 
 # ---------------------------------------------------------------- a map's curves
 
+def _axis_values(dim: str, what: str) -> tuple:
+    """The map's two axis parameters at each row (written under the axes' names)."""
+    return tuple(Field(f"{axis}_value", np.float64, np.nan, (dim,),
+                       {"long_name": f"the map's {axis} parameter at the {what}"})
+                 for axis in "xy")
+
+
 #: The bifurcation curves of a map (its ``curves`` group): a row per curve point,
 #: ``curve_point``, the points of each curve in order along it; ``x_value`` and
 #: ``y_value`` are written under the map's axis names.
@@ -171,10 +178,7 @@ CURVE_FIELDS = (
           {"long_name": "the code on one side at the curve's seed (its map cell)"}),
     Field("code_after", TEXT, "", ("curve_point",),
           {"long_name": "the code on the other side at the curve's seed"}),
-    Field("x_value", np.float64, np.nan, ("curve_point",),
-          {"long_name": "the map's x parameter at the curve point"}),
-    Field("y_value", np.float64, np.nan, ("curve_point",),
-          {"long_name": "the map's y parameter at the curve point"}),
+    *_axis_values("curve_point", "curve point"),
     Field("state_x", np.float64, np.nan, ("curve_point",),
           {"long_name": "x of the orbit's strobe point at t = 0"}),
     Field("state_v", np.float64, np.nan, ("curve_point",),
@@ -193,10 +197,7 @@ MEETING_FIELDS = (
     Field("curve_b", np.int16, -1, ("meeting",), {"long_name": "the other curve's id"}),
     Field("kind", TEXT, "", ("meeting",),
           {"long_name": "crossing, or end: curve_a ends on curve_b"}),
-    Field("x_value", np.float64, np.nan, ("meeting",),
-          {"long_name": "the map's x parameter at the meeting"}),
-    Field("y_value", np.float64, np.nan, ("meeting",),
-          {"long_name": "the map's y parameter at the meeting"}),
+    *_axis_values("meeting", "meeting"),
 )
 
 
