@@ -376,10 +376,19 @@ def trace_curves(plane: Plane, seeds: list, *, max_points: int = MAX_CURVE_POINT
     n = np.array([s.n for s in seeds], np.int64)
     kinds = np.array([CURVE_KINDS.index(s.kind) for s in seeds], np.int64)
     lines = np.array([LINES.index(s.line) if s.line else 0 for s in seeds], np.int64)
-    # the seed itself, solved with λ₂ held: its Jacobian and tangent
+    # the seed itself, solved with λ₂ held (λ₁ where that fails: a curve along λ₂ = const
+    # cannot be solved with λ₂ held): its Jacobian and tangent
     along = np.zeros((count, 4))
     along[:, 3] = 1.0
     first = correct(plane, y0, along, n, kinds, lines)
+    again = np.nonzero(~first.converged)[0]
+    if again.size:
+        across = np.zeros((again.size, 4))
+        across[:, 2] = 1.0
+        retry = correct(plane, y0[again], across, n[again], kinds[again], lines[again])
+        for name in ("y", "converged", "iterations", "jacobian"):
+            getattr(first, name)[again] = getattr(retry, name)
+        _put_rows(first.record, again, retry.record)
     if not first.converged.any():
         return []
     keep = np.nonzero(first.converged)[0]
@@ -399,6 +408,18 @@ def trace_curves(plane: Plane, seeds: list, *, max_points: int = MAX_CURVE_POINT
         _walk_step(plane, walk, n[walks], kinds[walks], lines[walks], max_points)
         _close(plane, walk)
     return [_curve(plane, seeds[i], walk, 2 * j) for j, i in enumerate(keep)]
+
+
+def _put_rows(into: PassRecord, rows: np.ndarray, source: PassRecord) -> None:
+    """``source``'s rows 0 … k−1 into ``into``'s rows (its per-period arrays may be
+    longer: NaN beyond the source's periods)."""
+    for name in into.__dataclass_fields__:
+        target, values = getattr(into, name), getattr(source, name)
+        if name in ("strobe", "tangent"):
+            target[rows] = np.nan
+            target[rows, :values.shape[1]] = values
+        else:
+            target[rows] = values
 
 
 def _close(plane: Plane, walk: _Walk) -> None:
