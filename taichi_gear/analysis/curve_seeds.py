@@ -4,8 +4,9 @@ each curve traced once (MODEL.md §10; the continuation is :mod:`.curves`).
 Seeds. For each pair of neighbouring cells, along rows and along columns, whose codes
 differ and one of which is periodic (if both are, the one of smaller period):
 
-1. its parameter point is simulated as the map ran it, and kept where it reaches the
-   cell's code (the same attractor);
+1. its parameter point is simulated as the map ran it (the map's numerics, each cell at
+   its own steps per period), and kept where it reaches the cell's code (the same
+   attractor);
 2. its orbit is solved by Newton shooting from there, and solved again at the
    neighbour's parameters from it;
 3. a test function (period-doubling, fold, the grazing of each line) that changes sign
@@ -84,7 +85,7 @@ def map_seeds(result, params: ModelParams, numerics: Numerics, plane: Plane,
     # 1. the cell A simulated as the map ran it: the same attractor?
     start = np.column_stack([np.full((lam_a.shape[0], 2), [numerics.x0, numerics.v0]),
                              lam_a])
-    ran = run_classified(plane.rows(start), params, plane.numerics, max_hits=0)
+    ran = run_classified(plane.rows(start), params, numerics, max_hits=0)  # its own S
     same = ran.classification.code == codes[pairs.ia, pairs.ja]
     # 2. its orbit, there and at the neighbour's parameters
     at_a = solve_orbits(plane.rows(np.column_stack([ran.raw.final_state, lam_a])), n_a,
