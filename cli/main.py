@@ -395,10 +395,10 @@ def curves(
     """Trace the period-doubling, fold and grazing curves across a map's plane, from
     seeds where neighbouring cells differ in code, and write them into the map file's
     `curves` group; print one line per curve."""
-    from taichi_gear.jobs.curves import curve_lines, read_curves
+    from taichi_gear.jobs.curves import curve_lines, stored_curves
 
     if list_only:
-        table = guarded(lambda: _curves_of(path, read_curves))
+        table = guarded(lambda: stored_curves(path))
         for line in curve_lines(table):
             typer.echo(line)
         return
@@ -422,17 +422,6 @@ def _trace_curves(path: Path) -> None:
     typer.echo(f"{len(found.curves)} curves ({summary}) from {len(found.seeds)} seeds in "
                f"{elapsed:.1f} s; {int(found.crossed.sum())} of {found.crossed.size} "
                f"boundaries between cells lie across a curve; wrote them into {path}")
-
-
-def _curves_of(path: Path, read):
-    from taichi_gear.jobs.curves import CurveFileError, check_map_file
-
-    check_map_file(path, writable=False)
-    table = read(path)
-    if table is None:
-        raise CurveFileError(f"{str(path)!r} holds no curves yet: run taichi-gear curves "
-                             f"{path}")
-    return table
 
 
 @app.command(short_help="Maps, sweeps and trajectories from a spec file.")

@@ -108,7 +108,6 @@ POINT_FIELDS = (
                "sequence of aperiodic points (near 1: chaos, near 0: regular); NaN where not "
                "run (periodic or diverged points)", attrs=ZERO_ONE_ATTRS),
 )
-POINT_FIELD_NAMES = tuple(f.name for f in POINT_FIELDS)
 
 
 def point_field(name: str) -> PointField:

@@ -157,7 +157,7 @@ def distance_to_curve(plane: Plane, points: np.ndarray, curve: Curve) -> np.ndar
 
 
 def trace_from_seeds(plane: Plane, seeds: list, *, curves: list | None = None,
-                     max_curves: int = MAX_CURVES, progress=None) -> list:
+                     max_curves: int = MAX_CURVES) -> list:
     """Trace each curve once: batches of seeds not yet on a traced curve of their kind,
     line and period (those given in ``curves`` included); the seeds a new curve passes
     through are merged into it. Returns every curve, the given ones first."""
@@ -172,8 +172,6 @@ def trace_from_seeds(plane: Plane, seeds: list, *, curves: list | None = None,
                 curves.append(curve)
         batch_ids = {id(s) for s in batch}
         left = [s for s in left if id(s) not in batch_ids and not _on_any(plane, s, curves)]
-        if progress:
-            progress(len(seeds) - len(left), len(seeds))
     return curves
 
 
@@ -320,8 +318,9 @@ def map_curves(result, params: ModelParams, numerics: Numerics, *, progress=None
         pending[rows] = False
         found = map_seeds(result, params, numerics, plane, _subset(pairs, rows))
         seeds += found
+        known = len(curves)
         curves = trace_from_seeds(plane, found, curves=curves, max_curves=max_curves)
-        crossed = crosses_any(plane, ends, curves)
+        crossed |= crosses_any(plane, ends, curves[known:])  # the new curves only
         pending &= ~crossed
         if progress:
             progress(int((~pending).sum()), pairs.ia.size)

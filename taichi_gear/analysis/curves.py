@@ -34,7 +34,7 @@ a curve already traced are merged into it (:func:`trace_from_seeds`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -116,7 +116,7 @@ class Curve:
     stable: np.ndarray
     code: np.ndarray
     ends: tuple = ("", "")
-    id: int = field(default=-1)
+    id: int = -1
 
     def values(self, axis: str) -> np.ndarray:
         """The curve's values of ``axis`` (one of its two parameters)."""

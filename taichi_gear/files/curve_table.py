@@ -118,14 +118,6 @@ def _write_meetings(g, meetings: dict | None, axes: tuple) -> None:
     m.move("y_value", axes[1])
 
 
-def read_curves(path) -> CurveTable | None:
-    """The curves group of the map file at ``path``, or None if it has none."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        return curves_in(f)
-
-
 def curves_in(f) -> CurveTable | None:
     """The curves group of an open map file, or None if it has none."""
     if GROUP not in f:

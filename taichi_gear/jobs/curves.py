@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from taichi_gear.errors import UserError
-from taichi_gear.files.curve_table import CurveTable, read_curves, write_curves  # noqa: F401
+from taichi_gear.files.curve_table import CurveTable, write_curves
 from taichi_gear.files.hdf5 import writability_problem
 
 
@@ -67,6 +67,16 @@ def check_map_file(path, writable: bool = True):
     if problem:
         raise CurveFileError(problem)
     return result
+
+
+def stored_curves(path) -> CurveTable:
+    """The curves the map file at ``path`` holds (read with the map); a CurveFileError if
+    it is not a map that can have curves, or holds none yet."""
+    table = check_map_file(path, writable=False).curves
+    if table is None:
+        raise CurveFileError(f"{str(path)!r} holds no curves yet: run taichi-gear curves "
+                             f"{path}")
+    return table
 
 
 def map_file_curves(path, *, progress=None) -> tuple:

@@ -157,9 +157,6 @@ class JobOptions:
     def names(self) -> tuple:
         return tuple(o.name for o in self.options)
 
-    def default(self, name: str):
-        return self[name].default
-
     def checked(self, values: dict) -> dict:
         """Every option's value (given or default), checked; a missing required one is a
         ParameterError naming it."""
