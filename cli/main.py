@@ -419,9 +419,12 @@ def _trace_curves(path: Path) -> None:
     for c in found.curves:
         kinds[c.label] = kinds.get(c.label, 0) + 1
     summary = ", ".join(f"{k} ×{v}" for k, v in sorted(kinds.items())) or "none"
+    rest = ", ".join(f"{k} ×{v}" for k, v in found.reason_counts().items())
     typer.echo(f"{len(found.curves)} curves ({summary}) from {len(found.seeds)} seeds in "
                f"{elapsed:.1f} s; {int(found.crossed.sum())} of {found.crossed.size} "
-               f"boundaries between cells lie across a curve; wrote them into {path}")
+               f"boundaries between cells lie across a curve" + (f" (the others: {rest})"
+                                                                  if rest else "")
+               + f"; wrote them into {path}")
 
 
 @app.command(short_help="Maps, sweeps and trajectories from a spec file.")

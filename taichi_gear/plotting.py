@@ -401,11 +401,48 @@ CURVE_STYLES = {"period-doubling": ("black", "-"), "fold": ("#7b3294", "--"),
                 "grazing Dd": ("#2c7bb6", ":"), "grazing -Dd": ("#abd9e9", ":")}
 
 
-def draw_curves(axes, table, legend_axis) -> None:
+#: The colours of the boundaries between differing cells that no curve crosses, by why
+#: (analysis.curve_seeds.BOUNDARY_REASONS); the rest in grey.
+BOUNDARY_COLOURS = {"coexisting attractors": "#ff00ff", "orbit ends": "#00b050",
+                    "unseen instability": "#ff8c00"}
+
+
+def draw_boundaries(ax, table, cell: tuple) -> list:
+    """The boundaries between differing cells with no curve across them (the cell edge
+    between the two cells, ``cell`` = (dx, dy) apart), one colour per reason; returns
+    their legend handles, with their counts."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    b = table.boundaries
+    if b is None or not len(b["reason"]):
+        return []
+    dx, dy = cell
+    along_x = b["along"] == "x"
+    x, y = b["x_value"], b["y_value"]
+    half = np.where(along_x, 0.5 * dy, 0.0), np.where(along_x, 0.0, 0.5 * dx)
+    segments = np.stack([np.column_stack([x - half[1], y - half[0]]),
+                         np.column_stack([x + half[1], y + half[0]])], axis=1)
+    handles = []
+    named = list(BOUNDARY_COLOURS)
+    groups = [(reason, b["reason"] == reason) for reason in named]
+    groups.append(("other", ~np.isin(b["reason"], named)))
+    for reason, mine in groups:
+        if mine.any():
+            colour = BOUNDARY_COLOURS.get(reason, "0.45")
+            ax.add_collection(LineCollection(segments[mine], colors=colour, linewidths=0.9))
+            handles.append(Line2D([], [], color=colour, linewidth=1.2,
+                                  label=f"no curve: {reason} ({int(mine.sum())})"))
+    return handles
+
+
+def draw_curves(axes, table, legend_axis, cell: tuple | None = None) -> None:
     """The bifurcation curves of a map (a CurveTable) over each of ``axes``, one style per
-    kind, each edged in white so that it shows on any colour, with a legend beside
-    ``legend_axis`` (below the legend it has); thinner where the bifurcation cannot be
-    seen in the map (its orbit, or the other multiplier, unstable)."""
+    kind, each edged in white so that it shows on any colour, with a legend below the
+    figure of ``legend_axis``; thinner where the bifurcation cannot be
+    seen in the map (its orbit, or the other multiplier, unstable). With the map's cell
+    size ``cell``, the boundaries no curve crosses too, over ``legend_axis``
+    (draw_boundaries)."""
     from matplotlib import patheffects
     from matplotlib.lines import Line2D
 
@@ -427,11 +464,12 @@ def draw_curves(axes, table, legend_axis) -> None:
         seen[label] = (colour, style)
     handles = [Line2D([], [], color=c, linestyle=s, linewidth=1.4, label=lab, path_effects=edge)
                for lab, (c, s) in sorted(seen.items())]
-    codes = legend_axis.get_legend()
-    legend_axis.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.0, 0.0),
-                       framealpha=0.9, title="curves (thin: not seen)", title_fontsize=7)
-    if codes is not None:
-        legend_axis.add_artist(codes)
+    if cell is not None:
+        handles += draw_boundaries(legend_axis, table, cell)
+    legend_axis.figure.legend(handles=handles, fontsize=7, loc="outside lower center",
+                              ncol=5, framealpha=0.9, title_fontsize=7,
+                              title="curves (thin: not seen), and the boundaries between "
+                              "differing cells that no curve crosses")
 
 
 def plot_map(result, path=None):
@@ -482,7 +520,8 @@ def plot_map(result, path=None):
         axes[2].set_title(f"coexisting attractors ({result.ics.count} initial states)",
                           fontsize=10)
     if getattr(result, "curves", None) is not None and result.curves.count:
-        draw_curves(axes[:2], result.curves, axes[0])
+        cell = tuple(abs(a.stop - a.start) / max(a.num - 1, 1) for a in (x, y))
+        draw_curves(axes[:2], result.curves, axes[0], cell=cell)
     for a in axes:
         a.set_xlabel(SYMBOLS[x.name])
         a.set_ylabel(SYMBOLS[y.name])

@@ -203,8 +203,7 @@ def test_a_maps_figure_draws_its_curves_over_both_maps_with_a_legend_of_their_ki
     code_axis, tle_axis = fig.axes[:2]
     for ax in (code_axis, tle_axis):
         assert len([ln for ln in ax.get_lines() if np.isfinite(ln.get_xdata()).any()]) >= 2
-    legends = [t.get_text() for leg in code_axis.findobj(matplotlib.legend.Legend)
-               for t in leg.get_texts()]
+    legends = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
     assert "period-doubling" in legends and any(t.startswith("grazing") for t in legends)
 
 
@@ -249,3 +248,88 @@ def test_curves_that_cross_or_end_on_one_another_are_listed_as_meetings():
                       np.round(found["x_value"], 9), np.round(found["y_value"], 9)))
     # the short curve's end on the rising one is one meeting, an end, not also a crossing
     assert rows == [("crossing", 0, 1, 2.0, 0.1), ("end", 2, 0, 2.5, 0.15)]
+
+
+def test_segments_on_one_line_cross_only_where_they_overlap():
+    """A pair of cells along the plane's border and a curve that runs along the border
+    elsewhere are on one line, and do not cross; where they overlap, they touch; a pair
+    across the curve crosses it."""
+    from taichi_gear.analysis.curve_seeds import _segments_cross
+
+    curve = np.array([[0.0, 0.70], [0.0, 0.90], [0.2, 0.95]])  # along x = 0, then inside
+    a = np.array([[0.0, 0.10], [0.0, 0.75], [0.1, 0.90]])
+    b = np.array([[0.0, 0.12], [0.0, 0.80], [0.1, 1.00]])
+    np.testing.assert_array_equal(_segments_cross(a, b, curve[:-1], curve[1:]),
+                                  [False, True, True])
+
+
+@pytest.fixture(scope="module")
+def crisis_map(tmp_path_factory):
+    """A 6×3 map across the end of the 2-1-1-1-1 region at ω ≈ 1.42 (README map), where
+    the map's runs go to chaos while no curve is crossed, with its curves traced."""
+    from cli.main import main
+
+    path = tmp_path_factory.mktemp("crisis") / "m.h5"
+    assert main(["map", "--x", "omega:1.38:1.46:6", "--y", "F:0.09:0.11:3", "--eps", "0.25",
+                 "--out", str(path), "--curves"]) == 0
+    return path
+
+
+def test_a_boundary_named_coexisting_attractors_has_the_orbit_stable_across_it(
+        crisis_map, capsys):
+    """Where the map goes from the period-2 orbit to chaos with no curve, the boundary is
+    named a jump between coexisting attractors: the independent reference finds the
+    period-2 orbit, continued from the periodic cell, still stable in the chaotic cell."""
+    from reference import reference_periodic_orbit
+
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    result = MapResult.load(crisis_map)
+    b, codes = result.curves.boundaries, result.codes()
+    assert len(b["reason"]) and set(b["reason"]) == {"coexisting attractors"}
+    k = int(np.argmax(b["along"] == "x"))  # a pair along a row: A at ω − dω/2, B at ω + dω/2
+    step = result.x.values[1] - result.x.values[0]
+    i = int(np.argmin(np.abs(result.y.values - b["y_value"][k])))
+    j_a, j_b = (int(np.argmin(np.abs(result.x.values - (b["x_value"][k] + d * step / 2))))
+                for d in (-1, 1))
+    assert codes[i, j_a] == "2-1-1-1-1" and codes[i, j_b] == "chaos"
+    F, z = result.y.values[i], result.end_state[i, j_a]
+    z, mu, _ = reference_periodic_orbit(result.x.values[j_a], F, 0.25, x0=z[0], v0=z[1], n=2)
+    z, mu, residual = reference_periodic_orbit(result.x.values[j_b], F, 0.25, x0=z[0], v0=z[1],
+                                               n=2)
+    assert residual < 1e-8 and abs(mu[0]) < 1.0, mu
+    assert main(["curves", str(crisis_map), "--list"]) == 0
+    assert "coexisting attractors" in capsys.readouterr().out
+
+
+def test_a_map_file_of_an_earlier_version_has_its_cells_simulated_again(small_map, tmp_path,
+                                                                        capsys):
+    """A map file written before the cells' end states were stored gives the same curves,
+    its periodic cells simulated again; one that lacks what every map file has is refused
+    with one error line and left as it was."""
+    import shutil
+
+    import h5py
+
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    older, broken = tmp_path / "older.h5", tmp_path / "broken.h5"
+    for path in (older, broken):
+        shutil.copy(small_map, path)
+    with h5py.File(older, "r+") as f:
+        for name in ("x_end", "v_end", "curves"):
+            del f[name]
+    with h5py.File(broken, "r+") as f:
+        del f["code_table"]
+    assert np.isnan(MapResult.load(older).end_state).all()
+    assert main(["curves", str(older)]) == 0
+    capsys.readouterr()
+    ours, theirs = MapResult.load(older).curves, MapResult.load(small_map).curves
+    assert ours.count == theirs.count
+    np.testing.assert_allclose(ours.data["x_value"], theirs.data["x_value"], atol=1e-9)
+    before = _bytes(broken)
+    assert main(["curves", str(broken)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "code_table" in err[0] and _bytes(broken) == before

@@ -16,7 +16,7 @@ from reference import (
 
 from taichi_gear.analysis.orbits import Orbit, periodic_orbit, solve_orbits
 from taichi_gear.conventions import SECTIONS, section_levels
-from taichi_gear.engine.launch import point_array
+from taichi_gear.engine.launch import point_array, run_passes
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 from taichi_gear_cli.main import main
 
@@ -102,6 +102,28 @@ def test_orbits_solved_together_equal_each_solved_alone():
         np.testing.assert_array_equal(together.strobe[i, :n[i]], alone.strobe[0])
         np.testing.assert_array_equal(together.floquet[i], alone.floquet[0])
         assert together.iterations[i] == alone.iterations[0]
+
+
+def test_one_launch_of_mixed_periods_gives_each_point_the_pass_of_its_own_periods():
+    """run_passes with one period count per point (the lanes that finish first stop while
+    the others run on) records, for each point, bit for bit what a launch of its own
+    periods alone records: its strobe and tangent maps, counts, grazing test functions,
+    final state and status, with nothing past its periods."""
+    params, numerics = ModelParams(1.0, F, EPS), Numerics(steps_per_period=256)
+    omega = [1.76, 2.0, 1.745, 0.9, 1.3, 1.9, 0.6, 1.1, 1.5]
+    periods = np.array([3, 1, 6, 2, 5, 1, 4, 2, 3])
+    points = point_array(omega, F, EPS, np.linspace(0.4, 1.5, 9), np.linspace(-0.2, 0.4, 9))
+    order = np.argsort(periods, kind="stable")
+    mixed = run_passes(points[order], params, numerics, periods[order], max_hits=4)
+    for row, i in enumerate(order):
+        k = int(periods[i])
+        alone = run_passes(points[i:i + 1], params, numerics, k, max_hits=4)
+        np.testing.assert_array_equal(mixed.strobe[row, :k], alone.strobe[0])
+        np.testing.assert_array_equal(mixed.monodromy[row, :k], alone.monodromy[0])
+        for name in ("counts", "nearest", "n_hits", "final_state", "status"):
+            np.testing.assert_array_equal(getattr(mixed, name)[row],
+                                          getattr(alone, name)[0], err_msg=name)
+        assert np.all(np.isnan(mixed.strobe[row, k:]))
 
 
 def test_an_orbit_that_does_not_converge_says_so_and_claims_nothing():

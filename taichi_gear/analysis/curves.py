@@ -68,6 +68,11 @@ FIRST_STEP, MAX_STEP, MIN_STEP = 0.01, 0.06, 1e-4
 CORRECTION = 0.5
 #: A curve ends where its orbit's largest multiplier exceeds this in modulus.
 MAX_MULTIPLIER = 100.0
+#: A walk has stalled, and ends there, after this many points in a row at steps below
+#: STALL_STEP: the corrector converges only at steps near the least (where Pⁿ is nearly
+#: nonsmooth: an orbit about to graze), and going on would cost hundreds of launches for
+#: a few cells of curve.
+STALL_POINTS, STALL_STEP = 25, 10 * MIN_STEP
 #: A curve closes where it comes back within this share of the step to its first point.
 CLOSED = 0.2
 #: How far outside the plane (a share of its spans) a corrector iterate may go.
@@ -129,8 +134,12 @@ class Curve:
 
 class Plane:
     """The period map over a plane of two of ω, F, ε: its axes, their box, the third
-    parameter's value, the model and numerics (one step grid for the whole plane, that of
-    its smallest ω, so that Pⁿ is smooth in ω)."""
+    parameter's value, the model and numerics. Each point runs at the steps per period of
+    its own ω, as the map's cells do (unless the numerics fix them): Pⁿ is smooth in ω
+    between the few ω where Numerics.steps_for changes S, and jumps there by the
+    integrator's error (~1e-7), which moves a curve by as much. One grid for the whole
+    plane, that of its smallest ω, would make Pⁿ smooth everywhere, at up to three times
+    the steps where the curves are (768 at ω = 0.2 against 256 from ω = 0.49 on)."""
 
     def __init__(self, axes: tuple, box: tuple, fixed: dict, params: ModelParams,
                  numerics: Numerics, tables=None):
@@ -144,9 +153,6 @@ class Plane:
         self.hi = np.array([max(b) for b in box], dtype=float)
         span = self.hi - self.lo
         self.scale = np.r_[1.0, 1.0, np.where(span > 0, span, 1.0)]
-        omega_low = (self.lo[axes.index("omega")] if "omega" in axes else fixed["omega"])
-        if numerics.steps_per_period is None:
-            numerics = numerics.replace(steps_per_period=numerics.steps_for(omega_low))
         self.numerics = numerics
         self.tables = tables if tables is not None else mesh_tables(params)
 
@@ -195,68 +201,93 @@ class Corrected:
     record: PassRecord
 
 
+@dataclass
+class NewtonIteration:
+    """One Newton iteration of J corrector jobs: DG (J, 3, 4) and the record of Pⁿ at
+    their iterates, the residual's size there, and where each job goes: ``converged``
+    (its iterate solves the system), ``failed``, or on to the updated iterate ``y``."""
+
+    y: np.ndarray
+    jacobian: np.ndarray
+    record: PassRecord
+    size: np.ndarray
+    converged: np.ndarray
+    failed: np.ndarray
+
+
+def newton_iteration(plane: Plane, y: np.ndarray, y_pred: np.ndarray, normal: np.ndarray,
+                     n: np.ndarray, kinds: np.ndarray, lines: np.ndarray,
+                     previous: np.ndarray, tol: float) -> NewtonIteration:
+    """One Newton iteration on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs: one launch
+    of 5J orbits (each y and its probes y + δ e_k). A job fails where its residual is not
+    finite or larger than ``previous`` (it is not converging), where its system is
+    singular, or where its update leaves the plane's surroundings."""
+    jobs = y.shape[0]
+    own = np.arange(jobs)
+    delta = PROBE_STEP * np.maximum(1.0, np.abs(y))
+    trial = np.tile(y, (5, 1))
+    for k in range(4):
+        trial[(1 + k) * jobs + own, k] += delta[:, k]
+    probes = PassRecord.empty(5 * jobs, int(n.max()) if jobs else 1)
+    n5, kinds5, lines5 = (np.tile(a, 5) for a in (n, kinds, lines))
+    evaluate_passes(plane.rows(trial), n5, np.arange(5 * jobs), plane.params,
+                    plane.numerics, plane.tables, probes)
+    tau = [test_value(probes, b * jobs + own, kinds5[own], lines5[own]) for b in range(5)]
+    block = np.empty((jobs, 3, 4))
+    block[:, :2, :2] = probes.jacobian[own] - np.eye(2)
+    for k in range(4):
+        probe = (1 + k) * jobs + own
+        if k >= 2:
+            block[:, :2, k] = (probes.image[probe] - probes.image[own]) / delta[:, k, None]
+        block[:, 2, k] = (tau[1 + k] - tau[0]) / delta[:, k]
+    residual = np.concatenate([probes.image[own] - y[:, :2], tau[0][:, None]], axis=1)
+    constraint = np.einsum("ij,ij->i", normal, y - y_pred)
+    size = np.max(np.abs(residual), axis=1)
+    ok = (size <= tol) & (np.abs(constraint) <= tol)
+    bad = ~np.all(np.isfinite(residual), axis=1) | ~np.all(np.isfinite(block), axis=(1, 2))
+    bad |= ~ok & (size > previous)
+    converged = ok & ~bad
+    y = y.copy()
+    go = np.nonzero(~ok & ~bad)[0]
+    if go.size:
+        system = np.concatenate([block[go], normal[go][:, None, :]], axis=1)
+        rhs = -np.concatenate([residual[go], constraint[go][:, None]], axis=1)
+        with np.errstate(all="ignore"):
+            singular = ~(np.abs(np.linalg.det(system)) > 1e-300)
+        bad[go[singular]] = True
+        go, system, rhs = go[~singular], system[~singular], rhs[~singular]
+        if go.size:
+            y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
+            bad[go[~plane.near(y[go])]] = True  # it never runs far outside the plane
+    return NewtonIteration(y, block, probes.subset(own), size, converged, bad)
+
+
 def correct(plane: Plane, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
             kinds: np.ndarray, lines: np.ndarray, tol: float = CURVE_TOL) -> Corrected:
-    """Newton's method on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs at once; each
-    iteration is one launch of 5J orbits (each y and its probes y + δ e_k). A job whose
-    residual grows from one iteration to the next has failed (it is not converging, and
-    would only cost launches)."""
+    """Newton's method on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs at once, from
+    y_pred: at most CORRECTOR_ITERATIONS of :func:`newton_iteration`, each one launch for
+    the jobs still going."""
     jobs = y_pred.shape[0]
     y = y_pred.copy()
     done, failed = np.zeros(jobs, bool), np.zeros(jobs, bool)
     iterations = np.zeros(jobs, np.int64)
     jac = np.full((jobs, 3, 4), np.nan)
-    longest = int(n.max()) if jobs else 1
-    record = PassRecord.empty(jobs, longest)
-    probes = PassRecord.empty(5 * jobs, longest)
-    n5, kinds5, lines5 = (np.tile(a, 5) for a in (n, kinds, lines))
+    record = PassRecord.empty(jobs, int(n.max()) if jobs else 1)
     previous = np.full(jobs, np.inf)
     for _ in range(CORRECTOR_ITERATIONS):
         live = np.nonzero(~done & ~failed)[0]
         if live.size == 0:
             break
-        delta = PROBE_STEP * np.maximum(1.0, np.abs(y[live]))
-        trial = np.tile(y, (5, 1))
-        for k in range(4):
-            trial[(1 + k) * jobs + live, k] += delta[:, k]
-        rows = np.concatenate([b * jobs + live for b in range(5)])
-        evaluate_passes(plane.rows(trial), n5, rows, plane.params, plane.numerics,
-                        plane.tables, probes)
-        tau = {b: test_value(probes, b * jobs + live, kinds5[live], lines5[live])
-               for b in range(5)}
-        block = np.empty((live.size, 3, 4))
-        block[:, :2, :2] = probes.jacobian[live] - np.eye(2)
-        for k in range(4):
-            probe = (1 + k) * jobs + live
-            if k >= 2:
-                block[:, :2, k] = (probes.image[probe] - probes.image[live]) / delta[:, k, None]
-            block[:, 2, k] = (tau[1 + k] - tau[0]) / delta[:, k]
-        jac[live] = block
-        record.take(probes, live)
-        residual = np.concatenate([probes.image[live] - y[live, :2], tau[0][:, None]], axis=1)
-        constraint = np.einsum("ij,ij->i", normal[live], y[live] - y_pred[live])
-        size = np.max(np.abs(residual), axis=1)
-        ok = (size <= tol) & (np.abs(constraint) <= tol)
-        bad = ~np.all(np.isfinite(residual), axis=1) | ~np.all(np.isfinite(block),
-                                                                 axis=(1, 2))
-        bad |= ~ok & (size > previous[live])
-        previous[live] = size
-        done[live[ok & ~bad]] = True
-        failed[live[bad]] = True
-        sel = ~ok & ~bad
-        go = live[sel]
-        if go.size == 0:
-            continue
-        system = np.concatenate([block[sel], normal[go][:, None, :]], axis=1)
-        rhs = -np.concatenate([residual[sel], constraint[sel][:, None]], axis=1)
-        with np.errstate(all="ignore"):
-            singular = ~(np.abs(np.linalg.det(system)) > 1e-300)
-        failed[go[singular]] = True
-        go, system, rhs = go[~singular], system[~singular], rhs[~singular]
-        if go.size:
-            y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
-            iterations[go] += 1
-            failed[go[~plane.near(y[go])]] = True  # it never runs far outside the plane
+        it = newton_iteration(plane, y[live], y_pred[live], normal[live], n[live],
+                              kinds[live], lines[live], previous[live], tol)
+        jac[live] = it.jacobian
+        _put_rows(record, live, it.record)
+        previous[live] = it.size
+        done[live[it.converged]] = True
+        failed[live[it.failed]] = True
+        moved = live[~it.converged & ~it.failed]
+        y[live] = it.y
+        iterations[moved] += 1
     return Corrected(y, done, iterations, jac, record)
 
 
@@ -294,120 +325,251 @@ def _other_multiplier_crossed(kind: int, mu: np.ndarray) -> bool:
     return bool(abs(other) >= 1.0 - 1e-9)
 
 
-@dataclass
-class _Walk:
-    """W walks along curves: each one's point u (scaled), tangent, step, whether it goes
-    on, its points (y, multipliers, code) and why it ended."""
+class CurveTracer:
+    """Walks along curves, both ways from each seed, all advanced together.
 
-    u: np.ndarray
-    t: np.ndarray
-    h: np.ndarray
-    active: np.ndarray
-    points: list
-    ends: list
+    :meth:`start` corrects seeds onto their curves (one corrector call for all of them)
+    and gives each two walks; :meth:`step` takes one predictor–corrector step of every
+    walk that goes on, whatever its seed's period, kind or start: one corrector call, so
+    one launch per Newton iteration for all. Seeds may be started at any step, so that a
+    caller keeps the walks' launches full (:mod:`.curve_seeds`). Seed k's walks are
+    2k (along its first tangent) and 2k + 1 (against it)."""
 
+    def __init__(self, plane: Plane, max_points: int = MAX_CURVE_POINTS):
+        self.plane, self.max_points = plane, max_points
+        self.seeds: list = []
+        self.u = np.empty((0, 4))
+        self.t = np.empty((0, 4))
+        self.h = np.empty(0)
+        self.active = np.empty(0, bool)
+        self.n = np.empty(0, np.int64)
+        self.kinds = np.empty(0, np.int64)
+        self.lines = np.empty(0, np.int64)
+        self.points: list = []  # per walk: [(y, μ, code), …]
+        self.ends: list = []
+        self.taken = np.empty(0, bool)  # per seed: its curve given out, or dropped
+        # each walk's correction under way: iterate, predictor, arclength normal, last
+        # residual, iterations, whether its predictor was cut back onto the border
+        self.correcting = np.empty(0, bool)
+        self.iterate = np.empty((0, 4))
+        self.predicted = np.empty((0, 4))
+        self.normal = np.empty((0, 4))
+        self.previous = np.empty(0)
+        self.iterations = np.empty(0, np.int64)
+        self.border = np.empty(0, bool)
+        self.creeping = np.empty(0, np.int64)  # points in a row at steps below STALL_STEP
 
-def _predict(plane: Plane, walk: _Walk, idx: np.ndarray):
-    """Predictors (y) and arclength normals (in y) of the walks idx; a step that leaves the
-    box is cut back onto its border and solved there, that parameter held (``border``)."""
-    u_pred = walk.u[idx] + walk.h[idx, None] * walk.t[idx]
-    y_pred = u_pred * plane.scale
-    normal = walk.t[idx] / plane.scale
-    border = np.zeros(idx.size, bool)
-    for k in range(2):
-        for edge, out in ((plane.lo[k], y_pred[:, 2 + k] < plane.lo[k]),
-                          (plane.hi[k], y_pred[:, 2 + k] > plane.hi[k])):
-            step = y_pred[out] - walk.u[idx[out]] * plane.scale
-            share = (edge - walk.u[idx[out], 2 + k] * plane.scale[2 + k]) / step[:, 2 + k]
-            y_pred[out] = walk.u[idx[out]] * plane.scale + share[:, None] * step
-            y_pred[out, 2 + k] = edge
-            normal[out] = 0.0
-            normal[out, 2 + k] = 1.0
-            border |= out
-    return y_pred, normal, border
+    # ------------------------------------------------------------------ seeds
+    def start(self, seeds: list) -> np.ndarray:
+        """Correct the seeds onto their curves, with λ₂ held (λ₁ where that fails: a
+        curve along λ₂ = const cannot be solved with λ₂ held), and start two walks from
+        each that converged; returns (len(seeds),) the started seeds' numbers (−1 for
+        those that did not converge)."""
+        number = np.full(len(seeds), -1, np.int64)
+        if not seeds:
+            return number
+        plane = self.plane
+        y0 = np.array([s.y for s in seeds], dtype=float)
+        n = np.array([s.n for s in seeds], np.int64)
+        kinds = np.array([CURVE_KINDS.index(s.kind) for s in seeds], np.int64)
+        lines = np.array([LINES.index(s.line) if s.line else 0 for s in seeds], np.int64)
+        along = np.zeros((len(seeds), 4))
+        along[:, 3] = 1.0
+        first = correct(plane, y0, along, n, kinds, lines)
+        again = np.nonzero(~first.converged)[0]
+        if again.size:
+            across = np.zeros((again.size, 4))
+            across[:, 2] = 1.0
+            retry = correct(plane, y0[again], across, n[again], kinds[again], lines[again])
+            for name in ("y", "converged", "iterations", "jacobian"):
+                getattr(first, name)[again] = getattr(retry, name)
+            _put_rows(first.record, again, retry.record)
+        keep = np.nonzero(first.converged)[0]
+        if keep.size == 0:
+            return number
+        t0 = scaled_tangent(plane, first.jacobian[keep],
+                            np.tile([0, 0, 1.0, 0], (keep.size, 1)))
+        mu0 = sorted_eigenvalues(first.record.jacobian[keep])
+        counting = plane.numerics.counting
+        number[keep] = len(self.seeds) + np.arange(keep.size)
+        for j, i in enumerate(keep):
+            start = (first.y[i].copy(), mu0[j], _code(first.record, i, int(n[i]), counting))
+            self.seeds.append(seeds[i])
+            self.points += [[start], [start]]
+            self.ends += ["", ""]
+        twice = np.repeat(keep, 2)
+        self.u = np.concatenate([self.u, first.y[twice] / plane.scale])
+        signs = np.tile([1.0, -1.0], keep.size)[:, None]
+        self.t = np.concatenate([self.t, np.repeat(t0, 2, axis=0) * signs])
+        self.h = np.concatenate([self.h, np.full(twice.size, FIRST_STEP)])
+        self.active = np.concatenate([self.active, np.ones(twice.size, bool)])
+        self.n = np.concatenate([self.n, n[twice]])
+        self.kinds = np.concatenate([self.kinds, kinds[twice]])
+        self.lines = np.concatenate([self.lines, lines[twice]])
+        self.taken = np.concatenate([self.taken, np.zeros(keep.size, bool)])
+        walks = twice.size
+        self.correcting = np.concatenate([self.correcting, np.zeros(walks, bool)])
+        for name in ("iterate", "predicted", "normal"):
+            setattr(self, name, np.concatenate([getattr(self, name), np.zeros((walks, 4))]))
+        self.previous = np.concatenate([self.previous, np.full(walks, np.inf)])
+        self.iterations = np.concatenate([self.iterations, np.zeros(walks, np.int64)])
+        self.border = np.concatenate([self.border, np.zeros(walks, bool)])
+        self.creeping = np.concatenate([self.creeping, np.zeros(walks, np.int64)])
+        return number
 
+    @property
+    def walking(self) -> np.ndarray:
+        """The numbers of the seeds with a walk that goes on."""
+        return np.nonzero(self.active.reshape(-1, 2).any(axis=1))[0]
 
-def _walk_step(plane: Plane, walk: _Walk, n, kinds, lines, max_points: int) -> None:
-    """One predictor–corrector step of every active walk, in one corrector call."""
-    idx = np.nonzero(walk.active)[0]
-    y_pred, normal, border = _predict(plane, walk, idx)
-    got = correct(plane, y_pred, normal, n[idx], kinds[idx], lines[idx], STEP_TOL)
-    counting = plane.numerics.counting
-    for j, i in enumerate(idx):
-        ok = bool(got.converged[j])
-        if ok:
-            t = scaled_tangent(plane, got.jacobian[j:j + 1], walk.t[i:i + 1])[0]
-            u = got.y[j] / plane.scale
-            far = np.linalg.norm(u - y_pred[j] / plane.scale) > CORRECTION * walk.h[i]
-            ok = not far and (border[j] or float(np.dot(t, walk.t[i])) >= 0.5)
-        if not ok:
-            walk.h[i] *= 0.5
-            if walk.h[i] < MIN_STEP:
-                walk.active[i], walk.ends[i] = False, "no convergence"
-            continue
-        mu = sorted_eigenvalues(got.record.jacobian[j:j + 1])[0]
-        walk.u[i], walk.t[i] = u, t
-        walk.points[i].append((got.y[j].copy(), mu, _code(got.record, j, int(n[i]), counting)))
-        if got.iterations[j] <= 4:
-            walk.h[i] = min(walk.h[i] * 1.5, MAX_STEP)
-        walk.ends[i] = _end_reason(walk, i, bool(border[j]), int(kinds[i]), mu, max_points)
-        walk.active[i] = not walk.ends[i]
+    def finished(self) -> np.ndarray:
+        """The numbers of the seeds whose two walks have ended, not yet taken."""
+        ended = ~self.active.reshape(-1, 2).any(axis=1)
+        return np.nonzero(ended & ~self.taken)[0]
 
+    def polyline(self, k: int) -> np.ndarray:
+        """(K, 4) the points of seed k's curve so far, in order along it."""
+        points = self.points[2 * k + 1][::-1] + self.points[2 * k][1:]
+        return np.array([p[0] for p in points])
 
-def _end_reason(walk: _Walk, i: int, border: bool, kind: int, mu, max_points: int) -> str:
-    if border:
-        return "border"
-    if np.abs(mu[0]) > MAX_MULTIPLIER:
-        return "too unstable"
-    if _other_multiplier_crossed(kind, mu):
-        return "codimension two"
-    if len(walk.points[i]) >= max_points:
-        return "max points"
-    return ""
+    def drop(self, k: int) -> None:
+        """Stop seed k's walks and give out nothing for it (its curve is another's)."""
+        self.active[2 * k:2 * k + 2] = False
+        self.taken[k] = True
+
+    def take(self, k: int) -> Curve:
+        """Seed k's curve (its walks ended), given out once."""
+        self.taken[k] = True
+        seed, w = self.seeds[k], 2 * k
+        points = self.points[w + 1][::-1] + self.points[w][1:]
+        return Curve(axes=self.plane.axes, fixed=self.plane.fixed, kind=seed.kind,
+                     line=seed.line, n=seed.n, code_before=seed.code_before,
+                     code_after=seed.code_after, y=np.array([p[0] for p in points]),
+                     floquet=np.array([p[1] for p in points]),
+                     stable=np.array([_seen(seed.kind, p[1]) for p in points]),
+                     code=np.array([p[2] for p in points], dtype=object),
+                     ends=(self.ends[w + 1], self.ends[w]))
+
+    # ------------------------------------------------------------------ steps
+    def step(self) -> None:
+        """One Newton iteration of every active walk, in one launch (one per step count
+        among them): a walk whose last correction ended starts its next predictor–
+        corrector step with it, so that no walk waits for another's correction."""
+        plane = self.plane
+        fresh = np.nonzero(self.active & ~self.correcting)[0]
+        if fresh.size:
+            y_pred, normal, border = self._predict(fresh)
+            self.iterate[fresh], self.predicted[fresh] = y_pred, y_pred
+            self.normal[fresh], self.border[fresh] = normal, border
+            self.previous[fresh], self.iterations[fresh] = np.inf, 0
+            self.correcting[fresh] = True
+        idx = np.nonzero(self.active)[0]
+        if idx.size == 0:
+            return
+        it = newton_iteration(plane, self.iterate[idx], self.predicted[idx],
+                              self.normal[idx], self.n[idx], self.kinds[idx],
+                              self.lines[idx], self.previous[idx], STEP_TOL)
+        self.previous[idx] = it.size
+        going = ~it.converged & ~it.failed
+        self.iterate[idx[going]] = it.y[going]
+        self.iterations[idx[going]] += 1
+        failed = it.failed | (going & (self.iterations[idx] >= CORRECTOR_ITERATIONS))
+        solved = np.nonzero(it.converged)[0]
+        accepted = np.zeros(idx.size, bool)
+        if solved.size:
+            accepted[solved] = self._acceptable(idx[solved], it, solved)
+        self.correcting[idx[failed | it.converged]] = False
+        self._refuse(idx[failed | (it.converged & ~accepted)])
+        good = np.nonzero(accepted)[0]
+        mu = sorted_eigenvalues(it.record.jacobian[good]) if good.size else []
+        counting = plane.numerics.counting
+        for m, j in enumerate(good):
+            i = idx[j]
+            self.points[i].append((it.y[j].copy(), mu[m],
+                                   _code(it.record, j, int(self.n[i]), counting)))
+            self.creeping[i] = self.creeping[i] + 1 if self.h[i] < STALL_STEP else 0
+            if self.iterations[i] <= 4:
+                self.h[i] = min(self.h[i] * 1.5, MAX_STEP)
+            self.ends[i] = self._end_reason(i, bool(self.border[i]), mu[m])
+            self.active[i] = not self.ends[i]
+        self._close(idx[good])
+
+    def _acceptable(self, walks: np.ndarray, it: NewtonIteration, rows: np.ndarray):
+        """Which solved corrections are the next point of their walks (near their
+        predictor, and turning by less than 60°), their u and tangent then set."""
+        plane = self.plane
+        t = scaled_tangent(plane, it.jacobian[rows], self.t[walks])
+        u = it.y[rows] / plane.scale
+        jump = np.linalg.norm(u - self.predicted[walks] / plane.scale, axis=1)
+        ok = jump <= CORRECTION * self.h[walks]
+        ok &= self.border[walks] | (np.einsum("ij,ij->i", t, self.t[walks]) >= 0.5)
+        self.u[walks[ok]], self.t[walks[ok]] = u[ok], t[ok]
+        return ok
+
+    def _refuse(self, walks: np.ndarray) -> None:
+        """Halve the step of walks whose correction failed or was refused; a walk whose
+        step falls below the least ends there."""
+        self.h[walks] *= 0.5
+        for i in walks[self.h[walks] < MIN_STEP]:
+            self.active[i], self.ends[i] = False, "no convergence"
+
+    def _predict(self, idx: np.ndarray):
+        """Predictors (y) and arclength normals (in y) of the walks idx; a step that leaves
+        the box is cut back onto its border and solved there, that parameter held
+        (``border``)."""
+        plane = self.plane
+        here = self.u[idx] * plane.scale
+        y_pred = (self.u[idx] + self.h[idx, None] * self.t[idx]) * plane.scale
+        normal = self.t[idx] / plane.scale
+        border = np.zeros(idx.size, bool)
+        for k in range(2):
+            for edge, out in ((plane.lo[k], y_pred[:, 2 + k] < plane.lo[k]),
+                              (plane.hi[k], y_pred[:, 2 + k] > plane.hi[k])):
+                step = y_pred[out] - here[out]
+                share = (edge - here[out, 2 + k]) / step[:, 2 + k]
+                y_pred[out] = here[out] + share[:, None] * step
+                y_pred[out, 2 + k] = edge
+                normal[out] = 0.0
+                normal[out, 2 + k] = 1.0
+                border |= out
+        return y_pred, normal, border
+
+    def _end_reason(self, i: int, border: bool, mu) -> str:
+        if border:
+            return "border"
+        if np.abs(mu[0]) > MAX_MULTIPLIER:
+            return "too unstable"
+        if _other_multiplier_crossed(int(self.kinds[i]), mu):
+            return "codimension two"
+        if len(self.points[i]) >= self.max_points:
+            return "max points"
+        if self.creeping[i] >= STALL_POINTS:
+            return "stalled"
+        return ""
+
+    def _close(self, idx: np.ndarray) -> None:
+        """End both walks of a seed when one comes back to the seed: the curve is
+        closed."""
+        for i in idx:
+            points = self.points[i]
+            if not self.active[i] or len(points) <= 8:
+                continue
+            gap = np.linalg.norm((points[-1][0] - points[0][0]) / self.plane.scale)
+            if gap <= max(CLOSED * self.h[i], 2 * MIN_STEP):
+                twin = i ^ 1
+                self.active[i] = self.active[twin] = False
+                self.ends[i], self.ends[twin] = "closed", "closed"
+                self.points[twin] = self.points[twin][:1]
 
 
 def trace_curves(plane: Plane, seeds: list, *, max_points: int = MAX_CURVE_POINTS) -> list:
     """Trace the curve through each seed, both ways from it, all curves together; returns
     one Curve per seed whose first correction converged (in the seeds' order)."""
-    if not seeds:
-        return []
-    count = len(seeds)
-    y0 = np.array([s.y for s in seeds], dtype=float)
-    n = np.array([s.n for s in seeds], np.int64)
-    kinds = np.array([CURVE_KINDS.index(s.kind) for s in seeds], np.int64)
-    lines = np.array([LINES.index(s.line) if s.line else 0 for s in seeds], np.int64)
-    # the seed itself, solved with λ₂ held (λ₁ where that fails: a curve along λ₂ = const
-    # cannot be solved with λ₂ held): its Jacobian and tangent
-    along = np.zeros((count, 4))
-    along[:, 3] = 1.0
-    first = correct(plane, y0, along, n, kinds, lines)
-    again = np.nonzero(~first.converged)[0]
-    if again.size:
-        across = np.zeros((again.size, 4))
-        across[:, 2] = 1.0
-        retry = correct(plane, y0[again], across, n[again], kinds[again], lines[again])
-        for name in ("y", "converged", "iterations", "jacobian"):
-            getattr(first, name)[again] = getattr(retry, name)
-        _put_rows(first.record, again, retry.record)
-    if not first.converged.any():
-        return []
-    keep = np.nonzero(first.converged)[0]
-    t0 = scaled_tangent(plane, first.jacobian[keep], np.tile([0, 0, 1.0, 0], (keep.size, 1)))
-    walks = np.repeat(keep, 2)  # each seed's two directions
-    u = np.repeat(first.y[keep] / plane.scale, 2, axis=0)
-    t = np.repeat(t0, 2, axis=0) * np.tile([1.0, -1.0], keep.size)[:, None]
-    mu0 = sorted_eigenvalues(first.record.jacobian[keep])
-    counting = plane.numerics.counting
-    start = [(first.y[i].copy(), mu0[j], _code(first.record, i, int(n[i]), counting))
-             for j, i in enumerate(keep)]
-    walk = _Walk(u=u, t=t, h=np.full(walks.size, FIRST_STEP),
-                 active=np.ones(walks.size, bool),
-                 points=[[start[j // 2]] for j in range(walks.size)],
-                 ends=[""] * walks.size)
-    while walk.active.any():
-        _walk_step(plane, walk, n[walks], kinds[walks], lines[walks], max_points)
-        _close(plane, walk)
-    return [_curve(plane, seeds[i], walk, 2 * j) for j, i in enumerate(keep)]
+    tracer = CurveTracer(plane, max_points)
+    number = tracer.start(seeds)
+    while tracer.active.any():
+        tracer.step()
+    return [tracer.take(int(k)) for k in number if k >= 0]
 
 
 def _put_rows(into: PassRecord, rows: np.ndarray, source: PassRecord) -> None:
@@ -420,31 +582,6 @@ def _put_rows(into: PassRecord, rows: np.ndarray, source: PassRecord) -> None:
             target[rows, :values.shape[1]] = values
         else:
             target[rows] = values
-
-
-def _close(plane: Plane, walk: _Walk) -> None:
-    """End both walks of a seed when one comes back to the seed: the curve is closed."""
-    for i in np.nonzero(walk.active)[0]:
-        points = walk.points[i]
-        if len(points) > 8:
-            gap = np.linalg.norm((points[-1][0] - points[0][0]) / plane.scale)
-            if gap <= max(CLOSED * walk.h[i], 2 * MIN_STEP):
-                twin = i ^ 1
-                walk.active[i] = walk.active[twin] = False
-                walk.ends[i], walk.ends[twin] = "closed", "closed"
-                walk.points[twin] = walk.points[twin][:1]
-
-
-def _curve(plane: Plane, seed: CurveSeed, walk: _Walk, w: int) -> Curve:
-    """The curve of the walks w (forward) and w + 1 (backward), in order along it."""
-    points = walk.points[w + 1][::-1] + walk.points[w][1:]
-    return Curve(axes=plane.axes, fixed=plane.fixed, kind=seed.kind, line=seed.line,
-                 n=seed.n, code_before=seed.code_before, code_after=seed.code_after,
-                 y=np.array([p[0] for p in points]),
-                 floquet=np.array([p[1] for p in points]),
-                 stable=np.array([_seen(seed.kind, p[1]) for p in points]),
-                 code=np.array([p[2] for p in points], dtype=object),
-                 ends=(walk.ends[w + 1], walk.ends[w]))
 
 
 def crossing(plane: Plane, curve: Curve, axis: str, value: float,

@@ -155,25 +155,35 @@ class PassRecord:
         for name in self.__dataclass_fields__:
             getattr(self, name)[rows] = getattr(other, name)[rows]
 
+    def subset(self, rows) -> PassRecord:
+        """The record of the given rows only."""
+        return PassRecord(*(getattr(self, name)[rows] for name in self.__dataclass_fields__))
+
 
 def evaluate_passes(points: np.ndarray, n: np.ndarray, rows: np.ndarray, params: ModelParams,
               numerics: Numerics, tables, into: PassRecord) -> None:
-    """Evaluate Pⁿ at the rows of ``points``: one launch per distinct n among them."""
-    for period in np.unique(n[rows]):
-        idx = rows[n[rows] == period]
-        raw = run_passes(points[idx], params, numerics, int(period), tables=tables,
-                         max_hits=PASS_HITS)
-        k = int(period)
-        into.image[idx] = raw.strobe[:, k - 1]
-        into.jacobian[idx] = monodromy_matrix(raw.monodromy, k, first=0)
-        into.strobe[idx] = np.nan
-        into.strobe[idx, :k] = raw.strobe
-        into.tangent[idx] = np.nan
-        into.tangent[idx, :k] = raw.monodromy
-        into.counts[idx] = raw.counts
-        into.nearest[idx] = raw.nearest
-        into.status[idx] = raw.status
-        into.steps[idx] = raw.steps_per_period
+    """Evaluate Pⁿ at the rows of ``points``, each its own n, in one launch (sorted by n,
+    so that a block of lanes runs no longer than its longest; each point's records are
+    those of a pass of its own n)."""
+    if rows.size == 0:
+        return
+    idx = rows[np.argsort(n[rows], kind="stable")]
+    periods = n[idx]
+    raw = run_passes(points[idx], params, numerics, periods, tables=tables,
+                     max_hits=PASS_HITS)
+    for period in np.unique(periods):
+        mine = periods == period
+        at, k = idx[mine], int(period)
+        into.image[at] = raw.strobe[mine, k - 1]
+        into.jacobian[at] = monodromy_matrix(raw.monodromy[mine], k, first=0)
+        into.strobe[at] = np.nan
+        into.strobe[at, :k] = raw.strobe[mine, :k]
+        into.tangent[at] = np.nan
+        into.tangent[at, :k] = raw.monodromy[mine, :k]
+    into.counts[idx] = raw.counts
+    into.nearest[idx] = raw.nearest
+    into.status[idx] = raw.status
+    into.steps[idx] = raw.steps_per_period
 
 
 def _newton_direction(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray,
@@ -194,7 +204,7 @@ def _newton_direction(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.nd
 
 def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics, *,
                  tol: float = NEWTON_TOL, max_iterations: int = MAX_ITERATIONS,
-                 tables=None) -> OrbitSet:
+                 tables=None, min_damping: float = MIN_DAMPING) -> OrbitSet:
     """Newton shooting for many periodic orbits at once (see the module docstring).
 
     Args:
@@ -207,6 +217,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         tol: convergence tolerance on ‖Pⁿ(z) − z‖₂ (> 0).
         max_iterations: Newton steps per orbit, at most (≥ 1).
         tables: the mesh tables (default those of ``params.preset``).
+        min_damping: the line search gives up ("no-descent") below this damping.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     size = points.shape[0]
@@ -257,7 +268,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
             "max-iterations")
         # rejected: backtrack
         damping[bad] *= 0.5
-        outcome[bad[damping[bad] < MIN_DAMPING]] = "no-descent"
+        outcome[bad[damping[bad] < min_damping]] = "no-descent"
     diverged = (accepted.status & STATUS_DIVERGED) != 0
     outcome[diverged & (outcome != "converged")] = "diverged"
     return _orbit_set(points, n, z, accepted, outcome, iterations, launches, residuals,

@@ -102,6 +102,9 @@ INPUTS = (
     Input("dphi", np.float64, 1, "(S,) phase width of each step"),
     Input("phase0", np.float64, 1, "(S,) mesh phase at each step's start"),
     Input("zone", np.int32, 1, "(S,) zone of each step (1 single, 2 double)"),
+    Input("periods", np.int32, 1, "(P,) mesh periods each point runs, at most n_transient + "
+          "n_record: in the own_periods variant a point stops after its own, its state "
+          "kept (a pass of mixed periods, launch.run_passes)"),
 )
 
 SETTINGS = (
@@ -192,8 +195,8 @@ def allocate(points: int, sizes: Sizes) -> dict[str, np.ndarray]:
 
 
 def bytes_per_point(sizes: Sizes) -> int:
-    """Host memory of one point's kernel buffers and its input row."""
-    return sum(b.nbytes(sizes) for b in KERNEL_BUFFERS) + N_POINT_PARAMS * 8
+    """Host memory of one point's kernel buffers and its input row and periods."""
+    return sum(b.nbytes(sizes) for b in KERNEL_BUFFERS) + N_POINT_PARAMS * 8 + 4  # + periods
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,9 @@ class Variant:
         scheme: None for the engine's grid step; or a replacement, an object with the
             ti.funcs ``grid_step(s, step, k)`` and ``any_alive(s)`` (the fixed-step schemes
             of the repository's benchmarks/).
+        own_periods: each point stops after its own number of periods (the input
+            ``periods``): passes of mixed periods. Off, the check is not compiled (it cost
+            maps 10% when it was always there).
     """
 
     lanes: int
@@ -222,6 +228,7 @@ class Variant:
     grazing: bool = False
     fast_path: bool = True
     scheme: object = None
+    own_periods: bool = False
 
     @property
     def replaced(self) -> bool:
@@ -236,7 +243,8 @@ class Variant:
                 + ("" if self.fast_path else ", full search")
                 + ("" if self.scheme is None else f", scheme={self.scheme.__name__}")
                 + f", lanes={self.lanes}" + (", constant tables" if self.constant_tables else "")
-                + (", grazing" if self.grazing else ""))
+                + (", grazing" if self.grazing else "")
+                + (", own periods" if self.own_periods else ""))
 
 
 class KernelView(NamedTuple):

@@ -40,6 +40,7 @@ from .lanes import (
     STEP_TYPES,
     any_lane,
     f64,
+    i32,
     int_lanes_like,
     lanes_like,
     lnot,
@@ -165,6 +166,16 @@ def check_divergence(s: ti.template(), k: ti.template()):
 
 
 @ti.func
+def stop_finished(s: ti.template(), k: ti.template(), m):
+    """Lanes that have run their own number of periods (``periods``) after period m stop,
+    their state kept, as after divergence but with no status bit: a pass of several
+    periods in one launch, each point its own."""
+    periods = ti.Vector([k.run.periods[s.p0 + lane] for lane in ti.static(range(s.x.n))],
+                        dt=i32)
+    s.alive = s.alive & (periods > m + 1)
+
+
+@ti.func
 def any_alive(s: ti.template(), k: ti.template()):
     """Whether any lane of the block is still integrating (through ``any_lane`` for the
     engine; a replacement scheme brings its own test)."""
@@ -224,4 +235,8 @@ def integrate_points(run: RUN_PACK, variant: ti.template()):
                 if not any_alive(s, k):
                     break
                 end_period(s, k)
+                if ti.static(variant.own_periods):
+                    stop_finished(s, k, m)
+                    if not any_alive(s, k):
+                        break
             finish_block(s, k)

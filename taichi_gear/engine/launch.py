@@ -55,6 +55,7 @@ def run_points(
     window: Window | None = None,
     fast_path: bool = True,
     scheme: object = None,
+    periods: np.ndarray | None = None,
 ) -> RawRun:
     """Integrate the points (rows ω, F, ε, x0, v0) with the other parameters of ``base``.
 
@@ -80,6 +81,10 @@ def run_points(
             results, bit for bit: what the fast path's test compares).
         scheme: a replacement grid step for comparisons (contract.Variant.scheme; the
             fixed-step schemes of the repository's benchmarks/).
+        periods: (P,) mesh periods each point runs, each at most the window's transient +
+            record (default all of them, and the kernel compiled without the check): a
+            point stops after its own, its state and records kept as they were then (its
+            TLE and damping average are then not its own).
     """
     from .runtime import ensure_taichi
 
@@ -94,27 +99,41 @@ def run_points(
     ensure_taichi()  # on the arch of runtime.use_arch
     hits = numerics.max_hits if max_hits is None else max_hits
     window = window or Window(numerics.transient, numerics.record, numerics.n_max)
+    total = window.transient + window.record
+    own_periods = periods is not None
+    periods = (np.full(points.shape[0], total, np.int32) if periods is None
+               else np.asarray(periods, dtype=np.int32))
+    if periods.shape != (points.shape[0],) or np.any((periods < 1) | (periods > total)):
+        raise ValueError(f"periods must be one count per point in 1 … {total}")
     options = {"history": history, "hits": hits, "diagnostics": diagnostics, "lanes": lanes,
-               "window": window, "fast_path": fast_path, "scheme": scheme}
+               "window": window, "fast_path": fast_path, "scheme": scheme,
+               "own_periods": own_periods}
     if groups.size == 1:
-        return _launch(points, int(groups[0]), base, numerics, tables, **options)
+        return _launch(points, periods, int(groups[0]), base, numerics, tables, **options)
     parts = [(np.nonzero(steps == s)[0],
-              _launch(points[steps == s], int(s), base, numerics, tables, **options))
+              _launch(points[steps == s], periods[steps == s], int(s), base, numerics,
+                      tables, **options))
              for s in groups]
     return merge_runs(parts, points.shape[0])
 
 
-def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods: int, *,
+def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods, *,
                tables: MeshTables | None = None, max_hits: int = 1) -> RawRun:
-    """One pass of ``periods`` mesh periods from each point's (x0, v0) at t = 0, all
-    recorded, with no transient: the period map P^periods, its per-period tangent maps
-    (``monodromy`` holds all ``periods`` of them, with the Lyapunov tangent forced on), the
-    counts of the pass and the grazing test functions (``nearest``). What Newton shooting
-    evaluates (taichi_gear.analysis.orbits); the kernel variant is a sweep's."""
-    if not isinstance(periods, int) or periods < 1:
-        raise ValueError(f"periods must be a positive integer, got {periods!r}")
+    """One pass of ``periods`` mesh periods (one count, or one per point) from each point's
+    (x0, v0) at t = 0, all recorded, with no transient: the period map P^periods, its
+    per-period tangent maps (``monodromy`` holds the first ``periods`` of them, with the
+    Lyapunov tangent forced on), the counts of the pass and the grazing test functions
+    (``nearest``). What Newton shooting evaluates (taichi_gear.analysis.orbits); the
+    kernel variant is a sweep's. Points of mixed periods run in one launch (sort them by
+    their periods, so that a block of lanes runs no longer than its longest); each stops
+    after its own, so that its records are those of a launch of its periods alone."""
+    counts = np.broadcast_to(np.asarray(periods), (points.shape[0],))
+    if counts.size and not (np.issubdtype(counts.dtype, np.integer) and counts.min() >= 1):
+        raise ValueError(f"periods must be positive integers, got {periods!r}")
+    longest = int(counts.max()) if counts.size else 1
     return run_points(points, base, numerics.replace(lyapunov=True), tables=tables,
-                      max_hits=max(1, max_hits), window=Window(0, periods, periods))
+                      max_hits=max(1, max_hits), window=Window(0, longest, longest),
+                      periods=counts)
 
 
 def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
@@ -164,16 +183,17 @@ def constant_within_steps(grid: StepGrid) -> bool:
 
 
 def _variant(numerics: Numerics, grid: StepGrid, history: bool, hits: int, diagnostics: bool,
-             lanes: int, fast_path: bool, scheme: object) -> C.Variant:
+             lanes: int, fast_path: bool, scheme: object, own_periods: bool) -> C.Variant:
     return C.Variant(lanes=lanes, lyapunov=bool(numerics.lyapunov), history=bool(history),
                      diagnostics=bool(diagnostics), constant_tables=constant_within_steps(grid),
-                     grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme)
+                     grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme,
+                     own_periods=bool(own_periods))
 
 
-def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
+def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
             tables: MeshTables, *, history: bool, hits: int, diagnostics: bool,
             lanes: int | None, window: Window, fast_path: bool = True,
-            scheme: object = None) -> RawRun:
+            scheme: object = None, own_periods: bool = False) -> RawRun:
     """One kernel launch for points that share the step count ``steps``.
 
     The points run in blocks of L lanes (L from the arch in use unless given); the last
@@ -193,8 +213,10 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
     padded = -(-n // lanes) * lanes
     if padded != n:
         points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
+        periods = np.concatenate([periods, np.repeat(periods[-1:], padded - n)])
     grid, flat_stage = _step_grid(tables, steps)
-    variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme)
+    variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme,
+                       own_periods)
     hist_periods = numerics.history_periods if history else 0
     total = window.transient + window.record
     buffers = C.allocate(padded, C.Sizes(record=window.record, n_max=window.n_max,
@@ -206,7 +228,7 @@ def _launch(points: np.ndarray, steps: int, base: ModelParams, numerics: Numeric
                 "divergence_limit": float(numerics.divergence_limit),
                 "keep_hits": int(hits > 0), "block_stride": stride}
     inputs = {"point": points, "stage": flat_stage, "dphi": grid.dphi, "phase0": grid.phase0,
-              "zone": grid.zone}
+              "zone": grid.zone, "periods": np.ascontiguousarray(periods, dtype=np.int32)}
     marker = announce_compilation(variant.describe())
     with _interrupts_held():
         pack = kernel.run_pack({**inputs, **buffers, **trace, **settings})

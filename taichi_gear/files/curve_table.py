@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .schema import (
+    BOUNDARY_FIELDS,
     CURVE_FIELDS,
     MEETING_FIELDS,
     N_MULTIPLIERS,
@@ -32,12 +33,23 @@ GROUP = "curves"
 class CurveTable:
     """A map file's curves: the ``curves`` group's datasets (by field name, the map's axis
     parameters as ``x_value``, ``y_value``), the axis names, why each curve ended, and
-    where curves meet (the ``meetings`` group's datasets, likewise)."""
+    where curves meet (the ``meetings`` group's datasets, likewise), and the boundaries
+    between differing cells that no curve crosses, with why (``boundaries``, likewise;
+    None in a file written before they were)."""
 
     data: dict
     axes: tuple
     ends: list
     meetings: dict | None = None
+    boundaries: dict | None = None
+
+    def reason_counts(self) -> dict:
+        """How many boundaries have no curve across them, by reason."""
+        if self.boundaries is None:
+            return {}
+        names, counts = np.unique(self.boundaries["reason"].astype(str), return_counts=True)
+        order = np.argsort(-counts, kind="stable")
+        return {str(names[i]): int(counts[i]) for i in order}
 
     @property
     def count(self) -> int:
@@ -71,10 +83,12 @@ def curves_table(curves: list) -> dict:
 
 
 def write_curves(path, curves: list, axes: tuple, elapsed: float,
-                 crossed: tuple = (0, 0), meetings: dict | None = None) -> None:
+                 crossed: tuple = (0, 0), meetings: dict | None = None,
+                 boundaries: dict | None = None) -> None:
     """Write the curves into the map file at ``path`` (replacing any there), through a
     complete copy that replaces the file; ``crossed``: how many of the map's pairs of
-    differing cells a curve passes between, of how many."""
+    differing cells a curve passes between, of how many; ``meetings`` and
+    ``boundaries``: their groups' rows (schema.MEETING_FIELDS, BOUNDARY_FIELDS)."""
     import h5py
 
     path = Path(path)
@@ -98,22 +112,28 @@ def write_curves(path, curves: list, axes: tuple, elapsed: float,
             g.attrs["count"] = len(curves)
             g.attrs["elapsed_s"] = float(elapsed)
             g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
-            _write_meetings(g, meetings, axes)
+            _write_rows(g.create_group("meetings"), "meeting", MEETING_FIELDS, meetings, axes,
+                        "where the curves cross or end on one another")
+            _write_rows(g.create_group("boundaries"), "boundary", BOUNDARY_FIELDS,
+                        boundaries, axes, "the boundaries between neighbouring cells that "
+                        "differ in code (one of them periodic) with no curve across them, "
+                        "and why")
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
 
 
-def _write_meetings(g, meetings: dict | None, axes: tuple) -> None:
-    """The ``meetings`` group of the curves group (schema.MEETING_FIELDS)."""
-    m = g.create_group("meetings")
-    m.attrs["long_name"] = "where the curves cross or end on one another"
-    rows = 0 if meetings is None else len(meetings["curve_a"])
-    dimension_scale(m, "meeting", np.arange(rows, dtype=np.int32))
-    data = meetings if rows else {f.name: np.empty(0, dtype=object if f.dtype == "text" else
-                                                   f.dtype) for f in MEETING_FIELDS}
-    write_fields(m, MEETING_FIELDS, data, {})
+def _write_rows(m, dim: str, fields: tuple, data: dict | None, axes: tuple,
+               long_name: str) -> None:
+    """A subgroup of the curves group: one row per entry along ``dim`` (its own dimension
+    scale), the map's axis parameters under their names."""
+    m.attrs["long_name"] = long_name
+    rows = 0 if data is None else len(data[fields[0].name])
+    dimension_scale(m, dim, np.arange(rows, dtype=np.int32))
+    data = data if rows else {f.name: np.empty(0, dtype=object if f.dtype == "text" else
+                                               f.dtype) for f in fields}
+    write_fields(m, fields, data, {})
     m.move("x_value", axes[0])
     m.move("y_value", axes[1])
 
@@ -127,9 +147,10 @@ def curves_in(f) -> CurveTable | None:
     renamed = {axes[0]: "x_value", axes[1]: "y_value"}
     data = read_fields(_Renamed(g, renamed), CURVE_FIELDS)
     ends = str(g.attrs.get("ends", "")).split("; ") if g.attrs.get("count", 0) else []
-    meetings = (read_fields(_Renamed(g["meetings"], renamed), MEETING_FIELDS)
-                if "meetings" in g else None)
-    return CurveTable(data, axes, ends, meetings)
+    meetings, boundaries = (
+        read_fields(_Renamed(g[name], renamed), fields) if name in g else None
+        for name, fields in (("meetings", MEETING_FIELDS), ("boundaries", BOUNDARY_FIELDS)))
+    return CurveTable(data, axes, ends, meetings, boundaries)
 
 
 class _Renamed:

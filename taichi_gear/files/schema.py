@@ -132,6 +132,9 @@ MAP_FIELDS = (
           {"long_name": "distinct attractors over the initial conditions"}),
     Field("ic_code", np.int16, -1, (*MAP_DIMS, "ic"),
           {"long_name": "code index reached from each initial condition"}),
+    *(Field(f"{c}_end", np.float64, np.nan, MAP_DIMS,
+            {"long_name": f"{c} at the end of the run of the cell's attractor (a strobe point "
+             "of it: the run ends at a whole number of mesh periods)"}) for c in "xv"),
 )
 #: The fields whose values are codes: indices into the file's code_table. A computed tile
 #: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
@@ -199,6 +202,15 @@ MEETING_FIELDS = (
           {"long_name": "crossing, or end: curve_a ends on curve_b"}),
     *_axis_values("meeting", "meeting"),
 )
+#: The boundaries between two neighbouring cells that differ in code (one of them
+#: periodic) with no curve across them (the ``boundaries`` group of ``curves``), and why.
+BOUNDARY_FIELDS = (
+    Field("reason", TEXT, "", ("boundary",),
+          {"long_name": "why no curve crosses it (analysis.curve_seeds.BOUNDARY_REASONS)"}),
+    Field("along", TEXT, "", ("boundary",),
+          {"long_name": "the axis along which the two cells are neighbours (x or y)"}),
+    *_axis_values("boundary", "midpoint between the two cells"),
+)
 
 
 # ---------------------------------------------------------------- sweep files
@@ -251,7 +263,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                      *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
-ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
+ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code", "x_end", "v_end",
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from taichi_gear.errors import UserError
 from taichi_gear.files.curve_table import CurveTable, write_curves
 from taichi_gear.files.hdf5 import writability_problem
@@ -22,7 +24,10 @@ class CurveFileError(ValueError, UserError):
 
 
 def curve_lines(table: CurveTable) -> list[str]:
-    """One line per curve: its id, kind, period, codes, end points, points and ends."""
+    """One line per curve: its id, kind, period, codes, end points, points and ends; one
+    per meeting, and one per reason why boundaries have no curve."""
+    from taichi_gear.analysis.curve_seeds import BOUNDARY_REASONS
+
     lines = []
     x_name, y_name = table.axes
     for c in range(table.count):
@@ -41,6 +46,9 @@ def curve_lines(table: CurveTable) -> list[str]:
         a, b = int(m["curve_a"][k]), int(m["curve_b"][k])
         lines.append(f"meeting: curves {a} and {b} cross at {where}" if m["kind"][k] ==
                      "crossing" else f"meeting: curve {a} ends on curve {b} at {where}")
+    for reason, count in table.reason_counts().items():
+        lines.append(f"boundaries with no curve across them: {count} {reason} "
+                     f"({BOUNDARY_REASONS[reason]})")
     return lines
 
 
@@ -90,5 +98,16 @@ def map_file_curves(path, *, progress=None) -> tuple:
     elapsed = time.monotonic() - started
     write_curves(path, found.curves, (result.x.name, result.y.name), elapsed,
                  crossed=(int(found.crossed.sum()), int(found.crossed.size)),
-                 meetings=found.meetings)
+                 meetings=found.meetings, boundaries=uncrossed_boundaries(result, found))
     return found, elapsed
+
+
+def uncrossed_boundaries(result, found) -> dict:
+    """The rows of the curves group's ``boundaries`` (schema.BOUNDARY_FIELDS): each pair
+    of differing cells no curve crosses, at the midpoint between its cells, with why."""
+    pairs, rows = found.pairs, np.nonzero(~found.crossed)[0]
+    xv, yv = result.x.values, result.y.values
+    return {"reason": found.reasons[rows].astype(object),
+            "along": np.where(pairs.along_row[rows], "x", "y").astype(object),
+            "x_value": 0.5 * (xv[pairs.ja[rows]] + xv[pairs.jb[rows]]),
+            "y_value": 0.5 * (yv[pairs.ia[rows]] + yv[pairs.ib[rows]])}

@@ -10,7 +10,8 @@ engine="h5netcdf")``): coordinates ``<y>`` and ``<x>`` (dimension scales named a
 parameters); 2-D ``n``, ``p``, ``q``, ``r``, ``s`` (int16), ``kind`` (int8, CF flags),
 ``code`` (int16 index into ``code_table``, CF flags), ``tle`` and ``zero_one`` (float64),
 ``status`` (int8,
-CF flag masks), ``n_attractors`` (int8); with several initial conditions also
+CF flag masks), ``n_attractors`` (int8), ``x_end`` and ``v_end`` (float64: the end state
+of the cell's attractor); with several initial conditions also
 ``ic_code`` (y, x, ic) and the ``ic_x0``/``ic_v0`` coordinates; ``tile_done`` (tile).
 """
 
@@ -82,6 +83,9 @@ class MapResult(MapCells):
         n_attractors: distinct attractors found from the initial conditions.
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
             file's ``ic_code``).
+        end_state: (ny, nx, 2) x, v at the end of the run of each cell's attractor (a
+            strobe point of it; the file's ``x_end``, ``v_end``; NaN where not computed and
+            in files of an earlier version).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
         curves: the bifurcation curves of the plane, if the file holds them
             (``taichi-gear curves``; files.curve_table.CurveTable), else None.
@@ -96,6 +100,7 @@ class MapResult(MapCells):
     code_index: np.ndarray
     n_attractors: np.ndarray
     ic_code_index: np.ndarray
+    end_state: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
@@ -123,7 +128,8 @@ class MapResult(MapCells):
     def datasets(self) -> dict:
         """The map's arrays by the names of the map file's datasets (schema.MAP_FIELDS)."""
         return {**to_datasets(self.point_fields()), "code": self.code_index,
-                "n_attractors": self.n_attractors, "ic_code": self.ic_code_index}
+                "n_attractors": self.n_attractors, "ic_code": self.ic_code_index,
+                "x_end": self.end_state[..., 0], "v_end": self.end_state[..., 1]}
 
     def to_xarray(self):
         """The map as an xarray.Dataset (needs xarray): a variable per dataset of the map
@@ -178,7 +184,8 @@ def _cells(data: dict) -> dict:
     code = data["code"]
     return {**from_datasets(data, exclude=("code",)), "code_index": code,
             "n_attractors": data["n_attractors"],
-            "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None]}
+            "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None],
+            "end_state": np.stack([data["x_end"], data["v_end"]], axis=-1)}
 
 
 def _working_codes(f) -> tuple[list, dict]:
@@ -431,7 +438,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
     values = {**to_datasets({name: array[pick] for name, array in classes.arrays().items()
-                             if name != "code"}), "n_attractors": n_attr}
+                             if name != "code"}), "n_attractors": n_attr,
+              "x_end": raw.final_state[pick, 0], "v_end": raw.final_state[pick, 1]}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}
     data[text_name("code")] = np.asarray(classes.code, dtype=object)[pick].reshape(shape)
