@@ -1,4 +1,5 @@
-"""Parameter axes of sweeps and maps: ω, F or ε, each sampled on a linear grid."""
+"""Axes of sweeps and maps, each sampled on a linear grid: ω, F or ε, and for maps the
+initial state's x0 or v0 too."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taichi_gear.conventions import AXIS_PARAMETERS
+from taichi_gear.conventions import AXIS_PARAMETERS, MAP_AXES
 from taichi_gear.params import ParameterError
 
 #: Values of the parameters that are not axes, unless given.
@@ -18,7 +19,8 @@ MAX_AXIS_POINTS = 100_000
 
 @dataclass(frozen=True)
 class Axis:
-    """``num`` values of parameter ``name`` from ``start`` to ``stop`` (inclusive)."""
+    """``num`` values of ``name`` (a parameter, or a coordinate of the initial state)
+    from ``start`` to ``stop`` (inclusive)."""
 
     name: str
     start: float
@@ -26,9 +28,9 @@ class Axis:
     num: int
 
     def __post_init__(self) -> None:
-        if self.name not in AXIS_PARAMETERS:
+        if self.name not in MAP_AXES:
             raise ParameterError(
-                f"axis parameter must be one of {', '.join(AXIS_PARAMETERS)}, got {self.name!r}"
+                f"axis parameter must be one of {', '.join(MAP_AXES)}, got {self.name!r}"
             )
         for label, value in (("start", self.start), ("stop", self.stop)):
             if not math.isfinite(value):
@@ -86,3 +88,8 @@ def fixed_values(axes: tuple[Axis, ...], given: dict) -> dict:
             continue
         fixed[name] = DEFAULT_FIXED[name] if value is None else value
     return fixed
+
+
+def parameter_axes(axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
+    """The axes that run along a parameter (ω, F, ε), not the initial state."""
+    return tuple(a for a in axes if a.name in AXIS_PARAMETERS)

@@ -76,8 +76,13 @@ LEGACY_KIND_NAMES = {"quasi-periodic/unresolved": KIND_UNRESOLVED}
 
 #: The parameters a sweep or a map can run along (fields of ModelParams).
 AXIS_PARAMETERS = ("omega", "F", "eps")
+#: The initial state's coordinates a map can also run along (a basin of attraction).
+STATE_AXES = ("x0", "v0")
+#: Everything a map's axis can be.
+MAP_AXES = AXIS_PARAMETERS + STATE_AXES
 #: How figures write each of them.
-SYMBOLS = {"omega": "$\\omega$", "F": "$F$", "eps": "$\\varepsilon$"}
+SYMBOLS = {"omega": "$\\omega$", "F": "$F$", "eps": "$\\varepsilon$", "x0": "$x_0$",
+           "v0": "$v_0$"}
 
 
 def mesh_period(omega):

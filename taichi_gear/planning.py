@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_gear.axes import Axis, fixed_values
+from taichi_gear.axes import Axis, fixed_values, parameter_axes
 from taichi_gear.engine.contract import Sizes
 from taichi_gear.engine.contract import bytes_per_point as buffer_bytes
 from taichi_gear.files.schema import MAP_CODE_FIELDS, map_fields, map_sizes
@@ -47,6 +47,7 @@ def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
     parameters that are not axes). Raises ParameterError naming the bad value.
     """
     fixed_vals = fixed_values(axes, fixed)
+    axes = parameter_axes(axes)  # an initial-state axis changes no parameter
     base = ModelParams(**{**fixed_vals, **{a.name: a.start for a in axes}}, **model_options)
     tables = mesh_tables(base)  # ω, F and ε do not change the tables
     names = [a.name for a in axes]

@@ -479,7 +479,7 @@ def plot_map(result, path=None):
     from matplotlib.colors import ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch
 
-    from taichi_gear.conventions import SYMBOLS
+    from taichi_gear.conventions import STATE_AXES, SYMBOLS
 
     x, y = result.x, result.y
     extent = (*cell_edges(x.values), *cell_edges(y.values))
@@ -528,6 +528,9 @@ def plot_map(result, path=None):
     p = result.params
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
                       if k not in (x.name, y.name))
+    if {x.name, y.name} & set(STATE_AXES):  # a map over the initial state: the rest of it
+        fixed += "".join(f", {SYMBOLS[k]} = {getattr(result.numerics, k):g}"
+                         for k in STATE_AXES if k not in (x.name, y.name))
     done = int(result.tile_done.sum())
     status = ("" if result.complete else
               f" (incomplete: {done} of {result.tile_done.size} tiles computed)")

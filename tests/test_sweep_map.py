@@ -166,7 +166,7 @@ def test_interrupted_map_keeps_finished_tiles_readable(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("spec, words", [
     ("omega:2:0.2:0", "omega axis needs at least 1 point, got 0"),
-    ("speed:0:1:4", "axis parameter must be one of omega, F, eps, got 'speed'"),
+    ("speed:0:1:4", "axis parameter must be one of omega, F, eps, x0, v0, got 'speed'"),
     ("omega:0:2:4", "omega axis must stay > 0"),
     ("omega:1:2", "axis must read name:start:stop:num, got 'omega:1:2'"),
     ("F:a:1:4", "start and stop must be numbers"),

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
 from taichi_gear.plotting import cell_edges
 
@@ -25,7 +26,7 @@ MAX_DISPLAY = 1024
 #: Points of a sweep along a row or column, at most.
 MAX_SWEEP_POINTS = 1001
 #: Plain-text names of the parameters on the page.
-NAMES = {"omega": "ω", "F": "F", "eps": "ε"}
+NAMES = {"omega": "ω", "F": "F", "eps": "ε", "x0": "x0", "v0": "v0"}
 #: The file kinds the explorer opens.
 KINDS = ("map", "sweep")
 
@@ -117,11 +118,13 @@ def point_of(source: Source, x, y=None) -> Point:
         row = nearest_cell(result.y.values, result.y.name, y)
         if result.code_index[row, column] < 0:
             raise RequestError("that cell was not computed (the map is incomplete)")
-        params = {**base, result.x.name: float(result.x.values[column]),
-                  result.y.name: float(result.y.values[row])}
+        at = {result.x.name: float(result.x.values[column]),
+              result.y.name: float(result.y.values[row])}
+        params = {**base, **{k: v for k, v in at.items() if k in base}}
         code_index = result.code_index[row, column]
-        return Point(params, (row, column), result.code_table[code_index],
-                     start_of(result, row, column, code_index))
+        start = start_of(result, row, column, code_index)
+        start = tuple(at.get(name, s) for name, s in zip(STATE_AXES, start))  # a basin's
+        return Point(params, (row, column), result.code_table[code_index], start)
     i = nearest_cell(np.sort(result.values), result.param, x)
     i = int(np.argsort(result.values)[i])
     params = {**base, result.param: float(result.values[i])}
@@ -189,6 +192,9 @@ def line_of(source: Source, along: str, x, y) -> Line:
     swept = result.x if along == "row" else result.y
     if swept.num < 2:
         raise RequestError(f"the map has one {swept.name} value: nothing to sweep")
+    if swept.name in STATE_AXES:
+        raise RequestError(f"a sweep runs along a parameter, not the initial state's "
+                           f"{swept.name}")
     axis = Axis(swept.name, float(swept.values[0]), float(swept.values[-1]),
                 min(swept.num, MAX_SWEEP_POINTS))
     fixed = {k: v for k, v in point.params.items() if k != swept.name}

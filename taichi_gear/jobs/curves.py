@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
 from taichi_gear.files.curve_table import CurveTable, write_curves
 from taichi_gear.files.hdf5 import writability_problem
@@ -68,6 +69,10 @@ def check_map_file(path, writable: bool = True):
     if not result.complete:
         raise CurveFileError(f"{str(path)!r} is an unfinished map: finish it first "
                              "(run the map again, or the batch with --resume)")
+    on_states = [a.name for a in (result.x, result.y) if a.name in STATE_AXES]
+    if on_states:
+        raise CurveFileError(f"{str(path)!r} is a map over the initial state ({', '.join(on_states)}): "
+                             "bifurcation curves need a plane of two of omega, F, eps")
     if result.x.num < 2 or result.y.num < 2:
         raise CurveFileError(f"{str(path)!r} is a {result.x.num}×{result.y.num} map: its "
                              "curves need at least 2 points along each axis")

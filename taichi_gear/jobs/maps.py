@@ -25,7 +25,7 @@ import numpy as np
 from taichi_gear.analysis.classify import on_orbit
 from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from taichi_gear.axes import Axis, parse_axis
-from taichi_gear.conventions import KIND_PERIODIC
+from taichi_gear.conventions import KIND_PERIODIC, STATE_AXES
 from taichi_gear.engine.launch import point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
@@ -47,7 +47,7 @@ from taichi_gear.files.schema import (
     text_name,
     to_datasets,
 )
-from taichi_gear.params import (  # noqa: F401 (InitialConditions: a map's, named here too)
+from taichi_gear.params import (
     InitialConditions,
     ModelParams,
     Numerics,
@@ -288,6 +288,10 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     tile_points = MAP["tile_points"].check(tile_points)
     if arch is not None:
         use_arch(arch)
+    on_states = [a.name for a in (x, y) if a.name in STATE_AXES]
+    if on_states and ics.count > 1:
+        raise ParameterError(f"a map over the initial state ({', '.join(on_states)}) starts "
+                             f"each cell from its own state: --ics must be 1, got {ics.count}")
     states = ics.states(numerics)
     k = states.shape[0]
     if tile_points is None:
@@ -417,8 +421,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     states = plan.states
     k = states.shape[0]
     cols = [np.repeat(grid[name].ravel(), k) for name in ("omega", "F", "eps")]
-    x0 = np.tile(states[:, 0], yv.size * x.num)
-    v0 = np.tile(states[:, 1], yv.size * x.num)
+    x0, v0 = (np.repeat(grid[name].ravel(), k) if name in grid else
+              np.tile(states[:, c], yv.size * x.num) for c, name in enumerate(STATE_AXES))
     points = point_array(*cols, x0, v0)
     if plan.arch is not None:  # a worker process runs on the plan's backend
         use_arch(plan.arch)

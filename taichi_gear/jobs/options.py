@@ -290,8 +290,9 @@ SWEEP = JobOptions("sweep", (
 ), _sweep_build)
 
 MAP = JobOptions("map", (
-    Option("x", str, REQUIRED, "Horizontal axis name:start:stop:num, e.g. omega:0.2:2.0:512.",
-           library=False),
+    Option("x", str, REQUIRED, "Horizontal axis name:start:stop:num, e.g. omega:0.2:2.0:512; "
+           "the name one of omega, F, eps, x0, v0 (x0 and v0: a map over the initial "
+           "state, a basin).", library=False),
     Option("y", str, REQUIRED, "Vertical axis, e.g. F:0.02:0.2:512.", library=False),
     *FIXED,
     # the count and the seed are checked by InitialConditions

@@ -24,7 +24,7 @@ from taichi_gear.analysis.runner import (
     tile_size,
 )
 from taichi_gear.axes import Axis
-from taichi_gear.conventions import SECTIONS, STATUS_MEANINGS
+from taichi_gear.conventions import AXIS_PARAMETERS, SECTIONS, STATUS_MEANINGS
 from taichi_gear.engine.launch import point_array
 from taichi_gear.files.hdf5 import (
     atomic_h5,
@@ -338,6 +338,10 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     # the declared options are checked by SWEEP.takes before this line; the library
     # follows in the direction given whatever the axis' order (the CLI and batch ask both
     # to agree: sweep_direction)
+    if axis.name not in AXIS_PARAMETERS:
+        raise ParameterError(f"a sweep runs along one of {', '.join(AXIS_PARAMETERS)}, got "
+                             f"{axis.name!r} (a map over initial states is a basin: "
+                             "taichi-gear map --x x0:… --y v0:…)")
     if direction is None:
         direction = sweep_direction(axis)
     check_outputs(out, plot)
