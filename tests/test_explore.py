@@ -165,7 +165,13 @@ def test_the_server_answers_only_its_page_and_ctrl_c_stops_it(small, tmp_path):
     import urllib.error
     import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "taichi_gear_cli.main", "explore",
+    # a shell without job control starts background jobs (a CI run among them) with
+    # SIGINT ignored, and the child would inherit that: restore Python's Ctrl-C handler,
+    # as a terminal gives it
+    launcher = ("import runpy, signal, sys; signal.signal(signal.SIGINT, "
+                "signal.default_int_handler); sys.argv = sys.argv[1:]; "
+                "runpy.run_module('taichi_gear_cli.main', run_name='__main__')")
+    proc = subprocess.Popen([sys.executable, "-c", launcher, "taichi-gear", "explore",
                              str(small / "map.h5"), "--no-browser"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, "PYTHONUNBUFFERED": "1"})

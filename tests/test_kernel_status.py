@@ -54,10 +54,16 @@ def test_an_interrupt_while_the_argument_pack_is_built_is_raised_once_it_is_buil
     # its __del__; launch holds Ctrl-C back while it builds the pack
     from taichi_gear.engine import launch
 
-    built = []
-    with pytest.raises(KeyboardInterrupt), launch._interrupts_held():
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(0.05)  # the handler runs here: without the hold, KeyboardInterrupt
-        built.append(True)
-    assert built == [True]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # a shell without job control starts background jobs (a CI run among them) with
+    # SIGINT ignored, and Python then keeps it ignored: Ctrl-C's own handler, for the test
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        built = []
+        with pytest.raises(KeyboardInterrupt), launch._interrupts_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here: without the hold, KeyboardInterrupt
+            built.append(True)
+        assert built == [True]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, inherited)
