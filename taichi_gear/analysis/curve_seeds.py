@@ -267,12 +267,13 @@ class CurvePool:
             seed = self.tracer.seeds[k]
             groups.setdefault((seed.kind, seed.line, seed.n), []).append(int(k))
         for group in groups.values():
+            if len(group) < 2:
+                continue
+            partial = [_Partial(self.tracer.seeds[k], self.tracer.polyline(k)) for k in group]
             for i, later in enumerate(group[1:], start=1):
                 point = self.tracer.seeds[later].y[None, 2:]
-                if any(distance_to_curve(self.plane, point,
-                                         _Partial(self.tracer.seeds[earlier],
-                                                  self.tracer.polyline(earlier)))[0]
-                       <= SAME_CURVE for earlier in group[:i]):
+                if any(distance_to_curve(self.plane, point, earlier)[0] <= SAME_CURVE
+                       for earlier in partial[:i]):
                     self.tracer.drop(later)
 
 
@@ -417,9 +418,9 @@ class MapCurves:
 
     def reason_counts(self) -> dict:
         """How many boundaries have no curve, by reason (most frequent first)."""
-        names, counts = np.unique(self.reasons[~self.crossed].astype(str), return_counts=True)
-        order = np.argsort(-counts, kind="stable")
-        return {str(names[i]): int(counts[i]) for i in order}
+        from taichi_gear.files.curve_table import counted
+
+        return counted(self.reasons[~self.crossed])
 
 
 def _subset(pairs: Pairs, rows: np.ndarray) -> Pairs:

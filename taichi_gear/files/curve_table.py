@@ -45,11 +45,7 @@ class CurveTable:
 
     def reason_counts(self) -> dict:
         """How many boundaries have no curve across them, by reason."""
-        if self.boundaries is None:
-            return {}
-        names, counts = np.unique(self.boundaries["reason"].astype(str), return_counts=True)
-        order = np.argsort(-counts, kind="stable")
-        return {str(names[i]): int(counts[i]) for i in order}
+        return {} if self.boundaries is None else counted(self.boundaries["reason"])
 
     @property
     def count(self) -> int:
@@ -57,6 +53,13 @@ class CurveTable:
 
     def rows(self, curve: int) -> np.ndarray:
         return np.nonzero(self.data["curve"] == curve)[0]
+
+
+def counted(reasons) -> dict:
+    """How often each reason occurs, the most frequent first."""
+    names, counts = np.unique(np.asarray(reasons).astype(str), return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return {str(names[i]): int(counts[i]) for i in order}
 
 
 def curves_table(curves: list) -> dict:
