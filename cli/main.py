@@ -21,7 +21,15 @@ from types import SimpleNamespace
 import typer
 
 from taichi_gear.errors import UserError
-from taichi_gear.jobs.options import MAP, ORBIT, REQUIRED, SWEEP, TRAJECTORY, JobOptions
+from taichi_gear.jobs.options import (
+    BASINS,
+    MAP,
+    ORBIT,
+    REQUIRED,
+    SWEEP,
+    TRAJECTORY,
+    JobOptions,
+)
 from taichi_gear.params import ModelParams, Numerics
 
 app = typer.Typer(
@@ -151,6 +159,11 @@ NUMERICS_OPTIONS = {
     "lyapunov": (bool, typer.Option(NUMERICS_DEFAULTS.lyapunov, "--lyapunov/--no-lyapunov",
                                     help="Compute the top Lyapunov exponent.")),
 }
+#: The start phase: maps and basins (their strobe points lie in the section t = phase0·T).
+PHASE_OPTION = {"phase0": (float, typer.Option(
+    NUMERICS_DEFAULTS.phase0, "--phase0", parser=number,
+    help="Mesh phase in [0, 1) at which each cell starts from its (x0, v0): the basin lies "
+    "in the Poincaré section t = phase0·T mod T."))}
 ARCH_OPTION = {"arch": (Arch, typer.Option(Arch.auto, help="Taichi backend (auto: CUDA when "
                                            "present, else CPU)."))}
 PLOT = typer.Option(None, "--plot", help="Write the figure to this file (PNG, PDF, SVG).")
@@ -223,9 +236,11 @@ def model_of(opts) -> dict:
 
 
 def numerics_of(opts, group: dict = NUMERICS_OPTIONS) -> Numerics:
-    """The Numerics of the numerics options of ``group`` (validated there)."""
+    """The Numerics of the numerics options of ``group`` and the start phase where the
+    command has it (validated there)."""
+    names = [*group, *(name for name in PHASE_OPTION if hasattr(opts, name))]
     return Numerics(**{name: getattr(opts, name).value if isinstance(getattr(opts, name), Enum)
-                       else getattr(opts, name) for name in group})
+                       else getattr(opts, name) for name in names})
 
 
 def guarded(work, interrupted: str | None = None):
@@ -344,8 +359,8 @@ def sweep(
         typer.echo(table(result.bifurcations, result.param))
 
 
-@app.command("map", short_help="Behaviour map over two of ω, F, ε.")
-@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION, job=MAP)
+@app.command("map", short_help="Behaviour map over two of ω, F, ε, x0, v0.")
+@with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, PHASE_OPTION, ARCH_OPTION, job=MAP)
 def behaviour_map(
     out: Path | None = typer.Option(None, "--out", help="HDF5 file, written tile by tile "
                                     "[default: outputs/map_<x>_<y>.h5]."),
@@ -384,6 +399,37 @@ def behaviour_map(
             from taichi_gear.jobs.results import replot
 
             guarded(lambda: replot(target, plot))
+
+
+#: The numerics of a basins run: its grid gives the initial states.
+BASIN_NUMERICS = {k: v for k, v in NUMERICS_OPTIONS.items() if k not in ("x0", "v0")}
+
+
+@app.command(short_help="Basins of attraction along one of ω, F, ε: their fractions.")
+@with_options(MODEL_OPTIONS, BASIN_NUMERICS, PHASE_OPTION, ARCH_OPTION, job=BASINS)
+def basins(
+    out: Path | None = typer.Option(None, "--out", help="HDF5 file, written value by value "
+                                    "[default: outputs/basins_<param>.h5]."),
+    plot: Path | None = PLOT,
+    opts=None,
+) -> None:
+    """A basin of attraction over (x0, v0) at each value of a parameter; its attractors
+    identified by their orbits and matched from one value to the next; basin fractions,
+    basin entropies and the safe-basin fraction per value."""
+    from taichi_gear.jobs.basins import basin_fractions
+
+    own = guarded(lambda: job_arguments(opts, BASINS))
+    target = default_out(out, f"basins_{own['param'].name}.h5")
+
+    def work():
+        with progress_display() as display:
+            return basin_fractions(**own, numerics=numerics_of(opts, BASIN_NUMERICS),
+                                   out=target, plot=plot, arch=opts.arch.value,
+                                   progress=display.task("basins"), **model_of(opts))
+
+    result = guarded(work, f"the finished values are in {target} (marked incomplete); go on "
+                     "with --resume")
+    typer.echo(f"{result.summary()}; wrote {target}")
 
 
 @app.command(short_help="The bifurcation curves of a map, traced into its file.")

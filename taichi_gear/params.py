@@ -161,6 +161,9 @@ class Numerics:
         history_periods: mesh periods of x, v, F_m, state kept at every step, at the end of
             the recorded window (trajectory inspection only).
         divergence_limit: |x| or |v| above this marks the point diverged.
+        phase0: the mesh phase in [0, 1) at which a run starts from (x0, v0); its strobe
+            points lie in the section t = phase0·T mod T (maps, basins, sweeps and orbits;
+            a trajectory's times assume 0).
     """
 
     steps_per_period: int | None = None
@@ -176,6 +179,7 @@ class Numerics:
     max_hits: int = 4096
     history_periods: int = 5
     divergence_limit: float = 1e6
+    phase0: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("transient", "record", "n_max", "max_hits", "history_periods"):
@@ -190,8 +194,11 @@ class Numerics:
                 raise ParameterError(f"steps_per_period must be >= 8, got {s!r}")
             if s > MAX_STEPS:
                 raise ParameterError(f"steps_per_period must be <= {MAX_STEPS}, got {s!r}")
-        for name in ("x0", "v0", "period_tol", "chaos_threshold", "divergence_limit"):
+        for name in ("x0", "v0", "period_tol", "chaos_threshold", "divergence_limit",
+                     "phase0"):
             _check_finite(name, getattr(self, name))
+        if not 0.0 <= self.phase0 < 1.0:
+            raise ParameterError(f"phase0 must be in [0, 1), got {self.phase0!r}")
         if self.transient < 0:
             raise ParameterError(f"transient must be >= 0, got {self.transient!r}")
         if self.transient + self.record > MAX_PERIODS:

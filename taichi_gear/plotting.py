@@ -472,9 +472,11 @@ def draw_curves(axes, table, legend_axis, cell: tuple | None = None) -> None:
                               "differing cells that no curve crosses")
 
 
-def plot_map(result, path=None):
+def plot_map(result, path=None, first_panel=None):
     """Categorical map of the codes (most frequent codes in their own colours) beside the
-    TLE map; with several initial conditions a third panel counts coexisting attractors."""
+    TLE map; with several initial conditions a third panel counts coexisting attractors.
+    ``first_panel(ax, result, extent)``, where given, draws the first panel instead (a
+    basin's attractors: basin_plots.draw_basin)."""
     plt = _pyplot()
     from matplotlib.colors import ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch
@@ -488,14 +490,18 @@ def plot_map(result, path=None):
     panels = 3 if result.ics.count > 1 else 2
     fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), constrained_layout=True)
     ax = axes[0]
-    ax.imshow(category, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
-              cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5)
-    ax.legend(handles=[Patch(facecolor=c, edgecolor="0.6", label=lab)
-                       for c, lab in zip(colours, labels)],
-              fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
-    k = result.ics.count
-    ax.set_title("n-p-q-r-s code" + (f" of the attractor most of the {k} initial states reach"
-                                     if k > 1 else ""), fontsize=10)
+    if first_panel is not None:
+        first_panel(ax, result, extent)
+    else:
+        ax.imshow(category, origin="lower", extent=extent, aspect="auto",
+                  interpolation="nearest", cmap=ListedColormap(colours), vmin=-0.5,
+                  vmax=len(colours) - 0.5)
+        ax.legend(handles=[Patch(facecolor=c, edgecolor="0.6", label=lab)
+                           for c, lab in zip(colours, labels)],
+                  fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
+        k = result.ics.count
+        ax.set_title("n-p-q-r-s code" + (f" of the attractor most of the {k} initial states "
+                                         "reach" if k > 1 else ""), fontsize=10)
     tle = result.tle
     finite = np.isfinite(tle)
     ax2 = axes[1]

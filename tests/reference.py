@@ -133,13 +133,32 @@ def _locate(rhs, t0, y0, t1, c, method, rtol, atol):
     return tc, dense(tc)
 
 
+def _pieces(n_periods, T, a, phase0):
+    """(zone, t_a, t_b, strobe at t_b) of each interval from t = phase0·T over n_periods
+    mesh periods: the zones' intervals, cut at the strobe times (phase0 + m)·T."""
+    if phase0 == 0:
+        for m in range(n_periods):
+            yield "double", m * T, (m + a) * T, False
+            yield "single", (m + a) * T, (m + 1) * T, True
+        return
+    t0 = phase0 * T
+    cuts = [t0 + m * T for m in range(n_periods + 1)]
+    edges = sorted({*cuts, *(m * T for m in range(n_periods + 2)),
+                    *((m + a) * T for m in range(n_periods + 2))})
+    edges = [t for t in edges if cuts[0] <= t <= cuts[-1]]
+    strobes = set(cuts[1:])
+    for ta, tb in itertools.pairwise(edges):
+        phase = (0.5 * (ta + tb) / T) % 1.0
+        yield ("double" if phase < a else "single"), ta, tb, tb in strobes
+
+
 def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zeta=0.07,
                     eps_m=1.594988, Ds=0.89, Dd=0.79, ratio=1.5, b=None,
-                    rtol=1e-12, atol=1e-13, method="DOP853"):
-    """Integrate from t = 0 over n_periods mesh periods; see module docstring.
+                    rtol=1e-12, atol=1e-13, method="DOP853", phase0=0.0):
+    """Integrate from t = phase0·T over n_periods mesh periods; see module docstring.
 
     Returns a dict with
-      strobe               (n_periods+1, 2) array of (x, v) at t = m*T;
+      strobe               (n_periods+1, 2) array of (x, v) at t = (phase0 + m)*T;
       crossings            {"p","q","r","s"} -> {"t", "v", "direction"} arrays, every
                            crossing of x = Ds, -Ds, Dd, -Dd (direction +1: x increasing);
       contact_events       list of (t, x, v, old_branch, new_branch) at contact-line crossings
@@ -182,108 +201,109 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
     n_pieces = 0
     h_hint = None                            # last solver step size, first step of a restart
 
-    for m in range(n_periods):
-        t_lo, t_mid, t_hi = m * T, (m + a) * T, (m + 1) * T
-        for zone, (ta, tb) in (("double", (t_lo, t_mid)), ("single", (t_mid, t_hi))):
-            if tb <= ta:
-                continue
-            zi = ZONE_INDEX[zone]
-            zone_switches.append((ta, zi))
-            D, k = zones[zone]
-            xi = 2.0 * zeta * math.sqrt(k)
-            c_free, c_cont = (2.0 * zeta, 0.0) if trad else (0.0, xi)
-            new = _branch_of(y[0], D)
-            if branch is not None and new != branch:
-                zone_events.append((ta, y[0], y[1], branch, new))
-            branch = new
-            branch_log.append((ta, zi, branch))
-            # lines recorded from the monotone pieces (the others are contact surfaces here)
-            rec_names = [n for n in LINES if line_val[n] != D and line_val[n] != -D]
-            rec = [line_val[n] for n in rec_names]
-            t, n_zero = ta, 0
-            while t < tb:
-                surf = _surfaces(branch, D)
+    for zone, ta, tb, strobe_after in _pieces(n_periods, T, a, phase0):
+        if tb <= ta:
+            if strobe_after:
+                strobe.append((y[0], y[1]))
+            continue
+        zi = ZONE_INDEX[zone]
+        zone_switches.append((ta, zi))
+        D, k = zones[zone]
+        xi = 2.0 * zeta * math.sqrt(k)
+        c_free, c_cont = (2.0 * zeta, 0.0) if trad else (0.0, xi)
+        new = _branch_of(y[0], D)
+        if branch is not None and new != branch:
+            zone_events.append((ta, y[0], y[1], branch, new))
+        branch = new
+        branch_log.append((ta, zi, branch))
+        # lines recorded from the monotone pieces (the others are contact surfaces here)
+        rec_names = [n for n in LINES if line_val[n] != D and line_val[n] != -D]
+        rec = [line_val[n] for n in rec_names]
+        t, n_zero = ta, 0
+        while t < tb:
+            surf = _surfaces(branch, D)
 
-                def rhs(tt, yy, br=branch, D=D, k=k, c_free=c_free, c_cont=c_cont):
-                    acc = F + amp * math.cos(omega * tt) - c_free * yy[1]
-                    if br:
-                        acc -= k * (yy[0] - br * D) + c_cont * yy[1]
-                    return [yy[1], acc]
+            def rhs(tt, yy, br=branch, D=D, k=k, c_free=c_free, c_cont=c_cont):
+                acc = F + amp * math.cos(omega * tt) - c_free * yy[1]
+                if br:
+                    acc -= k * (yy[0] - br * D) + c_cont * yy[1]
+                return [yy[1], acc]
 
-                n_s = len(surf)
-                # contact surfaces: the piece starts on the inside (-d) of each
-                events = [_make_event(s * D, d, True, t0=t, start=-float(d)) for s, d, _ in surf]
-                # extrema of x; sign of v just after t (from the acceleration if v = 0)
-                s0 = np.sign(y[1]) if y[1] != 0.0 else np.sign(rhs(t, y)[1])
-                events.append(_make_event(0.0, 0, False, index=1, t0=t,
-                                          start=float(s0) if s0 else None))
-                events += [_make_event(c) for c in rec]                  # recording lines
-                first = None if h_hint is None else min(h_hint, tb - t)
-                sol = solve_ivp(rhs, (t, tb), y, method=method, rtol=rtol, atol=atol,
-                                events=events, first_step=first)
-                n_pieces += 1
-                if sol.status < 0:
-                    raise RuntimeError(f"solve_ivp failed at t={t}: {sol.message}")
-                if sol.t.size >= 3 and sol.t[-2] > sol.t[-3]:
-                    h_hint = sol.t[-2] - sol.t[-3]
-                hits = [(sol.t_events[i][0], i) for i in range(n_s) if len(sol.t_events[i])]
-                if sol.status == 1 and hits:
-                    t_end, hit = min(hits)
-                    y_end = sol.y_events[hit][0].copy()
-                else:
-                    t_end, hit, y_end = tb, None, sol.y[:, -1].copy()
-                # x is monotone between consecutive extrema: the piece's sub-intervals
-                bounds = [(t, y)]
-                bounds += [(te, ye) for te, ye in zip(sol.t_events[n_s], sol.y_events[n_s])
-                           if t < te < t_end]
-                # beyond a surface at an extremum (or at the end): a crossing the solver
-                # stepped over, a brief excursion that was back within one step.  It may
-                # precede a crossing the solver did see, later in the same piece.
-                for i in range(1, len(bounds) + (hit is None)):
-                    xb = bounds[i][1][0] if i < len(bounds) else y_end[0]
-                    out = [j for j, (s_, d_, _) in enumerate(surf)
-                           if d_ * (xb - s_ * D) > GRAZE_DEPTH]
-                    if out:
-                        hit = out[0]
-                        t0_, y0_ = bounds[i - 1]
-                        t1_ = bounds[i][0] if i < len(bounds) else t_end
-                        t_end, y_end = _locate(rhs, t0_, y0_, t1_, surf[hit][0] * D,
-                                               method, rtol, atol)
-                        del bounds[i:]
-                        break
-                bounds.append((t_end, y_end))
-                extrema.extend((te, ye[0]) for te, ye in bounds[1:-1])
-                # recording lines: one crossing per sub-interval whose ends lie on different
-                # sides (side: x >= line); the solver's root if it has one, else located here
-                for li, (n, c) in enumerate(zip(rec_names, rec)):
-                    roots = sol.t_events[n_s + 1 + li]
-                    for (ta_, ya_), (tb_, yb_) in itertools.pairwise(bounds):
-                        above = yb_[0] >= c
-                        if (ya_[0] >= c) == above:
-                            continue
-                        inside = [j for j, r in enumerate(roots) if ta_ <= r <= tb_]
-                        if inside:
-                            tc, vc = roots[inside[0]], sol.y_events[n_s + 1 + li][inside[0]][1]
-                        else:
-                            tc, yc = _locate(rhs, ta_, ya_, tb_, c, method, rtol, atol)
-                            vc = yc[1]
-                        cross[n].append((tc, vc, 1.0 if above else -1.0))
-                if branch:
-                    integral += xi * (t_end - t)
-                if hit is not None:
-                    s, d, new = surf[hit]
-                    contact_events.append((t_end, y_end[0], y_end[1], branch, new))
-                    branch_log.append((t_end, zi, new))
-                    for n in LINES:
-                        if line_val[n] == s * D:
-                            cross[n].append((t_end, y_end[1], float(d)))
-                    n_zero = n_zero + 1 if t_end <= t else 0
-                    if n_zero > 20:
-                        raise RuntimeError(f"stuck at a contact surface at t={t}")
-                    t, y, branch = t_end, np.array([s * D, y_end[1]]), new
-                else:
-                    t, y = tb, y_end
-        strobe.append((y[0], y[1]))
+            n_s = len(surf)
+            # contact surfaces: the piece starts on the inside (-d) of each
+            events = [_make_event(s * D, d, True, t0=t, start=-float(d)) for s, d, _ in surf]
+            # extrema of x; sign of v just after t (from the acceleration if v = 0)
+            s0 = np.sign(y[1]) if y[1] != 0.0 else np.sign(rhs(t, y)[1])
+            events.append(_make_event(0.0, 0, False, index=1, t0=t,
+                                      start=float(s0) if s0 else None))
+            events += [_make_event(c) for c in rec]                  # recording lines
+            first = None if h_hint is None else min(h_hint, tb - t)
+            sol = solve_ivp(rhs, (t, tb), y, method=method, rtol=rtol, atol=atol,
+                            events=events, first_step=first)
+            n_pieces += 1
+            if sol.status < 0:
+                raise RuntimeError(f"solve_ivp failed at t={t}: {sol.message}")
+            if sol.t.size >= 3 and sol.t[-2] > sol.t[-3]:
+                h_hint = sol.t[-2] - sol.t[-3]
+            hits = [(sol.t_events[i][0], i) for i in range(n_s) if len(sol.t_events[i])]
+            if sol.status == 1 and hits:
+                t_end, hit = min(hits)
+                y_end = sol.y_events[hit][0].copy()
+            else:
+                t_end, hit, y_end = tb, None, sol.y[:, -1].copy()
+            # x is monotone between consecutive extrema: the piece's sub-intervals
+            bounds = [(t, y)]
+            bounds += [(te, ye) for te, ye in zip(sol.t_events[n_s], sol.y_events[n_s])
+                       if t < te < t_end]
+            # beyond a surface at an extremum (or at the end): a crossing the solver
+            # stepped over, a brief excursion that was back within one step.  It may
+            # precede a crossing the solver did see, later in the same piece.
+            for i in range(1, len(bounds) + (hit is None)):
+                xb = bounds[i][1][0] if i < len(bounds) else y_end[0]
+                out = [j for j, (s_, d_, _) in enumerate(surf)
+                       if d_ * (xb - s_ * D) > GRAZE_DEPTH]
+                if out:
+                    hit = out[0]
+                    t0_, y0_ = bounds[i - 1]
+                    t1_ = bounds[i][0] if i < len(bounds) else t_end
+                    t_end, y_end = _locate(rhs, t0_, y0_, t1_, surf[hit][0] * D,
+                                           method, rtol, atol)
+                    del bounds[i:]
+                    break
+            bounds.append((t_end, y_end))
+            extrema.extend((te, ye[0]) for te, ye in bounds[1:-1])
+            # recording lines: one crossing per sub-interval whose ends lie on different
+            # sides (side: x >= line); the solver's root if it has one, else located here
+            for li, (n, c) in enumerate(zip(rec_names, rec)):
+                roots = sol.t_events[n_s + 1 + li]
+                for (ta_, ya_), (tb_, yb_) in itertools.pairwise(bounds):
+                    above = yb_[0] >= c
+                    if (ya_[0] >= c) == above:
+                        continue
+                    inside = [j for j, r in enumerate(roots) if ta_ <= r <= tb_]
+                    if inside:
+                        tc, vc = roots[inside[0]], sol.y_events[n_s + 1 + li][inside[0]][1]
+                    else:
+                        tc, yc = _locate(rhs, ta_, ya_, tb_, c, method, rtol, atol)
+                        vc = yc[1]
+                    cross[n].append((tc, vc, 1.0 if above else -1.0))
+            if branch:
+                integral += xi * (t_end - t)
+            if hit is not None:
+                s, d, new = surf[hit]
+                contact_events.append((t_end, y_end[0], y_end[1], branch, new))
+                branch_log.append((t_end, zi, new))
+                for n in LINES:
+                    if line_val[n] == s * D:
+                        cross[n].append((t_end, y_end[1], float(d)))
+                n_zero = n_zero + 1 if t_end <= t else 0
+                if n_zero > 20:
+                    raise RuntimeError(f"stuck at a contact surface at t={t}")
+                t, y, branch = t_end, np.array([s * D, y_end[1]]), new
+            else:
+                t, y = tb, y_end
+        if strobe_after:
+            strobe.append((y[0], y[1]))
 
     out_cross = {}
     for n, lst in cross.items():

@@ -117,6 +117,9 @@ def test_a_batch_map_job_takes_state_axes(tmp_path, basin):
     ours, theirs = MapResult.load(tmp_path / "b.h5"), MapResult.load(basin)
     np.testing.assert_array_equal(ours.codes(), theirs.codes())
     np.testing.assert_array_equal(ours.end_state, theirs.end_state)
+    np.testing.assert_array_equal(ours.basin.label, theirs.basin.label)
+    np.testing.assert_array_equal(ours.basin.attractors.fraction,
+                                  theirs.basin.attractors.fraction)
 
 
 def test_the_explorer_inspects_a_basin_cell_from_its_own_initial_state(basin):
@@ -128,3 +131,239 @@ def test_the_explorer_inspects_a_basin_cell_from_its_own_initial_state(basin):
     assert point.params == POINT and point.start == (0.5, -1.5)
     with pytest.raises(session.RequestError, match="not the initial state"):
         session.line_of(source, "row", 0.5, -1.5)
+
+
+# ---------------------------------------------------------------- attractors and measures
+
+from taichi_gear.analysis.basins import basin_entropy
+
+
+def test_basin_entropy_is_the_mean_gibbs_entropy_of_the_boxes():
+    """Two boxes of 2×2 cells: one split 2:2 between two labels (S = ln 2), one of a
+    single label (S = 0): S_b = ln 2 / 2, S_bb = ln 2 (Daza et al. 2016, eqs. 1–3)."""
+    label = np.array([[0, 1, 1, 1],
+                      [1, 0, 1, 1]])
+    s_b, s_bb, boundary = basin_entropy(label, 2)
+    assert boundary == 1
+    np.testing.assert_allclose([s_b, s_bb], [np.log(2) / 2, np.log(2)], rtol=1e-15)
+    three = np.array([[0, 1], [2, 2]])  # shares 1/4, 1/4, 1/2
+    assert basin_entropy(three, 2)[1] == pytest.approx(1.5 * np.log(2))
+
+
+def newton_basins(side: int) -> np.ndarray:
+    """The basins of Newton's method for z³ = 1 on [-1, 1]²: a classic fractal
+    boundary of three basins (each point of it is on the boundary of all three)."""
+    x = np.linspace(-1.0, 1.0, side)
+    z = x[None, :] + 1j * x[:, None]
+    z = np.where(z == 0, 1e-9, z)
+    for _ in range(60):
+        z = z - (z**3 - 1) / (3 * z**2)
+    roots = np.exp(2j * np.pi * np.arange(3) / 3)
+    return np.argmin(np.abs(z[..., None] - roots), axis=-1)
+
+
+def test_boundary_basin_entropy_tells_a_fractal_boundary_from_a_smooth_one():
+    """Newton's basins for z³ = 1 have S_bb > ln 2 (Daza et al. 2016 report it above
+    ln 2 for this fractal); three sectors with straight boundaries, of the same grid, have
+    S_bb < ln 2; two basins can never exceed it."""
+    side = 400
+    fractal = basin_entropy(newton_basins(side), 5)[1]
+    x = np.linspace(-1.0, 1.0, side)
+    angle = np.angle(x[None, :] + 1j * x[:, None])
+    sectors = np.digitize(angle, [-np.pi / 3, np.pi / 3])
+    smooth = basin_entropy(sectors, 5)[1]
+    halves = basin_entropy((x[None, :] + 0.3 * x[:, None] > 0).astype(int), 5)[1]
+    assert fractal > np.log(2) > smooth and halves <= np.log(2)
+
+
+POINT_SAME_CODE = {"omega": 0.5, "F": 0.08, "eps": 0.1}
+
+
+def test_two_attractors_with_the_same_code_are_told_apart():
+    """At (ω, F, ε) = (0.5, 0.08, 0.1) two stable period-1 orbits both code 1-1-0-1-0
+    (found by a search over ω × F × ε with 25 initial states per point). A 5×5 basin
+    names them as two attractors, each confirmed by shooting; the independent reference
+    integrator returns to each one's strobe point after one period."""
+    result = behaviour_map(Axis("x0", -1.5, 1.5, 5), Axis("v0", -1.5, 1.5, 5),
+                           fixed=POINT_SAME_CODE)
+    a = result.basin.attractors
+    same = [i for i in range(len(a)) if a.code[i] == "1-1-0-1-0"]
+    assert len(same) == 2 and all(a.confirmed[same])
+    z = a.strobe[same, 0]
+    assert np.max(np.abs(z[0] - z[1])) > 0.5
+    for point in z:
+        back = reference_orbit(**POINT_SAME_CODE, x0=point[0], v0=point[1], n_periods=1)
+        np.testing.assert_allclose(back["strobe"][-1], point, atol=1e-6)
+    names = a.names()
+    assert names[same[0]] != names[same[1]]
+    for i in same:  # each basin's cells end on its own orbit
+        cells = result.basin.label == i
+        assert cells.any()
+        np.testing.assert_allclose(result.end_state[cells], np.broadcast_to(
+            z[same.index(i)], result.end_state[cells].shape), atol=1e-5)
+
+
+def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
+    """16×16 initial states at (2.0, 0.1, 0.2), the default numerics: the codes equal
+    the independent reference's (tests/data/basin_reference.json, written by
+    tests/make_basin_reference.py) in ≥ 97% of the cells, and each attractor's basin
+    fraction is within 2% of the reference's share of its code."""
+    import json
+    from pathlib import Path
+
+    ref = json.loads((Path(__file__).parent / "data" / "basin_reference.json").read_text())
+    side = ref["side"]
+    result = behaviour_map(Axis("x0", *ref["box"], side), Axis("v0", *ref["box"], side),
+                           fixed=ref["point"])
+    theirs = np.array([c["code"] for c in ref["cells"]], dtype=object).reshape(side, side)
+    ours = result.codes()
+    assert np.mean(ours == theirs) >= 0.97
+    a = result.basin.attractors
+    assert set(a.code) == set(theirs.ravel()) - {"aperiodic"}
+    for code, fraction in zip(a.code, a.fraction):
+        assert abs(fraction - np.mean(theirs == code)) <= 0.02, code
+    assert result.basin.unidentified == 0
+
+
+def test_a_basin_file_holds_its_attractors_and_measures(basin, capsys):
+    import h5py
+
+    result = MapResult.load(basin)
+    b = result.basin
+    assert b is not None and b.label.shape == (4, 4)
+    with h5py.File(basin) as f:
+        assert f["attractor"].dims[0][0].name == "/v0"
+        g = f["attractors"]
+        assert set(g) >= {"code", "fraction", "strobe_x", "floquet"}
+        assert g.attrs["safe_states"] == "drive"
+        np.testing.assert_allclose(g["fraction"][()].sum() + g.attrs["unidentified_fraction"],
+                                   1.0)
+    xr = pytest.importorskip("xarray")
+    group = xr.open_dataset(basin, engine="h5netcdf", group="attractors")
+    assert group["fraction"].dims == ("attractor",)
+    assert "basin entropy" in result.summary() and "2 attractors:" in result.summary()
+
+
+def test_safe_states_pick_the_attractors_that_stay_in_them(basin):
+    """The safe fraction is the share of the attractors that visit only the named states:
+    at the bistable point 1-1-0-1-0 disengages but never touches the back side, 3-1-1-1-1
+    does both."""
+    from taichi_gear.analysis.basins import parse_safe_states, visited_states, visits_of
+
+    assert visited_states(int(visits_of([1, 0, 1, 0]))) == ("drive", "disengaged")
+    assert visited_states(int(visits_of([1, 1, 1, 1]))) == ("drive", "disengaged",
+                                                             "single-back", "double-back")
+    assert parse_safe_states("disengaged") == ("drive", "disengaged")
+    assert parse_safe_states("back,disengaged") == ("drive", "disengaged", "single-back",
+                                                     "double-back")
+    with pytest.raises(ParameterError, match="unknown meshing state 'sideways'"):
+        parse_safe_states("sideways")
+    from taichi_gear.jobs.maps import map_basin
+
+    result = MapResult.load(basin)
+    for safe, share in ((("drive",), 0.0), (("drive", "disengaged"), None),
+                        (parse_safe_states("all"), 1.0)):
+        b = map_basin(result, safe)
+        one = list(b.attractors.code).index("1-1-0-1-0")
+        want = b.attractors.fraction[one] if share is None else share
+        assert b.safe_fraction == pytest.approx(want), safe
+
+
+# ---------------------------------------------------------------- basins along a parameter
+
+from taichi_gear.jobs.basins import BasinSweep, basin_fractions
+
+GRID = (Axis("x0", -1.5, 1.5, 5), Axis("v0", -1.5, 1.5, 5))
+
+
+def test_fractions_along_F_equal_the_single_basins_at_the_same_values(tmp_path):
+    """Each value's fractions are those of the basin map at that F, and an attractor
+    keeps its id along F: the period-1 and period-3 orbits are continued by shooting."""
+    path = tmp_path / "bf.h5"
+    sweep = basin_fractions(Axis("F", 0.09, 0.11, 2), GRID, fixed={"omega": 2.0, "eps": 0.2},
+                            out=path, plot=tmp_path / "bf.png")
+    assert sweep.complete and (tmp_path / "bf.png").stat().st_size > 0
+    for k, F in enumerate(sweep.param.values):
+        alone = behaviour_map(*GRID, fixed={"omega": 2.0, "F": float(F), "eps": 0.2}).basin
+        for i, code in enumerate(alone.attractors.code):
+            g = list(sweep.code[k]).index(code)
+            assert sweep.fraction[k, g] == pytest.approx(alone.attractors.fraction[i])
+        assert sweep.entropy[k] == pytest.approx(alone.entropy, nan_ok=True)
+    both = [g for g in range(len(sweep.names)) if (sweep.fraction[:, g] > 0).all()]
+    assert {sweep.names[g] for g in both} >= {"1-1-0-1-0", "3-1-1-1-1"}
+    xr = pytest.importorskip("xarray")
+    data = xr.open_dataset(path, engine="h5netcdf")
+    assert data["fraction"].dims == ("F", "attractor")
+    assert data["attractor_map"].dims == ("F", "v0", "x0")
+
+
+def test_interrupted_basins_resume_to_the_uninterrupted_result(tmp_path):
+    path, whole = tmp_path / "cut.h5", tmp_path / "whole.h5"
+    axis = Axis("F", 0.09, 0.11, 3)
+    kwargs = {"fixed": {"omega": 2.0, "eps": 0.2}, "numerics": NUMERICS}  # short: any result
+
+    def stop_after_first(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        basin_fractions(axis, GRID, out=path, progress=stop_after_first, **kwargs)
+    cut = BasinSweep.load(path)
+    assert not cut.complete and cut.value_done.tolist() == [1, 0, 0]
+    resumed = basin_fractions(axis, GRID, out=path, resume=True, **kwargs)
+    reference = basin_fractions(axis, GRID, out=whole, **kwargs)
+    assert resumed.complete and resumed.names == reference.names
+    np.testing.assert_array_equal(resumed.fraction, reference.fraction)
+    np.testing.assert_array_equal(resumed.label, reference.label)
+
+
+def test_bad_basins_input_gets_one_error_line_and_no_file(tmp_path, capsys):
+    from cli.main import main
+
+    out = tmp_path / "b.h5"
+    base = ["basins", "--param", "F", "--start", "0.05", "--stop", "0.15", "--num", "3",
+            "--out", str(out)]
+    cases = [
+        (["--F", "0.1"], "F is the swept parameter"),
+        (["--x0", "1:1:8"], "start and stop are equal"),
+        (["--v0", "-1:nan:8"], "must be finite"),
+        (["--x0", "-1:1"], "x0"),
+        (["--safe", "nowhere"], "unknown meshing state"),
+        (["--resume", "--omega", "-1"], "omega"),
+    ]
+    for args, words in cases:
+        code = main([*base, *args])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("error: "), (args, err)
+        assert words in err[0], (args, err)
+        assert not out.exists()
+
+
+@pytest.mark.parametrize("phase0", [0.3, 0.75])
+def test_a_run_from_a_start_phase_follows_the_reference_from_that_phase(phase0):
+    """Started at t = phase0·T, the strobe points (now in the section t = phase0·T mod T)
+    and the counts of back-side crossings equal the reference integrator's from the same
+    start time, over six mesh periods."""
+    from taichi_gear.analysis.runner import run_classified
+    from taichi_gear.engine.launch import point_array
+    from taichi_gear.params import ModelParams
+
+    numerics = Numerics(transient=0, record=6, n_max=3, phase0=phase0)
+    starts = np.array([[0.5, 0.2], [-1.0, 1.0], [1.2, -0.4]])
+    ours = run_classified(point_array(2.0, 0.1, 0.2, starts[:, 0], starts[:, 1]),
+                          ModelParams(**POINT), numerics, max_hits=0).raw
+    for i, (x0, v0) in enumerate(starts):
+        ref = reference_orbit(**POINT, x0=x0, v0=v0, n_periods=6, phase0=phase0)
+        np.testing.assert_allclose(ours.strobe[i], ref["strobe"][1:], atol=1e-7)
+        back = [int(np.sum(ref["crossings"][s]["v"] < 0)) for s in "pqrs"]
+        assert ours.counts[i, :4].tolist() == back
+
+
+def test_a_start_phase_is_checked_and_a_trajectory_refuses_one(capsys):
+    from cli.main import main
+
+    assert main(["map", "--x", "x0:-1:1:2", "--y", "v0:-1:1:2", "--phase0", "1"]) == 2
+    assert "phase0 must be in [0, 1), got 1.0" in capsys.readouterr().err
+    from taichi_gear.jobs.trajectories import trajectory
+
+    with pytest.raises(ParameterError, match="phase0"):
+        trajectory(2.0, 0.1, 0.2, numerics=NUMERICS.replace(phase0=0.5))

@@ -158,14 +158,15 @@ _GRIDS: dict = {}
 _GRIDS_KEPT = 8
 
 
-def _step_grid(tables: MeshTables, steps: int) -> tuple[StepGrid, np.ndarray]:
-    """The step grid of ``steps`` steps per period and its flat stage table (built once
-    for the last few tables and steps)."""
-    key = (id(tables), steps)
+def _step_grid(tables: MeshTables, steps: int, phase0: float = 0.0
+               ) -> tuple[StepGrid, np.ndarray]:
+    """The step grid of ``steps`` steps per period from mesh phase ``phase0`` and its flat
+    stage table (built once for the last few tables, steps and phases)."""
+    key = (id(tables), steps, phase0)
     if key not in _GRIDS:
         if len(_GRIDS) >= _GRIDS_KEPT:
             _GRIDS.pop(next(iter(_GRIDS)))
-        grid = build_step_grid(tables, steps)
+        grid = build_step_grid(tables, steps, phase0)
         _GRIDS[key] = (tables, (grid, flat_stage_table(grid)))
     return _GRIDS[key][1]
 
@@ -214,14 +215,14 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
     if padded != n:
         points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
         periods = np.concatenate([periods, np.repeat(periods[-1:], padded - n)])
-    grid, flat_stage = _step_grid(tables, steps)
+    grid, flat_stage = _step_grid(tables, steps, numerics.phase0)
     variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme,
                        own_periods)
     hist_periods = numerics.history_periods if history else 0
     total = window.transient + window.record
     buffers = C.allocate(padded, C.Sizes(record=window.record, n_max=window.n_max,
                                          hits=max(hits, 1)))
-    trace = _history_buffers(padded if history else 1, max(hist_periods * steps, 1))
+    trace = _history_buffers(padded if history else 1, max(hist_periods * grid.steps, 1))
     settings = {"n_transient": window.transient, "n_record": window.record,
                 "history_from": total - hist_periods, "free_damping": float(tables.free_damping),
                 "line_single": float(base.Ds), "line_double": float(base.Dd),
@@ -240,7 +241,7 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
         points = points[:n]
     history_arrays = None
     if history:
-        history_arrays = _history(trace, points, grid, hist_periods, total, steps)
+        history_arrays = _history(trace, points, grid, hist_periods, total, grid.steps)
     return _raw_run(buffers, numerics, diagnostics, history_arrays, np.full(n, steps))
 
 

@@ -118,6 +118,34 @@ class PendingFile:
             os.unlink(self.tmp)
 
 
+class PendingH5:
+    """An HDF5 file written in steps under a temporary name (PendingFile): ``finish``
+    marks it complete or not and renames it into place (an interrupted run keeps what it
+    finished), ``abandon`` deletes it (a failed one leaves nothing). With ``copy_from``,
+    the file starts as a copy of that one, opened for writing (a resumed run)."""
+
+    def __init__(self, path: str | os.PathLike, copy_from=None):
+        import shutil
+
+        import h5py
+
+        self.pending = PendingFile(path)
+        if copy_from is not None:
+            shutil.copyfile(copy_from, self.pending.tmp)
+        self.f = h5py.File(self.pending.tmp, "r+" if copy_from is not None else "w")
+
+    def finish(self, complete: bool, elapsed: float) -> None:
+        self.f.attrs["complete"] = np.int8(complete)
+        self.f.attrs["elapsed_s"] = float(elapsed)
+        self.f.close()
+        self.pending.commit()
+
+    def abandon(self) -> None:
+        with contextlib.suppress(Exception):
+            self.f.close()
+        self.pending.discard()
+
+
 @contextlib.contextmanager
 def atomic_h5(path: str | os.PathLike):
     """Open a new HDF5 file that appears at ``path`` only once the block completes."""
@@ -195,6 +223,10 @@ def write_attributes(obj, attrs: dict) -> None:
         obj.attrs[key] = value
 
 
+#: Numerics fields that files of an earlier version lack (their defaults then apply).
+NUMERICS_ADDED_LATER = ("phase0",)
+
+
 def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
     """Rebuild the parameter objects from the attributes :func:`parameter_attributes` wrote."""
     from dataclasses import fields
@@ -209,6 +241,7 @@ def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
         spp = plain(attrs["numerics_steps_per_period"])
         attrs["steps_per_period"] = None if spp == "auto" else int(spp)
     model = {f.name: plain(attrs[f.name]) for f in fields(ModelParams)}
-    numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)}
+    numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)
+                if f.name in attrs or f.name not in NUMERICS_ADDED_LATER}
     numerics["lyapunov"] = bool(numerics["lyapunov"])
     return ModelParams(**model), Numerics(**numerics)

@@ -8,35 +8,39 @@ and says which are done (``tile_done``), a failed one leaves nothing.
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 
 from taichi_gear.axes import Axis
 
-from .hdf5 import PendingFile, write_attributes
+from .hdf5 import PendingH5, write_attributes
 from .schema import (
+    ATTRACTOR_FIELDS,
+    BASIN_LABEL,
     MAP_CODE_FIELDS,
     N_MULTIPLIERS,
     allocate_fields,
     dimension_scale,
+    label,
     map_fields,
     map_sizes,
+    read_fields,
+    write_fields,
 )
+
+#: The group of a basin's attractors (schema.ATTRACTOR_FIELDS).
+ATTRACTORS = "attractors"
 
 #: Chunk shape of the map's datasets, at most (rows, columns).
 CHUNK = {"y": 64, "x": 512}
 
 
-class MapWriter:
+class MapWriter(PendingH5):
     """A map file being written: ``write_tile`` per finished tile, then ``finish`` (renamed
     into place) or ``abandon`` (deleted)."""
 
     def __init__(self, path, x: Axis, y: Axis, attrs: dict, ics: np.ndarray, tiles: int):
-        import h5py
-
-        self.pending = PendingFile(path)
-        self.f = f = h5py.File(self.pending.tmp, "w")
+        super().__init__(path)
+        f = self.f
         write_attributes(f, attrs)
         for axis in (x, y):
             dimension_scale(f, axis.name, axis.values).attrs["long_name"] = axis.name
@@ -51,6 +55,7 @@ class MapWriter:
         tile = dimension_scale(f, "tile", np.arange(tiles, dtype=np.int32))
         f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8)).dims[0].attach_scale(tile)
         self.table_written = -1
+        self.x_name, self.y_name = x.name, y.name
 
     def write_tile(self, index: int, rows: slice, data: dict, code_table: list) -> None:
         """The encoded datasets of tile ``index`` (its rows), flushed, and the tile done."""
@@ -81,15 +86,51 @@ class MapWriter:
                 f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
                 f[name].attrs["flag_meanings"] = " ".join(code_table)
 
+    def write_basin(self, basin) -> None:
+        """A basin's ``attractor`` labels and ``attractors`` group (analysis.basins.Basin),
+        with its measures as the group's attributes."""
+        write_basin(self.f, basin, {"y": self.y_name, "x": self.x_name})
+
     def finish(self, complete: bool, elapsed: float) -> None:
-        self.f.attrs["complete"] = np.int8(complete)
-        self.f.attrs["elapsed_s"] = float(elapsed)
         if "code_table" not in self.f:
             self._write_code_table([])
-        self.f.close()
-        self.pending.commit()
+        super().finish(complete, elapsed)
 
-    def abandon(self) -> None:
-        with contextlib.suppress(Exception):
-            self.f.close()
-        self.pending.discard()
+
+def write_basin(f, basin, dim_names: dict) -> None:
+    """Write a Basin into an open map file: the ``attractor`` dataset (y, x) and the
+    ``attractors`` group (see schema.ATTRACTOR_FIELDS), its measures as attributes."""
+    ds = f.create_dataset(BASIN_LABEL.name, data=BASIN_LABEL.cast(basin.label))
+    ds.attrs["comment"] = "-1: unresolved, diverged or not computed"
+    label(f, ds, BASIN_LABEL, dim_names)
+    a = basin.attractors
+    g = f.create_group(ATTRACTORS)
+    count, longest = len(a), a.strobe.shape[1]
+    dimension_scale(g, "attractor", np.arange(count, dtype=np.int16))
+    dimension_scale(g, "orbit_point", np.arange(longest, dtype=np.int16))
+    dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
+    values = {"code": a.code, "name": np.array(a.names(), dtype=object), "kind": a.kind,
+              "n": a.n, "confirmed": a.confirmed, "strobe_x": a.strobe[..., 0],
+              "strobe_v": a.strobe[..., 1], "floquet/re": a.floquet.real,
+              "floquet/im": a.floquet.imag, "tle": a.tle, "visits": a.visits,
+              "safe": a.safe, "cells": a.cells, "fraction": a.fraction,
+              "fraction_error": a.fraction_error}
+    write_fields(g, ATTRACTOR_FIELDS, values, {})
+    g.attrs.update({"unidentified_fraction": basin.unidentified,
+                    "basin_entropy": basin.entropy,
+                    "boundary_basin_entropy": basin.boundary_entropy,
+                    "boundary_boxes": basin.boundary_boxes,
+                    "entropy_box": basin.entropy_box,
+                    "fractal_boundary": np.int8(basin.fractal),
+                    "safe_states": ",".join(basin.safe_states),
+                    "safe_fraction": basin.safe_fraction})
+
+
+def basin_in(f) -> dict | None:
+    """A map file's basin as stored (None where it has none): ``label`` (y, x), the
+    ``attractors`` group's datasets by name and its attributes (``measures``)."""
+    if BASIN_LABEL.name not in f or ATTRACTORS not in f:
+        return None
+    g = f[ATTRACTORS]
+    return {"label": f[BASIN_LABEL.name][()].astype(np.int64),
+            "attractors": read_fields(g, ATTRACTOR_FIELDS), "measures": dict(g.attrs)}

@@ -135,7 +135,16 @@ MAP_FIELDS = (
     *(Field(f"{c}_end", np.float64, np.nan, MAP_DIMS,
             {"long_name": f"{c} at the end of the run of the cell's attractor (a strobe point "
              "of it: the run ends at a whole number of mesh periods)"}) for c in "xv"),
+    *(Field(f"strobe_{c}_{end}", np.float32, np.nan, MAP_DIMS,
+            {"long_name": f"{end}imum of {c} over the recorded strobe points of the cell's "
+             "attractor"}) for c in "xv" for end in ("min", "max")),
+    Field("visits", np.int8, -1, MAP_DIMS,
+          {"long_name": "meshing states besides the drive side visited in the recorded window "
+           "(bits: 1 teeth apart, 2 single-tooth back-side, 4 double-tooth back-side; -1 not "
+           "computed)"}),
 )
+#: The strobe box of each cell (x_min, x_max, v_min, v_max), as MAP_FIELDS names them.
+STROBE_BOX = tuple(f"strobe_{c}_{end}" for c in "xv" for end in ("min", "max"))
 #: The fields whose values are codes: indices into the file's code_table. A computed tile
 #: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
 MAP_CODE_FIELDS = ("code", "ic_code")
@@ -156,6 +165,43 @@ def map_fields(ics: int) -> tuple:
 def text_name(code_field: str) -> str:
     """Name of a code field in a tile that carries the codes as text."""
     return f"{code_field}_text"
+
+
+# ---------------------------------------------------------------- a basin's attractors
+
+#: A map over the initial state (both axes x0, v0) is a basin: ``attractor`` labels each
+#: cell, and the ``attractors`` group describes each attractor (along ``attractor``; its
+#: strobe points along ``orbit_point``). See analysis.basins.
+BASIN_LABEL = Field("attractor", np.int16, -1, MAP_DIMS,
+                    {"long_name": "the attractor the cell's motion reaches: an index along "
+                     "attractors/attractor, -1 where none was identified"})
+ATTRACTOR_FIELDS = (
+    Field("code", TEXT, "", ("attractor",), {"long_name": "n-p-q-r-s code (of the confirmed "
+                                             "orbit, else of a cell), or the aperiodic kind"}),
+    Field("name", TEXT, "", ("attractor",),
+          {"long_name": "the code, with a letter where two attractors share it"}),
+    Field("kind", np.int8, -1, ("attractor",), KIND_ATTRS),
+    Field("n", np.int16, 0, ("attractor",), {"long_name": "period (0: aperiodic)"}),
+    Field("confirmed", np.int8, 0, ("attractor",),
+          {"long_name": "1: its orbit converged by Newton shooting to a stable orbit"}),
+    Field("strobe_x", np.float64, np.nan, ("attractor", "orbit_point"),
+          {"long_name": "x of its strobe points (aperiodic: a cell's end state; NaN-padded)"}),
+    Field("strobe_v", np.float64, np.nan, ("attractor", "orbit_point"),
+          {"long_name": "v of its strobe points"}),
+    *_floquet(("attractor",)),
+    Field("tle", np.float64, np.nan, ("attractor",),
+          {"long_name": "top Lyapunov exponent (confirmed orbit: ln|mu_1|/(nT); else the "
+           "median of its cells')"}),
+    Field("visits", np.int8, -1, ("attractor",),
+          {"long_name": "meshing states besides the drive side it visits (bits as the map's)"}),
+    Field("safe", np.int8, 0, ("attractor",),
+          {"long_name": "1: it visits only the safe meshing states (attribute safe_states)"}),
+    Field("cells", np.int64, 0, ("attractor",), {"long_name": "cells of its basin"}),
+    Field("fraction", np.float64, np.nan, ("attractor",),
+          {"long_name": "basin fraction: its share of the grid of initial states"}),
+    Field("fraction_error", np.float64, np.nan, ("attractor",),
+          {"long_name": "binomial standard error of the basin fraction"}),
+)
 
 
 # ---------------------------------------------------------------- a map's curves
@@ -264,6 +310,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code", "x_end", "v_end",
+               "visits", *STROBE_BOX,
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

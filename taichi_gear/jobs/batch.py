@@ -91,7 +91,7 @@ def map_plan(job: Job, arch: str):
         fixed = fixed_values((o["x"], o["y"]), o["fixed"])
         tile_points = fixed_tile_size(job.numerics, omega_floor(o["x"], o["y"], fixed))
     plan = plan_map(o["x"], o["y"], fixed=o["fixed"], numerics=job.numerics, ics=ics,
-                    tile_points=tile_points, arch=arch, **job.model)
+                    tile_points=tile_points, arch=arch, safe=o["safe"], **job.model)
     return plan, ics
 
 
@@ -190,9 +190,10 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
     from taichi_gear.files.map_file import MapWriter
     from taichi_gear.files.schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
 
-    from .maps import encode_tile
+    from .maps import empty_result, encode_tile, is_basin, map_basin, store_tile
 
     texts = [text_name(name) for name in MAP_CODE_FIELDS]
+    cells = empty_result(plan, ics) if is_basin(plan.x, plan.y) else None
     with h5py.File(path, "r") as src:
         codes: set = set()
         for t in range(plan.tiles):  # the code table first: sorted, whatever the tile order
@@ -210,8 +211,13 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
                 tile = {f.name: src[f.name][rows] for f in MAP_VALUE_FIELDS}
                 for name in texts:
                     tile[name] = np.char.decode(src[name][rows], "utf-8").astype(object)
-                writer.write_tile(t, rows, encode_tile(tile, list(code_table), codes_index),
-                                  code_table)
+                encoded = encode_tile(tile, list(code_table), codes_index)
+                writer.write_tile(t, rows, encoded, code_table)
+                if cells is not None:
+                    store_tile(cells, rows, encoded)
+            if cells is not None:  # a basin: its attractors, once every tile is in
+                cells.code_table = code_table
+                writer.write_basin(map_basin(cells, plan.safe))
         except BaseException:
             writer.abandon()
             raise

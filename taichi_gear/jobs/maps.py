@@ -22,10 +22,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from taichi_gear.analysis.basins import (
+    Attractors,
+    Basin,
+    identify_attractors,
+    parse_safe_states,
+    visits_of,
+)
 from taichi_gear.analysis.classify import on_orbit
 from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
 from taichi_gear.axes import Axis, parse_axis
-from taichi_gear.conventions import KIND_PERIODIC, STATE_AXES
+from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATE_AXES
 from taichi_gear.engine.launch import point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
@@ -34,12 +41,13 @@ from taichi_gear.files.hdf5 import (
     open_results,
     parameter_attributes,
 )
-from taichi_gear.files.map_file import MapWriter
+from taichi_gear.files.map_file import MapWriter, basin_in
 from taichi_gear.files.schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
     N_MULTIPLIERS,
+    STROBE_BOX,
     from_datasets,
     map_fields,
     map_sizes,
@@ -86,6 +94,11 @@ class MapResult(MapCells):
         end_state: (ny, nx, 2) x, v at the end of the run of each cell's attractor (a
             strobe point of it; the file's ``x_end``, ``v_end``; NaN where not computed and
             in files of an earlier version).
+        strobe_box: (ny, nx, 4) x_min, x_max, v_min, v_max of its recorded strobe points.
+        visits: (ny, nx) the meshing states it visited besides the drive side
+            (analysis.basins.visits_of bits; −1 where not computed).
+        basin: on a map over (x0, v0), its attractors and their basins' measures
+            (analysis.basins.Basin; None on other maps and unfinished ones).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
         curves: the bifurcation curves of the plane, if the file holds them
             (``taichi-gear curves``; files.curve_table.CurveTable), else None.
@@ -101,12 +114,20 @@ class MapResult(MapCells):
     n_attractors: np.ndarray
     ic_code_index: np.ndarray
     end_state: np.ndarray
+    strobe_box: np.ndarray
+    visits: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
     elapsed: float = 0.0
     arch: str = field(default="cpu")
     curves: CurveTable | None = None
+    basin: Basin | None = None
+
+    @property
+    def is_basin(self) -> bool:
+        """Both axes are the initial state's (x0 and v0): a basin of attraction."""
+        return is_basin(self.x, self.y)
 
     def codes(self) -> np.ndarray:
         """2-D array of code strings ('' where not computed)."""
@@ -122,19 +143,23 @@ class MapResult(MapCells):
         multi = ""
         if self.ics.count > 1:
             multi = f", {int((self.n_attractors > 1).sum())} points with coexisting attractors"
+        basin = "" if self.basin is None else f"; {self.basin.summary()}"
         return (f"{self.x.name} × {self.y.name} map of {self.x.num}×{self.y.num} points in "
-                f"{self.elapsed:.1f} s ({common}{multi}){state}")
+                f"{self.elapsed:.1f} s ({common}{multi}){state}{basin}")
 
     def datasets(self) -> dict:
         """The map's arrays by the names of the map file's datasets (schema.MAP_FIELDS)."""
         return {**to_datasets(self.point_fields()), "code": self.code_index,
                 "n_attractors": self.n_attractors, "ic_code": self.ic_code_index,
-                "x_end": self.end_state[..., 0], "v_end": self.end_state[..., 1]}
+                "x_end": self.end_state[..., 0], "v_end": self.end_state[..., 1],
+                "visits": self.visits,
+                **{name: self.strobe_box[..., i] for i, name in enumerate(STROBE_BOX)}}
 
     def to_xarray(self):
         """The map as an xarray.Dataset (needs xarray): a variable per dataset of the map
         file (``floquet/re`` as ``floquet_re``), ``ic_code`` with several initial
-        conditions; the codes are indices into the ``code_table`` coordinate."""
+        conditions, a basin's ``attractor`` (indices into ``attractor_name``); the codes are
+        indices into the ``code_table`` coordinate."""
         import xarray as xr
 
         names = {"y": self.y.name, "x": self.x.name}
@@ -142,6 +167,10 @@ class MapResult(MapCells):
         data = {f.name.replace("/", "_"): (tuple(names.get(d, d) for d in f.dims),
                                            values[f.name])
                 for f in map_fields(self.ics.count)}
+        if self.basin is not None:  # each cell's attractor; the attractors by name
+            data["attractor"] = ((self.y.name, self.x.name), self.basin.label)
+            data["attractor_name"] = (("attractor_id",),
+                                      np.array(self.basin.attractors.names(), dtype=object))
         return xr.Dataset(data, coords={self.x.name: self.x.values, self.y.name: self.y.values,
                                         "multiplier": np.arange(1, N_MULTIPLIERS + 1,
                                                                 dtype=np.int8),
@@ -170,13 +199,42 @@ class MapResult(MapCells):
                 **_cells(data), tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
                 complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
                 curves=None if working else curves_in(f),
+                basin=None if working else stored_basin(basin_in(f)),
             )
 
     def plot(self, path=None):
-        """Categorical code map and TLE map side by side (and attractor counts with --ics)."""
+        """Categorical code map and TLE map side by side (and attractor counts with --ics);
+        a basin's first panel shows its attractors."""
         from taichi_gear.plotting import plot_map
 
+        if self.basin is not None:
+            from taichi_gear.basin_plots import draw_basin
+
+            return plot_map(self, path, first_panel=draw_basin)
         return plot_map(self, path)
+
+
+def stored_basin(stored: dict | None) -> Basin | None:
+    """The Basin of a map file's stored basin (files.map_file.basin_in)."""
+    if stored is None:
+        return None
+    d, a = stored["attractors"], stored["measures"]
+    count = d["kind"].size
+    attractors = Attractors(
+        kind=d["kind"], n=d["n"], code=d["code"], confirmed=d["confirmed"].astype(bool),
+        strobe=np.stack([d["strobe_x"], d["strobe_v"]], axis=-1).reshape(count, -1, 2),
+        box=np.full((count, 4), np.nan),
+        floquet=(d["floquet/re"] + 1j * d["floquet/im"]).reshape(count, -1),
+        tle=d["tle"], pqrs=np.full((count, 4), np.nan), visits=d["visits"],
+        cells=d["cells"], fraction=d["fraction"], fraction_error=d["fraction_error"],
+        safe=d["safe"].astype(bool))
+    return Basin(label=stored["label"], attractors=attractors,
+                 unidentified=float(a["unidentified_fraction"]),
+                 entropy=float(a["basin_entropy"]),
+                 boundary_entropy=float(a["boundary_basin_entropy"]),
+                 boundary_boxes=int(a["boundary_boxes"]), entropy_box=int(a["entropy_box"]),
+                 safe_states=tuple(str(a["safe_states"]).split(",")),
+                 safe_fraction=float(a["safe_fraction"]))
 
 
 def _cells(data: dict) -> dict:
@@ -185,7 +243,9 @@ def _cells(data: dict) -> dict:
     return {**from_datasets(data, exclude=("code",)), "code_index": code,
             "n_attractors": data["n_attractors"],
             "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None],
-            "end_state": np.stack([data["x_end"], data["v_end"]], axis=-1)}
+            "end_state": np.stack([data["x_end"], data["v_end"]], axis=-1),
+            "strobe_box": np.stack([data[name] for name in STROBE_BOX], axis=-1),
+            "visits": data["visits"]}
 
 
 def _working_codes(f) -> tuple[list, dict]:
@@ -250,7 +310,8 @@ class MapPlan:
         x, y: the axes; fixed: the third parameter's value; base: the model parameters
             (axis parameters at their first values); numerics: numerical settings;
         states: (K, 2) initial conditions; rows: rows of the map per tile; arch: the
-            backend that runs the tiles (runtime.use_arch; None: the process's choice).
+            backend that runs the tiles (runtime.use_arch; None: the process's choice);
+        safe: the meshing states called safe in a basin's measures.
     """
 
     x: Axis
@@ -261,6 +322,7 @@ class MapPlan:
     states: np.ndarray
     rows: int
     arch: str | None = None
+    safe: tuple = ("drive",)
 
     @property
     def tiles(self) -> int:
@@ -277,7 +339,7 @@ class MapPlan:
 
 def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics | None = None,
              ics: InitialConditions | None = None, tile_points: int | None = None,
-             arch: str | None = None, **model_options) -> MapPlan:
+             arch: str | None = None, safe: str = "drive", **model_options) -> MapPlan:
     """Validate a map and cut it into tiles of whole rows (``tile_points`` threads each, or
     the default of :func:`taichi_gear.analysis.runner.tile_size`). Starts nothing."""
     from taichi_gear.engine.runtime import use_arch
@@ -292,12 +354,28 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     if on_states and ics.count > 1:
         raise ParameterError(f"a map over the initial state ({', '.join(on_states)}) starts "
                              f"each cell from its own state: --ics must be 1, got {ics.count}")
+    safe_states = parse_safe_states(safe)
     states = ics.states(numerics)
     k = states.shape[0]
     if tile_points is None:
         tile_points = tile_size(numerics, omega_floor(x, y, fixed_vals), 0)
     rows = max(1, tile_points // (x.num * k))
-    return MapPlan(x, y, fixed_vals, base, numerics, states, rows, arch)
+    return MapPlan(x, y, fixed_vals, base, numerics, states, rows, arch, safe_states)
+
+    
+def is_basin(x: Axis, y: Axis) -> bool:
+    """Both axes are the initial state's: the map is a basin of attraction."""
+    return {x.name, y.name} == set(STATE_AXES)
+
+
+def map_basin(result: MapResult, safe_states: tuple) -> Basin:
+    """The attractors of a finished basin map and their basins' measures
+    (analysis.basins.identify_attractors)."""
+    p = result.params
+    return identify_attractors(result.kind, result.n, result.codes(), result.pqrs,
+                               result.visits, result.end_state, result.strobe_box, result.tle,
+                               (p.omega, p.F, p.eps), p, result.numerics,
+                               safe_states=safe_states)
 
 
 def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
@@ -313,7 +391,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
                   progress: Progress | None = None, plot=None,
-                  max_memory_gib: float | None = None, **model_options) -> MapResult:
+                  max_memory_gib: float | None = None, safe: str = "drive",
+                  **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -328,6 +407,9 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         plot: the figure to draw at the end (its format checked before any work).
         max_memory_gib: the memory the map may use (default: half of what is available);
             a larger map is refused before any work (planning.check_resources).
+        safe: on a basin (axes x0 and v0), the meshing states called safe
+            (analysis.basins.parse_safe_states); the basin's attractors are identified
+            when the last tile is done (``result.basin``).
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
@@ -337,7 +419,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     ics = ics or InitialConditions()
     check_outputs(out, plot)
     plan = plan_map(x, y, fixed=fixed, numerics=numerics, ics=ics, tile_points=tile_points,
-                    arch=arch, **model_options)
+                    arch=arch, safe=safe, **model_options)
     check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
                     out=out, max_memory_gib=max_memory_gib)
     result = empty_result(plan, ics)
@@ -356,6 +438,10 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
             if progress:
                 progress(plan.rows_of(t).stop * x.num, y.num * x.num)
         result.complete = True
+        if is_basin(x, y):
+            result.basin = map_basin(result, plan.safe)
+            if writer is not None:
+                writer.write_basin(result.basin)
     except KeyboardInterrupt:
         result.elapsed = time.monotonic() - started
         if writer is not None:
@@ -443,12 +529,24 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     # of each point: its representative outcome, and the number of attractors
     values = {**to_datasets({name: array[pick] for name, array in classes.arrays().items()
                              if name != "code"}), "n_attractors": n_attr,
-              "x_end": raw.final_state[pick, 0], "v_end": raw.final_state[pick, 1]}
+              "x_end": raw.final_state[pick, 0], "v_end": raw.final_state[pick, 1],
+              "visits": visits_of(raw.counts[pick, COUNTER_COLUMNS[plan.numerics.counting]]),
+              **dict(zip(STROBE_BOX, strobe_box(raw.strobe[pick]).T))}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}
     data[text_name("code")] = np.asarray(classes.code, dtype=object)[pick].reshape(shape)
     data[text_name("ic_code")] = np.asarray(classes.code, dtype=object).reshape(shape + (k,))
     return data
+
+
+def strobe_box(strobe: np.ndarray) -> np.ndarray:
+    """(P, 4) x_min, x_max, v_min, v_max of each point's recorded strobe points (P, M, 2);
+    NaN where none is finite."""
+    finite = np.all(np.isfinite(strobe), axis=2)[..., None]
+    lo = np.where(finite, strobe, np.inf).min(axis=1)
+    hi = np.where(finite, strobe, -np.inf).max(axis=1)
+    box = np.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], axis=1)
+    return np.where(np.isfinite(box), box, np.nan)
 
 
 def encode_tile(data: dict, code_table: list, codes_index: dict) -> dict:

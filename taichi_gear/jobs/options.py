@@ -305,7 +305,40 @@ MAP = JobOptions("map", (
     Option("seed", int, 0, "Seed of --ics-random.", library=False),
     Option("tile_points", int, None, "Threads per tile [default: from memory and backend].",
            minimum=1),
+    Option("safe", str, "drive", "On a basin (x0 x v0): the meshing states whose motions are "
+           "safe, comma-separated from drive, disengaged, single-back, double-back (back: "
+           "both back-side states); the safe-basin fraction is the share of initial states "
+           "whose attractor visits no other."),
 ), _map_build)
+
+def _basins_build(values: dict) -> dict:
+    grid = []
+    for name in ("x0", "v0"):
+        try:
+            grid.append(parse_axis(f"{name}:{values[name + '_grid']}"))
+        except ParameterError as err:
+            raise ParameterError(f"--{name} {err}") from None
+    return {"param": Axis(values["param"], values["start"], values["stop"], values["num"]),
+            "grid": tuple(grid), **_fixed(values)}
+
+
+BASINS = JobOptions("basins", (
+    Option("param", str, REQUIRED, "Parameter along which the basins are computed.",
+           choices=AXIS_PARAMETERS, library=False),
+    Option("start", float, REQUIRED, "First value.", library=False),
+    Option("stop", float, REQUIRED, "Last value.", library=False),
+    Option("num", int, REQUIRED, "Number of values.", library=False),
+    *FIXED,
+    Option("x0_grid", str, "-1.5:1.5:64", "Initial displacements start:stop:num.",
+           flag="--x0", library=False),
+    Option("v0_grid", str, "-1.5:1.5:64", "Initial velocities start:stop:num.",
+           flag="--v0", library=False),
+    Option("safe", str, "drive", MAP["safe"].help.replace("On a basin (x0 x v0): the", "The")),
+    Option("resume", bool, False, "Go on with the interrupted file at --out (its finished "
+           "values are kept).", flag="--resume/--no-resume"),
+    Option("tile_points", int, None, "Threads per tile [default: from memory and backend].",
+           minimum=1),
+), _basins_build)
 
 #: The jobs a batch spec runs, by their ``kind``.
 BATCH_JOBS = {"map": MAP, "sweep": SWEEP, "trajectory": TRAJECTORY}

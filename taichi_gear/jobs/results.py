@@ -48,8 +48,8 @@ def replot(path, out=None) -> Path:
 
 
 def load(path):
-    """TrajectoryResult, SweepResult, MapResult, MeshCycle or Orbit, whichever ``path``
-    holds."""
+    """TrajectoryResult, SweepResult, MapResult, BasinSweep, MeshCycle or Orbit, whichever
+    ``path`` holds."""
     import h5py
 
     with h5py.File(path, "r") as f:
@@ -68,6 +68,10 @@ def load(path):
         from taichi_gear.jobs.maps import MapResult
 
         return MapResult.load(path)
+    if file_kind == "basins":
+        from taichi_gear.jobs.basins import BasinSweep
+
+        return BasinSweep.load(path)
     if file_kind == "tables":
         from taichi_gear.mesh.files import load_cycle
 

@@ -43,7 +43,7 @@ from taichi_gear.files.schema import (
     to_datasets,
     write_fields,
 )
-from taichi_gear.params import ModelParams, Numerics, split_options
+from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
 from taichi_gear.planning import check_point
 from taichi_gear.point_fields import point_dataclass, point_field
 from taichi_gear.progress import Progress
@@ -240,6 +240,9 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = N
 
     check_outputs(out, plot)
     check_point(params, numerics)
+    if numerics.phase0 != 0:
+        raise ParameterError(f"a trajectory starts at mesh phase 0 (its times and history "
+                             f"assume it), got phase0 = {numerics.phase0!r}")
     if arch is not None:
         use_arch(arch)
     result = _integrate(params, numerics, progress)

@@ -112,30 +112,51 @@ def zone_steps(steps: int, eps_m: float) -> int:
     return min(max(1, round(steps * (eps_m - 1.0))), steps - 1)
 
 
-def build_step_grid(tables: MeshTables, steps: int) -> StepGrid:
-    """Sample ``tables`` at the RK4 stage positions of a zone-aligned S-step grid."""
+def build_step_grid(tables: MeshTables, steps: int, phase0: float = 0.0) -> StepGrid:
+    """Sample ``tables`` at the RK4 stage positions of a zone-aligned S-step grid.
+
+    With a start phase ``phase0`` in (0, 1) the period runs from phase0 to phase0 + 1 (so
+    that its strobe points lie in the section t = phase0·T mod T): the same steps, the
+    one that holds phase0 cut in two there, taken in order from phase0 (S or S + 1 steps;
+    their ``phase0`` stays in [0, 1))."""
     split = tables.eps_m - 1.0
     n_double = zone_steps(steps, tables.eps_m)
     n_single = steps - n_double
-    zone = np.r_[np.full(n_double, ZONE_DOUBLE), np.full(n_single, ZONE_SINGLE)]
-    # Step edges in each zone's local coordinate s; the stage positions are s0, mid, s1.
-    s_edges = [np.linspace(0.0, 1.0, n_double + 1), np.linspace(0.0, 1.0, n_single + 1)]
-    width = [split, 1.0 - split]
-    start = [0.0, split]
-    dphi = np.r_[np.full(n_double, split / n_double), np.full(n_single, (1 - split) / n_single)]
-    phase0 = np.r_[s_edges[0][:-1] * split, split + s_edges[1][:-1] * (1 - split)]
-    stage = np.empty((len(STAGE_QUANTITIES), steps, 3))
-    offset = 0
-    for z, n in ((ZONE_DOUBLE, n_double), (ZONE_SINGLE, n_single)):
-        e = s_edges[z]
-        positions = np.stack([e[:-1], 0.5 * (e[:-1] + e[1:]), e[1:]], axis=1)  # (n, 3)
-        rows = slice(offset, offset + n)
-        phase = start[z] + positions * width[z]
-        stage[0, rows] = np.cos(2.0 * math.pi * phase)  # cos(ω t) = cos(2π φ)
+    width = (split, 1.0 - split)
+    start = (0.0, split)
+    counts = (n_double, n_single)
+    # each step as (zone, s0, s1, phase width) in its zone's local coordinate s ∈ [0, 1]
+    pieces = [(z, e[i], e[i + 1], width[z] / counts[z]) for z in (ZONE_DOUBLE, ZONE_SINGLE)
+              for e in [np.linspace(0.0, 1.0, counts[z] + 1)] for i in range(counts[z])]
+    if phase0:
+        z_cut = ZONE_DOUBLE if phase0 < split else ZONE_SINGLE
+        s_cut = (phase0 - start[z_cut]) / width[z_cut]
+        first = None
+        for i, (z, s0, s1, _) in enumerate(pieces):
+            if z == z_cut and s0 <= s_cut < s1:
+                first = i
+                if s_cut > s0:  # cut the step at phase0
+                    pieces[i:i + 1] = [(z, s0, s_cut, (s_cut - s0) * width[z]),
+                                       (z, s_cut, s1, (s1 - s_cut) * width[z])]
+                    first = i + 1
+                break
+        pieces = pieces[first:] + pieces[:first]
+    zone = np.array([p[0] for p in pieces], dtype=np.int32)
+    s0 = np.array([p[1] for p in pieces])
+    s1 = np.array([p[2] for p in pieces])
+    dphi = np.array([p[3] for p in pieces])
+    w = np.array([width[z] for z in zone])
+    origin = np.array([start[z] for z in zone])
+    phase_start = origin + s0 * w
+    positions = np.stack([s0, 0.5 * (s0 + s1), s1], axis=1)  # (S, 3) in the zone's s
+    stage = np.empty((len(STAGE_QUANTITIES), len(pieces), 3))
+    stage[0] = np.cos(2.0 * math.pi * (origin[:, None] + positions * w[:, None]))
+    for z in (ZONE_DOUBLE, ZONE_SINGLE):
+        rows = zone == z
         for q, name in enumerate(STAGE_QUANTITIES[1:], start=1):
-            stage[q, rows] = tables.sample(name, z, positions)
-        offset += n
-    return StepGrid(steps, n_double, dphi, phase0, zone.astype(np.int32), stage)
+            stage[q, rows] = tables.sample(name, z, positions[rows])
+    return StepGrid(len(pieces), int(np.sum(zone == ZONE_DOUBLE)), dphi, phase_start, zone,
+                    stage)
 
 
 #: RK4 is stable for an undamped oscillator while (time step)·(angular frequency) < 2.83.

@@ -1,0 +1,137 @@
+"""Figures of basins of attraction: a basin's cells coloured by attractor with their
+strobe points (the first panel of a basin map's figure), and basin fractions along a
+parameter. Like :mod:`taichi_gear.plotting`, it imports nothing of taichi_gear but the
+conventions and plotting's colours."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from taichi_gear.plotting import KIND_COLOURS, _pyplot, _saved, code_colour
+
+#: Marker of each attractor's strobe points over its basin, in order of the attractors.
+ATTRACTOR_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p")
+UNIDENTIFIED_COLOUR = "#c8c8c8"
+
+
+def attractor_colours(codes) -> list[str]:
+    """A colour per attractor of a basin, from their codes: its code's (code_colour, or the aperiodic kind's
+    KIND_COLOURS); an attractor whose code an earlier one has gets that colour darkened
+    (the second) or lightened (the third …), so that the two basins differ."""
+    from matplotlib.colors import to_hex, to_rgb
+
+    out, seen = [], {}
+    for code in (str(c) for c in codes):
+        base = np.array(to_rgb(KIND_COLOURS.get(code) or code_colour(code)))
+        k = seen.get(code, 0)
+        seen[code] = k + 1
+        if k == 1:
+            base = 0.55 * base
+        elif k > 1:
+            base = base + (1.0 - base) * min(0.25 * k, 0.8)
+        out.append(to_hex(base))
+    return out
+
+
+def draw_basin(ax, result, extent) -> None:
+    """A basin's cells coloured by attractor (legend: name, basin fraction ± its error, the
+    marker of its strobe points), and each attractor's strobe points marked over it."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    basin = result.basin
+    a = basin.attractors
+    colours = attractor_colours(a.code) + [UNIDENTIFIED_COLOUR]
+    shown = np.where(basin.label >= 0, basin.label, len(a))
+    ax.imshow(shown, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
+              cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5)
+    handles = []
+    names = a.names()
+    for i in range(len(a)):
+        marker = ATTRACTOR_MARKERS[i % len(ATTRACTOR_MARKERS)]
+        pts = a.strobe[i][np.all(np.isfinite(a.strobe[i]), axis=1)]
+        ax.plot(pts[:, 0], pts[:, 1], linestyle="none", marker=marker, markersize=7,
+                markerfacecolor="white", markeredgecolor="black", markeredgewidth=1.3,
+                zorder=5)
+        outside = int(np.sum((pts[:, 0] < extent[0]) | (pts[:, 0] > extent[1])
+                             | (pts[:, 1] < extent[2]) | (pts[:, 1] > extent[3])))
+        note = "" if a.confirmed[i] or a.n[i] == 0 else ", orbit not confirmed"
+        if outside:
+            note += f", {outside} of {len(pts)} points outside"
+        handle = (Patch(facecolor=colours[i], edgecolor="0.5"),
+                  Line2D([], [], linestyle="none", marker=marker, markersize=6,
+                         markerfacecolor="white", markeredgecolor="black"))
+        text = (f"{names[i]}: {100 * a.fraction[i]:.1f}% ± "
+                f"{100 * a.fraction_error[i]:.1f}%{note}")
+        handles.append((handle, text))
+    if basin.unidentified > 0:
+        handles.append((Patch(facecolor=UNIDENTIFIED_COLOUR, edgecolor="0.5"),
+                        f"no attractor identified: {100 * basin.unidentified:.1f}%"))
+    ax.legend([h for h, _ in handles], [lab for _, lab in handles], fontsize=7,
+              loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9,
+              title="basin of (strobe points)", title_fontsize=7)
+    ax.set_xlim(extent[0], extent[1])  # the grid, whatever lies outside it
+    ax.set_ylim(extent[2], extent[3])
+    entropy = basin.entropy_text().replace("S_bb", "$S_{bb}$").replace("S_b", "$S_b$")
+    entropy = entropy.replace(": no proof of a fractal boundary", "")
+    ax.set_title(f"basins of attraction; {entropy};\nsafe ({'+'.join(basin.safe_states)}) "
+                 f"{100 * basin.safe_fraction:.1f}%", fontsize=9)
+
+
+def _percent(share: float) -> str:
+    return f"{100 * share:.0f}%" if share >= 0.095 or share == 0 else f"{100 * share:.1f}%"
+
+
+def plot_basin_fractions(result, path=None):
+    """Basin fractions along a parameter (BasinSweep) as stacked areas, one per attractor
+    (named by its code; the cells with no attractor on top, in grey), above the basin
+    entropies S_b and S_bb with the ln 2 line, and the safe-basin fraction."""
+    plt = _pyplot()
+    from taichi_gear.conventions import SYMBOLS
+
+    values = result.param.values
+    done = result.value_done.astype(bool)
+    colours = attractor_colours(name.split(" (")[0] for name in result.names)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9.5, 7.2), sharex=True,
+                                      height_ratios=(2.2, 1), constrained_layout=True)
+    x = values[done]
+    stack = [result.fraction[done, a] for a in range(len(result.names))]
+    labels = [f"{name} (up to {_percent(result.fraction[done, a].max())})"
+              if done.any() else name for a, name in enumerate(result.names)]
+    stack.append(result.unidentified[done])
+    labels.append("no attractor identified")
+    top.stackplot(x, *stack, colors=colours + [UNIDENTIFIED_COLOUR], labels=labels,
+                  edgecolor="white", linewidth=0.4)
+    top.set_ylim(0, 1)
+    top.set_ylabel("basin fraction")
+    handles, texts = top.get_legend_handles_labels()  # in the order of the stack, top first
+    top.legend(handles[::-1], texts[::-1], fontsize=7, loc="upper left",
+               bbox_to_anchor=(1.0, 1.0), framealpha=0.9, title="attractor",
+               title_fontsize=7)
+    nx, ny = (a.num for a in result.grid)
+    top.set_title(f"basin fractions over {nx}×{ny} initial states "
+                  f"({SYMBOLS['x0']}, {SYMBOLS['v0']}) in "
+                  f"[{result.grid[0].start:g}, {result.grid[0].stop:g}] × "
+                  f"[{result.grid[1].start:g}, {result.grid[1].stop:g}]", fontsize=10)
+    bottom.plot(x, result.entropy[done], "o-", markersize=3, color="#1f77b4",
+                label="basin entropy $S_b$")
+    bottom.plot(x, result.boundary_entropy[done], "s-", markersize=3, color="#d62728",
+                label="boundary basin entropy $S_{bb}$")
+    bottom.axhline(np.log(2.0), color="0.3", linestyle="--", linewidth=0.9,
+                   label="ln 2 (above: fractal boundary)")
+    bottom.plot(x, result.safe_fraction[done], "^-", markersize=3, color="#2ca02c",
+                label=f"safe fraction ({'+'.join(result.safe_states)})")
+    bottom.set_ylabel("entropy (nats), fraction")
+    bottom.set_xlabel(SYMBOLS[result.param.name])
+    bottom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9)
+    p = result.params
+    fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
+                      if k != result.param.name)
+    status = "" if result.complete else (f" (incomplete: {int(done.sum())} of "
+                                         f"{done.size} values)")
+    n = result.numerics
+    fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
+                 f"periods, S {n.steps_per_period or 'auto'}, {n.counting} counting",
+                 fontsize=11)
+    return _saved(fig, path, 150)
