@@ -542,11 +542,14 @@ def plot(
                                 help="A trajectory, sweep, map or tables file."),
     out: Path | None = typer.Option(None, "--out", help="Figure file [default: the input "
                                     "with .png]."),
+    show: str = typer.Option("figure", "--show", help="figure: the file's figure; periods: "
+                             "a map's mesh periods run per point (where its dynamics is "
+                             "slow)."),
 ) -> None:
-    """Draw the figure of a trajectory, sweep, map or tables file."""
+    """Draw the figure of a trajectory, sweep, map, basins or tables file."""
     from taichi_gear.jobs.results import replot
 
-    target = guarded(lambda: replot(path, out))
+    target = guarded(lambda: replot(path, out, show))
     typer.echo(f"wrote {target}")
 
 

@@ -476,7 +476,7 @@ def plot_map(result, path=None, first_panel=None):
     """Categorical map of the codes (most frequent codes in their own colours) beside the
     TLE map; with several initial conditions a third panel counts coexisting attractors.
     ``first_panel(ax, result, extent)``, where given, draws the first panel instead (a
-    basin's attractors: basin_plots.draw_basin)."""
+    basin's attractors: map_plots.draw_basin)."""
     plt = _pyplot()
     from matplotlib.colors import ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch

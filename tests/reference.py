@@ -158,7 +158,9 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
     """Integrate from t = phase0·T over n_periods mesh periods; see module docstring.
 
     Returns a dict with
-      strobe               (n_periods+1, 2) array of (x, v) at t = (phase0 + m)*T;
+      strobe               (n_periods+1, 2) array of (x, v) at t = (phase0 + m)*T
+                           (with phase0 > 0 the intervals below are also cut at these
+                           times, and zone_switches has an entry at each cut);
       crossings            {"p","q","r","s"} -> {"t", "v", "direction"} arrays, every
                            crossing of x = Ds, -Ds, Dd, -Dd (direction +1: x increasing);
       contact_events       list of (t, x, v, old_branch, new_branch) at contact-line crossings

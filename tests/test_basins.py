@@ -172,8 +172,22 @@ def test_boundary_basin_entropy_tells_a_fractal_boundary_from_a_smooth_one():
     angle = np.angle(x[None, :] + 1j * x[:, None])
     sectors = np.digitize(angle, [-np.pi / 3, np.pi / 3])
     smooth = basin_entropy(sectors, 5)[1]
-    halves = basin_entropy((x[None, :] + 0.3 * x[:, None] > 0).astype(int), 5)[1]
-    assert fractal > np.log(2) > smooth and halves <= np.log(2)
+    assert fractal > np.log(2) > smooth
+
+
+def test_cells_with_no_attractor_are_no_basin_of_their_own():
+    """Unresolved cells (−1) sprinkled over one basin leave it without a boundary; over a
+    straight two-basin boundary they leave S_bb as it was."""
+    rng = np.random.default_rng(1)
+    noise = rng.random((100, 100)) < 0.01
+    one = np.where(noise, -1, 0)
+    assert basin_entropy(one, 5)[1:] == (0.0, 0)
+    x = np.arange(100)
+    halves = np.broadcast_to(x[None, :] >= 52, (100, 100)).astype(int)  # inside a box column
+    clean = basin_entropy(halves, 5)
+    np.testing.assert_allclose(basin_entropy(np.where(noise, -1, halves), 5)[1], clean[1],
+                               rtol=0.05)
+    assert clean[2] == 20
 
 
 POINT_SAME_CODE = {"omega": 0.5, "F": 0.08, "eps": 0.1}
@@ -236,8 +250,7 @@ def test_a_basin_file_holds_its_attractors_and_measures(basin, capsys):
         g = f["attractors"]
         assert set(g) >= {"code", "fraction", "strobe_x", "floquet"}
         assert g.attrs["safe_states"] == "drive"
-        np.testing.assert_allclose(g["fraction"][()].sum() + g.attrs["unidentified_fraction"],
-                                   1.0)
+        np.testing.assert_array_equal(g["cells"][()], np.bincount(f["attractor"][()].ravel()))
     xr = pytest.importorskip("xarray")
     group = xr.open_dataset(basin, engine="h5netcdf", group="attractors")
     assert group["fraction"].dims == ("attractor",)
@@ -367,3 +380,15 @@ def test_a_start_phase_is_checked_and_a_trajectory_refuses_one(capsys):
 
     with pytest.raises(ParameterError, match="phase0"):
         trajectory(2.0, 0.1, 0.2, numerics=NUMERICS.replace(phase0=0.5))
+
+
+@pytest.mark.filterwarnings("ignore::taichi_gear.planning.NumericsWarning")
+def test_a_basin_with_no_attractor_writes_and_reads_back(tmp_path):
+    """Five periods are too few for any cell to be classified: the basin has no
+    attractor, and its file still loads and draws."""
+    out = tmp_path / "none.h5"
+    behaviour_map(Axis("x0", -1.5, 1.5, 3), Axis("v0", -1.5, 1.5, 3), fixed=POINT,
+                  numerics=Numerics(transient=0, record=4, n_max=2, history_periods=2), out=out)
+    result = MapResult.load(out)
+    assert len(result.basin.attractors) == 0 and (result.basin.label == -1).all()
+    assert result.plot() is not None

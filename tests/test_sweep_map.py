@@ -25,8 +25,11 @@ def test_sweep_point_equals_trajectory_at_same_parameters_without_follow():
 
 
 def test_map_point_equals_trajectory_at_same_parameters():
+    """With --fixed-transient every cell is the trajectory at its parameters, bit for bit
+    (a staged map's settled cells are classified from their orbits instead:
+    tests/test_stages.py)."""
     result = behaviour_map(Axis("omega", 0.4, 2.0, 3), Axis("eps", 0.1, 0.5, 2),
-                           fixed={"F": 0.1}, numerics=SHORT)
+                           fixed={"F": 0.1}, numerics=SHORT, fixed_transient=True)
     codes = result.codes()
     for iy, eps in enumerate(result.y.values):
         for ix, omega in enumerate(result.x.values):

@@ -25,7 +25,8 @@ names the attractors and labels every cell with one:
 The measures (:func:`basin_measures`): basin fractions with their sampling error; the basin
 entropy S_b and the boundary basin entropy S_bb of Daza et al. (Sci. Rep. 6, 31416, 2016),
 whose S_bb > log 2 is a sufficient condition for a fractal boundary (with two basins
-S_bb ≤ log 2 always: the test needs three or more); and the safe-basin fraction, the share
+S_bb ≤ log 2 always: the test needs three or more; cells with no attractor are left out
+of the boxes' shares); and the safe-basin fraction, the share
 of initial states whose attractor visits only the meshing states named safe.
 """
 
@@ -48,6 +49,8 @@ MATCH_TOL = 10
 SAME_BOX = 0.5
 #: Representatives shot at once in one round of periodic identification.
 ROUND = 64
+#: The widest match to a confirmed orbit (see _identify_periodic).
+LINEAR_MATCH = 1e-3
 #: Side of the boxes of cells the basin entropy is computed on (Daza et al. 2016).
 ENTROPY_BOX = 5
 
@@ -273,10 +276,11 @@ def _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, num
         left = np.nonzero(periodic & (label < 0))[0]
         if left.size == 0:
             return
-        groups = {}
-        for i in left:  # the first unlabelled cell of each (n, code)
-            groups.setdefault((int(n[i]), code[i]), i)
-        reps = np.array(list(groups.values())[:ROUND])
+        groups: dict = {}
+        for i in left:  # unlabelled cells of each (n, code), up to ROUND in all
+            groups.setdefault((int(n[i]), code[i]), []).append(i)
+        share = max(1, ROUND // len(groups))
+        reps = np.array([i for cells in groups.values() for i in cells[:share]][:ROUND])
         starts = point_array(*point, end[reps, 0], end[reps, 1])
         orbits = solve_orbits(starts, n[reps], params, numerics, tables=tables)
         for j, i in enumerate(reps):
@@ -300,15 +304,22 @@ def _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, num
                          "pqrs": pqrs[i].astype(float), "visits": int(visits[i])}
             entry["box"] = np.array([strobe[:, 0].min(), strobe[:, 0].max(),
                                      strobe[:, 1].min(), strobe[:, 1].max()])
+            # a cell whose strobe points repeat within period_tol lies up to about
+            # period_tol / (1 − |μ₁|) from its orbit: a slowly contracting orbit's cells
+            # are matched that far from it (at most LINEAR_MATCH)
+            mu = float(np.abs(entry["floquet"][0])) if confirmed else np.nan
+            entry["tol"] = (min(tol / max(1.0 - mu, 1e-3), LINEAR_MATCH) if np.isfinite(mu)
+                            else tol)
             known = next((a for a, f in enumerate(found) if f["kind"] == KIND_PERIODIC
-                          and f["n"] == entry["n"] and same_orbit(f["strobe"], strobe, tol)),
+                          and f["n"] == entry["n"]
+                          and same_orbit(f["strobe"], strobe, max(f["tol"], entry["tol"]))),
                          None)
             if known is None:
                 known = len(found)
                 found.append(entry)
             label[i] = known
             mine = np.nonzero(periodic & (label < 0) & (n % found[known]["n"] == 0))[0]
-            label[mine[_on_set(end[mine], found[known]["strobe"], tol)]] = known
+            label[mine[_on_set(end[mine], found[known]["strobe"], found[known]["tol"])]] = known
 
 
 def _one_pass(z, n: int, point, params, numerics, tables) -> np.ndarray:
@@ -326,7 +337,7 @@ def _one_pass(z, n: int, point, params, numerics, tables) -> np.ndarray:
 
 def _identify_aperiodic(kind, visits, end, box, tle, label, found) -> None:
     """Label the chaotic and quasi-periodic cells: one attractor per kind and cluster of
-    overlapping boxes with TLEs that agree."""
+    overlapping strobe boxes (no TLE test: see the module docstring)."""
     for k in (KIND_CHAOS, KIND_QUASI_PERIODIC):
         cells = np.nonzero((kind == k) & (label < 0) & np.all(np.isfinite(box), axis=1))[0]
         reps: list[int] = []
@@ -382,8 +393,10 @@ def basin_entropy(label: np.ndarray, side: int = ENTROPY_BOX) -> tuple[float, fl
     """(S_b, S_bb, boundary boxes) of a labelled grid (Daza et al., Sci. Rep. 6, 31416,
     2016): the grid is cut into boxes of side × side cells (a partial box at the far edges
     is left out); in each box the Gibbs entropy S_i = −Σ_j p_ij ln p_ij of the shares p_ij
-    of its labels (−1, no attractor, is a label too); S_b is the mean of S_i over all boxes,
-    S_bb the mean over the boxes with more than one label. NaN where no whole box fits."""
+    of the attractors among its identified cells (label −1, no attractor, is left out: an
+    unresolved cell is not a basin, and would make a box of one basin a boundary box);
+    S_b is the mean of S_i over the boxes with an identified cell, S_bb the mean over the
+    boxes with more than one attractor. NaN where no whole box fits or none has one."""
     if side < 1:
         raise ParameterError(f"the entropy box must be >= 1 cell, got {side}")
     ny, nx = label.shape
@@ -392,8 +405,13 @@ def basin_entropy(label: np.ndarray, side: int = ENTROPY_BOX) -> tuple[float, fl
         return float("nan"), float("nan"), 0
     boxes = (label[:by * side, :bx * side].reshape(by, side, bx, side)
              .transpose(0, 2, 1, 3).reshape(by * bx, side * side))
-    values = np.unique(boxes)
-    shares = np.stack([(boxes == v).mean(axis=1) for v in values], axis=1)
+    identified = (boxes >= 0).sum(axis=1)
+    boxes = boxes[identified > 0]
+    if boxes.size == 0:
+        return float("nan"), float("nan"), 0
+    values = np.unique(boxes[boxes >= 0])
+    shares = np.stack([(boxes == v).sum(axis=1) for v in values], axis=1) / identified[
+        identified > 0, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(shares > 0, -shares * np.log(shares), 0.0)
     entropy = terms.sum(axis=1)

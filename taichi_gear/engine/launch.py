@@ -120,7 +120,7 @@ def run_points(
 def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods, *,
                tables: MeshTables | None = None, max_hits: int = 1) -> RawRun:
     """One pass of ``periods`` mesh periods (one count, or one per point) from each point's
-    (x0, v0) at t = 0, all recorded, with no transient: the period map P^periods, its
+    (x0, v0) at t = phase0·T (numerics.phase0; 0 by default), all recorded, with no transient: the period map P^periods, its
     per-period tangent maps (``monodromy`` holds the first ``periods`` of them, with the
     Lyapunov tangent forced on), the counts of the pass and the grazing test functions
     (``nearest``). What Newton shooting evaluates (taichi_gear.analysis.orbits); the

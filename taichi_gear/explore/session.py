@@ -114,6 +114,9 @@ def point_of(source: Source, x, y=None) -> Point:
     result = source.result
     base = {k: getattr(result.params, k) for k in ("omega", "F", "eps")}
     if source.kind == "map":
+        if result.numerics.phase0 != 0:
+            raise RequestError(f"this map starts at mesh phase {result.numerics.phase0:g}, and "
+                               "a trajectory starts at phase 0: its cells cannot be inspected")
         column = nearest_cell(result.x.values, result.x.name, x)
         row = nearest_cell(result.y.values, result.y.name, y)
         if result.code_index[row, column] < 0:

@@ -138,6 +138,12 @@ MAP_FIELDS = (
     *(Field(f"strobe_{c}_{end}", np.float32, np.nan, MAP_DIMS,
             {"long_name": f"{end}imum of {c} over the recorded strobe points of the cell's "
              "attractor"}) for c in "xv" for end in ("min", "max")),
+    Field("periods_run", np.int32, -1, MAP_DIMS,
+          {"long_name": "mesh periods the cell's attractor's run took (staged maps stop a "
+           "point that settled on a confirmed periodic orbit early; -1 not computed)"}),
+    Field("settled", np.int8, -1, MAP_DIMS,
+          {"long_name": "1: stopped early on its orbit, confirmed by Newton shooting; 0: ran "
+           "the full transient and record; -1 not computed"}),
     Field("visits", np.int8, -1, MAP_DIMS,
           {"long_name": "meshing states besides the drive side visited in the recorded window "
            "(bits: 1 teeth apart, 2 single-tooth back-side, 4 double-tooth back-side; -1 not "
@@ -310,7 +316,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code", "x_end", "v_end",
-               "visits", *STROBE_BOX,
+               "visits", "periods_run", "settled", *STROBE_BOX,
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

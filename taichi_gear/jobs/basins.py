@@ -105,7 +105,7 @@ class BasinSweep:
                 f"({parts}){state}")
 
     def plot(self, path=None):
-        from taichi_gear.basin_plots import plot_basin_fractions
+        from taichi_gear.map_plots import plot_basin_fractions
 
         return plot_basin_fractions(self, path)
 
@@ -297,7 +297,8 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
                     numerics: Numerics | None = None, out=None, plot=None,
                     progress: Progress | None = None, safe: str = "drive",
                     resume: bool = False, tile_points: int | None = None,
-                    arch: str | None = None, **model_options) -> BasinSweep:
+                    arch: str | None = None, fixed_transient: bool = False,
+                    **model_options) -> BasinSweep:
     """A basin over ``grid`` (the x0 and v0 axes) at each value of ``param`` (one of ω, F,
     ε; the other two in ``fixed``), its attractors matched along the values.
 
@@ -307,15 +308,17 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
         plot: the figure (the stacked basin fractions and the entropies).
         progress: called with (initial states done, in all) after each value.
         safe: the meshing states called safe (analysis.basins.parse_safe_states).
-        numerics, tile_points, arch, model_options: as for maps.behaviour_map.
+        numerics, tile_points, arch, fixed_transient, model_options: as for
+            maps.behaviour_map.
     """
     from .maps import plan_map
 
     x0, v0 = grid
     fixed = dict(fixed or {})
     check_outputs(out, plot)
-    first = check_basins(param, grid, fixed, numerics=numerics, tile_points=tile_points,
-                         arch=arch, safe=safe, **model_options)
+    options = {"numerics": numerics, "tile_points": tile_points, "arch": arch, "safe": safe,
+               "fixed_transient": fixed_transient, **model_options}
+    first = check_basins(param, grid, fixed, **options)
     attrs = file_attributes(param, grid, first)
     values = param.values
     tracks: list[Track] = []
@@ -326,20 +329,18 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
     if resume:
         previous = _resumable(out, attrs)
     writer = None
-    if out is not None:
-        writer = BasinsFile(out, param, grid, attrs, first.numerics.n_max,
-                            resume_from=previous)
     started = time.monotonic()
     elapsed_before = 0.0
     try:
+        if out is not None:
+            writer = BasinsFile(out, param, grid, attrs, first.numerics.n_max,
+                                resume_from=previous)
         if previous is not None:
             elapsed_before, done = _restore(writer.f, tracks, first_codes)
         for index, value in enumerate(values):
             if done[index]:
                 continue
-            plan = plan_map(x0, v0, fixed={**fixed, param.name: float(value)},
-                            numerics=numerics, tile_points=tile_points, arch=arch, safe=safe,
-                            **model_options)
+            plan = plan_map(x0, v0, fixed={**fixed, param.name: float(value)}, **options)
             basin = basin_of_plan(plan)
             p = plan.base.replace(**{param.name: float(value)})
             ids = match_attractors(tracks, basin.attractors,
@@ -387,7 +388,8 @@ def _from_memory(param, grid, plan, tracks, first_codes, done, kept: dict) -> Ba
                      entropy=np.full(v, np.nan), boundary_entropy=np.full(v, np.nan),
                      safe_fraction=np.full(v, np.nan), unidentified=np.full(v, np.nan),
                      label=np.full((v, grid[1].num, grid[0].num), -1, np.int16),
-                     value_done=done.copy(), complete=bool(done.all()), fixed=plan.fixed)
+                     value_done=done.copy(), complete=bool(done.all()),
+                     fixed={k: v for k, v in plan.fixed.items() if k != param.name})
     for index, (ids, basin, global_label) in kept.items():
         row = value_row(ids, basin.attractors, count, n_max)
         out.fraction[index], out.fraction_error[index] = row["fraction"], row["fraction_error"]
@@ -429,6 +431,16 @@ def _resumable(out, attrs: dict):
 def _restore(f, tracks: list, first_codes: dict) -> tuple[float, np.ndarray]:
     """The tracks, first codes and finished values of an interrupted file."""
     done = f["value_done"][()].astype(np.int8)
+    code = f["code"][()]
+    seen_ids = [g for g in range(code.shape[1])
+                if any(done[i] and _text(code[i, g]) for i in range(done.size))]
+    count = max(seen_ids) + 1 if seen_ids else 0  # ids are in order of first appearance
+    if count < code.shape[1]:  # attractors of a value interrupted while it was written
+        for name in ("attractor", "attractor_name", "attractor_kind"):
+            f[name].resize((count,))
+        for name in ("fraction", "fraction_error", "code", "strobe_x", "strobe_v",
+                     "strobe_box"):
+            f[name].resize(count, axis=1)
     names = [_text(c) for c in f["attractor_name"][()]]
     kinds = f["attractor_kind"][()]
     code = f["code"][()]

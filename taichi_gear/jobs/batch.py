@@ -91,7 +91,8 @@ def map_plan(job: Job, arch: str):
         fixed = fixed_values((o["x"], o["y"]), o["fixed"])
         tile_points = fixed_tile_size(job.numerics, omega_floor(o["x"], o["y"], fixed))
     plan = plan_map(o["x"], o["y"], fixed=o["fixed"], numerics=job.numerics, ics=ics,
-                    tile_points=tile_points, arch=arch, safe=o["safe"], **job.model)
+                    tile_points=tile_points, arch=arch, safe=o["safe"],
+                    fixed_transient=o["fixed_transient"], **job.model)
     return plan, ics
 
 

@@ -244,6 +244,9 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
 
     if kind == "trajectory":
         check_point(ModelParams(**options, **model), numerics)
+        if numerics.phase0 != 0:
+            raise ParameterError(f"a trajectory starts at mesh phase 0, got phase0 = "
+                                 f"{numerics.phase0!r}")
         return
     axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
     check_run(axes, options["fixed"], numerics, **model)

@@ -31,6 +31,7 @@ from taichi_gear.analysis.basins import (
 )
 from taichi_gear.analysis.classify import on_orbit
 from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
+from taichi_gear.analysis.stages import run_staged
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATE_AXES
 from taichi_gear.engine.launch import point_array
@@ -97,6 +98,9 @@ class MapResult(MapCells):
         strobe_box: (ny, nx, 4) x_min, x_max, v_min, v_max of its recorded strobe points.
         visits: (ny, nx) the meshing states it visited besides the drive side
             (analysis.basins.visits_of bits; −1 where not computed).
+        periods_run: (ny, nx) mesh periods its run took; settled: (ny, nx) 1 where it
+            stopped early on its confirmed orbit (analysis.stages), 0 where it ran them all
+            (−1 where not computed, and in files of an earlier version).
         basin: on a map over (x0, v0), its attractors and their basins' measures
             (analysis.basins.Basin; None on other maps and unfinished ones).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
@@ -116,6 +120,8 @@ class MapResult(MapCells):
     end_state: np.ndarray
     strobe_box: np.ndarray
     visits: np.ndarray
+    periods_run: np.ndarray
+    settled: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
@@ -152,7 +158,8 @@ class MapResult(MapCells):
         return {**to_datasets(self.point_fields()), "code": self.code_index,
                 "n_attractors": self.n_attractors, "ic_code": self.ic_code_index,
                 "x_end": self.end_state[..., 0], "v_end": self.end_state[..., 1],
-                "visits": self.visits,
+                "visits": self.visits, "periods_run": self.periods_run,
+                "settled": self.settled,
                 **{name: self.strobe_box[..., i] for i, name in enumerate(STROBE_BOX)}}
 
     def to_xarray(self):
@@ -208,7 +215,7 @@ class MapResult(MapCells):
         from taichi_gear.plotting import plot_map
 
         if self.basin is not None:
-            from taichi_gear.basin_plots import draw_basin
+            from taichi_gear.map_plots import draw_basin
 
             return plot_map(self, path, first_panel=draw_basin)
         return plot_map(self, path)
@@ -222,9 +229,9 @@ def stored_basin(stored: dict | None) -> Basin | None:
     count = d["kind"].size
     attractors = Attractors(
         kind=d["kind"], n=d["n"], code=d["code"], confirmed=d["confirmed"].astype(bool),
-        strobe=np.stack([d["strobe_x"], d["strobe_v"]], axis=-1).reshape(count, -1, 2),
+        strobe=np.stack([d["strobe_x"], d["strobe_v"]], axis=-1),
         box=np.full((count, 4), np.nan),
-        floquet=(d["floquet/re"] + 1j * d["floquet/im"]).reshape(count, -1),
+        floquet=d["floquet/re"] + 1j * d["floquet/im"],
         tle=d["tle"], pqrs=np.full((count, 4), np.nan), visits=d["visits"],
         cells=d["cells"], fraction=d["fraction"], fraction_error=d["fraction_error"],
         safe=d["safe"].astype(bool))
@@ -245,7 +252,8 @@ def _cells(data: dict) -> dict:
             "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None],
             "end_state": np.stack([data["x_end"], data["v_end"]], axis=-1),
             "strobe_box": np.stack([data[name] for name in STROBE_BOX], axis=-1),
-            "visits": data["visits"]}
+            "visits": data["visits"], "periods_run": data["periods_run"],
+            "settled": data["settled"]}
 
 
 def _working_codes(f) -> tuple[list, dict]:
@@ -311,7 +319,9 @@ class MapPlan:
             (axis parameters at their first values); numerics: numerical settings;
         states: (K, 2) initial conditions; rows: rows of the map per tile; arch: the
             backend that runs the tiles (runtime.use_arch; None: the process's choice);
-        safe: the meshing states called safe in a basin's measures.
+        safe: the meshing states called safe in a basin's measures;
+        fixed_transient: every point runs the whole transient and record (else in stages:
+            analysis.stages).
     """
 
     x: Axis
@@ -323,6 +333,7 @@ class MapPlan:
     rows: int
     arch: str | None = None
     safe: tuple = ("drive",)
+    fixed_transient: bool = False
 
     @property
     def tiles(self) -> int:
@@ -339,7 +350,8 @@ class MapPlan:
 
 def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics | None = None,
              ics: InitialConditions | None = None, tile_points: int | None = None,
-             arch: str | None = None, safe: str = "drive", **model_options) -> MapPlan:
+             arch: str | None = None, safe: str = "drive", fixed_transient: bool = False,
+             **model_options) -> MapPlan:
     """Validate a map and cut it into tiles of whole rows (``tile_points`` threads each, or
     the default of :func:`taichi_gear.analysis.runner.tile_size`). Starts nothing."""
     from taichi_gear.engine.runtime import use_arch
@@ -360,7 +372,8 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     if tile_points is None:
         tile_points = tile_size(numerics, omega_floor(x, y, fixed_vals), 0)
     rows = max(1, tile_points // (x.num * k))
-    return MapPlan(x, y, fixed_vals, base, numerics, states, rows, arch, safe_states)
+    return MapPlan(x, y, fixed_vals, base, numerics, states, rows, arch, safe_states,
+                   bool(fixed_transient))
 
     
 def is_basin(x: Axis, y: Axis) -> bool:
@@ -392,7 +405,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
                   progress: Progress | None = None, plot=None,
                   max_memory_gib: float | None = None, safe: str = "drive",
-                  **model_options) -> MapResult:
+                  fixed_transient: bool = False, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -410,6 +423,9 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         safe: on a basin (axes x0 and v0), the meshing states called safe
             (analysis.basins.parse_safe_states); the basin's attractors are identified
             when the last tile is done (``result.basin``).
+        fixed_transient: every point runs numerics.transient + numerics.record periods, as
+            before stages (bit for bit); else a point that settles on a periodic orbit
+            confirmed by shooting stops early (analysis.stages.run_staged).
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
@@ -419,7 +435,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     ics = ics or InitialConditions()
     check_outputs(out, plot)
     plan = plan_map(x, y, fixed=fixed, numerics=numerics, ics=ics, tile_points=tile_points,
-                    arch=arch, safe=safe, **model_options)
+                    arch=arch, safe=safe, fixed_transient=fixed_transient, **model_options)
     check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
                     out=out, max_memory_gib=max_memory_gib)
     result = empty_result(plan, ics)
@@ -437,11 +453,11 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
             result.tile_done[t] = 1
             if progress:
                 progress(plan.rows_of(t).stop * x.num, y.num * x.num)
-        result.complete = True
-        if is_basin(x, y):
+        if is_basin(x, y):  # its attractors, before the file says it is complete
             result.basin = map_basin(result, plan.safe)
             if writer is not None:
                 writer.write_basin(result.basin)
+        result.complete = True
     except KeyboardInterrupt:
         result.elapsed = time.monotonic() - started
         if writer is not None:
@@ -481,6 +497,7 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
     attrs.update(kind="map", x_axis=x.name, y_axis=y.name, x_spec=x.spec(), y_spec=y.spec(),
                  ics=plan.states.shape[0], ics_box=np.array(ics.box, float),
                  ics_random=np.int8(ics.random), ics_seed=ics.seed, tile_rows=plan.rows,
+                 fixed_transient=np.int8(plan.fixed_transient),
                  complete=np.int8(0), elapsed_s=0.0,
                  arch=ensure_taichi(plan.arch))  # the map is about to run: start it
     attrs[x.name] = np.nan
@@ -512,7 +529,13 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
     points = point_array(*cols, x0, v0)
     if plan.arch is not None:  # a worker process runs on the plan's backend
         use_arch(plan.arch)
-    classified = run_classified(points, plan.base, plan.numerics, max_hits=0)
+    if plan.fixed_transient:
+        classified = run_classified(points, plan.base, plan.numerics, max_hits=0)
+        periods_run = np.full(points.shape[0], plan.numerics.transient + plan.numerics.record)
+        settled = np.zeros(points.shape[0], bool)
+    else:
+        classified = run_staged(points, plan.base, plan.numerics)
+        periods_run, settled = classified.periods_run, classified.settled
     classes, raw = classified.classification, classified.raw
     n_pts = yv.size * x.num
     pick = np.arange(n_pts) * k  # the representative outcome of each point
@@ -531,6 +554,7 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
                              if name != "code"}), "n_attractors": n_attr,
               "x_end": raw.final_state[pick, 0], "v_end": raw.final_state[pick, 1],
               "visits": visits_of(raw.counts[pick, COUNTER_COLUMNS[plan.numerics.counting]]),
+              "periods_run": periods_run[pick], "settled": settled[pick],
               **dict(zip(STROBE_BOX, strobe_box(raw.strobe[pick]).T))}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}

@@ -305,6 +305,10 @@ MAP = JobOptions("map", (
     Option("seed", int, 0, "Seed of --ics-random.", library=False),
     Option("tile_points", int, None, "Threads per tile [default: from memory and backend].",
            minimum=1),
+    Option("fixed_transient", bool, False, "Run every point the whole --transient and "
+           "--record, as before stages, bit for bit (default: a point that settles on a "
+           "periodic orbit, confirmed by Newton shooting, stops early; --transient stays the "
+           "upper bound).", flag="--fixed-transient/--staged"),
     Option("safe", str, "drive", "On a basin (x0 x v0): the meshing states whose motions are "
            "safe, comma-separated from drive, disengaged, single-back, double-back (back: "
            "both back-side states); the safe-basin fraction is the share of initial states "
@@ -334,6 +338,7 @@ BASINS = JobOptions("basins", (
     Option("v0_grid", str, "-1.5:1.5:64", "Initial velocities start:stop:num.",
            flag="--v0", library=False),
     Option("safe", str, "drive", MAP["safe"].help.replace("On a basin (x0 x v0): the", "The")),
+    MAP["fixed_transient"],
     Option("resume", bool, False, "Go on with the interrupted file at --out (its finished "
            "values are kept).", flag="--resume/--no-resume"),
     Option("tile_points", int, None, "Threads per tile [default: from memory and backend].",

@@ -21,9 +21,14 @@ def read_sweep(path):
         raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
 
 
-def replot(path, out=None) -> Path:
+#: What ``plot --show`` draws of a map file besides its figure.
+MAP_SHOWS = ("figure", "periods")
+
+
+def replot(path, out=None, show: str = "figure") -> Path:
     """Draw the figure of the file at ``path`` to ``out`` (default: ``path`` with .png);
-    returns the figure's path."""
+    ``show="periods"`` draws a map's periods run per point instead. Returns the figure's
+    path."""
     from taichi_gear.files.hdf5 import check_outputs
 
     path = Path(path)
@@ -42,6 +47,19 @@ def replot(path, out=None) -> Path:
     if getattr(result, "tile_done", None) is not None and not result.tile_done.any():
         raise UnreadableFile(f"{str(path)!r} holds no finished tile yet: nothing to draw "
                              "(the map was stopped before its first tile)")
+    if show not in MAP_SHOWS:
+        raise UnreadableFile(f"--show must be one of {', '.join(MAP_SHOWS)}, got {show!r}")
+    if show == "periods":
+        if getattr(result, "periods_run", None) is None:
+            raise UnreadableFile(f"--show periods draws a map file; {str(path)!r} is not one")
+        if not (result.periods_run >= 0).any():
+            raise UnreadableFile(f"{str(path)!r} has no periods run per point (a map file of "
+                                 "an earlier version)")
+        from taichi_gear.map_plots import plot_periods
+
+        check_outputs(plot=target)
+        plot_periods(result, target)
+        return target
     check_outputs(plot=target)
     result.plot(target)
     return target

@@ -91,7 +91,8 @@ class StepGrid:
     """One mesh period cut into RK4 steps aligned to the zone switches.
 
     Attributes:
-        steps: S, steps per mesh period; the first ``double_steps`` lie in the double zone.
+        steps: S, steps per mesh period (S + 1 where a start phase cut a step);
+            ``double_steps`` of them lie in the double zone (the first ones from phase 0).
         dphi: (S,) phase width of each step (step j lasts dphi[j]·T).
         phase0: (S,) mesh phase at the start of each step.
         zone: (S,) zone of each step.

@@ -1,7 +1,8 @@
-"""Figures of basins of attraction: a basin's cells coloured by attractor with their
-strobe points (the first panel of a basin map's figure), and basin fractions along a
-parameter. Like :mod:`taichi_gear.plotting`, it imports nothing of taichi_gear but the
-conventions and plotting's colours."""
+"""Figures of maps beyond the code and TLE maps: a basin's cells coloured by attractor with
+their strobe points (the first panel of a basin map's figure), basin fractions along a
+parameter, and the periods each point of a staged map ran. Like
+:mod:`taichi_gear.plotting`, it imports nothing of taichi_gear but the conventions and
+plotting's colours."""
 
 from __future__ import annotations
 
@@ -51,6 +52,8 @@ def draw_basin(ax, result, extent) -> None:
     for i in range(len(a)):
         marker = ATTRACTOR_MARKERS[i % len(ATTRACTOR_MARKERS)]
         pts = a.strobe[i][np.all(np.isfinite(a.strobe[i]), axis=1)]
+        if result.x.name == "v0":  # a basin drawn with v0 across
+            pts = pts[:, ::-1]
         ax.plot(pts[:, 0], pts[:, 1], linestyle="none", marker=marker, markersize=7,
                 markerfacecolor="white", markeredgecolor="black", markeredgewidth=1.3,
                 zorder=5)
@@ -134,4 +137,32 @@ def plot_basin_fractions(result, path=None):
     fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
                  f"periods, S {n.steps_per_period or 'auto'}, {n.counting} counting",
                  fontsize=11)
+    return _saved(fig, path, 150)
+
+
+def plot_periods(result, path=None):
+    """The mesh periods each point of a map ran (``periods_run``): a staged map stops a
+    point that settled on its confirmed orbit early, so the picture shows where the
+    dynamics is slow, at the boundaries of the map's regions."""
+    plt = _pyplot()
+    from taichi_gear.conventions import SYMBOLS
+    from taichi_gear.plotting import cell_edges
+
+    x, y = result.x, result.y
+    periods = np.ma.masked_less(result.periods_run.astype(float), 0)
+    fig, ax = plt.subplots(figsize=(7.4, 5.6), constrained_layout=True)
+    extent = (*cell_edges(x.values), *cell_edges(y.values))
+    cmap = plt.get_cmap("magma_r").with_extremes(bad="#ffffff")
+    im = ax.imshow(periods, origin="lower", extent=extent, aspect="auto",
+                   interpolation="nearest", cmap=cmap,
+                   vmin=0, vmax=result.numerics.transient + result.numerics.record)
+    fig.colorbar(im, ax=ax, label="mesh periods run")
+    ax.set_xlabel(SYMBOLS[x.name])
+    ax.set_ylabel(SYMBOLS[y.name])
+    computed = result.periods_run >= 0
+    settled = result.settled == 1
+    mean = float(result.periods_run[computed].mean()) if computed.any() else float("nan")
+    ax.set_title(f"periods run: mean {mean:.0f} of {result.numerics.transient} + "
+                 f"{result.numerics.record}; {100 * settled.sum() / max(computed.sum(), 1):.1f}% "
+                 "settled early on a confirmed orbit", fontsize=10)
     return _saved(fig, path, 150)

@@ -1,0 +1,239 @@
+"""Runs in stages: a point that has settled on a periodic orbit stops early.
+
+Every point runs a first stage of :data:`STAGES`\\ [0] mesh periods; then each is tested:
+
+- its last 2·N strobe points repeat after some n ≤ N within :data:`DETECT_TOL` (far looser
+  than period_tol: a point still settling is what is looked for; N = min(n_max,
+  :data:`PROBE_N`));
+- its last repeat gap |z_end − z_{end−n}| is at most :data:`LINEAR_RADIUS`, and Newton
+  shooting of Pⁿ from its end state (:func:`taichi_gear.analysis.orbits.solve_orbits`, at
+  most :data:`SETTLE_ITERATIONS` steps) converges to a stable orbit;
+- its end state lies within :data:`LINEAR_RADIUS` of the orbit, and either the rest of
+  the transient would bring it within a tenth of period_tol (d · ρʳ ≤ period_tol / 10,
+  with ρ = |μ₁|^(1/n) the orbit's contraction per period and r the transient periods
+  left), or its distance to the orbit was seen falling at that rate over the stage's
+  record (:func:`contracting`: it is on its way to that orbit, however short the
+  transient left);
+- the code its stage counted (over the stage's record, at the n found) is the orbit's.
+
+Such a point is **settled**: it is classified from its orbit (its code from one pass round
+it, its TLE ln|μ₁|/(nT), its multipliers), and runs no more periods. The others run on
+from their end states: a stage to :data:`STAGES`\\ [1], tested again, and so on; the last
+runs the rest of the transient and the record, and is classified as a fixed run is. Each
+stage is one launch of the points left, so their lanes are packed full again. A point that
+is almost periodic but whose orbit does not converge, or converges elsewhere, is not
+promoted: it runs on.
+
+The stages test without the tangent dynamics (``lyapunov`` off: shooting gives the
+multipliers), so their periods cost less than a full run's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATUS_DIVERGED
+from taichi_gear.engine.launch import RawRun
+from taichi_gear.params import ModelParams, Numerics
+
+from .classify import Classification, detect_period
+from .orbits import solve_orbits
+from .runner import Classified, merge_classified, run_classified
+
+#: The mesh periods after which the points left are tested (those below the transient).
+#: Chosen on the 48 × 48 default ω × F map (ε = 0.25): mean periods run 293.5 a point,
+#: against 345 with (100, 200) and 600 fixed; earlier stages settle no more points.
+STAGES = (32, 64, 128, 256)
+#: The longest period a stage looks for: its record is twice that (or twice n_max, if
+#: less). Orbits of longer periods (rare) run the whole transient.
+PROBE_N = 12
+#: A stage's strobe points "nearly repeat" within this (x and v): a candidate for shooting
+#: (1e-3 settled 10% fewer points at the first stages; the other tests decide).
+DETECT_TOL = 1e-2
+#: A settled point's end state lies at most this far (x and v) from its orbit (1e-4
+#: settles 3% fewer points; the codes on that map are the fixed run's at all three).
+LINEAR_RADIUS = 1e-3
+#: ... and the rest of the transient would contract that distance below this share of
+#: period_tol.
+SETTLED_SHARE = 0.1
+#: Newton steps and the smallest line-search damping of a settling test: a point within
+#: LINEAR_RADIUS of its orbit converges in a few steps, and one that does not is not
+#: settled (the full solve's 40 steps and 2^-12 cost a fifth of a staged map's time).
+SETTLE_ITERATIONS = 8
+#: A point is seen contracting onto its orbit when its distance falls at least like ρ^L
+#: times this (see contracting).
+CONTRACTION_SLACK = 10.0
+SETTLE_DAMPING = 2.0**-4
+
+
+@dataclass
+class Staged(Classified):
+    """A staged run: the raw records and classification of every point (a settled point's
+    records are its orbit's, as a fixed run recording it would have them: strobe points,
+    counts, end state), with ``periods_run`` (P,) the mesh periods each point ran and
+    ``settled`` (P,) whether it stopped early on its confirmed orbit."""
+
+    periods_run: np.ndarray
+    settled: np.ndarray
+
+
+def probe_record(numerics: Numerics) -> int:
+    """The periods a stage records: twice the longest period it looks for."""
+    return 2 * min(numerics.n_max, PROBE_N)
+
+
+def stage_ends(numerics: Numerics, stages: tuple = STAGES) -> list[int]:
+    """The stages' last periods that fall inside the transient, with room for a stage's
+    record (probe_record) each."""
+    record = probe_record(numerics)
+    ends, start = [], 0
+    for end in stages:
+        if end - start >= record and end < numerics.transient:
+            ends.append(end)
+            start = end
+    return ends
+
+
+def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
+               stages: tuple = STAGES, tables=None) -> Staged:
+    """Integrate and classify the points (rows ω, F, ε, x0, v0) in stages (see the module
+    docstring); a point's result is that of a fixed run of numerics.transient +
+    numerics.record periods where it did not settle."""
+    size = points.shape[0]
+    ends = stage_ends(numerics, stages)
+    current = np.array(points, dtype=np.float64, copy=True)
+    left = np.arange(size)
+    periods_run = np.zeros(size, np.int64)
+    settled = np.zeros(size, bool)
+    parts: list[tuple[np.ndarray, Classified]] = []
+    start = 0
+    record = probe_record(numerics)
+    for end in ends:
+        if left.size == 0:
+            break
+        probe = numerics.replace(transient=end - start - record, record=record,
+                                 n_max=record // 2, lyapunov=False, period_tol=DETECT_TOL,
+                                 history_periods=0)
+        stage = run_classified(current[left], params, probe, max_hits=0)
+        periods_run[left] = end
+        current[left, 3:5] = stage.raw.final_state
+        done, result = settle(current[left], stage, params, numerics, numerics.transient - end,
+                              tables)
+        if done.any():
+            parts.append((left[done], result.subset(done)))
+            settled[left[done]] = True
+        left = left[~done]
+        start = end
+    if left.size:
+        rest = numerics.replace(transient=numerics.transient - start)
+        parts.append((left, run_classified(current[left], params, rest, max_hits=0)))
+        periods_run[left] = numerics.transient + numerics.record
+    merged = merge_classified(parts, size)
+    return Staged(merged.raw, merged.classification, periods_run, settled)
+
+
+@dataclass
+class _Orbits:
+    """The records and classification of the settled points of a stage (as subset-able
+    arrays), built from their orbits."""
+
+    raw: dict
+    classes: dict
+
+    def subset(self, rows) -> Classified:
+        return Classified(RawRun(**{k: v[rows] for k, v in self.raw.items()}, history=None),
+                          Classification(**{k: v[rows] for k, v in self.classes.items()}))
+
+
+def settle(states: np.ndarray, stage: Classified, params: ModelParams, numerics: Numerics,
+           remaining: int, tables=None) -> tuple[np.ndarray, _Orbits]:
+    """Which of a stage's points (rows ω, F, ε, x, v at its end) have settled, and their
+    records and classification from their orbits."""
+    size = states.shape[0]
+    raw = stage.raw
+    n = detect_period(raw.strobe, raw.strobe.shape[1] // 2, DETECT_TOL)
+    n[(raw.status & STATUS_DIVERGED) != 0] = 0
+    # the last repeat gap: the distance to the orbit is at least that (about gap/(1 − |μ|))
+    rows = np.arange(size)
+    gap = np.max(np.abs(raw.strobe[rows, -1] - raw.strobe[rows, -1 - n]), axis=1)
+    candidates = np.nonzero((n > 0) & (gap <= LINEAR_RADIUS))[0]
+    result = _empty_orbits(raw, numerics, size)
+    done = np.zeros(size, bool)
+    if candidates.size == 0:
+        return done, result
+    orbits = solve_orbits(states[candidates], n[candidates], params, numerics, tables=tables,
+                          max_iterations=SETTLE_ITERATIONS, min_damping=SETTLE_DAMPING)
+    for j, i in enumerate(candidates):
+        if not (orbits.converged[j] and orbits.stable[j]):
+            continue
+        d_n = int(orbits.n[j])
+        ring = orbits.strobe[j, :d_n]
+        gap = np.max(np.abs(ring - states[i, 3:5]), axis=1)
+        nearest = int(np.argmin(gap))
+        rho = float(np.abs(orbits.floquet[j, 0])) ** (1.0 / d_n)
+        close = gap[nearest] <= LINEAR_RADIUS
+        # within period_tol by the transient's end, or seen contracting onto the orbit
+        near_enough = gap[nearest] * rho**remaining <= SETTLED_SHARE * numerics.period_tol
+        if not (close and (near_enough or contracting(raw.strobe[i], ring, rho))
+                and orbits.code[j] == stage.classification.code[i]):
+            continue
+        done[i] = True
+        _fill(result, i, orbits, j, ring, nearest, remaining, numerics)
+    return done, result
+
+
+def contracting(strobe: np.ndarray, ring: np.ndarray, rho: float) -> bool:
+    """Whether a stage's strobe points (M, 2) close in on the orbit ``ring`` (its strobe
+    points) at its rate: the distance to the orbit over the record's second half falls by
+    at least CONTRACTION_SLACK · ρ^L (L the half's length, ρ the contraction per period),
+    and to below LINEAR_RADIUS. (A complex pair of multipliers turns the distance as it
+    shrinks: the slack covers that.)"""
+    half = strobe.shape[0] // 2
+    d = np.min(np.max(np.abs(strobe[-half - 1:, None, :] - ring[None, :, :]), axis=2), axis=1)
+    return bool(d[-1] <= LINEAR_RADIUS
+                and d[-1] <= CONTRACTION_SLACK * rho**half * d[0] + 1e-14)
+
+
+def _empty_orbits(raw: RawRun, numerics: Numerics, size: int) -> _Orbits:
+    """Arrays of a stage's points, to be filled for the settled ones: the raw records a
+    fixed run's record window would hold, and the classification fields."""
+    m = numerics.record
+    records = {name: np.zeros_like(value) if value is not None else None
+               for name, value in vars(raw).items()}
+    records["strobe"] = np.full((size, m, 2), np.nan)
+    # the shapes of a fixed run's records (a stage looks for shorter periods)
+    records["counts_at"] = np.zeros((size, numerics.n_max, raw.counts_at.shape[2]),
+                                    raw.counts_at.dtype)
+    for name in ("hit_phase", "hit_v", "extremes", "graze", "nearest", "tle",
+                 "contact_damping"):
+        records[name] = np.full(raw.__dict__[name].shape, np.nan)
+    records["monodromy"] = np.full((size, numerics.n_max, 2, 2), np.nan)
+    records["steps_per_period"] = raw.steps_per_period.copy()
+    classes = {"kind": np.full(size, KIND_PERIODIC, np.int8), "n": np.zeros(size, np.int32),
+               "pqrs": np.zeros((size, 4), np.int32), "code": np.full(size, "", dtype=object),
+               "tle": np.full(size, np.nan), "status": np.zeros(size, raw.status.dtype),
+               "floquet": np.full((size, 2), np.nan + 0j), "zero_one": np.full(size, np.nan)}
+    return _Orbits({k: v for k, v in records.items() if k != "history"}, classes)
+
+
+def _fill(result: _Orbits, i: int, orbits, j: int, ring: np.ndarray, nearest: int,
+          remaining: int, numerics: Numerics) -> None:
+    """Point i's records and classification from its orbit (orbits[j]): its strobe points
+    over a record window that starts after the rest of the transient, in their order."""
+    d_n = ring.shape[0]
+    m = numerics.record
+    order = (nearest + remaining + 1 + np.arange(m)) % d_n
+    raw, classes = result.raw, result.classes
+    raw["strobe"][i] = ring[order]
+    raw["final_state"][i] = ring[order[-1]]
+    raw["counts"][i] = 0
+    raw["counts"][i, COUNTER_COLUMNS[numerics.counting]] = orbits.pqrs[j] * (m // d_n)
+    raw["status"][i] = 0
+    classes["n"][i], classes["pqrs"][i], classes["code"][i] = d_n, orbits.pqrs[j], orbits.code[j]
+    if numerics.lyapunov:
+        omega = orbits.points[j, 0]
+        classes["floquet"][i] = orbits.floquet[j]
+        classes["tle"][i] = np.log(np.abs(orbits.floquet[j, 0])) / (d_n * 2 * np.pi / omega)
+

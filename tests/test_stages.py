@@ -1,0 +1,98 @@
+"""Maps in stages (analysis.stages): a point that has settled on a periodic orbit, confirmed
+by Newton shooting, stops early and is classified from its orbit; the others run the whole
+transient and record. Checked against the fixed run of the same points."""
+
+import numpy as np
+import pytest
+
+from taichi_gear.analysis.runner import run_classified
+from taichi_gear.analysis.stages import run_staged, stage_ends
+from taichi_gear.axes import Axis
+from taichi_gear.engine.launch import point_array
+from taichi_gear.jobs.maps import behaviour_map
+from taichi_gear.params import ModelParams, Numerics
+
+PARAMS = ModelParams(1.0, 0.13, 0.25)
+#: ω of a period-1 orbit (2.0), the period-3 orbit (1.745), the period-2 one after the
+#: doubling (1.2) and chaos (1.0) at F = 0.13, ε = 0.25 (the README's sweep).
+OMEGAS = np.array([2.0, 1.745, 1.2, 1.0])
+
+
+@pytest.fixture(scope="module")
+def both():
+    points = point_array(OMEGAS, 0.13, 0.25, 1.0, 0.0)
+    numerics = Numerics()
+    return (run_staged(points, PARAMS, numerics),
+            run_classified(points, PARAMS, numerics, max_hits=0))
+
+
+def test_settled_points_stop_at_a_stage_with_the_fixed_runs_code_tle_and_end_state(both):
+    """A periodic point that settled gets its code, TLE and multipliers from its orbit:
+    the fixed run's, to the fixed run's own accuracy (its strobe points repeat within
+    period_tol), and the end state is the orbit's point where the fixed run ends."""
+    staged, fixed = both
+    periodic = fixed.classification.kind == 0
+    assert periodic[:3].all() and staged.settled[:3].all()
+    assert set(staged.periods_run[:3]) <= set(stage_ends(Numerics()))
+    np.testing.assert_array_equal(staged.classification.code[:3], fixed.classification.code[:3])
+    np.testing.assert_allclose(staged.classification.tle[:3], fixed.classification.tle[:3],
+                               rtol=1e-4)
+    np.testing.assert_allclose(staged.raw.final_state[:3], fixed.raw.final_state[:3],
+                               atol=1e-5)
+    np.testing.assert_allclose(np.abs(staged.classification.floquet[:3]),
+                               np.abs(fixed.classification.floquet[:3]), rtol=1e-3)
+
+
+def test_a_chaotic_point_runs_the_whole_transient_and_record(both):
+    staged, fixed = both
+    assert fixed.classification.code[3] == "chaos"
+    assert not staged.settled[3] and staged.periods_run[3] == 600
+    assert staged.classification.code[3] == "chaos"
+
+
+def test_a_fixed_transient_map_is_the_runner_bit_for_bit_and_a_staged_map_agrees():
+    x, y = Axis("omega", 1.0, 2.0, 6), Axis("F", 0.1, 0.16, 3)
+    numerics = Numerics(transient=300)
+    fixed = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=numerics, fixed_transient=True)
+    w, F = np.meshgrid(x.values, y.values)
+    alone = run_classified(point_array(w.ravel(), F.ravel(), 0.25, 1.0, 0.0), PARAMS,
+                           numerics, max_hits=0)
+    np.testing.assert_array_equal(fixed.codes().ravel(), alone.classification.code)
+    np.testing.assert_array_equal(fixed.tle.ravel(), alone.classification.tle)
+    assert (fixed.periods_run == 400).all() and (fixed.settled == 0).all()
+    staged = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=numerics)
+    assert staged.settled.any() and (staged.periods_run[staged.settled == 1] < 400).all()
+    assert np.mean(staged.codes() == fixed.codes()) >= 0.9
+    settled = staged.settled == 1
+    np.testing.assert_array_equal(staged.codes()[settled], fixed.codes()[settled])
+
+
+def test_plot_shows_the_periods_run(tmp_path, capsys):
+    from cli.main import main
+
+    out = tmp_path / "m.h5"
+    assert main(["map", "--x", "omega:1.6:2.0:4", "--y", "F:0.1:0.13:2", "--transient", "300",
+                 "--out", str(out)]) == 0
+    assert main(["plot", str(out), "--show", "periods", "--out", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").stat().st_size > 0
+    assert main(["plot", str(out), "--show", "nothing"]) == 2
+    assert "--show must be one of figure, periods" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("omega, F, code", [(1.9458646616541353, 0.13076923076923078,
+                                             "1-1-0-1-0"),
+                                            (1.1879699248120301, 0.02180602006688963,
+                                             "2-1-1-1-1")])
+def test_a_point_still_settling_when_a_short_transient_ends_gets_its_confirmed_orbit(
+        omega, F, code):
+    """With 100 + 64 periods the fixed run is still settling here (unresolved); the staged
+    run sees it contracting onto a stable orbit at its rate by period 64 and names it by
+    that orbit: the code a fixed run of 3000 transient periods finds (points of the
+    400×300 short map of the stages issue)."""
+    points = point_array(omega, F, 0.25, 1.0, 0.0)
+    short = Numerics(transient=100, record=64)
+    fixed = run_classified(points, PARAMS, short, max_hits=0).classification
+    staged = run_staged(points, PARAMS, short)
+    long = run_classified(points, PARAMS, Numerics(transient=3000), max_hits=0).classification
+    assert fixed.code[0] == "unresolved" and long.code[0] == code
+    assert staged.settled[0] and staged.classification.code[0] == code
