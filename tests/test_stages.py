@@ -96,3 +96,22 @@ def test_a_point_still_settling_when_a_short_transient_ends_gets_its_confirmed_o
     long = run_classified(points, PARAMS, Numerics(transient=3000), max_hits=0).classification
     assert fixed.code[0] == "unresolved" and long.code[0] == code
     assert staged.settled[0] and staged.classification.code[0] == code
+
+
+def test_a_staged_sweep_without_following_records_its_settled_points_orbits():
+    """A --no-follow sweep in stages: each settled point's record is a run from its orbit's
+    strobe point, so its strobe points, crossings, code and TLE are those of the fixed
+    sweep, to the fixed run's own accuracy."""
+    from taichi_gear.jobs.sweep import sweep
+
+    axis = Axis("omega", 1.7, 2.0, 4)
+    kwargs = {"fixed": {"F": 0.13, "eps": 0.25}, "follow": False, "bifurcations": False}
+    fixed = sweep(axis, fixed_transient=True, **kwargs)
+    staged = sweep(axis, **kwargs)
+    assert list(staged.code) == list(fixed.code)
+    periodic = fixed.kind == 0  # ω = 1.7 is chaotic: it runs every period, both ways
+    assert periodic.sum() == 3
+    np.testing.assert_allclose(staged.strobe[periodic], fixed.strobe[periodic], atol=1e-5)
+    np.testing.assert_allclose(staged.tle[periodic], fixed.tle[periodic], rtol=1e-4)
+    for s in "pqrs":
+        np.testing.assert_array_equal(staged.sections[s]["count"], fixed.sections[s]["count"])

@@ -16,7 +16,10 @@ SHORT = Numerics(transient=200, record=64)
 
 
 def test_sweep_point_equals_trajectory_at_same_parameters_without_follow():
-    result = sweep(Axis("omega", 0.3, 1.8, 4), fixed={"F": 0.1, "eps": 0.25}, follow=False)
+    """With --fixed-transient every point is the trajectory at its parameters, bit for bit
+    (a staged sweep's settled points record their orbits: tests/test_stages.py)."""
+    result = sweep(Axis("omega", 0.3, 1.8, 4), fixed={"F": 0.1, "eps": 0.25}, follow=False,
+                   fixed_transient=True)
     for i, omega in enumerate(result.values):
         single = tg.trajectory(float(omega), 0.1, 0.25)
         assert result.code[i] == single.code

@@ -97,10 +97,15 @@ def stage_ends(numerics: Numerics, stages: tuple = STAGES) -> list[int]:
 
 
 def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-               stages: tuple = STAGES, tables=None) -> Staged:
+               stages: tuple = STAGES, tables=None, max_hits: int = 0) -> Staged:
     """Integrate and classify the points (rows ω, F, ε, x0, v0) in stages (see the module
     docstring); a point's result is that of a fixed run of numerics.transient +
-    numerics.record periods where it did not settle."""
+    numerics.record periods where it did not settle.
+
+    With ``max_hits`` > 0 (a sweep, whose figure draws each point's section crossings)
+    every point keeps that many crossings per line, and a settled point records its orbit
+    for real: one run of numerics.record periods from its orbit's strobe point at the
+    phase where a fixed run's record would start, classified as a fixed run is."""
     size = points.shape[0]
     ends = stage_ends(numerics, stages)
     current = np.array(points, dtype=np.float64, copy=True)
@@ -122,13 +127,20 @@ def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
         done, result = settle(current[left], stage, params, numerics, numerics.transient - end,
                               tables)
         if done.any():
-            parts.append((left[done], result.subset(done)))
+            mine = result.subset(done)
+            if max_hits:  # its record, for real, from the orbit's point where it would start
+                starts = current[left[done]].copy()
+                starts[:, 3:5] = result.record_start[done]
+                mine = run_classified(starts, params, numerics.replace(transient=0),
+                                      max_hits=max_hits)
+                periods_run[left[done]] = end + numerics.record
+            parts.append((left[done], mine))
             settled[left[done]] = True
         left = left[~done]
         start = end
     if left.size:
         rest = numerics.replace(transient=numerics.transient - start)
-        parts.append((left, run_classified(current[left], params, rest, max_hits=0)))
+        parts.append((left, run_classified(current[left], params, rest, max_hits=max_hits)))
         periods_run[left] = numerics.transient + numerics.record
     merged = merge_classified(parts, size)
     return Staged(merged.raw, merged.classification, periods_run, settled)
@@ -141,6 +153,7 @@ class _Orbits:
 
     raw: dict
     classes: dict
+    record_start: np.ndarray
 
     def subset(self, rows) -> Classified:
         return Classified(RawRun(**{k: v[rows] for k, v in self.raw.items()}, history=None),
@@ -215,7 +228,8 @@ def _empty_orbits(raw: RawRun, numerics: Numerics, size: int) -> _Orbits:
                "pqrs": np.zeros((size, 4), np.int32), "code": np.full(size, "", dtype=object),
                "tle": np.full(size, np.nan), "status": np.zeros(size, raw.status.dtype),
                "floquet": np.full((size, 2), np.nan + 0j), "zero_one": np.full(size, np.nan)}
-    return _Orbits({k: v for k, v in records.items() if k != "history"}, classes)
+    return _Orbits({k: v for k, v in records.items() if k != "history"}, classes,
+                   np.full((size, 2), np.nan))
 
 
 def _fill(result: _Orbits, i: int, orbits, j: int, ring: np.ndarray, nearest: int,
@@ -226,6 +240,7 @@ def _fill(result: _Orbits, i: int, orbits, j: int, ring: np.ndarray, nearest: in
     m = numerics.record
     order = (nearest + remaining + 1 + np.arange(m)) % d_n
     raw, classes = result.raw, result.classes
+    result.record_start[i] = ring[(nearest + remaining) % d_n]
     raw["strobe"][i] = ring[order]
     raw["final_state"][i] = ring[order[-1]]
     raw["counts"][i] = 0

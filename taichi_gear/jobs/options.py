@@ -287,6 +287,10 @@ SWEEP = JobOptions("sweep", (
            flag="--bifurcations/--no-bifurcations"),
     Option("bifurcation_tol", float, None, "Locate bifurcations to this width in the "
            f"parameter [default: {BIFURCATION_TOL:g}].", minimum=0, exclusive=True),
+    Option("fixed_transient", bool, False, "With --no-follow: run every point the whole "
+           "--transient and --record, as before stages (default: a point that settles on a "
+           "periodic orbit, confirmed by Newton shooting, stops its transient early and "
+           "records its orbit).", flag="--fixed-transient/--staged"),
 ), _sweep_build)
 
 MAP = JobOptions("map", (

@@ -303,7 +303,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
           progress: Progress | None = None, out=None, plot=None,
           max_memory_gib: float | None = None, bifurcations: bool = True,
           bifurcation_tol: float | None = None, branch_progress: Progress | None = None,
-          **model_options) -> SweepResult:
+          fixed_transient: bool = False, **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
     The options of a sweep are declared in :data:`taichi_gear.jobs.options.SWEEP`,
@@ -330,6 +330,9 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
             bifurcations on test functions, with the changes only simulation sees
             (taichi_gear.analysis.branching), to ``bifurcation_tol`` (default 1e-9 in the
             parameter).
+        fixed_transient: with ``follow`` False, every point runs the whole transient and
+            record (else in stages: analysis.stages.run_staged; a followed sweep runs its
+            points in chunks, whole).
         **model_options: other ModelParams fields (zeta, Ds, Dd, model, preset, ...) or
             Numerics fields (transient, record, ...), as for :func:`trajectory`.
     """
@@ -363,7 +366,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
                                      max_hits=max_hits, progress=progress)
         classified = merge_classified([(order, classified)], len(values))
     else:
-        classified, passes = _run_tiled(points, params, numerics, max_hits, progress), 1
+        classified = _run_tiled(points, params, numerics, max_hits, progress, fixed_transient)
+        passes = 1
     result = _result(axis, values, params, numerics, direction, follow, passes, classified)
     if bifurcations and values.size > 1:
         found = sweep_branches(values, classified, order, fixed_vals, axis.name, params,
@@ -379,13 +383,21 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     return result
 
 
-def _run_tiled(points, params, numerics, max_hits, progress) -> Classified:
+def _run_tiled(points, params, numerics, max_hits, progress, fixed_transient) -> Classified:
+    """The points of a sweep that follows nothing, tile by tile: in stages
+    (analysis.stages), or each the whole transient and record with ``fixed_transient``."""
+    from taichi_gear.analysis.stages import run_staged
+
     n = points.shape[0]
     size = tile_size(numerics, float(points[:, 0].min()), max_hits)
     parts = []
     for start in range(0, n, size):
         idx = np.arange(start, min(start + size, n))
-        parts.append((idx, run_classified(points[idx], params, numerics, max_hits=max_hits)))
+        if fixed_transient:
+            part = run_classified(points[idx], params, numerics, max_hits=max_hits)
+        else:
+            part = run_staged(points[idx], params, numerics, max_hits=max_hits)
+        parts.append((idx, part))
         if progress:
             progress(int(idx[-1]) + 1, n)
     return merge_classified(parts, n)
