@@ -138,12 +138,17 @@ class Attractors:
 
     def names(self) -> list[str]:
         """A label per attractor: its code, told apart (``a``, ``b`` …) where two share one."""
-        codes = [str(c) for c in self.code]
-        out = []
-        for i, c in enumerate(codes):
-            same = [j for j, d in enumerate(codes) if d == c]
-            out.append(c if len(same) == 1 else f"{c} ({chr(ord('a') + same.index(i) % 26)})")
-        return out
+        return lettered(self.code)
+
+
+def lettered(codes) -> list[str]:
+    """Each code as a label, told apart (``a``, ``b`` …) where two share one."""
+    codes = [str(c) for c in codes]
+    out = []
+    for i, c in enumerate(codes):
+        same = [j for j, d in enumerate(codes) if d == c]
+        out.append(c if len(same) == 1 else f"{c} ({chr(ord('a') + same.index(i) % 26)})")
+    return out
 
 
 @dataclass

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taichi_gear.analysis.basins import MATCH_TOL, SAME_BOX, box_overlap, same_orbit
+from taichi_gear.analysis.basins import MATCH_TOL, SAME_BOX, box_overlap, lettered, same_orbit
 from taichi_gear.analysis.runner import Progress
 from taichi_gear.axes import Axis
 from taichi_gear.conventions import KIND_PERIODIC, STATE_AXES
@@ -239,12 +239,7 @@ def match_attractors(tracks: list, attractors, point: tuple, params: ModelParams
 
 def _names(tracks: list, first_codes: dict) -> list:
     """A label per global attractor: its first code, lettered where two share one."""
-    codes = [first_codes[t.id] for t in tracks]
-    out = []
-    for i, c in enumerate(codes):
-        same = [j for j, d in enumerate(codes) if d == c]
-        out.append(c if len(same) == 1 else f"{c} ({chr(ord('a') + same.index(i) % 26)})")
-    return out
+    return lettered(first_codes[t.id] for t in tracks)
 
 
 # ---------------------------------------------------------------- the job
