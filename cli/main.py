@@ -369,6 +369,9 @@ def behaviour_map(
     with_curves: bool = typer.Option(False, "--curves", help="Then trace the map's "
                                      "bifurcation curves into its file, as `taichi-gear "
                                      "curves` does (and draw them in --plot)."),
+    resume: bool = typer.Option(False, "--resume", help="Go on with the interrupted map "
+                                "at --out, run with the same options: its finished tiles, "
+                                "and the finished stages of the tile it was in, are kept."),
     opts=None,
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
@@ -389,9 +392,10 @@ def behaviour_map(
             return run_map(**own, numerics=numerics_of(opts), out=target,
                            plot=None if with_curves else plot, arch=opts.arch.value,
                            progress=display.task("map"), max_memory_gib=max_memory,
-                           **model_of(opts))
+                           resume=resume, **model_of(opts))
 
-    result = guarded(work, f"the finished tiles are in {target} (marked incomplete)")
+    result = guarded(work, f"the finished tiles are in {target} (marked incomplete); go on "
+                     "with --resume")
     typer.echo(f"{result.summary()}; wrote {target}")
     if with_curves:
         _trace_curves(target)

@@ -259,6 +259,43 @@ def test_dask_local_cluster_map_equals_the_single_process_run(tmp_path):
     assert_same_datasets(tmp_path / "local.h5", tmp_path / "dask.h5")
 
 
+def test_a_batch_map_interrupted_in_a_tiles_stages_resumes_from_its_last_stage(
+        tmp_path, monkeypatch):
+    """Ctrl-C during the second tile's third stage (in this process): the finished stages
+    of that tile are kept beside the working file, --resume goes on from them, and the
+    final file is an uninterrupted run's, with the launches of both runs together
+    integrating the point-periods of one uninterrupted run."""
+    from taichi_gear.analysis import runner, stages
+    from taichi_gear.jobs.batch import stage_sidecar
+
+    staged = MAP_JOB.replace("transient = 60", "transient = 200")
+    cut, whole = tmp_path / "cut.h5", tmp_path / "whole.h5"
+    launched, work = [], []
+
+    def counted(points, params, numerics, max_hits=0):
+        launched.append(1)
+        if len(launched) == 7:  # tile 0 ran its 3 stages and the rest; tile 1 its 2 first
+            raise KeyboardInterrupt
+        work.append(points.shape[0] * (numerics.transient + numerics.record))
+        return runner.run_classified(points, params, numerics, max_hits=max_hits)
+
+    monkeypatch.setattr(stages, "run_classified", counted)
+    spec = load_spec(write(tmp_path, staged.format(out=cut, rows=4), "cut.toml"))
+    with pytest.raises(KeyboardInterrupt):
+        run_jobs(spec, stream=QUIET)
+    with h5py.File(cut, "r") as f:
+        assert f["tile_done"][()].tolist() == [1, 0]
+    assert stage_sidecar(cut).exists()
+    run_jobs(spec, resume=True, stream=QUIET)
+    assert not stage_sidecar(cut).exists()
+    both = sum(work)
+    work.clear()
+    run_jobs(load_spec(write(tmp_path, staged.format(out=whole, rows=4), "whole.toml")),
+             stream=QUIET)
+    assert both == sum(work)
+    assert_same_datasets(cut, whole)
+
+
 def test_resume_refuses_a_file_made_by_another_spec(tmp_path):
     out = tmp_path / "m.h5"
     run_jobs(load_spec(write(tmp_path, MAP_JOB.format(out=out, rows=4))),

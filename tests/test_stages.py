@@ -2,6 +2,7 @@
 by Newton shooting, stops early and is classified from its orbit; the others run the whole
 transient and record. Checked against the fixed run of the same points."""
 
+import h5py
 import numpy as np
 import pytest
 
@@ -9,7 +10,7 @@ from taichi_gear.analysis.runner import run_classified
 from taichi_gear.analysis.stages import run_staged, stage_ends
 from taichi_gear.axes import Axis
 from taichi_gear.engine.launch import point_array
-from taichi_gear.jobs.maps import behaviour_map
+from taichi_gear.jobs.maps import MapResult, behaviour_map
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS = ModelParams(1.0, 0.13, 0.25)
@@ -115,3 +116,104 @@ def test_a_staged_sweep_without_following_records_its_settled_points_orbits():
     np.testing.assert_allclose(staged.tle[periodic], fixed.tle[periodic], rtol=1e-4)
     for s in "pqrs":
         np.testing.assert_array_equal(staged.sections[s]["count"], fixed.sections[s]["count"])
+
+
+# ---------------------------------------------------------------- interruption and --resume
+
+#: A map of two tiles whose points settle at every stage (32, 64, 128 of 200 periods).
+RESUME_AXES = (Axis("omega", 0.6, 2.0, 8), Axis("F", 0.05, 0.2, 4))
+RESUME_NUMERICS = Numerics(transient=200, record=64)
+
+
+def _map_file(path, **kwargs):
+    behaviour_map(*RESUME_AXES, numerics=RESUME_NUMERICS, tile_points=16, out=path, **kwargs)
+    return MapResult.load(path)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    return _map_file(tmp_path_factory.mktemp("whole") / "whole.h5")
+
+
+def _same_maps(a, b) -> None:
+    assert a.complete and b.complete and a.code_table == b.code_table
+    for name in ("code_index", "n", "kind", "tle", "zero_one", "floquet", "end_state",
+                 "strobe_box", "visits", "periods_run", "settled", "tile_done"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("stop_at", [3, 6, 8])
+def test_a_map_interrupted_in_its_stages_resumes_to_the_same_map_computing_no_stage_twice(
+        tmp_path, monkeypatch, uninterrupted, stop_at):
+    """Ctrl-C during a tile's stage (the stop_at-th launch of the map: in tile 0 after two
+    stages, in tile 1 at its first or its third) keeps the finished tiles and the finished
+    stages of that tile; --resume goes on from there. The map is the uninterrupted one bit
+    for bit, and the launches of both runs together integrate exactly the point-periods of
+    one uninterrupted run: no stage ran twice."""
+    from taichi_gear.analysis import stages
+
+    launched, work = [], []
+
+    def counted(points, params, numerics, max_hits=0):
+        launched.append(1)
+        if len(launched) == stop_at:  # in the first run only
+            raise KeyboardInterrupt
+        work.append(points.shape[0] * (numerics.transient + numerics.record))
+        return run_classified(points, params, numerics, max_hits=max_hits)
+
+    monkeypatch.setattr(stages, "run_classified", counted)
+    path = tmp_path / "m.h5"
+    with pytest.raises(KeyboardInterrupt):
+        _map_file(path)
+    cut = MapResult.load(path)
+    assert not cut.complete and cut.tile_done.tolist() == ([0, 0] if stop_at < 5 else [1, 0])
+    resumed = _map_file(path, resume=True)
+    _same_maps(resumed, uninterrupted)
+    with h5py.File(path) as f:
+        assert "stage_progress" not in f
+    whole = sum(work)
+    work.clear()
+    behaviour_map(*RESUME_AXES, numerics=RESUME_NUMERICS, tile_points=16)
+    assert whole == sum(work)
+
+
+def test_a_fixed_transient_map_resumes_after_its_finished_tiles(tmp_path):
+    path, reference = tmp_path / "m.h5", tmp_path / "ref.h5"
+
+    def stop_after_first_tile(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _map_file(path, fixed_transient=True, progress=stop_after_first_tile)
+    assert MapResult.load(path).tile_done.tolist() == [1, 0]
+    _same_maps(_map_file(path, fixed_transient=True, resume=True),
+               _map_file(reference, fixed_transient=True))
+
+
+def test_map_resume_refuses_a_complete_file_another_runs_file_and_a_foreign_one(
+        tmp_path, capsys, uninterrupted):
+    from cli.main import main
+
+    args = ["map", "--x", "omega:0.6:2.0:8", "--y", "F:0.05:0.2:4", "--transient", "200",
+            "--record", "64", "--tile-points", "16", "--resume", "--out"]
+    path = tmp_path / "m.h5"
+
+    def stop_after_first_tile(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _map_file(path, progress=stop_after_first_tile)
+    foreign = tmp_path / "foreign.h5"
+    foreign.write_bytes(b"not a map")
+    complete = tmp_path / "complete.h5"
+    _map_file(complete)
+    for out, extra, words in [
+            (complete, [], "is complete: nothing to resume"),
+            (path, ["--eps", "0.3"], "was written by another run (eps = "),
+            (path, ["--transient", "300"], "was written by another run (transient = "),
+            (foreign, [], "cannot be resumed: not an HDF5 file")]:
+        assert main([*args, str(out), *extra]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err and err.count("\n") == 1
+    assert foreign.read_bytes() == b"not a map"
+    assert not MapResult.load(path).complete  # untouched by the refused runs

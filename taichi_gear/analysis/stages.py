@@ -26,11 +26,17 @@ promoted: it runs on.
 
 The stages test without the tangent dynamics (``lyapunov`` off: shooting gives the
 multipliers), so their periods cost less than a full run's.
+
+A stage is the unit of work that an interruption keeps: Ctrl-C during a staged run raises
+:class:`StagesInterrupted`, a KeyboardInterrupt that carries the run's
+:class:`StageProgress` after its last finished stage (the states of the points left, the
+records of the points settled), and ``run_staged(..., resume_from=progress)`` goes on
+from there with the same result, bit for bit, computing no stage twice.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -96,8 +102,63 @@ def stage_ends(numerics: Numerics, stages: tuple = STAGES) -> list[int]:
     return ends
 
 
+@dataclass
+class StageProgress:
+    """A staged run after its last finished stage: every point has run ``end`` periods or
+    settled. ``state`` (P, 2): each point's (x, v) after its periods; ``left``: the points
+    still running; ``periods_run``, ``settled`` (P,) as in Staged; ``done``: the records and
+    classification of the settled points (rows ``done_rows``), or None."""
+
+    end: int
+    state: np.ndarray
+    left: np.ndarray
+    periods_run: np.ndarray
+    settled: np.ndarray
+    done_rows: np.ndarray
+    done: Classified | None
+
+    def arrays(self) -> dict:
+        """The progress as named arrays (``raw/<field>``, ``classification/<field>``: the
+        settled points' records), to be stored; :meth:`from_arrays` reads them back."""
+        out = {"end": np.int64(self.end), "state": self.state, "left": self.left,
+               "periods_run": self.periods_run, "settled": self.settled,
+               "done_rows": self.done_rows}
+        if self.done is not None:
+            for f in fields(self.done.raw):
+                value = getattr(self.done.raw, f.name)
+                if value is not None:
+                    out[f"raw/{f.name}"] = value
+            for name, value in vars(self.done.classification).items():
+                out[f"classification/{name}"] = value
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> StageProgress:
+        done = None
+        if "classification/code" in arrays:
+            raw = {f.name: arrays.get(f"raw/{f.name}") for f in fields(RawRun)}
+            classes = {name: arrays[f"classification/{name}"]
+                       for name in Classification.__dataclass_fields__}
+            classes["code"] = np.array([c.decode() if isinstance(c, bytes) else str(c)
+                                        for c in classes["code"]], dtype=object)
+            done = Classified(RawRun(**raw), Classification(**classes))
+        return cls(int(arrays["end"]), arrays["state"], arrays["left"],
+                   arrays["periods_run"], arrays["settled"].astype(bool),
+                   arrays["done_rows"], done)
+
+
+class StagesInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a staged run; ``progress`` is where its last finished stage left it
+    (None: no stage had finished)."""
+
+    def __init__(self, progress: StageProgress | None):
+        super().__init__()
+        self.progress = progress
+
+
 def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-               stages: tuple = STAGES, tables=None, max_hits: int = 0) -> Staged:
+               stages: tuple = STAGES, tables=None, max_hits: int = 0,
+               resume_from: StageProgress | None = None) -> Staged:
     """Integrate and classify the points (rows ω, F, ε, x0, v0) in stages (see the module
     docstring); a point's result is that of a fixed run of numerics.transient +
     numerics.record periods where it did not settle.
@@ -105,45 +166,75 @@ def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
     With ``max_hits`` > 0 (a sweep, whose figure draws each point's section crossings)
     every point keeps that many crossings per line, and a settled point records its orbit
     for real: one run of numerics.record periods from its orbit's strobe point at the
-    phase where a fixed run's record would start, classified as a fixed run is."""
+    phase where a fixed run's record would start, classified as a fixed run is.
+
+    ``resume_from``: the progress of an interrupted run of these points and settings
+    (StagesInterrupted.progress); the run goes on after its last finished stage."""
     size = points.shape[0]
-    ends = stage_ends(numerics, stages)
     current = np.array(points, dtype=np.float64, copy=True)
-    left = np.arange(size)
-    periods_run = np.zeros(size, np.int64)
-    settled = np.zeros(size, bool)
-    parts: list[tuple[np.ndarray, Classified]] = []
-    start = 0
-    record = probe_record(numerics)
-    for end in ends:
-        if left.size == 0:
-            break
-        probe = numerics.replace(transient=end - start - record, record=record,
-                                 n_max=record // 2, lyapunov=False, period_tol=DETECT_TOL,
-                                 history_periods=0)
-        stage = run_classified(current[left], params, probe, max_hits=0)
-        periods_run[left] = end
-        current[left, 3:5] = stage.raw.final_state
-        done, result = settle(current[left], stage, params, numerics, numerics.transient - end,
-                              tables)
-        if done.any():
-            mine = result.subset(done)
-            if max_hits:  # its record, for real, from the orbit's point where it would start
-                starts = current[left[done]].copy()
-                starts[:, 3:5] = result.record_start[done]
-                mine = run_classified(starts, params, numerics.replace(transient=0),
-                                      max_hits=max_hits)
-                periods_run[left[done]] = end + numerics.record
-            parts.append((left[done], mine))
-            settled[left[done]] = True
-        left = left[~done]
-        start = end
-    if left.size:
-        rest = numerics.replace(transient=numerics.transient - start)
-        parts.append((left, run_classified(current[left], params, rest, max_hits=max_hits)))
+    if resume_from is None:
+        progress = StageProgress(0, current[:, 3:5].copy(), np.arange(size),
+                                 np.zeros(size, np.int64), np.zeros(size, bool),
+                                 np.zeros(0, np.int64), None)
+    else:
+        progress = resume_from
+    try:
+        for end in stage_ends(numerics, stages):
+            if end > progress.end and progress.left.size:
+                # one assignment once the stage is done: an interrupt keeps the last whole one
+                progress = _next_stage(progress, end, current, params, numerics, tables,
+                                       max_hits)
+        left = progress.left
+        last = None
+        if left.size:  # the rest of the transient and the record
+            current[:, 3:5] = progress.state
+            rest = numerics.replace(transient=numerics.transient - progress.end)
+            last = run_classified(current[left], params, rest, max_hits=max_hits)
+    except KeyboardInterrupt:
+        raise StagesInterrupted(None if progress.end == 0 else progress) from None
+    parts = [] if progress.done is None else [(progress.done_rows, progress.done)]
+    periods_run = progress.periods_run.copy()
+    if last is not None:
+        parts.append((left, last))
         periods_run[left] = numerics.transient + numerics.record
     merged = merge_classified(parts, size)
-    return Staged(merged.raw, merged.classification, periods_run, settled)
+    return Staged(merged.raw, merged.classification, periods_run, progress.settled.copy())
+
+
+def _next_stage(progress: StageProgress, end: int, current: np.ndarray, params: ModelParams,
+                numerics: Numerics, tables, max_hits: int) -> StageProgress:
+    """The progress after the stage that runs the points left from progress.end to ``end``
+    periods and settles those it can (``current``: the points, rows ω, F, ε, x, v)."""
+    left, start = progress.left, progress.end
+    record = probe_record(numerics)
+    probe = numerics.replace(transient=end - start - record, record=record,
+                             n_max=record // 2, lyapunov=False, period_tol=DETECT_TOL,
+                             history_periods=0)
+    states = current[left].copy()
+    states[:, 3:5] = progress.state[left]
+    stage = run_classified(states, params, probe, max_hits=0)
+    states[:, 3:5] = stage.raw.final_state
+    periods_run = progress.periods_run.copy()
+    periods_run[left] = end
+    state = progress.state.copy()
+    state[left] = stage.raw.final_state
+    done, result = settle(states, stage, params, numerics, numerics.transient - end, tables)
+    settled = progress.settled.copy()
+    done_rows, finished = progress.done_rows, progress.done
+    if done.any():
+        mine = result.subset(done)
+        if max_hits:  # its record, for real, from the orbit's point where it would start
+            starts = states[done].copy()
+            starts[:, 3:5] = result.record_start[done]
+            mine = run_classified(starts, params, numerics.replace(transient=0),
+                                  max_hits=max_hits)
+            periods_run[left[done]] = end + numerics.record
+        parts = [(np.arange(done_rows.size), finished)] if finished is not None else []
+        parts.append((np.arange(done_rows.size, done_rows.size + int(done.sum())), mine))
+        done_rows = np.concatenate([done_rows, left[done]])
+        finished = merge_classified(parts, done_rows.size)
+        settled[left[done]] = True
+    return StageProgress(end, state, left[~done], periods_run, settled, done_rows, finished)
 
 
 @dataclass

@@ -182,6 +182,41 @@ def open_results(path, file_kind: str):
                              "missing") from None
 
 
+def resumable(out, file_kind: str, attrs: dict, *, ignore: tuple = ()) -> Path | None:
+    """The interrupted ``file_kind`` file at ``out`` to go on with (--resume), after checking
+    that this run, of root attributes ``attrs``, is the one that wrote it (its parameters,
+    grids, numerics and version; not ``complete``, ``elapsed_s`` or the keys ``ignore``);
+    None where there is no file yet."""
+    from taichi_gear.params import ParameterError
+
+    if out is None:
+        raise ParameterError("--resume needs --out: the file to go on with")
+    path = Path(out)
+    if not path.exists():
+        return None
+    try:
+        with open_results(path, file_kind) as (_, a):
+            pass
+    except (OSError, ValueError) as err:
+        raise OutputError(f"{path} cannot be resumed: "
+                          f"{err if isinstance(err, ValueError) else 'not an HDF5 file'}"
+                          ) from None
+    if bool(a.get("complete", 0)):
+        raise OutputError(f"{path} is complete: nothing to resume")
+    for key, value in attrs.items():
+        if key in ("complete", "elapsed_s", *ignore):
+            continue
+        if key not in a:
+            raise OutputError(f"{path} was written by another run (it has no {key}): "
+                              "not resumed")
+        same = (np.array_equal(np.asarray(a[key]), np.asarray(value), equal_nan=True)
+                if not isinstance(value, str) else str(a[key]) == value)
+        if not same:
+            raise OutputError(f"{path} was written by another run ({key} = {a[key]!r}, "
+                              f"this run {value!r}): not resumed")
+    return path
+
+
 def read_toml(path: Path, what: str, error: type[Exception]) -> dict:
     """The TOML table in ``path``; a missing file or bad TOML raises ``error`` with one
     line naming the file (``what`` says which kind of file it should be)."""

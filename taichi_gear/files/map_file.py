@@ -30,6 +30,10 @@ from .schema import (
 #: The group of a basin's attractors (schema.ATTRACTOR_FIELDS).
 ATTRACTORS = "attractors"
 
+#: The group that holds an interrupted tile's progress through its stages
+#: (analysis.stages.StageProgress.arrays), its ``tile`` an attribute.
+STAGE_PROGRESS = "stage_progress"
+
 #: Chunk shape of the map's datasets, at most (rows, columns).
 CHUNK = {"y": 64, "x": 512}
 
@@ -38,9 +42,14 @@ class MapWriter(PendingH5):
     """A map file being written: ``write_tile`` per finished tile, then ``finish`` (renamed
     into place) or ``abandon`` (deleted)."""
 
-    def __init__(self, path, x: Axis, y: Axis, attrs: dict, ics: np.ndarray, tiles: int):
-        super().__init__(path)
+    def __init__(self, path, x: Axis, y: Axis, attrs: dict, ics: np.ndarray, tiles: int,
+                 resume_from=None):
+        super().__init__(path, copy_from=resume_from)
         f = self.f
+        self.x_name, self.y_name = x.name, y.name
+        if resume_from is not None:  # an interrupted map of this run: all is allocated
+            self.table_written = f["code_table"].size if "code_table" in f else -1
+            return
         write_attributes(f, attrs)
         for axis in (x, y):
             dimension_scale(f, axis.name, axis.values).attrs["long_name"] = axis.name
@@ -55,7 +64,6 @@ class MapWriter(PendingH5):
         tile = dimension_scale(f, "tile", np.arange(tiles, dtype=np.int32))
         f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8)).dims[0].attach_scale(tile)
         self.table_written = -1
-        self.x_name, self.y_name = x.name, y.name
 
     def write_tile(self, index: int, rows: slice, data: dict, code_table: list) -> None:
         """The encoded datasets of tile ``index`` (its rows), flushed, and the tile done."""
@@ -85,6 +93,17 @@ class MapWriter(PendingH5):
             if name in f and code_table:
                 f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
                 f[name].attrs["flag_meanings"] = " ".join(code_table)
+
+    def write_stage_progress(self, tile: int, arrays: dict) -> None:
+        """Where the interrupted tile ``tile`` stands in its stages (named arrays), for a
+        resumed run to go on from (stage_progress_in)."""
+        self.clear_stage_progress()
+        write_stage_progress(self.f, tile, arrays)
+        self.f.flush()
+
+    def clear_stage_progress(self) -> None:
+        if STAGE_PROGRESS in self.f:
+            del self.f[STAGE_PROGRESS]
 
     def write_basin(self, basin) -> None:
         """A basin's ``attractor`` labels and ``attractors`` group (analysis.basins.Basin),
@@ -134,3 +153,34 @@ def basin_in(f) -> dict | None:
     g = f[ATTRACTORS]
     return {"label": f[BASIN_LABEL.name][()].astype(np.int64),
             "attractors": read_fields(g, ATTRACTOR_FIELDS), "measures": dict(g.attrs)}
+
+
+def write_stage_progress(f, tile: int, arrays: dict, **attrs) -> None:
+    """The STAGE_PROGRESS group in the open file ``f``: the tile, ``attrs`` and the named
+    arrays (analysis.stages.StageProgress.arrays)."""
+    import h5py
+
+    g = f.create_group(STAGE_PROGRESS)
+    g.attrs["tile"] = np.int64(tile)
+    g.attrs.update(attrs)
+    for name, value in arrays.items():
+        value = np.asarray(value)
+        if value.dtype == object:
+            g.create_dataset(name, data=value.astype(str).astype(object),
+                             dtype=h5py.string_dtype("utf-8"))
+        else:
+            g.create_dataset(name, data=value)
+
+
+def stage_progress_in(f) -> tuple[int, dict] | None:
+    """(tile, named arrays) of an interrupted map's tile progress (MapWriter.
+    write_stage_progress); None where the file has none."""
+    import h5py
+
+    if STAGE_PROGRESS not in f:
+        return None
+    g = f[STAGE_PROGRESS]
+    arrays = {}
+    g.visititems(lambda name, obj: arrays.__setitem__(name, obj[()])
+                 if isinstance(obj, h5py.Dataset) else None)
+    return int(g.attrs["tile"]), arrays

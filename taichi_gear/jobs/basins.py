@@ -45,6 +45,7 @@ from taichi_gear.files.hdf5 import (
     model_and_numerics,
     open_results,
     parameter_attributes,
+    resumable,
 )
 from taichi_gear.params import InitialConditions, ModelParams, Numerics, ParameterError
 
@@ -322,7 +323,7 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
     kept: dict = {}  # index → (ids, basin, global labels), for a run without a file
     previous = None
     if resume:
-        previous = _resumable(out, attrs)
+        previous = resumable(out, FILE_KIND, attrs)
     writer = None
     started = time.monotonic()
     elapsed_before = 0.0
@@ -395,32 +396,6 @@ def _from_memory(param, grid, plan, tracks, first_codes, done, kept: dict) -> Ba
         out.unidentified[index] = basin.unidentified
         out.label[index] = global_label
     return out
-
-
-def _resumable(out, attrs: dict):
-    """The interrupted basins file at ``out`` to go on with, after checking that it is of
-    the same run (its parameters, grids and numerics); None where there is none."""
-    from pathlib import Path
-
-    from taichi_gear.files.hdf5 import OutputError
-
-    if out is None:
-        raise ParameterError("--resume needs --out: the file to go on with")
-    path = Path(out)
-    if not path.exists():
-        return None
-    with open_results(path, FILE_KIND) as (_, a):
-        if bool(a["complete"]):
-            raise OutputError(f"{path} is complete: nothing to resume")
-        for key, value in attrs.items():
-            if key in ("complete", "elapsed_s") or key not in a:
-                continue
-            same = (np.array_equal(np.asarray(a[key]), np.asarray(value), equal_nan=True)
-                    if not isinstance(value, str) else str(a[key]) == value)
-            if not same:
-                raise OutputError(f"{path} was written by another run ({key} = "
-                                  f"{a[key]!r}, this run {value!r}): not resumed")
-    return path
 
 
 def _restore(f, tracks: list, first_codes: dict) -> tuple[float, np.ndarray]:

@@ -113,12 +113,57 @@ def run_trajectory_job(job: Job, arch: str):
     return run_trajectory(ModelParams(**job.options, **job.model), job.numerics, arch=arch)
 
 
-def map_tile_task(plan, tile: int) -> tuple[dict, float]:
+def map_tile_task(plan, tile: int, resume_from=None) -> tuple[dict, float]:
+    """A map tile (``resume_from``: its stage progress when an earlier run was interrupted
+    in it, analysis.stages.StageProgress)."""
     from .maps import compute_tile
 
     started = time.perf_counter()
-    data = compute_tile(plan, tile)
+    data = compute_tile(plan, tile, resume_from)
     return data, time.perf_counter() - started
+
+
+# ---------------------------------------------------------------- stages of a tile
+
+
+def stage_sidecar(path: Path) -> Path:
+    """Where an interrupted batch map keeps the finished stages of the tile it was in:
+    beside its working file, whose datasets are all allocated when it is made (so that no
+    HDF5 metadata changes while it is filled)."""
+    return path.parent / f".{path.name}.stages.h5"
+
+
+def save_stage_progress(path: Path, tile: int, progress, started: str) -> None:
+    """The stage progress of tile ``tile`` of the working file ``path`` (begun at
+    ``started``), written atomically beside it."""
+    from taichi_gear.files.hdf5 import atomic_h5
+    from taichi_gear.files.map_file import write_stage_progress
+
+    with atomic_h5(stage_sidecar(path)) as f:
+        write_stage_progress(f, tile, progress.arrays(), started=started)
+
+
+def stored_stage_progress(path: Path, started: str):
+    """(tile, StageProgress) that an interrupted run of the working file ``path`` (begun at
+    ``started``) left; None where there is none (a sidecar of another file is removed)."""
+    import h5py
+
+    from taichi_gear.analysis.stages import StageProgress
+    from taichi_gear.files.map_file import STAGE_PROGRESS, stage_progress_in
+
+    side = stage_sidecar(path)
+    if not side.exists():
+        return None
+    try:
+        with h5py.File(side, "r") as f:
+            stored = stage_progress_in(f)
+            ours = stored is not None and str(f[STAGE_PROGRESS].attrs["started"]) == started
+    except (OSError, KeyError):
+        ours = False
+    if not ours:
+        side.unlink(missing_ok=True)
+        return None
+    return stored[0], StageProgress.from_arrays(stored[1])
 
 
 # ---------------------------------------------------------------- the working map file
@@ -333,6 +378,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     job. Every check comes first: nothing is computed or written if one of them fails.
     ``arch``: the backend of this process and of every worker (default: this process's
     choice, runtime.use_arch)."""
+    from taichi_gear.analysis.stages import StagesInterrupted
     from taichi_gear.engine.runtime import ensure_taichi, requested_arch, use_arch
 
     stream = stream or sys.stderr
@@ -367,12 +413,16 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
         if job.command == "map":
             plan, ics = plans[job.index]
             if states[job.index] == "new":
+                stage_sidecar(job.out).unlink(missing_ok=True)
                 create_working_file(job.out, plan, _map_attrs(plan, ics, job, used_arch))
             attrs, done = working_state(job.out)
             finish_attrs[job.index] = {k: v for k, v in attrs.items()
                                        if k not in ("batch_stage", "complete")}
             missing = [t for t in range(plan.tiles) if not done[t]]
-            tasks += [((job.index, t), map_tile_task, (plan, t)) for t in missing]
+            staged = stored_stage_progress(job.out, str(attrs.get("started")))
+            tasks += [((job.index, t), map_tile_task,
+                       (plan, t, staged[1] if staged and staged[0] == t else None))
+                      for t in missing]
             totals[job.index] = max(1, sum(_tile_points(plan, t) for t in missing)) * periods
         else:
             function = run_sweep_job if job.command == "sweep" else run_trajectory_job
@@ -385,6 +435,13 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     try:
         _collect(executor.run(tasks), by_index, plans, totals, remaining, finish_attrs, lines,
                  progress, used_arch, started)
+    except StagesInterrupted as stop:  # in a tile run here: its finished stages are kept
+        running = getattr(executor, "running", None)
+        if stop.progress is not None and running is not None:
+            index, tile = running
+            save_stage_progress(by_index[index].out, tile, stop.progress,
+                                str(finish_attrs[index].get("started")))
+        raise
     finally:
         progress.close()
     for index in totals:  # a map whose tiles were all done before this run
@@ -409,6 +466,7 @@ def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, p
         if job.command == "map":
             data, seconds = result
             write_working_tile(job.out, plans[index][0], tile, data, seconds)
+            _drop_stage_progress(job.out, tile)
             progress.advance(index, _tile_points(plans[index][0], tile) * periods)
         else:
             extra = {**provenance(job, used_arch, started), "finished": now(),
@@ -419,6 +477,18 @@ def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, p
         remaining[index] -= 1
         if job.command == "map" and remaining[index] == 0:
             _finish_map_job(job, plans[index], finish_attrs[index], lines)
+
+
+def _drop_stage_progress(path: Path, tile: int) -> None:
+    """Remove the stage progress of ``tile`` (now written) beside the working file."""
+    import h5py
+
+    side = stage_sidecar(path)
+    if side.exists():
+        with h5py.File(side, "r") as f:
+            mine = int(f["stage_progress"].attrs["tile"]) == tile
+        if mine:
+            side.unlink()
 
 
 def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:

@@ -23,10 +23,15 @@ class LocalExecutor:
     """Run every task here, one after the other."""
 
     description = "this process"
+    #: The key of the task running now (None between tasks).
+    running = None
 
     def run(self, tasks: Iterable[tuple]) -> Iterator[tuple]:
         for key, function, args in tasks:
-            yield key, function(*args)
+            self.running = key
+            result = function(*args)
+            self.running = None
+            yield key, result
 
     def close(self) -> None:
         pass

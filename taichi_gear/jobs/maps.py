@@ -31,7 +31,7 @@ from taichi_gear.analysis.basins import (
 )
 from taichi_gear.analysis.classify import on_orbit
 from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
-from taichi_gear.analysis.stages import run_staged
+from taichi_gear.analysis.stages import StageProgress, StagesInterrupted, run_staged
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATE_AXES
 from taichi_gear.engine.launch import point_array
@@ -41,8 +41,9 @@ from taichi_gear.files.hdf5 import (
     model_and_numerics,
     open_results,
     parameter_attributes,
+    resumable,
 )
-from taichi_gear.files.map_file import MapWriter, basin_in
+from taichi_gear.files.map_file import MapWriter, basin_in, stage_progress_in
 from taichi_gear.files.schema import (
     MAP_CODE_FIELDS,
     MAP_FIELDS,
@@ -405,7 +406,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
                   progress: Progress | None = None, plot=None,
                   max_memory_gib: float | None = None, safe: str = "drive",
-                  fixed_transient: bool = False, **model_options) -> MapResult:
+                  fixed_transient: bool = False, resume: bool = False,
+                  **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -426,11 +428,16 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         fixed_transient: every point runs numerics.transient + numerics.record periods, as
             before stages (bit for bit); else a point that settles on a periodic orbit
             confirmed by shooting stops early (analysis.stages.run_staged).
+        resume: go on with the interrupted map at ``out`` (of this run: its axes,
+            parameters, numerics and version): its finished tiles are kept, and a tile
+            interrupted in its stages goes on after its last finished stage; the result
+            is the uninterrupted run's, bit for bit. Without a file at ``out``, a new map.
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
-    On KeyboardInterrupt the finished tiles are kept (``complete`` False) and the
-    interrupt is raised again after the file is closed.
+    On KeyboardInterrupt the finished tiles, and the finished stages of the tile under way,
+    are kept (``complete`` False) and the interrupt is raised again after the file is
+    closed.
     """
     ics = ics or InitialConditions()
     check_outputs(out, plot)
@@ -438,29 +445,35 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                     arch=arch, safe=safe, fixed_transient=fixed_transient, **model_options)
     check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
                     out=out, max_memory_gib=max_memory_gib)
-    result = empty_result(plan, ics)
-    writer = None
-    if out is not None:
-        writer = MapWriter(out, x, y, map_attributes(plan, ics), plan.states, plan.tiles)
-    codes_index: dict[str, int] = {}
-    started = time.monotonic()
+    run = _resumed_map(plan, ics, out) if resume else None
+    if run is None:
+        run = _MapRun(plan, empty_result(plan, ics))
+        if out is not None:
+            run.writer = MapWriter(out, x, y, map_attributes(plan, ics), plan.states,
+                                   plan.tiles)
+    plan, result, writer = run.plan, run.result, run.writer
+    started = time.monotonic() - run.elapsed
     try:
-        for t in range(plan.tiles):
-            data = encode_tile(compute_tile(plan, t), result.code_table, codes_index)
+        for t in np.nonzero(result.tile_done == 0)[0]:
+            data = encode_tile(compute_tile(plan, t, run.stage_progress.pop(t, None)),
+                               result.code_table, run.codes_index)
             store_tile(result, plan.rows_of(t), data)
             if writer is not None:
                 writer.write_tile(t, plan.rows_of(t), data, result.code_table)
             result.tile_done[t] = 1
             if progress:
-                progress(plan.rows_of(t).stop * x.num, y.num * x.num)
+                progress(min(int(result.tile_done.sum()) * plan.rows, y.num) * x.num,
+                         y.num * x.num)
         if is_basin(x, y):  # its attractors, before the file says it is complete
             result.basin = map_basin(result, plan.safe)
             if writer is not None:
                 writer.write_basin(result.basin)
         result.complete = True
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         result.elapsed = time.monotonic() - started
         if writer is not None:
+            if isinstance(stop, StagesInterrupted) and stop.progress is not None:
+                writer.write_stage_progress(t, stop.progress.arrays())
             writer.finish(False, result.elapsed)
         raise
     except BaseException:
@@ -469,6 +482,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         raise
     result.elapsed = time.monotonic() - started
     if writer is not None:
+        writer.clear_stage_progress()
         writer.finish(True, result.elapsed)
     from taichi_gear.engine.runtime import ensure_taichi
 
@@ -476,6 +490,51 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     if plot is not None:
         result.plot(plot)
     return result
+
+
+@dataclass
+class _MapRun:
+    """A map under way: its plan, result and writer, the codes met so far, the seconds
+    spent before (a resumed run) and the stage progress of an interrupted tile."""
+
+    plan: MapPlan
+    result: MapResult
+    writer: MapWriter | None = None
+    codes_index: dict = field(default_factory=dict)
+    elapsed: float = 0.0
+    stage_progress: dict = field(default_factory=dict)
+
+
+def _resumed_map(plan: MapPlan, ics: InitialConditions, out) -> _MapRun | None:
+    """The interrupted map at ``out`` of this run, to go on with (None: no file there).
+    Its tiles are cut as that run cut them (the default tile size depends on the memory
+    free when a map starts)."""
+    import dataclasses
+
+    import h5py
+
+    if out is not None:
+        try:
+            with h5py.File(out, "r") as f:
+                rows = int(f.attrs.get("tile_rows", plan.rows))
+        except OSError:
+            rows = plan.rows  # not HDF5 (or absent): resumable says which
+        plan = dataclasses.replace(plan, rows=max(1, rows))
+    path = resumable(out, "map", map_attributes(plan, ics))
+    if path is None:
+        return None
+    result = MapResult.load(path)
+    if result.tile_done.size != plan.tiles:
+        raise ParameterError(f"{path} has {result.tile_done.size} tiles, this run "
+                             f"{plan.tiles}: not resumed")
+    with h5py.File(path, "r") as f:
+        stored = stage_progress_in(f)
+    stage_progress = {}
+    if stored is not None and not result.tile_done[stored[0]]:
+        stage_progress[stored[0]] = StageProgress.from_arrays(stored[1])
+    writer = MapWriter(path, plan.x, plan.y, {}, plan.states, plan.tiles, resume_from=path)
+    return _MapRun(plan, result, writer, {c: i for i, c in enumerate(result.code_table)},
+                   result.elapsed, stage_progress)
 
 
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
@@ -505,8 +564,9 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
     return attrs
 
 
-def compute_tile(plan: MapPlan, tile: int) -> dict:
-    """Integrate and classify the rows of one tile for every initial condition.
+def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = None) -> dict:
+    """Integrate and classify the rows of one tile for every initial condition (going on
+    from ``resume_from``, the tile's progress through its stages when it was interrupted).
 
     A pure function of (plan, tile): any process can run it. Returns (rows, x) arrays
     ``n``, ``kind``, ``tle``, ``status``, ``n_attractors``, ``p`` … ``s`` of the point's
@@ -534,7 +594,8 @@ def compute_tile(plan: MapPlan, tile: int) -> dict:
         periods_run = np.full(points.shape[0], plan.numerics.transient + plan.numerics.record)
         settled = np.zeros(points.shape[0], bool)
     else:
-        classified = run_staged(points, plan.base, plan.numerics)
+        classified = run_staged(points, plan.base, plan.numerics,
+                                resume_from=resume_from)
         periods_run, settled = classified.periods_run, classified.settled
     classes, raw = classified.classification, classified.raw
     n_pts = yv.size * x.num
