@@ -7,8 +7,10 @@ import pytest
 
 from taichi_gear.analysis.zero_one import (
     FREQUENCIES,
+    WINDOW,
     band_period,
     lag_count,
+    window_count,
     without_bands,
     zero_one_k,
 )
@@ -168,3 +170,35 @@ def test_k_is_stored_in_every_file_and_files_of_earlier_versions_still_read(tmp_
         f.attrs["classification"] = "quasi-periodic/unresolved"
     old = tg.TrajectoryResult.load(tmp_path / "t.h5")
     assert old.kind == KIND_UNRESOLVED and np.isnan(old.zero_one)
+
+
+def test_a_long_sequence_gets_the_median_k_of_its_windows_by_the_definition():
+    """Past WINDOW points the sequence is cut into equal windows that cover its end; each
+    is tested as a sequence of its own (here by the definition) and K is their median."""
+    rng = np.random.default_rng(7)
+    n_total = 2 * WINDOW + 301  # three windows of 3433, the first 2 points left out
+    rows = np.stack([logistic(4.0, n_total), quasi_periodic(n_total, rng)])
+    assert window_count(n_total) == 3
+    size = n_total // 3
+    expected = [np.median([k_by_definition(without_bands(row[None, n_total - (w + 1) * size:
+                                                                  n_total - w * size])[0])
+                           for w in range(3)]) for row in rows]
+    got = zero_one_k(rows)
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    assert got[0] > 0.9 and got[1] < 0.1
+
+
+def test_the_memory_of_the_test_does_not_grow_with_the_sequence():
+    """The lag sums of one whole sequence take N²/10 numbers (30 GB at N = 200 000, as a
+    long trajectory record gave): cut into windows, the peak stays that of one window."""
+    import tracemalloc
+
+    rng = np.random.default_rng(8)
+    peaks = []
+    for n_total in (WINDOW, 8 * WINDOW):
+        phi = rng.normal(size=(1, n_total))
+        tracemalloc.start()
+        zero_one_k(phi)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    assert peaks[1] < 1.2 * peaks[0] and peaks[0] < 200 * 2**20

@@ -21,6 +21,11 @@ n runs here up to N/2 for short records, at most SHORT_LAGS, and N/10 beyond
 (:func:`lag_count`): with N = 100, a resonance then spans a c-interval of about π/50
 instead of π/10, and the median discards it. ``tests/test_quasi_periodic.py`` pins what
 this gives on sequences of known nature.
+
+A sequence longer than :data:`WINDOW` is cut into the fewest windows of equal length, at
+most WINDOW each, that cover its end, and K is the median of the windows' K (each window
+tested as a sequence of its own): the memory and time of the test then grow no faster
+than N, however long the record, where the lag sums of one sequence take N²/10 numbers.
 """
 
 from __future__ import annotations
@@ -46,6 +51,10 @@ BAND_SHARE = 0.9
 #: N = 100, 2.5 MB at N = 1000; batch_rows).
 BATCH_BYTES = 64 * 2**20
 BATCH = 256
+#: The longest sequence tested whole: its lag sums take about 60 MiB (batch_rows); a
+#: longer one is cut into windows of at most this length (window_count). Gottwald and
+#: Melbourne's own examples run on N of a few thousand.
+WINDOW = 5000
 
 
 def zero_one_k(series: np.ndarray) -> np.ndarray:
@@ -61,6 +70,11 @@ def zero_one_k(series: np.ndarray) -> np.ndarray:
     n_total = series.shape[1]
     if n_total < MIN_LENGTH:
         return k
+    windows = window_count(n_total)
+    if windows > 1:  # the median of the windows' K (NaN where one of them is)
+        size = n_total // windows
+        return np.median([zero_one_k(series[:, n_total - (w + 1) * size:n_total - w * size])
+                          for w in range(windows)], axis=0)
     finite = np.all(np.isfinite(series), axis=1)
     rows = np.nonzero(finite)[0]
     rows = rows[np.ptp(series[rows], axis=1) > 0]
@@ -69,6 +83,11 @@ def zero_one_k(series: np.ndarray) -> np.ndarray:
         take = rows[start:start + step]
         k[take] = _median_correlation(without_bands(series[take]))
     return k
+
+
+def window_count(n_total: int) -> int:
+    """The windows a sequence of ``n_total`` is cut into: the fewest of at most WINDOW."""
+    return max(1, -(-n_total // WINDOW))
 
 
 def lag_count(n_total: int) -> int:
