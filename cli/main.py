@@ -583,6 +583,7 @@ def explore(
 @with_options(ARCH_OPTION)
 def bench(
     size: int = typer.Option(64, "--size", parser=whole, help="Map of size × size points."),
+    max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
     """Throughput of the engine on the benchmark workload, with and without Lyapunov."""
@@ -593,7 +594,7 @@ def bench(
             fail(f"size must be >= 1, got {size!r}")
         from taichi_gear.engine.runtime import current_arch
 
-        return throughput(size, opts.arch.value), current_arch()
+        return throughput(size, opts.arch.value, max_memory), current_arch()
 
     rows, used = guarded(work)
     typer.echo(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods, {STEPS} steps per "

@@ -77,12 +77,34 @@ def check_outputs(out=None, plot=None) -> None:
         if hdf5 and suffix not in HDF5_SUFFIXES:
             raise OutputError(f"cannot write {str(path)!r}: the results file must be HDF5 "
                               f"({', '.join(HDF5_SUFFIXES)}), got {path.suffix or 'no suffix'!r}")
+        if hdf5 and path.exists() and not is_ours(path):
+            raise OutputError(f"{str(path)!r} exists and is not a taichi_gear file: not "
+                              "overwritten (remove it, or choose another --out)")
         if not hdf5 and not suffix:
             raise OutputError(f"cannot write {str(path)!r}: a figure needs a suffix that "
                               f"names its format ({', '.join(figure_formats())})")
         if not hdf5 and suffix.lstrip(".") not in figure_formats():
             raise OutputError(f"cannot write {str(path)!r}: unknown figure format "
                               f"{path.suffix!r} (use one of {', '.join(figure_formats())})")
+
+
+#: The ``kind`` attribute of each file that taichi_gear writes (docs/FILES.md).
+FILE_KINDS = ("trajectory", "orbit", "sweep", "map", "basins", "tables")
+
+
+def is_ours(path) -> bool:
+    """Whether ``path`` is an HDF5 file that taichi_gear wrote (its ``kind`` one of
+    FILE_KINDS): the only existing files an output may replace."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind")
+    except (OSError, ValueError):
+        return False
+    if isinstance(kind, bytes):
+        kind = kind.decode(errors="replace")
+    return isinstance(kind, str) and kind in FILE_KINDS
 
 
 def readable_by_all(path) -> None:

@@ -251,6 +251,8 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
     axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
     check_run(axes, options["fixed"], numerics, **model)
     if kind == "sweep":
-        from .sweep import sweep_direction
+        from .sweep import check_bifurcation_tol, sweep_direction
 
         sweep_direction(options["axis"], options["direction"])
+        check_bifurcation_tol(options["axis"], options["bifurcation_tol"],
+                              options["bifurcations"])

@@ -16,6 +16,7 @@ from taichi_gear.engine.launch import point_array, run_points
 from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.mesh.tables import build_step_grid
 from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.planning import bytes_per_point, check_resources
 
 OMEGA = (0.2, 2.0)
 LOAD = (0.02, 0.2)
@@ -40,11 +41,18 @@ def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
     return points, grid, consts, numerics, params
 
 
-def throughput(size: int = 64, arch: str | None = None) -> list[dict]:
+def throughput(size: int = 64, arch: str | None = None,
+               max_memory_gib: float | None = None) -> list[dict]:
     """Run the workload with and without Lyapunov; the rates (the comparison with bare
-    stepping and the other implementations is benchmarks/bench.py's)."""
+    stepping and the other implementations is benchmarks/bench.py's). A workload larger
+    than ``max_memory_gib`` (default: half of the memory available) is refused first."""
     from taichi_gear.engine.runtime import ensure_taichi
 
+    numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD)
+    # one launch of every point: its buffers, the point array and the grids, at once
+    check_resources(f"the {size}×{size} benchmark map",
+                    size * size * (bytes_per_point(numerics, 0) + 8 * 8), 0,
+                    max_memory_gib=max_memory_gib)
     ensure_taichi(arch)
 
     points, grid, _, numerics, params = workload(size, size)

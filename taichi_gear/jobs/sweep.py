@@ -279,6 +279,18 @@ def branch_table(branches: list) -> dict:
     return table
 
 
+def check_bifurcation_tol(axis: Axis, bifurcation_tol: float | None,
+                          bifurcations: bool = True) -> float:
+    """The width to which a sweep along ``axis`` locates its bifurcations (default
+    BIFURCATION_TOL): narrower than the sweep's span, or a ParameterError."""
+    tol = BIFURCATION_TOL if bifurcation_tol is None else bifurcation_tol
+    span = abs(axis.stop - axis.start)
+    if bifurcations and axis.num > 1 and tol >= span:
+        raise ParameterError(f"bifurcation_tol must be smaller than the sweep's span "
+                             f"|stop - start| = {span:g}, got {tol!r}")
+    return tol
+
+
 def sweep_direction(axis: Axis, direction: str | None = None) -> str:
     """The direction in which a sweep from axis.start to axis.stop follows the attractor:
     ``direction`` if given and consistent with that order, else inferred from it."""
@@ -348,7 +360,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     if direction is None:
         direction = sweep_direction(axis)
     check_outputs(out, plot)
-    tol = BIFURCATION_TOL if bifurcation_tol is None else bifurcation_tol
+    tol = check_bifurcation_tol(axis, bifurcation_tol, bifurcations)
     model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
     check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),

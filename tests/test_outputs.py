@@ -1,0 +1,50 @@
+"""What an output may replace, and what it says when it may not: an existing file that
+taichi_gear did not write is never overwritten."""
+
+import h5py
+import numpy as np
+import pytest
+
+from cli.main import main
+
+COMMANDS = {
+    "trajectory": ["trajectory", "--omega", "2", "--F", "0.1", "--eps", "0.25",
+                   "--transient", "20", "--record", "64"],
+    "sweep": ["sweep", "--param", "omega", "--start", "1.9", "--stop", "2.0", "--num", "2",
+              "--F", "0.1", "--transient", "20", "--record", "64", "--no-follow"],
+    "map": ["map", "--x", "omega:1.9:2.0:2", "--y", "F:0.1:0.12:2", "--transient", "20",
+            "--record", "64"],
+}
+
+
+def _foreign_hdf5(path):
+    with h5py.File(path, "w") as f:
+        f["data"] = np.arange(3)
+        f.attrs["kind"] = "somebody else's"
+
+
+def _png_renamed(path):
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(64))
+
+
+@pytest.mark.parametrize("make", [_foreign_hdf5, _png_renamed], ids=["hdf5", "png"])
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_an_existing_file_that_is_not_taichi_gears_is_not_overwritten(
+        command, make, tmp_path, capsys):
+    out = tmp_path / "x.h5"
+    make(out)
+    before = out.read_bytes()
+    assert main([*COMMANDS[command], "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "exists and is not a taichi_gear file: not overwritten" in err
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.h5"]
+
+
+def test_a_taichi_gear_file_is_replaced_by_the_next_run(tmp_path, capsys):
+    out = tmp_path / "x.h5"
+    assert main([*COMMANDS["trajectory"], "--out", str(out)]) == 0
+    assert main([*COMMANDS["map"], "--out", str(out)]) == 0
+    with h5py.File(out, "r") as f:
+        assert f.attrs["kind"] == "map"
