@@ -277,19 +277,26 @@ def progress_display():
 @app.command(short_help="One parameter point: its code and top Lyapunov exponent.")
 @with_options(MODEL_OPTIONS, NUMERICS_OPTIONS, ARCH_OPTION, job=TRAJECTORY)
 def trajectory(
-    out: Path | None = typer.Option(None, "--out", help="Write the results to this HDF5 file."),
+    out: Path | None = typer.Option(None, "--out", help="Write the results to this HDF5 file "
+                                    "(without it, no file is written)."),
     plot: Path | None = PLOT,
+    max_hits: int = typer.Option(NUMERICS_DEFAULTS.max_hits, "--max-hits", parser=whole,
+                                 help="Crossings kept per section line over the record "
+                                 "(their number stays exact beyond)."),
+    max_memory: float | None = MAX_MEMORY,
     opts=None,
 ) -> None:
     """Integrate one parameter point; print its n-p-q-r-s code and top Lyapunov exponent."""
     from taichi_gear.jobs.trajectories import run_trajectory
 
     def work():
+        numerics = numerics_of(opts).replace(max_hits=max_hits)
         with progress_display() as display:
             return run_trajectory(ModelParams(**job_arguments(opts, TRAJECTORY),
                                               **model_of(opts)),
-                                  numerics_of(opts), arch=opts.arch.value, out=out, plot=plot,
-                                  progress=display.task("trajectory", "periods"))
+                                  numerics, arch=opts.arch.value, out=out, plot=plot,
+                                  progress=display.task("trajectory", "periods"),
+                                  max_memory_gib=max_memory)
 
     result = guarded(work)
     typer.echo(result.summary())

@@ -110,6 +110,10 @@ INPUTS = (
 SETTINGS = (
     Setting("n_transient", np.int32, "mesh periods run before the record"),
     Setting("n_record", np.int32, "recorded mesh periods M"),
+    Setting("record_offset", np.int32, "the record's first period within a longer record cut "
+            "into launches (0: the record is whole)"),
+    Setting("record_whole", np.int32, "the periods of that whole record (n_record when "
+            "whole): the windows K·n of counts_at are its own"),
     Setting("history_from", np.int32, "first period kept in the history"),
     Setting("free_damping", np.float64, "damping c0 while disengaged (MODEL.md §7; else 0)"),
     Setting("line_single", np.float64, "section line Ds"),

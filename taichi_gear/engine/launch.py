@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from taichi_gear.conventions import STATUS_DIVERGED, mesh_period
+from taichi_gear.conventions import STATUS_DIVERGED, STATUS_HIT_OVERFLOW, mesh_period
 from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.mesh.tables import MeshTables, StepGrid, build_step_grid, check_step_stability
 from taichi_gear.params import ModelParams, Numerics
@@ -23,17 +23,22 @@ from taichi_gear.params import ModelParams, Numerics
 from . import contract as C
 from .contract import RawRun
 
-__all__ = ["RawRun", "Window", "merge_runs", "point_array", "run_passes", "run_points"]
+__all__ = ["RawRun", "Window", "join_records", "merge_runs", "point_array", "run_passes",
+           "run_points"]
 
 
 @dataclass(frozen=True)
 class Window:
     """The mesh periods of one launch: ``transient`` discarded, then ``record`` recorded,
-    of which the last ``n_max`` keep their tangent maps."""
+    of which the last ``n_max`` keep their tangent maps. A record cut into launches: this
+    one records its periods ``offset`` … ``offset + record − 1`` of ``whole`` (the counters'
+    windows K·n are the whole record's; the first part must hold its first n_max periods)."""
 
     transient: int
     record: int
     n_max: int
+    offset: int = 0
+    whole: int | None = None
 
 
 def point_array(omega, F, eps, x0, v0) -> np.ndarray:
@@ -151,6 +156,61 @@ def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
     return RawRun(**merged)
 
 
+#: Each kernel buffer's fill value (where nothing was recorded).
+FILLS = {b.name: b.fill for b in C.KERNEL_BUFFERS}
+
+
+def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
+    """One RawRun of a record cut into consecutive launches of the same points (windows
+    with offsets 0, M₁, M₁ + M₂, … of one whole record, the first launch's transient
+    before it): strobe points and kept crossings in order (crossing periods counted from
+    the whole record's start, the first H of all kept), counts and crossing numbers
+    summed, the counters' window starts of the first part (they fall in its first n_max
+    periods), the extremes and grazing distances of all, the TLE and the damping average
+    weighted by each part's periods, and the tangent maps, end state and history of the
+    last. (Each launch starts its tangent vector afresh: the TLE differs from one launch's
+    by that vector's alignment once per part, a relative 1e-5 for parts of 10⁵ periods.)"""
+    if len(parts) == 1:
+        return parts[0][1]
+    windows, runs = [w for w, _ in parts], [r for _, r in parts]
+    first, last = runs[0], runs[-1]
+    weights = np.array([w.record for w in windows], float)[:, None] / sum(w.record for w in windows)
+    joined = dict(vars(last))
+    joined["strobe"] = np.concatenate([r.strobe for r in runs], axis=1)
+    joined["counts"] = sum(r.counts for r in runs)
+    joined["n_hits"] = sum(r.n_hits for r in runs)
+    joined["counts_at"] = first.counts_at
+    hits = first.hit_phase.shape[2]
+    for name in ("hit_phase", "hit_v", "hit_period", "hit_direction"):
+        kept = []
+        for w, r in zip(windows, runs):
+            values = r.__dict__[name] + (w.offset if name == "hit_period" else 0)
+            stored = np.minimum(r.n_hits, hits)  # (P, lines)
+            kept.append([[values[p, line, :stored[p, line]] for line in range(values.shape[1])]
+                         for p in range(values.shape[0])])
+        out = np.full_like(first.__dict__[name], FILLS[name])
+        for p in range(out.shape[0]):
+            for line in range(out.shape[1]):
+                row = np.concatenate([k[p][line] for k in kept])[:hits]
+                out[p, line, :row.size] = row
+        joined[name] = out
+    extremes = np.stack([r.extremes for r in runs])
+    joined["extremes"] = np.where(np.arange(extremes.shape[2]) % 2 == 0,
+                                  np.nanmin(extremes, axis=0), np.nanmax(extremes, axis=0))
+    with np.errstate(invalid="ignore"):
+        joined["graze"] = np.fmin.reduce([r.graze for r in runs])
+        near = np.stack([r.nearest for r in runs])
+        pick = np.nanargmin(np.where(np.isnan(near), np.inf, np.abs(near)), axis=0)
+        joined["nearest"] = np.take_along_axis(near, pick[None], axis=0)[0]
+    joined["tle"] = sum(wt[0] * r.tle for wt, r in zip(weights, runs))
+    joined["contact_damping"] = sum(wt[0] * r.contact_damping for wt, r in zip(weights, runs))
+    joined["status"] = np.bitwise_or.reduce([r.status for r in runs])
+    overflow = np.any(joined["n_hits"] > hits, axis=1)  # the parts' kept crossings, joined
+    joined["status"] = np.where(overflow, joined["status"] | STATUS_HIT_OVERFLOW,
+                                joined["status"])
+    return RawRun(**joined)
+
+
 #: The step grids built last, by (tables, steps): Newton shooting and continuation launch
 #: thousands of short runs on one grid. The tables are kept with their grid, so that an
 #: id is never that of another, later tables object.
@@ -224,6 +284,8 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
                                          hits=max(hits, 1)))
     trace = _history_buffers(padded if history else 1, max(hist_periods * grid.steps, 1))
     settings = {"n_transient": window.transient, "n_record": window.record,
+                "record_offset": window.offset,
+                "record_whole": window.record if window.whole is None else window.whole,
                 "history_from": total - hist_periods, "free_damping": float(tables.free_damping),
                 "line_single": float(base.Ds), "line_double": float(base.Dd),
                 "divergence_limit": float(numerics.divergence_limit),

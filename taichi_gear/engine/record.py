@@ -253,10 +253,12 @@ def add_contact_damping(s: ti.template(), k: ti.template(), mask, m0, mh, m1, h)
 
 @ti.func
 def mark_window_starts(s: ti.template(), k: ti.template()):
-    """Counters at the start of each window K·n of the record (K = ⌊M/n⌋, MODEL.md §5.2)."""
-    m, n_record = s.window_period, k.run.n_record
+    """Counters at the start of each window K·n of the record (K = ⌊M/n⌋, MODEL.md §5.2);
+    of the whole record, where a launch records one part of it (record_offset,
+    record_whole: the window starts fall in the first n_max periods, its first part)."""
+    m, whole = s.window_period + k.run.record_offset, k.run.record_whole
     for n in range(1, k.run.counts_at.shape[1] + 1):
-        if m == n_record - (n_record // n) * n:
+        if m == whole - (whole // n) * n:
             for lane in range(s.alive.n):  # dynamic: one copy of the code
                 if lane_value(s.alive, lane) != 0:
                     for c in ti.static(range(N_COUNTERS)):

@@ -205,7 +205,7 @@ def _job(path: Path, index: int, raw: dict, max_memory_gib: float | None = None)
         fail("plot", f"unknown figure format {plot.suffix!r} (use one of "
                      f"{', '.join(figure_formats())})")
     try:  # after the outputs are known to be writable
-        _check_resources(kind, options, numerics, values, max_memory_gib)
+        _check_resources(kind, options, model, numerics, values, max_memory_gib)
     except ParameterError as err:
         fail(None, str(err))
     return Job(index, values.get("name", f"job {index}"), kind, out, plot, model, numerics,
@@ -221,12 +221,17 @@ def _key_named_in(message: str, values: dict) -> str | None:
     return None
 
 
-def _check_resources(kind: str, options: dict, numerics: Numerics, values: dict,
-                     max_memory_gib: float | None) -> None:
-    """The memory and disk of a map or sweep job (a trajectory's are small)."""
+def _check_resources(kind: str, options: dict, model: dict, numerics: Numerics,
+                     values: dict, max_memory_gib: float | None) -> None:
+    """The memory and disk of a job."""
     from taichi_gear.planning import check_resources, map_needs, sweep_needs
 
-    if kind == "map":
+    if kind == "trajectory":
+        from .trajectories import trajectory_needs
+
+        needs = trajectory_needs(ModelParams(**options, **model), numerics)
+        what = f"a trajectory of {numerics.record:,} recorded periods"
+    elif kind == "map":
         x, y = options["x"], options["y"]
         needs = map_needs(x.num * y.num, options["ics"].count, numerics, batch=True)
         what = f"a {x.num}×{y.num} map"

@@ -27,7 +27,7 @@ from taichi_gear.conventions import (
     STATUS_MEANINGS,
     section_levels,
 )
-from taichi_gear.engine.launch import point_array, run_points
+from taichi_gear.engine.launch import Window, join_records, point_array, run_points
 from taichi_gear.files.hdf5 import (
     atomic_h5,
     check_outputs,
@@ -44,7 +44,7 @@ from taichi_gear.files.schema import (
     write_fields,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
-from taichi_gear.planning import check_point
+from taichi_gear.planning import bytes_per_point, check_point, check_resources
 from taichi_gear.point_fields import point_dataclass, point_field
 from taichi_gear.progress import Progress
 
@@ -232,14 +232,20 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
 
 
 def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = None, *,
-                   out=None, plot=None, progress: Progress | None = None) -> TrajectoryResult:
+                   out=None, plot=None, progress: Progress | None = None,
+                   max_memory_gib: float | None = None) -> TrajectoryResult:
     """:func:`trajectory` for validated parameter objects (what the CLI calls); the result
-    is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work.
-    ``progress`` is called with (mesh periods done, in all) on long runs."""
+    is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work,
+    as is the memory it needs (trajectory_needs; at most ``max_memory_gib``, default half
+    of what is available). ``progress`` is called with (mesh periods done, in all) on long
+    runs."""
     from taichi_gear.engine.runtime import use_arch
 
     check_outputs(out, plot)
     check_point(params, numerics)
+    check_resources(f"a trajectory of {numerics.record:,} recorded periods",
+                    *trajectory_needs(params, numerics), out=out,
+                    max_memory_gib=max_memory_gib)
     if numerics.phase0 != 0:
         raise ParameterError(f"a trajectory starts at mesh phase 0 (its times and history "
                              f"assume it), got phase0 = {numerics.phase0!r}")
@@ -253,12 +259,37 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = N
     return result
 
 
+def trajectory_needs(params: ModelParams, numerics: Numerics) -> tuple[int, int]:
+    """(memory, disk) in bytes of a trajectory: the records of every launch of its record
+    until they are joined, and the joined record (strobe points and kept crossings); the
+    file holds the joined one."""
+    steps = numerics.steps_for(params.omega)
+    parts = record_parts(numerics.record, max(int(CHUNK_STEPS // steps), 2 * numerics.n_max + 1),
+                         numerics)
+    whole = bytes_per_point(numerics, numerics.max_hits)
+    one_part = bytes_per_point(numerics.replace(record=max(parts)), numerics.max_hits)
+    history = numerics.history_periods * steps * 40
+    return whole + len(parts) * one_part + history, whole
+
+
+def record_parts(record: int, per_launch: int, numerics: Numerics) -> list[int]:
+    """The recorded periods of each launch of a trajectory's record: one launch where it
+    takes at most ``per_launch`` periods (or twice the shortest part), else equal parts of
+    at most that, each at least 2·n_max and history_periods long (the counters' windows
+    start in the first part's first n_max periods; the tangent maps and the history are
+    the last part's)."""
+    longest = max(per_launch, 4 * numerics.n_max, 2 * numerics.history_periods)
+    count = -(-record // longest)
+    return [record // count + (1 if i < record % count else 0) for i in range(count)]
+
+
 def _integrate(params: ModelParams, numerics: Numerics,
                progress: Progress | None = None) -> TrajectoryResult:
     """Integrate and classify the point. A long transient runs as several launches of
     about CHUNK_STEPS steps, each from the state the last one ended in (the forcing and
-    the mesh are T-periodic, so a launch at t = mT starts where the last one stopped): a
-    long trajectory shows progress and answers Ctrl-C between launches."""
+    the mesh are T-periodic, so a launch at t = mT starts where the last one stopped), and
+    so does a long record (record_parts, joined by launch.join_records): a long
+    trajectory shows progress and answers Ctrl-C between launches."""
     omega, F, eps = params.omega, params.F, params.eps
     steps = numerics.steps_for(omega)
     shortest = 2 * numerics.n_max  # the shortest record a launch may keep
@@ -266,7 +297,8 @@ def _integrate(params: ModelParams, numerics: Numerics,
     total = numerics.transient + numerics.record
     x0, v0, left = numerics.x0, numerics.v0, numerics.transient
     history = numerics.history_periods > 0
-    if left <= per_launch:  # one launch, seconds at most: no progress to show
+    parts = record_parts(numerics.record, per_launch, numerics)
+    if left <= per_launch and len(parts) == 1:  # one launch, seconds at most
         progress = None
     while left > per_launch:  # the same kernel variant as the last launch: no compilation
         part = numerics.replace(transient=per_launch - shortest, record=shortest, x0=x0, v0=v0)
@@ -276,11 +308,17 @@ def _integrate(params: ModelParams, numerics: Numerics,
         left -= per_launch
         if progress:
             progress(numerics.transient - left, total)
-    last = numerics.replace(transient=left, x0=x0, v0=v0)
-    raw = run_points(point_array(omega, F, eps, x0, v0), params, last, history=history,
-                     diagnostics=True)
-    if progress:
-        progress(total, total)
+    records, offset = [], 0
+    for i, length in enumerate(parts):
+        window = Window(left if i == 0 else 0, length, numerics.n_max, offset, numerics.record)
+        raw = run_points(point_array(omega, F, eps, x0, v0), params, numerics, history=history,
+                         diagnostics=True, window=window)
+        records.append((window, raw))
+        x0, v0 = (float(c) for c in raw.final_state[0])
+        offset += length
+        if progress:
+            progress(numerics.transient + offset, total)
+    raw = join_records(records)
     classes = classify_run(raw, np.array([omega]), numerics)
     period = params.period
     first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
