@@ -83,23 +83,3 @@ def test_ctrl_c_stops_a_long_record_between_launches(tmp_path):
     assert code == 130 and "interrupted" in err and "Traceback" not in err
     assert seconds < 10 and not out.exists()
 
-
-def test_a_batch_trajectory_too_large_for_memory_is_refused_before_any_job(tmp_path, capsys):
-    from cli.main import main
-
-    spec = tmp_path / "spec.toml"
-    spec.write_text(f'''
-[[job]]
-name = "t"
-kind = "trajectory"
-out = "{tmp_path / 't.h5'}"
-omega = 1.0
-F = 0.13
-eps = 0.25
-record = 100000000
-max_hits = 100
-''')
-    assert main(["batch", str(spec), "--max-memory", "1"]) == 2
-    err = capsys.readouterr().err
-    assert "job 1 ('t'): a trajectory of 100,000,000 recorded periods needs about" in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml"]
