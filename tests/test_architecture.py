@@ -9,7 +9,11 @@ import pytest
 
 
 def test_import_linter_contracts_are_kept():
-    exe = shutil.which("lint-imports")
+    import sys
+    from pathlib import Path
+
+    beside = Path(sys.executable).parent / "lint-imports"  # a virtual environment's, unactivated
+    exe = str(beside) if beside.exists() else shutil.which("lint-imports")
     if exe is None:
         pytest.fail("lint-imports is missing: install the test extra (pip install -e '.[test]')")
     run = subprocess.run([exe], check=False, capture_output=True, text=True)

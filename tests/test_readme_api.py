@@ -29,3 +29,16 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
     exec(compile(small, "README sweep and map example", "exec"), namespace)  # noqa: S102
     assert namespace["s"].values.size == 12 and namespace["m"].codes().shape == (6, 6)
     assert (tmp_path / "map.h5").exists()
+
+
+def test_ci_runs_the_readmes_test_command_and_both_commands_start_with_bootstrap():
+    import os
+
+    root = README.parent
+    lines = README.read_text().splitlines()
+    commands = [lines[i + 1] for i, line in enumerate(lines)
+                if line.startswith(("# 1. install", "# 2. run the tests"))]
+    assert len(commands) == 2 and all(c.startswith("./bootstrap") for c in commands)
+    ci = (root / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == commands[1]
+    assert os.access(root / "bootstrap", os.X_OK)
