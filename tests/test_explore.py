@@ -142,7 +142,8 @@ def test_the_command_refuses_a_bad_file_or_port_in_one_line(small, tmp_path, cap
 
     assert main(["explore", str(tmp_path / "missing.h5"), "--no-browser"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: no such file") and err.count("\n") == 1
+    assert err.startswith("error: cannot read") and err.rstrip().endswith("no such file")
+    assert err.count("\n") == 1
     assert main(["explore", str(small / "map.h5"), "--no-browser", "--port", "0"]) == 2
     assert "--port" in capsys.readouterr().err
     assert main(["explore", str(small / "map.h5"), "--no-browser", "--host", "::1"]) == 2

@@ -48,3 +48,39 @@ def test_a_taichi_gear_file_is_replaced_by_the_next_run(tmp_path, capsys):
     assert main([*COMMANDS["map"], "--out", str(out)]) == 0
     with h5py.File(out, "r") as f:
         assert f.attrs["kind"] == "map"
+
+
+# ---------------------------------------------------------------- files that cannot be read
+
+
+def _truncated_map(path, tmp_path):
+    main(["map", "--x", "omega:1.9:2.0:2", "--y", "F:0.1:0.12:2", "--transient", "20",
+          "--record", "64", "--out", str(tmp_path / "whole.h5")])
+    path.write_bytes((tmp_path / "whole.h5").read_bytes()[:3000])
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda p, t: p.mkdir(), "it is a directory, not a file"),
+    (lambda p, t: None, "no such file"),
+    (lambda p, t: p.write_text("notes"), "not an HDF5 file"),
+    (_truncated_map, "the file is truncated (3,000 of "),
+], ids=["directory", "missing", "text", "truncated"])
+@pytest.mark.parametrize("command", ["plot", "bifurcations", "explore", "curves"])
+def test_a_file_that_cannot_be_read_is_named_in_plain_words(command, make, words, tmp_path,
+                                                            capsys):
+    path = tmp_path / "x.h5"
+    make(path, tmp_path)
+    capsys.readouterr()
+    assert main([command, str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err and "Traceback" not in err
+    for hdf5_words in ("synchronously", "sblock", "buf =", "errno", "time ="):
+        assert hdf5_words not in err
+
+
+def test_the_explorer_calls_a_tables_file_a_tables_file(tmp_path, capsys):
+    out = tmp_path / "t.h5"
+    assert main(["tables", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["explore", str(out)]) == 2
+    assert "is a tables file; the explorer opens a map or a sweep file" in capsys.readouterr().err

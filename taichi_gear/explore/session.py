@@ -47,16 +47,16 @@ class Source:
 
 def open_source(path) -> Source:
     """The map or sweep file at ``path``; anything else is a UserError naming it."""
+    from taichi_gear.files.hdf5 import read_problem
     from taichi_gear.jobs.results import UnreadableFile, load
 
     path = Path(path)
-    if not path.is_file():
-        raise UnreadableFile(f"no such file: {str(path)!r}")
     try:
         result = load(path)
     except (OSError, ValueError, KeyError) as err:
-        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+        raise UnreadableFile(f"cannot read {str(path)!r}: {read_problem(path, err)}") from None
     kind = type(result).__name__.removesuffix("Result").lower()
+    kind = {"meshcycle": "tables"}.get(kind, kind)  # the file's kind, as FILES.md names it
     if kind not in KINDS:
         raise UnreadableFile(f"{str(path)!r} is a {kind} file; the explorer opens a map "
                              "or a sweep file")

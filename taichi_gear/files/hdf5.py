@@ -204,6 +204,33 @@ def open_results(path, file_kind: str):
                              "missing") from None
 
 
+def read_problem(path, err: Exception) -> str:
+    """Why the file at ``path`` could not be read (``err``, what opening it raised), in
+    plain words rather than HDF5's (which name buffers, addresses and the time)."""
+    import errno
+    import re
+
+    path = Path(path)
+    if not path.exists():
+        return "no such file"
+    if path.is_dir():
+        return "it is a directory, not a file"
+    if not isinstance(err, OSError):
+        return str(err)
+    text = str(err)
+    if getattr(err, "errno", None) == errno.EACCES or "Permission denied" in text:
+        return "permission denied"
+    if "truncated file" in text:
+        sizes = re.search(r"eof = (\d+).*stored_eof = (\d+)", text)
+        return ("the file is truncated" + (f" ({int(sizes[1]):,} of {int(sizes[2]):,} bytes)"
+                                           if sizes else "") + ": a write or copy that stopped")
+    if "file signature not found" in text:
+        return "not an HDF5 file"
+    if "bad object header" in text or "bad symbol table" in text or "addr overflow" in text:
+        return "a damaged HDF5 file"
+    return "not a readable HDF5 file"
+
+
 def resumable(out, file_kind: str, attrs: dict, *, ignore: tuple = ()) -> Path | None:
     """The interrupted ``file_kind`` file at ``out`` to go on with (--resume), after checking
     that this run, of root attributes ``attrs``, is the one that wrote it (its parameters,
@@ -220,9 +247,7 @@ def resumable(out, file_kind: str, attrs: dict, *, ignore: tuple = ()) -> Path |
         with open_results(path, file_kind) as (_, a):
             pass
     except (OSError, ValueError) as err:
-        raise OutputError(f"{path} cannot be resumed: "
-                          f"{err if isinstance(err, ValueError) else 'not an HDF5 file'}"
-                          ) from None
+        raise OutputError(f"{path} cannot be resumed: {read_problem(path, err)}") from None
     if bool(a.get("complete", 0)):
         raise OutputError(f"{path} is complete: nothing to resume")
     for key, value in attrs.items():

@@ -327,7 +327,10 @@ def output_states(jobs: list[Job], resume: bool) -> dict:
             with h5py.File(job.out, "r") as f:
                 attrs = dict(f.attrs)
         except OSError as err:
-            raise SpecError(f"{job.label}: {str(job.out)!r} is not an HDF5 file ({err})") from None
+            from taichi_gear.files.hdf5 import read_problem
+
+            raise SpecError(f"{job.label}: cannot read {str(job.out)!r}: "
+                            f"{read_problem(job.out, err)}") from None
         if attrs.get("batch_spec") != json.dumps(job.spec, sort_keys=True):
             raise SpecError(f"{job.label}: {str(job.out)!r} was not made by this job of this "
                             "spec; remove it or change the job's out")

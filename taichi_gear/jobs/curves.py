@@ -57,15 +57,16 @@ def check_map_file(path, writable: bool = True):
     """The map file at ``path`` as a MapResult, if it can have curves: a finished map of at
     least 2 × 2 points (that can be rewritten, if ``writable``); else a CurveFileError
     naming the problem."""
+    from taichi_gear.files.hdf5 import read_problem
+
     from .maps import MapResult
 
     path = Path(path)
-    if not path.is_file():
-        raise CurveFileError(f"cannot read {str(path)!r}: no such file")
     try:
         result = MapResult.load(path)
     except (OSError, ValueError, KeyError) as err:
-        raise CurveFileError(f"cannot read {str(path)!r} as a map file: {err}") from None
+        raise CurveFileError(f"cannot read {str(path)!r} as a map file: "
+                             f"{read_problem(path, err)}") from None
     if not result.complete:
         raise CurveFileError(f"{str(path)!r} is an unfinished map: finish it first "
                              "(run the map again, or the batch with --resume)")

@@ -13,12 +13,13 @@ class UnreadableFile(ValueError, UserError):
 
 def read_sweep(path):
     """The SweepResult in ``path``; any other file is an UnreadableFile error."""
+    from taichi_gear.files.hdf5 import read_problem
     from taichi_gear.jobs.sweep import SweepResult
 
     try:
         return SweepResult.load(path)
     except (OSError, ValueError) as err:
-        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+        raise UnreadableFile(f"cannot read {str(path)!r}: {read_problem(path, err)}") from None
 
 
 #: What ``plot --show`` draws of a map file besides its figure.
@@ -29,14 +30,14 @@ def replot(path, out=None, show: str = "figure") -> Path:
     """Draw the figure of the file at ``path`` to ``out`` (default: ``path`` with .png);
     ``show="periods"`` draws a map's periods run per point instead. Returns the figure's
     path."""
-    from taichi_gear.files.hdf5 import check_outputs
+    from taichi_gear.files.hdf5 import check_outputs, read_problem
 
     path = Path(path)
     target = Path(out) if out is not None else path.with_suffix(".png")
     try:
         result = load(path)
     except (OSError, ValueError) as err:
-        raise UnreadableFile(f"cannot read {str(path)!r}: {err}") from None
+        raise UnreadableFile(f"cannot read {str(path)!r}: {read_problem(path, err)}") from None
     if getattr(result, "plot", None) is None:  # an orbit file: numbers, no figure
         z = result.strobe[0] if getattr(result, "converged", False) else result.start
         raise UnreadableFile(
