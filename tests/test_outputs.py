@@ -84,3 +84,48 @@ def test_the_explorer_calls_a_tables_file_a_tables_file(tmp_path, capsys):
     capsys.readouterr()
     assert main(["explore", str(out)]) == 2
     assert "is a tables file; the explorer opens a map or a sweep file" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- xarray: named dimensions
+
+
+def test_every_group_of_a_sweep_file_opens_in_xarray_without_phony_dimensions(tmp_path):
+    import warnings
+
+    xr = pytest.importorskip("xarray")
+    out = tmp_path / "s.h5"
+    assert main(["sweep", "--param", "omega", "--start", "1.0", "--stop", "2.0", "--num",
+                 "12", "--F", "0.13", "--transient", "60", "--record", "64", "--out",
+                 str(out)]) == 0
+    groups = []
+    with h5py.File(out, "r") as f:
+        f.visititems(lambda name, obj: groups.append(name)
+                     if isinstance(obj, h5py.Group) else None)
+    assert "bifurcations" in groups
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # h5netcdf warns where it makes phony dimensions
+        for group in [None, *groups]:
+            data = xr.open_dataset(out, group=group, engine="h5netcdf", phony_dims="sort")
+            assert not [d for d in data.sizes if str(d).startswith("phony")], group
+    bifurcations = xr.open_dataset(out, group="bifurcations", engine="h5netcdf")
+    assert bifurcations["param"].dims == ("bifurcation",)
+
+
+def test_a_batch_working_file_opens_in_xarray_with_the_axes_as_coordinates(tmp_path):
+    xr = pytest.importorskip("xarray")
+    from taichi_gear.jobs.batch import create_working_file, map_plan
+    from taichi_gear.jobs.batch_spec import load_spec
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'[[job]]\nkind = "map"\nout = "{tmp_path / "m.h5"}"\n'
+                    'x = "omega:0.5:2.0:6"\ny = "F:0.05:0.2:4"\nics = 3\n')
+    plan, _ = map_plan(load_spec(spec)[0], None)
+    path = tmp_path / "working.h5"
+    create_working_file(path, plan, {"kind": "map"})
+    data = xr.open_dataset(path, engine="h5netcdf", phony_dims="sort")
+    assert not [d for d in data.sizes if str(d).startswith("phony")]
+    assert data["code_text"].dims == ("F", "omega")
+    assert data["ic_code_text"].dims == ("F", "omega", "ic")
+    assert data["tile_done"].dims == ("tile",)
+    np.testing.assert_array_equal(data["omega"].values, plan.x.values)
+    np.testing.assert_array_equal(data["F"].values, plan.y.values)

@@ -176,6 +176,7 @@ def create_working_file(path: Path, plan, attrs: dict) -> None:
     from taichi_gear.files.schema import (
         MAP_CODE_FIELDS,
         MAP_VALUE_FIELDS,
+        dimension_scale,
         map_fields,
         map_sizes,
         text_name,
@@ -183,19 +184,29 @@ def create_working_file(path: Path, plan, attrs: dict) -> None:
 
     sizes = map_sizes(plan.x.num, plan.y.num, plan.states.shape[0])
     # the codes as fixed-length text until the code table is known (see finish_map)
-    layout = {f.name: (tuple(sizes[d] for d in f.dims), f.dtype, f.fill)
-              for f in MAP_VALUE_FIELDS}
+    layout = {f.name: (f.dims, f.dtype, f.fill) for f in MAP_VALUE_FIELDS}
     for fd in map_fields(2):  # both code fields: the text of every initial condition is kept
         if fd.name in MAP_CODE_FIELDS:
-            layout[text_name(fd.name)] = (tuple(sizes[d] for d in fd.dims), f"S{CODE_BYTES}", b"")
+            layout[text_name(fd.name)] = (fd.dims, f"S{CODE_BYTES}", b"")
+    names = {"y": plan.y.name, "x": plan.x.name}
     with atomic_h5(path) as f:
         for key, value in {**attrs, "batch_stage": WORKING, "complete": np.int8(0)}.items():
             f.attrs[key] = value
-        f.create_dataset("tile_done", data=np.zeros(plan.tiles, np.int8), track_times=False)
-        f.create_dataset("tile_seconds", data=np.zeros(plan.tiles), track_times=False)
-        for name, (full_shape, dtype, fill) in layout.items():
+        scales = {"y": plan.y.values, "x": plan.x.values,  # coordinates, for xarray
+                  "ic": np.arange(plan.states.shape[0], dtype=np.int32),
+                  "multiplier": np.arange(1, sizes["multiplier"] + 1, dtype=np.int8),
+                  "tile": np.arange(plan.tiles, dtype=np.int32)}
+        for dim, values in scales.items():
+            dimension_scale(f, names.get(dim, dim), values)
+        for name, data in (("tile_done", np.zeros(plan.tiles, np.int8)),
+                           ("tile_seconds", np.zeros(plan.tiles))):
+            f.create_dataset(name, data=data, track_times=False).dims[0].attach_scale(f["tile"])
+        for name, (dims, dtype, fill) in layout.items():
             # contiguous, and written in full here: later tile writes only change raw data
+            full_shape = tuple(sizes[d] for d in dims)
             ds = f.create_dataset(name, shape=full_shape, dtype=dtype, track_times=False)
+            for axis, dim in enumerate(dims):
+                ds.dims[axis].attach_scale(f[names.get(dim, dim)])
             for t in range(plan.tiles):
                 rows = plan.rows_of(t)
                 ds[rows] = np.full((rows.stop - rows.start,) + full_shape[1:], fill, dtype)

@@ -155,6 +155,11 @@ class SweepResult(SweepPoints):
                 else:
                     g.create_dataset(name, data=np.array(column, dtype=object),
                                      dtype=h5py.string_dtype("utf-8"))
+            index = dimension_scale(g, "bifurcation",
+                                    np.arange(len(self.bifurcations), dtype=np.int32))
+            for name in g:  # one dimension, named, for xarray (no phony dimensions)
+                if name != "bifurcation":
+                    g[name].dims[0].attach_scale(index)
             if self.branches is not None:
                 self._save_branches(f)
 
