@@ -1,8 +1,9 @@
 """The one progress display of long runs (maps, sweeps, batches, long trajectories).
 
 On a terminal it is a set of ``rich`` progress bars, redrawn in place; elsewhere (logs,
-CI, a pipe) it writes a plain line per task every 10% of its work, so that a log shows
-how far a run got without thousands of redraws.
+CI, a pipe) it writes a plain line per task every 10% of its work, and at least every
+LINE_INTERVAL seconds while work is reported, so that a log shows how far a run got
+without thousands of redraws.
 
 A task is a callable ``update(done, total)``: the library's job functions take one as
 their ``progress`` argument and call it after every piece of work.
@@ -16,6 +17,20 @@ from collections.abc import Callable
 from typing import Self
 
 Progress = Callable[[int, int], None]
+
+
+#: Off a terminal, a line at least this often (seconds) while updates come, besides the
+#: line at every tenth of the work.
+LINE_INTERVAL = 30.0
+
+
+def rate_text(rate: float, unit: str) -> str:
+    """A rate with the digits it deserves: 1,234 points/s, 12.3 points/s, 0.43 points/s."""
+    if rate >= 100:
+        return f"{rate:,.0f} {unit}/s"
+    if rate >= 10:
+        return f"{rate:.1f} {unit}/s"
+    return f"{rate:.2g} {unit}/s"
 
 
 def clock(seconds: float) -> str:
@@ -71,11 +86,12 @@ class ProgressDisplay:
     def task(self, label: str, unit: str = "points") -> Progress:
         """A new task; returns its ``update(done, total)``."""
         started = time.monotonic()
-        state = {"next_share": 0.1, "id": None}
+        state = {"next_share": 0.1, "id": None, "line_at": started}
 
         def update(done: int, total: int) -> None:
-            elapsed = max(time.monotonic() - started, 1e-9)
-            rate = f"{done / elapsed:,.0f} {unit}/s"
+            now = time.monotonic()
+            elapsed = max(now - started, 1e-9)
+            rate = rate_text(done / elapsed, unit)
             if self.tty:
                 bars = self._bars or self._start_bars()
                 if state["id"] is None:
@@ -83,8 +99,10 @@ class ProgressDisplay:
                 bars.update(state["id"], completed=done, total=total, rate=rate)
                 return
             share = done / total if total else 1.0
-            if share < state["next_share"] and done < total:
+            due = now - state["line_at"] >= LINE_INTERVAL
+            if share < state["next_share"] and done < total and not due:
                 return
+            state["line_at"] = now
             while state["next_share"] <= share:
                 state["next_share"] += 0.1
             left = (total - done) / (done / elapsed) if done else float("inf")

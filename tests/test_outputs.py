@@ -129,3 +129,42 @@ def test_a_batch_working_file_opens_in_xarray_with_the_axes_as_coordinates(tmp_p
     assert data["tile_done"].dims == ("tile",)
     np.testing.assert_array_equal(data["omega"].values, plan.x.values)
     np.testing.assert_array_equal(data["F"].values, plan.y.values)
+
+
+# ---------------------------------------------------------------- temporary files, progress
+
+
+def test_a_run_clears_the_temporary_files_of_a_killed_run_but_not_a_live_ones(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    killed = tmp_path / f".x.h5.{dead}.k3j2.part"
+    live = tmp_path / f".x.h5.{os.getpid()}.a8b1.part"  # a run still writing x.h5
+    other = tmp_path / f".y.h5.{dead}.q0w9.part"  # another output's
+    for path in (killed, live, other):
+        path.write_bytes(b"partial")
+    assert main([*COMMANDS["map"], "--out", str(tmp_path / "x.h5")]) == 0
+    assert not killed.exists() and live.exists() and other.exists()
+
+
+def test_progress_off_a_terminal_prints_a_line_every_30_seconds_and_small_rates(monkeypatch):
+    import io
+
+    from taichi_gear import progress
+
+    now = [1000.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
+    stream = io.StringIO()
+    update = progress.ProgressDisplay(stream).task("map")
+    for done in range(1, 5):  # 1% of the work a minute: no tenth reached
+        now[0] += 60.0
+        update(done, 100)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 4 and lines[0].startswith("map [") and "1/100 points" in lines[0]
+    assert "0.017 points/s" in lines[0] and "1:00 elapsed" in lines[0]
+    assert progress.rate_text(0.43, "points") == "0.43 points/s"
+    assert progress.rate_text(12.34, "points") == "12.3 points/s"
+    assert progress.rate_text(1234.5, "points") == "1,234 points/s"

@@ -115,6 +115,26 @@ def readable_by_all(path) -> None:
     os.chmod(path, 0o666 & ~umask)
 
 
+def remove_stale_parts(path: Path) -> None:
+    """The temporary files (``.<name>.<pid>.*.part``) that a run killed while writing
+    ``path`` left: those of a process that is no longer running on this machine."""
+    for stale in path.parent.glob(f".{path.name}.*.part"):
+        pid = stale.name[len(path.name) + 2:].split(".", 1)[0]
+        if pid.isdigit() and not _running(int(pid)):
+            with contextlib.suppress(OSError):
+                stale.unlink()
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
 class PendingFile:
     """A file written under a temporary name in the target folder (mode 0666 & ~umask,
     like a file created normally), that ``commit`` renames into place and ``discard``
@@ -122,7 +142,9 @@ class PendingFile:
 
     def __init__(self, path: str | os.PathLike):
         self.path = check_writable(path)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
+        remove_stale_parts(self.path)
+        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent,
+                                        prefix=f".{self.path.name}.{os.getpid()}.",
                                         suffix=".part")
         os.close(fd)
         readable_by_all(self.tmp)

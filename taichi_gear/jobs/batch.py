@@ -281,12 +281,6 @@ def finish_map(path: Path, plan, ics, attrs: dict) -> None:
     writer.finish(True, elapsed)
 
 
-def remove_stale_parts(path: Path) -> None:
-    """Temporary files a killed run left next to ``path`` (``.<name>.*.part``)."""
-    for stale in path.parent.glob(f".{path.name}.*.part"):
-        stale.unlink(missing_ok=True)
-
-
 # ---------------------------------------------------------------- progress
 
 
@@ -394,6 +388,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     choice, runtime.use_arch)."""
     from taichi_gear.analysis.stages import StagesInterrupted
     from taichi_gear.engine.runtime import ensure_taichi, requested_arch, use_arch
+    from taichi_gear.files.hdf5 import remove_stale_parts
 
     stream = stream or sys.stderr
     states = output_states(jobs, resume)
