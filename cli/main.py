@@ -373,9 +373,6 @@ def behaviour_map(
                                     "[default: outputs/map_<x>_<y>.h5]."),
     plot: Path | None = PLOT,
     max_memory: float | None = MAX_MEMORY,
-    with_curves: bool = typer.Option(False, "--curves", help="Then trace the map's "
-                                     "bifurcation curves into its file, as `taichi-gear "
-                                     "curves` does (and draw them in --plot)."),
     resume: bool = typer.Option(False, "--resume", help="Go on with the interrupted map "
                                 "at --out, run with the same options: its finished tiles, "
                                 "and the finished stages of the tile it was in, are kept."),
@@ -385,6 +382,7 @@ def behaviour_map(
     from taichi_gear.jobs.maps import behaviour_map as run_map
 
     own = guarded(lambda: job_arguments(opts, MAP))
+    with_curves = opts.curves
     if with_curves and min(own["x"].num, own["y"].num) < 2:
         fail(f"--curves needs at least 2 points along each axis, got {own['x'].num}×"
              f"{own['y'].num}")

@@ -333,3 +333,24 @@ def test_a_map_file_of_an_earlier_version_has_its_cells_simulated_again(small_ma
     assert main(["curves", str(broken)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "code_table" in err[0] and _bytes(broken) == before
+
+
+def test_a_batch_map_job_with_curves_traces_the_curves_the_command_line_does(small_map,
+                                                                             tmp_path):
+    from taichi_gear.jobs.batch import run_jobs
+    from taichi_gear.jobs.batch_spec import SpecError, load_spec
+    from taichi_gear.jobs.maps import MapResult
+
+    spec = tmp_path / "spec.toml"
+    job = (f'[[job]]\nkind = "map"\nout = "{tmp_path / "m.h5"}"\nx = "omega:1.8:2.0:5"\n'
+           'y = "F:0.125:0.135:3"\neps = 0.25\ncurves = true\n')
+    spec.write_text(job)
+    lines = run_jobs(load_spec(spec), stream=__import__("io").StringIO())
+    assert "bifurcation curves in" in lines[0]
+    batch, command_line = MapResult.load(tmp_path / "m.h5").curves, MapResult.load(small_map).curves
+    assert batch.count == command_line.count >= 1
+    for name in ("kind", "x_value", "y_value"):
+        np.testing.assert_array_equal(batch.data[name], command_line.data[name])
+    spec.write_text(job.replace("F:0.125:0.135:3", "F:0.125:0.135:1"))
+    with pytest.raises(SpecError, match="curves needs a plane of two of omega, F, eps"):
+        load_spec(spec)

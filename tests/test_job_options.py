@@ -119,3 +119,20 @@ def test_an_option_converts_what_a_spec_or_command_line_writes_and_names_a_bad_v
     with pytest.raises(ParameterError, match="param missing"):
         SWEEP.checked({"start": 1.0})
     assert SWEEP["param"].default is REQUIRED
+
+
+def test_every_option_of_a_command_is_a_key_of_its_batch_job():
+    """But those of the run as a whole, which `taichi-gear batch` takes itself (--arch,
+    --max-memory, --resume)."""
+    import typer.main
+
+    from cli.main import app
+    from taichi_gear.jobs import batch_spec
+
+    run_level = {"arch", "max_memory", "resume"}
+    commands = typer.main.get_command(app).commands
+    for kind in ("map", "sweep", "trajectory"):
+        keys = (batch_spec.COMMON_KEYS | batch_spec.MODEL_KEYS | batch_spec.NUMERICS_KEYS
+                | batch_spec.KIND_KEYS[kind])
+        options = {p.name for p in commands[kind].params}
+        assert options - keys - run_level == set(), kind

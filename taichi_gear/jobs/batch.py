@@ -506,6 +506,11 @@ def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:
     plan, ics = plan_ics
     finish_map(job.out, plan, ics, attrs)
     lines[job.index] = f"{job.label}: {MapResult.load(job.out).summary()}; wrote {job.out}"
+    if job.spec.get("curves", False):  # into the finished file, before its figure
+        from .curves import map_file_curves
+
+        found, seconds = map_file_curves(job.out)
+        lines[job.index] += f"; {len(found.curves)} bifurcation curves in {seconds:.1f} s"
 
 
 def _tile_points(plan, tile: int) -> int:

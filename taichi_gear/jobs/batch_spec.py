@@ -189,7 +189,7 @@ def _job(path: Path, index: int, raw: dict, max_memory_gib: float | None = None)
                                if k in NUMERICS_KEYS - KIND_KEYS[kind]})
         options = BATCH_JOBS[kind].arguments({k: v for k, v in values.items()
                                               if k in KIND_KEYS[kind]})
-        _validate_model(kind, model, options, numerics)
+        _validate_model(kind, model, options, numerics, bool(values.get("curves")))
     except ParameterError as err:
         fail(_key_named_in(str(err), values), str(err))
     out = Path(values["out"])
@@ -243,7 +243,8 @@ def _check_resources(kind: str, options: dict, model: dict, numerics: Numerics,
     check_resources(what, *needs, out=values["out"], max_memory_gib=max_memory_gib)
 
 
-def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -> None:
+def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics,
+                    curves: bool = False) -> None:
     """Build the model parameters of the job's corners, as the run will."""
     from taichi_gear.planning import check_point, check_run
 
@@ -255,6 +256,12 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics) -
         return
     axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
     check_run(axes, options["fixed"], numerics, **model)
+    if kind == "map" and curves:
+        from taichi_gear.conventions import STATE_AXES
+
+        if min(a.num for a in axes) < 2 or {a.name for a in axes} & set(STATE_AXES):
+            raise ParameterError("curves needs a plane of two of omega, F, eps with at "
+                                 "least 2 points along each axis")
     if kind == "sweep":
         from .sweep import check_bifurcation_tol, sweep_direction
 
