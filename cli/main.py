@@ -123,16 +123,21 @@ def fail(message: str) -> None:
 #: The model (ModelParams fields other than ω, F, ε that the command line sets).
 MODEL_OPTIONS = {
     "preset": (Preset, typer.Option(
-        Preset(MODEL_DEFAULTS["preset"]), help="Mesh-parameter tables (MODEL.md §8): piecewise, "
+        Preset(MODEL_DEFAULTS["preset"]), help="Mesh-parameter tables: piecewise (the model "
+        "specification's default dimensionless tables: constant per zone, friction off), "
         "or paper (computed from the paper's gear pair; see `taichi-gear tables`).")),
     "model": (Model, typer.Option(Model(MODEL_DEFAULTS["model"]),
-                                  help="Model variant (MODEL.md §2 or §7).")),
+                                  help="Model variant: five-state (the equation of motion of "
+                                  "the model specification) or traditional (one constant "
+                                  "backlash, damping always on).")),
     "zeta": (float, typer.Option(MODEL_DEFAULTS["zeta"], parser=number,
-                                 help="Meshing damping ratio ζ.")),
+                                 help="Meshing damping ratio ζ (dimensionless).")),
     "Ds": (float, typer.Option(MODEL_DEFAULTS["Ds"], "--Ds", parser=number,
-                               help="Half-backlash in the single-tooth zone.")),
+                               help="Half-backlash Ds in the single-tooth zone, "
+                               "dimensionless (in units of the characteristic length D_c).")),
     "Dd": (float, typer.Option(MODEL_DEFAULTS["Dd"], "--Dd", parser=number,
-                               help="Half-backlash in the double-tooth zone.")),
+                               help="Half-backlash Dd in the double-tooth zone, "
+                               "dimensionless (Dd < Ds).")),
 }
 #: The numerics (Numerics fields that the command line sets).
 NUMERICS_OPTIONS = {
@@ -154,8 +159,9 @@ NUMERICS_OPTIONS = {
         NUMERICS_DEFAULTS.period_tol, "--period-tol", parser=number,
         help="Strobe points repeat when closer than this in x and v.")),
     "counting": (Counting, typer.Option(
-        Counting(NUMERICS_DEFAULTS.counting), help="Convention of p, q, r, s: line crossings "
-        "(MODEL.md §5) or state entries (§5.1).")),
+        Counting(NUMERICS_DEFAULTS.counting), help="Convention of p, q, r, s: crossings of the "
+        "section lines towards the back side (sections), or entries into the meshing states "
+        "(events).")),
     "lyapunov": (bool, typer.Option(NUMERICS_DEFAULTS.lyapunov, "--lyapunov/--no-lyapunov",
                                     help="Compute the top Lyapunov exponent.")),
 }
@@ -510,8 +516,9 @@ def batch(
 
 @app.command(short_help="Mesh parameters from gear geometry.")
 def tables(
-    preset: GearPreset = typer.Option(GearPreset.paper, help="Preset gear pair (paper: MODEL.md "
-                                  "Table 1, torque calibrated to Ds = 0.89, Dd = 0.79)."),
+    preset: GearPreset = typer.Option(GearPreset.paper, help="Preset gear pair (paper: the gear pair "
+                                  "of the paper's Table 1, torque calibrated to Ds = 0.89, "
+                                  "Dd = 0.79)."),
     gear: Path | None = typer.Option(None, "--gear", help="A gear-pair TOML file instead of "
                                      "the preset (fields: docs/MESH.md, example: "
                                      "examples/paper_gear.toml)."),

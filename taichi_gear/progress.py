@@ -67,7 +67,7 @@ class ProgressDisplay:
         self._bars = Progress(
             TextColumn("{task.description}"), BarColumn(bar_width=self.width),
             MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeElapsedColumn(),
-            TextColumn("left"), TimeRemainingColumn(),
+            TextColumn("elapsed,"), TimeRemainingColumn(), TextColumn("left"),
             console=Console(file=self.stream), transient=False)
         self._bars.start()
         return self._bars

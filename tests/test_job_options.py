@@ -136,3 +136,19 @@ def test_every_option_of_a_command_is_a_key_of_its_batch_job():
                 | batch_spec.KIND_KEYS[kind])
         options = {p.name for p in commands[kind].params}
         assert options - keys - run_level == set(), kind
+
+
+def test_the_help_cites_no_file_a_pip_user_lacks_and_says_the_parameters_are_dimensionless():
+    """An installed package has no docs/ folder: the help names what it means instead."""
+    import typer.main
+
+    from cli.main import app
+
+    commands = typer.main.get_command(app).commands
+    for name, command in commands.items():
+        for p in command.params:
+            assert "MODEL.md" not in (getattr(p, "help", None) or ""), (name, p.name)
+    helps = {p.name: p.help for p in commands["trajectory"].params}
+    for name in ("omega", "F", "eps", "Ds", "Dd", "zeta"):
+        assert "dimensionless" in helps[name], name
+    assert "natural frequency" in helps["omega"]

@@ -1,6 +1,8 @@
 """What an output may replace, and what it says when it may not: an existing file that
 taichi_gear did not write is never overwritten."""
 
+import re
+
 import h5py
 import numpy as np
 import pytest
@@ -168,3 +170,18 @@ def test_progress_off_a_terminal_prints_a_line_every_30_seconds_and_small_rates(
     assert progress.rate_text(0.43, "points") == "0.43 points/s"
     assert progress.rate_text(12.34, "points") == "12.3 points/s"
     assert progress.rate_text(1234.5, "points") == "1,234 points/s"
+
+
+def test_the_terminal_bar_reads_elapsed_then_left(monkeypatch):
+    import io
+
+    from taichi_gear import progress
+
+    stream = io.StringIO()
+    stream.isatty = lambda: True
+    display = progress.ProgressDisplay(stream)
+    update = display.task("map")
+    update(3, 10)
+    display.close()
+    text = " ".join(re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", stream.getvalue()).split())
+    assert re.search(r"3/10 .*points/s \d+:\d\d:\d\d elapsed, (\d+:\d\d:\d\d|-:--:--) left", text), text

@@ -214,10 +214,13 @@ class JobOptions:
 
 
 #: One parameter point (a trajectory, an orbit): ModelParams' ω, F, ε.
-POINT = (Option("omega", float, REQUIRED, "Meshing frequency ω > 0.", flag="--omega",
-                library=False),
-         Option("F", float, REQUIRED, "Dimensionless load F.", flag="--F", library=False),
-         Option("eps", float, REQUIRED, "Error coefficient ε.", flag="--eps", library=False))
+POINT = (Option("omega", float, REQUIRED, "Meshing frequency ω > 0, dimensionless: the mesh "
+                "frequency over the gear pair's natural frequency ω_n (mesh period 2π/ω in "
+                "the time t = ω_n τ).", flag="--omega", library=False),
+         Option("F", float, REQUIRED, "Load F, dimensionless (the mean transmitted force).",
+                flag="--F", library=False),
+         Option("eps", float, REQUIRED, "Transmission-error coefficient ε, dimensionless "
+                "(the excitation ε ω² cos ωt).", flag="--eps", library=False))
 
 
 def _point(values: dict) -> dict:
