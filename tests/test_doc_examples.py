@@ -1,7 +1,7 @@
 """The outputs that docs/USAGE.md prints for its examples are what the commands print now:
 each example runs, and its line is compared with the doc's (times left out, and residuals
 at rounding level, which the CPU's instruction set may change). The long examples (a
-400-point sweep, the curves of a 160 × 120 map) run with --runslow."""
+400-point sweep, the README's 160 × 120 map and its curves) run with --runslow."""
 
 import re
 from pathlib import Path
@@ -59,9 +59,12 @@ def test_the_sweep_example_prints_what_the_docs_say(capsys, tmp_path):
 
 
 @pytest.mark.slow
-def test_the_curves_example_prints_what_the_docs_say(capsys, tmp_path):
+def test_the_readmes_map_and_the_curves_example_print_what_the_docs_say(capsys, tmp_path):
     out = tmp_path / "m.h5"
-    printed(["map", "--x", "omega:0.2:2.0:160", "--y", "F:0.02:0.2:120", "--eps", "0.25",
-             "--out", str(out)], capsys, tmp_path)
+    line = printed(["map", "--x", "omega:0.2:2.0:160", "--y", "F:0.02:0.2:120", "--eps",
+                    "0.25", "--out", str(out)], capsys, tmp_path)
+    readme = (USAGE.parents[1] / "README.md").read_text().splitlines()
+    assert normal(line) == normal(next(r for r in readme
+                                       if r.startswith("omega × F map of 160×120")))
     line = printed(["curves", str(out)], capsys, tmp_path)
     assert normal(line) == normal(documented("201 curves"))
