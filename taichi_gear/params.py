@@ -177,7 +177,7 @@ class Numerics:
     lyapunov: bool = True
     counting: str = "sections"
     max_hits: int = 4096
-    history_periods: int = 5
+    history_periods: int = 64
     divergence_limit: float = 1e6
     phase0: float = 0.0
 

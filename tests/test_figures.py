@@ -48,6 +48,38 @@ def test_the_trajectory_figure_has_x_the_poincare_section_and_a_spectrum(orbit):
     assert "Poincaré section" in labels and "spectrum" in labels and "t/T" in labels
 
 
+def test_the_spectrum_of_a_period_3_orbit_has_lines_at_multiples_of_a_third_of_omega_only():
+    """Over whole multiples of 3 periods, tapered, a period-3 orbit's spectrum is lines at
+    kω/3 and nothing between: the orbit at ω = 1.78 of the paper preset, where 5 untapered
+    periods gave a continuum with a peak at 0.4ω."""
+    import taichi_gear as tg
+    from taichi_gear.trajectory_plots import spectrum
+
+    result = tg.trajectory(1.78, 0.13, 0.25, preset="paper")
+    assert result.code == "3-1-1-1-1"
+    orders, amplitude, periods = spectrum(result)
+    assert periods % 3 == 0 and periods >= 60
+    keep = (orders > 0.1) & (orders <= 6)
+    thirds = np.abs(orders * 3 - np.round(orders * 3)) * periods / 3  # bins from k/3
+    on_line, between = amplitude[keep & (thirds < 0.5)], amplitude[keep & (thirds > 3)]
+    assert between.max() < 1e-4 * on_line.max()
+    first = orders[keep][np.argmax(amplitude[keep])]  # the strongest line: ω/3
+    assert abs(first - 1 / 3) < 0.5 / periods
+
+
+def test_the_time_axes_read_plain_periods_and_the_lines_of_x_are_labelled(orbit):
+    fig = orbit.plot()
+    ax_x = fig.axes[2]
+    labels = [t.get_text() for t in ax_x.texts]
+    assert {" $+D_s$", " $+D_d$", " $-D_d$", " $-D_s$"} <= set(labels)
+    fig.canvas.draw()
+    for ax in (fig.axes[2], fig.axes[4]):
+        assert ax.xaxis.get_offset_text().get_text() == ""
+        ticks = [float(t.get_text().replace("−", "-")) for t in ax.get_xticklabels()
+                 if t.get_text()]
+        assert max(ticks) > 100  # the periods themselves, not an offset from them
+
+
 def test_the_paper_preset_shows_how_far_the_contact_lines_move():
     import taichi_gear as tg
 

@@ -74,3 +74,23 @@ def test_a_request_for_another_arch_than_the_one_running_is_refused():
         ensure_taichi("cuda")
     assert lanes_for(running) == (CPU_LANES, 512)
     assert lanes_for("cuda") == (1, 1)  # one point a thread on a GPU
+
+
+def test_a_block_mixing_diverged_and_nan_lanes_with_live_ones_gives_the_bits_of_one_point_per_thread():
+    """Lanes that stop early (diverged past a low divergence limit, or started from NaN)
+    share blocks with lanes that run on: each lane's records are its own run's."""
+    from taichi_gear.conventions import STATUS_DIVERGED
+    from taichi_gear.engine.lanes import CPU_LANES
+
+    ensure_taichi("cpu")
+    params = ModelParams(omega=1.0, F=0.13, eps=0.25)
+    numerics = Numerics(transient=20, record=64, steps_per_period=STEPS, divergence_limit=1.6)
+    omega = np.linspace(0.5, 2.0, 27)
+    x0 = np.where(np.arange(27) % 9 == 4, np.nan, 1.0)
+    points = point_array(omega, 0.13, 0.25, x0, 0.0)
+    one, blocked = (launch.run_points(points, params, numerics, max_hits=16, lanes=lanes,
+                                      diagnostics=True) for lanes in (1, CPU_LANES))
+    _assert_same(one, blocked)
+    diverged = (one.status & STATUS_DIVERGED) != 0
+    assert diverged[np.isnan(x0)].all()
+    assert 0 < diverged[~np.isnan(x0)].sum() < (~np.isnan(x0)).sum()  # some, not all

@@ -151,6 +151,19 @@ def test_a_code_has_the_same_colour_in_every_map_whatever_its_rank():
     assert colours[0]["chaos"] == "#000000"
 
 
+def test_the_colours_of_codes_stay_those_of_the_published_figures():
+    """A code keeps its colour from one version to the next, as the figures in docs/ show
+    them: a change of the colour scheme must be made on purpose, here."""
+    from taichi_gear.plotting import code_colour
+
+    assert code_colour("1-1-1-1-1") == "#1f77b4"  # the common codes: matplotlib's tab10
+    assert code_colour("2-1-1-1-1") == "#d62728"
+    assert code_colour("3-1-1-1-1") == "#2ca02c"
+    # rare codes, coloured from their CRC-32: the 6-2-2-2-2 of the README's map
+    assert code_colour("6-2-2-2-2") == "#6ae60b"
+    assert code_colour("7-3-2-2-1") == "#0abf8c"
+
+
 def test_no_periodic_code_gets_the_colour_of_a_fixed_category():
     from matplotlib.colors import to_rgb
 
@@ -166,7 +179,6 @@ def test_no_periodic_code_gets_the_colour_of_a_fixed_category():
              for r in range(4) for s in range(4)]
     for code in codes:
         rgb = to_rgb(code_colour(code))
-        assert code_colour(code) == code_colour(code)
         nearest = min(sum((a - b) ** 2 for a, b in zip(rgb, f)) ** 0.5 for f in fixed)
         assert nearest > 0.15, (code, code_colour(code))
 

@@ -211,7 +211,7 @@ def test_map_resume_refuses_a_complete_file_another_runs_file_and_a_foreign_one(
             (complete, [], "is complete: nothing to resume"),
             (path, ["--eps", "0.3"], "was written by another run (eps = "),
             (path, ["--transient", "300"], "was written by another run (transient = "),
-            (foreign, [], "cannot be resumed: not an HDF5 file")]:
+            (foreign, [], "exists and is not a taichi_gear file: not overwritten")]:
         assert main([*args, str(out), *extra]) == 2
         err = capsys.readouterr().err
         assert words in err and "Traceback" not in err and err.count("\n") == 1

@@ -196,11 +196,11 @@ class TrajectoryResult(TrajectoryPoint):
 
     def plot(self, path=None):
         """Phase portrait with Poincaré points and the lines ±Ds, ±Dd, the Poincaré
-        section, x and its spectrum, and F_m over the last periods (plotting.plot_trajectory).
+        section, x and its spectrum, and F_m over the last periods (trajectory_plots.plot_trajectory).
 
         Returns the matplotlib figure; writes it to ``path`` when given."""
         from taichi_gear.mesh.presets import mesh_tables
-        from taichi_gear.plotting import plot_trajectory
+        from taichi_gear.trajectory_plots import plot_trajectory
 
         d = mesh_tables(self.params).D
         d_range = (float(d.min()), float(d.max())) if np.ptp(d) > 0 else None
@@ -297,6 +297,8 @@ def _integrate(params: ModelParams, numerics: Numerics,
     total = numerics.transient + numerics.record
     x0, v0, left = numerics.x0, numerics.v0, numerics.transient
     history = numerics.history_periods > 0
+    if numerics.history_periods > total:  # a short run keeps all of it
+        numerics = numerics.replace(history_periods=total)
     parts = record_parts(numerics.record, per_launch, numerics)
     if left <= per_launch and len(parts) == 1:  # one launch, seconds at most
         progress = None
