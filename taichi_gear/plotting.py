@@ -261,6 +261,17 @@ def code_colour(code: str) -> str:
     return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
 
 
+def share_text(count: int, total: int) -> str:
+    """A share in per cent for a legend: one decimal, "<0.1%" for a few cells of many."""
+    share = 100.0 * count / max(total, 1)
+    return "<0.1%" if 0 < share < 0.05 else f"{share:.1f}%"
+
+
+#: What a map's title says of its numerics (Numerics.counting).
+COUNTING_WORDS = {"sections": "p-q-r-s: section-line crossings",
+                  "events": "p-q-r-s: meshing-state entries"}
+
+
 def map_categories(code_table, code_index) -> tuple[np.ndarray, list, list]:
     """The colour of every cell of a code map, as in every figure and the explorer:
     (category (…) index into ``colours``, colours, legend labels). The MAX_CODE_COLOURS
@@ -271,25 +282,26 @@ def map_categories(code_table, code_index) -> tuple[np.ndarray, list, list]:
     table = list(code_table)
     valid = code_index >= 0
     counts = np.bincount(code_index[valid].ravel(), minlength=len(table))
+    cells = max(code_index.size, 1)  # the shares are of all cells: the legend sums to 100%
     periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
     shown = periodic[:MAX_CODE_COLOURS]
     colours, labels, lookup = [], [], {}
     for i in shown:
         lookup[i] = len(colours)
         colours.append(code_colour(table[i]))
-        labels.append(f"{table[i]} ({100 * counts[i] / max(valid.sum(), 1):.1f}%)")
+        labels.append(f"{table[i]} ({share_text(counts[i], cells)})")
     for name, colour in KIND_COLOURS.items():
         if name in table and counts[table.index(name)]:
             lookup[table.index(name)] = len(colours)
             colours.append(colour)
-            labels.append(f"{name} ({100 * counts[table.index(name)] / valid.sum():.1f}%)")
+            labels.append(f"{name} ({share_text(counts[table.index(name)], cells)})")
     other = len(colours)
     if len(periodic) > len(shown):
         colours.append(OTHER_CODES_COLOUR)
         labels.append(f"{len(periodic) - len(shown)} other periodic codes")
     colours.append(NOT_COMPUTED_COLOUR)  # not computed (an interrupted map)
     if not valid.all():
-        labels.append(f"not computed ({100 * (1 - valid.mean()):.0f}%)")
+        labels.append(f"not computed ({share_text(int((~valid).sum()), cells)})")
     by_index = np.array([lookup.get(i, other) for i in range(len(table))] + [len(colours) - 1])
     return by_index[code_index], colours, labels  # index −1 picks the last entry
 
@@ -411,7 +423,7 @@ def plot_map(result, path=None, first_panel=None):
         im = ax2.imshow(np.ma.masked_invalid(tle), origin="lower", extent=extent,
                         aspect="auto", interpolation="nearest", cmap=cmap,
                         norm=TwoSlopeNorm(0.0, -lim - 1e-12, lim + 1e-12))
-        fig.colorbar(im, ax=ax2, label="top Lyapunov exponent"
+        fig.colorbar(im, ax=ax2, label="top Lyapunov exponent, per unit of $t = \\omega_n\\tau$"
                      + (" (grey: no value)" if not finite.all() else ""))
     else:
         ax2.text(0.5, 0.5, "no TLE computed (--no-lyapunov, or no point finished)",
@@ -441,9 +453,11 @@ def plot_map(result, path=None, first_panel=None):
     status = ("" if result.complete else
               f" (incomplete: {done} of {result.tile_done.size} tiles computed)")
     n = result.numerics
+    steps = (f"{n.steps_per_period} RK4 steps a period" if n.steps_per_period else
+             "S auto (RK4 steps a period: the fewest of 256, 384, … with a step ≤ 0.05)")
     fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
-                 f"periods, S {n.steps_per_period or 'auto'}, TLE "
-                 f"{'on' if n.lyapunov else 'off'}, {n.counting} counting", fontsize=11)
+                 f"periods, {steps}, TLE {'on' if n.lyapunov else 'off'}, "
+                 f"{COUNTING_WORDS.get(n.counting, n.counting)}", fontsize=11)
     return _saved(fig, path, 150)
 
 

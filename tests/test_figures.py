@@ -158,3 +158,29 @@ def test_the_tables_figure_shows_the_key_stiffness_on_a_linear_axis_and_the_back
     assert len(curves) == 2 and len(fig.axes) == 8  # D once per zone; µm on a second scale
     assert "_" not in fig._suptitle.get_text().replace("$k_{av}$", "").replace(
         "$\\varepsilon_m$", "").replace("$T_p$", "")
+
+
+def test_a_partial_maps_legend_shares_sum_to_all_cells_and_rare_codes_read_below_a_tenth():
+    from taichi_gear.plotting import map_categories, share_text
+
+    table = ["1-1-1-1-1", "chaos", "2-1-1-1-1"]
+    index = np.full((40, 50), -1, np.int16)  # 2000 cells, 1000 not computed
+    index[:20] = 0
+    index[:1, :1] = 2  # one cell of 2000: 0.05%
+    index[10:20] = 1
+    _, _, labels = map_categories(table, index)
+    shares = [float(label.rsplit("(", 1)[1].rstrip("%)").lstrip("<")) for label in labels]
+    assert labels[-1] == "not computed (50.0%)"
+    assert abs(sum(shares) - 100.0) < 0.2
+    assert share_text(1, 3000) == "<0.1%" and share_text(0, 10) == "0.0%"
+    assert share_text(3, 1000) == "0.3%"
+
+
+def test_the_map_title_says_what_s_auto_and_the_counting_mean_and_the_tle_has_its_unit():
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+
+    fig = behaviour_map(Axis("omega", 1.8, 2.0, 2), Axis("F", 0.1, 0.12, 2), **SHORT).plot()
+    title = fig._suptitle.get_text()
+    assert "RK4 steps a period" in title and "p-q-r-s: section-line crossings" in title
+    assert "per unit of" in fig.axes[-1].get_ylabel()  # the TLE's colour bar
