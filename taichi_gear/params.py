@@ -158,8 +158,8 @@ class Numerics:
         counting: ``sections`` (MODEL.md §5, default) or ``events`` (MODEL.md §5.1).
         max_hits: capacity of each section's crossing buffer per point; counts stay exact
             when a buffer fills.
-        history_periods: mesh periods of x, v, F_m, state kept at every step, at the end of
-            the recorded window (trajectory inspection only).
+        history_periods: mesh periods of x, v, F_m, state kept at every step at the end of
+            the run (trajectory inspection only; a shorter run keeps all of its periods).
         divergence_limit: |x| or |v| above this marks the point diverged.
         phase0: the mesh phase in [0, 1) at which a run starts from (x0, v0); its strobe
             points lie in the section t = phase0·T mod T (maps, basins, sweeps and orbits;
@@ -214,11 +214,8 @@ class Numerics:
             raise ParameterError(f"period_tol must be > 0, got {self.period_tol!r}")
         if self.max_hits < 1:
             raise ParameterError(f"max_hits must be >= 1, got {self.max_hits!r}")
-        if not 0 <= self.history_periods <= self.record:
-            raise ParameterError(
-                f"history_periods must lie in [0, record={self.record}], "
-                f"got {self.history_periods!r}"
-            )
+        if self.history_periods < 0:
+            raise ParameterError(f"history_periods must be >= 0, got {self.history_periods!r}")
         if self.divergence_limit <= 0:
             raise ParameterError(
                 f"divergence_limit must be > 0, got {self.divergence_limit!r}"
