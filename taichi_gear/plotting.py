@@ -4,6 +4,8 @@ matplotlib figure (written to ``path`` when given); nothing here computes dynami
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: One colour per meshing state (MODEL.md §3, history/state 0–4).
@@ -240,25 +242,67 @@ COMMON_CODES = ("1-1-1-1-1", "1-1-0-1-0", "3-1-1-1-1", "2-1-1-1-1", "1-1-0-0-0",
                 "2-2-0-2-0", "1-0-0-0-0", "2-2-1-2-1", "1-2-0-0-0", "4-3-0-3-0", "2-2-2-2-2",
                 "1-1-1-1-0", "3-3-0-3-0", "2-1-0-0-0", "4-1-1-1-1")
 COMMON_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
-                  "#bcbd22", "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896",
+                  "#bcbd22", "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#637939",
                   "#c5b0d5", "#c49c94", "#9edae5", "#393b79")  # tab10's first, then lighter
+#: (2-2-2-2-2 has tab20b's dark olive, the farthest from all the others, not tab20's
+#: light red: that read as diverged's pink.)
 
 
-def code_colour(code: str) -> str:
-    """The colour of a periodic code in every map: one of COMMON_COLOURS for the common
-    codes, else a saturated colour from the code's CRC-32, with hues from red to violet
-    but not the pinks (290°–345°) of ``diverged``."""
+#: The least CIE76 colour difference ΔE between a rare code's colour and any colour of
+#: the common codes and fixed categories (ΔE ≈ 2 is just noticeable; 25 is another colour).
+RESERVED_DISTANCE = 25.0
+
+
+def lab(colour: str) -> np.ndarray:
+    """CIE L*a*b* (D65) of an sRGB hex colour."""
+    rgb = np.array([int(colour[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+    linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
+                    [0.0193, 0.1192, 0.9505]]) @ linear / np.array([0.9505, 1.0, 1.089])
+    f = np.where(xyz > (6 / 29) ** 3, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def _hashed_colour(h: int) -> str:
+    """A saturated colour from a hash: hues from red to violet, not the pinks (290°–345°)
+    of ``diverged``."""
     import colorsys
-    import zlib
 
-    if code in COMMON_CODES:
-        return COMMON_COLOURS[COMMON_CODES.index(code)]
-    h = zlib.crc32(code.encode())
     hue = (h % 290) / 360.0
     saturation = (0.55, 0.75, 0.95)[(h >> 9) % 3]
     value = (0.55, 0.75, 0.9)[(h >> 12) % 3]
     r, g, b = colorsys.hsv_to_rgb(hue, saturation, value)
     return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
+
+
+def code_colour(code: str, avoid: np.ndarray | None = None) -> str:
+    """The colour of a periodic code in every map: one of COMMON_COLOURS for the common
+    codes; else the first colour from the CRC-32 of the code (then of ``code#1``,
+    ``code#2``, …) that lies at least RESERVED_DISTANCE from every common code's colour
+    and every fixed category's, so that a rare code never passes for 3-1-1-1-1's green or
+    diverged's pink. ``avoid`` (L*a*b* rows): colours a map has already given to its more
+    frequent codes, kept as far away (map_categories), so that two rare codes of one map
+    never look alike; a rare code's colour then differs only in the maps where it
+    would."""
+    import zlib
+
+    if code in COMMON_CODES:
+        return COMMON_COLOURS[COMMON_CODES.index(code)]
+    reserved = _reserved_lab() if avoid is None or not len(avoid) else np.vstack(
+        [_reserved_lab(), avoid])
+    colour = _hashed_colour(zlib.crc32(code.encode()))
+    for attempt in range(1, 256):
+        if np.min(np.linalg.norm(reserved - lab(colour), axis=1)) >= RESERVED_DISTANCE:
+            break
+        colour = _hashed_colour(zlib.crc32(f"{code}#{attempt}".encode()))
+    return colour
+
+
+@functools.cache
+def _reserved_lab() -> np.ndarray:
+    """L*a*b* of the colours no rare code may come near (code_colour)."""
+    colours = (*COMMON_COLOURS, *KIND_COLOURS.values(), OTHER_CODES_COLOUR, NOT_COMPUTED_COLOUR)
+    return np.array([lab(c) for c in colours])
 
 
 def share_text(count: int, total: int) -> str:
@@ -286,9 +330,10 @@ def map_categories(code_table, code_index) -> tuple[np.ndarray, list, list]:
     periodic = [i for i in np.argsort(-counts) if counts[i] and table[i] not in KIND_COLOURS]
     shown = periodic[:MAX_CODE_COLOURS]
     colours, labels, lookup = [], [], {}
-    for i in shown:
+    for i in shown:  # most frequent first: a rare code keeps clear of those before it
         lookup[i] = len(colours)
-        colours.append(code_colour(table[i]))
+        chosen = np.array([lab(c) for c in colours]).reshape(-1, 3)
+        colours.append(code_colour(table[i], avoid=chosen))
         labels.append(f"{table[i]} ({share_text(counts[i], cells)})")
     for name, colour in KIND_COLOURS.items():
         if name in table and counts[table.index(name)]:

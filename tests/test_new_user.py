@@ -164,6 +164,37 @@ def test_the_colours_of_codes_stay_those_of_the_published_figures():
     assert code_colour("7-3-2-2-1") == "#0abf8c"
 
 
+def test_the_codes_of_one_map_never_look_alike_and_no_rare_code_looks_common():
+    """CIE76 ΔE ≥ 25 (another colour, not a shade) between the periodic codes of a legend,
+    and between a rare code and every common or fixed colour: no more near-identical
+    greens (3-1-1-1-1, 1-2-0-1-0, 4-4-0-4-0, 6-2-2-2-2), and 2-2-2-2-2 is not pink."""
+    import numpy as np
+
+    from taichi_gear.plotting import (
+        COMMON_CODES,
+        KIND_COLOURS,
+        RESERVED_DISTANCE,
+        code_colour,
+        lab,
+        map_categories,
+    )
+
+    codes = ["3-1-1-1-1", "1-2-0-1-0", "4-4-0-4-0", "6-2-2-2-2", "2-2-0-1-0", "4-2-2-2-2",
+             "5-3-1-2-1", "8-4-4-4-4", "2-1-0-2-0", "1-3-0-1-0", "1-3-0-2-0", "7-3-2-2-1",
+             "2-2-2-2-2", "3-2-1-2-1"]
+    index = np.repeat(np.arange(len(codes)), np.arange(len(codes), 0, -1))[None, :]
+    _, colours, labels = map_categories(codes, index)
+    shown = np.array([lab(c) for c in colours[:len(codes)]])
+    gaps = np.linalg.norm(shown[:, None] - shown[None], axis=2) + 1e9 * np.eye(len(codes))
+    assert gaps.min() >= RESERVED_DISTANCE, labels
+    assert np.linalg.norm(lab(code_colour("2-2-2-2-2")) - lab(KIND_COLOURS["diverged"])) > 30
+    fixed = [lab(c) for c in (*[code_colour(c) for c in COMMON_CODES], *KIND_COLOURS.values())]
+    for code in (f"{n}-{p}-1-{r}-0" for n in range(3, 9) for p in range(4) for r in range(4)):
+        if code not in COMMON_CODES:
+            nearest = min(np.linalg.norm(lab(code_colour(code)) - f) for f in fixed)
+            assert nearest >= RESERVED_DISTANCE, code
+
+
 def test_no_periodic_code_gets_the_colour_of_a_fixed_category():
     from matplotlib.colors import to_rgb
 
