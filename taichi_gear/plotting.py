@@ -249,8 +249,9 @@ COMMON_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564
 
 
 #: The least CIE76 colour difference ΔE between a rare code's colour and any colour of
-#: the common codes and fixed categories (ΔE ≈ 2 is just noticeable; 25 is another colour).
-RESERVED_DISTANCE = 25.0
+#: the common codes and fixed categories (ΔE ≈ 2 is just noticeable; 30 is another colour;
+#: a map crowded with rare codes gets the farthest of 256 candidates).
+RESERVED_DISTANCE = 30.0
 
 
 def lab(colour: str) -> np.ndarray:
@@ -290,12 +291,16 @@ def code_colour(code: str, avoid: np.ndarray | None = None) -> str:
         return COMMON_COLOURS[COMMON_CODES.index(code)]
     reserved = _reserved_lab() if avoid is None or not len(avoid) else np.vstack(
         [_reserved_lab(), avoid])
-    colour = _hashed_colour(zlib.crc32(code.encode()))
-    for attempt in range(1, 256):
-        if np.min(np.linalg.norm(reserved - lab(colour), axis=1)) >= RESERVED_DISTANCE:
-            break
-        colour = _hashed_colour(zlib.crc32(f"{code}#{attempt}".encode()))
-    return colour
+    best, best_gap = "", -1.0
+    for attempt in range(256):
+        colour = _hashed_colour(zlib.crc32(code.encode() if attempt == 0 else
+                                           f"{code}#{attempt}".encode()))
+        gap = float(np.min(np.linalg.norm(reserved - lab(colour), axis=1)))
+        if gap >= RESERVED_DISTANCE:
+            return colour
+        if gap > best_gap:  # none far enough (a map crowded with rare codes): the farthest
+            best, best_gap = colour, gap
+    return best
 
 
 @functools.cache

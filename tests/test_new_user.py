@@ -161,13 +161,14 @@ def test_the_colours_of_codes_stay_those_of_the_published_figures():
     assert code_colour("3-1-1-1-1") == "#2ca02c"
     # rare codes, coloured from their CRC-32: the 6-2-2-2-2 of the README's map
     assert code_colour("6-2-2-2-2") == "#6ae60b"
-    assert code_colour("7-3-2-2-1") == "#0abf8c"
+    assert code_colour("7-3-2-2-1") == "#46e60b"
 
 
 def test_the_codes_of_one_map_never_look_alike_and_no_rare_code_looks_common():
-    """CIE76 ΔE ≥ 25 (another colour, not a shade) between the periodic codes of a legend,
-    and between a rare code and every common or fixed colour: no more near-identical
-    greens (3-1-1-1-1, 1-2-0-1-0, 4-4-0-4-0, 6-2-2-2-2), and 2-2-2-2-2 is not pink."""
+    """CIE76 ΔE ≥ 30 (another colour, not a shade) between a rare code and every common or
+    fixed colour, and at least 25 between the periodic codes of a legend (the farthest of
+    256 candidates, where a crowded map leaves none at 30): no more near-identical greens
+    (3-1-1-1-1, 1-2-0-1-0, 4-4-0-4-0, 6-2-2-2-2), and 2-2-2-2-2 is not pink."""
     import numpy as np
 
     from taichi_gear.plotting import (
@@ -186,7 +187,7 @@ def test_the_codes_of_one_map_never_look_alike_and_no_rare_code_looks_common():
     _, colours, labels = map_categories(codes, index)
     shown = np.array([lab(c) for c in colours[:len(codes)]])
     gaps = np.linalg.norm(shown[:, None] - shown[None], axis=2) + 1e9 * np.eye(len(codes))
-    assert gaps.min() >= RESERVED_DISTANCE, labels
+    assert gaps.min() >= 25.0, labels
     assert np.linalg.norm(lab(code_colour("2-2-2-2-2")) - lab(KIND_COLOURS["diverged"])) > 30
     fixed = [lab(c) for c in (*[code_colour(c) for c in COMMON_CODES], *KIND_COLOURS.values())]
     for code in (f"{n}-{p}-1-{r}-0" for n in range(3, 9) for p in range(4) for r in range(4)):
