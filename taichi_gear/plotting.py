@@ -155,6 +155,62 @@ def attractor_bifurcations(bifurcations: list) -> list:
             or abs(b.mu1) <= 1.0 + 1e-6]
 
 
+#: Least gap between two labels of the strip above a sweep's panel (a), in axis widths.
+LABEL_GAP = 0.03
+#: Rows of the strip at most (labels beyond a full strip: the table has them all).
+LABEL_ROWS = 3
+
+
+def spread(wanted: np.ndarray, gap: float) -> np.ndarray:
+    """Positions in [0, 1] as near ``wanted`` (sorted) as they can be with ``gap`` between
+    neighbours: pushed right where they crowd, then back left from the right edge."""
+    out = np.clip(np.asarray(wanted, float), 0.0, 1.0)
+    for i in range(1, out.size):
+        out[i] = max(out[i], out[i - 1] + gap)
+    if out.size and out[-1] > 1.0:
+        out[-1] = 1.0
+        for i in range(out.size - 2, -1, -1):
+            out[i] = min(out[i], out[i + 1] - gap)
+    return out
+
+
+def _label_strip(ax, marked: list, values) -> None:
+    """The bifurcations' labels in a strip above ``ax`` (the sweep's panel (a)), in up to
+    LABEL_ROWS rows, each row spread so that no two labels touch, with a leader line from
+    each label down to its value: they cannot collide with each other, with the data or
+    with the windows' labels inside the panel."""
+    if not marked or values.size < 2:
+        return
+    lo, hi = ax.get_xlim()  # the data's limits with their margins, fixed from here on
+    ax.set_xlim(lo, hi)
+    order = sorted(marked, key=lambda b: b.param)
+    at = np.array([(b.param - lo) / (hi - lo) for b in order])
+    capacity = int(0.95 * LABEL_ROWS / LABEL_GAP)
+    every = len(order)
+    if len(order) > capacity:  # too many: a subset spread over the axis, not the first ones
+        keep, last = [], -np.inf
+        for i, a in enumerate(at):
+            if a - last >= LABEL_GAP / LABEL_ROWS:
+                keep.append(i)
+                last = a
+        keep = keep[::int(np.ceil(len(keep) / capacity))]
+        order, at = [order[i] for i in keep], at[keep]
+    rows = int(min(LABEL_ROWS, max(1, np.ceil(len(order) * LABEL_GAP / 0.95))))
+    kept = len(order)
+    for row in range(rows):
+        mine = [i for i in range(kept) if i % rows == row]
+        placed = spread(at[mine], LABEL_GAP)
+        height = 1.03 + 0.07 * row
+        for i, x in zip(mine, placed):
+            ax.plot([x, at[i]], [height - 0.005, 1.0], transform=ax.transAxes, c="0.45",
+                    lw=0.5, clip_on=False)
+            ax.text(x, height, order[i].label, transform=ax.transAxes, ha="center",
+                    va="bottom", fontsize=7, fontweight="bold", clip_on=False)
+    if kept < every:
+        ax.text(1.0, 1.03 + 0.07 * rows, f"{kept} of {every} labelled; all in the table",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+
+
 def plot_sweep(result, path=None):
     """The paper's bifurcation figure: (a) Σ_n strobe x, (b) Σ_p/Σ_q and (c) Σ_r/Σ_s
     crossing velocities towards the back side, (d) the TLE, on one parameter axis."""
@@ -182,13 +238,14 @@ def plot_sweep(result, path=None):
             if hits.sum() == 0:
                 continue
             ax.scatter(np.repeat(values, hits), s["v"][back], c=colour,
-                       **{**dot, "s": grow * size})
+                       **{**dot, "s": grow * size, "alpha": 0.45 if grow > 1 else 1.0})
             shown.append(s["v"][back])
             handles.append(plt.Line2D([], [], ls="none", marker="o", ms=4, c=colour,
                                       label=f"$\\Sigma_{name}$: $x = {sign}{line}$"))
         if shown:
             _robust_scale(ax, np.concatenate(shown))
-            ax.legend(handles=handles, fontsize=7, loc="lower right")
+            ax.legend(handles=handles, fontsize=7, loc="lower right", ncol=2,
+                      bbox_to_anchor=(1.0, 1.0), frameon=False, borderaxespad=0.1)
         else:
             ax.text(0.5, 0.5, f"no crossing of $x = \\pm {line}$ towards the back side",
                     transform=ax.transAxes, ha="center", va="center", fontsize=8)
@@ -198,22 +255,21 @@ def plot_sweep(result, path=None):
         axes[3].set_xlim(*cell_edges(values))
     axes[3].axhline(0.0, c="C3", lw=0.8, ls="--")
     axes[3].set_ylabel("TLE")
-    axes[3].set_xlabel(SYMBOLS[result.param])
+    arrow_text = {"up": "→ swept upwards", "down": "← swept downwards"}[result.direction]
+    axes[3].set_xlabel(f"{SYMBOLS[result.param]}   ({arrow_text}"
+                       + (", each point from the last one's end state)" if result.follow
+                          else ", every point from the same start)"))
     for lo, hi, code in periodic_windows(values, result.code, result.kind):
         axes[0].annotate(code, ((lo + hi) / 2, 0.98), xycoords=("data", "axes fraction"),
                          ha="center", va="top", fontsize=7, rotation=90,
                          bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
         axes[0].axvspan(lo, hi, color="0.92", zorder=0)
-    last_label = -np.inf
-    span = float(np.ptp(values)) if values.size > 1 else 1.0
-    for b in attractor_bifurcations(getattr(result, "bifurcations", [])):  # labelled dots
+    marked = attractor_bifurcations(getattr(result, "bifurcations", []))
+    for b in marked:  # dots on the attractor, lines through the other panels
         axes[0].plot(b.param, b.x, "o", ms=6, mfc="k", mec="w", zorder=5)
-        if abs(b.param - last_label) > 0.015 * span:  # labels that would overlap: the first
-            axes[0].annotate(b.label, (b.param, b.x), xytext=(3, 4), fontsize=8,
-                             textcoords="offset points", fontweight="bold", zorder=6)
-            last_label = b.param
         for ax in axes[1:]:
             ax.axvline(b.param, c="0.6", lw=0.5, ls=":", zorder=0)
+    _label_strip(axes[0], marked, values)
     for ax, letter in zip(axes, "abcd"):
         _panel_letter(ax, letter)
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")

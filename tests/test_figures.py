@@ -184,3 +184,29 @@ def test_the_map_title_says_what_s_auto_and_the_counting_mean_and_the_tle_has_it
     title = fig._suptitle.get_text()
     assert "RK4 steps a period" in title and "p-q-r-s: section-line crossings" in title
     assert "per unit of" in fig.axes[-1].get_ylabel()  # the TLE's colour bar
+
+
+def test_spread_keeps_its_gap_and_stays_on_the_axis():
+    from taichi_gear.plotting import spread
+
+    out = spread(np.array([0.0, 0.01, 0.02, 0.5, 0.99, 1.0]), 0.05)
+    assert np.all(np.diff(out) >= 0.05 - 1e-12) and out.min() >= 0.0 and out.max() <= 1.0
+    np.testing.assert_array_equal(spread(np.array([0.1, 0.5]), 0.05), [0.1, 0.5])
+
+
+def test_the_sweeps_bifurcation_labels_sit_above_panel_a_and_never_overlap(diagram):
+    """Every label of panel (a) in the strip above it, none touching another: the figure
+    can be matched to the table (the README's sweep had 10 readable letters of 41)."""
+    fig = diagram.plot()
+    ax = fig.axes[0]
+    labels = {b.label for b in diagram.bifurcations}
+    texts = [t for t in ax.texts if t.get_text() in labels]
+    assert len(texts) >= 2
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    top = ax.get_window_extent(renderer).y1
+    assert all(b.y0 >= top for b in boxes)  # above the panel, clear of its data and windows
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b), (a, b)
