@@ -63,3 +63,18 @@ def test_aperiodic_point_without_lyapunov_is_unresolved_not_chaos():
     assert np.isnan(cls.tle[0])
     assert cls.kind[0] == KIND_UNRESOLVED
     assert cls.code[0] == "unresolved"
+
+
+@pytest.mark.parametrize("omega, F, eps, n", [(1.8, 0.1, 0.25, 2), (3.0, 0.1, 0.25, 1)])
+def test_the_traditional_models_tle_equals_the_floquet_exponent_of_its_reference(omega, F,
+                                                                                eps, n):
+    """The traditional model (MODEL.md §7: one backlash, damping also in free flight) by
+    the same check: the reference's own period map, differentiated at a point of the
+    kernel's orbit."""
+    raw, cls, _ = run(omega, F, eps, model_kw={"model": "traditional"})
+    assert cls.kind[0] == KIND_PERIODIC and cls.n[0] == n, cls.code[0]
+    x0, v0 = raw.strobe[0, -1]
+    monodromy = reference_monodromy(omega, F, eps, x0=x0, v0=v0, n_periods=n,
+                                    model="traditional")
+    expected = np.log(np.max(np.abs(np.linalg.eigvals(monodromy)))) / (n * 2 * np.pi / omega)
+    assert cls.tle[0] == pytest.approx(expected, abs=1e-7)
