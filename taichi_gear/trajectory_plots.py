@@ -23,10 +23,16 @@ SHOWN_PERIODS = 5
 SPECTRUM_ORDERS = 6
 
 
+def orbit_period(result) -> int:
+    """The period n of a periodic orbit, 1 for any other motion: the figure's windows are
+    whole multiples of it."""
+    return int(result.n) if result.kind == 0 and result.n > 0 else 1
+
+
 def shown_periods(result) -> int:
     """The last mesh periods panels (a), (c), (e) draw: SHOWN_PERIODS, rounded up to whole
     periods of a periodic orbit, at most the history."""
-    n = int(result.n) if result.kind == 0 and result.n > 0 else 1
+    n = orbit_period(result)
     return min(-(-SHOWN_PERIODS // n) * n, max(result.numerics.history_periods, 1))
 
 
@@ -38,11 +44,11 @@ def spectrum(result) -> tuple[np.ndarray, np.ndarray, int]:
     h, period = result.history, result.params.period
     cycles = h["t"] / period
     available = round(float(cycles[-1] - cycles[0]))
-    n = int(result.n) if result.kind == 0 and result.n > 0 else 1
+    n = orbit_period(result)
     periods = max(available // n * n, min(available, 1))
     samples = int(8 * len(cycles) * periods / max(available, 1))
-    t_u, x_u = _uniform(cycles[cycles >= cycles[-1] - periods], h["x"][cycles >= cycles[-1] - periods],
-                        samples)
+    window = cycles >= cycles[-1] - periods
+    t_u, x_u = _uniform(cycles[window], h["x"][window], samples)
     taper = np.hanning(samples)
     amplitude = np.abs(np.fft.rfft((x_u - x_u.mean()) * taper)) * 2 / taper.sum()
     orders = np.fft.rfftfreq(samples, d=(t_u[1] - t_u[0]))

@@ -174,7 +174,7 @@ def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
         return parts[0][1]
     windows, runs = [w for w, _ in parts], [r for _, r in parts]
     first, last = runs[0], runs[-1]
-    weights = np.array([w.record for w in windows], float)[:, None] / sum(w.record for w in windows)
+    shares = [w.record / sum(v.record for v in windows) for w in windows]
     joined = dict(vars(last))
     joined["strobe"] = np.concatenate([r.strobe for r in runs], axis=1)
     joined["counts"] = sum(r.counts for r in runs)
@@ -182,17 +182,12 @@ def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
     joined["counts_at"] = first.counts_at
     hits = first.hit_phase.shape[2]
     for name in ("hit_phase", "hit_v", "hit_period", "hit_direction"):
-        kept = []
-        for w, r in zip(windows, runs):
-            values = r.__dict__[name] + (w.offset if name == "hit_period" else 0)
-            stored = np.minimum(r.n_hits, hits)  # (P, lines)
-            kept.append([[values[p, line, :stored[p, line]] for line in range(values.shape[1])]
-                         for p in range(values.shape[0])])
         out = np.full_like(first.__dict__[name], FILLS[name])
-        for p in range(out.shape[0]):
-            for line in range(out.shape[1]):
-                row = np.concatenate([k[p][line] for k in kept])[:hits]
-                out[p, line, :row.size] = row
+        for p, line in np.ndindex(out.shape[:2]):  # each part's kept crossings, in order
+            row = np.concatenate([
+                r.__dict__[name][p, line, :min(r.n_hits[p, line], hits)]
+                + (w.offset if name == "hit_period" else 0) for w, r in zip(windows, runs)])
+            out[p, line, :min(row.size, hits)] = row[:hits]
         joined[name] = out
     extremes = np.stack([r.extremes for r in runs])
     joined["extremes"] = np.where(np.arange(extremes.shape[2]) % 2 == 0,
@@ -202,8 +197,8 @@ def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
         near = np.stack([r.nearest for r in runs])
         pick = np.nanargmin(np.where(np.isnan(near), np.inf, np.abs(near)), axis=0)
         joined["nearest"] = np.take_along_axis(near, pick[None], axis=0)[0]
-    joined["tle"] = sum(wt[0] * r.tle for wt, r in zip(weights, runs))
-    joined["contact_damping"] = sum(wt[0] * r.contact_damping for wt, r in zip(weights, runs))
+    joined["tle"] = sum(share * r.tle for share, r in zip(shares, runs))
+    joined["contact_damping"] = sum(share * r.contact_damping for share, r in zip(shares, runs))
     joined["status"] = np.bitwise_or.reduce([r.status for r in runs])
     overflow = np.any(joined["n_hits"] > hits, axis=1)  # the parts' kept crossings, joined
     joined["status"] = np.where(overflow, joined["status"] | STATUS_HIT_OVERFLOW,

@@ -148,22 +148,23 @@ def stored_stage_progress(path: Path, started: str):
     ``started``) left; None where there is none (a sidecar of another file is removed)."""
     import h5py
 
-    from taichi_gear.analysis.stages import StageProgress
-    from taichi_gear.files.map_file import STAGE_PROGRESS, stage_progress_in
+    from taichi_gear.files.map_file import STAGE_PROGRESS
+
+    from .maps import stored_stage_progress as stored_in
 
     side = stage_sidecar(path)
     if not side.exists():
         return None
     try:
         with h5py.File(side, "r") as f:
-            stored = stage_progress_in(f)
+            stored = stored_in(f)
             ours = stored is not None and str(f[STAGE_PROGRESS].attrs["started"]) == started
     except (OSError, KeyError):
         ours = False
     if not ours:
         side.unlink(missing_ok=True)
         return None
-    return stored[0], StageProgress.from_arrays(stored[1])
+    return stored
 
 
 # ---------------------------------------------------------------- the working map file
@@ -492,10 +493,12 @@ def _drop_stage_progress(path: Path, tile: int) -> None:
     """Remove the stage progress of ``tile`` (now written) beside the working file."""
     import h5py
 
+    from taichi_gear.files.map_file import STAGE_PROGRESS
+
     side = stage_sidecar(path)
     if side.exists():
         with h5py.File(side, "r") as f:
-            mine = int(f["stage_progress"].attrs["tile"]) == tile
+            mine = int(f[STAGE_PROGRESS].attrs["tile"]) == tile
         if mine:
             side.unlink()
 

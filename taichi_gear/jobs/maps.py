@@ -528,10 +528,10 @@ def _resumed_map(plan: MapPlan, ics: InitialConditions, out) -> _MapRun | None:
         raise ParameterError(f"{path} has {result.tile_done.size} tiles, this run "
                              f"{plan.tiles}: not resumed")
     with h5py.File(path, "r") as f:
-        stored = stage_progress_in(f)
+        stored = stored_stage_progress(f)
     stage_progress = {}
     if stored is not None and not result.tile_done[stored[0]]:
-        stage_progress[stored[0]] = StageProgress.from_arrays(stored[1])
+        stage_progress[stored[0]] = stored[1]
     writer = MapWriter(path, plan.x, plan.y, {}, plan.states, plan.tiles, resume_from=path)
     return _MapRun(plan, result, writer, {c: i for i, c in enumerate(result.code_table)},
                    result.elapsed, stage_progress)
@@ -562,6 +562,13 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
     attrs[x.name] = np.nan
     attrs[y.name] = np.nan
     return attrs
+
+
+def stored_stage_progress(f) -> tuple[int, StageProgress] | None:
+    """(tile, StageProgress) of the tile an interrupted map left in the open file ``f``
+    (a map file, or a batch's side file); None where there is none."""
+    stored = stage_progress_in(f)
+    return None if stored is None else (stored[0], StageProgress.from_arrays(stored[1]))
 
 
 def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = None) -> dict:

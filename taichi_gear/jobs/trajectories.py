@@ -264,12 +264,17 @@ def trajectory_needs(params: ModelParams, numerics: Numerics) -> tuple[int, int]
     until they are joined, and the joined record (strobe points and kept crossings); the
     file holds the joined one."""
     steps = numerics.steps_for(params.omega)
-    parts = record_parts(numerics.record, max(int(CHUNK_STEPS // steps), 2 * numerics.n_max + 1),
-                         numerics)
+    parts = record_parts(numerics.record, launch_periods(steps, numerics), numerics)
     whole = bytes_per_point(numerics, numerics.max_hits)
     one_part = bytes_per_point(numerics.replace(record=max(parts)), numerics.max_hits)
     history = numerics.history_periods * steps * 40
     return whole + len(parts) * one_part + history, whole
+
+
+def launch_periods(steps: int, numerics: Numerics) -> int:
+    """The mesh periods of one launch of a long trajectory: about CHUNK_STEPS RK4 steps
+    of ``steps`` a period, and more than the shortest record a launch keeps (2·n_max)."""
+    return max(int(CHUNK_STEPS // steps), 2 * numerics.n_max + 1)
 
 
 def record_parts(record: int, per_launch: int, numerics: Numerics) -> list[int]:
@@ -293,7 +298,7 @@ def _integrate(params: ModelParams, numerics: Numerics,
     omega, F, eps = params.omega, params.F, params.eps
     steps = numerics.steps_for(omega)
     shortest = 2 * numerics.n_max  # the shortest record a launch may keep
-    per_launch = max(int(CHUNK_STEPS // steps), shortest + 1)
+    per_launch = launch_periods(steps, numerics)
     total = numerics.transient + numerics.record
     x0, v0, left = numerics.x0, numerics.v0, numerics.transient
     history = numerics.history_periods > 0
