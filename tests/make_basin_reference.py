@@ -15,6 +15,7 @@ import multiprocessing
 from pathlib import Path
 
 import numpy as np
+from make_code_reference import code_from_records
 from reference import reference_orbit
 
 POINT = {"omega": 2.0, "F": 0.1, "eps": 0.2}
@@ -26,22 +27,8 @@ OUT = Path(__file__).parent / "data" / "basin_reference.json"
 def reference_code(start):
     x0, v0 = start
     ref = reference_orbit(**POINT, x0=x0, v0=v0, n_periods=TRANSIENT + RECORD)
-    window = ref["strobe"][-RECORD - 1:]
-    n = next((k for k in range(1, N_MAX + 1)
-              if np.all(np.abs(window[k:] - window[:-k]) <= TOL)), 0)
-    end = [float(c) for c in ref["strobe"][-1]]
-    if n == 0:
-        return {"x0": x0, "v0": v0, "code": "aperiodic", "end": end}
-    period = 2 * np.pi / POINT["omega"]
-    repeats = RECORD // n
-    t_to = (TRANSIENT + RECORD) * period
-    t_from = t_to - repeats * n * period
-    counts = []
-    for line in ("p", "q", "r", "s"):
-        c = ref["crossings"][line]
-        back = (c["t"] > t_from) & (c["t"] <= t_to) & (c["v"] < 0)
-        counts.append(round(float(back.sum()) / repeats))
-    return {"x0": x0, "v0": v0, "code": "-".join(map(str, (n, *counts))), "end": end}
+    code = code_from_records(ref, POINT["omega"], TRANSIENT, RECORD, N_MAX, TOL)
+    return {"x0": x0, "v0": v0, "code": code, "end": [float(c) for c in ref["strobe"][-1]]}
 
 
 def main():

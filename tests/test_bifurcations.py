@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from reference import reference_grazing_point, reference_period_doubling
+from reference_codes import reference_code
 
 from taichi_gear.analysis.bifurcations import label_of, table
 from taichi_gear.axes import Axis
@@ -35,11 +36,13 @@ def period_doubling_sweep():
 
 def test_a_period_doubling_is_located_where_the_reference_multiplier_reaches_minus_one(
         period_doubling_sweep):
-    found = [b for b in period_doubling_sweep.bifurcations if b.code_before == "2-2-0-2-0"
+    # the codes either side: the reference's at the ends of the sweep, ω = 0.78 and 0.808
+    before, after = reference_code("omega 0.78, F 0.15"), reference_code("omega 0.808, F 0.15")
+    found = [b for b in period_doubling_sweep.bifurcations if b.code_before == before
              and b.kind == "period-doubling"]
     assert len(found) == 1
     b = found[0]
-    assert b.code_after == "4-4-0-4-0" and b.smooth and b.branch >= 0
+    assert b.code_after == after and b.smooth and b.branch >= 0
     assert b.width <= 1e-9  # the default tolerance: the final bracket of det(M + I)
     z = branch_point_near(period_doubling_sweep, b)
     expected, mu = reference_period_doubling("omega", b.param - 2e-3, b.param + 2e-3,
@@ -85,7 +88,8 @@ def test_labels_run_a_to_z_then_aa():
 def test_a_sweep_without_a_change_of_code_has_no_bifurcation():
     s = sweep(Axis("omega", 0.56, 0.6, 4), fixed={"F": 0.1, "eps": 0.25}, transient=200,
               record=64)
-    assert set(s.code) == {"1-1-1-1-1"} and s.bifurcations == []
+    ends = {reference_code("omega 0.56, F 0.1"), reference_code("omega 0.6, F 0.1")}
+    assert len(ends) == 1 and set(s.code) == ends and s.bifurcations == []
 
 
 def test_the_sweep_command_prints_the_table_and_the_bifurcations_command_reads_it(tmp_path,
@@ -112,7 +116,7 @@ def test_the_grazing_indicator_is_the_distance_of_the_orbits_extrema_to_each_lin
     import taichi_gear as tg
 
     r = tg.trajectory(0.2225, 0.13, 0.25)
-    assert r.code == "1-3-0-1-0"
+    assert r.code == reference_code("omega 0.2225, F 0.13")
     x, t = r.history["x"], r.history["t"]
     extrema = []
     for k in range(1, len(x) - 1):
@@ -130,8 +134,11 @@ def test_the_grazing_indicator_is_the_distance_of_the_orbits_extrema_to_each_lin
 
 def test_a_grazing_is_located_where_the_reference_orbit_touches_its_line():
     s = sweep(Axis("omega", 0.2, 0.25, 21), fixed={"F": 0.13, "eps": EPS})
-    graze = [b for b in s.bifurcations if b.code_before == "1-3-0-1-0"]
+    before = reference_code("omega 0.2225, F 0.13")
+    graze = [b for b in s.bifurcations if b.code_before == before]
     assert len(graze) == 1 and graze[0].kind == "grazing" and graze[0].line == "Dd"
+    # one more crossing of Dd after it: the reference's code just past the root
+    assert graze[0].code_after == reference_code("omega 0.2245, F 0.13")
     b = graze[0]
     expected, _mu = reference_grazing_point("omega", b.param - 2e-3, b.param + 2e-3,
                                            {"F": 0.13, "eps": EPS},
@@ -164,9 +171,11 @@ def test_the_omega_sweep_has_one_period_doubling_where_mu_is_minus_one_and_no_ar
     where the slowly settling simulation first read period 6) and named three artefacts
     after it (two folds and a jump within 2e-3)."""
     s = omega_sweep
+    # the reference's codes at the start of the sweep and past the doubling
+    before, after = reference_code("omega 1.8, F 0.13"), reference_code("omega 1.745, F 0.13")
     pd = [b for b in s.bifurcations if b.kind == "period-doubling"
-          and b.code_before == "3-1-1-1-1"]
-    assert len(pd) == 1 and pd[0].code_after == "6-2-2-2-2"
+          and b.code_before == before]
+    assert len(pd) == 1 and pd[0].code_after == after
     b = pd[0]
     expected, _mu = reference_period_doubling("omega", 1.750, 1.759, {"F": 0.13, "eps": 0.25},
                                              z=branch_point_near(s, b), n=3)
@@ -211,7 +220,9 @@ def test_the_load_sweep_names_its_grazing_with_its_line_and_no_neimark_sacker():
               direction="down", transient=1000, record=120)
     assert [b.kind for b in s.bifurcations] == ["grazing"]
     b = s.bifurcations[0]
-    assert b.line == "Ds" and (b.code_before, b.code_after) == ("1-1-0-1-0", "1-0-0-1-0")
+    assert b.line == "Ds" and (b.code_before, b.code_after) == (
+        reference_code("omega 2.2, F 0.03"),
+        reference_code("omega 2.2, F 0.02, on the followed branch"))
     expected, _ = reference_grazing_point("F", 0.0225, 0.0235, {"omega": 2.2, "eps": 0.25},
                                           z=branch_point_near(s, b), n=1, line=0.89)
     assert abs(b.param - expected) <= 1e-5, (b.param, expected)  # measured 1e-10

@@ -6,6 +6,7 @@ import sys
 import h5py
 import numpy as np
 import pytest
+from reference_codes import reference_code
 
 from taichi_gear import TrajectoryResult
 from taichi_gear_cli.main import main
@@ -44,7 +45,7 @@ def test_trajectory_file_follows_the_documented_schema(tmp_path, capsys):
                     "transient", "record", "steps_per_period", "x0", "v0", "n_max",
                     "period_tol", "counting", "code", "tle", "version"):
             assert key in f.attrs, key
-        assert f.attrs["code"] == "1-1-1-1-1" and f.attrs["record"] == 80
+        assert f.attrs["code"] == reference_code("omega 0.6, F 0.1") and f.attrs["record"] == 80
         assert f["poincare/x"].shape == f["poincare/v"].shape == (80,)
         for s in "pqrs":
             assert f[f"sections/{s}/t"].shape == f[f"sections/{s}/v"].shape
@@ -55,7 +56,7 @@ def test_trajectory_file_follows_the_documented_schema(tmp_path, capsys):
             assert f[f"history/{key}"].shape == (n,)
         assert set(np.unique(f["history/state"][()])) <= set(range(5))
     loaded = TrajectoryResult.load(path)
-    assert loaded.code == "1-1-1-1-1" and loaded.strobe.shape == (80, 2)
+    assert loaded.code == reference_code("omega 0.6, F 0.1") and loaded.strobe.shape == (80, 2)
 
 
 def test_same_command_twice_gives_identical_datasets(tmp_path, capsys):
@@ -80,10 +81,24 @@ def test_same_command_twice_gives_identical_datasets(tmp_path, capsys):
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
-def test_plot_is_written(tmp_path, capsys):
-    path = tmp_path / "run.png"
-    assert run_cli(BASE + ["--plot", str(path)], capsys)[0] == 0
-    assert path.stat().st_size > 10_000
+def test_the_plot_draws_the_orbit_in_the_colours_of_the_states_it_visits(tmp_path, capsys):
+    """Read back from the PNG's pixels: its size is the figure's 12 × 11 inches at 130
+    dpi, and the meshing states' colours appear exactly for the states the file's history
+    visits (the phase portrait and x(t) are coloured by state)."""
+    from figures import colour_pixels, drawn_share, png_pixels
+
+    from taichi_gear.plotting import STATE_COLOURS
+
+    path, out = tmp_path / "run.png", tmp_path / "run.h5"
+    assert run_cli(BASE + ["--plot", str(path), "--out", str(out)], capsys)[0] == 0
+    pixels = png_pixels(path)
+    assert pixels.shape == (11 * 130, 12 * 130, 3)
+    assert 0.03 < drawn_share(pixels) < 0.6
+    with h5py.File(out, "r") as f:
+        visited = {int(s) for s in np.unique(f["history/state"][()])}
+    assert visited and visited < set(range(5))
+    for state, colour in enumerate(STATE_COLOURS):
+        assert (colour_pixels(pixels, colour) > 200) == (state in visited), (state, visited)
 
 
 @pytest.mark.parametrize("extra, named", [

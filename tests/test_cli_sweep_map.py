@@ -19,37 +19,80 @@ def run_cli(args, capsys):
     return code, captured.out, captured.err
 
 
-def test_sweep_writes_file_and_plot(tmp_path, capsys):
+def test_sweep_follows_each_point_from_the_last_ones_end_and_draws_its_figure(tmp_path,
+                                                                              capsys):
+    """The file holds the points in the order followed, and each point's code is the one a
+    single trajectory gives from where the previous point ended (the first: from the
+    default start). The PNG, read back, is the 8 × 10 inch figure at 150 dpi, and panels
+    (b) and (c) show a line's colour where that line has crossings: Ds and Dd (p, r) in
+    the first colour, −Ds and −Dd (q, s) in the second."""
+    import numpy as np
+    from figures import colour_pixels, png_pixels
+
+    import taichi_gear as tg
+    from taichi_gear.plotting import SECTION_COLOURS
+
     out, fig = tmp_path / "s.h5", tmp_path / "s.png"
     code, stdout, _ = run_cli(["sweep", "--param", "F", "--start", "0.2", "--stop", "0.05",
                                "--num", "6", "--omega", "2.0", "--direction", "down",
                                "--out", str(out), "--plot", str(fig)] + SHORT, capsys)
     assert code == 0, stdout
     assert stdout.strip().startswith("F sweep of 6 points") and str(out) in stdout
-    assert fig.stat().st_size > 10_000
     with h5py.File(out, "r") as f:
         assert f.attrs["kind"] == "sweep" and f.attrs["direction"] == "down"
-        assert f["F"].shape == (6,)
+        np.testing.assert_allclose(f["F"][()], np.linspace(0.2, 0.05, 6), rtol=1e-12)
+        codes = [c.decode() if isinstance(c, bytes) else c for c in f["code"][()]]
+        ends = np.stack([f["x_end"][()], f["v_end"][()]], axis=1)
+        crossed = [bool((f[a][()] > 0).any() or (f[b][()] > 0).any())
+                   for a, b in (("p", "r"), ("q", "s"))]
+    starts = [(1.0, 0.0)] + [tuple(e) for e in ends[:-1]]
+    for load, (x0, v0), got in zip(np.linspace(0.2, 0.05, 6), starts, codes):
+        alone = tg.trajectory(2.0, float(load), 0.25, x0=float(x0), v0=float(v0),
+                              transient=100, record=64)
+        assert alone.code == got, (load, alone.code, got)
+    pixels = png_pixels(fig)
+    assert pixels.shape == (10 * 150, 8 * 150, 3)
+    assert crossed[0]
+    for colour, drawn in zip(SECTION_COLOURS, crossed):
+        assert (colour_pixels(pixels, colour) > 100) == drawn, (colour, drawn)
 
 
-def test_map_writes_file_and_plot_and_plot_command_redraws_it(tmp_path, capsys):
+def test_map_draws_every_code_in_its_colour_and_plot_redraws_it_from_the_file(tmp_path,
+                                                                              capsys):
+    """Each code of the map file appears in the PNG in the colour its legend gives it, and
+    `plot` draws the same picture again from the file alone, pixel for pixel."""
+    import numpy as np
+    from figures import colour_pixels, png_pixels
+
+    from taichi_gear.jobs.maps import MapResult
+    from taichi_gear.plotting import map_categories
+
     out, fig = tmp_path / "m.h5", tmp_path / "m.png"
     code, stdout, _ = run_cli(["map", "--x", "omega:0.5:2:6", "--y", "eps:0.1:0.5:3",
                                "--F", "0.1", "--ics", "2", "--out", str(out), "--plot",
                                str(fig)] + SHORT, capsys)
     assert code == 0 and "omega × eps map of 6×3 points" in stdout
-    assert fig.stat().st_size > 10_000
+    result = MapResult.load(out)
+    assert result.codes().shape == (3, 6) and (result.code_index >= 0).all()
+    category, colours, labels = map_categories(result.code_table, result.code_index)
+    pixels = png_pixels(fig)
+    for used in np.unique(category):
+        assert colour_pixels(pixels, colours[used]) > 500, labels[used]
     again = tmp_path / "again.png"
     assert run_cli(["plot", str(out), "--out", str(again)], capsys)[0] == 0
-    assert again.stat().st_size > 10_000
+    np.testing.assert_array_equal(png_pixels(again), pixels)
 
 
-def test_plot_command_draws_a_trajectory_file(tmp_path, capsys):
-    out = tmp_path / "t.h5"
+def test_plot_command_redraws_a_trajectory_file_as_the_run_drew_it(tmp_path, capsys):
+    import numpy as np
+    from figures import png_pixels
+
+    out, first = tmp_path / "t.h5", tmp_path / "first.png"
     assert run_cli(["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25", "--out",
-                    str(out)] + SHORT, capsys)[0] == 0
+                    str(out), "--plot", str(first)] + SHORT, capsys)[0] == 0
     code, _, _ = run_cli(["plot", str(out)], capsys)
-    assert code == 0 and (tmp_path / "t.png").stat().st_size > 10_000
+    assert code == 0
+    np.testing.assert_array_equal(png_pixels(tmp_path / "t.png"), png_pixels(first))
 
 
 @pytest.mark.parametrize("args, words", [

@@ -10,6 +10,7 @@ from reference import (
     reference_monodromy,
     reference_period_doubling,
 )
+from reference_codes import reference_code
 
 from taichi_gear.analysis.continuation import continue_branches
 from taichi_gear.analysis.orbits import periodic_orbit
@@ -72,19 +73,22 @@ def test_period_doublings_are_located_where_the_reference_has_a_multiplier_minus
 GRAZINGS = {
     "Ds along F at omega 2.2": ("F", 0.03, 0.015, {"omega": 2.2, "eps": 0.25},
                                 (0.3884, 0.0035), "Ds", 0.89, (0.0225, 0.0235),
-                                ("1-1-0-1-0", "1-0-0-1-0")),
+                                ("omega 2.2, F 0.03",
+                                 "omega 2.2, F 0.02, on the followed branch")),
     "Dd along eps at omega 2.2": ("eps", 0.25, 0.05, {"omega": 2.2, "F": 0.13},
                                   (0.5663, 0.0296), "Dd", 0.79, (0.09, 0.12),
-                                  ("1-1-0-1-0", "1-1-0-0-0")),
+                                  ("omega 2.2, F 0.13, eps 0.25",
+                                   "omega 2.2, F 0.13, eps 0.08")),
 }
 
 
 @pytest.mark.parametrize("case", GRAZINGS)
 def test_grazings_are_located_where_the_reference_orbit_touches_the_line(case):
-    param, start, stop, fixed, near, line, level, bracket, codes = GRAZINGS[case]
+    param, start, stop, fixed, near, line, level, bracket, sides = GRAZINGS[case]
     branch = branch_from(param, start, stop, fixed, 1, near)
     graze = only(branch, "grazing", line)
-    assert (graze.code_before, graze.code_after) == codes
+    # the codes either side: the reference's on the branch's orbits beyond the bracket
+    assert (graze.code_before, graze.code_after) == tuple(map(reference_code, sides))
     expected, mu = reference_grazing_point(param, *bracket, fixed, z=graze.z, n=1,
                                            line=level)
     assert abs(graze.param - expected) <= 1e-6, (graze.param, expected)  # measured 1e-10
@@ -133,3 +137,51 @@ def test_a_jump_of_the_multipliers_across_minus_one_is_reported_non_smooth():
     assert not pd.smooth
     k = pd.index
     assert abs(branch.floquet[k, 0].imag) > 0.1 and branch.floquet[k + 1, 0].real < -1.5
+
+
+def test_the_neimark_sacker_test_function_vanishes_where_a_complex_pair_meets_the_unit_circle():
+    """det M − 1 for a complex pair, NaN for a real one: on M = r·R(θ), whose pair
+    r·e^{±iθ} has |μ|² = det M = r², it changes sign at r = 1 and only there."""
+    from taichi_gear.analysis.continuation import TEST_FUNCTIONS, test_functions
+
+    r = np.linspace(0.98, 1.02, 5)
+    theta = 0.7
+    rotation = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    focus = r[:, None, None] * rotation
+    real_pair = np.array([np.diag([0.5, d]) for d in (0.9, 1.1)])
+    monodromy = np.concatenate([focus, real_pair])
+    tests = test_functions(monodromy, np.ones((7, 4)), np.ones((7, 3)))
+    ns = tests[:, TEST_FUNCTIONS.index("neimark-sacker")]
+    np.testing.assert_allclose(ns[:5], r**2 - 1.0, atol=1e-15)
+    assert np.sign(ns[:5]).tolist() == [-1, -1, 0, 1, 1]
+    assert np.isnan(ns[5:]).all()
+
+
+def test_with_damping_no_neimark_sacker_is_reported_and_its_test_function_is_the_damping():
+    """MODEL.md §10: with ζ > 0, det M = exp(−∫ contact damping dt) < 1, so det M − 1 never
+    vanishes. Along a branch of foci (a complex pair) near ω = 0.6 the NS column equals
+    that, with the integral taken by the reference along the branch's own orbits; no
+    Neimark–Sacker is claimed. At ζ = 0 the flow keeps area (det M = 1): the column is
+    RK4's error, and a branch of elliptic orbits claims none either."""
+    from reference import reference_orbit
+
+    from taichi_gear.analysis.continuation import TEST_FUNCTIONS
+
+    column = TEST_FUNCTIONS.index("neimark-sacker")
+    start = periodic_orbit(0.58, 0.1, 0.25, n=1, transient=300).z
+    branch = branch_from("omega", 0.58, 0.62, {"F": 0.1, "eps": 0.25}, 1, start)
+    assert len(branch.values) >= 3
+    assert "neimark-sacker" not in {p.kind for p in branch.special}
+    for k in (0, len(branch.values) // 2, len(branch.values) - 1):
+        omega, (x0, v0) = branch.values[k], branch.z[k]
+        assert abs(branch.floquet[k, 0].imag) > 0  # a complex pair: the column is defined
+        ref = reference_orbit(omega, 0.1, 0.25, x0=x0, v0=v0, n_periods=1)
+        expected = np.exp(-ref["contact_time_integral"]) - 1.0
+        assert branch.tests[k, column] == pytest.approx(expected, rel=1e-6)
+    elliptic = continue_branches(
+        np.array([[*periodic_orbit(1.4, 1.0, 0.1, x0=1.0, v0=0.0, zeta=0.0).z, 1.4]]), 1,
+        "omega", 1.6, {"F": 1.0, "eps": 0.1}, ModelParams(1.4, 1.0, 0.1, zeta=0.0),
+        NUMERICS)[0]
+    assert len(elliptic.values) > 10
+    assert np.nanmax(np.abs(elliptic.tests[:, column])) < 1e-9
+    assert "neimark-sacker" not in {p.kind for p in elliptic.special}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from engine import run
 from reference import reference_monodromy, reference_orbit
+from reference_codes import point_name, reference_period
 
 from taichi_gear.conventions import KIND_PERIODIC
 
@@ -19,6 +20,7 @@ def test_both_multipliers_match_the_reference_period_map(omega, F, eps, n):
     """The reference (scipy DOP853, event-located, tests/reference.py) differentiates its
     own n-period stroboscopic map by central differences at a point of the orbit; both of
     its eigenvalues against the kernel's multipliers."""
+    assert reference_period(point_name(omega, F)) == n  # the reference's own period
     raw, cls, _ = run(omega, F, eps)
     assert cls.kind[0] == KIND_PERIODIC and cls.n[0] == n, cls.code[0]
     x0, v0 = raw.strobe[0, -1]

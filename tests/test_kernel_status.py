@@ -2,6 +2,7 @@
 
 import os
 import signal
+import subprocess
 import sys
 import time
 
@@ -35,6 +36,41 @@ def test_full_section_buffer_keeps_counts_exact_and_sets_a_flag():
     np.testing.assert_array_equal(small.counts, big.counts)
     assert cls_small.code[0] == cls_big.code[0]
     np.testing.assert_array_equal(small.hit_v[0, :, :5], big.hit_v[0, :, :5])
+
+
+EVENT_LIMIT_RUN = """
+import sys
+import taichi_gear.engine.events as events
+events.MAX_EVENTS_PER_STEP = int(sys.argv[1])  # read when the kernel is compiled
+from taichi_gear_cli.main import main
+sys.exit(main(["trajectory", "--omega", "2.2", "--F", "0.1", "--eps", "0.25",
+               "--steps-per-period", "8", "--transient", "100", "--record", "64",
+               "--out", sys.argv[2]]))
+"""
+
+
+@pytest.mark.parametrize("limit, flagged", [(1, True), (8, False)])
+def test_a_step_with_more_events_than_the_limit_is_flagged_in_the_output(tmp_path, limit,
+                                                                         flagged):
+    """At 8 steps a period the 1-1-0-1-0 orbit at ω = 2.2 enters and leaves contact within
+    one step of T/8: with one event allowed a step the search stops short and the point
+    says so (bit STATUS_EVENT_LIMIT, in the printed line and the file); with the shipped
+    limit of 8 the same run is not flagged. The limit is a module constant compiled into
+    the kernel, so each case runs in its own process."""
+    import h5py
+
+    from taichi_gear.conventions import STATUS_EVENT_LIMIT, STATUS_MEANINGS
+
+    out = tmp_path / "t.h5"
+    proc = subprocess.run([sys.executable, "-c", EVENT_LIMIT_RUN, str(limit), str(out)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert ("[event_limit_reached]" in proc.stdout) == flagged, proc.stdout
+    with h5py.File(out, "r") as f:
+        status = int(f.attrs["status"])
+        assert bool(status & STATUS_EVENT_LIMIT) == flagged
+        assert ("event_limit_reached" in str(f.attrs["status_text"])) == flagged
+    assert STATUS_MEANINGS[STATUS_EVENT_LIMIT.bit_length() - 1] == "event_limit_reached"
 
 
 def test_points_are_independent_of_their_neighbours_in_a_batch():

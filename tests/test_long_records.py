@@ -3,11 +3,13 @@ shows progress, answers Ctrl-C between launches, and gives the record of one lau
 
 import numpy as np
 import pytest
+from reference_codes import reference_code
 
 from taichi_gear.jobs import trajectories
 from taichi_gear.params import ModelParams, Numerics
 
-#: A period-1 orbit and a chaotic attractor (MODEL.md §9's sweep at F = 0.13).
+#: A period-1 orbit and a chaotic attractor: their codes from the reference integrator
+#: (tests/data/code_reference.json), where (1.0, 0.13) has no period up to 16.
 POINTS = {"period-1": ModelParams(omega=0.6, F=0.1, eps=0.25),
           "chaos": ModelParams(omega=1.0, F=0.13, eps=0.25)}
 
@@ -42,7 +44,10 @@ def test_a_record_cut_into_launches_is_the_record_of_one_launch(name, max_hits, 
     np.testing.assert_array_equal(cut.history["x"], whole.history["x"])
     assert cut.tle == pytest.approx(whole.tle, rel=5e-3)
     assert cut.contact_damping == pytest.approx(whole.contact_damping, rel=1e-12)
-    assert cut.code == ("1-1-1-1-1" if name == "period-1" else "chaos")
+    expected = {"period-1": reference_code("omega 0.6, F 0.1"),
+                "chaos": "chaos"}[name]
+    assert reference_code("omega 1.0, F 0.13") == "aperiodic"
+    assert cut.code == expected
 
 
 def test_a_record_too_large_for_memory_is_refused_at_once_with_its_estimate(capsys):

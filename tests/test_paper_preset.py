@@ -1,15 +1,18 @@
 """The `paper` preset through the engine and the CLI: smooth, phase-dependent tables
 (stiffness, backlash, friction factor), checked against an independent integration, by
-its convergence order, and against the paper's own statement at ω = 0.3."""
+its convergence order, its multipliers against an event-located reference, and against
+the paper's own statement at ω = 0.3."""
 
 import math
 
 import h5py
 import numpy as np
+import pytest
 from engine import run
+from paper_reference import paper_monodromy, paper_period_map, zone_splines
 from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 
+from taichi_gear import periodic_orbit, trajectory
 from taichi_gear.jobs.trajectories import run_trajectory
 from taichi_gear.mesh.cycle import paper_cycle
 from taichi_gear.params import ModelParams, Numerics
@@ -21,21 +24,14 @@ PAPER = {"preset": "paper"}
 def drive_contact_reference(omega, F, eps, x0, v0, n_periods):
     """Strobe points of the drive-side branch x'' = F + ε ω² cos ωt − h_d (k_d (x − D) +
     ξ_d v), integrated zone by zone with DOP853 (rtol 1e-12) on cubic splines through the
-    table samples (built here with scipy, not by the package); also the smallest x − D met,
-    which must stay ≥ 0 for the branch to be the right one."""
-    t = paper_cycle().tables
-    split = t.eps_m - 1.0
+    table samples (built with scipy in tests/paper_reference.py, not by the package); also
+    the smallest x − D met, which must stay ≥ 0 for the branch to be the right one."""
+    _, zones = zone_splines()
     period = 2 * math.pi / omega
-    splines = {}
-    for zone, (lo, hi) in enumerate(((0.0, split), (split, 1.0))):
-        knots = np.linspace(lo, hi, t.D.shape[1])
-        splines[zone] = {n: CubicSpline(knots, getattr(t, n)[zone])
-                         for n in ("k_drive", "D", "h_drive", "xi_drive")}
     y = np.array([x0, v0])
     strobe, margin = [y.copy()], np.inf
     for m in range(n_periods):
-        for zone, (lo, hi) in enumerate(((0.0, split), (split, 1.0))):
-            s = splines[zone]
+        for lo, hi, s in zones:
 
             def rhs(tt, yy, s=s, m=m):
                 phi = tt / period - m
@@ -78,6 +74,37 @@ def test_paper_preset_converges_at_fourth_order_with_impacts():
         assert rate > 10.0, (omega, errors)
 
 
+@pytest.mark.parametrize("omega, F, eps, n, sides", [
+    (2.0, 0.13, 0.25, 1, {1, 0}),       # drive-side contact and free flight
+    (1.2, 0.1, 0.25, 2, {1, 0, -1}),    # both sides of the backlash
+])
+def test_paper_preset_multipliers_and_tle_match_the_reference_where_the_surfaces_move(
+        omega, F, eps, n, sides):
+    """Where the backlash D(φ) varies, a contact event's saltation matrix carries the
+    surface's speed −sd·dD/dt in dg/dt. The reference (tests/paper_reference.py) has no
+    saltation matrix: it differentiates its own n-period map by central differences. Its
+    multipliers at the engine's orbit, and log ρ(M)/(nT), against the engine's Floquet
+    multipliers and its TLE."""
+    orbit = periodic_orbit(omega, F, eps, n=n, transient=500, **PAPER)
+    assert orbit.converged
+    events = []
+    image = paper_period_map(omega, F, eps, orbit.z, n, events=events)
+    assert np.abs(image - orbit.z).max() < 1e-7  # the engine's orbit is the reference's
+    slopes = np.array([abs(slope) for _, slope, _ in events])
+    assert len(events) >= 2 * n and slopes.min() > 1e-3  # every event on a moving surface
+    assert {entered for _, _, entered in events} == sides  # the branches the orbit visits
+    expected = np.linalg.eigvals(paper_monodromy(omega, F, eps, orbit.z, n))
+    expected = expected[np.argsort(-np.abs(expected), kind="stable")]
+    mu = orbit.floquet
+    if abs(mu[0].imag) > 1e-9:  # a complex pair: match up to conjugation
+        expected = np.where(np.sign(expected.imag) == np.sign(mu.imag), expected,
+                            expected.conj())
+    np.testing.assert_allclose(mu, expected, atol=1e-6, rtol=0)
+    tle = trajectory(omega, F, eps, **PAPER).tle
+    rho = np.log(np.abs(expected).max()) / (n * 2 * math.pi / omega)
+    assert tle == pytest.approx(rho, abs=1e-6)
+
+
 def test_paper_statement_teeth_stay_in_drive_side_contact_at_omega_0_3():
     """The paper: at ω = 0.3, F = 0.1, ε = 0.15 the teeth mesh on the drive side
     throughout. Under the `events` convention the code is 1-0-0-0-0 and the history visits
@@ -107,9 +134,20 @@ SHORT = ["--transient", "100", "--record", "64"]
 
 
 def test_paper_preset_runs_through_trajectory_sweep_and_map(tmp_path, capsys):
+    """The preset reaches every command: the trajectory file's Poincaré points follow one
+    another under the reference's period map of the paper preset, and the first sweep
+    point and a map cell have the code of a single trajectory of the preset there."""
+    from taichi_gear.jobs.maps import MapResult
+    from taichi_gear.jobs.sweep import SweepResult
+
     code, out, _ = run_cli(["trajectory", "--omega", "0.6", "--F", "0.13", "--eps", "0.25",
                             "--preset", "paper", "--out", str(tmp_path / "t.h5")] + SHORT, capsys)
     assert code == 0 and "TLE" in out
+    with h5py.File(tmp_path / "t.h5", "r") as f:
+        x, v = f["poincare/x"][()], f["poincare/v"][()]
+    for k in range(3):
+        np.testing.assert_allclose(paper_period_map(0.6, 0.13, 0.25, (x[k], v[k]), 1),
+                                   (x[k + 1], v[k + 1]), atol=1e-7)
     code, out, _ = run_cli(["sweep", "--param", "omega", "--start", "0.4", "--stop", "1.6",
                             "--num", "5", "--F", "0.13", "--eps", "0.25", "--preset", "paper",
                             "--out", str(tmp_path / "s.h5")] + SHORT, capsys)
@@ -121,6 +159,11 @@ def test_paper_preset_runs_through_trajectory_sweep_and_map(tmp_path, capsys):
     for name in ("t.h5", "s.h5", "m.h5"):
         with h5py.File(tmp_path / name, "r") as f:
             assert f.attrs["preset"] == "paper"
+    short = {"transient": 100, "record": 64, **PAPER}
+    assert SweepResult.load(tmp_path / "s.h5").code[0] == trajectory(0.4, 0.13, 0.25,
+                                                                     **short).code
+    assert MapResult.load(tmp_path / "m.h5").codes()[2, 3] == trajectory(2.0, 0.2, 0.25,
+                                                                         **short).code
 
 
 def test_tables_command_prints_geometry_and_writes_tables(tmp_path, capsys):

@@ -4,6 +4,7 @@ a period-1 orbit reaches the unit circle (ζ → 0)."""
 
 import numpy as np
 import pytest
+from reference_codes import reference_code
 
 from taichi_gear.analysis.zero_one import (
     FREQUENCIES,
@@ -117,7 +118,9 @@ def test_the_engine_finds_a_torus_where_the_floquet_pair_reaches_the_unit_circle
     for zeta in (0.04, 0.02, 0.01):
         focus = tg.trajectory(1.4, 1.0, 0.1, zeta=zeta, x0=1.0, v0=0.0)
         mu = focus.floquet
-        assert focus.code == "1-0-0-0-0" and abs(mu[0].imag) > 0.5
+        # the reference's code at ζ = 0.04 (tests/data/code_reference.json)
+        assert focus.code == reference_code("omega 1.4, F 1, eps 0.1, zeta 0.04")
+        assert abs(mu[0].imag) > 0.5
         det = np.exp(-focus.contact_damping * 2 * np.pi / 1.4)
         assert abs(mu[0]) ** 2 == pytest.approx(det, rel=1e-7)
         moduli.append(abs(mu[0]))

@@ -4,6 +4,7 @@ import re
 from pathlib import Path
 
 import matplotlib
+from reference_codes import reference_code
 
 matplotlib.use("Agg")
 
@@ -22,7 +23,7 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
     assert len(blocks) == 2
     namespace = {}
     exec(compile(blocks[0], "README trajectory example", "exec"), namespace)  # noqa: S102
-    assert namespace["r"].code == "1-1-1-1-1" and (tmp_path / "run.png").exists()
+    assert namespace["r"].code == reference_code("omega 0.6, F 0.1") and (tmp_path / "run.png").exists()
     # the same calls on fewer points: 400 → 12 sweep points, 256 × 256 → 6 × 6 map points
     small = re.sub(r"\b400\b", "12", blocks[1])
     small = re.sub(r"\b256\b", "6", small)

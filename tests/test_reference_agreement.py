@@ -237,3 +237,22 @@ def test_doubling_steps_per_period_converges_at_fourth_order(omega, F, eps, step
         errors.append(np.abs(raw.strobe[0] - ref["strobe"][1:]).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 3.6), (errors, orders)
+
+
+def test_the_reference_code_table_is_the_one_its_generator_writes():
+    """tests/data/code_reference.json holds every point of make_code_reference.POINTS with
+    its parameters, and recomputing one of them (the quickest) gives its stored code."""
+    import json
+
+    import make_code_reference as make
+
+    stored = json.loads(make.OUT.read_text())
+    assert (stored["record"], stored["n_max"], stored["tol"]) == (make.RECORD, make.N_MAX,
+                                                                  make.TOL)
+    assert list(stored["points"]) == list(make.POINTS)
+    for name, point in make.POINTS.items():
+        entry = stored["points"][name]
+        for key, value in point.items():
+            assert entry[key] == value, (name, key)
+    name = "omega 3.0, F 0.1"
+    assert make.reference_code((name, make.POINTS[name]))[1] == stored["points"][name]

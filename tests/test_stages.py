@@ -5,6 +5,7 @@ transient and record. Checked against the fixed run of the same points."""
 import h5py
 import numpy as np
 import pytest
+from reference_codes import reference_code
 
 from taichi_gear.analysis.runner import run_classified
 from taichi_gear.analysis.stages import run_staged, stage_ends
@@ -14,8 +15,10 @@ from taichi_gear.jobs.maps import MapResult, behaviour_map
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS = ModelParams(1.0, 0.13, 0.25)
-#: ω of a period-1 orbit (2.0), the period-3 orbit (1.745), the period-2 one after the
-#: doubling (1.2) and chaos (1.0) at F = 0.13, ε = 0.25 (the README's sweep).
+#: ω of a period-1 orbit (2.0), the period-6 orbit past the period-3 orbit's doubling
+#: (1.745), a period-2 orbit (1.2) and chaos (1.0) at F = 0.13, ε = 0.25 (points of the
+#: README's sweep; the reference's codes at 1.745 and 1.0 are in
+#: tests/data/code_reference.json).
 OMEGAS = np.array([2.0, 1.745, 1.2, 1.0])
 
 
@@ -80,16 +83,18 @@ def test_plot_shows_the_periods_run(tmp_path, capsys):
     assert "--show must be one of figure, periods" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("omega, F, code", [(1.9458646616541353, 0.13076923076923078,
-                                             "1-1-0-1-0"),
+@pytest.mark.parametrize("omega, F, name", [(1.9458646616541353, 0.13076923076923078,
+                                             "stages, slow at omega 1.946"),
                                             (1.1879699248120301, 0.02180602006688963,
-                                             "2-1-1-1-1")])
+                                             "stages, slow at omega 1.188")])
 def test_a_point_still_settling_when_a_short_transient_ends_gets_its_confirmed_orbit(
-        omega, F, code):
+        omega, F, name):
     """With 100 + 64 periods the fixed run is still settling here (unresolved); the staged
     run sees it contracting onto a stable orbit at its rate by period 64 and names it by
-    that orbit: the code a fixed run of 3000 transient periods finds (points of the
-    400×300 short map of the stages issue)."""
+    that orbit: the code that the reference integrator reads after 3000 transient periods
+    (tests/data/code_reference.json), and a fixed run of as many (points of the 400×300
+    short map of the stages issue)."""
+    code = reference_code(name)
     points = point_array(omega, F, 0.25, 1.0, 0.0)
     short = Numerics(transient=100, record=64)
     fixed = run_classified(points, PARAMS, short, max_hits=0).classification

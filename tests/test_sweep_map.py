@@ -8,6 +8,7 @@ from engine import run
 import taichi_gear as tg
 from taichi_gear.analysis.runner import run_classified
 from taichi_gear.axes import Axis, parse_axis
+from taichi_gear.conventions import KIND_PERIODIC
 from taichi_gear.jobs.maps import InitialConditions, MapResult, behaviour_map
 from taichi_gear.jobs.sweep import SweepResult, sweep
 from taichi_gear.params import Numerics, ParameterError
@@ -76,21 +77,48 @@ def test_followed_sweep_equals_sequential_continuation(direction):
 
 
 def test_following_up_and_down_finds_the_hysteresis_of_coexisting_attractors():
+    """Followed up, the sweep stays on the 3-1-1-1-1 orbit that followed down it leaves for
+    the 1-1-0-1-0 one: over a band of ω both are periodic and differ, and there the
+    reference integrator, started from each sweep's end state, stays on each one's code
+    (both are attractors, not a sweep artefact)."""
+    from make_code_reference import code_from_records
+    from reference import reference_orbit
+
     axis = Axis("omega", 1.8, 2.4, 12)
     up = sweep(axis, fixed={"F": 0.1, "eps": 0.2}, direction="up", numerics=SHORT)
     down = sweep(axis, fixed={"F": 0.1, "eps": 0.2}, direction="down", numerics=SHORT)
-    assert list(up.code) != list(down.code)
+    np.testing.assert_array_equal(up.values, down.values)
+    both = [i for i in range(axis.num) if up.code[i] != down.code[i]
+            and up.kind[i] == KIND_PERIODIC and down.kind[i] == KIND_PERIODIC]
+    assert len(both) >= 3, (list(up.code), list(down.code))
+    i = both[len(both) // 2]
+    omega = float(up.values[i])
+    for followed in (up, down):
+        x0, v0 = followed.final_state[i]
+        ref = reference_orbit(omega, 0.1, 0.2, x0=x0, v0=v0, n_periods=100 + 120)
+        assert code_from_records(ref, omega, 100) == followed.code[i], (omega,
+                                                                         followed.code[i])
 
 
 def test_map_with_several_initial_conditions_finds_coexisting_attractors():
-    """At ω = 2, F = 0.1, ε = 0.2 a 1-1-0-1-0 and a 3-1-1-1-1 orbit coexist (checked with
-    single trajectories from the corners of the initial-condition box)."""
+    """At ω = 2, F = 0.1, ε = 0.2 two orbits coexist: the codes the reference integrator
+    reaches from a 16×16 grid of starts (tests/data/basin_reference.json). Single
+    trajectories from the corners of the initial-condition box reach both."""
+    import json
+    from pathlib import Path
+
+    cells = json.loads((Path(__file__).parent / "data" / "basin_reference.json")
+                       .read_text())["cells"]
+    codes = [c["code"] for c in cells]
+    assert codes.count("aperiodic") <= 1  # a start on a basin boundary, still unsettled
+    reference = set(codes) - {"aperiodic"}
+    assert len(reference) == 2
     ics = InitialConditions(4)
     result = behaviour_map(Axis("omega", 2.0, 2.0, 1), Axis("eps", 0.2, 0.2, 1),
                            fixed={"F": 0.1}, ics=ics)
     states = ics.states(Numerics())
     singles = {tg.trajectory(2.0, 0.1, 0.2, x0=float(x), v0=float(v)).code for x, v in states}
-    assert singles == {"1-1-0-1-0", "3-1-1-1-1"}
+    assert singles == reference
     assert result.n_attractors[0, 0] == 2
     assert {result.code_table[i] for i in result.ic_code_index[0, 0]} == singles
 
