@@ -507,6 +507,7 @@ def plot_map(result, path=None, first_panel=None):
 
     panels = 3 if result.ics.count > 1 else 2
     fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), constrained_layout=True)
+    fig.get_layout_engine().set(w_pad=0.1)  # clear room between the legend and panel (b)
     ax = axes[0]
     if first_panel is not None:
         first_panel(ax, result, extent)
@@ -666,7 +667,9 @@ def plot_mesh_cycle(cycle, path=None):
     ax.set_yscale("log")
     ax.set_ylabel("stiffness of one pair (N/m)")
     ax.set_title("elastic parts of the pair entering at φ = 0 (eq. 34)", fontsize=10)
-    ax.legend(fontsize=8, ncol=2, loc="upper right")
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high * (high / low) ** 0.45)  # a band above the curves for the legend
+    ax.legend(fontsize=8, ncol=3, loc="upper right")
 
     ax = axes[1, 0]
     zones(ax)
@@ -683,7 +686,8 @@ def plot_mesh_cycle(cycle, path=None):
 
     g = cycle.geometry
     fig.suptitle(f"mesh parameters: $z$ = {g.teeth[0]}/{g.teeth[1]}, $m$ = "
-                 f"{cycle.pair.module_mm:g} mm, $\\varepsilon_m$ = {g.contact_ratio:.6f}, "
+                 f"{cycle.pair.module_mm:g} mm, contact ratio $\\varepsilon_m$ = "
+                 f"{g.contact_ratio:.6f}, "
                  f"$T_p$ = {cycle.pair.pinion_torque_nm:.4g} N·m, $k_{{av}}$ = "
                  f"{cycle.stiffness_scale:.4g} N/m", fontsize=11)
     return _saved(fig, path, 130)

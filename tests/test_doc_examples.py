@@ -1,7 +1,12 @@
 """The outputs that docs/USAGE.md prints for its examples are what the commands print now:
 each example runs, and its line is compared with the doc's (times left out, and residuals
 at rounding level, which the CPU's instruction set may change). The long examples (a
-400-point sweep, the README's 160 × 120 map and its curves) run with --runslow."""
+400-point sweep, the README's 160 × 120 map and its curves) run with --runslow.
+
+These tests keep the docs in step with the code; they are no check of the numbers, which
+come from the code itself. The trajectory's code and TLE are checked against the
+reference integrator in test_lyapunov and tests/data/code_reference.json, the orbit's
+multipliers in test_orbits."""
 
 import re
 from pathlib import Path
@@ -29,6 +34,7 @@ def normal(line: str) -> str:
     line = " ".join(line.split())
     line = re.sub(r"in \d+(\.\d+)? s", "in … s", line)
     line = re.sub(r"= \d(\.\d+)?e-(1\d|9)\)", "= tiny)", line)
+    line = re.sub(r"wrote (them into|…) \S+", "wrote them into …", line)
     return re.sub(r"wrote \S+", "wrote …", line)
 
 
@@ -67,4 +73,4 @@ def test_the_readmes_map_and_the_curves_example_print_what_the_docs_say(capsys, 
     assert normal(line) == normal(next(r for r in readme
                                        if r.startswith("omega × F map of 160×120")))
     line = printed(["curves", str(out)], capsys, tmp_path)
-    assert normal(line) == normal(documented("201 curves"))
+    assert normal(line) == normal(documented("200 curves"))

@@ -134,6 +134,7 @@ def test_a_far_reaching_branch_gets_a_scale_that_keeps_the_rest_readable():
 def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
     from taichi_gear.axes import Axis
     from taichi_gear.jobs.maps import InitialConditions, behaviour_map
+    from taichi_gear.params import Numerics
 
     m = behaviour_map(Axis("omega", 0.5, 2.0, 4), Axis("F", 0.05, 0.2, 3),
                       ics=InitialConditions(2), **SHORT)
@@ -210,3 +211,46 @@ def test_the_sweeps_bifurcation_labels_sit_above_panel_a_and_never_overlap(diagr
     for i, a in enumerate(boxes):
         for b in boxes[i + 1:]:
             assert not a.overlaps(b), (a, b)
+
+
+def legend_covers_data(ax) -> bool:
+    """Whether any drawn point of the axes' lines falls inside its legend's box."""
+    fig = ax.figure
+    fig.canvas.draw()
+    box = ax.get_legend().get_window_extent()
+    for line in ax.get_lines():
+        xy = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
+        inside = ((xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0)
+                  & (xy[:, 1] < box.y1))
+        if inside.any():
+            return True
+    return False
+
+
+def test_the_tables_figures_legends_cover_no_curve_and_the_title_names_the_contact_ratio():
+    """The legend of panel (b), the elastic parts, once lay on the axial stiffness; and
+    ε_m alone in the title read as the error coefficient ε."""
+    from taichi_gear.mesh.cycle import paper_cycle
+
+    fig = paper_cycle().plot()
+    for ax in fig.axes:
+        if ax.get_legend() is not None:
+            assert not legend_covers_data(ax), ax.get_title()
+    assert "contact ratio $\\varepsilon_m$" in fig._suptitle.get_text()
+
+
+def test_the_code_legend_keeps_clear_of_the_next_panel_and_its_labels(tmp_path):
+    """The legend beside the code map once touched the TLE panel's tick labels."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import InitialConditions, behaviour_map
+    from taichi_gear.params import Numerics
+
+    result = behaviour_map(Axis("omega", 1.8, 2.4, 12), Axis("eps", 0.1, 0.3, 6),
+                           fixed={"F": 0.1}, ics=InitialConditions(4),
+                           numerics=Numerics(**SHORT))
+    fig = result.plot()
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legend = fig.axes[0].get_legend().get_window_extent(renderer)
+    labels = fig.axes[1].get_tightbbox(renderer)  # the TLE panel with its tick labels
+    assert labels.x0 - legend.x1 >= 0.15 * fig.dpi, (legend.x1, labels.x0)  # 0.15 inch
