@@ -75,6 +75,17 @@ PARSERS = {float: number, int: whole}
 class Model(str, Enum):
     five_state = "five-state"
     traditional = "traditional"
+    published = "published"
+
+
+class Backlash(str, Enum):
+    time_varying = "time-varying"
+    constant = "constant"
+
+
+class FreeDamping(str, Enum):
+    off = "off"
+    on = "on"
 
 
 class Preset(str, Enum):
@@ -122,14 +133,33 @@ def fail(message: str) -> None:
 
 #: The model (ModelParams fields other than ω, F, ε that the command line sets).
 MODEL_OPTIONS = {
-    "preset": (Preset, typer.Option(
-        Preset(MODEL_DEFAULTS["preset"]), help="Mesh-parameter tables: piecewise (the model "
-        "specification's default dimensionless tables: constant per zone, friction off), "
-        "or paper (computed from the paper's gear pair; see `taichi-gear tables`).")),
+    "preset": (Preset | None, typer.Option(
+        None, help="Mesh-parameter tables: piecewise (the model specification's default "
+        "dimensionless tables: constant per zone, friction off), or paper (computed from "
+        "the paper's gear pair; see `taichi-gear tables`) [default: the model's: "
+        "piecewise; paper for published].")),
     "model": (Model, typer.Option(Model(MODEL_DEFAULTS["model"]),
                                   help="Model variant: five-state (the equation of motion of "
-                                  "the model specification) or traditional (one constant "
-                                  "backlash, damping always on).")),
+                                  "the model specification), traditional (one constant "
+                                  "backlash, damping always on, the drive side's stiffness "
+                                  "on both sides and no friction), or published (the "
+                                  "variant that reproduces the paper's ω-sweep codes best: "
+                                  "the paper preset with a constant backlash and damping "
+                                  "always on; see docs/PAPER.md). Each sets --backlash, "
+                                  "--free-damping and --preset unless they are given.")),
+    "backlash": (Backlash | None, typer.Option(
+        None, help="The backlash: time-varying (the preset's D(φ): Dd and Ds by zone for "
+        "piecewise) or constant (one half-backlash b at every phase) [default: the "
+        "model's: time-varying for five-state, constant for traditional and published].")),
+    "backlash_value": (float | None, typer.Option(
+        None, "--backlash-value", parser=number, help="Half-backlash b of a constant "
+        "backlash, dimensionless [default: the phase average of D(φ), "
+        "(ε_m − 1)·Dd + (2 − ε_m)·Ds = 0.8305 for piecewise].")),
+    "free_damping": (FreeDamping | None, typer.Option(
+        None, "--free-damping", help="Damping while the teeth are apart: off (damping "
+        "2ζ√k(φ)·x' in contact only) or on (2ζ·x' at all times in its place, as in the "
+        "traditional model) [default: the model's: off for five-state, on for traditional "
+        "and published].")),
     "zeta": (float, typer.Option(MODEL_DEFAULTS["zeta"], parser=number,
                                  help="Meshing damping ratio ζ (dimensionless).")),
     "Ds": (float, typer.Option(MODEL_DEFAULTS["Ds"], "--Ds", parser=number,

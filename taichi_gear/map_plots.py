@@ -134,7 +134,7 @@ def plot_basin_fractions(result, path=None):
     status = "" if result.complete else (f" (incomplete: {int(done.sum())} of "
                                          f"{done.size} values)")
     n = result.numerics
-    fig.suptitle(f"{p.model}, {p.preset}: {fixed}{status}\n{n.transient} + {n.record} mesh "
+    fig.suptitle(f"{p.label()}: {fixed}{status}\n{n.transient} + {n.record} mesh "
                  f"periods, S {n.steps_per_period or 'auto'}, {n.counting} counting",
                  fontsize=11)
     return _saved(fig, path, 150)

@@ -4,7 +4,8 @@ Everything a run depends on is in frozen dataclasses:
 
 * :class:`ModelParams`: the dimensionless model of MODEL.md §2 (ω, F, ε, ζ, ε_m, Ds, Dd),
   the stiffness ratio of the ``piecewise`` preset (MODEL.md §8), the model variant
-  (``five-state`` or ``traditional``, MODEL.md §7) and the preset name;
+  (``five-state``, ``traditional`` of MODEL.md §7, or ``published``), its two switches
+  (the backlash's form and the damping while the teeth are apart) and the preset name;
 * :class:`Numerics`: step grid, transient and recorded mesh periods, initial state, section
   buffers, classification tolerances;
 * :class:`InitialConditions`: the initial states a map starts each point from.
@@ -32,7 +33,22 @@ HALF_BACKLASH_DOUBLE = 0.79
 #: k_double / k_single of the ``piecewise`` preset (MODEL.md §8).
 STIFFNESS_RATIO = 1.5
 
-MODELS = ("five-state", "traditional")
+MODELS = ("five-state", "traditional", "published")
+#: The backlash: D(φ) of the preset (time-varying), or one constant value b.
+BACKLASHES = ("time-varying", "constant")
+#: The damping: in contact only, 2ζ√k(φ)·x′ (off, MODEL.md eq. 38), or 2ζ√k̄·x′ at all
+#: times, also while the teeth are apart (on, as in MODEL.md §7; k̄ = 1 in the tables).
+FREE_DAMPINGS = ("off", "on")
+#: Each model's switches (backlash, free damping) and tables (preset), where a run does
+#: not set them. The traditional model also has the stiffness of MODEL.md §7 (the drive
+#: side's on both sides, no friction), which differs from the five-state model's only on
+#: the ``paper`` tables. ``published``: the combination that reproduces the paper's
+#: ω-sweep codes best (docs/PAPER.md, "Which model the paper ran"): the ``paper`` tables
+#: (stiffness, friction, both sides) with a constant backlash and the damping always on.
+MODEL_SWITCHES = {"five-state": ("time-varying", "off", "piecewise"),
+                  "traditional": ("constant", "on", "piecewise"),
+                  "published": ("constant", "on", "paper")}
+SWITCHES = ("backlash", "free_damping", "preset")
 PRESETS = ("piecewise", "paper")
 COUNTINGS = ("sections", "events")
 
@@ -73,12 +89,20 @@ class ModelParams:
         Ds: half-backlash in the single-tooth zone.
         Dd: half-backlash in the double-tooth zone (0 ≤ Dd ≤ Ds).
         stiffness_ratio: k_double/k_single of the ``piecewise`` preset (mean stiffness 1).
-        backlash: half-backlash b of the ``traditional`` model; None means the phase
-            average (ε_m − 1)·Dd + (2 − ε_m)·Ds (MODEL.md §7).
-        model: ``five-state`` (MODEL.md §2) or ``traditional`` (MODEL.md §7).
+        model: ``five-state`` (MODEL.md §2), ``traditional`` (MODEL.md §7) or
+            ``published`` (MODEL_SWITCHES).
+        backlash: ``time-varying`` (the preset's D(φ)) or ``constant`` (one half-backlash
+            b at every phase); None: the model's (MODEL_SWITCHES).
+        backlash_value: b of a constant backlash; None means the phase average of the
+            preset's D(φ), (ε_m − 1)·Dd + (2 − ε_m)·Ds ≈ 0.8305 for ``piecewise``
+            (MODEL.md §7).
+        free_damping: ``off`` (damping 2ζ√k(φ)·x′ in contact only, eq. 38) or ``on``
+            (2ζ√k̄·x′ at all times in its place, also while the teeth are apart, as in
+            MODEL.md §7); None: the model's (MODEL_SWITCHES).
         preset: mesh-phase tables: ``piecewise`` (MODEL.md §8, friction off) or ``paper``
             (computed from the paper's gear pair by :mod:`taichi_gear.mesh`; its zones follow
-            the computed contact ratio, and eps_m and stiffness_ratio do not apply).
+            the computed contact ratio, and eps_m and stiffness_ratio do not apply); None:
+            the model's (MODEL_SWITCHES).
     """
 
     omega: float
@@ -89,14 +113,29 @@ class ModelParams:
     Ds: float = HALF_BACKLASH_SINGLE
     Dd: float = HALF_BACKLASH_DOUBLE
     stiffness_ratio: float = STIFFNESS_RATIO
-    backlash: float | None = None
     model: str = "five-state"
-    preset: str = "piecewise"
+    backlash: str | None = None
+    backlash_value: float | None = None
+    free_damping: str | None = None
+    preset: str | None = None
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        # the switches a run leaves out are its model's (stored resolved: a file says
+        # what ran, and two runs of one model compare equal whichever way it was named)
+        for name, choices, default in zip(SWITCHES, (BACKLASHES, FREE_DAMPINGS, PRESETS),
+                                          MODEL_SWITCHES[self.model]):
+            value = getattr(self, name)
+            if value is None:
+                object.__setattr__(self, name, default)
+            elif value not in choices:
+                raise ParameterError(f"{name.replace('_', '-')} must be one of "
+                                     f"{', '.join(choices)}, got {value!r}")
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("model", "preset") or (f.name == "backlash" and value is None):
+            if f.name in ("model", "preset", "backlash", "free_damping") or (
+                    f.name == "backlash_value" and value is None):
                 continue
             _check_finite(f.name, value)
         if self.omega <= 0:
@@ -111,14 +150,12 @@ class ModelParams:
             raise ParameterError(f"Ds must be >= Dd = {self.Dd!r}, got Ds = {self.Ds!r}")
         if self.stiffness_ratio <= 0:
             raise ParameterError(f"stiffness_ratio must be > 0, got {self.stiffness_ratio!r}")
-        if self.backlash is not None and self.backlash < 0:
-            raise ParameterError(f"backlash must be >= 0, got {self.backlash!r}")
-        if self.model not in MODELS:
-            raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
-        if self.preset not in PRESETS:
+        if self.backlash_value is not None and self.backlash_value < 0:
+            raise ParameterError(f"backlash_value must be >= 0, got {self.backlash_value!r}")
+        if self.backlash_value is not None and not self.constant_backlash:
             raise ParameterError(
-                f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}"
-            )
+                f"backlash_value = {self.backlash_value!r} needs a constant backlash, and "
+                f"the {self.model} model's is {self.backlash} (set backlash to constant)")
 
     @property
     def period(self) -> float:
@@ -126,14 +163,30 @@ class ModelParams:
         return mesh_period(self.omega)
 
     @property
-    def traditional_backlash(self) -> float:
-        """Half-backlash b of the traditional model (MODEL.md §7)."""
-        if self.backlash is not None:
-            return self.backlash
-        return (self.eps_m - 1.0) * self.Dd + (2.0 - self.eps_m) * self.Ds
+    def constant_backlash(self) -> bool:
+        return self.backlash == "constant"
+
+    def label(self) -> str:
+        """The model and its tables in words, with any switch that differs from the
+        model's own: "five-state (constant backlash, free damping on), paper"."""
+        own = dict(zip(SWITCHES, MODEL_SWITCHES[self.model]))
+        changed = []
+        if self.backlash != own["backlash"] or self.backlash_value is not None:
+            value = "" if self.backlash_value is None else f" b = {self.backlash_value:g}"
+            changed.append(f"{self.backlash} backlash{value}")
+        if self.free_damping != own["free_damping"]:
+            changed.append(f"free damping {self.free_damping}")
+        return self.model + (f" ({', '.join(changed)})" if changed else "") + f", {self.preset}"
 
     def replace(self, **changes) -> ModelParams:
-        return ModelParams(**{**asdict(self), **changes})
+        """A copy with ``changes``; a new model brings its own switches, except those the
+        changes set or that differ from this model's own (set on purpose)."""
+        values = {**asdict(self), **changes}
+        if changes.get("model", self.model) != self.model:
+            for name, own in zip(SWITCHES, MODEL_SWITCHES[self.model]):
+                if name not in changes and values[name] == own:
+                    values[name] = None
+        return ModelParams(**values)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -168,7 +168,7 @@ def plot_trajectory(result, path=None, d_range=None):
     _panel_letter(ax_spec, "d")
     _panel_letter(ax_force, "e")
     n = result.numerics
-    fig.suptitle(f"{p.model}, {p.preset}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "
+    fig.suptitle(f"{p.label()}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "
                  f"$\\varepsilon$ = {p.eps:g};  code {result.code},  TLE = {result.tle:+.4g}\n"
                  f"{n.transient} + {n.record} mesh periods, {result.steps_per_period} steps "
                  "per period", fontsize=10)

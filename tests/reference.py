@@ -154,8 +154,14 @@ def _pieces(n_periods, T, a, phase0):
 
 def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zeta=0.07,
                     eps_m=1.594988, Ds=0.89, Dd=0.79, ratio=1.5, b=None,
-                    rtol=1e-12, atol=1e-13, method="DOP853", phase0=0.0):
+                    rtol=1e-12, atol=1e-13, method="DOP853", phase0=0.0,
+                    backlash=None, free_damping=None):
     """Integrate from t = phase0·T over n_periods mesh periods; see module docstring.
+
+    The traditional model is the five-state one with its two differences: ``backlash``
+    "constant" (D = b in both zones, b by default the phase average of Dd and Ds) and
+    ``free_damping`` "on" (damping 2ζ·x' at all times in place of the contact damping
+    2ζ√k·x'); either can be asked for alone.
 
     Returns a dict with
       strobe               (n_periods+1, 2) array of (x, v) at t = (phase0 + m)*T
@@ -174,18 +180,20 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
                            every zone interval (branch re-evaluated there) and one after every
                            contact-line crossing; the state of MODEL.md section 3 at any time
                            is the last entry at or before it (several entries may share a t);
-      contact_time_integral  int_0^{nT} xi(phi) [in contact] dt (traditional: 2*zeta*nT);
+      contact_time_integral  int_0^{nT} xi(phi) [in contact] dt (free damping on: 2*zeta*nT);
       extrema              (E, 2) array of (t, x) at every turning point of x (v = 0);
       n_pieces             number of solve_ivp pieces (diagnostics).
     """
     if model not in ("five-state", "traditional"):
         raise ValueError(f"unknown model {model!r}")
     trad = model == "traditional"
+    constant = (backlash or ("constant" if trad else "time-varying")) == "constant"
+    viscous = (free_damping or ("on" if trad else "off")) == "on"
     k1, k2 = k_tables(eps_m, ratio)
     if b is None:
         b = (eps_m - 1.0) * Dd + (2.0 - eps_m) * Ds
     # zone name -> (D, k); zone order within one period: double, then single.
-    zones = {"double": (b if trad else Dd, k2), "single": (b if trad else Ds, k1)}
+    zones = {"double": (b if constant else Dd, k2), "single": (b if constant else Ds, k1)}
     if min(z[0] for z in zones.values()) < 0:
         raise ValueError("half-backlash must be >= 0")
     line_val = {n: sgn * (Ds if which == "Ds" else Dd) for n, (which, sgn) in LINES.items()}
@@ -212,7 +220,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
         zone_switches.append((ta, zi))
         D, k = zones[zone]
         xi = 2.0 * zeta * math.sqrt(k)
-        c_free, c_cont = (2.0 * zeta, 0.0) if trad else (0.0, xi)
+        c_free, c_cont = (2.0 * zeta, 0.0) if viscous else (0.0, xi)
         new = _branch_of(y[0], D)
         if branch is not None and new != branch:
             zone_events.append((ta, y[0], y[1], branch, new))
@@ -312,7 +320,7 @@ def reference_orbit(omega, F, eps, *, x0, v0, n_periods, model="five-state", zet
         arr = np.array(lst, dtype=float).reshape(-1, 3)
         arr = arr[np.argsort(arr[:, 0], kind="stable")]
         out_cross[n] = {"t": arr[:, 0], "v": arr[:, 1], "direction": arr[:, 2].astype(int)}
-    if trad:
+    if viscous:
         integral = 2.0 * zeta * n_periods * T
     return {"strobe": np.array(strobe), "crossings": out_cross,
             "contact_events": contact_events, "zone_switch_events": zone_events,

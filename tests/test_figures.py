@@ -134,7 +134,6 @@ def test_a_far_reaching_branch_gets_a_scale_that_keeps_the_rest_readable():
 def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
     from taichi_gear.axes import Axis
     from taichi_gear.jobs.maps import InitialConditions, behaviour_map
-    from taichi_gear.params import Numerics
 
     m = behaviour_map(Axis("omega", 0.5, 2.0, 4), Axis("F", 0.05, 0.2, 3),
                       ics=InitialConditions(2), **SHORT)

@@ -8,6 +8,7 @@ import itertools
 import h5py
 import numpy as np
 import pytest
+from make_code_reference import code_from_records
 from reference import (
     reference_grazing,
     reference_orbit,
@@ -38,7 +39,10 @@ def test_a_saddle_converges_from_a_start_1e3_off_and_is_reported_unstable(saddle
     assert mu[0].real < -1  # the reference's own multiplier: the orbit is a saddle
     orbit = periodic_orbit(1.745, F, EPS, n=3, x0=z[0] + 1e-3, v0=z[1] - 1e-3)
     assert orbit.converged and orbit.residual <= 1e-10
-    assert orbit.code == "3-1-1-1-1" and orbit.n == 3
+    # the code the reference's own crossings give over 4 turns of its orbit
+    ref = reference_orbit(1.745, F, EPS, x0=z[0], v0=z[1], n_periods=12)
+    assert orbit.code == code_from_records(ref, 1.745, 0, record=12, n_max=3)
+    assert orbit.n == 3
     assert not orbit.stable and orbit.floquet[0].real < -1
     # measured: 1.3e-9 in μ and 6e-10 in z (the integrators' own difference)
     np.testing.assert_allclose(orbit.floquet, mu, atol=1e-7, rtol=0)
@@ -165,13 +169,14 @@ def test_orbit_file_round_trip_and_xarray(tmp_path):
 
 
 def test_orbit_command_prints_one_line_and_writes_the_file(tmp_path, capsys, saddle):
-    z, _, _ = saddle
+    z, mu, _ = saddle
     path = tmp_path / "o.h5"
     code = main(["orbit", "--omega", "1.745", "--F", "0.13", "--eps", "0.25", "--n", "3",
                  "--x0", str(z[0] + 1e-3), "--v0", str(z[1]), "--out", str(path)])
     out = capsys.readouterr().out.strip().splitlines()
     assert code == 0 and len(out) == 1, out
-    assert out[0].startswith("3-1-1-1-1  saddle  Floquet multipliers -1.099")
+    # the leading multiplier as printed to 4 digits: the reference's
+    assert out[0].startswith(f"3-1-1-1-1  saddle  Floquet multipliers {mu[0].real:.4g}")
     assert Orbit.load(path).converged
 
 

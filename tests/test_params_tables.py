@@ -20,7 +20,12 @@ EPS_M = 1.594988
     ("F", float("inf"), "F must be a finite number, got inf"),
     ("Ds", 0.5, "Ds must be >= Dd = 0.79, got Ds = 0.5"),
     ("eps_m", 2.0, "eps_m must lie in (1, 2), got 2.0"),
-    ("model", "classic", "model must be one of five-state, traditional, got 'classic'"),
+    ("model", "classic", ("model must be one of five-state, traditional, published, got "
+                          "'classic'")),
+    ("backlash", "varying", "backlash must be one of time-varying, constant, got 'varying'"),
+    ("free_damping", "yes", "free-damping must be one of off, on, got 'yes'"),
+    ("backlash_value", -0.1, "backlash_value must be >= 0, got -0.1"),
+    ("backlash_value", 0.8, "backlash_value = 0.8 needs a constant backlash"),
     ("preset", "gears", "preset must be one of piecewise, paper, got 'gears'"),
 ])
 def test_invalid_model_parameter_is_named_with_its_value(field, value, words):
@@ -54,8 +59,46 @@ def test_piecewise_stiffness_has_mean_one_and_the_ratio_of_model_section_8():
 
 def test_traditional_backlash_defaults_to_phase_average():
     p = ModelParams(omega=1, F=0.1, eps=0.25, model="traditional")
-    assert p.traditional_backlash == pytest.approx(0.8305, abs=1e-4)  # MODEL.md §7
-    assert mesh_tables(p).free_damping == pytest.approx(0.14)
+    assert (p.backlash, p.free_damping) == ("constant", "on")
+    tables = mesh_tables(p)
+    np.testing.assert_allclose(tables.D, 0.8305, atol=1e-4)  # MODEL.md §7
+    assert tables.free_damping == pytest.approx(0.14)  # 2ζ
+    assert not tables.xi_drive.any() and not tables.xi_back.any()
+
+
+def test_each_switch_changes_its_own_table_only():
+    """--backlash constant puts D = b at every phase and leaves the damping; --free-damping
+    on moves the damping from contact (ξ = 2ζ√k) to all times (c0 = 2ζ) and leaves D; the
+    traditional model is the two together (on the piecewise tables, whose stiffness is
+    already the same on both sides and friction-free)."""
+    base = ModelParams(omega=1, F=0.1, eps=0.25)
+    five = mesh_tables(base)
+    constant = mesh_tables(base.replace(backlash="constant"))
+    damped = mesh_tables(base.replace(free_damping="on"))
+    both = mesh_tables(base.replace(backlash="constant", free_damping="on"))
+    traditional = mesh_tables(base.replace(model="traditional"))
+    b = (EPS_M - 1) * 0.79 + (2 - EPS_M) * 0.89
+    np.testing.assert_array_equal(constant.D, np.full_like(five.D, b))
+    np.testing.assert_array_equal(constant.xi_drive, five.xi_drive)
+    assert constant.free_damping == five.free_damping == 0.0
+    np.testing.assert_array_equal(damped.D, five.D)
+    assert damped.free_damping == pytest.approx(0.14) and not damped.xi_drive.any()
+    for name in ("k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back"):
+        np.testing.assert_array_equal(getattr(both, name), getattr(traditional, name), name)
+    assert both.free_damping == traditional.free_damping
+    valued = mesh_tables(base.replace(backlash="constant", backlash_value=0.5))
+    np.testing.assert_array_equal(valued.D, 0.5)
+
+
+def test_the_traditional_model_on_the_paper_tables_has_its_stiffness_and_no_friction():
+    paper = ModelParams(omega=1, F=0.1, eps=0.25, preset="paper")
+    switches = mesh_tables(paper.replace(backlash="constant", free_damping="on"))
+    traditional = mesh_tables(paper.replace(model="traditional"))
+    assert not np.array_equal(switches.k_back, switches.k_drive)  # the paper's back side
+    np.testing.assert_array_equal(traditional.k_back, traditional.k_drive)
+    assert (traditional.h_drive == 1).all() and (traditional.h_back == 1).all()
+    np.testing.assert_array_equal(traditional.D, switches.D)
+    assert switches.D[0, 0] == pytest.approx(mesh_tables(paper).mean("D"), rel=1e-12)
 
 
 @pytest.mark.parametrize("steps", [8, 9, 100, 256, 1001])

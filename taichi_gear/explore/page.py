@@ -87,8 +87,8 @@ class Page:
         r = self.source.result
         p, n = r.params, r.numerics
         header = Div(name="header", width=900, text=(
-            f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind} of the "
-            f"{p.model} model, {p.preset} preset; {n.transient} + {n.record} mesh periods, "
+            f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind}, "
+            f"{html.escape(p.label())}; {n.transient} + {n.record} mesh periods, "
             f"{n.counting} counting. Hover for a point's values; click to inspect it."))
         if self.source.kind == "map":
             left = self._map_panel()

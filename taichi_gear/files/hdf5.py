@@ -309,7 +309,8 @@ def parameter_attributes(params: ModelParams, numerics: Numerics,
     attrs = {}
     for key, value in params.to_dict().items():
         attrs[key] = value
-    attrs["backlash"] = params.traditional_backlash
+    if params.backlash_value is None:  # the default: the phase average of D (NaN here)
+        attrs["backlash_value"] = np.nan
     for key, value in numerics.to_dict().items():
         attrs[key] = value
     if steps_per_period is None:
@@ -331,6 +332,23 @@ def write_attributes(obj, attrs: dict) -> None:
 NUMERICS_ADDED_LATER = ("phase0",)
 
 
+def model_attributes(attrs: dict) -> dict:
+    """The ModelParams fields of a file's attributes. Files of earlier versions stored
+    ``backlash`` as the traditional model's b (a number, also for five-state runs) and
+    had no switches: there the model's own switches apply."""
+    from dataclasses import fields
+
+    attrs = dict(attrs)
+    if not isinstance(attrs.get("backlash"), str):
+        old = attrs.pop("backlash", None)
+        attrs["backlash"] = attrs["free_damping"] = None
+        attrs["backlash_value"] = old if attrs.get("model") == "traditional" else None
+    value = attrs.get("backlash_value")
+    if value is not None and not np.isfinite(value):
+        attrs["backlash_value"] = None
+    return {f.name: attrs[f.name] for f in fields(ModelParams)}
+
+
 def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
     """Rebuild the parameter objects from the attributes :func:`parameter_attributes` wrote."""
     from dataclasses import fields
@@ -344,7 +362,7 @@ def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
     if "numerics_steps_per_period" in attrs:  # see parameter_attributes
         spp = plain(attrs["numerics_steps_per_period"])
         attrs["steps_per_period"] = None if spp == "auto" else int(spp)
-    model = {f.name: plain(attrs[f.name]) for f in fields(ModelParams)}
+    model = model_attributes({k: plain(v) for k, v in attrs.items()})
     numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)
                 if f.name in attrs or f.name not in NUMERICS_ADDED_LATER}
     numerics["lyapunov"] = bool(numerics["lyapunov"])

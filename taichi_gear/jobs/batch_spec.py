@@ -16,8 +16,9 @@ Layout (``examples/batch.toml``)::
 
 Keys of every job: ``name``, ``kind``, ``out`` (HDF5 file, relative to the working
 directory), ``plot`` (optional figure), the model fields of :class:`ModelParams` other than
-ω, F, ε (``preset``, ``model``, ``zeta``, ``Ds``, ``Dd``, ``eps_m``, ``stiffness_ratio``,
-``backlash``) and the fields of :class:`Numerics`. Per kind:
+ω, F, ε (``preset``, ``model``, ``backlash``, ``backlash_value``, ``free_damping``,
+``zeta``, ``Ds``, ``Dd``, ``eps_m``, ``stiffness_ratio``) and the fields of
+:class:`Numerics`. Per kind:
 
 * map: ``x``, ``y`` (axes ``name:start:stop:num``), the third of ``omega``, ``F``, ``eps``,
   ``ics``, ``ics_box`` (array of 4), ``ics_random``, ``seed``, ``tile_points``;

@@ -25,22 +25,11 @@ def piecewise_stiffness(eps_m: float, ratio: float) -> tuple[float, float]:
 
 
 def piecewise_tables(params: ModelParams) -> MeshTables:
-    """The ``piecewise`` preset (MODEL.md §8) for the five-state or the traditional model.
-
-    Five-state: D = Dd / Ds and k = k2 / k1 in the double / single zone, friction off
-    (h = 1), contact damping ξ = 2ζ sqrt(k). Traditional (MODEL.md §7): the same stiffness,
-    a constant half-backlash b, viscous damping 2ζ acting at all times and none in contact.
-    """
+    """The ``piecewise`` preset (MODEL.md §8): D = Dd / Ds and k = k2 / k1 in the double /
+    single zone, friction off (h = 1), contact damping ξ = 2ζ sqrt(k) (eq. 38)."""
     k_single, k_double = piecewise_stiffness(params.eps_m, params.stiffness_ratio)
     k = np.array([[k_double, k_double], [k_single, k_single]])
     ones = np.ones((2, 2))
-    if params.model == "traditional":
-        b = params.traditional_backlash
-        return MeshTables(
-            eps_m=params.eps_m, k_drive=k, k_back=k.copy(), D=b * ones,
-            h_drive=ones, h_back=ones.copy(), xi_drive=0 * ones, xi_back=0 * ones,
-            free_damping=2.0 * params.zeta,
-        )
     D = np.array([[params.Dd, params.Dd], [params.Ds, params.Ds]])
     xi = 2.0 * params.zeta * np.sqrt(k)
     return MeshTables(
@@ -51,20 +40,43 @@ def piecewise_tables(params: ModelParams) -> MeshTables:
 
 def paper_preset_tables(params: ModelParams) -> MeshTables:
     """The ``paper`` preset (MODEL.md §8): tables computed from the paper's gear pair by
-    :mod:`taichi_gear.mesh`. Traditional model (MODEL.md §7): the same drive-side stiffness
-    on both sides, a constant half-backlash b (default: the phase average of the paper's
-    D), no friction, viscous damping 2ζ at all times."""
+    :mod:`taichi_gear.mesh`, with contact damping at this run's ζ (eq. 38)."""
     tables = paper_tables()
-    if params.model != "traditional":  # contact damping with this run's ζ (eq. 38)
-        return replace(tables, xi_drive=2.0 * params.zeta * np.sqrt(tables.k_drive),
-                       xi_back=2.0 * params.zeta * np.sqrt(tables.k_back))
-    b = params.backlash if params.backlash is not None else tables.mean("D")
-    ones = np.ones_like(tables.D)
-    return MeshTables(
-        eps_m=tables.eps_m, k_drive=tables.k_drive, k_back=tables.k_drive.copy(), D=b * ones,
-        h_drive=ones, h_back=ones.copy(), xi_drive=0 * ones, xi_back=0 * ones,
-        free_damping=2.0 * params.zeta,
-    )
+    return replace(tables, xi_drive=2.0 * params.zeta * np.sqrt(tables.k_drive),
+                   xi_back=2.0 * params.zeta * np.sqrt(tables.k_back))
+
+
+def constant_backlash(params: ModelParams, tables: MeshTables) -> float:
+    """b of a constant backlash: backlash_value, or the phase average of the preset's
+    D(φ): (ε_m − 1)·Dd + (2 − ε_m)·Ds for ``piecewise`` (MODEL.md §7, ≈ 0.8305)."""
+    if params.backlash_value is not None:
+        return float(params.backlash_value)
+    if params.preset == "piecewise":
+        return (params.eps_m - 1.0) * params.Dd + (2.0 - params.eps_m) * params.Ds
+    return tables.mean("D")
+
+
+def with_switches(tables: MeshTables, params: ModelParams) -> MeshTables:
+    """The preset's tables as the model and its switches change them:
+
+    * the traditional model's stiffness (MODEL.md §7): the drive side's on both sides,
+      and no friction (h = 1); the ``piecewise`` tables are so already;
+    * a constant backlash: D = b at every phase, b = backlash_value or the phase average
+      of the preset's D(φ) ((ε_m − 1)·Dd + (2 − ε_m)·Ds for ``piecewise``, MODEL.md §7);
+    * free damping on: viscous damping c0 = 2ζ√k̄ at all times (k̄ = 1, the tables' mean
+      stiffness) in place of the contact damping (ξ = 0), as in MODEL.md §7.
+    """
+    if params.model == "traditional":
+        ones = np.ones_like(tables.h_drive)
+        tables = replace(tables, k_back=tables.k_drive.copy(), h_drive=ones,
+                         h_back=ones.copy())
+    if params.constant_backlash:
+        tables = replace(tables, D=np.full_like(tables.D, constant_backlash(params, tables)))
+    if params.free_damping == "on":
+        zero = np.zeros_like(tables.xi_drive)
+        tables = replace(tables, xi_drive=zero, xi_back=zero.copy(),
+                         free_damping=2.0 * params.zeta)
+    return tables
 
 
 def mesh_tables(params: ModelParams) -> MeshTables:
@@ -77,7 +89,7 @@ def mesh_tables(params: ModelParams) -> MeshTables:
 @functools.lru_cache(maxsize=16)
 def _tables_of(params: ModelParams) -> MeshTables:
     if params.preset == "piecewise":
-        return piecewise_tables(params)
+        return with_switches(piecewise_tables(params), params)
     if params.preset == "paper":
-        return paper_preset_tables(params)
+        return with_switches(paper_preset_tables(params), params)
     raise ValueError(f"unknown preset {params.preset!r}")  # ModelParams validates first
