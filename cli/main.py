@@ -30,7 +30,15 @@ from taichi_gear.jobs.options import (
     TRAJECTORY,
     JobOptions,
 )
-from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.params import (
+    BACKLASHES,
+    COUNTINGS,
+    FREE_DAMPINGS,
+    MODELS,
+    PRESETS,
+    ModelParams,
+    Numerics,
+)
 
 app = typer.Typer(
     name="taichi-gear",
@@ -72,30 +80,15 @@ def whole(value: str) -> int:
 PARSERS = {float: number, int: whole}
 
 
-class Model(str, Enum):
-    five_state = "five-state"
-    traditional = "traditional"
-    published = "published"
+def choices(name: str, values: tuple) -> type[Enum]:
+    """The choices of an option, as typer takes them, from the tuple that params checks."""
+    return Enum(name, {v: v for v in values}, type=str)
 
 
-class Backlash(str, Enum):
-    time_varying = "time-varying"
-    constant = "constant"
-
-
-class FreeDamping(str, Enum):
-    off = "off"
-    on = "on"
-
-
-class Preset(str, Enum):
-    piecewise = "piecewise"
-    paper = "paper"
-
-
-class Counting(str, Enum):
-    sections = "sections"
-    events = "events"
+Model, Backlash, FreeDamping, Preset, Counting = (
+    choices(n, v) for n, v in (("Model", MODELS), ("Backlash", BACKLASHES),
+                               ("FreeDamping", FREE_DAMPINGS), ("Preset", PRESETS),
+                               ("Counting", COUNTINGS)))
 
 
 class Arch(str, Enum):

@@ -98,8 +98,12 @@ def test_every_computing_command_takes_the_model_and_numerics_defaults_of_params
     from taichi_gear.params import ModelParams, Numerics
     from taichi_gear_cli.main import app
 
-    expected = {**{k: getattr(ModelParams(omega=1, F=0.1, eps=0.25), k)
-                   for k in ("preset", "model", "zeta", "Ds", "Dd")},
+    from dataclasses import fields
+
+    # the model's own preset and switches where none is given: None in both
+    declared = {f.name: f.default for f in fields(ModelParams)}
+    expected = {**{k: declared[k] for k in ("preset", "model", "zeta", "Ds", "Dd", "backlash",
+                                            "backlash_value", "free_damping")},
                 **{k: getattr(Numerics(), k) for k in ("transient", "record", "steps_per_period",
                                                         "x0", "v0", "n_max", "period_tol",
                                                         "counting", "lyapunov")}}

@@ -197,7 +197,7 @@ def test_example_spec_with_three_kinds_of_job_runs_end_to_end(tmp_path, capsys, 
     assert code == 0 and out.count("complete, skipped") == 3 and lost.stat().st_size > 10_000
 
 
-def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
+def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path, monkeypatch):
     """Start a map batch in a subprocess, SIGKILL it mid-way, check the file opens, resume,
     and compare with a run that was never interrupted."""
     rows = 48  # 24 tiles of 2 rows
@@ -222,9 +222,7 @@ def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
         assert f.attrs["batch_stage"] == "working" and f.attrs["complete"] == 0
     assert 0 < done.sum() < done.size
     # an unfinished batch map is drawn like an interrupted map: what is done, marked so
-    unfinished = subprocess.run([sys.executable, "-c", entry, "plot", str(out)], capture_output=True,
-                                text=True, check=False)
-    assert unfinished.returncode == 0 and (killed_dir / "map.png").exists(), unfinished.stderr
+    assert main(["plot", str(out)]) == 0 and (killed_dir / "map.png").exists()
     resumed = subprocess.run(cmd + ["--resume"], cwd=killed_dir, capture_output=True,
                              text=True, check=False)
     assert resumed.returncode == 0, resumed.stderr
@@ -233,8 +231,8 @@ def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path):
     missing = int(done.size - done.sum())
     last = [line for line in resumed.stderr.splitlines() if line.startswith("all jobs")][-1]
     assert f"{missing * 32 * 124:,}/{missing * 32 * 124:,} point-periods" in last, last
-    clean = subprocess.run(cmd, cwd=clean_dir, capture_output=True, text=True, check=False)
-    assert clean.returncode == 0, clean.stderr
+    monkeypatch.chdir(clean_dir)  # the uninterrupted run: in this process
+    assert main(["batch", "spec.toml"]) == 0
     with h5py.File(out, "r") as f:
         assert f.attrs["complete"] == 1
     assert_same_datasets(out, clean_dir / "map.h5")

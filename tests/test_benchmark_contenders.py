@@ -24,7 +24,9 @@ def test_contender_reproduces_the_kernel_bitwise(name):
     if hasattr(module, "available") and not module.available():
         pytest.skip("no C compiler")
     points, grid, consts, numerics, params = workload(4, 4)
-    numerics = numerics.replace(transient=30, record=64)
+    # few periods: the numpy contender steps in Python, and the bits agree or not from
+    # the first events on
+    numerics = numerics.replace(transient=6, record=16, n_max=8)
     out = module.run(points, grid, consts, numerics.transient, numerics.record, numerics.n_max,
                      True)
     raw = run_points(points, params, numerics, max_hits=0)

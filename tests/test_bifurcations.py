@@ -198,6 +198,38 @@ def test_what_only_simulation_sees_stays_in_the_table(omega_sweep):
     assert onset and all(b.branch == -1 and math.isnan(b.mu1.real) for b in onset)
 
 
+def test_a_chaos_onset_has_chaos_after_it_as_the_reference_sees_it(omega_sweep):
+    """The chaos onset of the downward sweep, against the reference integrator: from the
+    end state of the chaotic sweep point after it, a perturbation of 1e-10 grows in the
+    reference's flow (4 blocks of 10 periods, renormalised). Here the point before it is
+    `unresolved`, and the reference finds no period there either (over 100 + 120
+    periods): the onset marks where the classification first calls the motion chaos."""
+    from make_code_reference import code_from_records
+    from reference import reference_orbit
+
+    s = omega_sweep
+    b = next(b for b in s.bifurcations if b.kind == "chaos-onset")
+    assert b.code_after == "chaos" and b.code_before != "chaos"
+    before = int(np.flatnonzero(s.values > b.param)[-1])  # swept down: the larger ω first
+    after = before + 1
+    assert s.code[before] == b.code_before and s.code[after] == "chaos"
+    assert s.values[after] < b.param - b.width / 2 <= b.param + b.width / 2 < s.values[before]
+    fixed = {"F": 0.13, "eps": 0.25}
+    omega = float(s.values[before])
+    x0, v0 = s.final_state[before]
+    ref = reference_orbit(omega, **fixed, x0=x0, v0=v0, n_periods=100 + 120)
+    code = code_from_records(ref, omega, 100)
+    assert code == b.code_before if b.code_before != "unresolved" else code == "aperiodic"
+    omega = float(s.values[after])
+    z, delta, growth = s.final_state[after], 1e-10, 0.0
+    for _ in range(4):
+        a = reference_orbit(omega, **fixed, x0=z[0], v0=z[1], n_periods=10)["strobe"][-1]
+        c = reference_orbit(omega, **fixed, x0=z[0] + delta, v0=z[1], n_periods=10)
+        growth += np.log(np.linalg.norm(a - c["strobe"][-1]) / delta)
+        z = a
+    assert growth / (40 * 2 * np.pi / omega) > 0.01  # measured 0.024
+
+
 def test_the_sweep_file_has_its_branches_for_xarray(omega_sweep, tmp_path):
     import xarray as xr
 

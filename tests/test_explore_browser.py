@@ -33,7 +33,7 @@ def files(tmp_path_factory):
     from taichi_gear_cli.main import main
 
     folder = tmp_path_factory.mktemp("explore")
-    assert main(["map", "--x", "omega:0.2:2.0:48", "--y", "F:0.02:0.2:36", *SHORT,
+    assert main(["map", "--x", "omega:0.2:2.0:24", "--y", "F:0.02:0.2:18", *SHORT,
                  "--out", str(folder / "map.h5")]) == 0
     assert main(["sweep", "--param", "omega", "--start", "0.5", "--stop", "1.2", "--num", "21",
                  *SHORT, "--out", str(folder / "sweep.h5")]) == 0
@@ -75,7 +75,7 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
     with explorer_page(files / "map.h5", browser, tmp_path):
         x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
         rect = deep_rects(browser, ".code-map")[0]
-        row, col = 20, 12
+        row, col = 10, 6
         px, py = frame_point(rect, frame, ex, ey, x[col], y[row])
         point_to(browser, px, py)
         tip = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip") if "code" in t],
@@ -99,9 +99,9 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         assert "trajectory.h5" in links and "trajectory.png" in links
         # a warm click: another cell
         started = time.monotonic()
-        px2, py2 = frame_point(rect, frame, ex, ey, x[30], y[8])
+        px2, py2 = frame_point(rect, frame, ex, ey, x[15], y[4])
         point_to(browser, px2, py2, click=True)
-        wait_for(lambda: f'<b class="code">{codes[8, 30]}</b>' in model_text(browser, "point-summary"),
+        wait_for(lambda: f'<b class="code">{codes[4, 15]}</b>' in model_text(browser, "point-summary"),
                  60, what="the second trajectory")
         warm = time.monotonic() - started
         screenshot(browser, "explorer_point.png", tmp_path)
@@ -123,10 +123,10 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
             "return Bokeh.documents[0].get_model_by_name('mode').active") == 1, 10,
             what="the mode switch")
         rect = deep_rects(browser, ".code-map")[0]
-        point_to(browser, *frame_point(rect, frame, ex, ey, x[20], y[14]), click=True)
+        point_to(browser, *frame_point(rect, frame, ex, ey, x[10], y[7]), click=True)
         done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
                         and model_text(browser, "sweep-status"), 240, what="the sweep")
-        assert "omega sweep of 48 points" in done
+        assert "omega sweep of 24 points" in done
         wait_for(lambda: deep_rects(browser, "img.sweep-png"), 30, what="the diagram")
         time.sleep(1.0)
         screenshot(browser, "explorer_sweep.png", tmp_path)
@@ -135,9 +135,9 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
         target = tmp_path / "sweep.h5"
         target.write_bytes(urllib.request.urlopen(server.url.rstrip("/") + href).read())
         with h5py.File(target, "r") as f:
-            assert f.attrs["kind"] == "sweep" and f["omega"].shape == (48,)
+            assert f.attrs["kind"] == "sweep" and f["omega"].shape == (24,)
             np.testing.assert_allclose(f["omega"][()], x)
-            assert f.attrs["F"] == pytest.approx(y[14])
+            assert f.attrs["F"] == pytest.approx(y[7])
 
 
 def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tmp_path):

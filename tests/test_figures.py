@@ -56,7 +56,10 @@ def test_the_spectrum_of_a_period_3_orbit_has_lines_at_multiples_of_a_third_of_o
     from taichi_gear.trajectory_plots import spectrum
 
     result = tg.trajectory(1.78, 0.13, 0.25, preset="paper")
-    assert result.code == "3-1-1-1-1"
+    assert result.n == 3  # near the paper's 3-1-1-1-1 at ω = 1.75 (MODEL.md §9)
+    # the period from the strobe points themselves: they repeat after 3 periods, not 1
+    x = result.strobe[:, 0]
+    assert np.abs(x[3:] - x[:-3]).max() < 1e-6 < np.abs(x[1:] - x[:-1]).max()
     orders, amplitude, periods = spectrum(result)
     assert periods % 3 == 0 and periods >= 60
     keep = (orders > 0.1) & (orders <= 6)

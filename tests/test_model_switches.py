@@ -124,7 +124,8 @@ def test_the_switches_run_through_every_command_and_are_in_every_file(tmp_path, 
         "t.h5": ["trajectory", "--omega", "1.2", "--F", "0.1", "--eps", "0.25"],
         "s.h5": ["sweep", "--param", "omega", "--start", "1.0", "--stop", "1.4", "--num",
                  "4", "--F", "0.1", "--eps", "0.25", "--no-bifurcations"],
-        "m.h5": ["map", "--x", "omega:1:1.4:3", "--y", "F:0.1:0.15:2", "--eps", "0.25"],
+        "m.h5": ["map", "--x", "omega:1:1.4:3", "--y", "F:0.1:0.15:2", "--eps", "0.25",
+                 "--counting", "events"],
     }
     for name, args in commands.items():
         code, _, err = run_cli(args + switches + SHORT + ["--out", str(tmp_path / name)],

@@ -164,7 +164,7 @@ def test_k_is_stored_in_every_file_and_files_of_earlier_versions_still_read(tmp_
                       out=tmp_path / "m.h5", **short)
     np.testing.assert_array_equal(MapResult.load(tmp_path / "m.h5").zero_one, m.zero_one)
     assert np.isfinite(m.zero_one[m.kind != KIND_PERIODIC]).all()
-    r = tg.trajectory(1.05, 0.13, 0.25, **short)
+    r = tg.trajectory(1.05, 0.13, 0.25, **short)  # the paper's chaos E (MODEL.md §9)
     assert r.code == "chaos" and "0-1 test K" in r.summary()
     r.save(tmp_path / "t.h5")
     assert tg.TrajectoryResult.load(tmp_path / "t.h5").zero_one == r.zero_one

@@ -49,6 +49,7 @@ def test_settled_points_stop_at_a_stage_with_the_fixed_runs_code_tle_and_end_sta
 
 def test_a_chaotic_point_runs_the_whole_transient_and_record(both):
     staged, fixed = both
+    assert reference_code("omega 1.0, F 0.13") == "aperiodic"  # the reference's own run
     assert fixed.classification.code[3] == "chaos"
     assert not staged.settled[3] and staged.periods_run[3] == 600
     assert staged.classification.code[3] == "chaos"
