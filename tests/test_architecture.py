@@ -93,12 +93,12 @@ def test_planning_a_map_validates_it_without_starting_taichi():
 
 
 def test_every_computing_command_takes_the_model_and_numerics_defaults_of_params():
+    from dataclasses import fields
+
     import typer
 
     from taichi_gear.params import ModelParams, Numerics
     from taichi_gear_cli.main import app
-
-    from dataclasses import fields
 
     # the model's own preset and switches where none is given: None in both
     declared = {f.name: f.default for f in fields(ModelParams)}
