@@ -147,7 +147,9 @@ def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
     assert "most of the 2 initial states reach" in fig.axes[0].get_title()
     image = fig.axes[1].get_images()[0]
     assert image.get_cmap().get_bad() is not None
-    assert matplotlib.colors.to_hex(image.get_cmap().get_bad()) == "#bdbdbd"
+    # a missing TLE reads as a neutral grey, neither white (TLE = 0) nor a colour of the scale
+    r, g, b, _ = image.get_cmap().get_bad()
+    assert r == g == b and 0.6 < r < 0.85
 
 
 def test_the_tables_figure_shows_the_key_stiffness_on_a_linear_axis_and_the_backlash_once():

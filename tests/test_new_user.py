@@ -1,6 +1,7 @@
 """What a new user hit: each defect of the new-user review, pinned by the behaviour that
 fixes it (bad input → one `error:` line, exit 2, no file; nothing computed first)."""
 
+import math
 import re
 import time
 
@@ -512,7 +513,8 @@ def test_a_figure_without_a_suffix_is_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, words", [
     (["--omega", "0.6", "--steps-per-period", "8"], "steps_per_period=8 is coarse"),
-    (["--omega", "1e6"], "the transient of 500 mesh periods lasts 0.00314 time units"),
+    (["--omega", "1e6"], ("the transient of 500 mesh periods lasts "  # 500 T, T = 2π/ω
+                          f"{500 * 2 * math.pi / 1e6:.3g} time units")),
     (["--omega", "0.6", "--zeta", "0"], "zeta = 0: nothing damps the transient"),
 ])
 def test_numerics_that_cannot_be_trusted_are_warned_about(args, words, capsys):

@@ -170,7 +170,14 @@ def test_tables_command_prints_geometry_and_writes_tables(tmp_path, capsys):
     out, fig = tmp_path / "tables.h5", tmp_path / "tables.png"
     code, stdout, _ = run_cli(["tables", "--out", str(out), "--plot", str(fig)], capsys)
     assert code == 0
-    assert "contact ratio 1.595011" in stdout and "base pitch 14.7607 mm" in stdout
+    # the involute formulas for Table 1 (z = 21/26, m = 5 mm, α = 20°, standard addenda):
+    # ε from the tip pressure angles (ISO 21771, as in test_mesh), base pitch π m cos α
+    alpha = math.radians(20.0)
+    tips = [math.acos(z * math.cos(alpha) / (z + 2.0)) for z in (21, 26)]
+    ratio = (21 * (math.tan(tips[0]) - math.tan(alpha))
+             + 26 * (math.tan(tips[1]) - math.tan(alpha))) / (2 * math.pi)
+    assert f"contact ratio {ratio:.6f}" in stdout
+    assert f"base pitch {math.pi * 5.0 * math.cos(alpha):.4f} mm" in stdout
     assert "Ds = 0.8900, Dd = 0.7900" in stdout
     assert fig.stat().st_size > 50_000
     import xarray as xr

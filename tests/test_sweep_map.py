@@ -168,7 +168,7 @@ def test_sweep_file_has_the_swept_parameter_as_dimension(tmp_path):
         for s in "pqrs":
             v = f[f"sections/{s}/v"][()]
             count = f[f"sections/{s}/count"][()]
-            np.testing.assert_array_equal(np.isfinite(v).sum(axis=1), np.minimum(count, 256))
+            np.testing.assert_array_equal(np.isfinite(v).sum(axis=1), np.minimum(count, Numerics().max_hits))
     loaded = SweepResult.load(path)
     assert list(loaded.code) == list(result.code)
     np.testing.assert_array_equal(loaded.strobe, result.strobe)
