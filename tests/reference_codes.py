@@ -33,3 +33,14 @@ def point_name(omega, F, model: str = "five-state") -> str:
     """The name of the point (ω, F, ε = 0.25) in the reference table."""
     name = f"omega {omega}, F {F}"
     return name if model == "five-state" else f"{model} {name}"
+
+
+def bistable_codes() -> set:
+    """The codes the reference reaches from a 16×16 grid of starts at the bistable point
+    (ω, F, ε) = (2.0, 0.1, 0.2) (tests/data/basin_reference.json, written by
+    tests/make_basin_reference.py): its two attractors. One start on a basin boundary is
+    still aperiodic after 600 periods there; it is no attractor."""
+    cells = json.loads((PATH.parent / "basin_reference.json").read_text())["cells"]
+    codes = [c["code"] for c in cells]
+    assert codes.count("aperiodic") <= 1
+    return set(codes) - {"aperiodic"}

@@ -6,6 +6,7 @@ integrator (tests/reference.py: scipy DOP853 with located events) at the bistabl
 import numpy as np
 import pytest
 from reference import reference_orbit
+from reference_codes import bistable_codes
 
 from taichi_gear.axes import Axis
 from taichi_gear.jobs.maps import MapResult, behaviour_map
@@ -36,9 +37,9 @@ def test_each_cell_of_a_basin_ends_where_the_reference_from_its_start_ends(basin
     periods: both have settled on the attractor's orbit, at the same point of it."""
     result = MapResult.load(basin)
     codes = result.codes()
-    assert {"1-1-0-1-0", "3-1-1-1-1"} <= set(codes.ravel())  # bistable: both appear
+    assert bistable_codes() <= set(codes.ravel())  # bistable: the reference's two appear
     periods = result.numerics.transient + result.numerics.record
-    for code in ("1-1-0-1-0", "3-1-1-1-1"):
+    for code in sorted(bistable_codes()):
         i, j = (int(k[0]) for k in np.nonzero(codes == code))
         x0, v0 = result.x.values[j], result.y.values[i]
         theirs = reference_orbit(**POINT, x0=x0, v0=v0, n_periods=periods)["strobe"][-1]
@@ -303,7 +304,7 @@ def test_fractions_along_F_equal_the_single_basins_at_the_same_values(tmp_path):
             assert sweep.fraction[k, g] == pytest.approx(alone.attractors.fraction[i])
         assert sweep.entropy[k] == pytest.approx(alone.entropy, nan_ok=True)
     both = [g for g in range(len(sweep.names)) if (sweep.fraction[:, g] > 0).all()]
-    assert {sweep.names[g] for g in both} >= {"1-1-0-1-0", "3-1-1-1-1"}
+    assert {sweep.names[g] for g in both} >= bistable_codes()
     xr = pytest.importorskip("xarray")
     data = xr.open_dataset(path, engine="h5netcdf")
     assert data["fraction"].dims == ("F", "attractor")

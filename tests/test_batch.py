@@ -107,6 +107,8 @@ def test_values_that_would_crash_later_are_refused_up_front(tmp_path, capsys, ed
     assert code == 2 and err.count("\n") == 1 and message in err, err
 
 
+#: The sweep of the period-doubling near ω = 0.8013 that test_bifurcations locates against
+#: the reference's multiplier −1: a sweep with a bifurcation to locate.
 SWEEP_JOB = '''
 [[job]]
 name = "sweep"

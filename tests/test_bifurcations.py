@@ -188,9 +188,10 @@ def test_the_omega_sweep_has_one_period_doubling_where_mu_is_minus_one_and_no_ar
     assert stable[value > b.param + 1e-6].all() and not stable[value < b.param - 1e-6].any()
     assert (value < b.param - 1e-2).any()  # followed well past it
     # the points the simulation read as period 6 or unresolved settle on the period-3 orbit
+    # whose code the reference reads at the start of the sweep
     for omega in (1.758, 1.757, 1.756):
         i = int(np.argmin(np.abs(s.values - omega)))
-        assert s.code[i] != "3-1-1-1-1" and s.orbit_code[i] == "3-1-1-1-1", (omega, s.code[i])
+        assert s.code[i] != before and s.orbit_code[i] == before, (omega, s.code[i])
 
 
 def test_what_only_simulation_sees_stays_in_the_table(omega_sweep):

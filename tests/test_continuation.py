@@ -137,6 +137,13 @@ def test_a_jump_of_the_multipliers_across_minus_one_is_reported_non_smooth():
     assert not pd.smooth
     k = pd.index
     assert abs(branch.floquet[k, 0].imag) > 0.1 and branch.floquet[k + 1, 0].real < -1.5
+    # the reference's own period map, differentiated at the two branch points, jumps so
+    # too: a complex pair on one side, a real multiplier below −1.5 on the other
+    for i, check in ((k, lambda mu: abs(mu.imag).max() > 0.1),
+                     (k + 1, lambda mu: np.isreal(mu).all() and mu.real.min() < -1.5)):
+        jac = reference_monodromy(branch.values[i], 0.13, 0.25, x0=branch.z[i, 0],
+                                  v0=branch.z[i, 1], n_periods=1)
+        assert check(np.linalg.eigvals(jac).astype(complex)), (i, np.linalg.eigvals(jac))
 
 
 def test_the_neimark_sacker_test_function_vanishes_where_a_complex_pair_meets_the_unit_circle():

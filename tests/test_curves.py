@@ -280,7 +280,8 @@ def test_a_boundary_named_coexisting_attractors_has_the_orbit_stable_across_it(
     """Where the map goes from the period-2 orbit to chaos with no curve, the boundary is
     named a jump between coexisting attractors: the independent reference finds the
     period-2 orbit, continued from the periodic cell, still stable in the chaotic cell."""
-    from reference import reference_periodic_orbit
+    from make_code_reference import code_from_records
+    from reference import reference_orbit, reference_periodic_orbit
 
     from cli.main import main
     from taichi_gear.jobs.maps import MapResult
@@ -293,9 +294,12 @@ def test_a_boundary_named_coexisting_attractors_has_the_orbit_stable_across_it(
     i = int(np.argmin(np.abs(result.y.values - b["y_value"][k])))
     j_a, j_b = (int(np.argmin(np.abs(result.x.values - (b["x_value"][k] + d * step / 2))))
                 for d in (-1, 1))
-    assert codes[i, j_a] == "2-1-1-1-1" and codes[i, j_b] == "chaos"
+    assert codes[i, j_a][0] == "2" and codes[i, j_b] == "chaos"
     F, z = result.y.values[i], result.end_state[i, j_a]
     z, mu, _ = reference_periodic_orbit(result.x.values[j_a], F, 0.25, x0=z[0], v0=z[1], n=2)
+    # the period-2 cell's code: the reference's crossings over 4 turns of its orbit
+    ref = reference_orbit(result.x.values[j_a], F, 0.25, x0=z[0], v0=z[1], n_periods=8)
+    assert codes[i, j_a] == code_from_records(ref, result.x.values[j_a], 0, record=8, n_max=2)
     z, mu, residual = reference_periodic_orbit(result.x.values[j_b], F, 0.25, x0=z[0], v0=z[1],
                                                n=2)
     assert residual < 1e-8 and abs(mu[0]) < 1.0, mu

@@ -231,7 +231,8 @@ def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
     renderers = [r for r in diagram.renderers if isinstance(r, GlyphRenderer)]
     kinds = [type(r.glyph).__name__ for r in renderers]
     lines = [r for r in renderers if isinstance(r.glyph, MultiLine)]
-    # the sweep passes the period-3 orbit's period-doubling at 1.7559: both kinds of line
+    # the sweep passes the period-3 orbit's period-doubling at 1.7559 (located against the
+    # reference's multiplier −1 in test_continuation): both kinds of line
     assert sorted(str(r.glyph.line_dash) for r in lines) == ["dashed", "solid"], kinds
     first_dots = next(i for i, r in enumerate(renderers) if isinstance(r.glyph, Scatter))
     assert all(renderers.index(r) < first_dots for r in lines)  # drawn under the dots

@@ -104,14 +104,9 @@ def test_map_with_several_initial_conditions_finds_coexisting_attractors():
     """At ω = 2, F = 0.1, ε = 0.2 two orbits coexist: the codes the reference integrator
     reaches from a 16×16 grid of starts (tests/data/basin_reference.json). Single
     trajectories from the corners of the initial-condition box reach both."""
-    import json
-    from pathlib import Path
+    from reference_codes import bistable_codes
 
-    cells = json.loads((Path(__file__).parent / "data" / "basin_reference.json")
-                       .read_text())["cells"]
-    codes = [c["code"] for c in cells]
-    assert codes.count("aperiodic") <= 1  # a start on a basin boundary, still unsettled
-    reference = set(codes) - {"aperiodic"}
+    reference = bistable_codes()
     assert len(reference) == 2
     ics = InitialConditions(4)
     result = behaviour_map(Axis("omega", 2.0, 2.0, 1), Axis("eps", 0.2, 0.2, 1),
