@@ -532,13 +532,24 @@ def test_the_default_numerics_give_no_warning(capsys):
 
 def test_the_coarse_step_criterion_matches_the_convergence_it_is_drawn_from():
     """ACCURATE_STEP's comment: at ω = 0.6 the TLE is off by ~2e-4 with S = 16 (h√k = 0.70,
-    warned) and by ~2e-5 with S = 24 (0.47, not warned), against S = 256."""
+    warned) and by ~2e-5 with S = 24 (0.47, not warned), against the true exponent: the
+    Floquet exponent log ρ(M)/T of the reference's own period map (tests/reference.py)."""
     import warnings
 
-    import taichi_gear as tg
-    from taichi_gear.planning import NumericsWarning
+    import numpy as np
+    from reference import reference_monodromy
 
-    reference = tg.trajectory(0.6, 0.1, 0.25, steps_per_period=256).tle
+    import taichi_gear as tg
+    from taichi_gear.mesh.presets import piecewise_stiffness
+    from taichi_gear.planning import ACCURATE_STEP, NumericsWarning
+
+    k_max = piecewise_stiffness(1.594988, 1.5)[1]  # the double zone's k2 (MODEL.md §8)
+    h_root_k = {s: 2 * math.pi / 0.6 / s * math.sqrt(k_max) for s in (16, 24)}
+    assert h_root_k[16] > ACCURATE_STEP > h_root_k[24]  # 0.70 and 0.47
+    x0, v0 = tg.trajectory(0.6, 0.1, 0.25).strobe[-1]
+    rho = max(abs(np.linalg.eigvals(reference_monodromy(0.6, 0.1, 0.25, x0=x0, v0=v0,
+                                                        n_periods=1))))
+    reference = math.log(rho) / (2 * math.pi / 0.6)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         off16 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=16).tle - reference)
