@@ -5,6 +5,7 @@ integrator (tests/reference.py: scipy DOP853 with located events) at the bistabl
 
 import numpy as np
 import pytest
+from make_code_reference import code_from_records
 from reference import reference_orbit
 from reference_codes import bistable_codes
 
@@ -207,8 +208,10 @@ def test_two_attractors_with_the_same_code_are_told_apart():
     z = a.strobe[same, 0]
     assert np.max(np.abs(z[0] - z[1])) > 0.5
     for point in z:
-        back = reference_orbit(**POINT_SAME_CODE, x0=point[0], v0=point[1], n_periods=1)
+        back = reference_orbit(**POINT_SAME_CODE, x0=point[0], v0=point[1], n_periods=4)
         np.testing.assert_allclose(back["strobe"][-1], point, atol=1e-6)
+        # and its crossings give the same code: two orbits, one code
+        assert code_from_records(back, 0.5, 0, record=4, n_max=1) == "1-1-0-1-0"
     names = a.names()
     assert names[same[0]] != names[same[1]]
     for i in same:  # each basin's cells end on its own orbit

@@ -129,7 +129,9 @@ def test_the_grazing_indicator_is_the_distance_of_the_orbits_extrema_to_each_lin
                  if (level - v if top else v - level) > 0]
         expected = min(short) if short else np.nan
         np.testing.assert_allclose(r.min_distance[name], expected, atol=2e-5, err_msg=name)
-    assert r.min_distance["r"] < 1e-3  # this point is next to a grazing of Dd
+    # this point is next to the grazing of Dd at ω = 0.22263 that the next test locates
+    # against the reference orbit
+    assert r.min_distance["r"] < 1e-3
 
 
 def test_a_grazing_is_located_where_the_reference_orbit_touches_its_line():

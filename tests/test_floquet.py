@@ -48,6 +48,7 @@ def test_the_multipliers_product_is_the_contact_damping_integral(omega, F, eps):
 
 
 def test_aperiodic_points_have_no_multipliers():
+    assert reference_period(point_name(1.0, 0.1)) == 0  # the reference finds no period
     _, cls, _ = run(1.0, 0.1, 0.25, record=100)
     assert cls.kind[0] != KIND_PERIODIC and np.all(np.isnan(cls.floquet[0]))
 
