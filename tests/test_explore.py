@@ -236,3 +236,86 @@ def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
     assert sorted(str(r.glyph.line_dash) for r in lines) == ["dashed", "solid"], kinds
     first_dots = next(i for i, r in enumerate(renderers) if isinstance(r.glyph, Scatter))
     assert all(renderers.index(r) < first_dots for r in lines)  # drawn under the dots
+
+
+def test_page_loads_leave_no_folder_behind_and_a_hangup_removes_the_workspace(small, tmp_path):
+    """Each page load makes a session with its own folder of downloads; a session no tab
+    uses is collected within seconds, and its folder with it. SIGHUP (the terminal
+    closed) stops the server like Ctrl-C, and its temporary folder goes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_gear_cli.main", "explore",
+                             str(small / "map.h5"), "--no-browser"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            env={**__import__("os").environ, "PYTHONUNBUFFERED": "1",
+                                 "TMPDIR": str(temp)})
+    try:
+        url = re.search(r"at (http://\S+/)", proc.stdout.readline()).group(1)
+        (workspace,) = temp.glob("taichi-gear-explore-*")
+        seen = 0
+        for _ in range(15):
+            urllib.request.urlopen(url).read()
+            seen = max(seen, len(list(workspace.iterdir())))
+        assert seen >= 5  # the sessions' folders were there
+        end = time.monotonic() + 30
+        while any(workspace.iterdir()) and time.monotonic() < end:
+            time.sleep(0.5)
+        assert not any(workspace.iterdir())
+        proc.send_signal(signal.SIGHUP)
+        assert proc.wait(15) == 0, proc.stderr.read()
+        assert not workspace.exists()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_a_tampered_click_mode_is_refused_on_the_page_and_a_queued_request_says_so(small,
+                                                                                  tmp_path):
+    """A click mode the page never offers (only a tampered client sends one) gets a
+    message, not a KeyError in the server log. A request behind another tab's computation
+    says that it is queued, and says it computes once it runs."""
+    import threading
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import Page
+    from taichi_gear.explore.server import ComputeThread
+
+    executor = ComputeThread()
+    page = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)
+    r = page.source.result
+    click = SimpleNamespace(x=float(r.x.values[2]), y=float(r.y.values[1]))
+    page.mode.active = 7
+    page._on_map_tap(click)
+    assert "unknown click mode 7" in page.status.text and not page.busy
+    page.mode.active = 0
+    release = threading.Event()
+    executor.submit(release.wait)  # another tab's long computation
+    time.sleep(0.1)
+    assert executor.busy()
+    page._inspect(click.x, click.y)
+    assert "queued" in page.status.text and "behind another computation" in page.status.text
+    release.set()
+    end = time.monotonic() + 60
+    while executor.busy() and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not executor.busy()
+
+
+def test_a_closed_tab_takes_its_results_and_folder_with_it(small, tmp_path):
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import PAGES, Page
+
+    page = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor=None)
+    (page.folder / "trajectory.h5").write_bytes(b"x")
+    assert PAGES[page.token] is page
+    page._closed(None)
+    assert not page.folder.exists() and page.token not in PAGES and not page.computed

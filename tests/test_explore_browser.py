@@ -72,7 +72,9 @@ def map_geometry(path):
 
 
 def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, browser, tmp_path):
-    with explorer_page(files / "map.h5", browser, tmp_path):
+    import urllib.request
+
+    with explorer_page(files / "map.h5", browser, tmp_path) as server:
         x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
         rect = deep_rects(browser, ".code-map")[0]
         row, col = 10, 6
@@ -94,16 +96,29 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         assert f"{x[col]:.6g}" in summary
         # the panel shows it: the summary's visible text and the phase portrait's points
         assert any(codes[row, col] in t for t in deep_text(browser, ".bk-Div"))
-        links = wait_for(lambda: "download" in model_text(browser, "point-downloads")
-                         and model_text(browser, "point-downloads"), 60, what="the downloads")
-        assert "trajectory.h5" in links and "trajectory.png" in links
-        # a warm click: another cell
+        # the links come with the result, named by the point; the files are written when
+        # asked for, so the page is free at once: a click 0.2 s after the result is answered
+        links = model_text(browser, "point-downloads")
+        name = f"trajectory_w{x[col]:.6g}_F{y[row]:.6g}_e0.25"
+        assert f'download="{name}.h5"' in links and f'download="{name}.png"' in links
+        time.sleep(0.2)
         started = time.monotonic()
         px2, py2 = frame_point(rect, frame, ex, ey, x[15], y[4])
         point_to(browser, px2, py2, click=True)
         wait_for(lambda: f'<b class="code">{codes[4, 15]}</b>' in model_text(browser, "point-summary"),
                  60, what="the second trajectory")
         warm = time.monotonic() - started
+        assert "busy" not in model_text(browser, "status")
+        # a download gives the latest result's file, under the point's name
+        links = model_text(browser, "point-downloads")
+        href = links.split('href="')[1].split('"')[0]
+        reply = urllib.request.urlopen(server.url.rstrip("/") + href)
+        assert f'filename="trajectory_w{x[15]:.6g}_F{y[4]:.6g}_e0.25.h5"' in reply.headers[
+            "Content-Disposition"]
+        target = tmp_path / "t.h5"
+        target.write_bytes(reply.read())
+        with h5py.File(target, "r") as f:
+            assert f.attrs["code"] == codes[4, 15]
         screenshot(browser, "explorer_point.png", tmp_path)
         print(f"first click {first:.2f} s, warm click {warm:.2f} s")
         assert warm < 10  # about a second here; generous for a loaded CI machine

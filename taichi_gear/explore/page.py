@@ -4,16 +4,23 @@ The maps are images (``image_rgba`` for the codes, ``image`` for the TLE): the b
 draws a map of millions of cells as one canvas bitmap, and the hover readout looks the
 cell's values up in the same arrays. A click hands the request to the one compute thread
 (Taichi's kernels are launched from it alone), says on the page that it computes, and
-updates the panels when the work is done. While a request of this page runs, the page
-refuses another. Every request is checked first (session.point_of, session.line_of); a
-refused or failed one puts its message on the page, and the server goes on.
+updates the panels when the work is done (a request behind another tab's says it is
+queued). While a request of this page runs, the page refuses another. Every request is
+checked first (session.point_of, session.line_of); a refused or failed one puts its
+message on the page, and the server goes on.
+
+A result's files (HDF5 and figure) are written when a download asks for them, not after
+every result: the page is free for the next click as soon as a result is shown. When the
+tab closes, its folder of downloads and its results go with it.
 """
 
 from __future__ import annotations
 
 import html
 import secrets
+import shutil
 import time
+import weakref
 from functools import partial
 from pathlib import Path
 
@@ -32,6 +39,12 @@ TOOLS = "pan,wheel_zoom,box_zoom,reset,tap"
 PROGRESS_EVERY = 0.25
 #: Download names a page can offer (served by server.DownloadHandler).
 DOWNLOADS = ("trajectory.h5", "trajectory.png", "sweep.h5", "sweep.png")
+#: The open pages by their download token (server.DownloadHandler asks them for files).
+PAGES: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+#: Short parameter names of the download names (trajectory_w0.9627_F0.1354_e0.25.h5).
+SHORT_NAMES = {"omega": "w", "F": "F", "eps": "e", "x0": "x", "v0": "v"}
+#: What a click does on a map, by the mode button's index.
+CLICK_MODES = {0: None, 1: "row", 2: "column"}
 
 
 def rgba(colours: list, category: np.ndarray) -> np.ndarray:
@@ -66,6 +79,10 @@ class Page:
         self.busy = False
         self.closed = False
         self.pending: set = set()  # this tab's futures, cancelled when it closes
+        self.computed: dict = {}  # "trajectory"/"sweep": (result, save-as name, number)
+        self.written: dict = {}  # download name: the number of the result its file holds
+        self.results = 0  # results offered so far: each one's number
+        PAGES[self.token] = self
         doc.on_session_destroyed(self._closed)
         self.status = Div(name="status", text="click a point to inspect it", width=900)
         self.summary = Div(name="point-summary", text="", width=460)
@@ -313,7 +330,10 @@ class Page:
     # ------------------------------------------------------------------ requests
 
     def _on_map_tap(self, event):
-        along = {0: None, 1: "row", 2: "column"}[self.mode.active]
+        if self.mode.active not in CLICK_MODES:  # only a tampered client sends another
+            self._refused(session.RequestError(f"unknown click mode {self.mode.active!r}"))
+            return
+        along = CLICK_MODES[self.mode.active]
         if along is None:
             self._inspect(event.x, event.y)
         else:
@@ -328,7 +348,12 @@ class Page:
                                 "request was not started")
             return False
         self.busy = True
-        self.status.text = f"<b>computing</b> {html.escape(message)} …"
+        computing = f"<b>computing</b> {html.escape(message)} …"
+        self.status.text = computing
+        if getattr(self.executor, "busy", lambda: False)():
+            self.status.text = (f"<b>queued</b> behind another computation: "
+                                f"{html.escape(message)}")
+            self.starting = computing  # shown once the compute thread takes it
         return True
 
     def _refused(self, err: Exception) -> None:
@@ -336,10 +361,14 @@ class Page:
 
     def _closed(self, _context) -> None:
         """The tab is gone: its queued work is dropped, a running sweep stops at its next
-        progress report, and nothing is sent to it any more."""
+        progress report, nothing is sent to it any more, and its results and folder of
+        downloads are removed."""
         self.closed = True
         for future in list(self.pending):
             future.cancel()
+        PAGES.pop(self.token, None)
+        self.computed.clear()
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def _later(self, callback) -> None:
         """``callback`` on this page's thread, unless the tab has closed."""
@@ -353,7 +382,15 @@ class Page:
     def _run(self, work, done, failed=None) -> None:
         """``work()`` on the compute thread, then ``done(result)`` on this page's thread;
         an error goes to the status line, and the page is free again either way."""
-        future = self.executor.submit(work)
+        starting = getattr(self, "starting", None)
+        self.starting = None
+
+        def started_work():
+            if starting:  # it was queued: say that it runs now
+                self._later(partial(setattr, self.status, "text", starting))
+            return work()
+
+        future = self.executor.submit(started_work)
         self.pending.add(future)
 
         def finish(fut):
@@ -407,11 +444,9 @@ class Page:
                              f"{html.escape(result.summary())}</div>")
         self.status.text = f"inspected {where} in {seconds:.2f} s"
         self._mark(point)
-        self.point_links.text = "writing the files …"
-        self.busy = True  # the files, then the page is free
-        self._run(lambda: self._write(result, "trajectory"),
-                  lambda names: self._links(self.point_links, names),
-                  lambda: setattr(self.point_links, "text", ""))
+        self._offer(self.point_links, "trajectory", result,
+                    "trajectory_" + "_".join(f"{SHORT_NAMES[k]}{v:.6g}"
+                                             for k, v in point.params.items()))
 
     def _mark(self, point) -> None:
         """Draw where the inspected point is: a ring on the maps, a line on the diagram."""
@@ -453,39 +488,51 @@ class Page:
 
         started = time.monotonic()
 
-        def work():
-            result = session.line_sweep(self.source, line, progress)
-            return result, self._write(result, "sweep")
+        self._run(lambda: session.line_sweep(self.source, line, progress),
+                  partial(self._show_sweep, line, started))
 
-        self._run(work, partial(self._show_sweep, line, started))
-
-    def _show_sweep(self, line, started, outcome) -> None:
-        result, names = outcome
+    def _show_sweep(self, line, started, result) -> None:
         seconds = time.monotonic() - started
         self.sweep_status.text = (f"<b>done</b>: {html.escape(result.summary())}, "
                                   f"{len(result.bifurcations)} bifurcations located, "
                                   f"in {seconds:.1f} s")
         self.status.text = f"swept {html.escape(line.describe())}"
-        self._links(self.sweep_links, names)
+        fixed = "_".join(f"{SHORT_NAMES[k]}{v:.6g}" for k, v in line.fixed.items())
+        self._offer(self.sweep_links, "sweep", result, f"sweep_{line.axis.name}_{fixed}")
         stamp = int(time.time() * 1000)  # a new image each time
         self.sweep_figure.text = (f'<img class="sweep-png" src="/download/{self.token}/'
                                   f'sweep.png?t={stamp}" style="width:880px">')
 
     # ------------------------------------------------------------------ downloads
 
-    def _write(self, result, stem: str) -> list[str]:
-        """The HDF5 file and the figure the CLI would write, in this page's folder."""
-        h5, png = self.folder / f"{stem}.h5", self.folder / f"{stem}.png"
-        result.save(h5)
-        result.plot(png)
-        import matplotlib.pyplot as plt
+    def _offer(self, div, stem: str, result, name: str) -> None:
+        """Links to ``stem``.h5 and .png of ``result``, saved as ``name``.h5 and .png; the
+        files are written when first asked for (download_file)."""
+        self.results += 1
+        self.computed[stem] = (result, name, self.results)
+        div.text = " ".join(f'<a class="download" href="/download/{self.token}/{stem}.{ext}" '
+                            f'download="{name}.{ext}">download {name}.{ext}</a>'
+                            for ext in ("h5", "png"))
 
-        plt.close("all")
-        return [h5.name, png.name]
+    def download_file(self, name: str) -> tuple[Path, str] | None:
+        """The file ``name`` (one of DOWNLOADS) of this page's latest result of its kind,
+        written now if it is not yet, and the name to save it as; None if there is none.
+        Runs on the compute thread (server.DownloadHandler)."""
+        stem, ext = name.split(".")
+        result, label, number = self.computed.get(stem, (None, "", 0))
+        if result is None or self.closed:
+            return None
+        path = self.folder / name
+        if self.written.get(name) != number:
+            if ext == "h5":
+                result.save(path)
+            else:
+                import matplotlib.pyplot as plt
 
-    def _links(self, div, names: list[str]) -> None:
-        div.text = " ".join(f'<a class="download" href="/download/{self.token}/{n}" '
-                            f'download="{n}">download {n}</a>' for n in names)
+                result.plot(path)
+                plt.close("all")
+            self.written[name] = number
+        return path, f"{label}.{ext}"
 
 
 def build(doc, source, workspace, executor) -> None:

@@ -3,8 +3,11 @@ of :mod:`taichi_gear.explore.page` and a handler for the files a page computed.
 
 It serves the one file it was started on and what its pages compute, nothing else: the
 download handler answers only ``/download/<16 hex digits>/<trajectory|sweep>.<h5|png>``
-inside its own temporary folder. All computation runs on one thread, so a page's
-request queues behind another page's, never beside it.
+of an open page, and the page writes the file into its own folder of the server's
+temporary folder when it is first asked for. All computation (file writing included)
+runs on one thread, so a page's request queues behind another page's, never beside it.
+A tab's session is collected soon after the tab closes (SESSION_CHECK_MS), so that many
+page loads never pile up sessions and folders.
 """
 
 from __future__ import annotations
@@ -27,6 +30,10 @@ LOOPBACK = ("127.0.0.1", "localhost")
 #: machine's names or addresses.
 EVERY_INTERFACE = ("0.0.0.0", "")
 DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep)\.(?:h5|png))"
+#: How often Bokeh looks for sessions no tab uses, and how long one may stay unused: a
+#: closed tab's session, its results and its folder go within a few seconds.
+SESSION_CHECK_MS = 2000
+SESSION_UNUSED_MS = 3000
 
 
 class ServerError(RuntimeError, UserError):
@@ -39,6 +46,7 @@ class ComputeThread:
 
     def __init__(self):
         self.jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self.running = False
         threading.Thread(target=self._work, name="taichi-gear-compute", daemon=True).start()
 
     def submit(self, fn) -> Future:
@@ -46,15 +54,22 @@ class ComputeThread:
         self.jobs.put((future, fn))
         return future
 
+    def busy(self) -> bool:
+        """Whether a job runs or waits: a new one would queue behind it."""
+        return self.running or not self.jobs.empty()
+
     def _work(self) -> None:
         while True:
             future, fn = self.jobs.get()
             if not future.set_running_or_notify_cancel():
                 continue
+            self.running = True
             try:
                 future.set_result(fn())
             except BaseException as err:  # noqa: BLE001 - handed to the page
                 future.set_exception(err)
+            finally:
+                self.running = False
 
 
 def page_hosts(host: str) -> list[str]:
@@ -78,22 +93,47 @@ def free_port(host: str) -> int:
         return probe.getsockname()[1]
 
 
-def download_handler(root: Path):
-    """The tornado handler of a page's downloads, from ``root`` only."""
+def download_handler(executor):
+    """The tornado handler of the pages' downloads: an open page's latest result, its file
+    written on ``executor`` (the compute thread) when first asked for."""
+    import asyncio
+
     from tornado.web import HTTPError, RequestHandler
 
+    from .page import PAGES
+
     class DownloadHandler(RequestHandler):
-        def get(self, token: str, name: str) -> None:
-            path = root / token / name
-            if not path.is_file():
+        async def get(self, token: str, name: str) -> None:
+            page = PAGES.get(token)
+            if page is None:
                 raise HTTPError(404)
+            try:
+                found = await asyncio.wrap_future(executor.submit(
+                    partial(page.download_file, name)))
+            except (OSError, ValueError) as err:
+                raise HTTPError(500, reason=str(err)[:200]) from None
+            if found is None:
+                raise HTTPError(404)
+            path, save_as = found
             kind = "image/png" if name.endswith(".png") else "application/x-hdf5"
             self.set_header("Content-Type", kind)
-            self.set_header("Content-Disposition", f'attachment; filename="{name}"')
+            self.set_header("Content-Disposition", f'attachment; filename="{save_as}"')
             self.set_header("Cache-Control", "no-store")
             self.write(path.read_bytes())
 
     return DownloadHandler
+
+
+def _stop_on_hangup() -> None:
+    """SIGHUP (the terminal closed) stops the server like Ctrl-C, so that its temporary
+    folder is removed."""
+    import signal
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    if hasattr(signal, "SIGHUP") and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGHUP, stop)
 
 
 def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
@@ -126,11 +166,14 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
         try:
             server = Server({"/": app}, address=host, port=port,
                             allow_websocket_origin=origins,
-                            extra_patterns=[(DOWNLOAD_PATTERN, download_handler(root))])
+                            check_unused_sessions_milliseconds=SESSION_CHECK_MS,
+                            unused_session_lifetime_milliseconds=SESSION_UNUSED_MS,
+                            extra_patterns=[(DOWNLOAD_PATTERN, download_handler(executor))])
         except (OSError, ValueError) as err:
             raise ServerError(f"cannot listen on {host}:{port}: "
                               f"{getattr(err, 'strerror', None) or err}") from None
         server.start()
+        _stop_on_hangup()
         url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
         announce(url)
         if open_browser:
