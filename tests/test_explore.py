@@ -319,3 +319,51 @@ def test_a_closed_tab_takes_its_results_and_folder_with_it(small, tmp_path):
     assert PAGES[page.token] is page
     page._closed(None)
     assert not page.folder.exists() and page.token not in PAGES and not page.computed
+
+
+CTRL_C_DURING_WORK = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal gives it
+from taichi_gear.explore import server
+
+class Busy(server.ComputeThread):  # a long trajectory on the compute thread from the start
+    def __init__(self):
+        super().__init__()
+        import taichi_gear as tg
+        self.submit(lambda: tg.trajectory(1.0, 0.13, 0.25, transient=20000, record=64))
+
+server.ComputeThread = Busy
+from taichi_gear_cli.main import main
+sys.exit(main(["explore", sys.argv[1], "--no-browser"]))
+"""
+
+
+def test_ctrl_c_while_a_kernel_runs_stops_the_server_cleanly(small, tmp_path):
+    """Ctrl-C at random moments while the compute thread runs a Taichi kernel: exit 0
+    within 2 s and the temporary folder removed, never the abort of Python's shutdown
+    tearing down the kernel's objects under it (pybind11's dec_ref without the GIL)."""
+    import random
+    import signal
+    import subprocess
+    import sys
+
+    rng = random.Random(3)
+    for attempt in range(4):
+        temp = tmp_path / f"tmp{attempt}"
+        temp.mkdir()
+        proc = subprocess.Popen([sys.executable, "-c", CTRL_C_DURING_WORK,
+                                 str(small / "map.h5")], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                env={**__import__("os").environ, "PYTHONUNBUFFERED": "1",
+                                     "TMPDIR": str(temp)})
+        try:
+            assert "at http" in proc.stdout.readline()
+            time.sleep(rng.uniform(0.1, 1.5))
+            proc.send_signal(signal.SIGINT)
+            sent = time.monotonic()
+            code = proc.wait(15)
+            assert code == 0 and time.monotonic() - sent < 2.0, (code, proc.stderr.read())
+            assert not list(temp.glob("taichi-gear-explore-*"))
+        finally:
+            if proc.poll() is None:
+                proc.kill()

@@ -12,8 +12,10 @@ page loads never pile up sessions and folders.
 
 from __future__ import annotations
 
+import os
 import queue
 import socket
+import sys
 import tempfile
 import threading
 import webbrowser
@@ -159,7 +161,8 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
         raise ServerError(f"cannot listen on {host!r}: {err.strerror or err}") from None
     origins = [f"{name}:{port}" for name in page_hosts(host)]
     executor = ComputeThread()
-    with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-") as workspace:
+    with tempfile.TemporaryDirectory(prefix="taichi-gear-explore-",
+                                     ignore_cleanup_errors=True) as workspace:
         root = Path(workspace)
         app = Application(FunctionHandler(partial(build, source=source, workspace=root,
                                                   executor=executor)))
@@ -184,3 +187,9 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
             pass
         finally:
             server.stop()
+    if executor.running:
+        # a kernel runs on the compute thread: the interpreter's shutdown would tear its
+        # objects down under it (an abort in pybind11), so leave now, the folder removed
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
