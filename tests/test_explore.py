@@ -367,3 +367,36 @@ def test_ctrl_c_while_a_kernel_runs_stops_the_server_cleanly(small, tmp_path):
         finally:
             if proc.poll() is None:
                 proc.kill()
+
+
+def test_the_header_gives_the_context_and_a_point_gives_the_command_that_computes_it(
+        small, tmp_path, capsys):
+    """The page says, before any click, the parameter its axes leave fixed, the model, the
+    numerics and whether the map is complete; an inspected point comes with the
+    `taichi-gear trajectory` command of what the page computed, and that command gives the
+    same trajectory, bit for bit."""
+    import shlex
+
+    import h5py
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import Page
+    from taichi_gear_cli.main import main
+
+    source = session.open_source(small / "map.h5")
+    header = Page(Document(), source, tmp_path, executor=None).doc.get_model_by_name("header")
+    for words in ("ε = 0.25", "five-state, piecewise", "200 + 64 mesh periods", "S auto",
+                  "sections counting", "complete"):
+        assert words in header.text, (words, header.text)
+    r = source.result
+    point = session.point_of(source, float(r.x.values[3]), float(r.y.values[2]))
+    command = session.command_of(source, point)
+    assert command.startswith("taichi-gear trajectory --omega ")
+    assert "--transient 200 --record 64" in command and "--model" not in command
+    ours = session.inspect(source, point)
+    out = tmp_path / "t.h5"
+    assert main(shlex.split(command)[1:] + ["--out", str(out)]) == 0
+    capsys.readouterr()
+    with h5py.File(out, "r") as f:
+        np.testing.assert_array_equal(f["poincare/x"][()], ours.strobe[:, 0])
+        assert f.attrs["code"] == ours.code

@@ -101,12 +101,10 @@ class Page:
         from bokeh.layouts import column, row
         from bokeh.models import Div, RadioButtonGroup
 
-        r = self.source.result
-        p, n = r.params, r.numerics
         header = Div(name="header", width=900, text=(
-            f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind}, "
-            f"{html.escape(p.label())}; {n.transient} + {n.record} mesh periods, "
-            f"{n.counting} counting. Hover for a point's values; click to inspect it."))
+            f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind} at "
+            f"{html.escape(session.context(self.source))}. Hover for a point's values; "
+            "click to inspect it."))
         if self.source.kind == "map":
             left = self._map_panel()
             self.mode = RadioButtonGroup(name="mode", labels=["inspect point",
@@ -152,14 +150,16 @@ class Page:
                 "x": [x_lo], "y": [y_lo], "dw": [x_hi - x_lo], "dh": [y_hi - y_lo]}
         code_text = CustomJSHover(args={"table": list(r.code_table)}, code=(
             "return value < 0 ? 'not computed' : table[value]"))
-        tooltips = [(r.x.name, "@xval{0.000000}"), (r.y.name, "@yval{0.000000}"),
+        tooltips = [(session.NAMES[r.x.name], "@xval{0.000000}"),
+                    (session.NAMES[r.y.name], "@yval{0.000000}"),
                     ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
                     ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}")]
         x_range, y_range = Range1d(x_lo, x_hi), Range1d(y_lo, y_hi)
         figures = []
         for name, title in (("code-map", "n-p-q-r-s code"), ("tle-map", "top Lyapunov exponent")):
             fig = figure(name=name, title=title, tools=TOOLS, x_range=x_range,
-                         y_range=y_range, x_axis_label=r.x.name, y_axis_label=r.y.name,
+                         y_range=y_range, x_axis_label=session.NAMES[r.x.name],
+                         y_axis_label=session.NAMES[r.y.name],
                          css_classes=[name], **FRAME)
             fig.on_event(Tap, self._on_map_tap)
             figures.append(fig)
@@ -439,9 +439,12 @@ class Page:
         where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
         same = "" if result.code == point.code else (
             f" (the file has {html.escape(point.code)} here: the start state differs)")
+        command = html.escape(session.command_of(self.source, point))
         self.summary.text = (f'<div style="font-size:13px">{where}<br>code '
                              f'<b class="code">{html.escape(result.code)}</b>{same}<br>'
-                             f"{html.escape(result.summary())}</div>")
+                             f"{html.escape(result.summary())}<br>the command:<br>"
+                             f'<code class="command" style="font-size:11px">{command}</code>'
+                             "</div>")
         self.status.text = f"inspected {where} in {seconds:.2f} s"
         self._mark(point)
         self._offer(self.point_links, "trajectory", result,

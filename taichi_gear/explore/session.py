@@ -156,6 +156,57 @@ def model_options(source: Source) -> dict:
             if k not in ("omega", "F", "eps")}
 
 
+#: The CLI options of the model and numerics fields a trajectory command line takes
+#: (cli.main's MODEL_OPTIONS and NUMERICS_OPTIONS), with their spelling.
+COMMAND_OPTIONS = {"model": "--model", "preset": "--preset", "backlash": "--backlash",
+                   "backlash_value": "--backlash-value", "free_damping": "--free-damping",
+                   "zeta": "--zeta", "Ds": "--Ds", "Dd": "--Dd", "transient": "--transient",
+                   "record": "--record", "steps_per_period": "--steps-per-period",
+                   "n_max": "--n-max", "period_tol": "--period-tol", "counting": "--counting",
+                   "max_hits": "--max-hits"}
+
+
+def command_of(source: Source, point: Point) -> str:
+    """The `taichi-gear trajectory` command that computes what inspecting ``point`` does:
+    its ω, F, ε and start, and every model and numerics setting of the file that differs
+    from the command's default."""
+    from taichi_gear.params import ModelParams, Numerics
+
+    params, numerics = source.result.params, source.result.numerics
+    words = ["taichi-gear", "trajectory"]
+    words += [f"--{k} {v:.17g}" for k, v in point.params.items()]
+    words += [f"--x0 {point.start[0]:.17g}", f"--v0 {point.start[1]:.17g}"]
+    model_defaults = ModelParams(1.0, 0.1, 0.25, model=params.model)
+    numerics_defaults = Numerics()
+    for name, flag in COMMAND_OPTIONS.items():
+        ours = getattr(params if hasattr(params, name) else numerics, name)
+        default = getattr(model_defaults if hasattr(params, name) else numerics_defaults,
+                          name)
+        if name == "model" and ours != "five-state" or name != "model" and ours != default:
+            words.append(f"{flag} {ours:.17g}" if isinstance(ours, float) else f"{flag} {ours}")
+    if not numerics.lyapunov:
+        words.append("--no-lyapunov")
+    return " ".join(words)
+
+
+def context(source: Source) -> str:
+    """What a page says of its file before any click: the fixed parameters, the model,
+    the numerics and, for a map, whether it is complete."""
+    r = source.result
+    shown = {r.x.name, r.y.name} if source.kind == "map" else {r.param}
+    fixed = [f"{NAMES[k]} = {getattr(r.params, k):.6g}" for k in ("omega", "F", "eps")
+             if k not in shown]
+    n = r.numerics
+    steps = f"S = {n.steps_per_period}" if n.steps_per_period else "S auto"
+    words = [", ".join(fixed), r.params.label(),
+             f"{n.transient} + {n.record} mesh periods, {steps}, {n.counting} counting"]
+    if source.kind == "map":
+        done = int(r.tile_done.sum())
+        words.append("complete" if r.complete else
+                     f"incomplete: {done} of {r.tile_done.size} tiles computed")
+    return "; ".join(w for w in words if w)
+
+
 def inspect(source: Source, point: Point):
     """The TrajectoryResult of ``point``, with the file's model and numerics, started from
     the point's initial state (a sweep point's end state: the attractor the sweep was on)."""
