@@ -400,3 +400,46 @@ def test_the_header_gives_the_context_and_a_point_gives_the_command_that_compute
     with h5py.File(out, "r") as f:
         np.testing.assert_array_equal(f["poincare/x"][()], ours.strobe[:, 0])
         assert f.attrs["code"] == ours.code
+
+
+def test_the_maps_are_the_pngs_picture_on_a_scale_one_wild_value_cannot_blank(small, tmp_path):
+    """The legend's colours and shares are those of the whole map (as in the PNG), not of
+    the cells shown; the TLE has the PNG's continuous colours on a scale set by the 99%
+    quantile of |TLE|, so one diverging cell does not wash the map out, with its TLE = 0
+    line; the trajectory panels wait, saying so, until a point is inspected."""
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import TLE_PALETTE, Page
+    from taichi_gear.plotting import map_categories
+
+    source = big_source(small)
+    r = source.result
+    r.tle[0, 0] = 1e6  # one wild value
+    page = Page(Document(), source, tmp_path, executor=None)
+    _, colours, labels = map_categories(r.code_table, r.code_index)
+    legend = page.doc.get_model_by_name("legend").text
+    for colour, label in zip(colours, labels):
+        assert colour in legend and label in legend
+    mapper = page.doc.get_model_by_name("tle-map").renderers[0].glyph.color_mapper
+    assert mapper.palette == TLE_PALETTE and len(mapper.palette) == 256
+    shown = page.doc.get_model_by_name("code-map").renderers[0].data_source.data["tle"][0]
+    assert shown[0, 0] == 1e6
+    assert mapper.high == pytest.approx(np.quantile(np.abs(shown), 0.99))
+    assert mapper.high < 3  # the normal TLEs' scale, not the wild value's
+    assert page.doc.get_model_by_name("tle-zero") is not None
+    assert "click a cell" in page.summary.text
+    assert not page.doc.get_model_by_name("phase").visible
+
+
+def test_a_map_without_lyapunov_says_its_tle_was_not_computed(tmp_path):
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.maps import behaviour_map
+
+    behaviour_map(Axis("omega", 0.5, 1.5, 3), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
+                  lyapunov=False, **SHORT)
+    page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor=None)
+    tle_map = page.doc.get_model_by_name("tle-map")
+    assert "not computed" in tle_map.title.text and not tle_map.right

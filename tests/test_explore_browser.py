@@ -142,7 +142,9 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
         done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
                         and model_text(browser, "sweep-status"), 240, what="the sweep")
         assert "omega sweep of 24 points" in done
-        wait_for(lambda: deep_rects(browser, "img.sweep-png"), 30, what="the diagram")
+        # the figure is drawn when the page asks for it: wait until it has loaded
+        wait_for(lambda: [r for r in deep_rects(browser, "img.sweep-png") if r[3] > 100], 60,
+                 what="the diagram")
         time.sleep(1.0)
         screenshot(browser, "explorer_sweep.png", tmp_path)
         links = model_text(browser, "sweep-downloads")

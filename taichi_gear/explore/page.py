@@ -41,6 +41,8 @@ PROGRESS_EVERY = 0.25
 DOWNLOADS = ("trajectory.h5", "trajectory.png", "sweep.h5", "sweep.png")
 #: The open pages by their download token (server.DownloadHandler asks them for files).
 PAGES: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+#: The section lines' names on the phase portrait (MODEL.md §4).
+SECTION_NAMES = {"p": "+Ds", "q": "−Ds", "r": "+Dd", "s": "−Dd"}
 #: Short parameter names of the download names (trajectory_w0.9627_F0.1354_e0.25.h5).
 SHORT_NAMES = {"omega": "w", "F": "F", "eps": "e", "x0": "x", "v0": "v"}
 #: What a click does on a map, by the mode button's index.
@@ -60,6 +62,31 @@ def legend_html(colours: list, labels: list) -> str:
             f'background:{c};border:1px solid #999;margin-right:6px"></span>'
             f'{html.escape(label)}</div>' for c, label in zip(colours, labels)]
     return '<div style="font-size:11px;line-height:15px">' + "".join(rows) + "</div>"
+
+
+def _tle_palette() -> list:
+    """The PNG's continuous colours of the TLE (matplotlib's RdBu_r), as 256 hex colours."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    cmap = colormaps["RdBu_r"]
+    return [to_hex(cmap(i / 255)) for i in range(256)]
+
+
+TLE_PALETTE = _tle_palette()
+#: The TLE scale reaches this quantile of |TLE| (beyond it the end colours): one wild
+#: value, a slowly diverging point, cannot wash the rest of the map out to white.
+TLE_QUANTILE = 0.99
+#: Cells a side of the grid the TLE = 0 line is drawn on, at most.
+CONTOUR_CELLS = 256
+
+
+def tle_limit(tle: np.ndarray) -> float:
+    """The half-range of the TLE colour scale, symmetric about 0."""
+    finite = np.abs(tle[np.isfinite(tle)])
+    if finite.size == 0:
+        return 1.0
+    return max(float(np.quantile(finite, TLE_QUANTILE)), 1e-12)
 
 
 class PageClosed(Exception):
@@ -130,7 +157,6 @@ class Page:
             Range1d,
             Span,
         )
-        from bokeh.palettes import RdBu11
         from bokeh.plotting import figure
 
         r = self.source.result
@@ -138,7 +164,9 @@ class Page:
         cols = session.display_indices(r.x.values)
         pick = np.ix_(rows, cols)
         code = r.code_index[pick].astype(np.int32)
-        category, colours, labels = map_categories(r.code_table, code)
+        # colours and shares of the whole map, as the PNG has them; then the cells shown
+        category, colours, labels = map_categories(r.code_table, r.code_index)
+        category = category[pick]
         x_lo, x_hi = sorted(session.cell_edges(r.x.values))
         y_lo, y_hi = sorted(session.cell_edges(r.y.values))
         xv, yv = np.meshgrid(r.x.values[cols], r.y.values[rows])
@@ -165,16 +193,25 @@ class Page:
             figures.append(fig)
         images = [figures[0].image_rgba(image="image", x="x", y="y", dw="dw", dh="dh",
                                         source=data)]
-        finite = np.isfinite(tle)
-        limit = float(np.nanmax(np.abs(tle))) if finite.any() else 1.0
-        mapper = LinearColorMapper(palette=list(RdBu11), low=-limit, high=limit,  # red > 0
+        limit = tle_limit(tle)  # of the cells shown (all, up to 1024 a side)
+        mapper = LinearColorMapper(palette=TLE_PALETTE, low=-limit, high=limit,  # red > 0
                                    nan_color="#bdbdbd")
         images.append(figures[1].image(image="tle_image", x="x", y="y", dw="dw", dh="dh",
                                        source=data, color_mapper=mapper))
         for fig, image in zip(figures, images):  # the readout of the cells, not the marks
             fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text},
                                     renderers=[image]))
-        figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
+        if np.isfinite(r.tle).any():
+            figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
+            if np.nanmin(tle) < 0 < np.nanmax(tle) and min(tle.shape) > 1:  # TLE = 0
+                # on at most CONTOUR_CELLS a side: the line stays light to send and draw
+                sy, sx = (max(1, -(-n // CONTOUR_CELLS)) for n in tle.shape)
+                zero = figures[1].contour(xv[0, ::sx], yv[::sy, 0],
+                                          np.ma.masked_invalid(tle[::sy, ::sx]),
+                                          levels=[0.0], line_color="#000000", line_width=1)
+                zero.name = "tle-zero"
+        else:  # --no-lyapunov: say so, rather than a grey map under a made-up scale
+            figures[1].title.text = "top Lyapunov exponent: not computed (--no-lyapunov)"
         if r.curves is not None and r.curves.count:
             self._draw_curves(figures, r.curves)
         from bokeh.models import ColumnDataSource
@@ -296,35 +333,45 @@ class Page:
 
     def _trajectory_panel(self):
         from bokeh.layouts import column
-        from bokeh.models import ColumnDataSource, Div, Span
+        from bokeh.models import ColumnDataSource, Div, Label, Span
         from bokeh.plotting import figure
 
         self.history = ColumnDataSource({"t": [], "x": [], "v": [], "Fm": [], "colour": []})
         self.poincare = ColumnDataSource({"x": [], "v": []})
         small = {"frame_width": 360, "frame_height": 150, "min_border_left": 60}
         phase = figure(name="phase", title="phase portrait (coloured by meshing state)",
-                       x_axis_label="x", y_axis_label="v", tools="pan,wheel_zoom,reset",
+                       x_axis_label="x", y_axis_label="ẋ", tools="pan,wheel_zoom,reset",
                        frame_width=360, frame_height=260, min_border_left=60)
         phase.scatter("x", "v", source=self.history, color="colour", size=2)
         phase.scatter("x", "v", source=self.poincare, color="black", size=6,
-                      legend_label="Poincaré points")
-        phase.legend.location = "top_left"
+                      legend_label="Poincaré points t = mT")
         phase.legend.label_text_font_size = "8pt"
+        phase.add_layout(phase.legend[0], "below")  # off the orbit
         self.lines = {}
         for name in SECTIONS:
             span = Span(location=0.0, dimension="height", line_dash="dashed",
                         line_color="#555555", visible=False)
             phase.add_layout(span)
-            self.lines[name] = span
+            # the Ds lines named at the top, the Dd lines at the bottom: never on each other
+            label = Label(x=0.0, y=246 if name in ("p", "q") else 2,
+                          y_units="screen", x_offset=2, text=SECTION_NAMES[name],
+                          text_font_size="8pt", text_color="#555555", visible=False)
+            phase.add_layout(label)
+            self.lines[name] = (span, label)
         x_fig = figure(name="x-history", title="x over the last periods", tools="pan,wheel_zoom,reset",
-                       x_axis_label="t / T", **small)
-        x_fig.line("t", "x", source=self.history, color="black")
+                       x_axis_label="t / T", y_axis_label="x", **small)
+        x_fig.scatter("t", "x", source=self.history, color="colour", size=1.5)
         f_fig = figure(name="force-history", title="meshing force F_m", tools="pan,wheel_zoom,reset",
-                       x_axis_label="t / T", x_range=x_fig.x_range, **small)
-        f_fig.line("t", "Fm", source=self.history, color="#1f77b4")
+                       x_axis_label="t / T", y_axis_label="F_m", x_range=x_fig.x_range, **small)
+        f_fig.scatter("t", "Fm", source=self.history, color="colour", size=1.5)
         states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
                           for c, n in zip(STATE_COLOURS, STATE_NAMES))
         key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
+        self.point_panels = [phase, key, x_fig, f_fig]
+        for panel in self.point_panels:  # empty until a point is inspected
+            panel.visible = False
+        self.summary.text = ("<i>click a cell of the map (or a point of the diagram) to "
+                             "inspect its trajectory</i>")
         return column(self.summary, phase, key, x_fig, f_fig, self.point_links)
 
     # ------------------------------------------------------------------ requests
@@ -434,8 +481,11 @@ class Page:
                              "Fm": h["Fm"], "colour": colours}
         self.poincare.data = {"x": result.strobe[:, 0], "v": result.strobe[:, 1]}
         for name, level in section_levels(result.params.Ds, result.params.Dd).items():
-            self.lines[name].location = level
-            self.lines[name].visible = True
+            span, label = self.lines[name]
+            span.location = label.x = level
+            span.visible = label.visible = True
+        for panel in self.point_panels:
+            panel.visible = True
         where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
         same = "" if result.code == point.code else (
             f" (the file has {html.escape(point.code)} here: the start state differs)")
