@@ -443,3 +443,28 @@ def test_a_map_without_lyapunov_says_its_tle_was_not_computed(tmp_path):
     page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor=None)
     tle_map = page.doc.get_model_by_name("tle-map")
     assert "not computed" in tle_map.title.text and not tle_map.right
+
+
+def test_the_sweep_diagrams_hover_reads_one_point_and_a_bifurcation_its_kind(tmp_path):
+    """One hover target per sweep point (a column as wide as its share of the axis), not
+    every strobe dot under the mouse; the bifurcation dots have their own readout."""
+    from bokeh.document import Document
+    from bokeh.models import HoverTool
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.sweep import sweep
+
+    s = sweep(Axis("omega", 0.78, 0.808, 8), fixed={"F": 0.15, "eps": 0.25},
+              out=tmp_path / "s.h5", **SHORT)
+    assert s.bifurcations
+    page = Page(Document(), session.open_source(tmp_path / "s.h5"), tmp_path, executor=None)
+    diagram = page.doc.get_model_by_name("sweep-diagram")
+    hovers = [t for t in diagram.tools if isinstance(t, HoverTool)]
+    points, marks = (page.doc.get_model_by_name(n) for n in ("sweep-points", "bifurcations"))
+    assert [h.renderers for h in hovers] == [[points], [marks]]
+    data = points.data_source.data
+    assert len(data["value"]) == 8 and list(data["code"]) == list(s.code[np.argsort(s.values)])
+    widths = np.asarray(data["width"])
+    np.testing.assert_allclose(widths.sum(), s.values.max() - s.values.min())
+    assert "@kind" in str(hovers[1].tooltips) and "@line" in str(hovers[1].tooltips)

@@ -171,6 +171,10 @@ def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tm
             "return [f.x_range.start, f.x_range.end, f.y_range.start, f.y_range.end]")
         px, py = frame_point(rect, FRAME, ranges[:2], ranges[2:], values[i],
                              0.5 * (ranges[2] + ranges[3]))
+        point_to(browser, px, py)  # the hover reads that one point, not a stack of dots
+        tips = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip") if "code" in t],
+                        10, what="the hover readout")
+        assert sum(t.count("code:") for t in tips) == 1 and codes[i] in tips[0], tips
         point_to(browser, px, py, click=True)
         summary = wait_for(lambda: "code" in model_text(browser, "point-summary")
                            and model_text(browser, "point-summary"), 120, what="the trajectory")

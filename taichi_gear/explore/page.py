@@ -278,24 +278,49 @@ class Page:
         dots = ColumnDataSource({"value": values[keep], "x": strobe[keep], "code": codes[keep]})
         sym = r.param
         diagram = figure(name="sweep-diagram", title="x at t = mT", tools=TOOLS,
-                         x_axis_label=sym, y_axis_label="x", css_classes=["sweep-diagram"],
+                         x_axis_label=session.NAMES[sym], y_axis_label="x", css_classes=["sweep-diagram"],
                          **FRAME)
         self._draw_branches(diagram, getattr(r, "branches", None))
         diagram.scatter("value", "x", source=dots, size=2, color="black")
-        diagram.add_tools(HoverTool(tooltips=[(sym, "@value{0.000000}"), ("code", "@code")]))
+        # the hover reads one sweep point, the nearest: an invisible column per point,
+        # as wide as its share of the axis, rather than every strobe dot under the mouse
+        order = np.argsort(r.values)
+        ordered = r.values[order]
+        edges = np.r_[ordered[0], 0.5 * (ordered[1:] + ordered[:-1]), ordered[-1]]
+        finite = strobe[keep]
+        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
+        columns = ColumnDataSource({
+            "value": ordered, "middle": 0.5 * (edges[1:] + edges[:-1]),
+            "width": np.maximum(np.diff(edges), 1e-12), "code": np.asarray(r.code)[order],
+            "tle": r.tle[order]})
+        cells = diagram.rect("middle", 0.5 * (lo + hi), width="width",
+                             height=max(hi - lo, 1e-9), source=columns, fill_alpha=0,
+                             line_alpha=0, selection_fill_alpha=0, selection_line_alpha=0,
+                             nonselection_fill_alpha=0, nonselection_line_alpha=0,
+                             hover_fill_alpha=0, hover_line_alpha=0, name="sweep-points")
+        diagram.add_tools(HoverTool(renderers=[cells], tooltips=[
+            (session.NAMES[sym], "@value{0.000000}"), ("code", "@code"),
+            ("TLE", "@tle{+0.000000}")]))
         if r.bifurcations:
             marks = ColumnDataSource({"value": [b.param for b in r.bifurcations],
                                       "x": [b.x for b in r.bifurcations],
-                                      "label": [b.label for b in r.bifurcations]})
-            diagram.scatter("value", "x", source=marks, size=8, color="#d62728")
+                                      "label": [b.label for b in r.bifurcations],
+                                      "kind": [b.kind for b in r.bifurcations],
+                                      "line": [b.line or "-" for b in r.bifurcations],
+                                      "codes": [f"{b.code_before} → {b.code_after}"
+                                                for b in r.bifurcations]})
+            dots_of = diagram.scatter("value", "x", source=marks, size=8, color="#d62728",
+                                      name="bifurcations")
             diagram.text("value", "x", text="label", source=marks, x_offset=4, y_offset=-4,
                          text_font_size="9px")
+            diagram.add_tools(HoverTool(renderers=[dots_of], tooltips=[
+                ("bifurcation", "@label: @kind"), ("line", "@line"),
+                (session.NAMES[sym], "@value{0.000000000}"), ("codes", "@codes")]))
         tle = figure(name="sweep-tle", title="top Lyapunov exponent", tools=TOOLS,
-                     x_range=diagram.x_range, x_axis_label=sym, y_axis_label="TLE",
+                     x_range=diagram.x_range, x_axis_label=session.NAMES[sym], y_axis_label="TLE",
                      frame_width=FRAME["frame_width"], frame_height=140,
                      min_border_left=FRAME["min_border_left"])
-        order = np.argsort(r.values)
-        tle.line(r.values[order], r.tle[order], color="black")
+        tle.line(ordered, r.tle[order], color="black")
         from bokeh.models import Span
 
         self.picked = []

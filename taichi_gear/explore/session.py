@@ -174,8 +174,8 @@ def command_of(source: Source, point: Point) -> str:
 
     params, numerics = source.result.params, source.result.numerics
     words = ["taichi-gear", "trajectory"]
-    words += [f"--{k} {v:.17g}" for k, v in point.params.items()]
-    words += [f"--x0 {point.start[0]:.17g}", f"--v0 {point.start[1]:.17g}"]
+    words += [f"--{k} {float(v)!r}" for k, v in point.params.items()]  # shortest exact
+    words += [f"--x0 {float(point.start[0])!r}", f"--v0 {float(point.start[1])!r}"]
     model_defaults = ModelParams(1.0, 0.1, 0.25, model=params.model)
     numerics_defaults = Numerics()
     for name, flag in COMMAND_OPTIONS.items():
@@ -183,7 +183,7 @@ def command_of(source: Source, point: Point) -> str:
         default = getattr(model_defaults if hasattr(params, name) else numerics_defaults,
                           name)
         if name == "model" and ours != "five-state" or name != "model" and ours != default:
-            words.append(f"{flag} {ours:.17g}" if isinstance(ours, float) else f"{flag} {ours}")
+            words.append(f"{flag} {ours!r}" if isinstance(ours, float) else f"{flag} {ours}")
     if not numerics.lyapunov:
         words.append("--no-lyapunov")
     return " ".join(words)
