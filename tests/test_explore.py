@@ -468,3 +468,22 @@ def test_the_sweep_diagrams_hover_reads_one_point_and_a_bifurcation_its_kind(tmp
     widths = np.asarray(data["width"])
     np.testing.assert_allclose(widths.sum(), s.values.max() - s.values.min())
     assert "@kind" in str(hovers[1].tooltips) and "@line" in str(hovers[1].tooltips)
+
+
+def test_a_map_with_several_initial_states_shows_its_attractor_count_as_the_png_does(tmp_path):
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.maps import InitialConditions, behaviour_map
+
+    m = behaviour_map(Axis("omega", 1.9, 2.1, 4), Axis("eps", 0.15, 0.25, 3), fixed={"F": 0.1},
+                      ics=InitialConditions(4), out=tmp_path / "m.h5", **SHORT)
+    page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor=None)
+    tabs = page.doc.get_model_by_name("lower-maps")
+    assert [t.title for t in tabs.tabs] == ["TLE", "attractors found"]
+    counts = page.doc.get_model_by_name("attractor-map").renderers[0].data_source.data[
+        "attractors"][0]
+    np.testing.assert_array_equal(counts, m.n_attractors)
+    mapper = page.doc.get_model_by_name("attractor-map").renderers[0].glyph.color_mapper
+    assert len(mapper.palette) == int(m.n_attractors.max()) and mapper.low == 0.5

@@ -156,6 +156,8 @@ class Page:
             LinearColorMapper,
             Range1d,
             Span,
+            TabPanel,
+            Tabs,
         )
         from bokeh.plotting import figure
 
@@ -230,7 +232,40 @@ class Page:
             f" (shown at {cols.size}×{rows.size} of its {r.x.num}×{r.y.num} cells)")
         legend = Div(name="legend", text=legend_html(colours, labels), width=200)
         note = Div(text=f"{r.x.num}×{r.y.num} map{shown}", width=420)
-        return column(note, row(figures[0], legend), figures[1])
+        lower = figures[1]
+        if r.ics.count > 1:  # the coexisting attractors, as the PNG's third panel
+            lower = Tabs(name="lower-maps", tabs=[
+                TabPanel(child=figures[1], title="TLE"),
+                TabPanel(child=self._attractor_map(data, x_range, y_range, tooltips,
+                                                   code_text), title="attractors found")])
+        return column(note, row(figures[0], legend), lower)
+
+    def _attractor_map(self, data, x_range, y_range, tooltips, code_text):
+        """How many attractors the initial states of each cell reached (an --ics map)."""
+        from bokeh.events import Tap
+        from bokeh.models import ColorBar, HoverTool, LinearColorMapper
+        from bokeh.plotting import figure
+
+        r = self.source.result
+        most = max(int(r.n_attractors.max()), 1)
+        fig = figure(name="attractor-map", title=f"coexisting attractors ({r.ics.count} "
+                     "initial states)", tools=TOOLS, x_range=x_range, y_range=y_range,
+                     x_axis_label=session.NAMES[r.x.name],
+                     y_axis_label=session.NAMES[r.y.name], css_classes=["attractor-map"],
+                     **FRAME)
+        from matplotlib import colormaps
+        from matplotlib.colors import to_hex
+
+        viridis = colormaps["viridis"].resampled(most)  # the PNG's colours of 1 … most
+        mapper = LinearColorMapper(palette=[to_hex(viridis(i)) for i in range(most)],
+                                   low=0.5, high=most + 0.5)
+        image = fig.image(image="attractors", x="x", y="y", dw="dw", dh="dh", source=data,
+                          color_mapper=mapper)
+        fig.add_tools(HoverTool(tooltips=tooltips, formatters={"@code": code_text},
+                                renderers=[image]))
+        fig.add_layout(ColorBar(color_mapper=mapper, width=10, title="attractors"), "right")
+        fig.on_event(Tap, self._on_map_tap)
+        return fig
 
     @staticmethod
     def _draw_curves(figures, table) -> None:
