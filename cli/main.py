@@ -610,13 +610,8 @@ def explore(
     def announce(url: str) -> None:
         typer.echo(f"explorer of {path} at {url} (Ctrl-C to stop)")
 
-    def run() -> None:
-        try:  # Ctrl-C is how the explorer stops, whenever it comes: exit 0
-            serve(path, host=host, port=port, open_browser=browser, announce=announce)
-        except KeyboardInterrupt:
-            typer.echo("the explorer stopped", err=True)
-
-    guarded(run)
+    guarded(lambda: serve(path, host=host, port=port, open_browser=browser,
+                          announce=announce))
 
 
 @app.command(short_help="Throughput of the engine.")

@@ -89,6 +89,17 @@ def tle_limit(tle: np.ndarray) -> float:
     return max(float(np.quantile(finite, TLE_QUANTILE)), 1e-12)
 
 
+def zero_line(fig, x: np.ndarray, y: np.ndarray, tle: np.ndarray) -> None:
+    """The TLE = 0 line over the TLE map (cells at x, y), drawn on at most CONTOUR_CELLS
+    a side, so that it stays light to send and to draw."""
+    if not (np.nanmin(tle) < 0 < np.nanmax(tle) and min(tle.shape) > 1):
+        return
+    sy, sx = (max(1, -(-n // CONTOUR_CELLS)) for n in tle.shape)
+    zero = fig.contour(x[::sx], y[::sy], np.ma.masked_invalid(tle[::sy, ::sx]),
+                       levels=[0.0], line_color="#000000", line_width=1)
+    zero.name = "tle-zero"
+
+
 class PageClosed(Exception):
     """Raised in a running job whose tab has closed, to stop it."""
 
@@ -205,13 +216,7 @@ class Page:
                                     renderers=[image]))
         if np.isfinite(r.tle).any():
             figures[1].add_layout(ColorBar(color_mapper=mapper, width=10), "right")
-            if np.nanmin(tle) < 0 < np.nanmax(tle) and min(tle.shape) > 1:  # TLE = 0
-                # on at most CONTOUR_CELLS a side: the line stays light to send and draw
-                sy, sx = (max(1, -(-n // CONTOUR_CELLS)) for n in tle.shape)
-                zero = figures[1].contour(xv[0, ::sx], yv[::sy, 0],
-                                          np.ma.masked_invalid(tle[::sy, ::sx]),
-                                          levels=[0.0], line_color="#000000", line_width=1)
-                zero.name = "tle-zero"
+            zero_line(figures[1], xv[0], yv[:, 0], tle)
         else:  # --no-lyapunov: say so, rather than a grey map under a made-up scale
             figures[1].title.text = "top Lyapunov exponent: not computed (--no-lyapunov)"
         if r.curves is not None and r.curves.count:

@@ -140,9 +140,17 @@ def _stop_on_hangup() -> None:
 
 def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
           announce=print) -> None:
-    """Serve the explorer of the map or sweep file ``path`` until Ctrl-C.
+    """Serve the explorer of the map or sweep file ``path`` until Ctrl-C, which is how it
+    stops, whenever it comes (before the server listens too): it then returns.
 
     ``announce`` is called with the page's address once the server listens."""
+    try:
+        _serve(path, host, port, open_browser, announce)
+    except KeyboardInterrupt:
+        print("the explorer stopped", file=sys.stderr)
+
+
+def _serve(path, host: str, port: int | None, open_browser: bool, announce) -> None:
     try:
         from bokeh.application import Application
         from bokeh.application.handlers.function import FunctionHandler
