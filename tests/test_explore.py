@@ -428,7 +428,7 @@ def test_the_maps_are_the_pngs_picture_on_a_scale_one_wild_value_cannot_blank(sm
     assert mapper.high < 3  # the normal TLEs' scale, not the wild value's
     assert page.doc.get_model_by_name("tle-zero") is not None
     assert "click a cell" in page.summary.text
-    assert not page.doc.get_model_by_name("phase").visible
+    assert not page.doc.get_model_by_name("point-tabs").visible
 
 
 def test_a_map_without_lyapunov_says_its_tle_was_not_computed(tmp_path):
@@ -480,8 +480,8 @@ def test_a_map_with_several_initial_states_shows_its_attractor_count_as_the_png_
     m = behaviour_map(Axis("omega", 1.9, 2.1, 4), Axis("eps", 0.15, 0.25, 3), fixed={"F": 0.1},
                       ics=InitialConditions(4), out=tmp_path / "m.h5", **SHORT)
     page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor=None)
-    tabs = page.doc.get_model_by_name("lower-maps")
-    assert [t.title for t in tabs.tabs] == ["TLE", "attractors found"]
+    tabs = page.doc.get_model_by_name("map-tabs")
+    assert [t.title for t in tabs.tabs] == ["code", "TLE", "attractors found", "sweep"]
     counts = page.doc.get_model_by_name("attractor-map").renderers[0].data_source.data[
         "attractors"][0]
     np.testing.assert_array_equal(counts, m.n_attractors)

@@ -202,3 +202,32 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
         point_to(browser, *frame_point(rect, frame, span, ey, x[4], y[3]), click=True)
         wait_for(lambda: f'<b class="code">{codes[3, 4]}</b>' in model_text(browser, "point-summary"),
                  120, what="the next request")
+
+
+@pytest.mark.parametrize("width, height", [(1600, 1000), (1280, 800)])
+def test_the_maps_the_point_panel_the_status_and_the_downloads_fit_one_screen(
+        files, browser, tmp_path, width, height):
+    """After a click, the code map, the inspected point's panel with its downloads, and
+    the status line all lie inside the window: nothing needs scrolling."""
+    browser.set_window_size(width, height)
+    try:
+        with explorer_page(files / "map.h5", browser, tmp_path):
+            x, y, codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
+            rect = deep_rects(browser, ".code-map")[0]
+            point_to(browser, *frame_point(rect, frame, ex, ey, x[6], y[10]), click=True)
+            wait_for(lambda: f'<b class="code">{codes[10, 6]}</b>' in model_text(
+                browser, "point-summary"), 120, what="the trajectory")
+            time.sleep(0.5)
+            inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+            screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)
+            for selector in (".code-map", ".point-summary", ".point-downloads", ".status",
+                             ".bk-Tabs", ".phase"):
+                boxes = deep_rects(browser, selector)
+                assert boxes, selector
+                left, top, w, h = boxes[0]
+                assert left >= 0 and top >= 0, (selector, boxes[0])
+                assert left + w <= inner[0] and top + h <= inner[1], (selector, boxes[0],
+                                                                      inner)
+            screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)
+    finally:
+        browser.set_window_size(1500, 1500)

@@ -122,12 +122,16 @@ class Page:
         self.results = 0  # results offered so far: each one's number
         PAGES[self.token] = self
         doc.on_session_destroyed(self._closed)
-        self.status = Div(name="status", text="click a point to inspect it", width=900)
-        self.summary = Div(name="point-summary", text="", width=460)
-        self.point_links = Div(name="point-downloads", text="", width=460)
-        self.sweep_status = Div(name="sweep-status", text="", width=900)
-        self.sweep_figure = Div(name="sweep-figure", text="", width=900)
-        self.sweep_links = Div(name="sweep-downloads", text="", width=900)
+        self.status = Div(name="status", text="click a point to inspect it", width=620,
+                          css_classes=["status"])
+        self.summary = Div(name="point-summary", text="", width=460,
+                           css_classes=["point-summary"])
+        self.point_links = Div(name="point-downloads", text="", width=460,
+                               css_classes=["point-downloads"])
+        self.sweep_status = Div(name="sweep-status", text="", width=560)
+        self.sweep_figure = Div(name="sweep-figure", text="<i>sweep along a row or a column "
+                                "of the map: its diagram comes here</i>", width=620)
+        self.sweep_links = Div(name="sweep-downloads", text="", width=560)
         self.mode = None
         self.picked = None  # where the inspected point is drawn (a marker, or a line)
         doc.title = f"taichi-gear explore {source.path.name}"
@@ -153,8 +157,8 @@ class Page:
             left = self._sweep_panel()
             controls = Div(text="")
         right = self._trajectory_panel()
-        return column(header, controls, self.status, row(left, right), self.sweep_status,
-                      self.sweep_links, self.sweep_figure)
+        return column(header, row(controls, column(self.status, self.sweep_status,
+                                                   self.sweep_links)), row(left, right))
 
     def _map_panel(self):
         from bokeh.events import Tap
@@ -237,13 +241,16 @@ class Page:
             f" (shown at {cols.size}×{rows.size} of its {r.x.num}×{r.y.num} cells)")
         legend = Div(name="legend", text=legend_html(colours, labels), width=200)
         note = Div(text=f"{r.x.num}×{r.y.num} map{shown}", width=420)
-        lower = figures[1]
+        # the maps as tabs, so that they, the point panel, the status and the downloads
+        # are in view at once at 1280×800 (tested); a finished sweep opens its own tab
+        tabs = [TabPanel(child=row(figures[0], legend), title="code"),
+                TabPanel(child=figures[1], title="TLE")]
         if r.ics.count > 1:  # the coexisting attractors, as the PNG's third panel
-            lower = Tabs(name="lower-maps", tabs=[
-                TabPanel(child=figures[1], title="TLE"),
-                TabPanel(child=self._attractor_map(data, x_range, y_range, tooltips,
-                                                   code_text), title="attractors found")])
-        return column(note, row(figures[0], legend), lower)
+            tabs.append(TabPanel(child=self._attractor_map(data, x_range, y_range, tooltips,
+                                                           code_text), title="attractors found"))
+        tabs.append(TabPanel(child=self.sweep_figure, title="sweep"))
+        self.map_tabs = Tabs(name="map-tabs", tabs=tabs)
+        return column(note, self.map_tabs)
 
     def _attractor_map(self, data, x_range, y_range, tooltips, code_text):
         """How many attractors the initial states of each cell reached (an --ics map)."""
@@ -398,27 +405,27 @@ class Page:
 
     def _trajectory_panel(self):
         from bokeh.layouts import column
-        from bokeh.models import ColumnDataSource, Div, Label, Span
+        from bokeh.models import ColumnDataSource, Div, Label, Span, TabPanel, Tabs
         from bokeh.plotting import figure
 
         self.history = ColumnDataSource({"t": [], "x": [], "v": [], "Fm": [], "colour": []})
         self.poincare = ColumnDataSource({"x": [], "v": []})
-        small = {"frame_width": 360, "frame_height": 150, "min_border_left": 60}
+        small = {"frame_width": 360, "frame_height": 220, "min_border_left": 60}
         phase = figure(name="phase", title="phase portrait (coloured by meshing state)",
                        x_axis_label="x", y_axis_label="ẋ", tools="pan,wheel_zoom,reset",
-                       frame_width=360, frame_height=260, min_border_left=60)
+                       frame_width=320, frame_height=220, min_border_left=60, css_classes=["phase"])
         phase.scatter("x", "v", source=self.history, color="colour", size=2)
         phase.scatter("x", "v", source=self.poincare, color="black", size=6,
-                      legend_label="Poincaré points t = mT")
+                      legend_label="Poincaré points")
         phase.legend.label_text_font_size = "8pt"
-        phase.add_layout(phase.legend[0], "below")  # off the orbit
+        phase.add_layout(phase.legend[0], "right")  # off the orbit
         self.lines = {}
         for name in SECTIONS:
             span = Span(location=0.0, dimension="height", line_dash="dashed",
                         line_color="#555555", visible=False)
             phase.add_layout(span)
             # the Ds lines named at the top, the Dd lines at the bottom: never on each other
-            label = Label(x=0.0, y=246 if name in ("p", "q") else 2,
+            label = Label(x=0.0, y=206 if name in ("p", "q") else 2,
                           y_units="screen", x_offset=2, text=SECTION_NAMES[name],
                           text_font_size="8pt", text_color="#555555", visible=False)
             phase.add_layout(label)
@@ -432,12 +439,17 @@ class Page:
         states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
                           for c, n in zip(STATE_COLOURS, STATE_NAMES))
         key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
-        self.point_panels = [phase, key, x_fig, f_fig]
+        # the portrait and the histories as tabs: with the summary and the downloads they
+        # stay in one screen at 1280×800 (tested)
+        views = Tabs(name="point-tabs", tabs=[TabPanel(child=phase, title="phase portrait"),
+                                              TabPanel(child=x_fig, title="x(t)"),
+                                              TabPanel(child=f_fig, title="F_m(t)")])
+        self.point_panels = [views, key]
         for panel in self.point_panels:  # empty until a point is inspected
             panel.visible = False
         self.summary.text = ("<i>click a cell of the map (or a point of the diagram) to "
                              "inspect its trajectory</i>")
-        return column(self.summary, phase, key, x_fig, f_fig, self.point_links)
+        return column(self.summary, views, key, self.point_links)
 
     # ------------------------------------------------------------------ requests
 
@@ -619,7 +631,8 @@ class Page:
         self._offer(self.sweep_links, "sweep", result, f"sweep_{line.axis.name}_{fixed}")
         stamp = int(time.time() * 1000)  # a new image each time
         self.sweep_figure.text = (f'<img class="sweep-png" src="/download/{self.token}/'
-                                  f'sweep.png?t={stamp}" style="width:880px">')
+                                  f'sweep.png?t={stamp}" style="width:600px">')
+        self.map_tabs.active = len(self.map_tabs.tabs) - 1  # the sweep's own tab
 
     # ------------------------------------------------------------------ downloads
 
