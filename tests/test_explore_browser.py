@@ -219,7 +219,6 @@ def test_the_maps_the_point_panel_the_status_and_the_downloads_fit_one_screen(
                 browser, "point-summary"), 120, what="the trajectory")
             time.sleep(0.5)
             inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
-            screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)
             for selector in (".code-map", ".point-summary", ".point-downloads", ".status",
                              ".bk-Tabs", ".phase"):
                 boxes = deep_rects(browser, selector)
@@ -228,6 +227,7 @@ def test_the_maps_the_point_panel_the_status_and_the_downloads_fit_one_screen(
                 assert left >= 0 and top >= 0, (selector, boxes[0])
                 assert left + w <= inner[0] and top + h <= inner[1], (selector, boxes[0],
                                                                       inner)
-            screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)
+            if width == 1280:  # the screenshot of docs/EXPLORE.md
+                screenshot(browser, "explorer_1280x800.png", tmp_path)
     finally:
         browser.set_window_size(1500, 1500)
