@@ -241,8 +241,7 @@ class Page:
             f" (shown at {cols.size}×{rows.size} of its {r.x.num}×{r.y.num} cells)")
         legend = Div(name="legend", text=legend_html(colours, labels), width=200)
         note = Div(text=f"{r.x.num}×{r.y.num} map{shown}", width=420)
-        # the maps as tabs, so that they, the point panel, the status and the downloads
-        # are in view at once at 1280×800 (tested); a finished sweep opens its own tab
+        # tabs: with the point panel and the status all in view at 1280×800 (tested)
         tabs = [TabPanel(child=row(figures[0], legend), title="code"),
                 TabPanel(child=figures[1], title="TLE")]
         if r.ics.count > 1:  # the coexisting attractors, as the PNG's third panel
