@@ -120,6 +120,7 @@ class Page:
         self.computed: dict = {}  # "trajectory"/"sweep": (result, save-as name, number)
         self.written: dict = {}  # download name: the number of the result its file holds
         self.results = 0  # results offered so far: each one's number
+        self.starting = None  # a queued request's "computing" line, shown when it runs
         PAGES[self.token] = self
         doc.on_session_destroyed(self._closed)
         self.status = Div(name="status", text="click a point to inspect it", width=620,
@@ -505,8 +506,7 @@ class Page:
     def _run(self, work, done, failed=None) -> None:
         """``work()`` on the compute thread, then ``done(result)`` on this page's thread;
         an error goes to the status line, and the page is free again either way."""
-        starting = getattr(self, "starting", None)
-        self.starting = None
+        starting, self.starting = self.starting, None
 
         def started_work():
             if starting:  # it was queued: say that it runs now

@@ -156,34 +156,31 @@ def model_options(source: Source) -> dict:
             if k not in ("omega", "F", "eps")}
 
 
-#: The CLI options of the model and numerics fields a trajectory command line takes
-#: (cli.main's MODEL_OPTIONS and NUMERICS_OPTIONS), with their spelling.
-COMMAND_OPTIONS = {"model": "--model", "preset": "--preset", "backlash": "--backlash",
-                   "backlash_value": "--backlash-value", "free_damping": "--free-damping",
-                   "zeta": "--zeta", "Ds": "--Ds", "Dd": "--Dd", "transient": "--transient",
-                   "record": "--record", "steps_per_period": "--steps-per-period",
-                   "n_max": "--n-max", "period_tol": "--period-tol", "counting": "--counting",
-                   "max_hits": "--max-hits"}
+#: The model and numerics fields a trajectory command line takes; each one's option is
+#: its name with dashes (cli.main's MODEL_OPTIONS and NUMERICS_OPTIONS: --Ds, --n-max).
+COMMAND_FIELDS = ("model", "preset", "backlash", "backlash_value", "free_damping", "zeta",
+                  "Ds", "Dd", "transient", "record", "steps_per_period", "n_max",
+                  "period_tol", "counting", "max_hits")
 
 
 def command_of(source: Source, point: Point) -> str:
     """The `taichi-gear trajectory` command that computes what inspecting ``point`` does:
     its ω, F, ε and start, and every model and numerics setting of the file that differs
-    from the command's default."""
+    from the command's default (for the model's own settings: that model's)."""
     from taichi_gear.params import ModelParams, Numerics
 
     params, numerics = source.result.params, source.result.numerics
+    defaults = {**asdict(ModelParams(1.0, 0.1, 0.25, model=params.model)),
+                **asdict(Numerics()), "model": "five-state"}
+    ours = {**asdict(params), **asdict(numerics)}
     words = ["taichi-gear", "trajectory"]
     words += [f"--{k} {float(v)!r}" for k, v in point.params.items()]  # shortest exact
     words += [f"--x0 {float(point.start[0])!r}", f"--v0 {float(point.start[1])!r}"]
-    model_defaults = ModelParams(1.0, 0.1, 0.25, model=params.model)
-    numerics_defaults = Numerics()
-    for name, flag in COMMAND_OPTIONS.items():
-        ours = getattr(params if hasattr(params, name) else numerics, name)
-        default = getattr(model_defaults if hasattr(params, name) else numerics_defaults,
-                          name)
-        if name == "model" and ours != "five-state" or name != "model" and ours != default:
-            words.append(f"{flag} {ours!r}" if isinstance(ours, float) else f"{flag} {ours}")
+    for name in COMMAND_FIELDS:
+        if ours[name] != defaults[name]:
+            value = ours[name]
+            words.append(f"--{name.replace('_', '-')} "
+                         + (repr(value) if isinstance(value, float) else str(value)))
     if not numerics.lyapunov:
         words.append("--no-lyapunov")
     return " ".join(words)
