@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import inspect
 import os
+import sys
 from dataclasses import fields
 from enum import Enum
 from pathlib import Path
@@ -602,16 +603,13 @@ def explore(
     browser: bool = typer.Option(True, "--browser/--no-browser",
                                  help="Open the page in the browser."),
 ) -> None:
-    """Serve a page that shows the file's code and TLE maps (or its bifurcation diagram):
-    hover for a point's values, click to compute its trajectory, or sweep along a row or
-    column of a map. Ctrl-C stops it."""
-    from taichi_gear.explore import serve
+    """Serve a page of the file's maps (or its diagram): hover for a point's values, click for
+    its trajectory, attractors and basin, or sweep along a row or column. Ctrl-C stops it."""
+    from taichi_gear.explore import serve  # Ctrl-C here: main's Abort, exit 0 too
 
-    def announce(url: str) -> None:
-        typer.echo(f"explorer of {path} at {url} (Ctrl-C to stop)")
-
-    guarded(lambda: serve(path, host=host, port=port, open_browser=browser,
-                          announce=announce))
+    guarded(lambda: serve(path, host=host, port=port, open_browser=browser, announce=lambda url:
+                          typer.echo(f"explorer of {path} at {url} (Ctrl-C to stop)"),
+                          stop_requested=lambda: bool(__import__("taichi_gear_cli").INTERRUPTED)))
 
 
 @app.command(short_help="Throughput of the engine.")
@@ -691,6 +689,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         typer.echo(f"error: {usage_message(err)}", err=True)
         return EXIT_BAD_INPUT
+    if code == EXIT_INTERRUPTED and __import__("taichi_gear_cli").is_explore(
+            sys.argv[1:] if argv is None else argv):  # Ctrl-C: how the explorer stops
+        typer.echo("the explorer stopped", err=True)
+        return 0
     return code if isinstance(code, int) else 0
 
 

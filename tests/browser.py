@@ -165,3 +165,20 @@ def screenshot(driver, name: str, tmp_path: Path) -> Path:
     path = folder / name
     driver.save_screenshot(str(path))
     return path
+
+
+FIGURE_POINT = """
+const [name, x, y] = arguments;
+const fig = Bokeh.documents[0].get_model_by_name(name);
+const view = Bokeh.index.find_one(fig);
+const box = view.el.getBoundingClientRect();
+const at = y === null ? 0.5 * (fig.y_range.start + fig.y_range.end) : y;
+return [box.left + view.frame.x_scale.compute(x), box.top + view.frame.y_scale.compute(at)];
+"""
+
+
+def figure_point(driver, name: str, x: float, y: float | None = None) -> tuple:
+    """Viewport coordinates of data point (x, y) in the figure named ``name``, from the
+    figure's own scales in the page (y None: the middle of its y range)."""
+    return tuple(driver.execute_script(FIGURE_POINT, name, float(x),
+                                       None if y is None else float(y)))

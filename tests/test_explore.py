@@ -238,14 +238,23 @@ def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
     assert all(renderers.index(r) < first_dots for r in lines)  # drawn under the dots
 
 
-def test_page_loads_leave_no_folder_behind_and_a_hangup_removes_the_workspace(small, tmp_path):
+def rss_bytes(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as status:
+        line = next(line for line in status if line.startswith("VmRSS:"))
+    return int(line.split()[1]) * 1024
+
+
+def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp_path,
+                                                                      request):
     """Each page load makes a session with its own folder of downloads; a session no tab
-    uses is collected within seconds, and its folder with it. SIGHUP (the terminal
-    closed) stops the server like Ctrl-C, and its temporary folder goes."""
+    uses is collected within seconds, and its folder with it: after 300 loads (60 without
+    --runslow: a load costs the server about 0.6 s of Bokeh models) no folder is left and
+    the server's memory is within 20 MB of what it was after the first 20 (once those
+    were collected). SIGHUP (the terminal closed) then stops the server like Ctrl-C, and
+    its temporary folder goes."""
     import signal
     import subprocess
     import sys
-    import time
     import urllib.request
 
     temp = tmp_path / "tmp"
@@ -255,18 +264,32 @@ def test_page_loads_leave_no_folder_behind_and_a_hangup_removes_the_workspace(sm
                             stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, "PYTHONUNBUFFERED": "1",
                                  "TMPDIR": str(temp)})
+
+    def collected():
+        end = time.monotonic() + 60
+        while any(workspace.iterdir()) and time.monotonic() < end:
+            time.sleep(0.5)
+        assert not any(workspace.iterdir())
+        time.sleep(1.0)
+
     try:
         url = re.search(r"at (http://\S+/)", proc.stdout.readline()).group(1)
         (workspace,) = temp.glob("taichi-gear-explore-*")
         seen = 0
-        for _ in range(15):
+        for _ in range(20):
             urllib.request.urlopen(url).read()
             seen = max(seen, len(list(workspace.iterdir())))
         assert seen >= 5  # the sessions' folders were there
-        end = time.monotonic() + 30
-        while any(workspace.iterdir()) and time.monotonic() < end:
-            time.sleep(0.5)
-        assert not any(workspace.iterdir())
+        collected()
+        before = rss_bytes(proc.pid)
+        loads = 300 if request.config.getoption("--runslow") else 60
+        for _ in range(loads - 20):
+            urllib.request.urlopen(url).read()
+        collected()
+        after = rss_bytes(proc.pid)
+        print(f"server memory after 20 loads {before / 2**20:.1f} MiB, after {loads} "
+              f"{after / 2**20:.1f} MiB")
+        assert after - before < 20e6
         proc.send_signal(signal.SIGHUP)
         assert proc.wait(15) == 0, proc.stderr.read()
         assert not workspace.exists()
@@ -326,47 +349,122 @@ import signal, sys
 signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal gives it
 from taichi_gear.explore import server
 
-class Busy(server.ComputeThread):  # a long trajectory on the compute thread from the start
+WORK = {
+    "click": lambda: __import__("taichi_gear").trajectory(1.0, 0.13, 0.25, transient=20000,
+                                                          record=64),
+    "sweep": lambda: __import__("taichi_gear.jobs.sweep", fromlist=["sweep"]).sweep(
+        __import__("taichi_gear.axes", fromlist=["Axis"]).Axis("omega", 0.5, 1.5, 200),
+        fixed={"F": 0.1}, transient=2000, record=64),
+}[sys.argv[2]]
+
+class Busy(server.ComputeThread):  # the work on the compute thread from the start
     def __init__(self):
         super().__init__()
-        import taichi_gear as tg
-        self.submit(lambda: tg.trajectory(1.0, 0.13, 0.25, transient=20000, record=64))
+        self.submit(WORK)
 
 server.ComputeThread = Busy
 from taichi_gear_cli.main import main
 sys.exit(main(["explore", sys.argv[1], "--no-browser"]))
 """
+#: The console script's own start (taichi_gear_cli.run), for Ctrl-C while it loads.
+CTRL_C_AT_START = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal gives it
+from taichi_gear_cli import run
+sys.argv = ["taichi-gear", "explore", sys.argv[1], "--no-browser"]
+sys.exit(run())
+"""
 
 
-def test_ctrl_c_while_a_kernel_runs_stops_the_server_cleanly(small, tmp_path):
-    """Ctrl-C at random moments while the compute thread runs a Taichi kernel: exit 0
-    within 2 s and the temporary folder removed, never the abort of Python's shutdown
-    tearing down the kernel's objects under it (pybind11's dec_ref without the GIL)."""
+def ctrl_c_trials(path, tmp_path, trials: int) -> list:
+    """Ctrl-C at random moments of ``trials`` runs, in turn while the server starts, while
+    a trajectory (a first click: compilation, then a kernel) and while a sweep runs on the
+    compute thread: each exits 0 within 2 s and removes its temporary folder. Returns
+    (moment, delay, seconds to exit) of each."""
     import random
     import signal
     import subprocess
     import sys
 
     rng = random.Random(3)
-    for attempt in range(4):
+    seen = []
+    for attempt in range(trials):
+        moment = ("start", "click", "sweep")[attempt % 3]
         temp = tmp_path / f"tmp{attempt}"
         temp.mkdir()
-        proc = subprocess.Popen([sys.executable, "-c", CTRL_C_DURING_WORK,
-                                 str(small / "map.h5")], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True,
+        script = CTRL_C_AT_START if moment == "start" else CTRL_C_DURING_WORK
+        proc = subprocess.Popen([sys.executable, "-c", script, str(path), moment],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env={**__import__("os").environ, "PYTHONUNBUFFERED": "1",
                                      "TMPDIR": str(temp)})
         try:
-            assert "at http" in proc.stdout.readline()
-            time.sleep(rng.uniform(0.1, 1.5))
+            if moment == "start":  # anywhere from the imports to the server listening
+                delay = rng.uniform(0.2, 4.0)
+            else:
+                assert "at http" in proc.stdout.readline()
+                delay = rng.uniform(0.1, 1.5)
+            time.sleep(delay)
             proc.send_signal(signal.SIGINT)
             sent = time.monotonic()
             code = proc.wait(15)
-            assert code == 0 and time.monotonic() - sent < 2.0, (code, proc.stderr.read())
-            assert not list(temp.glob("taichi-gear-explore-*"))
+            took = time.monotonic() - sent
+            assert code == 0 and took < 2.0, (moment, delay, code, proc.stderr.read())
+            assert not list(temp.glob("taichi-gear-explore-*")), (moment, delay)
+            seen.append((moment, delay, took))
         finally:
             if proc.poll() is None:
                 proc.kill()
+    return seen
+
+
+def test_ctrl_c_while_a_kernel_runs_stops_the_server_cleanly(small, tmp_path):
+    """Ctrl-C at 6 random moments (at the start, during a first click's trajectory and
+    during a sweep): exit 0 within 2 s and the temporary folder removed, never the abort
+    of Python's shutdown tearing down a kernel's objects under it (pybind11's dec_ref
+    without the GIL). The 20 trials of the issue: test_ctrl_c_20_times (slow)."""
+    ctrl_c_trials(small / "map.h5", tmp_path, 6)
+
+
+@pytest.mark.slow
+def test_ctrl_c_20_times(small, tmp_path):
+    seen = ctrl_c_trials(small / "map.h5", tmp_path, 20)
+    for moment, delay, took in seen:
+        print(f"Ctrl-C {moment:5s} after {delay:.2f} s: exit 0 in {took:.2f} s")
+
+
+def test_a_map_file_that_gains_tiles_is_read_again_into_the_same_maps(tmp_path):
+    """An interrupted map (one tile of four) opens with its cells not computed; when the
+    file changes (the map goes on), the page says so on its reload button, and reading it
+    again puts the new cells in the same figures: the page's cells are then the finished
+    file's."""
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.maps import behaviour_map
+
+    path = tmp_path / "m.h5"
+    axes = (Axis("omega", 0.5, 1.5, 6), Axis("F", 0.05, 0.2, 4))
+
+    def stop(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        behaviour_map(*axes, out=path, tile_points=6, progress=stop, **SHORT)
+    page = Page(Document(), session.open_source(path), tmp_path, executor=None)
+    shown = np.asarray(page.map_view.cells.data["code"][0])
+    assert (shown[0] >= 0).all() and (shown[1:] < 0).all()
+    assert "incomplete: 1 of 4 tiles" in page.header.text
+    page._look_at_file()
+    assert page.reload.label == "reload the file"
+    time.sleep(0.05)
+    finished = behaviour_map(*axes, out=path, tile_points=6, resume=True, **SHORT)
+    page._look_at_file()
+    assert page.reload.label == "reload: the file changed"
+    page._reloaded((session.file_time(path), session.open_source(path)))
+    np.testing.assert_array_equal(page.map_view.cells.data["code"][0], finished.code_index)
+    assert "complete" in page.header.text and "incomplete" not in page.header.text
+    assert "4 of 4 tiles" in page.status.text and page.reload.label == "reload the file"
 
 
 def test_the_header_gives_the_context_and_a_point_gives_the_command_that_computes_it(
@@ -481,9 +579,50 @@ def test_a_map_with_several_initial_states_shows_its_attractor_count_as_the_png_
                       ics=InitialConditions(4), out=tmp_path / "m.h5", **SHORT)
     page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor=None)
     tabs = page.doc.get_model_by_name("map-tabs")
-    assert [t.title for t in tabs.tabs] == ["code", "TLE", "attractors found", "sweep"]
+    assert [t.title for t in tabs.tabs] == ["code", "TLE", "attractors found"]
+    point_tabs = page.doc.get_model_by_name("point-tabs")
+    assert [t.title for t in point_tabs.tabs] == ["phase portrait", "x(t)", "F_m(t)",
+                                                  "attractors", "basin", "sweep"]
     counts = page.doc.get_model_by_name("attractor-map").renderers[0].data_source.data[
         "attractors"][0]
     np.testing.assert_array_equal(counts, m.n_attractors)
     mapper = page.doc.get_model_by_name("attractor-map").renderers[0].glyph.color_mapper
     assert len(mapper.palette) == int(m.n_attractors.max()) and mapper.low == 0.5
+
+
+def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
+    """A sweep along a row stops at its next progress report once its tab closes: the
+    points' passes report as they go, and so does every step of the continuation of its
+    orbits that follows them (analysis.continuation's on_step). (Its kernels compiled
+    first by a short sweep: a compilation is not interrupted.)"""
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.explore.server import ComputeThread
+    from taichi_gear.jobs.maps import behaviour_map
+
+    behaviour_map(Axis("omega", 0.3, 2.0, 120), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
+                  **SHORT)
+    executor = ComputeThread()
+    warm = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)
+    warm.mode.active = 1
+    warm._on_map_tap(SimpleNamespace(x=1.0, y=0.1))
+    while executor.busy():
+        time.sleep(0.05)
+    for close_after in (0.5, 2.5):  # in the points' passes, then in the continuation
+        page = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor)
+        page.mode.active = 1
+        started = time.monotonic()
+        page._on_map_tap(SimpleNamespace(x=1.0, y=0.1))
+        time.sleep(close_after)
+        assert executor.busy()
+        page._closed(None)
+        closed = time.monotonic()
+        while executor.busy() and time.monotonic() - closed < 30:
+            time.sleep(0.01)
+        print(f"closed {closed - started:.1f} s in: stopped {time.monotonic() - closed:.2f} s "
+              "later")
+        assert time.monotonic() - closed < 1.0

@@ -15,6 +15,7 @@ from browser import (
     Explorer,
     deep_rects,
     deep_text,
+    figure_point,
     frame_point,
     model_text,
     need_browser,
@@ -37,6 +38,8 @@ def files(tmp_path_factory):
                  "--out", str(folder / "map.h5")]) == 0
     assert main(["sweep", "--param", "omega", "--start", "0.5", "--stop", "1.2", "--num", "21",
                  *SHORT, "--out", str(folder / "sweep.h5")]) == 0
+    assert main(["map", "--x", "omega:1.8:2.2:6", "--y", "F:0.05:0.15:4", "--ics", "9",
+                 *SHORT, "--out", str(folder / "ics.h5")]) == 0
     return folder
 
 
@@ -124,7 +127,11 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         assert warm < 10  # about a second here; generous for a loaded CI machine
 
 
-def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
+def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, tmp_path):
+    """The row's sweep runs with its progress in the status area, then shows its four
+    panels beside the map; hovering a sweep point frames its cell on the map, and a click
+    inspects that point from the sweep's end state there. The downloaded file is the
+    sweep of that row."""
     import urllib.request
 
     with explorer_page(files / "map.h5", browser, tmp_path) as server:
@@ -139,14 +146,18 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
             what="the mode switch")
         rect = deep_rects(browser, ".code-map")[0]
         point_to(browser, *frame_point(rect, frame, ex, ey, x[10], y[7]), click=True)
+        wait_for(lambda: "points (" in model_text(browser, "sweep-status")
+                 or "done" in model_text(browser, "sweep-status"), 60, what="the progress")
         done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
                         and model_text(browser, "sweep-status"), 240, what="the sweep")
         assert "omega sweep of 24 points" in done
-        # the figure is drawn when the page asks for it: wait until it has loaded
-        wait_for(lambda: [r for r in deep_rects(browser, "img.sweep-png") if r[3] > 100], 60,
+        wait_for(lambda: [r for r in deep_rects(browser, ".sweep-diagram") if r[2] > 100], 30,
                  what="the diagram")
-        time.sleep(1.0)
-        screenshot(browser, "explorer_sweep.png", tmp_path)
+        time.sleep(0.5)
+        inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+        for selector in (".code-map", ".sweep-diagram", ".sweep-tle", ".status"):
+            left, top, w, h = deep_rects(browser, selector)[0]  # all beside each other
+            assert left >= 0 and top >= 0 and left + w <= inner[0] and top + h <= inner[1]
         links = model_text(browser, "sweep-downloads")
         href = links.split('href="')[1].split('"')[0]
         target = tmp_path / "sweep.h5"
@@ -155,22 +166,30 @@ def test_a_sweep_along_a_row_completes_with_its_files(files, browser, tmp_path):
             assert f.attrs["kind"] == "sweep" and f["omega"].shape == (24,)
             np.testing.assert_allclose(f["omega"][()], x)
             assert f.attrs["F"] == pytest.approx(y[7])
+            codes = [c.decode() for c in f["code"][()]]
+        j = 15
+        point_to(browser, *figure_point(browser, "sweep-diagram", x[j]))
+        framed = wait_for(lambda: browser.execute_script(
+            "const d = Bokeh.documents[0].get_model_by_name('sweep-highlight').data;"
+            "return d.x.length ? [d.x[0], d.y[0], d.w[0], d.h[0]] : null"), 10,
+            what="the cell's frame")
+        np.testing.assert_allclose(framed, [x[j], y[7], (ex[1] - ex[0]) / x.size,
+                                            (ey[1] - ey[0]) / y.size])
+        screenshot(browser, "explorer_sweep.png", tmp_path)
+        point_to(browser, *figure_point(browser, "sweep-diagram", x[j]), click=True)
+        summary = wait_for(lambda: f"ω = {x[j]:.6g}" in model_text(browser, "point-summary")
+                           and model_text(browser, "point-summary"), 60, what="the point")
+        assert f'<b class="code">{codes[j]}</b>' in summary  # from the sweep's end state
+        assert "--x0" in summary and "the start state differs" not in summary
 
 
 def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tmp_path):
-    from taichi_gear.explore.page import FRAME
-
     with explorer_page(files / "sweep.h5", browser, tmp_path):
         with h5py.File(files / "sweep.h5", "r") as f:
             values = f["omega"][()]
             codes = [c.decode() for c in f["code"][()]]
         i = int(np.nonzero([c[0].isdigit() for c in codes])[0][0])  # a periodic point
-        rect = deep_rects(browser, ".sweep-diagram")[0]
-        ranges = browser.execute_script(
-            "const f = Bokeh.documents[0].get_model_by_name('sweep-diagram');"
-            "return [f.x_range.start, f.x_range.end, f.y_range.start, f.y_range.end]")
-        px, py = frame_point(rect, FRAME, ranges[:2], ranges[2:], values[i],
-                             0.5 * (ranges[2] + ranges[3]))
+        px, py = figure_point(browser, "sweep-diagram", values[i])
         point_to(browser, px, py)  # the hover reads that one point, not a stack of dots
         tips = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip") if "code" in t],
                         10, what="the hover readout")
@@ -227,7 +246,113 @@ def test_the_maps_the_point_panel_the_status_and_the_downloads_fit_one_screen(
                 assert left >= 0 and top >= 0, (selector, boxes[0])
                 assert left + w <= inner[0] and top + h <= inner[1], (selector, boxes[0],
                                                                       inner)
-            if width == 1280:  # the screenshot of docs/EXPLORE.md
-                screenshot(browser, "explorer_1280x800.png", tmp_path)
+            screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)  # docs/EXPLORE.md
     finally:
         browser.set_window_size(1500, 1500)
+
+
+def click_button(driver, label: str) -> None:
+    buttons, labels = deep_rects(driver, ".bk-btn"), deep_text(driver, ".bk-btn")
+    left, top, w, h = buttons[labels.index(label)]
+    point_to(driver, left + w / 2, top + h / 2, click=True)
+
+
+def test_a_cell_s_coexisting_attractors_are_listed_drawn_chosen_and_its_basin_computed(
+        files, browser, tmp_path):
+    """On an --ics map a click lists every attractor the cell's initial states reach
+    (the file's own count and codes), draws them all in the phase portrait, each in its
+    colour; a second one can be inspected; "basin of this point" computes the basin over
+    (x0, v0), whose corner cell is the attractor the file says the corner state reached."""
+    path = files / "ics.h5"
+    with h5py.File(path, "r") as f:
+        x, y = f["omega"][()], f["F"][()]
+        table = np.array([c.decode() for c in f["code_table"][()]])
+        counts, ic_code = f["n_attractors"][()], f["ic_code"][()]
+        corner = (f["ic_x0"][0], f["ic_v0"][0])
+    row, col = np.argwhere(counts >= 2)[0]
+    reached = set(table[ic_code[row, col]])
+    browser.set_window_size(1280, 800)
+    try:
+        with explorer_page(path, browser, tmp_path):
+            point_to(browser, *figure_point(browser, "code-map", x[col], y[row]), click=True)
+            listed = wait_for(lambda: "attractors reached" in model_text(
+                browser, "attractor-list") and model_text(browser, "attractor-list"), 120,
+                what="the attractors")
+            names = browser.execute_script(
+                "return Bokeh.documents[0].get_model_by_name('attractor-choice').labels")
+            assert len(names) == counts[row, col] and set(names) == reached, (names, listed)
+            shades = browser.execute_script(
+                "const p = Bokeh.documents[0].get_model_by_name('phase');"
+                "return [...new Set(p.renderers[0].data_source.data.shade)]")
+            assert len(shades) == len(names)  # one colour each
+            inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+            for selector in (".code-map", ".point-summary", ".point-downloads", ".phase",
+                             ".bk-RadioButtonGroup"):  # one screen at 1280×800 here too
+                left, top, w, h = deep_rects(browser, selector)[-1]
+                assert left >= 0 and top >= 0 and left + w <= inner[0] and top + h <= inner[1], (
+                    selector, inner)
+            screenshot(browser, "explorer_attractors.png", tmp_path)
+            click_button(browser, names[1])
+            summary = wait_for(lambda: f'<b class="code">{names[1]}</b>' in model_text(
+                browser, "point-summary") and model_text(browser, "point-summary"), 20,
+                what="the second attractor")
+            assert "--x0" in summary
+            click_button(browser, "basin of this point")
+            text = wait_for(lambda: "initial states;" in model_text(browser, "basin-text")
+                            and model_text(browser, "basin-text"), 240, what="the basin")
+            first = browser.execute_script(
+                "const d = Bokeh.documents[0].get_model_by_name('basin-map')"
+                ".renderers[0].data_source.data; return d.image[0][0]")
+            labels = browser.execute_script(
+                "const h = Bokeh.documents[0].get_model_by_name('basin-map').toolbar.tools"
+                ".find(t => t.tooltips); const a = h.formatters['@image'].args;"
+                "return a.get ? a.get('names') : a.names")
+            assert corner == (-1.5, -1.5)  # the basin grid's first cell is this state
+            assert labels[int(first)].split(" ")[0] == table[ic_code[row, col, 0]], text
+            time.sleep(0.5)
+            screenshot(browser, "explorer_basin.png", tmp_path)
+    finally:
+        browser.set_window_size(1500, 1500)
+
+
+def test_the_point_and_zoom_live_in_the_address_and_the_command_can_be_copied(
+        files, browser, tmp_path):
+    """An address with a point and a zoom opens on that view, the point inspected; a
+    click writes its point into the address; the copy button puts the command on the
+    clipboard."""
+    from urllib.parse import parse_qs, urlparse
+
+    path = files / "map.h5"
+    x, y, codes, _tle, _ex, _ey, _frame = map_geometry(path)
+    server = Explorer(path, tmp_path / "server.log")
+    try:
+        view = [x[3], x[12], y[2], y[12]]
+        open_page(browser, server.url + f"?omega={float(x[6])!r}&F={float(y[10])!r}&view="
+                  + ",".join(repr(float(v)) for v in view))
+        wait_for(lambda: f'<b class="code">{codes[10, 6]}</b>' in model_text(
+            browser, "point-summary"), 120, what="the address's point")
+        ranges = browser.execute_script(
+            "const f = Bokeh.documents[0].get_model_by_name('code-map');"
+            "return [f.x_range.start, f.x_range.end, f.y_range.start, f.y_range.end]")
+        np.testing.assert_allclose(ranges, view)
+        point_to(browser, *figure_point(browser, "code-map", x[8], y[5]), click=True)
+        wait_for(lambda: f'<b class="code">{codes[5, 8]}</b>' in model_text(
+            browser, "point-summary"), 60, what="the click")
+        query = wait_for(lambda: (q := parse_qs(urlparse(browser.current_url).query))
+                         and float(q["omega"][0]) == x[8] and q, 10, what="the address")
+        assert float(query["F"][0]) == y[5] and len(query["view"][0].split(",")) == 4
+        browser.execute_cdp_cmd("Browser.grantPermissions", {
+            "origin": server.url.rstrip("/"),
+            "permissions": ["clipboardReadWrite", "clipboardSanitizedWrite"]})
+        click_button(browser, "copy the command")
+        copied = browser.execute_async_script(
+            "const done = arguments[0]; navigator.clipboard.readText().then(done, "
+            "e => done('failed: ' + e))")
+        assert copied == browser.execute_script(
+            "return Bokeh.documents[0].get_model_by_name('copy-command').tags[0]")
+        assert copied.startswith("taichi-gear trajectory --omega ") and f"{float(x[8])!r}" in copied
+        open_page(browser, server.url + "?omega=abc&F=0.1")
+        wait_for(lambda: "must be a number" in model_text(browser, "status"), 20,
+                 what="the refusal of a bad address")
+    finally:
+        server.stop()

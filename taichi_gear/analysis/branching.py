@@ -108,6 +108,10 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
         if progress:
             progress(STAGES.index(stage) + 1, len(STAGES))
 
+    def stepped() -> None:  # the stages done so far, again: a stop asked for is answered
+        if progress:
+            progress(STAGES.index(f"continuation {depth}"), len(STAGES))
+
     classes, raw = classified.classification, classified.raw
     stop = float(values[order[-1]])
     span = float(np.ptp(values)) or 1.0
@@ -121,7 +125,8 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
         return continue_branches(array, np.array([n for _, n, _ in seeds]), param, stop,
                                  fixed, params, numerics, bifurcation_tol=bifurcation_tol,
                                  bounds=bounds, strict=False, max_points=MAX_BRANCH_POINTS,
-                                 max_multiplier=MAX_MULTIPLIER, fixed_steps=False, **steps)
+                                 max_multiplier=MAX_MULTIPLIER, fixed_steps=False,
+                                 on_step=stepped, **steps)
 
     seeds, chained = _simulated_seeds(values, classes, raw, order, fixed, param, params, numerics)
     report("seeds")

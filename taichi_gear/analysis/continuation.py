@@ -341,7 +341,7 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
                       bifurcation_tol: float = 1e-9, bounds: tuple | None = None,
                       tables=None, strict: bool = True,
                       max_multiplier: float = np.inf,
-                      fixed_steps: bool = True) -> list[Branch | None]:
+                      fixed_steps: bool = True, on_step=None) -> list[Branch | None]:
     """Continue B branches at once from converged orbits to λ = ``stop``.
 
     Args:
@@ -355,6 +355,8 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
             whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth in
             ω; without it each ω takes its own (numerics.steps_for: the ladder's steps
             change Pⁿ by the integration error, ~1e-7, far cheaper over a wide range).
+        on_step: called before each predictor-corrector step of the branches (a progress
+            report; an exception it raises stops the continuation).
         step, max_step, min_step: the first, largest and smallest arclength steps
             (defaults 1/200, 1/50 and 1e-9 of the span |stop − λ₀|).
         max_points: branch points at most.
@@ -402,6 +404,8 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
                  active=first.converged.copy(), points=points, tangents=tangents,
                  ends=["" if ok else "seed did not converge" for ok in first.converged])
     while walk.active.any():
+        if on_step is not None:  # e.g. a progress report, which may stop the work
+            on_step()
         idx = np.nonzero(walk.active)[0]
         pred, normal, past = _predict(walk, idx, stop, direction, lo_hi)
         got = problem.correct(pred, normal, n[idx], max(tol, STEP_TOL))

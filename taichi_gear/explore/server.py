@@ -126,28 +126,43 @@ def download_handler(executor):
     return DownloadHandler
 
 
-def _stop_on_hangup() -> None:
-    """SIGHUP (the terminal closed) stops the server like Ctrl-C, so that its temporary
-    folder is removed."""
+#: Set by Ctrl-C or SIGHUP: the server's loop looks at it every STOP_CHECK_MS, since a
+#: KeyboardInterrupt that lands in some of Python's own callbacks (an import's lock
+#: cleanup) is printed and dropped, and the server would go on.
+STOP = threading.Event()
+STOP_CHECK_MS = 200
+
+
+def _stop_on_signals() -> None:
+    """Ctrl-C and SIGHUP (the terminal closed) set STOP and raise KeyboardInterrupt."""
     import signal
 
     def stop(signum, frame):
+        STOP.set()
         raise KeyboardInterrupt
 
-    if hasattr(signal, "SIGHUP") and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGHUP, stop)
+    if threading.current_thread() is threading.main_thread():
+        for name in ("SIGINT", "SIGHUP"):
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), stop)
 
 
 def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
-          announce=print) -> None:
+          announce=print, stop_requested=None) -> None:
     """Serve the explorer of the map or sweep file ``path`` until Ctrl-C, which is how it
     stops, whenever it comes (before the server listens too): it then returns.
 
-    ``announce`` is called with the page's address once the server listens."""
+    ``announce`` is called with the page's address once the server listens;
+    ``stop_requested()``, if given, says that a Ctrl-C came before this was called."""
+    _stop_on_signals()
+    if stop_requested is not None and stop_requested():
+        STOP.set()
     try:
-        _serve(path, host, port, open_browser, announce)
+        if not STOP.is_set():
+            _serve(path, host, port, open_browser, announce)
     except KeyboardInterrupt:
-        print("the explorer stopped", file=sys.stderr)
+        pass
+    print("the explorer stopped", file=sys.stderr)
 
 
 def _serve(path, host: str, port: int | None, open_browser: bool, announce) -> None:
@@ -184,13 +199,20 @@ def _serve(path, host: str, port: int | None, open_browser: bool, announce) -> N
             raise ServerError(f"cannot listen on {host}:{port}: "
                               f"{getattr(err, 'strerror', None) or err}") from None
         server.start()
-        _stop_on_hangup()
         url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
         announce(url)
         if open_browser:
             server.io_loop.add_callback(webbrowser.open, url)
+        from tornado.ioloop import PeriodicCallback
+
+        def look() -> None:
+            if STOP.is_set():
+                server.io_loop.stop()
+
+        PeriodicCallback(look, STOP_CHECK_MS).start()
         try:
-            server.io_loop.start()
+            if not STOP.is_set():
+                server.io_loop.start()
         except KeyboardInterrupt:
             pass
         finally:

@@ -252,9 +252,88 @@ def line_of(source: Source, along: str, x, y) -> Line:
     return Line(axis, fixed)
 
 
-def line_sweep(source: Source, line: Line, progress=None):
-    """The followed SweepResult along ``line``, with the file's model and numerics."""
+def line_sweep(source: Source, line: Line, progress=None, stages=None):
+    """The followed SweepResult along ``line``, with the file's model and numerics;
+    ``progress`` gets (points done, points), ``stages`` (stages done, stages) of the
+    continuation of its orbits that follows (jobs.sweep.sweep)."""
     from taichi_gear.jobs.sweep import sweep
 
     return sweep(line.axis, fixed=line.fixed, numerics=source.result.numerics,
-                 progress=progress, **model_options(source))
+                 progress=progress, branch_progress=stages, **model_options(source))
+
+
+#: Attractors of one cell shown (each with its trajectory), at most.
+MAX_ATTRACTORS = 8
+#: Cells a side of the basin of a clicked point ("basin of this point").
+BASIN_CELLS = 48
+
+
+@dataclass(frozen=True)
+class Attractor:
+    """One attractor the initial states of a cell reached: its name (its code, lettered
+    where two share one), the first initial state that reached it, how many of the
+    cell's initial states did, and its trajectory from that state (TrajectoryResult)."""
+
+    name: str
+    start: tuple
+    reached: int
+    trajectory: object
+
+
+def attractors_at(source: Source, point: Point) -> list[Attractor]:
+    """Every attractor the file's initial states reach at ``point``, most reached first
+    (the map's rule: jobs.maps.distinct_attractors on a run of each initial state with the
+    file's model and numerics), each with its trajectory; at most MAX_ATTRACTORS. A
+    point of a file with one initial state has the one attractor of ``inspect``."""
+    from taichi_gear.analysis.basins import lettered
+    from taichi_gear.analysis.runner import ATTRACTOR_TOL, run_classified
+    from taichi_gear.engine.launch import point_array
+    from taichi_gear.jobs.maps import distinct_attractors
+    from taichi_gear.params import ModelParams
+
+    r = source.result
+    if source.kind != "map" or r.ics.count == 1:
+        one = inspect(source, point)
+        return [Attractor(one.code, point.start, 1, one)]
+    n = r.numerics
+    states = r.ics.states(n)
+    p = point.params
+    classified = run_classified(point_array(p["omega"], p["F"], p["eps"], states[:, 0],
+                                            states[:, 1]),
+                                ModelParams(**p, **model_options(source)), n, max_hits=0)
+    c, raw = classified.classification, classified.raw
+    labels = distinct_attractors(c.kind, c.code, raw.strobe, np.maximum(c.n, 1),
+                                 ATTRACTOR_TOL * n.period_tol)
+    found = []
+    for label in range(min(int(labels.max()) + 1, MAX_ATTRACTORS)):
+        first = int(np.argmax(labels == label))
+        start = (float(states[first, 0]), float(states[first, 1]))
+        found.append((start, int((labels == label).sum()),
+                      inspect(source, replace(point, start=start))))
+    names = lettered([t.code for _, _, t in found])
+    return [Attractor(name, start, k, t) for name, (start, k, t) in zip(names, found)]
+
+
+def basin_of(source: Source, point: Point, progress=None):
+    """The basin of attraction at ``point``'s ω, F, ε: a BASIN_CELLS² map over the file's
+    box of initial states (x0, v0), with the file's model and numerics (MapResult, its
+    ``basin`` the attractors and their measures)."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+    from taichi_gear.params import IC_BOX
+
+    box = source.result.ics.box if source.kind == "map" else IC_BOX
+    x = Axis("x0", box[0], box[1], BASIN_CELLS)
+    y = Axis("v0", box[2], box[3], BASIN_CELLS)
+    return behaviour_map(x, y, fixed=dict(point.params), numerics=source.result.numerics,
+                         progress=progress, **model_options(source))
+
+
+def file_time(path) -> tuple | None:
+    """(modification time, size) of ``path``: a file a batch writes changes both; None
+    while it is missing (renamed into place)."""
+    try:
+        stat = Path(path).stat()
+    except OSError:
+        return None
+    return stat.st_mtime_ns, stat.st_size

@@ -1,0 +1,228 @@
+"""A sweep's diagram on the page: the four panels of the PNG figure (plotting.plot_sweep)
+as Bokeh figures on one parameter axis, for a sweep file's page and for a sweep the map
+page ran along a row or column.
+
+(a) x at t = mT with the continued branches (stable solid, unstable dashed), the widest
+periodic windows shaded and the located bifurcations as dots; (b) and (c) the crossing
+velocities of Σp/Σq and Σr/Σs towards the back side; (d) the TLE. The hover reads one
+sweep point, the nearest (an invisible column per point, as wide as its share of the
+axis), a bifurcation dot its label, kind, line, value and codes. On the map page the
+hover also puts a frame round the point's cell on the maps (``link``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from taichi_gear.plotting import (
+    SECTION_COLOURS,
+    attractor_bifurcations,
+    branch_segments,
+    periodic_windows,
+)
+
+from . import session
+from .maps import TOOLS
+
+#: Frame width and heights of the four panels: on a sweep file's page, and in the point
+#: panel's tab beside a map (all in one screen at 1280×800, tested).
+SIZES = {"page": (420, (260, 90, 90, 100)), "compact": (360, (120, 45, 45, 55))}
+#: The section lines of panels (b) and (c), as the PNG names them.
+LINE_PAIRS = (("p", "q", "Ds"), ("r", "s", "Dd"))
+#: Bifurcations labelled on panel (a) at most (the hover reads every dot).
+MAX_LABELS = 12
+
+
+def _invisible(fig, x, y, width, height, source, name):
+    """Columns that the hover reads and nothing draws."""
+    hidden = {f"{state}{part}_alpha": 0 for state in ("", "selection_", "nonselection_",
+                                                      "hover_") for part in ("fill", "line")}
+    return fig.rect(x, y, width=width, height=height, source=source, name=name, **hidden)
+
+
+class SweepDiagram:
+    """The four panels of ``result`` (a SweepResult); ``on_tap(event)`` is called for a
+    click on any of them; ``link`` (a MapView, or None) gets the hover's cell frame."""
+
+    def __init__(self, result, on_tap, size: str = "page", link=None, map_result=None):
+        from bokeh.events import Tap
+        from bokeh.layouts import column
+        from bokeh.models import Span
+        from bokeh.plotting import figure
+
+        self.result = r = result
+        self.width, heights = SIZES[size]
+        sym = session.NAMES[r.param]
+        self.panels = []
+        for i, (name, label) in enumerate((("sweep-diagram", "x"),
+                                           ("sweep-sections-Ds", "ẋ ±Ds"),
+                                           ("sweep-sections-Dd", "ẋ ±Dd"),
+                                           ("sweep-tle", "TLE"))):
+            last = i == 3
+            shared = {"x_range": self.panels[0].x_range} if self.panels else {}
+            fig = figure(name=name, tools=TOOLS, frame_width=self.width,
+                         frame_height=heights[i],
+                         **shared,
+                         x_axis_label=sym if last else None, y_axis_label=label,
+                         min_border_left=70, min_border_top=22 if i == 0 else 4,
+                         min_border_bottom=40 if last else 4, css_classes=[name],
+                         title="x at t = mT (Σn)" if i == 0 else None,
+                         toolbar_location="right" if i == 0 else None)
+            fig.xaxis.visible = last
+            if i:  # the small panels: few ticks, legible
+                fig.yaxis.ticker.desired_num_ticks = 3
+            fig.on_event(Tap, on_tap)
+            self.panels.append(fig)
+        self._strobe_panel(self.panels[0])
+        for fig, pair in zip(self.panels[1:3], LINE_PAIRS):
+            self._section_panel(fig, *pair)
+        order = np.argsort(r.values)
+        self.panels[3].line(r.values[order], r.tle[order], color="black")
+        self.panels[3].add_layout(Span(location=0.0, dimension="width", line_color="#d62728",
+                                       line_dash="dashed", line_width=1))
+        self.picked = []  # a line at the inspected point, on every panel
+        for fig in self.panels:
+            span = Span(location=0.0, dimension="height", line_color="#1f77b4", line_width=2,
+                        visible=False)
+            fig.add_layout(span)
+            self.picked.append(span)
+        if link is not None:
+            self._link(link, map_result)
+        self.layout = column(*self.panels, name="sweep-panels")
+
+    # ------------------------------------------------------------------ panels
+
+    def _strobe_panel(self, diagram) -> None:
+        from bokeh.models import BoxAnnotation, ColumnDataSource, HoverTool
+
+        r = self.result
+        m = r.strobe.shape[1]
+        strobe = r.strobe[:, :, 0].ravel()
+        keep = np.isfinite(strobe)
+        for lo, hi, _code in periodic_windows(r.values, r.code, r.kind):
+            diagram.add_layout(BoxAnnotation(left=min(lo, hi), right=max(lo, hi),
+                                             fill_color="#ebebeb", fill_alpha=1.0,
+                                             level="underlay"))
+        draw_branches(diagram, getattr(r, "branches", None))
+        dots = ColumnDataSource({"value": np.repeat(r.values, m)[keep], "x": strobe[keep]})
+        diagram.scatter("value", "x", source=dots, size=2, color="black")
+        order = np.argsort(r.values)
+        ordered = r.values[order]
+        edges = np.r_[ordered[0], 0.5 * (ordered[1:] + ordered[:-1]), ordered[-1]]
+        finite = strobe[keep]
+        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
+        self.columns = ColumnDataSource({
+            "value": ordered, "middle": 0.5 * (edges[1:] + edges[:-1]),
+            "width": np.maximum(np.diff(edges), 1e-12), "code": np.asarray(r.code)[order],
+            "tle": r.tle[order]})
+        self.points = _invisible(diagram, "middle", 0.5 * (lo + hi), "width",
+                                 max(hi - lo, 1e-9), self.columns, "sweep-points")
+        self.hover = HoverTool(renderers=[self.points], tooltips=[
+            (session.NAMES[r.param], "@value{0.000000}"), ("code", "@code"),
+            ("TLE", "@tle{+0.000000}")])
+        diagram.add_tools(self.hover)
+        marked = attractor_bifurcations(r.bifurcations)  # the PNG's dots
+        if marked:
+            marks = ColumnDataSource({"value": [b.param for b in marked],
+                                      "x": [b.x for b in marked],
+                                      "label": [b.label for b in marked],
+                                      "kind": [b.kind for b in marked],
+                                      "line": [b.line or "-" for b in marked],
+                                      "codes": [f"{b.code_before} → {b.code_after}"
+                                                for b in marked]})
+            dots_of = diagram.scatter("value", "x", source=marks, size=8, color="#d62728",
+                                      line_color="#ffffff", name="bifurcations")
+            if len(marked) <= MAX_LABELS:  # more would cover the data: the hover has them
+                diagram.text("value", "x", text="label", source=marks, x_offset=4,
+                             y_offset=-4, text_font_size="9px")
+            diagram.add_tools(HoverTool(renderers=[dots_of], tooltips=[
+                ("bifurcation", "@label: @kind"), ("line", "@line"),
+                (session.NAMES[r.param], "@value{0.000000000}"), ("codes", "@codes")]))
+        self.marked = marked
+
+    def _section_panel(self, fig, first: str, second: str, line: str) -> None:
+        """The crossing velocities towards the back side of x = +line and x = −line, the
+        first line's dots larger, under the second's (both stay visible where they meet)."""
+        from bokeh.models import Label, Span
+
+        r = self.result
+        drawn = []
+        for name, colour, sign, size, alpha in zip((first, second), SECTION_COLOURS, "+−",
+                                                   (4, 2), (0.45, 1.0)):
+            s = r.sections[name]
+            back = s["direction"] < 0
+            hits = back.sum(axis=1)
+            if hits.sum() == 0:
+                continue
+            drawn.append((colour, f"● Σ{name}: x = {sign}{line}"))
+            fig.scatter(np.repeat(r.values, hits), s["v"][back], size=size, color=colour,
+                        alpha=alpha)
+        # the key in the panel's corner, in the dots' colours (a legend box would hide them)
+        key = drawn or [("#555555", f"no crossing of x = ±{line} towards the back side")]
+        for k, (colour, text) in enumerate(key):
+            fig.add_layout(Label(x=4 + 110 * k, y=2, x_units="screen", y_units="screen",
+                                 text=text, text_font_size="7pt", text_color=colour,
+                                 background_fill_color="#ffffff",
+                                 background_fill_alpha=0.7))
+        for b in self.marked:  # lines through the panels at the dots' values
+            fig.add_layout(Span(location=b.param, dimension="height", line_color="#999999",
+                                line_dash="dotted", line_width=1))
+
+    # ------------------------------------------------------------------ the map's link
+
+    def _link(self, view, map_result) -> None:
+        """The hover frames the point's cell on the maps (a CustomJS callback: no
+        round trip to the server)."""
+        from bokeh.models import CustomJS
+
+        r = self.result
+        m = map_result
+        order = np.argsort(r.values)
+        width, height = view.cell_size(m)
+        at = {m.x.name: None, m.y.name: None}
+        for name in at:
+            if name == r.param:
+                at[name] = r.values[order]
+            else:
+                at[name] = np.full(order.size, getattr(r.params, name))
+        self.columns.data.update(map_x=at[m.x.name], map_y=at[m.y.name])
+        self.hover.callback = CustomJS(args={"columns": self.columns,
+                                             "frame": view.highlight,
+                                             "w": width, "h": height}, code="""
+            const hit = cb_data.index.indices;
+            if (hit.length === 0) { frame.data = {x: [], y: [], w: [], h: []}; return; }
+            const k = hit[0];
+            frame.data = {x: [columns.data.map_x[k]], y: [columns.data.map_y[k]],
+                          w: [w], h: [h]};
+        """)
+
+    def mark(self, value: float) -> None:
+        for span in self.picked:
+            span.location = value
+            span.visible = True
+
+
+def draw_branches(diagram, branches) -> None:
+    """The continued branches under the simulated points: stable solid, unstable
+    dashed (plotting.branch_segments)."""
+    from bokeh.models import ColumnDataSource
+
+    if branches is None or branches["value"].size == 0:
+        return
+    segments = branch_segments(branches)
+    for stable, dash, width in ((True, "solid", 2.0), (False, "dashed", 1.2)):
+        chosen = [(v, x) for v, x, s in segments if s == stable]
+        if not chosen:
+            continue
+        lines = ColumnDataSource({"xs": [list(v) for v, _ in chosen],
+                                  "ys": [list(np.where(np.isfinite(x), x, np.nan))
+                                         for _, x in chosen]})
+        diagram.multi_line("xs", "ys", source=lines, line_color="#1f77b4",
+                           line_width=width, line_dash=dash,
+                           legend_label="stable orbit" if stable else "unstable orbit")
+    legend = diagram.legend
+    legend.location = "bottom_right"
+    legend.label_text_font_size = "7pt"
+    legend.padding = legend.spacing = legend.margin = 2
+    legend.glyph_height = legend.label_height = 12
+    legend.background_fill_alpha = 0.6

@@ -1,0 +1,327 @@
+"""The page's panel of an inspected point: its summary and command (with a copy button),
+its phase portrait, x(t) and F_m(t) as tabs, its downloads and, where they are asked for,
+the attractors of its cell and its basin of attraction.
+
+Several attractors (a cell of an ``--ics`` map) are drawn together in the phase portrait,
+each in its own colour (map_plots.attractor_colours, the basin figure's), and listed in
+their tab; the one chosen above the tabs is the one the summary, x(t), F_m(t), the command
+and the downloads are of. A single attractor is drawn in the colours of its meshing
+states, as the trajectory figure draws it.
+"""
+
+from __future__ import annotations
+
+import html
+
+import numpy as np
+
+from taichi_gear.conventions import SECTIONS, STATE_NAMES, section_levels
+from taichi_gear.map_plots import UNIDENTIFIED_COLOUR, attractor_colours
+from taichi_gear.plotting import STATE_COLOURS
+
+from . import session
+
+#: The section lines' names on the phase portrait (MODEL.md §4).
+SECTION_NAMES = {"p": "+Ds", "q": "−Ds", "r": "+Dd", "s": "−Dd"}
+SMALL = {"frame_width": 360, "frame_height": 200, "min_border_left": 60}
+PANEL_TOOLS = "pan,wheel_zoom,reset"
+#: Copies the command to the clipboard (a textarea and execCommand where the page is not
+#: a secure context and navigator.clipboard is missing).
+COPY_JS = """
+const text = button.tags[0] || "";
+function fallback() {
+  const area = document.createElement("textarea");
+  area.value = text; document.body.appendChild(area); area.select();
+  document.execCommand("copy"); document.body.removeChild(area);
+}
+if (navigator.clipboard && window.isSecureContext) {
+  navigator.clipboard.writeText(text).catch(fallback);
+} else { fallback(); }
+button.label = "copied";
+setTimeout(() => { button.label = "copy the command"; }, 1500);
+"""
+
+
+#: The colour index of a point drawn by its meshing state (0 … 4; −1: none, black); an
+#: attractor's own colour is index 5 + its number. Numbers, not colour names, go to the
+#: browser: the arrays travel as binary buffers (a click's 25 000 points in milliseconds).
+STATE_PALETTE = ("#000000", *STATE_COLOURS)
+
+
+def state_shades(states) -> np.ndarray:
+    states = np.asarray(states, dtype=np.int32)
+    return np.where((states >= 0) & (states < 5), states, -1).astype(np.int32)
+
+
+#: Points of a history drawn at most (every k-th step): the browser draws a few thousand
+#: at once, 25 000 take it about a second a click; the downloads have every step.
+MAX_DRAWN = 6000
+
+
+def drawn(history: dict, most: int = MAX_DRAWN) -> dict:
+    """The history's arrays at every k-th step, at most ``most`` points."""
+    every = max(1, -(-len(history["x"]) // most))
+    return {k: np.asarray(v)[::every] for k, v in history.items()}
+
+
+def shade_mapper(extra=()):
+    from bokeh.models import LinearColorMapper
+
+    palette = [*STATE_PALETTE, *extra]
+    return LinearColorMapper(palette=palette, low=-1.5, high=len(palette) - 1.5)
+
+
+class PointView:
+    """The panel; ``show`` puts a point's attractors in it, ``select`` picks one of them,
+    ``show_basin`` a basin map."""
+
+    def __init__(self, several: bool, on_choice, on_basin, sweeps: bool = False):
+        from bokeh.models import (
+            Button,
+            ColumnDataSource,
+            Div,
+            RadioButtonGroup,
+            TabPanel,
+            Tabs,
+        )
+
+        self.summary = Div(name="point-summary", width=460, css_classes=["point-summary"],
+                           text="<i>click a cell of the map (or a point of the diagram) to "
+                                "inspect its trajectory</i>")
+        self.links = Div(name="point-downloads", text="", width=460,
+                         css_classes=["point-downloads"])
+        self.copy = Button(name="copy-command", label="copy the command", width=140,
+                           height=26, visible=False, css_classes=["copy-command"])
+        from bokeh.models import CustomJS
+
+        self.copy.js_on_click(CustomJS(args={"button": self.copy}, code=COPY_JS))
+        self.basin_button = Button(name="basin-button", label="basin of this point",
+                                   width=150, height=26, visible=False,
+                                   css_classes=["basin-button"])
+        self.basin_button.on_click(on_basin)
+        self.choice = RadioButtonGroup(name="attractor-choice", labels=["-"], active=0,
+                                       visible=False)
+        self.choice.on_change("active", lambda _a, _old, new: on_choice(new))
+        self.history = ColumnDataSource({"t": [], "x": [], "v": [], "Fm": [], "shade": []})
+        self.orbits = ColumnDataSource({"x": [], "v": [], "shade": []})
+        self.state_shades = shade_mapper()
+        self.orbit_shades = shade_mapper()
+        self.poincare = ColumnDataSource({"x": [], "v": []})
+        phase = self._phase()
+        x_fig = self._figure("x-history", "x over the last periods", "x")
+        by_state = {"field": "shade", "transform": self.state_shades}
+        x_fig.scatter("t", "x", source=self.history, color=by_state, size=1.5)
+        f_fig = self._figure("force-history", "meshing force F_m", "F_m",
+                             x_range=x_fig.x_range)
+        f_fig.scatter("t", "Fm", source=self.history, color=by_state, size=1.5)
+        self.attractor_list = Div(name="attractor-list", text="", width=440,
+                                  css_classes=["attractor-list"])
+        self.basin = BasinView()
+        tabs = [TabPanel(child=phase, title="phase portrait"),
+                TabPanel(child=x_fig, title="x(t)"), TabPanel(child=f_fig, title="F_m(t)")]
+        if several:
+            tabs.append(TabPanel(child=self.attractor_list, title="attractors"))
+        tabs.append(TabPanel(child=self.basin.layout, title="basin"))
+        self.sweep_tab = None  # a map page's line sweep: its diagram, beside the map
+        if sweeps:
+            from bokeh.layouts import column
+
+            self.sweep_holder = column(Div(name="sweep-figure", width=420, text=(
+                "<i>sweep along a row or a column of the map: its diagram comes here, "
+                "linked to the map</i>")))
+            self.sweep_tab = TabPanel(child=self.sweep_holder, title="sweep")
+            tabs.append(self.sweep_tab)
+        # the portrait and the histories as tabs: with the summary and the downloads they
+        # stay in one screen at 1280×800 (tested)
+        self.tabs = Tabs(name="point-tabs", tabs=tabs)
+        states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
+                          for c, n in zip(STATE_COLOURS, STATE_NAMES))
+        self.key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
+        self.panels = [self.tabs, self.key]
+        for panel in self.panels:  # empty until a point is inspected
+            panel.visible = False
+        self.attractors: list = []
+
+    def _figure(self, name, title, y_label, **extra):
+        from bokeh.plotting import figure
+
+        return figure(name=name, title=title, tools=PANEL_TOOLS, x_axis_label="t / T",
+                      y_axis_label=y_label, **SMALL, **extra)
+
+    def _phase(self):
+        from bokeh.models import Label, Span
+        from bokeh.plotting import figure
+
+        phase = figure(name="phase", title="phase portrait (coloured by meshing state)",
+                       x_axis_label="x", y_axis_label="ẋ", tools=PANEL_TOOLS,
+                       frame_width=320, frame_height=200, min_border_left=60,
+                       css_classes=["phase"])
+        phase.scatter("x", "v", source=self.orbits, size=2,
+                      color={"field": "shade", "transform": self.orbit_shades})
+        phase.scatter("x", "v", source=self.poincare, color="black", size=6,
+                      legend_label="Poincaré points")
+        phase.legend.label_text_font_size = "8pt"
+        phase.add_layout(phase.legend[0], "right")  # off the orbit
+        self.lines = {}
+        for name in SECTIONS:
+            span = Span(location=0.0, dimension="height", line_dash="dashed",
+                        line_color="#555555", visible=False)
+            phase.add_layout(span)
+            # the Ds lines named at the top, the Dd lines at the bottom: never on each other
+            label = Label(x=0.0, y=186 if name in ("p", "q") else 2,
+                          y_units="screen", x_offset=2, text=SECTION_NAMES[name],
+                          text_font_size="8pt", text_color="#555555", visible=False)
+            phase.add_layout(label)
+            self.lines[name] = (span, label)
+        self.phase = phase
+        return phase
+
+    def layout(self):
+        from bokeh.layouts import column, row
+
+        return column(self.summary, row(self.copy, self.basin_button, self.choice),
+                      self.tabs, self.key, self.links)
+
+    # ------------------------------------------------------------------ showing
+
+    def show(self, attractors: list, total: int) -> None:
+        """The point's attractors (session.Attractor, most reached first); ``total`` the
+        initial states they were reached from. The phase portrait is shown (the basin of
+        an earlier point is cleared)."""
+        self.attractors = attractors
+        self.basin.clear()
+        self.tabs.active = 0
+        several = len(attractors) > 1
+        colours = attractor_colours([a.trajectory.code for a in attractors])
+        xs, vs, cs, px, pv = [], [], [], [], []
+        for a in attractors:
+            h = drawn(a.trajectory.history, MAX_DRAWN // len(attractors))  # all: MAX_DRAWN
+            xs.append(np.asarray(h["x"]))
+            vs.append(np.asarray(h["v"]))
+            cs.append(np.full(len(h["x"]), len(STATE_PALETTE) - 1 + len(cs), np.int32)
+                      if several else state_shades(h["state"]))
+            px.append(a.trajectory.strobe[:, 0])
+            pv.append(a.trajectory.strobe[:, 1])
+        self.orbit_shades.update(palette=[*STATE_PALETTE, *colours],
+                                 high=len(STATE_PALETTE) + len(colours) - 1.5)
+        self.orbits.data = {"x": np.concatenate(xs), "v": np.concatenate(vs),
+                            "shade": np.concatenate(cs)}
+        self.poincare.data = {"x": np.concatenate(px), "v": np.concatenate(pv)}
+        self.phase.title.text = (f"phase portrait: {len(attractors)} attractors, each in its "
+                                 "colour" if several else
+                                 "phase portrait (coloured by meshing state)")
+        params = attractors[0].trajectory.params
+        for name, level in section_levels(params.Ds, params.Dd).items():
+            span, label = self.lines[name]
+            span.location = label.x = level
+            span.visible = label.visible = True
+        rows = "".join(
+            f'<tr><td><span style="display:inline-block;width:12px;height:12px;'
+            f'background:{c}"></span></td><td><b>{html.escape(a.name)}</b></td>'
+            f'<td>TLE {a.trajectory.tle:+.4g}</td>'
+            f'<td>from (x0, v0) = ({a.start[0]:.4g}, {a.start[1]:.4g})</td>'
+            f"<td>{a.reached} of {total}</td></tr>" for a, c in zip(attractors, colours))
+        self.attractor_list.text = (
+            f'<div style="font-size:12px">{len(attractors)} attractor'
+            f'{"s" if several else ""} reached from {total} initial states:'
+            f'<table class="attractors">{rows}</table></div>')
+        self.choice.labels = [a.name for a in attractors]
+        self.choice.visible = several
+        for panel in self.panels:
+            panel.visible = True
+        self.copy.visible = self.basin_button.visible = True
+
+    def select(self, i: int, where: str, file_code: str, command: str) -> None:
+        """The summary, histories and command of attractor ``i``."""
+        a = self.attractors[i]
+        result = a.trajectory
+        h = drawn(result.history)
+        self.history.data = {"t": np.asarray(h["t"]) / result.params.period, "x": h["x"],
+                             "v": h["v"], "Fm": h["Fm"], "shade": state_shades(h["state"])}
+        same = "" if result.code == file_code or len(self.attractors) > 1 else (
+            f" (the file has {html.escape(file_code)} here: the start state differs)")
+        self.summary.text = (f'<div style="font-size:13px">{html.escape(where)}<br>code '
+                             f'<b class="code">{html.escape(result.code)}</b>{same}<br>'
+                             f"{html.escape(result.summary())}<br>the command:<br>"
+                             f'<code class="command" style="font-size:11px">'
+                             f"{html.escape(command)}</code></div>")
+        self.copy.tags = [command]
+
+    def show_basin(self, basin_map, start: tuple) -> None:
+        self.basin.show(basin_map, start)
+        self.tabs.active = [t.child for t in self.tabs.tabs].index(self.basin.layout)
+
+    def show_sweep(self, layout) -> None:
+        self.sweep_holder.children = [layout]
+        self.tabs.active = self.tabs.tabs.index(self.sweep_tab)
+        self.tabs.visible = True
+
+
+class BasinView:
+    """The basin of attraction of an inspected point over (x0, v0): cells coloured by
+    attractor as the basin figure colours them (map_plots.draw_basin), each attractor's
+    strobe points, the point's own start, and the basins' measures."""
+
+    def __init__(self):
+        from bokeh.layouts import row
+        from bokeh.models import ColumnDataSource, CustomJSHover, Div, HoverTool, LinearColorMapper
+        from bokeh.plotting import figure
+
+        self.text = Div(name="basin-text", width=200, css_classes=["basin-text"],
+                        text=self.WAITING)
+        self.cells = ColumnDataSource({"image": [], "x": [], "y": [], "dw": [], "dh": []})
+        self.strobe = ColumnDataSource({"x": [], "v": []})
+        self.start = ColumnDataSource({"x": [], "v": []})
+        self.colours = LinearColorMapper(palette=[UNIDENTIFIED_COLOUR], low=-1.5, high=-0.5)
+        fig = figure(name="basin-map", title="basin of attraction", tools=PANEL_TOOLS,
+                     x_axis_label="x0", y_axis_label="v0", frame_width=220,
+                     frame_height=200, min_border_left=50, css_classes=["basin-map"])
+        image = fig.image(image="image", x="x", y="y", dw="dw", dh="dh", source=self.cells,
+                          color_mapper=self.colours)
+        self.names = CustomJSHover(args={"names": []}, code=(
+            "return value < 0 ? 'none identified' : names[value]"))
+        fig.add_tools(HoverTool(renderers=[image], tooltips=[
+            ("x0", "$x{0.000}"), ("v0", "$y{0.000}"), ("attractor", "@image{custom}")],
+            formatters={"@image": self.names}))
+        fig.scatter("x", "v", source=self.strobe, marker="circle", size=6,
+                    fill_color="#ffffff", line_color="#000000")
+        fig.scatter("x", "v", source=self.start, marker="star", size=13,
+                    fill_color="#ffeb3b", line_color="#000000")
+        fig.visible = False
+        self.figure = fig
+        self.layout = row(fig, self.text)
+
+    WAITING = ("<i>“basin of this point” computes the basin of attraction of the inspected "
+               "point over the initial states (x0, v0)</i>")
+
+    def clear(self) -> None:
+        self.text.text = self.WAITING
+        self.figure.visible = False
+
+    def show(self, result, start: tuple) -> None:
+        basin = result.basin
+        a = basin.attractors
+        colours = attractor_colours(a.code)
+        edges_x, edges_v = (session.cell_edges(ax.values) for ax in (result.x, result.y))
+        self.colours.update(palette=[UNIDENTIFIED_COLOUR, *colours] if colours else
+                            [UNIDENTIFIED_COLOUR], low=-1.5, high=len(colours) - 0.5)
+        self.names.args = {"names": a.names()}
+        self.cells.data = {"image": [basin.label.astype(np.float64)],
+                           "x": [min(edges_x)], "y": [min(edges_v)],
+                           "dw": [float(np.ptp(edges_x))], "dh": [float(np.ptp(edges_v))]}
+        points = a.strobe.reshape(-1, 2)
+        points = points[np.all(np.isfinite(points), axis=1)]
+        self.strobe.data = {"x": points[:, 0], "v": points[:, 1]}
+        self.start.data = {"x": [start[0]], "v": [start[1]]}
+        rows = "".join(f'<div><span style="display:inline-block;width:12px;height:12px;'
+                       f'background:{c};margin-right:5px"></span>{html.escape(n)}: '
+                       f"{100 * f:.1f}% ± {100 * e:.1f}%</div>"
+                       for c, n, f, e in zip(colours, a.names(), a.fraction, a.fraction_error))
+        if basin.unidentified > 0:
+            rows += (f'<div><span style="display:inline-block;width:12px;height:12px;'
+                     f'background:{UNIDENTIFIED_COLOUR};margin-right:5px"></span>'
+                     f"none identified: {100 * basin.unidentified:.1f}%</div>")
+        self.text.text = (f'<div style="font-size:11px">{rows}<br>{result.x.num}×'
+                          f"{result.y.num} initial states; ○ the attractors' strobe points, "
+                          f"☆ the inspected start; {html.escape(basin.entropy_text())}</div>")
+        self.figure.visible = True
