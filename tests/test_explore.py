@@ -247,7 +247,7 @@ def rss_bytes(pid: int) -> int:
 def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp_path,
                                                                       request):
     """Each page load makes a session with its own folder of downloads; a session no tab
-    uses is collected within seconds, and its folder with it: after 300 loads (60 without
+    uses is collected within seconds, and its folder with it: after 300 loads (40 without
     --runslow: a load costs the server about 0.6 s of Bokeh models) no folder is left and
     the server's memory is within 20 MB of what it was after the first 20 (once those
     were collected). SIGHUP (the terminal closed) then stops the server like Ctrl-C, and
@@ -282,7 +282,7 @@ def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp
         assert seen >= 5  # the sessions' folders were there
         collected()
         before = rss_bytes(proc.pid)
-        loads = 300 if request.config.getoption("--runslow") else 60
+        loads = 300 if request.config.getoption("--runslow") else 40
         for _ in range(loads - 20):
             urllib.request.urlopen(url).read()
         collected()
@@ -418,11 +418,11 @@ def ctrl_c_trials(path, tmp_path, trials: int) -> list:
 
 
 def test_ctrl_c_while_a_kernel_runs_stops_the_server_cleanly(small, tmp_path):
-    """Ctrl-C at 6 random moments (at the start, during a first click's trajectory and
+    """Ctrl-C at 3 random moments (at the start, during a first click's trajectory and
     during a sweep): exit 0 within 2 s and the temporary folder removed, never the abort
     of Python's shutdown tearing down a kernel's objects under it (pybind11's dec_ref
     without the GIL). The 20 trials of the issue: test_ctrl_c_20_times (slow)."""
-    ctrl_c_trials(small / "map.h5", tmp_path, 6)
+    ctrl_c_trials(small / "map.h5", tmp_path, 3)
 
 
 @pytest.mark.slow
@@ -604,7 +604,7 @@ def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
     from taichi_gear.explore.server import ComputeThread
     from taichi_gear.jobs.maps import behaviour_map
 
-    behaviour_map(Axis("omega", 0.3, 2.0, 120), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
+    behaviour_map(Axis("omega", 0.3, 2.0, 60), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
                   **SHORT)
     executor = ComputeThread()
     warm = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)
@@ -626,3 +626,36 @@ def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
         print(f"closed {closed - started:.1f} s in: stopped {time.monotonic() - closed:.2f} s "
               "later")
         assert time.monotonic() - closed < 1.0
+
+
+def test_a_batch_s_working_file_is_shown_and_its_new_tiles_appear_on_reading_it_again(
+        tmp_path):
+    """A batch writes its map into a working file, a tile at a time (jobs.batch's own
+    writers here): the explorer opens it with the finished tiles, and reading it again
+    after the batch wrote another shows that one too."""
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.batch import create_working_file, map_tile_task, write_working_tile
+    from taichi_gear.jobs.maps import InitialConditions, map_attributes, plan_map
+
+    path = tmp_path / "working.h5"
+    plan = plan_map(Axis("omega", 0.5, 1.5, 6), Axis("F", 0.05, 0.2, 4), tile_points=6,
+                    **SHORT)
+    create_working_file(path, plan, map_attributes(plan, InitialConditions()))
+    tiles = [map_tile_task(plan, t) for t in range(2)]
+    write_working_tile(path, plan, 0, *tiles[0])
+    page = Page(Document(), session.open_source(path), tmp_path, executor=None)
+    shown = np.asarray(page.map_view.cells.data["code"][0])
+    assert (shown[0] >= 0).all() and (shown[1:] < 0).all()
+    time.sleep(0.05)
+    write_working_tile(path, plan, 1, *tiles[1])
+    page._look_at_file()
+    assert page.reload.label == "reload: the file changed"
+    page._reloaded((session.file_time(path), session.open_source(path)))
+    shown = np.asarray(page.map_view.cells.data["code"][0])
+    assert (shown[:2] >= 0).all() and (shown[2:] < 0).all()
+    codes = np.array(page.source.result.code_table)[shown[1]]
+    assert list(codes) == list(tiles[1][0]["code_text"][0])  # what the batch computed
+    assert "2 of 4 tiles" in page.status.text

@@ -145,7 +145,7 @@ def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, 
             "return Bokeh.documents[0].get_model_by_name('mode').active") == 1, 10,
             what="the mode switch")
         rect = deep_rects(browser, ".code-map")[0]
-        point_to(browser, *frame_point(rect, frame, ex, ey, x[10], y[7]), click=True)
+        point_to(browser, *frame_point(rect, frame, ex, ey, x[10], y[3]), click=True)
         wait_for(lambda: "points (" in model_text(browser, "sweep-status")
                  or "done" in model_text(browser, "sweep-status"), 60, what="the progress")
         done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
@@ -165,7 +165,7 @@ def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, 
         with h5py.File(target, "r") as f:
             assert f.attrs["kind"] == "sweep" and f["omega"].shape == (24,)
             np.testing.assert_allclose(f["omega"][()], x)
-            assert f.attrs["F"] == pytest.approx(y[7])
+            assert f.attrs["F"] == pytest.approx(y[3])
             codes = [c.decode() for c in f["code"][()]]
         j = 15
         point_to(browser, *figure_point(browser, "sweep-diagram", x[j]))
@@ -173,7 +173,7 @@ def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, 
             "const d = Bokeh.documents[0].get_model_by_name('sweep-highlight').data;"
             "return d.x.length ? [d.x[0], d.y[0], d.w[0], d.h[0]] : null"), 10,
             what="the cell's frame")
-        np.testing.assert_allclose(framed, [x[j], y[7], (ex[1] - ex[0]) / x.size,
+        np.testing.assert_allclose(framed, [x[j], y[3], (ex[1] - ex[0]) / x.size,
                                             (ey[1] - ey[0]) / y.size])
         screenshot(browser, "explorer_sweep.png", tmp_path)
         point_to(browser, *figure_point(browser, "sweep-diagram", x[j]), click=True)

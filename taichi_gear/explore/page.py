@@ -75,6 +75,11 @@ def combined(method):
     return wrapper
 
 
+def _where(params: dict) -> str:
+    """ω = 0.95, F = 0.1, ε = 0.25: a point's parameters as the page writes them."""
+    return ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in params.items())
+
+
 def _names(params: dict) -> str:
     return "_".join(f"{SHORT_NAMES[k]}{v:.6g}" for k, v in params.items())
 
@@ -125,7 +130,6 @@ class Page:
 
         self.header = Div(name="header", width=900, text=self._header())
         self.url_point = ColumnDataSource({"name": [], "value": []}, name="url-point")
-        extra = []
         if self.source.kind == "map":
             self.map_view = MapView(self.source.result, self._on_map_tap)
             left = self._map_panel()
@@ -152,9 +156,9 @@ class Page:
             if r is not None:
                 r.js_on_change("start", url)
                 r.js_on_change("end", url)
-        extra.append(self.point_view.layout())
-        return column(self.header, row(controls, column(self.status, self.sweep_status,
-                                                        self.sweep_links)), row(left, *extra))
+        status = column(self.status, self.sweep_status, self.sweep_links)
+        return column(self.header, row(controls, status),
+                      row(left, self.point_view.layout()))
 
     def _header(self) -> str:
         return (f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind} at "
@@ -310,7 +314,7 @@ class Page:
         except UserError as err:
             self._refused(err)
             return
-        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        where = _where(point.params)
         several = source.kind == "map" and source.result.ics.count > 1
         what = (f"the attractors of {source.result.ics.count} initial states"
                 if several else "the trajectory")
@@ -328,7 +332,7 @@ class Page:
         self.point_view.show(attractors, total)
         self.point_view.choice.active = 0
         self._choose(0)
-        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        where = _where(point.params)
         found = (f": {len(attractors)} attractors" if len(attractors) > 1 else "")
         self.status.text = f"inspected {where}{found} in {seconds:.2f} s"
         self._mark(point, source)
@@ -340,7 +344,7 @@ class Page:
         if point is None or not 0 <= i < len(view.attractors):
             return
         chosen = replace(point, start=view.attractors[i].start)
-        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        where = _where(point.params)
         view.select(i, where, point.code, session.command_of(self.point_source, chosen))
         suffix = f"_{chr(ord('a') + i)}" if len(view.attractors) > 1 else ""
         self._offer(view.links, "trajectory", view.attractors[i].trajectory,
@@ -362,10 +366,12 @@ class Page:
             self.url_point.data = {"name": names, "value": [repr(values[n]) for n in names]}
 
     def _basin(self) -> None:
+        """The basin of attraction at the inspected point (session.basin_of), computed as a
+        sweep is: on the compute thread, with its progress in the status area."""
         point = self.point
         if point is None:
             return
-        where = ", ".join(f"{session.NAMES[k]} = {v:.6g}" for k, v in point.params.items())
+        where = _where(point.params)
         if not self._start(f"the basin of attraction at {where}"):
             return
         started = time.monotonic()
@@ -383,7 +389,8 @@ class Page:
         self.point_view.show_basin(result, start)
         self.sweep_status.text = (f"<b>basin</b> of {cells} initial states: "
                                   f"{html.escape(result.basin.summary())}, in {seconds:.1f} s")
-        self.status.text = "computed the basin of the inspected point"
+        where = _where(point.params)
+        self.status.text = f"computed the basin of attraction at {where}"
 
     def _line(self, along: str, x, y) -> None:
         try:

@@ -133,18 +133,19 @@ STOP = threading.Event()
 STOP_CHECK_MS = 200
 
 
-def _stop_on_signals() -> None:
-    """Ctrl-C and SIGHUP (the terminal closed) set STOP and raise KeyboardInterrupt."""
+def _stop_on_signals() -> dict:
+    """Ctrl-C and SIGHUP (the terminal closed) set STOP and raise KeyboardInterrupt; the
+    handlers they had before, to put back."""
     import signal
 
     def stop(signum, frame):
         STOP.set()
         raise KeyboardInterrupt
 
-    if threading.current_thread() is threading.main_thread():
-        for name in ("SIGINT", "SIGHUP"):
-            if hasattr(signal, name):
-                signal.signal(getattr(signal, name), stop)
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    signals = [getattr(signal, n) for n in ("SIGINT", "SIGHUP") if hasattr(signal, n)]
+    return {sig: signal.signal(sig, stop) for sig in signals}
 
 
 def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
@@ -154,14 +155,20 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
 
     ``announce`` is called with the page's address once the server listens;
     ``stop_requested()``, if given, says that a Ctrl-C came before this was called."""
-    _stop_on_signals()
-    if stop_requested is not None and stop_requested():
-        STOP.set()
+    import signal
+
+    STOP.clear()
+    previous = _stop_on_signals()
     try:
+        if stop_requested is not None and stop_requested():
+            STOP.set()
         if not STOP.is_set():
             _serve(path, host, port, open_browser, announce)
     except KeyboardInterrupt:
         pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     print("the explorer stopped", file=sys.stderr)
 
 
