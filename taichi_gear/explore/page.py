@@ -330,8 +330,10 @@ class Page:
         self.point, self.point_source = point, source
         total = source.result.ics.count if source.kind == "map" else 1
         self.point_view.show(attractors, total)
-        self.point_view.choice.active = 0
-        self._choose(0)
+        if self.point_view.choice.active != 0:
+            self.point_view.choice.active = 0  # its on_change shows the first one
+        else:
+            self._choose(0)
         where = _where(point.params)
         found = (f": {len(attractors)} attractors" if len(attractors) > 1 else "")
         self.status.text = f"inspected {where}{found} in {seconds:.2f} s"

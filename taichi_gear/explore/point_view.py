@@ -79,6 +79,7 @@ class PointView:
         from bokeh.models import (
             Button,
             ColumnDataSource,
+            CustomJS,
             Div,
             RadioButtonGroup,
             TabPanel,
@@ -92,8 +93,6 @@ class PointView:
                          css_classes=["point-downloads"])
         self.copy = Button(name="copy-command", label="copy the command", width=140,
                            height=26, visible=False, css_classes=["copy-command"])
-        from bokeh.models import CustomJS
-
         self.copy.js_on_click(CustomJS(args={"button": self.copy}, code=COPY_JS))
         self.basin_button = Button(name="basin-button", label="basin of this point",
                                    width=150, height=26, visible=False,
