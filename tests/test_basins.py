@@ -131,7 +131,7 @@ def test_the_explorer_inspects_a_basin_cell_from_its_own_initial_state(basin):
     source = session.open_source(basin)
     point = session.point_of(source, 0.5, -1.5)
     assert point.params == POINT and point.start == (0.5, -1.5)
-    with pytest.raises(session.RequestError, match="not the initial state"):
+    with pytest.raises(session.RequestError, match="is an initial state"):
         session.line_of(source, "row", 0.5, -1.5)
 
 

@@ -659,3 +659,30 @@ def test_a_batch_s_working_file_is_shown_and_its_new_tiles_appear_on_reading_it_
     codes = np.array(page.source.result.code_table)[shown[1]]
     assert list(codes) == list(tiles[1][0]["code_text"][0])  # what the batch computed
     assert "2 of 4 tiles" in page.status.text
+
+
+def test_a_line_sweep_on_a_map_with_an_initial_state_axis_is_refused_and_the_page_stays_free(
+        tmp_path):
+    """On an ω × x0 map a row is a sweep in ω, but its points start from the row's x0, which
+    a sweep (from the numerics' start) cannot follow: refused with a message, and the page
+    is free for the next click. Reset goes back to the whole map, also after a zoom."""
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.maps import behaviour_map
+
+    behaviour_map(Axis("omega", 0.8, 1.2, 3), Axis("x0", -1.0, 1.0, 2), fixed={"F": 0.1},
+                  out=tmp_path / "m.h5", **SHORT)
+    source = session.open_source(tmp_path / "m.h5")
+    with pytest.raises(session.RequestError, match="x0 axis is an initial state"):
+        session.line_of(source, "row", 1.0, 1.0)
+    page = Page(Document(), source, tmp_path, executor=None)
+    page.mode.active = 1
+    page._on_map_tap(SimpleNamespace(x=1.0, y=1.0))
+    assert "initial state" in page.status.text and not page.busy
+    x_range = page.map_view.x_range
+    x_range.update(start=0.9, end=1.0)
+    assert (x_range.reset_start, x_range.reset_end) == pytest.approx((0.7, 1.3))

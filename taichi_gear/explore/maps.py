@@ -14,6 +14,8 @@ import html
 
 import numpy as np
 
+from taichi_gear.plotting import NOT_COMPUTED_COLOUR
+
 from . import session
 
 FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
@@ -122,8 +124,11 @@ class MapView:
                          (session.NAMES[r.y.name], "@yval{0.000000}"),
                          ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
                          ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}")]
-        self.x_range = Range1d(data["x"][0], data["x"][0] + data["dw"][0], name="map-x-range")
-        self.y_range = Range1d(data["y"][0], data["y"][0] + data["dh"][0], name="map-y-range")
+        # reset goes to the whole map, also on a page opened zoomed in (urls)
+        edges = {a: (data[a][0], data[a][0] + data[d][0]) for a, d in (("x", "dw"), ("y", "dh"))}
+        self.x_range, self.y_range = (
+            Range1d(*edges[a], reset_start=edges[a][0], reset_end=edges[a][1],
+                    name=f"map-{a}-range") for a in "xy")
         self.figures = [self._figure(name, title, on_tap) for name, title in
                         (("code-map", "n-p-q-r-s code"), ("tle-map", "top Lyapunov exponent"))]
         images = [self.figures[0].image_rgba(image="image", x="x", y="y", dw="dw", dh="dh",
@@ -188,21 +193,28 @@ class MapView:
     def _attractor_map(self, r, on_tap):
         """How many attractors the initial states of each cell reached (an --ics map)."""
         from bokeh.models import ColorBar, HoverTool, LinearColorMapper
-        from matplotlib import colormaps
-        from matplotlib.colors import to_hex
 
-        most = max(int(r.n_attractors.max()), 1)
         fig = self._figure("attractor-map", f"coexisting attractors ({r.ics.count} initial "
                            "states)", on_tap)
-        viridis = colormaps["viridis"].resampled(most)  # the PNG's colours of 1 … most
-        mapper = LinearColorMapper(palette=[to_hex(viridis(i)) for i in range(most)],
-                                   low=0.5, high=most + 0.5)
+        self.counts = LinearColorMapper(palette=["#000000"], low_color=NOT_COMPUTED_COLOUR)
+        self._count_scale(r)
+        mapper = self.counts
         image = fig.image(image="attractors", x="x", y="y", dw="dw", dh="dh",
                           source=self.cells, color_mapper=mapper)
         fig.add_tools(HoverTool(tooltips=self.tooltips, formatters={"@code": self.code_text},
                                 renderers=[image]))
         fig.add_layout(ColorBar(color_mapper=mapper, width=10, title="attractors"), "right")
         return fig
+
+    def _count_scale(self, r) -> None:
+        """The PNG's viridis colours of 1 … the most attractors found (0: not computed)."""
+        from matplotlib import colormaps
+        from matplotlib.colors import to_hex
+
+        most = max(int(r.n_attractors.max()), 1)
+        viridis = colormaps["viridis"].resampled(most)
+        self.counts.update(palette=[to_hex(viridis(i)) for i in range(most)], low=0.5,
+                           high=most + 0.5)
 
     def refresh(self, result) -> None:
         """The cells, legend, TLE scale and note of ``result`` (the same file, re-read)."""
@@ -213,6 +225,8 @@ class MapView:
         self.tle_colours.update(low=-limit, high=limit)
         self.legend.text = legend_html(colours, labels)
         self.note.text = self._note(result)
+        if self.count_map is not None:
+            self._count_scale(result)
         if self.zero is not None:  # the TLE = 0 line of the new cells
             self.figures[1].renderers.remove(self.zero)
             self.zero = None

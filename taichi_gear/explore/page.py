@@ -141,8 +141,8 @@ class Page:
             self.reload.on_click(self._reload)
             controls = row(Div(text="a click does:"), self.mode, self.reload)
             ranges = {"x_range": self.map_view.x_range, "y_range": self.map_view.y_range}
-            if not self.source.result.complete:
-                self._file_time = session.file_time(self.source.path)
+            if not self.source.result.complete:  # the time of what it shows
+                self._file_time = self.source.file_time
                 self.doc.add_periodic_callback(self._look_at_file, FILE_CHECK_S * 1000)
         else:
             self.map_view = None
@@ -381,13 +381,14 @@ class Page:
         progress = self._stopper(lambda done, total: (
             f"basin at {html.escape(where)}: {done} of {total} initial states "
             f"({100 * done // max(total, 1)}%)"))
+        view = self.point_view
+        start = view.attractors[min(view.choice.active, len(view.attractors) - 1)].start
         self._run(lambda: session.basin_of(self.point_source, point, progress),
-                  partial(self._show_basin, point, started, cells))
+                  partial(self._show_basin, point, start, started, cells))
 
     @combined
-    def _show_basin(self, point, started, cells, result) -> None:
+    def _show_basin(self, point, start, started, cells, result) -> None:
         seconds = time.monotonic() - started
-        start = self.point_view.attractors[self.point_view.choice.active].start
         self.point_view.show_basin(result, start)
         self.sweep_status.text = (f"<b>basin</b> of {cells} initial states: "
                                   f"{html.escape(result.basin.summary())}, in {seconds:.1f} s")
@@ -451,7 +452,7 @@ class Page:
 
     @combined
     def _reloaded(self, timed) -> None:
-        self._file_time, source = timed
+        self._file_time, source = timed  # the time before the read: a later write shows
         if source.kind != "map" or (source.result.x, source.result.y) != (
                 self.source.result.x, self.source.result.y):
             self._refused(session.RequestError(f"{source.path.name} is no longer the map "

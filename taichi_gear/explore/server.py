@@ -49,6 +49,7 @@ class ComputeThread:
     def __init__(self):
         self.jobs: queue.SimpleQueue = queue.SimpleQueue()
         self.running = False
+        self.stopping = False
         threading.Thread(target=self._work, name="taichi-gear-compute", daemon=True).start()
 
     def submit(self, fn) -> Future:
@@ -60,9 +61,15 @@ class ComputeThread:
         """Whether a job runs or waits: a new one would queue behind it."""
         return self.running or not self.jobs.empty()
 
+    def stop(self) -> None:
+        """Take no more jobs (the server stops): a queued one is cancelled, not started."""
+        self.stopping = True
+
     def _work(self) -> None:
         while True:
             future, fn = self.jobs.get()
+            if self.stopping:
+                future.cancel()
             if not future.set_running_or_notify_cancel():
                 continue
             self.running = True
@@ -72,6 +79,7 @@ class ComputeThread:
                 future.set_exception(err)
             finally:
                 self.running = False
+                del future, fn  # an idle thread holds no closed tab's page
 
 
 def page_hosts(host: str) -> list[str]:
@@ -134,8 +142,8 @@ STOP_CHECK_MS = 200
 
 
 def _stop_on_signals() -> dict:
-    """Ctrl-C and SIGHUP (the terminal closed) set STOP and raise KeyboardInterrupt; the
-    handlers they had before, to put back."""
+    """Ctrl-C, SIGTERM and SIGHUP (the terminal closed; unless ignored, as under nohup)
+    set STOP and raise KeyboardInterrupt; returns the handlers they had, to put back."""
     import signal
 
     def stop(signum, frame):
@@ -144,8 +152,13 @@ def _stop_on_signals() -> dict:
 
     if threading.current_thread() is not threading.main_thread():
         return {}
-    signals = [getattr(signal, n) for n in ("SIGINT", "SIGHUP") if hasattr(signal, n)]
-    return {sig: signal.signal(sig, stop) for sig in signals}
+    previous = {}
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is None or signal.getsignal(sig) == signal.SIG_IGN:  # nohup's SIGHUP stays
+            continue
+        previous[sig] = signal.signal(sig, stop)
+    return previous
 
 
 def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: bool = True,
@@ -157,6 +170,10 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
     ``stop_requested()``, if given, says that a Ctrl-C came before this was called."""
     import signal
 
+    # read the file without HDF5's lock: a batch that writes it (a tile at a time, its flag
+    # last) must never find it locked by a page's "reload". HDF5 reads this when h5py is
+    # imported, which the command line does not do before this line.
+    os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
     STOP.clear()
     previous = _stop_on_signals()
     try:
@@ -168,7 +185,8 @@ def serve(path, host: str = "127.0.0.1", port: int | None = None, open_browser: 
         pass
     finally:
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            if handler is not None:  # None: a handler not set from Python
+                signal.signal(sig, handler)
     print("the explorer stopped", file=sys.stderr)
 
 
@@ -216,17 +234,21 @@ def _serve(path, host: str, port: int | None, open_browser: bool, announce) -> N
             if STOP.is_set():
                 server.io_loop.stop()
 
-        PeriodicCallback(look, STOP_CHECK_MS).start()
+        watch = PeriodicCallback(look, STOP_CHECK_MS)
+        watch.start()
         try:
             if not STOP.is_set():
                 server.io_loop.start()
         except KeyboardInterrupt:
             pass
         finally:
+            executor.stop()
+            watch.stop()
             server.stop()
     if executor.running:
         # a kernel runs on the compute thread: the interpreter's shutdown would tear its
         # objects down under it (an abort in pybind11), so leave now, the folder removed
+        print("the explorer stopped", file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)

@@ -43,6 +43,7 @@ class Source:
     path: Path
     kind: str
     result: object
+    file_time: tuple | None = None  # (mtime, size) when it was read (file_time)
 
 
 def open_source(path) -> Source:
@@ -51,6 +52,7 @@ def open_source(path) -> Source:
     from taichi_gear.jobs.results import UnreadableFile, load
 
     path = Path(path)
+    read_at = file_time(path)
     try:
         result = load(path)
     except (OSError, ValueError, KeyError) as err:
@@ -62,7 +64,7 @@ def open_source(path) -> Source:
                              "or a sweep file")
     if kind == "map" and not result.tile_done.any():
         raise UnreadableFile(f"{str(path)!r} holds no finished tile yet: nothing to explore")
-    return Source(path, kind, result)
+    return Source(path, kind, result, read_at)
 
 
 def display_indices(values: np.ndarray, most: int = MAX_DISPLAY) -> np.ndarray:
@@ -243,9 +245,10 @@ def line_of(source: Source, along: str, x, y) -> Line:
     swept = result.x if along == "row" else result.y
     if swept.num < 2:
         raise RequestError(f"the map has one {swept.name} value: nothing to sweep")
-    if swept.name in STATE_AXES:
-        raise RequestError(f"a sweep runs along a parameter, not the initial state's "
-                           f"{swept.name}")
+    states = [a.name for a in (result.x, result.y) if a.name in STATE_AXES]
+    if states:  # a sweep starts from the numerics' (x0, v0), not from a map's row of them
+        raise RequestError(f"a sweep runs along a parameter from the numerics' initial "
+                           f"state; this map's {states[0]} axis is an initial state")
     axis = Axis(swept.name, float(swept.values[0]), float(swept.values[-1]),
                 min(swept.num, MAX_SWEEP_POINTS))
     fixed = {k: v for k, v in point.params.items() if k != swept.name}
@@ -282,11 +285,12 @@ class Attractor:
 
 def attractors_at(source: Source, point: Point) -> list[Attractor]:
     """Every attractor the file's initial states reach at ``point``, most reached first
-    (the map's rule: jobs.maps.distinct_attractors on a run of each initial state with the
-    file's model and numerics), each with its trajectory; at most MAX_ATTRACTORS. A
+    (the map's rule: jobs.maps.distinct_attractors on a staged run of each initial state
+    with the file's model and numerics, as ``map`` runs them), each with its trajectory; at most MAX_ATTRACTORS. A
     point of a file with one initial state has the one attractor of ``inspect``."""
     from taichi_gear.analysis.basins import lettered
-    from taichi_gear.analysis.runner import ATTRACTOR_TOL, run_classified
+    from taichi_gear.analysis.runner import ATTRACTOR_TOL
+    from taichi_gear.analysis.stages import run_staged
     from taichi_gear.engine.launch import point_array
     from taichi_gear.jobs.maps import distinct_attractors
     from taichi_gear.params import ModelParams
@@ -298,9 +302,9 @@ def attractors_at(source: Source, point: Point) -> list[Attractor]:
     n = r.numerics
     states = r.ics.states(n)
     p = point.params
-    classified = run_classified(point_array(p["omega"], p["F"], p["eps"], states[:, 0],
-                                            states[:, 1]),
-                                ModelParams(**p, **model_options(source)), n, max_hits=0)
+    classified = run_staged(point_array(p["omega"], p["F"], p["eps"], states[:, 0],
+                                        states[:, 1]),
+                            ModelParams(**p, **model_options(source)), n)  # as the map ran
     c, raw = classified.classification, classified.raw
     labels = distinct_attractors(c.kind, c.code, raw.strobe, np.maximum(c.n, 1),
                                  ATTRACTOR_TOL * n.period_tol)
