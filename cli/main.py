@@ -40,6 +40,7 @@ from taichi_gear.params import (
     ModelParams,
     Numerics,
 )
+from taichi_gear_cli import INTERRUPTED, is_explore
 
 app = typer.Typer(
     name="taichi-gear",
@@ -609,7 +610,7 @@ def explore(
 
     guarded(lambda: serve(path, host=host, port=port, open_browser=browser, announce=lambda url:
                           typer.echo(f"explorer of {path} at {url} (Ctrl-C to stop)"),
-                          stop_requested=lambda: bool(__import__("taichi_gear_cli").INTERRUPTED)))
+                          stop_requested=lambda: bool(INTERRUPTED)))
 
 
 @app.command(short_help="Throughput of the engine.")
@@ -689,9 +690,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         typer.echo(f"error: {usage_message(err)}", err=True)
         return EXIT_BAD_INPUT
-    if code == EXIT_INTERRUPTED and __import__("taichi_gear_cli").is_explore(
-            sys.argv[1:] if argv is None else argv):  # Ctrl-C: how the explorer stops
-        typer.echo("the explorer stopped", err=True)
+    if code == EXIT_INTERRUPTED and is_explore(sys.argv[1:] if argv is None else argv):
+        typer.echo("the explorer stopped", err=True)  # Ctrl-C: how the explorer stops
         return 0
     return code if isinstance(code, int) else 0
 

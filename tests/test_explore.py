@@ -461,7 +461,7 @@ def test_a_map_file_that_gains_tiles_is_read_again_into_the_same_maps(tmp_path):
     finished = behaviour_map(*axes, out=path, tile_points=6, resume=True, **SHORT)
     page._look_at_file()
     assert page.reload.label == "reload: the file changed"
-    page._reloaded((session.file_time(path), session.open_source(path)))
+    page._reloaded(session.open_source(path))
     np.testing.assert_array_equal(page.map_view.cells.data["code"][0], finished.code_index)
     assert "complete" in page.header.text and "incomplete" not in page.header.text
     assert "4 of 4 tiles" in page.status.text and page.reload.label == "reload the file"
@@ -653,7 +653,7 @@ def test_a_batch_s_working_file_is_shown_and_its_new_tiles_appear_on_reading_it_
     write_working_tile(path, plan, 1, *tiles[1])
     page._look_at_file()
     assert page.reload.label == "reload: the file changed"
-    page._reloaded((session.file_time(path), session.open_source(path)))
+    page._reloaded(session.open_source(path))
     shown = np.asarray(page.map_view.cells.data["code"][0])
     assert (shown[:2] >= 0).all() and (shown[2:] < 0).all()
     codes = np.array(page.source.result.code_table)[shown[1]]

@@ -179,13 +179,12 @@ class SweepDiagram:
         m = map_result
         order = np.argsort(r.values)
         width, height = view.cell_size(m)
-        at = {m.x.name: None, m.y.name: None}
-        for name in at:
-            if name == r.param:
-                at[name] = r.values[order]
-            else:
-                at[name] = np.full(order.size, getattr(r.params, name))
-        self.columns.data.update(map_x=at[m.x.name], map_y=at[m.y.name])
+
+        def on_map(name):  # each sweep point's coordinate along the map's axis ``name``
+            return (r.values[order] if name == r.param else
+                    np.full(order.size, getattr(r.params, name)))
+
+        self.columns.data.update(map_x=on_map(m.x.name), map_y=on_map(m.y.name))
         self.hover.callback = CustomJS(args={"columns": self.columns,
                                              "frame": view.highlight,
                                              "w": width, "h": height}, code="""

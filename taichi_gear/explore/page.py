@@ -141,8 +141,7 @@ class Page:
             self.reload.on_click(self._reload)
             controls = row(Div(text="a click does:"), self.mode, self.reload)
             ranges = {"x_range": self.map_view.x_range, "y_range": self.map_view.y_range}
-            if not self.source.result.complete:  # the time of what it shows
-                self._file_time = self.source.file_time
+            if not self.source.result.complete:
                 self.doc.add_periodic_callback(self._look_at_file, FILE_CHECK_S * 1000)
         else:
             self.map_view = None
@@ -438,8 +437,8 @@ class Page:
 
     def _look_at_file(self) -> None:
         """An incomplete map's file changed (a batch is writing it): say so on the button."""
-        now = session.file_time(self.source.path)
-        if now != self._file_time and not self.closed:
+        now = session.file_time(self.source.path)  # against the time of what it shows
+        if now != self.source.file_time and not self.closed:
             self.reload.label = "reload: the file changed"
             self.reload.button_type = "primary"
 
@@ -447,12 +446,10 @@ class Page:
         """Read the file again (on the compute thread) and put its cells in the maps."""
         if not self._start(f"reading {self.source.path.name} again"):
             return
-        self._run(lambda: (session.file_time(self.source.path),
-                           session.open_source(self.source.path)), self._reloaded)
+        self._run(lambda: session.open_source(self.source.path), self._reloaded)
 
     @combined
-    def _reloaded(self, timed) -> None:
-        self._file_time, source = timed  # the time before the read: a later write shows
+    def _reloaded(self, source) -> None:
         if source.kind != "map" or (source.result.x, source.result.y) != (
                 self.source.result.x, self.source.result.y):
             self._refused(session.RequestError(f"{source.path.name} is no longer the map "

@@ -284,10 +284,11 @@ class Attractor:
 
 
 def attractors_at(source: Source, point: Point) -> list[Attractor]:
-    """Every attractor the file's initial states reach at ``point``, most reached first
-    (the map's rule: jobs.maps.distinct_attractors on a staged run of each initial state
-    with the file's model and numerics, as ``map`` runs them), each with its trajectory; at most MAX_ATTRACTORS. A
-    point of a file with one initial state has the one attractor of ``inspect``."""
+    """Every attractor the file's initial states reach at ``point``, most reached first,
+    each with its trajectory, at most MAX_ATTRACTORS: the map's rule
+    (jobs.maps.distinct_attractors) on a staged run of each initial state with the file's
+    model and numerics, as ``map`` runs them. A point of a file with one initial state
+    has the one attractor of ``inspect``."""
     from taichi_gear.analysis.basins import lettered
     from taichi_gear.analysis.runner import ATTRACTOR_TOL
     from taichi_gear.analysis.stages import run_staged
