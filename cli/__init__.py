@@ -5,21 +5,7 @@ imports take a few tenths of a second) is a quiet exit as it is afterwards."""
 
 import sys
 
-
-def is_explore(argv: list[str]) -> bool:
-    """Whether the command line runs ``explore``, whose normal end is Ctrl-C (exit 0)."""
-    words = [a for a in argv if not a.startswith("-")]
-    return bool(words) and words[0] == "explore"
-
-
-#: Set by a Ctrl-C of ``explore`` before its server takes the signal over (a
-#: KeyboardInterrupt inside some of Python's own callbacks is dropped).
-INTERRUPTED: list = []
-
-
-def _interrupted(signum, frame):
-    INTERRUPTED.append(signum)
-    raise KeyboardInterrupt
+from .stopping import interrupted, is_explore
 
 
 def run() -> int:
@@ -27,7 +13,7 @@ def run() -> int:
     if is_explore(sys.argv[1:]):
         import signal
 
-        signal.signal(signal.SIGINT, _interrupted)
+        signal.signal(signal.SIGINT, interrupted)
     try:
         from .main import main
 

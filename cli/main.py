@@ -40,7 +40,7 @@ from taichi_gear.params import (
     ModelParams,
     Numerics,
 )
-from taichi_gear_cli import INTERRUPTED, is_explore
+from taichi_gear_cli.stopping import INTERRUPTED, is_explore
 
 app = typer.Typer(
     name="taichi-gear",
