@@ -39,14 +39,16 @@ LABELS = {"taichi_gear": "taichi_gear", "c_engine": "C (OpenMP, -O3 -march=nativ
           "taichi_one_lane": "taichi_gear, one point a thread",
           "taichi_paper": "taichi_gear, paper preset",
           "taichi_bare": "SIMD bare stepping (no events)",
-          "taichi_fixed": "fixed-step RK4 (no events)"}
+          "taichi_fixed": "fixed-step RK4 (no events)",
+          "taichi_exact": "taichi_gear, exact integrator"}
 #: taichi_gear's own rows: (scheme: None for the engine, else benchmarks.fixed_step's
 #: "fixed" or "bare"; lanes (None: the arch's); preset)
 SCHEMES = {"taichi_gear": (None, None, "piecewise"), "taichi_one_lane": (None, 1, "piecewise"),
            "taichi_paper": (None, None, "paper"), "taichi_fixed": ("fixed", None, "piecewise"),
-           "taichi_bare": ("bare", None, "piecewise")}
-#: rows measured beside the contenders, not compared with them
-EXTRA_ROWS = ("taichi_one_lane", "taichi_paper", "taichi_bare")
+           "taichi_bare": ("bare", None, "piecewise"), "taichi_exact": ("exact", None, "piecewise")}
+#: rows measured beside the contenders, not compared with them (the exact integrator's codes
+#: are compared with the 1024-step solution in the accuracy section instead)
+EXTRA_ROWS = ("taichi_one_lane", "taichi_paper", "taichi_bare", "taichi_exact")
 #: the targets: taichi_gear at least this much faster than each scalar contender, and at
 #: least this fraction of the SIMD bare stepping's speed
 TARGET_OVER_SCALAR = 3.0
@@ -73,6 +75,9 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
         def run(some):
             if scheme is None:
                 return run_points(some, params, numerics, max_hits=0, lanes=lanes)
+            if scheme == "exact":
+                return run_points(some, params, numerics.replace(integrator="exact"),
+                                  max_hits=0, lanes=lanes)
             from benchmarks.fixed_step import run_fixed_step
 
             return run_fixed_step(some, params, numerics, bare=scheme == "bare", lanes=lanes)
@@ -80,7 +85,8 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
         def call():
             raw = run(points)
             return {"strobe": raw.strobe, "counts": raw.counts, "counts_at": raw.counts_at,
-                    "tle": raw.tle, "monodromy": raw.monodromy, "status": raw.status}
+                    "tle": raw.tle, "monodromy": raw.monodromy, "status": raw.status,
+                    "work": raw.work}
 
         t = time.perf_counter()
         run(points[:2])
@@ -201,6 +207,9 @@ def print_targets(rows) -> None:
         print(f"{setting:14} {share:5.2f}× the speed of SIMD bare stepping: event location "
               f"and recording cost {100 * (1 / share - 1):+.0f}% "
               f"(target ≥ {TARGET_OF_BARE:g}×: {verdict})")
+        if "taichi_exact" in found:
+            print(f"{setting:14} exact integrator {full['run_s'] / found['taichi_exact']['run_s']:.2f}× "
+                  "the speed of RK4 at 256 steps a period")
         if "taichi_paper" in found:
             print(f"{setting:14} paper preset {found['taichi_paper']['msteps']:.1f} Msteps/s "
                   f"beside piecewise {full['msteps']:.1f}")
@@ -240,7 +249,7 @@ def main(argv=None) -> int:
                 rows.append((lyapunov, name, None, timings[name][0]["skipped"]))
                 continue
             agree = ""
-            if name not in ("taichi_bare", "taichi_paper"):
+            if name not in ("taichi_bare", "taichi_paper", "taichi_exact"):
                 cls = classify_arrays(first[name], args.size, lyapunov)
                 share = float((cls.code == ref_cls.code)[periodic].mean())
                 agree = f"{100 * share:.1f}%"
@@ -268,15 +277,30 @@ def main(argv=None) -> int:
     periodic = fine_cls.kind == 0
     print(f"\naccuracy at the {int(periodic.sum())} periodic points, against the event-located "
           "solution at 1024 steps per period:")
-    for name in ("taichi_gear", "taichi_fixed"):
+    for name in ("taichi_gear", "taichi_fixed", "taichi_exact"):
         info, arrays = spawn(name, args.size, False)
         cls = classify_arrays(arrays, args.size, False)
         err = np.abs(arrays["strobe"][periodic, -1] - fine["strobe"][periodic, -1]).max(axis=1)
         wrong = float((cls.code != fine_cls.code)[periodic].mean())
-        rate = info["steps"] / info["run_s"] / 1e6
-        print(f"  {LABELS[name]:32} {rate:6.1f} Msteps/s   strobe error median {np.median(err):.1e},"
+        rate = (f"{info['run_s']:6.2f} s" if name == "taichi_exact"
+                else f"{info['steps'] / info['run_s'] / 1e6:6.1f} Msteps/s")
+        print(f"  {LABELS[name]:32} {rate:>14}   strobe error median {np.median(err):.1e},"
               f" max {err.max():.1e}   wrong code at {100 * wrong:.1f}% of the points")
+    print_exact_work(args.size)
     return 0
+
+
+def print_exact_work(size: int) -> None:
+    """The exact integrator's work a mesh period, against the work no integrator avoids:
+    one closed-form piece per zone (two a period) and one per contact event."""
+    _, arrays = spawn("taichi_exact", size, True)
+    work = arrays["work"].sum(axis=0) / (arrays["work"].shape[0] * 300)
+    from taichi_gear.engine.contract import W_EVALUATIONS, W_EVENTS, W_WHOLE
+
+    print(f"\nexact integrator, per point and mesh period: {work[W_WHOLE]:.1f} grid steps "
+          f"taken whole (one propagator each), {work[W_EVALUATIONS]:.1f} closed-form "
+          f"evaluations in the located search; the limit, one piece per zone and per contact "
+          f"event: {2 + work[W_EVENTS]:.1f} pieces ({work[W_EVENTS]:.1f} events)")
 
 
 if __name__ == "__main__":

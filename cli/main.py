@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import functools
 import inspect
-import os
 import sys
 from dataclasses import fields
 from enum import Enum
@@ -35,6 +34,7 @@ from taichi_gear.params import (
     BACKLASHES,
     COUNTINGS,
     FREE_DAMPINGS,
+    INTEGRATORS,
     MODELS,
     PRESETS,
     ModelParams,
@@ -87,10 +87,10 @@ def choices(name: str, values: tuple) -> type[Enum]:
     return Enum(name, {v: v for v in values}, type=str)
 
 
-Model, Backlash, FreeDamping, Preset, Counting = (
+Model, Backlash, FreeDamping, Preset, Counting, Integrator = (
     choices(n, v) for n, v in (("Model", MODELS), ("Backlash", BACKLASHES),
                                ("FreeDamping", FREE_DAMPINGS), ("Preset", PRESETS),
-                               ("Counting", COUNTINGS)))
+                               ("Counting", COUNTINGS), ("Integrator", INTEGRATORS)))
 
 
 class Arch(str, Enum):
@@ -173,7 +173,11 @@ NUMERICS_OPTIONS = {
     "steps_per_period": (int | None, typer.Option(
         NUMERICS_DEFAULTS.steps_per_period, "--steps-per-period", parser=whole,
         help="RK4 steps per mesh period (>= 8) [default: the smallest of 256, 384, 512, 768, "
-        "1024, ... with time step 2π/(ω S) <= 0.05].")),
+        "1024, ... with time step 2π/(ω S) <= 0.05]; not used by the exact integrator.")),
+    "integrator": (Integrator, typer.Option(Integrator(NUMERICS_DEFAULTS.integrator), help=(
+        "exact: the closed form between events, exact to rounding, on tables constant in "
+        "each zone (piecewise preset); rk4: event-located RK4 at --steps-per-period; auto: "
+        "exact where it applies, else rk4. Files and figures name the one that ran."))),
     "x0": (float, typer.Option(NUMERICS_DEFAULTS.x0, "--x0", parser=number,
                                help="Initial displacement x(0).")),
     "v0": (float, typer.Option(NUMERICS_DEFAULTS.v0, "--v0", parser=number,
@@ -621,7 +625,7 @@ def bench(
     opts=None,
 ) -> None:
     """Throughput of the engine on the benchmark workload, with and without Lyapunov."""
-    from taichi_gear.jobs.benchmark import RECORD, STEPS, TRANSIENT, throughput
+    from taichi_gear.jobs.benchmark import report, throughput
 
     def work():
         if size < 1:
@@ -631,13 +635,7 @@ def bench(
         return throughput(size, opts.arch.value, max_memory), current_arch()
 
     rows, used = guarded(work)
-    typer.echo(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods, {STEPS} steps per "
-               f"period; arch {used}, {os.cpu_count()} CPU threads")
-    for r in rows:
-        typer.echo(f"  Lyapunov {'on ' if r['lyapunov'] else 'off'}  {r['seconds']:7.2f} s  "
-                   f"{r['msteps_per_s']:7.1f} Msteps/s  {r['points_per_s']:9.0f} points/s")
-    typer.echo("for bare stepping, NumPy, Numba and C side by side: python -m benchmarks.bench "
-               "(in the repository)")
+    typer.echo(report(rows, size, used))
 
 
 def usage_message(err) -> str:

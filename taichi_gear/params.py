@@ -51,6 +51,14 @@ MODEL_SWITCHES = {"five-state": ("time-varying", "off", "piecewise"),
 SWITCHES = ("backlash", "free_damping", "preset")
 PRESETS = ("piecewise", "paper")
 COUNTINGS = ("sections", "events")
+#: The integrators: ``exact`` (closed-form pieces, MODEL.md §11, where the tables are
+#: constant in each zone with h = 1), ``rk4`` (event-located RK4 on any tables), ``auto``
+#: (exact where it applies, else rk4).
+INTEGRATORS = ("auto", "exact", "rk4")
+#: Grid steps per mesh period of the exact integrator. Its error does not depend on them:
+#: they set how often its enclosure test runs (a history's and the extremes' samples are
+#: the RK4 rule's, AUTO_MAX_DT). Chosen by measurement (docs/PERFORMANCE.md).
+EXACT_STEPS = 32
 
 #: The automatic rule for the steps per mesh period: the smallest S of the ladder
 #: 256, 384, 512, 768, 1024, 1536, ... (256·2^k and 384·2^k) with T/S ≤ AUTO_MAX_DT.
@@ -217,6 +225,11 @@ class Numerics:
         phase0: the mesh phase in [0, 1) at which a run starts from (x0, v0); its strobe
             points lie in the section t = phase0·T mod T (maps, basins, sweeps and orbits;
             a trajectory's times assume 0).
+        integrator: ``auto`` (exact where the tables are constant in each zone with h = 1:
+            the piecewise preset with any model switch; else rk4), ``exact`` (closed-form
+            pieces, MODEL.md §11: no step error, steps_per_period does not apply) or
+            ``rk4`` (event-located RK4 at steps_per_period). The jobs put the one that runs
+            in place of ``auto`` (planning.with_integrator), so results and files name it.
     """
 
     steps_per_period: int | None = None
@@ -233,6 +246,7 @@ class Numerics:
     history_periods: int = 64
     divergence_limit: float = 1e6
     phase0: float = 0.0
+    integrator: str = "auto"
 
     def __post_init__(self) -> None:
         for name in ("transient", "record", "n_max", "max_hits", "history_periods"):
@@ -273,6 +287,10 @@ class Numerics:
             raise ParameterError(
                 f"divergence_limit must be > 0, got {self.divergence_limit!r}"
             )
+        if self.integrator not in INTEGRATORS:
+            raise ParameterError(
+                f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}"
+            )
         if self.counting not in COUNTINGS:
             raise ParameterError(
                 f"counting must be one of {', '.join(COUNTINGS)}, got {self.counting!r}"
@@ -295,6 +313,18 @@ class Numerics:
         while steps < needed:  # 256, 384, 512, 768, ...
             steps = steps * 3 // 2 if steps & (steps - 1) == 0 else steps * 4 // 3
         return steps
+
+    def integrator_words(self, short: bool = False) -> str:
+        """The integrator in words, for a figure's title: the exact one's closed form, or
+        RK4 and its steps per period (``short``: S and its number only)."""
+        if self.integrator == "exact":
+            return "exact integrator (closed form)"
+        name = "" if self.integrator == "rk4" else f"integrator {self.integrator}, "
+        if short:
+            return f"{name}RK4, S {self.steps_per_period or 'auto'}"
+        return name + (f"{self.steps_per_period} RK4 steps a period" if self.steps_per_period
+                       else "S auto (RK4 steps a period: the fewest of 256, 384, … with a "
+                            "step ≤ 0.05)")
 
     def replace(self, **changes) -> Numerics:
         return Numerics(**{**asdict(self), **changes})

@@ -20,6 +20,7 @@ import numpy as np
 from taichi_gear.axes import Axis, fixed_values, parameter_axes
 from taichi_gear.engine.contract import Sizes
 from taichi_gear.engine.contract import bytes_per_point as buffer_bytes
+from taichi_gear.engine.launch import resolve_integrator
 from taichi_gear.files.schema import MAP_CODE_FIELDS, map_fields, map_sizes
 from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.mesh.tables import check_step_stability
@@ -53,10 +54,19 @@ def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
     names = [a.name for a in axes]
     corners = [base.replace(**dict(zip(names, c)))
                for c in itertools.product(*[(a.start, a.stop) for a in axes])]
+    exact = resolve_integrator(numerics, tables) == "exact"
     for params in corners:
-        check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
-    warn_numerics([p.omega for p in corners], base.zeta, numerics, tables)
+        if not exact:
+            check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+    warn_numerics([p.omega for p in corners], base.zeta, numerics, tables, exact)
     return base, fixed_vals
+
+
+def with_integrator(params: ModelParams, numerics: Numerics) -> Numerics:
+    """The numerics with the integrator that will run (``exact`` or ``rk4``) in place of
+    ``auto``, so that a result, its file and its figure say which ran (engine.launch.
+    resolve_integrator: exact where the tables of ``params`` allow it)."""
+    return numerics.replace(integrator=resolve_integrator(numerics, mesh_tables(params)))
 
 
 def check_point(params: ModelParams, numerics: Numerics, tables=None) -> None:
@@ -64,8 +74,10 @@ def check_point(params: ModelParams, numerics: Numerics, tables=None) -> None:
     (``params`` validated itself when it was built), and warn where its numerics cannot
     be trusted (:func:`warn_numerics`)."""
     tables = tables if tables is not None else mesh_tables(params)
-    check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
-    warn_numerics([params.omega], params.zeta, numerics, tables)
+    exact = resolve_integrator(numerics, tables) == "exact"
+    if not exact:
+        check_step_stability(tables, numerics.steps_per_period, params.omega, numerics)
+    warn_numerics([params.omega], params.zeta, numerics, tables, exact)
 
 
 class NumericsWarning(UserWarning):
@@ -82,7 +94,7 @@ ACCURATE_STEP = 0.5
 SETTLING_TIMES = 10
 
 
-def warn_numerics(omegas, zeta: float, numerics: Numerics, tables) -> None:
+def warn_numerics(omegas, zeta: float, numerics: Numerics, tables, exact: bool = False) -> None:
     """Warn (NumericsWarning) once per criterion where the numerics cannot be trusted at
     any of the meshing frequencies ``omegas``: a time step too coarse for RK4's accuracy
     (h·√k_max > ACCURATE_STEP), or a transient too short to settle (shorter than
@@ -90,7 +102,7 @@ def warn_numerics(omegas, zeta: float, numerics: Numerics, tables) -> None:
     stiffest = math.sqrt(float(max(np.max(tables.h_drive * tables.k_drive),
                                    np.max(tables.h_back * tables.k_back))))
     coarse = max(2.0 * math.pi / (w * numerics.steps_for(w)) * stiffest for w in omegas)
-    if coarse > ACCURATE_STEP:
+    if coarse > ACCURATE_STEP and not exact:  # the exact integrator has no step error
         w = min(omegas) if numerics.steps_per_period else max(omegas)
         warnings.warn(NumericsWarning(
             f"steps_per_period={numerics.steps_for(w)} is coarse at omega={w:g}: time step × "

@@ -278,7 +278,7 @@ def plot_sweep(result, path=None):
     follow = f"following {arrow}" if result.follow else "no following"
     n = result.numerics
     fig.suptitle(f"{p.label()}: {fixed}; {follow}\n{n.transient} + {n.record} "
-                 f"mesh periods, S {n.steps_per_period or 'auto'}; shaded: the widest "
+                 f"mesh periods, {n.integrator_words(short=True)}; shaded: the widest "
                  "periodic windows", fontsize=10)
     return _saved(fig, path, 150)
 
@@ -560,8 +560,7 @@ def plot_map(result, path=None, first_panel=None):
     status = ("" if result.complete else
               f" (incomplete: {done} of {result.tile_done.size} tiles computed)")
     n = result.numerics
-    steps = (f"{n.steps_per_period} RK4 steps a period" if n.steps_per_period else
-             "S auto (RK4 steps a period: the fewest of 256, 384, … with a step ≤ 0.05)")
+    steps = n.integrator_words()
     fig.suptitle(f"{p.label()}: {fixed}{status}\n{n.transient} + {n.record} mesh "
                  f"periods, {steps}, TLE {'on' if n.lyapunov else 'off'}, "
                  f"{COUNTING_WORDS.get(n.counting, n.counting)}", fontsize=11)

@@ -170,6 +170,8 @@ def plot_trajectory(result, path=None, d_range=None):
     n = result.numerics
     fig.suptitle(f"{p.label()}: $\\omega$ = {p.omega:g}, $F$ = {p.F:g}, "
                  f"$\\varepsilon$ = {p.eps:g};  code {result.code},  TLE = {result.tle:+.4g}\n"
-                 f"{n.transient} + {n.record} mesh periods, {result.steps_per_period} steps "
-                 "per period", fontsize=10)
+                 f"{n.transient} + {n.record} mesh periods, "
+                 + ("exact integrator (closed form), history" if n.integrator == "exact"
+                    else "RK4,")
+                 + f" {result.steps_per_period} steps per period", fontsize=10)
     return _saved(fig, path, 130)

@@ -74,11 +74,13 @@ from taichi_gear.params import Numerics
 plan = plan_map(Axis("omega", 0.2, 2.0, 64), Axis("F", 0.02, 0.2, 48), arch="cpu")
 assert plan.tiles >= 1
 try:
-    check_run((Axis("omega", 0.2, 2.0, 8),), {}, Numerics(steps_per_period=8))
+    check_run((Axis("omega", 0.2, 2.0, 8),), {}, Numerics(steps_per_period=8, integrator="rk4"))
 except ParameterError as err:
     assert "steps_per_period=8" in str(err), err
 else:
-    raise AssertionError("8 steps per period at omega = 0.2 was accepted")
+    raise AssertionError("8 RK4 steps per period at omega = 0.2 was accepted")
+# the exact integrator has no step count to refuse
+check_run((Axis("omega", 0.2, 2.0, 8),), {}, Numerics(steps_per_period=8, integrator="exact"))
 assert "taichi" not in sys.modules, "planning imported Taichi"
 print("ok")
 """

@@ -51,7 +51,9 @@ def test_trajectory_file_follows_the_documented_schema(tmp_path, capsys):
             assert f[f"sections/{s}/t"].shape == f[f"sections/{s}/v"].shape
             assert f[f"sections/{s}/t"].shape[0] == 2 * 80  # one crossing each way per period
         n = f["history/t"].shape[0]
-        assert n == f.attrs["history_periods"] * f.attrs["steps_per_period"] == 64 * 256
+        # the exact integrator's history: HISTORY_SAMPLES (8) samples each of its grid steps
+        assert f.attrs["integrator"] == "exact"
+        assert n == f.attrs["history_periods"] * f.attrs["steps_per_period"] * 8 == 64 * 256
         for key in ("x", "v", "Fm", "state"):
             assert f[f"history/{key}"].shape == (n,)
         assert set(np.unique(f["history/state"][()])) <= set(range(5))

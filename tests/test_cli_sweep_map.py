@@ -167,10 +167,14 @@ def test_ctrl_c_stops_a_map_cleanly_and_keeps_the_finished_tiles(tmp_path):
     assert not any(tmp_path.glob("*.part")) and os.path.exists(out)
 
 
-def test_bench_prints_the_engine_throughput(capsys):
+def test_bench_prints_the_engine_throughput_of_both_integrators(capsys):
     code, out, _ = run_cli(["bench", "--size", "2"], capsys)
     assert code == 0
-    assert "Msteps/s" in out and "points/s" in out and "benchmarks.bench" in out
+    rows = [line.split() for line in out.splitlines() if line.startswith("  ")]
+    assert [(r[0], r[2]) for r in rows] == [("rk4", "on"), ("rk4", "off"), ("exact", "on"),
+                                            ("exact", "off")]
+    assert all("points/s" in " ".join(r) for r in rows)
+    assert "closed-form evaluations a period" in out and "benchmarks.bench" in out
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

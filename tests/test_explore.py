@@ -483,8 +483,8 @@ def test_the_header_gives_the_context_and_a_point_gives_the_command_that_compute
 
     source = session.open_source(small / "map.h5")
     header = Page(Document(), source, tmp_path, executor=None).doc.get_model_by_name("header")
-    for words in ("ε = 0.25", "five-state, piecewise", "200 + 64 mesh periods", "S auto",
-                  "sections counting", "complete"):
+    for words in ("ε = 0.25", "five-state, piecewise", "200 + 64 mesh periods",
+                  "exact integrator", "sections counting", "complete"):
         assert words in header.text, (words, header.text)
     r = source.result
     point = session.point_of(source, float(r.x.values[3]), float(r.y.values[2]))

@@ -18,7 +18,7 @@ def test_fast_path_gives_the_bits_of_the_full_search(preset, lyapunov):
     omega, F = np.meshgrid(np.linspace(0.3, 2.4, 12), np.linspace(0.03, 0.2, 6))
     points = point_array(omega.ravel(), F.ravel(), 0.25, 1.0, 0.0)
     params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
-    numerics = Numerics(transient=60, record=64, lyapunov=lyapunov)
+    numerics = Numerics(transient=60, record=64, lyapunov=lyapunov, integrator="rk4")
     fast, full = (run_points(points, params, numerics, max_hits=64, diagnostics=True,
                              fast_path=fast_path) for fast_path in (True, False))
     for buffer in KERNEL_BUFFERS:

@@ -143,7 +143,8 @@ def test_the_map_says_its_numerics_and_greys_out_missing_tle(tmp_path):
     m.tle[0, 0] = np.nan
     fig = m.plot()
     title = fig._suptitle.get_text()
-    assert "100 + 64 mesh periods" in title and "S auto" in title and "TLE on" in title
+    assert "100 + 64 mesh periods" in title and "TLE on" in title
+    assert "exact integrator (closed form)" in title  # auto's choice on the piecewise preset
     assert "most of the 2 initial states reach" in fig.axes[0].get_title()
     image = fig.axes[1].get_images()[0]
     assert image.get_cmap().get_bad() is not None
@@ -185,9 +186,11 @@ def test_the_map_title_says_what_s_auto_and_the_counting_mean_and_the_tle_has_it
     from taichi_gear.axes import Axis
     from taichi_gear.jobs.maps import behaviour_map
 
-    fig = behaviour_map(Axis("omega", 1.8, 2.0, 2), Axis("F", 0.1, 0.12, 2), **SHORT).plot()
+    fig = behaviour_map(Axis("omega", 1.8, 2.0, 2), Axis("F", 0.1, 0.12, 2), **SHORT,
+                        integrator="rk4").plot()
     title = fig._suptitle.get_text()
-    assert "RK4 steps a period" in title and "p-q-r-s: section-line crossings" in title
+    assert "S auto (RK4 steps a period: the fewest of 256" in title
+    assert "p-q-r-s: section-line crossings" in title
     assert "per unit of" in fig.axes[-1].get_ylabel()  # the TLE's colour bar
 
 

@@ -44,8 +44,8 @@ import taichi_gear.engine.events as events
 events.MAX_EVENTS_PER_STEP = int(sys.argv[1])  # read when the kernel is compiled
 from taichi_gear_cli.main import main
 sys.exit(main(["trajectory", "--omega", "2.2", "--F", "0.1", "--eps", "0.25",
-               "--steps-per-period", "8", "--transient", "100", "--record", "64",
-               "--out", sys.argv[2]]))
+               "--integrator", "rk4", "--steps-per-period", "8", "--transient", "100",
+               "--record", "64", "--out", sys.argv[2]]))
 """
 
 
@@ -73,13 +73,15 @@ def test_a_step_with_more_events_than_the_limit_is_flagged_in_the_output(tmp_pat
     assert STATUS_MEANINGS[STATUS_EVENT_LIMIT.bit_length() - 1] == "event_limit_reached"
 
 
-def test_points_are_independent_of_their_neighbours_in_a_batch():
-    """One thread per point: a point's result does not depend on what else runs with it."""
-    omegas = np.array([0.2, 0.5, 1.0, 0.3, 3.0])  # three different automatic step counts
-    batch, _, _ = run(omegas, 0.1, 0.25)
-    assert len(set(batch.steps_per_period)) == 3
+@pytest.mark.parametrize("integrator, grids", [("rk4", 3), ("exact", 1)])
+def test_points_are_independent_of_their_neighbours_in_a_batch(integrator, grids):
+    """One thread per point: a point's result does not depend on what else runs with it
+    (with RK4 the points run on three different automatic step counts)."""
+    omegas = np.array([0.2, 0.5, 1.0, 0.3, 3.0])
+    batch, _, _ = run(omegas, 0.1, 0.25, integrator=integrator)
+    assert len(set(batch.steps_per_period)) == grids
     for i, w in enumerate(omegas):
-        alone, _, _ = run(w, 0.1, 0.25)
+        alone, _, _ = run(w, 0.1, 0.25, integrator=integrator)
         np.testing.assert_array_equal(batch.strobe[i], alone.strobe[0])
         assert batch.tle[i] == alone.tle[0]
 

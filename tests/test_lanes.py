@@ -22,7 +22,8 @@ STEPS = 128
 def _run(preset, lyapunov, lanes, max_hits, diagnostics=False):
     ensure_taichi("cpu")
     params = ModelParams(omega=0.3, F=0.1, eps=0.25, preset=preset)
-    numerics = Numerics(transient=40, record=64, lyapunov=lyapunov, steps_per_period=STEPS)
+    numerics = Numerics(transient=40, record=64, lyapunov=lyapunov, steps_per_period=STEPS,
+                        integrator="rk4")
     points = point_array(OMEGA.ravel(), LOAD.ravel(), 0.25, 1.0, 0.0)
     return launch.run_points(points, params, numerics, max_hits=max_hits,
                              diagnostics=diagnostics, lanes=lanes)
@@ -76,7 +77,9 @@ def test_a_request_for_another_arch_than_the_one_running_is_refused():
     assert lanes_for("cuda") == (1, 1)  # one point a thread on a GPU
 
 
-def test_a_block_mixing_diverged_and_nan_lanes_with_live_ones_gives_the_bits_of_one_point_per_thread():
+@pytest.mark.parametrize("integrator", ["rk4", "exact"])
+def test_a_block_mixing_diverged_and_nan_lanes_with_live_ones_gives_the_bits_of_one_point_per_thread(
+        integrator):
     """Lanes that stop early (diverged past a low divergence limit, or started from NaN)
     share blocks with lanes that run on: each lane's records are its own run's."""
     from taichi_gear.conventions import STATUS_DIVERGED
@@ -84,7 +87,8 @@ def test_a_block_mixing_diverged_and_nan_lanes_with_live_ones_gives_the_bits_of_
 
     ensure_taichi("cpu")
     params = ModelParams(omega=1.0, F=0.13, eps=0.25)
-    numerics = Numerics(transient=20, record=64, steps_per_period=STEPS, divergence_limit=1.6)
+    numerics = Numerics(transient=20, record=64, steps_per_period=STEPS, integrator=integrator,
+                        divergence_limit=1.6)
     omega = np.linspace(0.5, 2.0, 27)
     x0 = np.where(np.arange(27) % 9 == 4, np.nan, 1.0)
     points = point_array(omega, 0.13, 0.25, x0, 0.0)

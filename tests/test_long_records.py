@@ -21,7 +21,9 @@ def test_a_record_cut_into_launches_is_the_record_of_one_launch(name, max_hits, 
     and grazing distances are those of one launch, bit for bit (each launch starts where
     the last ended, at t = mT), the first max_hits crossings kept and the buffer said
     full as one launch says it; the TLE differs only by the fresh tangent vector of each
-    launch (6 launches of about 117 periods here: a few 1e-3 of the TLE at most)."""
+    launch (6 launches of about 117 periods here: 0.5% with RK4, 1.3% with the exact
+    integrator at the chaotic point, whose TLE itself moves by 3–6% from one 700-period
+    window to the next)."""
     params = POINTS[name]
     numerics = Numerics(transient=100, record=700, max_hits=max_hits)
     whole = trajectories.run_trajectory(params, numerics)
@@ -42,7 +44,7 @@ def test_a_record_cut_into_launches_is_the_record_of_one_launch(name, max_hits, 
     np.testing.assert_array_equal(list(cut.min_distance.values()),
                                   list(whole.min_distance.values()))
     np.testing.assert_array_equal(cut.history["x"], whole.history["x"])
-    assert cut.tle == pytest.approx(whole.tle, rel=5e-3)
+    assert cut.tle == pytest.approx(whole.tle, rel=2e-2)
     assert cut.contact_damping == pytest.approx(whole.contact_damping, rel=1e-12)
     expected = {"period-1": reference_code("omega 0.6, F 0.1"),
                 "chaos": "chaos"}[name]

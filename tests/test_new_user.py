@@ -512,7 +512,8 @@ def test_a_figure_without_a_suffix_is_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--omega", "0.6", "--steps-per-period", "8"], "steps_per_period=8 is coarse"),
+    (["--omega", "0.6", "--integrator", "rk4", "--steps-per-period", "8"],
+     "steps_per_period=8 is coarse"),
     (["--omega", "1e6"], ("the transient of 500 mesh periods lasts "  # 500 T, T = 2π/ω
                           f"{500 * 2 * math.pi / 1e6:.3g} time units")),
     (["--omega", "0.6", "--zeta", "0"], "zeta = 0: nothing damps the transient"),
@@ -520,8 +521,20 @@ def test_a_figure_without_a_suffix_is_refused(tmp_path, capsys):
 def test_numerics_that_cannot_be_trusted_are_warned_about(args, words, capsys):
     code, stdout, err = run_cli(["trajectory", "--F", "0.1", "--eps", "0.25", *args], capsys)
     assert code == 0 and stdout.strip()
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines()  # a first run's compilation notice aside
+             if not line.startswith("compiling the Taichi kernel")]
     assert len(lines) == 1 and lines[0].startswith("warning: ") and words in lines[0], err
+
+
+def test_the_exact_integrator_takes_any_steps_per_period_without_a_warning(capsys):
+    """Its error does not depend on the grid: 8 steps a period, coarse for RK4, is no
+    reason to warn, and gives the code of the default run."""
+    args = ["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"]
+    code, plain, _ = run_cli(args, capsys)
+    code_8, stdout, err = run_cli([*args, "--integrator", "exact", "--steps-per-period", "8"],
+                                  capsys)
+    assert code == code_8 == 0 and "warning" not in err
+    assert stdout.split()[0] == plain.split()[0] == "1-1-1-1-1"
 
 
 def test_the_default_numerics_give_no_warning(capsys):
@@ -552,11 +565,13 @@ def test_the_coarse_step_criterion_matches_the_convergence_it_is_drawn_from():
     reference = math.log(rho) / (2 * math.pi / 0.6)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        off16 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=16).tle - reference)
+        off16 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=16,
+                                  integrator="rk4").tle - reference)
         warned16 = any(issubclass(w.category, NumericsWarning) for w in caught)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        off24 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=24).tle - reference)
+        off24 = abs(tg.trajectory(0.6, 0.1, 0.25, steps_per_period=24,
+                                  integrator="rk4").tle - reference)
         warned24 = any(issubclass(w.category, NumericsWarning) for w in caught)
     assert warned16 and not warned24
     assert 1e-4 < off16 < 1e-3 and off24 < 5e-5

@@ -233,7 +233,7 @@ def test_doubling_steps_per_period_converges_at_fourth_order(omega, F, eps, step
     errors = []
     for s in steps:
         raw, _, _ = run(omega, F, eps, transient=0, record=periods, lyapunov=False,
-                        steps_per_period=s, n_max=8)
+                        steps_per_period=s, n_max=8, integrator="rk4")
         errors.append(np.abs(raw.strobe[0] - ref["strobe"][1:]).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 3.6), (errors, orders)

@@ -59,7 +59,7 @@ from taichi_gear.files.schema import (
     write_fields,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
-from taichi_gear.planning import check_point
+from taichi_gear.planning import check_point, with_integrator
 
 from .classify import code_string, monodromy_matrix, multipliers_text, sorted_eigenvalues
 
@@ -491,6 +491,7 @@ def run_orbit(params: ModelParams, numerics: Numerics, n: int, *, transient: int
                    numerics.n_max)
     check_outputs(out)
     check_point(params, numerics)
+    numerics = with_integrator(params, numerics)
     if arch is not None:
         use_arch(arch)
     x0, v0 = numerics.x0, numerics.v0

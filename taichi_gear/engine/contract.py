@@ -35,6 +35,10 @@ N_EXTREMES = 6
 #: Where no extremum came near a line: the start value of the running minima ``graze`` and
 #: ``nearest`` (NaN in a RawRun).
 NO_GRAZE = 1e300
+#: Columns of ``work`` (the exact integrator's, engine.exact): grid steps taken whole,
+#: closed-form evaluations in the located search, pieces begun at a contact event.
+W_WHOLE, W_EVALUATIONS, W_EVENTS = range(3)
+N_WORK = 3
 #: Columns of a point row of the kernel's input (launch.point_array): ω, F, ε, x0, v0.
 P_OMEGA, P_F, P_EPS, P_X0, P_V0 = range(5)
 N_POINT_PARAMS = 5
@@ -101,7 +105,9 @@ INPUTS = (
     Input("stage", np.float64, 1, "(S·24,) stage tables, flat and step-major [j, q, i]"),
     Input("dphi", np.float64, 1, "(S,) phase width of each step"),
     Input("phase0", np.float64, 1, "(S,) mesh phase at each step's start"),
-    Input("zone", np.int32, 1, "(S,) zone of each step (1 single, 2 double)"),
+    Input("zone", np.int32, 1, "(S,) zone of each step (0 double, 1 single)"),
+    Input("forcing", np.float64, 1, "(S·4,) cos 2πφ, sin 2πφ at each step's start, then at "
+          "its end (the exact integrator's forcing, engine.exact)"),
     Input("periods", np.int32, 1, "(P,) mesh periods each point runs, at most n_transient + "
           "n_record: in the own_periods variant a point stops after its own, its state "
           "kept (a pass of mixed periods, launch.run_passes)"),
@@ -162,6 +168,10 @@ KERNEL_BUFFERS = (
            "Lyapunov exponents; NaN without diagnostics)"),
     Buffer("final_state", np.float64, np.nan, (2,), "x, v at the end of the run"),
     Buffer("status", np.int32, 0, (), "status bits (conventions.STATUS_*)"),
+    Buffer("work", np.int32, 0, (N_WORK,),
+           "the exact integrator's work (W_* columns): grid steps taken whole by the "
+           "propagator, closed-form evaluations of the located search, and pieces begun "
+           "at a contact event (0 for RK4)"),
 )
 
 #: A single trajectory's history (allocated for the points with a history, else for one).

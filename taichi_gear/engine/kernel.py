@@ -198,7 +198,9 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template(), m):
         zone_switch = step.zone != k.run.zone[j - 1]
     if zone_switch:
         switch_zone(s, k, step)
-    if ti.static(k.variant.history):  # noqa: SIM102 - compile-time branch
+    # (a scheme with history samples of its own takes them itself)
+    own = ti.static(k.variant.history and not hasattr(k.variant.scheme, "history_samples"))
+    if ti.static(own):  # noqa: SIM102 - compile-time branch
         if m >= k.run.history_from:
             record_history_step(s, k, (m - k.run.history_from) * k.run.dphi.shape[0] + j, j)
     if ti.static(k.variant.replaced):
@@ -206,6 +208,26 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template(), m):
     else:
         plain_step(s, k, step)
     check_divergence(s, k)
+
+
+class _SchemeBlocks:
+    """``BLOCKS[scheme, lanes]``: the block struct of a kernel variant, the engine's or a
+    replacement scheme's own (``scheme.block_types``, where it keeps members of its own);
+    a subscript, which Taichi's kernel compiler evaluates in Python."""
+
+    def __getitem__(self, key):
+        scheme, lanes = key
+        return getattr(scheme, "block_types", BLOCK_TYPES)[lanes]
+
+
+BLOCKS = _SchemeBlocks()
+
+
+@ti.func
+def finish_scheme(s: ti.template(), k: ti.template()):
+    """A replacement scheme's own per-point results (``scheme.finish_block``), if any."""
+    if ti.static(hasattr(k.variant.scheme, "finish_block")):
+        k.variant.scheme.finish_block(s, k)
 
 
 @ti.kernel
@@ -216,7 +238,7 @@ def integrate_points(run: RUN_PACK, variant: ti.template()):
     n_steps = run.dphi.shape[0]
     for task in range(run.point.shape[0] // lanes * run.block_stride):
         if task % run.block_stride == 0:  # one block per task, see lanes.CPU_BLOCK_STRIDE
-            s = BLOCK_TYPES[lanes](0)
+            s = BLOCKS[variant.scheme, lanes](0)
             start_block(s, k, task // run.block_stride * lanes)
             for m in range(run.n_transient + run.n_record):
                 s.window_period = m - run.n_transient
@@ -240,3 +262,4 @@ def integrate_points(run: RUN_PACK, variant: ti.template()):
                     if not any_alive(s, k):
                         break
             finish_block(s, k)
+            finish_scheme(s, k)

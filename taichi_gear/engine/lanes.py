@@ -63,13 +63,19 @@ ONE_LANE_WRITES = ("x", "v", "branch", "state", "sides", "phi00", "phi01", "phi1
 ONE_LANE_READS = ("F", "eps_omega2") + ONE_LANE_WRITES
 
 
-def block_type(lanes: int):
+def block_type(lanes: int, extra_f64: tuple = (), extra_i32: tuple = (),
+               extra_scalars: tuple = ()):
     """The Taichi struct of one block: the per-lane members (vectors of L lanes), and where
     the block is: its first point ``p0``, and the recorded period ``window_period`` (the
-    period's index in the record; ``recording`` is 1 there, 0 in the transient)."""
+    period's index in the record; ``recording`` is 1 there, 0 in the transient).
+
+    A replacement scheme may add members of its own: float64 and i32 lane vectors, and
+    float64 numbers shared by the block (``extra_*``; engine.exact's propagator cache)."""
     vec = ti.types.vector(lanes, f64)
     ivec = ti.types.vector(lanes, i32)
-    members = {name: vec for name in BLOCK_F64} | {name: ivec for name in BLOCK_I32}
+    members = ({name: vec for name in BLOCK_F64 + tuple(extra_f64)}
+               | {name: ivec for name in BLOCK_I32 + tuple(extra_i32)}
+               | {name: f64 for name in extra_scalars})
     return ti.types.struct(**members, alive=ti.types.vector(lanes, ti.u1),
                            p0=i32, recording=i32, window_period=i32)
 

@@ -18,13 +18,13 @@ import numpy as np
 from taichi_gear.conventions import STATUS_DIVERGED, STATUS_HIT_OVERFLOW, mesh_period
 from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.mesh.tables import MeshTables, StepGrid, build_step_grid, check_step_stability
-from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.params import EXACT_STEPS, ModelParams, Numerics, ParameterError
 
 from . import contract as C
 from .contract import RawRun
 
-__all__ = ["RawRun", "Window", "join_records", "merge_runs", "point_array", "run_passes",
-           "run_points"]
+__all__ = ["RawRun", "Window", "join_records", "merge_runs", "point_array",
+           "resolve_integrator", "run_passes", "run_points"]
 
 
 @dataclass(frozen=True)
@@ -95,10 +95,17 @@ def run_points(
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     tables = tables or mesh_tables(base)
-    steps = np.array([numerics.steps_for(w) for w in points[:, 0]], dtype=np.int64)
+    exact = scheme is None and resolve_integrator(numerics, tables) == "exact"
+    steps = np.array([EXACT_STEPS if exact else numerics.steps_for(w) for w in points[:, 0]],
+                     dtype=np.int64)
     groups = np.unique(steps)
     for s in groups:  # the smallest ω of each group has the largest time step
-        check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
+        if not exact:
+            check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
+    if exact:
+        from .exact import ExactPieces
+
+        scheme = ExactPieces
     if history and groups.size > 1:
         raise ValueError("history needs one step count for all points")
     ensure_taichi()  # on the arch of runtime.use_arch
@@ -120,6 +127,21 @@ def run_points(
                       tables, **options))
              for s in groups]
     return merge_runs(parts, points.shape[0])
+
+
+def resolve_integrator(numerics: Numerics, tables: MeshTables) -> str:
+    """The integrator that runs: ``exact`` or ``rk4`` (numerics.integrator; ``auto`` takes
+    exact where the tables allow it, tables.exact_problem). Asked for on tables it cannot
+    run on, ``exact`` is a ParameterError that says why."""
+    if numerics.integrator == "rk4":
+        return "rk4"
+    problem = tables.exact_problem()
+    if problem is None:
+        return "exact"
+    if numerics.integrator == "exact":
+        raise ParameterError(f"integrator=exact needs tables constant in each zone (MODEL.md "
+                             f"§11), and these cannot: {problem}; use integrator=rk4 or auto")
+    return "rk4"
 
 
 def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods, *,
@@ -178,6 +200,7 @@ def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
     joined = dict(vars(last))
     joined["strobe"] = np.concatenate([r.strobe for r in runs], axis=1)
     joined["counts"] = sum(r.counts for r in runs)
+    joined["work"] = sum(r.work for r in runs)
     joined["n_hits"] = sum(r.n_hits for r in runs)
     joined["counts_at"] = first.counts_at
     hits = first.hit_phase.shape[2]
@@ -231,6 +254,14 @@ def flat_stage_table(grid: StepGrid) -> np.ndarray:
     return np.ascontiguousarray(grid.stage.transpose(1, 0, 2)).ravel()
 
 
+def forcing_table(grid: StepGrid) -> np.ndarray:
+    """cos 2πφ and sin 2πφ at each step's start and end, flat and step-major (the
+    contract's ``forcing``)."""
+    ends = [2.0 * np.pi * grid.phase0, 2.0 * np.pi * (grid.phase0 + grid.dphi)]
+    return np.ascontiguousarray(np.stack([f(a) for a in ends for f in (np.cos, np.sin)],
+                                         axis=1)).ravel()
+
+
 def constant_within_steps(grid: StepGrid) -> bool:
     """Whether every table but the forcing cosine is constant over each step (the
     piecewise preset on its zone-aligned grid): the kernel then reads one value per
@@ -274,10 +305,12 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
     variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme,
                        own_periods)
     hist_periods = numerics.history_periods if history else 0
+    samples = getattr(scheme, "history_samples", 1)  # history samples a grid step
     total = window.transient + window.record
     buffers = C.allocate(padded, C.Sizes(record=window.record, n_max=window.n_max,
                                          hits=max(hits, 1)))
-    trace = _history_buffers(padded if history else 1, max(hist_periods * grid.steps, 1))
+    trace = _history_buffers(padded if history else 1,
+                             max(hist_periods * grid.steps * samples, 1))
     settings = {"n_transient": window.transient, "n_record": window.record,
                 "record_offset": window.offset,
                 "record_whole": window.record if window.whole is None else window.whole,
@@ -286,7 +319,8 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
                 "divergence_limit": float(numerics.divergence_limit),
                 "keep_hits": int(hits > 0), "block_stride": stride}
     inputs = {"point": points, "stage": flat_stage, "dphi": grid.dphi, "phase0": grid.phase0,
-              "zone": grid.zone, "periods": np.ascontiguousarray(periods, dtype=np.int32)}
+              "zone": grid.zone, "periods": np.ascontiguousarray(periods, dtype=np.int32),
+              "forcing": forcing_table(grid)}
     marker = announce_compilation(variant.describe())
     with _interrupts_held():
         pack = kernel.run_pack({**inputs, **buffers, **trace, **settings})
@@ -298,7 +332,7 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
         points = points[:n]
     history_arrays = None
     if history:
-        history_arrays = _history(trace, points, grid, hist_periods, total, grid.steps)
+        history_arrays = _history(trace, points, grid, hist_periods, total, samples)
     return _raw_run(buffers, numerics, diagnostics, history_arrays, np.full(n, steps))
 
 
@@ -332,11 +366,14 @@ def _history_buffers(points: int, length: int) -> dict[str, np.ndarray]:
             "history_state": np.full((points, length), -1, dtype=np.int32)}
 
 
-def _history(trace, points, grid, periods, total, steps) -> dict[str, np.ndarray]:
-    """The history arrays t, x, v, Fm, state of the points (one row each)."""
+def _history(trace, points, grid, periods, total, samples) -> dict[str, np.ndarray]:
+    """The history arrays t, x, v, Fm, state of the points (one row each): ``samples``
+    a grid step (1: at each step's start)."""
     period = mesh_period(points[:, 0])
-    phase = np.r_[[grid.phase0] * periods].ravel()
-    cycle = np.repeat(np.arange(total - periods, total), steps)
+    starts = grid.phase0 if samples == 1 else (
+        grid.phase0[:, None] + np.arange(samples)[None, :] / samples * grid.dphi[:, None]).ravel()
+    phase = np.r_[[starts] * periods].ravel()
+    cycle = np.repeat(np.arange(total - periods, total), grid.steps * samples)
     f = trace["history_f"]
     return {"t": (cycle + phase)[None, :] * period[:, None],
             "x": f[:, :, 0], "v": f[:, :, 1], "Fm": f[:, :, 2],

@@ -116,9 +116,10 @@ def sides_of(x, k: ti.template()):
 @ti.func
 def side_band(sides, k: ti.template()):
     """(lo, hi): x may move within [lo, hi) without changing side of any section line, for
-    the sides recorded in ``sides`` (an empty band if the bits disagree with each other)."""
-    lo = lanes_like(sides, -UNBOUNDED)
-    hi = lanes_like(sides, UNBOUNDED)
+    the sides recorded in ``sides`` (an empty band if the bits disagree with each other);
+    a lane vector, or a number for one lane's mask (the exact integrator's)."""
+    lo = sides * 0.0 - UNBOUNDED
+    hi = sides * 0.0 + UNBOUNDED
     for line in ti.static(range(N_LINES)):
         c = section_level(line, k)
         above = side_of(sides, line) > 0
@@ -249,6 +250,13 @@ def add_contact_damping(s: ti.template(), k: ti.template(), mask, m0, mh, m1, h)
                                   + 4.0 * mesh_row(mh, M_H) * mesh_row(mh, M_XI)
                                   + mesh_row(m1, M_H) * mesh_row(m1, M_XI)) / 6.0,
         s.damping)
+
+
+@ti.func
+def add_contact_damping_rate(s: ti.template(), mask, h, damping):
+    """The integral of a damping coefficient constant over a step of length h (c0 + ξ [in
+    contact], the exact integrator's), added in the lanes of mask (add_contact_damping)."""
+    s.damping = ti.select(mask, s.damping + h * damping, s.damping)
 
 
 @ti.func

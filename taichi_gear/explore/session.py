@@ -196,7 +196,8 @@ def context(source: Source) -> str:
     fixed = [f"{NAMES[k]} = {getattr(r.params, k):.6g}" for k in ("omega", "F", "eps")
              if k not in shown]
     n = r.numerics
-    steps = f"S = {n.steps_per_period}" if n.steps_per_period else "S auto"
+    steps = ("exact integrator" if n.integrator == "exact" else
+             f"RK4, S = {n.steps_per_period}" if n.steps_per_period else "RK4, S auto")
     words = [", ".join(fixed), r.params.label(),
              f"{n.transient} + {n.record} mesh periods, {steps}, {n.counting} counting"]
     if source.kind == "map":

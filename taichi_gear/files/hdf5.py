@@ -329,7 +329,7 @@ def write_attributes(obj, attrs: dict) -> None:
 
 
 #: Numerics fields that files of an earlier version lack (their defaults then apply).
-NUMERICS_ADDED_LATER = ("phase0",)
+NUMERICS_ADDED_LATER = ("phase0", "integrator")
 
 
 def model_attributes(attrs: dict) -> dict:
@@ -366,4 +366,5 @@ def model_and_numerics(attrs: dict) -> tuple[ModelParams, Numerics]:
     numerics = {f.name: plain(attrs[f.name]) for f in fields(Numerics)
                 if f.name in attrs or f.name not in NUMERICS_ADDED_LATER}
     numerics["lyapunov"] = bool(numerics["lyapunov"])
+    numerics.setdefault("integrator", "rk4")  # files of earlier versions: RK4 ran
     return ModelParams(**model), Numerics(**numerics)

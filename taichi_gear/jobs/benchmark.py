@@ -1,13 +1,15 @@
 """The benchmark workload, and taichi_gear's own throughput on it (``taichi-gear bench``).
 
 Workload: a size×size ω×F map, ω ∈ [0.2, 2.0], F ∈ [0.02, 0.2], ε = 0.25, 200 transient +
-100 recorded mesh periods, 256 RK4 steps per period, five-state model, piecewise preset.
+100 recorded mesh periods, 256 RK4 steps per period, five-state model, piecewise preset
+(the exact integrator's rows run the same map with integrator=exact).
 The comparison with NumPy, Numba and C implementations of the same algorithm lives in the
 repository's benchmarks/ folder (``python -m benchmarks.bench``).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -31,7 +33,8 @@ def workload(n_omega: int = 64, n_load: int = 64, preset: str = "piecewise"):
     omega = np.linspace(*OMEGA, n_omega)
     load = np.linspace(*LOAD, n_load)
     ww, ff = np.meshgrid(omega, load)
-    numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD)
+    numerics = Numerics(steps_per_period=STEPS, transient=TRANSIENT, record=RECORD,
+                        integrator="rk4")
     params = ModelParams(omega=1.0, F=0.1, eps=EPS, preset=preset)
     tables = mesh_tables(params)
     grid = build_step_grid(tables, STEPS)
@@ -55,16 +58,34 @@ def throughput(size: int = 64, arch: str | None = None,
                     max_memory_gib=max_memory_gib)
     ensure_taichi(arch)
 
-    points, grid, _, numerics, params = workload(size, size)
+    points, _, _, numerics, params = workload(size, size)
     rows = []
-    for lyapunov in (True, False):
-        num = numerics.replace(lyapunov=lyapunov)
-        run_points(points[:2], params, num, max_hits=0)  # compile, or load the cached kernel
-        t = time.perf_counter()
-        run_points(points, params, num, max_hits=0)
-        seconds = time.perf_counter() - t
-        steps = points.shape[0] * (num.transient + num.record) * grid.steps
-        rows.append({"lyapunov": lyapunov, "seconds": seconds,
-                     "msteps_per_s": steps / seconds / 1e6,
-                     "points_per_s": points.shape[0] / seconds})
+    for integrator in ("rk4", "exact"):
+        for lyapunov in (True, False):
+            num = numerics.replace(lyapunov=lyapunov, integrator=integrator)
+            run_points(points[:2], params, num, max_hits=0)  # compile, or load the cache
+            t = time.perf_counter()
+            raw = run_points(points, params, num, max_hits=0)
+            seconds = time.perf_counter() - t
+            periods = points.shape[0] * (num.transient + num.record)
+            steps = periods * raw.steps_per_period[0]
+            rows.append({"integrator": integrator, "lyapunov": lyapunov, "seconds": seconds,
+                         "msteps_per_s": steps / seconds / 1e6,
+                         "points_per_s": points.shape[0] / seconds,
+                         "evaluations_per_period": float(raw.work.sum()) / periods})
     return rows
+
+
+
+def report(rows: list[dict], size: int, arch: str) -> str:
+    """The rows of :func:`throughput` as ``taichi-gear bench`` prints them."""
+    lines = [(f"{size}×{size} ω×F map, {TRANSIENT} + {RECORD} mesh periods (RK4: {STEPS} "
+              f"steps per period); arch {arch}, {os.cpu_count()} CPU threads")]
+    for row in rows:
+        work = (f"  {row['evaluations_per_period']:5.1f} closed-form evaluations a period"
+                if row["integrator"] == "exact" else "")
+        lines.append(f"  {row['integrator']:5}  Lyapunov {'on ' if row['lyapunov'] else 'off'}  "
+                     f"{row['seconds']:7.2f} s  {row['points_per_s']:9.0f} points/s{work}")
+    lines.append("for bare stepping, NumPy, Numba and C side by side: python -m benchmarks.bench "
+                 "(in the repository)")
+    return "\n".join(lines)

@@ -64,7 +64,7 @@ from taichi_gear.params import (
     ParameterError,
     split_options,
 )
-from taichi_gear.planning import check_resources, check_run, map_needs
+from taichi_gear.planning import check_resources, check_run, map_needs, with_integrator
 from taichi_gear.point_fields import point_dataclass
 
 from .options import MAP
@@ -360,6 +360,7 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
     model_options, numerics = split_options(model_options, numerics)
     ics = ics or InitialConditions()
     base, fixed_vals = check_run((x, y), fixed or {}, numerics, **model_options)
+    numerics = with_integrator(base, numerics)
     tile_points = MAP["tile_points"].check(tile_points)
     if arch is not None:
         use_arch(arch)

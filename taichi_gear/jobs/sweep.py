@@ -47,7 +47,7 @@ from taichi_gear.files.schema import (
     write_fields,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
-from taichi_gear.planning import check_resources, check_run, sweep_needs
+from taichi_gear.planning import check_resources, check_run, sweep_needs, with_integrator
 from taichi_gear.point_fields import point_dataclass
 
 from .options import BIFURCATION_TOL, DIRECTIONS, SWEEP, SWEEP_MAX_HITS
@@ -368,6 +368,7 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
     tol = check_bifurcation_tol(axis, bifurcation_tol, bifurcations)
     model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)
+    numerics = with_integrator(params, numerics)
     check_resources(f"a {axis.num}-point sweep", *sweep_needs(axis.num, numerics, max_hits),
                     out=out, max_memory_gib=max_memory_gib)
     if arch is not None:

@@ -44,7 +44,7 @@ from taichi_gear.files.schema import (
     write_fields,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError, split_options
-from taichi_gear.planning import bytes_per_point, check_point, check_resources
+from taichi_gear.planning import bytes_per_point, check_point, check_resources, with_integrator
 from taichi_gear.point_fields import point_dataclass, point_field
 from taichi_gear.progress import Progress
 
@@ -243,6 +243,7 @@ def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = N
 
     check_outputs(out, plot)
     check_point(params, numerics)
+    numerics = with_integrator(params, numerics)
     check_resources(f"a trajectory of {numerics.record:,} recorded periods",
                     *trajectory_needs(params, numerics), out=out,
                     max_memory_gib=max_memory_gib)

@@ -77,6 +77,26 @@ class MeshTables:
             zone == ZONE_DOUBLE, self.sample(name, ZONE_DOUBLE, s), self.sample(name, ZONE_SINGLE, s)
         )
 
+    def exact_problem(self) -> str | None:
+        """Why the exact integrator (MODEL.md §11) cannot run on these tables, or None: it
+        needs every table constant in each zone, the same stiffness and damping on both
+        sides, no friction (h = 1), a half-backlash > 0, and contact damping > 0 and
+        below critical in each zone."""
+        names = ("k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back")
+        if any(np.ptp(getattr(self, name)[z]) != 0.0 for name in names for z in (0, 1)):
+            return "its tables vary inside a zone"
+        if not (np.array_equal(self.k_drive, self.k_back)
+                and np.array_equal(self.xi_drive, self.xi_back)):
+            return "its drive and back sides differ"
+        if np.any(self.h_drive != 1.0) or np.any(self.h_back != 1.0):
+            return "it has friction (h != 1)"
+        if np.any(self.D <= 0.0):
+            return "its half-backlash is 0"
+        damping = self.xi_drive[:, 0] + self.free_damping
+        if np.any(damping <= 0.0) or np.any(damping * damping / 4.0 >= self.k_drive[:, 0]):
+            return "its contact damping is 0 or not below critical"
+        return None
+
     def mean(self, name: str) -> float:
         """Phase average of a table over one mesh period (trapezoid rule per zone)."""
         split = self.eps_m - 1.0

@@ -1,0 +1,437 @@
+"""The located search of the exact integrator: one lane's grid step with every contact
+event, turning point and section crossing found on the closed form (engine.closed_form).
+
+Two passes over the same pieces, so that what a run records never changes its motion:
+
+* **dynamics** (``located_step``): the step is walked left to right in intervals on
+  which x is provably split into at most three monotone parts (``interval_level``: the
+  Hermite enclosure of x clear of the branch's contact surfaces, or the sign of v, x'' or
+  x‴ kept over the interval, ``keeps_sign``); the turning points are located, and the
+  first contact surface crossed ends the piece (``cross_surface``), the next starting
+  there on the other branch. Only the surfaces decide, so a map, a sweep and a trajectory
+  take the same steps, bit for bit.
+* **records** (``record_piece``, read-only on a finished piece): in the recorded window
+  the same walk with the section lines in place of the surfaces: a line is crossed in a
+  monotone part exactly when x ends on its other side; crossings are counted (and located
+  where hits are kept), turning points go to the grazing records; and the history's
+  samples and the extremes are taken on the closed form.
+"""
+
+import taichi as ti
+
+from taichi_gear.conventions import BRANCH_FREE, STATUS_EVENT_LIMIT
+
+from .closed_form import (
+    HERMITE_ERROR,
+    ROUNDING_MARGIN,
+    derived_state,
+    find_root,
+    hull,
+    keeps_sign,
+    model_acceleration,
+    new_piece,
+    piece_state,
+    surface_crossed,
+    surfaces_clear,
+    tangent_times,
+)
+from .contract import N_LINES
+from .lanes import f64, i32, int_lanes_like, lane_value, lanes_like, lnot, with_lane
+from .model import contact_state
+from .record import (
+    enter_states,
+    note_extremum,
+    record_crossing,
+    section_level,
+    side_band,
+    side_of,
+    with_side,
+)
+
+#: Relative distance within which a section line is the contact surface just crossed.
+SURFACE_MATCH = 1e-12
+#: Intervals one walk may take before it stops looking (the point is then flagged with
+#: STATUS_EVENT_LIMIT), and the relative width below which an interval is decomposed
+#: without the third-derivative test.
+MAX_INTERVALS = 400
+MIN_WIDTH = 1e-10
+#: Pieces one grid step may have (contact events + 1) before the rest is taken whole.
+MAX_PIECES = 9
+#: History samples per grid step: the exact integrator's history is EXACT_STEPS × this a
+#: period (256), taken on the closed form between the grid's nodes.
+HISTORY_SAMPLES = 8
+#: The walks: the motion (contact surfaces decide), or the records (section lines).
+DYNAMICS, RECORDS = 0, 1
+
+#: What the located search of one lane carries through a grid step: the branch, the side
+#: mask, the tangent map Φ, the status bits, and its work and damping sums.
+WORK = ti.types.struct(branch=i32, sides=i32, phi00=f64, phi01=f64, phi10=f64, phi11=f64,
+                       flags=i32, evaluations=i32, events=i32, damping=f64)
+
+
+@ti.func
+def lane_work(s: ti.template(), lane):
+    """The WORK of lane ``lane`` of the block at the step's start."""
+    return WORK(branch=lane_value(s.branch, lane), sides=lane_value(s.sides, lane),
+                phi00=lane_value(s.phi00, lane), phi01=lane_value(s.phi01, lane),
+                phi10=lane_value(s.phi10, lane), phi11=lane_value(s.phi11, lane),
+                flags=0, evaluations=0, events=0, damping=0.0)
+
+
+@ti.func
+def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.template(),
+                   q: ti.template(), e0: ti.template(), e1: ti.template(), d, h,
+                   mode: ti.template()):
+    """What an interval of length d from STATE e0 to e1 on piece p needs: −1 nothing (the
+    Hermite enclosure of x clears the branch's surfaces (DYNAMICS) or the section lines
+    around x, x monotone where turning points are recorded (RECORDS)); 1: x is monotone;
+    2: x'' keeps its sign (v has at most one root); 3: x‴ does (x'' at most one, v at most
+    two); 0: none of these is proven, halve it (NUMERICS.md, "The exact integrator")."""
+    d4 = d * d * d * d * HERMITE_ERROR
+    margin = ROUNDING_MARGIN * p.scale
+    lo, hi = hull(e0.x, e0.v, e1.x, e1.v, d)
+    lo -= p.m4 * d4 + margin
+    hi += p.m4 * d4 + margin
+    v_lo, v_hi = hull(e0.v, e0.a, e1.v, e1.a, d)
+    v_margin = p.m5 * d4 + margin * (1.0 + q.w + ti.sqrt(p.kap) + q.c0)
+    monotone = (v_lo - v_margin > 0.0) | (v_hi + v_margin < 0.0)
+    clear = False
+    if ti.static(mode == DYNAMICS):
+        clear = surfaces_clear(lo, hi, w.branch, q.D)
+    else:
+        band_lo, band_hi = side_band(w.sides, k)
+        clear = (lo >= band_lo) & (hi < band_hi)
+        if ti.static(k.variant.grazing):
+            clear = clear & monotone
+    level = 0
+    if clear:
+        level = -1
+    elif monotone:
+        level = 1
+    elif keeps_sign(e0.a, e1.a, p.m3, d):
+        level = 2
+    elif keeps_sign(e0.j, e1.j, p.m4, d) | (d < MIN_WIDTH * h):
+        level = 3
+    return level
+
+
+@ti.func
+def turning_points(p: ti.template(), q: ti.template(), w: ti.template(), level, t,
+                   e0: ti.template(), t1, e1: ti.template(), h):
+    """The turning points of x (roots of v) in [t, t1], in order, at most two: none at
+    level 1; at level 2 one where v changes sign; at level 3 one on each side of the root
+    of x'' (v is monotone on each). Returns their count, times and STATEs."""
+    split, e_split = t1, e1
+    if (level == 3) & (e0.a * e1.a < 0.0):
+        split, e_split, n = find_root(p, q, 2, 0.0, e0, t, e1, t1, h)
+        w.evaluations += n
+    turn_1, turn_2, e_turn_1, e_turn_2, turns = t1, t1, e1, e1, 0
+    if level >= 2:
+        for half in range(2):  # dynamic: one copy of the root finder
+            lo_t, hi_t, e_a, e_b = t, split, e0, e_split
+            if half == 1:
+                lo_t, hi_t, e_a, e_b = split, t1, e_split, e1
+            if (hi_t > lo_t) & (e_a.v * e_b.v < 0.0):
+                root, e_root, n = find_root(p, q, 1, 0.0, e_a, lo_t, e_b, hi_t, h)
+                w.evaluations += n
+                if turns == 0:
+                    turn_1, e_turn_1 = root, e_root
+                else:
+                    turn_2, e_turn_2 = root, e_root
+                turns += 1
+    return turns, turn_1, e_turn_1, turn_2, e_turn_2
+
+
+@ti.func
+def record_part_lines(s: ti.template(), k: ti.template(), step: ti.template(),
+                      w: ti.template(), lane, p: ti.template(), q: ti.template(),
+                      e_start: ti.template(), part_start, e_end: ti.template(), part_end,
+                      x_end, event, surface, direction, h):
+    """The section lines crossed in a monotone part of the record that ends at part_end
+    with x = x_end (at a contact event: on the surface, whose own line the event crosses in
+    its direction): counted, and where hits are kept located on the closed form."""
+    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
+    for line in range(N_LINES):  # dynamic: one copy of the root finder
+        c = section_level(line, k)
+        side_end = ti.select(x_end >= c, 1, -1)
+        on_surface = event & (ti.abs(c - surface) <= SURFACE_MATCH * (1.0 + ti.abs(c)))
+        if on_surface:
+            side_end = direction
+        if side_end != side_of(w.sides, line):
+            t_cross, v_cross = part_end, e_end.v
+            if (k.run.keep_hits != 0) & lnot(on_surface):
+                t_cross, e_cross, n = find_root(p, q, 0, c, e_start, part_start, e_end,
+                                                part_end, h)
+                v_cross = e_cross.v
+                w.evaluations += n
+            phase = step.phase0 + t_cross / h * step.dphi
+            w.flags |= lane_value(record_crossing(
+                s, k, one, line, lanes_like(s.x, phase), lanes_like(s.x, v_cross),
+                int_lanes_like(s.branch, side_end)), lane)
+            w.sides = with_side(w.sides, line, side_end)
+
+
+@ti.func
+def monotone_parts(s: ti.template(), k: ti.template(), step: ti.template(),
+                   w: ti.template(), lane, p: ti.template(), q: ti.template(), t,
+                   e0: ti.template(), t1, e1: ti.template(), level, h, mode: ti.template(),
+                   tb, ends_on, surface_b, direction_b):
+    """Walk the interval [t, t1] through its monotone parts, in order. DYNAMICS: the
+    first contact surface crossed ends it (returned: whether, when, the piece's STATE
+    there, the surface and the direction). RECORDS: the section lines crossed are
+    recorded (at tb, the piece's end, a contact event on ``surface_b`` in ``direction_b``
+    where ``ends_on``), and each turning point's x goes to the grazing records."""
+    turns, turn_1, e_turn_1, turn_2, e_turn_2 = turning_points(p, q, w, level, t, e0, t1,
+                                                               e1, h)
+    event = False
+    t_event, e_event = t1, e1
+    surface, direction = 0.0, 0
+    part_start, e_start = t, e0
+    for part in range(turns + 1):
+        part_end, e_end = t1, e1
+        if part < turns:
+            part_end, e_end = turn_1, e_turn_1
+            if part == 1:
+                part_end, e_end = turn_2, e_turn_2
+        x_end = e_end.x
+        if ti.static(mode == DYNAMICS):
+            surface, direction = surface_crossed(w.branch, x_end, q.D)
+            if direction != 0:
+                event = True
+                t_event, e_event, n = find_root(p, q, 0, surface, e_start, part_start, e_end,
+                                                part_end, h)
+                w.evaluations += n
+                break
+        else:
+            at_event = ends_on & (part_end == tb)
+            record_part_lines(s, k, step, w, lane, p, q, e_start, part_start, e_end, part_end,
+                              x_end, at_event, surface_b, direction_b, h)
+            if ti.static(k.variant.grazing):  # noqa: SIM102 - compile-time branch
+                if part < turns:  # a turning point: its x for the records
+                    note_extremum(k, s.p0 + lane, x_end, x_end > e_start.x)
+        part_start, e_start = part_end, e_end
+    return event, t_event, e_event, surface, direction
+
+
+@ti.func
+def walk(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(), lane,
+         p: ti.template(), q: ti.template(), ta, e_a: ti.template(), tb, e_b: ti.template(),
+         h, mode: ti.template(), ends_on, surface_b, direction_b):
+    """The walk of piece p from ta (STATE e_a) to tb (STATE e_b) in intervals that double
+    after each success and halve where nothing is proven (see the module's docstring).
+    Returns, for DYNAMICS, the first contact event as monotone_parts gives it."""
+    t, e0, d = ta, e_a, tb - ta
+    first = True  # the first interval is the whole walk: e_b
+    intervals = 0
+    event = False
+    t_event, e_event = tb, e_b
+    surface, direction = 0.0, 0
+    while t < tb:
+        if intervals >= MAX_INTERVALS:  # give up looking: the rest is taken whole
+            w.flags |= STATUS_EVENT_LIMIT
+            break
+        intervals += 1
+        t1 = ti.min(t + d, tb)
+        if tb - t1 < MIN_WIDTH * h:
+            t1 = tb
+        d = t1 - t
+        e1 = e_b
+        if not first:
+            e1 = piece_state(p, q, t1)
+            w.evaluations += 1
+        first = False
+        if t1 == tb:
+            e1 = e_b  # the walk's end, as given (on the surface at an event)
+        level = interval_level(s, k, w, p, q, e0, e1, d, h, mode)
+        if level == 0:
+            d *= 0.5
+            continue
+        if level > 0:
+            event, t_event, e_event, surface, direction = monotone_parts(
+                s, k, step, w, lane, p, q, t, e0, t1, e1, level, h, mode, tb, ends_on,
+                surface_b, direction_b)
+        if event:
+            break
+        t, e0 = t1, e1
+        d *= 2.0
+    return event, t_event, e_event, surface, direction
+
+
+@ti.func
+def record_piece(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(),
+                 lane, p: ti.template(), q: ti.template(), ta, e_a: ti.template(), tb,
+                 e_b: ti.template(), h, ends_on, surface, direction):
+    """What a finished piece (from ta to tb, ending on ``surface`` where ``ends_on``)
+    leaves in the records: its section crossings and turning points in the recorded
+    window; the history's samples in [ta, tb) (and the extremes there)."""
+    if s.recording:
+        walk(s, k, step, w, lane, p, q, ta, e_a, tb, e_b, h, RECORDS, ends_on, surface,
+             direction)
+    if ti.static(k.variant.history or k.variant.diagnostics):
+        period = s.window_period + k.run.n_transient
+        keep, measure = False, False
+        if ti.static(k.variant.history):
+            keep = period >= k.run.history_from
+        if ti.static(k.variant.diagnostics):
+            measure = s.recording != 0
+        if keep | measure:
+            for i in range(HISTORY_SAMPLES):  # dynamic: one copy of the sample
+                tau = i * h / HISTORY_SAMPLES
+                if (tau >= ta) & (tau < tb):
+                    e = e_a
+                    if tau > ta:
+                        e = piece_state(p, q, tau)
+                    force = ti.select(p.branch != BRANCH_FREE,
+                                      p.kap * (e.x - p.branch * q.D) + (p.damp - q.c0) * e.v,
+                                      0.0)
+                    if ti.static(k.variant.history):  # noqa: SIM102 - compile-time branch
+                        if keep:
+                            slot = ((period - k.run.history_from) * k.run.dphi.shape[0]
+                                    + step.j) * HISTORY_SAMPLES + i
+                            record_history_sample(k, s.p0 + lane, slot, e.x, e.v, force,
+                                                  contact_state(step.zone, p.branch))
+                    if measure:
+                        track_sample(s, lane, e.x, e.v, force)
+
+
+@ti.func
+def record_history_sample(k: ti.template(), p, slot, x, v, force, state):
+    """x, v, F_m and the meshing state of point p in history slot ``slot``."""
+    k.run.history_f[p, slot, 0] = x
+    k.run.history_f[p, slot, 1] = v
+    k.run.history_f[p, slot, 2] = force
+    k.run.history_state[p, slot] = state
+
+
+@ti.func
+def track_sample(s: ti.template(), lane, x, v, force):
+    """The extremes of x, v and F_m, at a sample of lane ``lane`` (record.track_extremes
+    adds the grid's nodes)."""
+    s.x_min = with_lane(s.x_min, lane, ti.min(lane_value(s.x_min, lane), x))
+    s.x_max = with_lane(s.x_max, lane, ti.max(lane_value(s.x_max, lane), x))
+    s.v_min = with_lane(s.v_min, lane, ti.min(lane_value(s.v_min, lane), v))
+    s.v_max = with_lane(s.v_max, lane, ti.max(lane_value(s.v_max, lane), v))
+    s.fm_min = with_lane(s.fm_min, lane, ti.min(lane_value(s.fm_min, lane), force))
+    s.fm_max = with_lane(s.fm_max, lane, ti.max(lane_value(s.fm_max, lane), force))
+
+
+@ti.func
+def cross_surface(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(),
+                  lane, p: ti.template(), q: ti.template(), t_event, e_event: ti.template(),
+                  surface, direction):
+    """End the piece p on the contact surface at t_event: its damping and tangent map, the
+    saltation S = [[1, 0], [(a⁺ − a⁻)/v, 1]] (the surface g = ±(x ∓ D), D constant in a
+    zone), the branch beyond it and the state entered. Returns the new piece and its
+    STATE at its start."""
+    new_branch = ti.select(w.branch == BRANCH_FREE, direction, BRANCH_FREE)
+    w.damping += (t_event - p.tp) * p.damp
+    w.phi00, w.phi01, w.phi10, w.phi11 = tangent_times(e_event, w.phi00, w.phi01, w.phi10,
+                                                       w.phi11)
+    p_next = new_piece(q, surface, e_event.v, new_branch, t_event, e_event.ct, e_event.st)
+    e_next = derived_state(p_next, q, surface, e_event.v, e_event.ct, e_event.st,
+                           1.0, 0.0, 0.0, 1.0)
+    if e_event.v != 0.0:
+        a_minus = model_acceleration(surface, e_event.v, e_event.ct, w.branch, p.kap, p.damp,
+                                     q.D, q.F, q.A)
+        jump = (e_next.a - a_minus) / e_event.v
+        w.phi10 += jump * w.phi00
+        w.phi11 += jump * w.phi01
+    w.branch = new_branch
+    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
+    enter_states(s, k, int_lanes_like(s.branch, contact_state(step.zone, new_branch)),
+                 step.zone, one)
+    w.events += 1
+    return p_next, e_next
+
+
+@ti.func
+def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
+                 q: ti.template(), p_first: ti.template(), start: ti.template(),
+                 end: ti.template()):
+    """The grid step of one lane through its contact events (see the module's docstring):
+    each piece walked until it crosses a contact surface (``walk``, DYNAMICS), then its
+    records taken (``record_piece``), and the next piece started there
+    (``cross_surface``); the last one ends at the step's end.
+
+    p_first: the piece from the step's start; start, end: its STATEs at the step's start
+    and end."""
+    h = lane_value(step.dt, lane)
+    w = lane_work(s, lane)
+    p = p_first
+    e0 = start
+    e_end = end
+    t = 0.0
+    for piece in range(MAX_PIECES):  # dynamic: one copy of the walk
+        if piece > 0:
+            e_end = piece_state(p, q, h)
+            w.evaluations += 1
+        event, t_event, e_event, surface, direction = walk(
+            s, k, step, w, lane, p, q, t, e0, h, e_end, h, DYNAMICS, False, 0.0, 0)
+        if event & (piece == MAX_PIECES - 1):  # one event too many: the rest whole
+            w.flags |= STATUS_EVENT_LIMIT
+            event = False
+        if not event:
+            record_piece(s, k, step, w, lane, p, q, t, e0, h, e_end, h, False, 0.0, 0)
+            break
+        e_on = e_event
+        e_on.x = surface
+        record_piece(s, k, step, w, lane, p, q, t, e0, t_event, e_on, h, True, surface,
+                     direction)
+        p, e0 = cross_surface(s, k, step, w, lane, p, q, t_event, e_event, surface,
+                              direction)
+        t = t_event
+    w.damping += (h - p.tp) * p.damp
+    w.phi00, w.phi01, w.phi10, w.phi11 = tangent_times(e_end, w.phi00, w.phi01, w.phi10,
+                                                       w.phi11)
+    store_lane(s, k, w, lane, e_end)
+
+
+@ti.func
+def recorded_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
+                  q: ti.template(), p_first: ti.template(), start: ti.template(),
+                  end: ti.template()):
+    """The records of a step that the propagator took whole (no contact event in it)
+    but that crosses or turns near a section line, or keeps a history: its one piece, from
+    STATE ``start`` to ``end``, through ``record_piece``; the sides, status bits and work
+    back into the lane."""
+    w = lane_work(s, lane)
+    h = lane_value(step.dt, lane)
+    record_piece(s, k, step, w, lane, p_first, q, 0.0, start, h, end, h, False, 0.0, 0)
+    s.sides = with_lane(s.sides, lane, w.sides)
+    s.flags = with_lane(s.flags, lane, lane_value(s.flags, lane) | w.flags)
+    s.n_evaluations = with_lane(s.n_evaluations, lane,
+                                lane_value(s.n_evaluations, lane) + w.evaluations)
+
+
+@ti.func
+def store_lane(s: ti.template(), k: ti.template(), w: ti.template(), lane, e: ti.template()):
+    """The located step's end state, branch, sides, tangent map, damping, status and work,
+    back into lane ``lane`` of the block (in the transient the sides are those of x)."""
+    sides = w.sides
+    if not s.recording:
+        sides = scalar_sides(e.x, k)
+    s.x = with_lane(s.x, lane, e.x)
+    s.v = with_lane(s.v, lane, e.v)
+    s.branch = with_lane(s.branch, lane, w.branch)
+    s.sides = with_lane(s.sides, lane, sides)
+    if ti.static(k.variant.lyapunov):
+        s.phi00 = with_lane(s.phi00, lane, w.phi00)
+        s.phi01 = with_lane(s.phi01, lane, w.phi01)
+        s.phi10 = with_lane(s.phi10, lane, w.phi10)
+        s.phi11 = with_lane(s.phi11, lane, w.phi11)
+    if ti.static(k.variant.diagnostics):  # noqa: SIM102 - compile-time branch
+        if s.recording:
+            s.damping = with_lane(s.damping, lane, lane_value(s.damping, lane) + w.damping)
+    s.flags = with_lane(s.flags, lane, lane_value(s.flags, lane) | w.flags)
+    s.n_evaluations = with_lane(s.n_evaluations, lane,
+                                lane_value(s.n_evaluations, lane) + w.evaluations)
+    s.n_events = with_lane(s.n_events, lane, lane_value(s.n_events, lane) + w.events)
+
+
+@ti.func
+def scalar_sides(x, k: ti.template()):
+    """The side mask of one position x (record.sides_of for a number)."""
+    sides = 0
+    for line in ti.static(range(N_LINES)):
+        sides = with_side(sides, line, ti.select(x >= section_level(line, k), 1, -1))
+    return sides

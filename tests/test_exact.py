@@ -1,0 +1,203 @@
+"""The exact integrator (closed-form pieces, MODEL.md §11; taichi_gear.engine.exact).
+
+Checked against independent references: the DOP853 reference integrator of
+tests/reference.py at its tightest tolerance (strobe points, crossings), a monodromy built
+from the reference's own pieces with scipy's matrix exponential (Floquet multipliers), the
+analytic free flight near a section line (crossings 10⁻³ apart in time), and the RK4 path
+(chaotic points: TLE and 0-1 test within their sampling error).
+"""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from reference import k_tables, reference_orbit
+
+from taichi_gear.analysis.zero_one import zero_one_k
+from taichi_gear.engine.contract import W_EVENTS
+from taichi_gear.engine.launch import Window, point_array, resolve_integrator, run_points
+from taichi_gear.mesh.presets import mesh_tables
+from taichi_gear.params import ModelParams, Numerics, ParameterError
+
+BASE = ModelParams(omega=1.0, F=0.1, eps=0.25)
+ZETA = 0.07
+#: Periodic points of the piecewise model at ε = 0.25 (ω, F) with their period: codes
+#: 1-1-1-1-1, 3-1-1-1-1, 1-1-0-1-0, 1-1-0-0-0 and 1-0-0-0-0 (MODEL.md §9's regions).
+PERIODIC = [(0.6, 0.1, 1), (1.745, 0.13, 3), (2.0, 0.13, 1), (0.5, 0.13, 1), (0.2, 0.13, 1)]
+TIGHT = {"rtol": 1e-13, "atol": 1e-14}
+
+
+def settled(omega, F, periods=400):
+    """A state on the attractor at t = mT (from x0 = 1, v0 = 0)."""
+    raw = run_points(point_array(omega, F, 0.25, 1.0, 0.0), BASE,
+                     Numerics(integrator="exact", transient=periods, record=64), max_hits=0)
+    return raw.final_state[0]
+
+
+def passes(omega, F, z, periods, integrator="exact", params=BASE, hits=4096):
+    """``periods`` recorded periods from z at t = 0, crossings kept."""
+    return run_points(point_array(omega, F, 0.25, z[0], z[1]), params,
+                      Numerics(integrator=integrator, transient=0, record=max(periods, 2),
+                               n_max=1), max_hits=hits, window=Window(0, periods, periods))
+
+
+def product(maps):
+    m = np.eye(2)
+    for step in maps:
+        m = step @ m
+    return m
+
+
+@pytest.mark.parametrize("omega, F, n", PERIODIC)
+def test_strobe_points_and_crossings_agree_with_the_tight_reference(omega, F, n):
+    z = settled(omega, F)
+    ref = reference_orbit(omega, F, 0.25, x0=z[0], v0=z[1], n_periods=10, **TIGHT)
+    run = passes(omega, F, z, 10)
+    assert np.abs(run.strobe[0] - ref["strobe"][1:]).max() < 1e-11
+    T = 2 * math.pi / omega
+    for line, name in enumerate("pqrs"):
+        cross = ref["crossings"][name]
+        assert run.n_hits[0, line] == len(cross["t"])
+        count = len(cross["t"])
+        t = (run.hit_period[0, line, :count] + run.hit_phase[0, line, :count]) * T
+        assert np.abs(t - cross["t"]).max(initial=0) < 1e-9
+        assert np.abs(run.hit_v[0, line, :count] - cross["v"]).max(initial=0) < 1e-9
+        assert np.array_equal(run.hit_direction[0, line, :count], cross["direction"])
+
+
+def monodromy_from_reference_pieces(omega, F, z, n):
+    """The n-period monodromy from the reference's pieces: expm of each piece's constant
+    Jacobian [[0, 1], [−κ, −c]] over its duration, and at each contact event the saltation
+    [[1, 0], [c⁻ − c⁺, 1]] (the spring force is zero on the surface x = ±D, so a⁺ − a⁻ is
+    −(c⁺ − c⁻) v)."""
+    ref = reference_orbit(omega, F, 0.25, x0=z[0], v0=z[1], n_periods=n, **TIGHT)
+    k1, k2 = k_tables()
+    stiffness = {0: k2, 1: k1}
+
+    def jacobian(zone, branch):
+        kap = stiffness[zone] if branch else 0.0
+        damp = 2 * ZETA * math.sqrt(stiffness[zone]) if branch else 0.0
+        return np.array([[0.0, 1.0], [-kap, -damp]]), damp
+
+    events = {t for t, *_ in ref["contact_events"]}
+    log = ref["branch_log"]
+    end = n * 2 * math.pi / omega
+    m = np.eye(2)
+    for i, (t, zone, branch) in enumerate(log):
+        if i and t in events and branch != log[i - 1][2]:
+            m = np.array([[1.0, 0.0], [jacobian(zone, log[i - 1][2])[1]
+                                       - jacobian(zone, branch)[1], 1.0]]) @ m
+        t_next = log[i + 1][0] if i + 1 < len(log) else end
+        m = scipy.linalg.expm(jacobian(zone, branch)[0] * (t_next - t)) @ m
+    return m
+
+
+@pytest.mark.parametrize("omega, F, n", PERIODIC)
+def test_floquet_multipliers_agree_with_the_reference_pieces(omega, F, n):
+    z = settled(omega, F)
+    run = passes(omega, F, z, n)
+    exact = product(run.monodromy[0, :n])
+    reference = monodromy_from_reference_pieces(omega, F, z, n)
+    assert np.abs(exact - reference).max() < 1e-10
+    mu, mu_ref = (np.sort_complex(np.linalg.eigvals(m)) for m in (exact, reference))
+    assert np.abs(mu - mu_ref).max() < 1e-10
+
+
+def free_flight(line_value, beyond, maximum):
+    """A start in the single-tooth zone (D = Ds) from which the free flight x0 + v0 t + F t²/2
+    (ε = 0: no forcing) turns at line_value + beyond (a maximum) or line_value − beyond (a
+    minimum), the turn 0.85 time units later: (ω, F, x0, v0, t_turn, x_turn)."""
+    omega = 0.2
+    F = -0.8 if maximum else 0.8
+    x0 = 0.5 if maximum else -0.5
+    x_turn = line_value + (beyond if maximum else -beyond)
+    v0 = math.copysign(math.sqrt(2 * abs(F) * abs(x_turn - x0)), -F)
+    return omega, F, x0, v0, -v0 / F, x_turn
+
+
+@pytest.mark.parametrize("maximum", [True, False], ids=["maximum", "minimum"])
+@pytest.mark.parametrize("integrator", ["exact", "rk4"])
+def test_a_turn_1e7_beyond_a_line_crosses_it_twice_and_1e7_short_not_at_all(maximum,
+                                                                             integrator):
+    line = 2 if maximum else 3  # the lines x = Dd, −Dd: inside the free band of D = Ds
+    level = BASE.Dd if maximum else -BASE.Dd
+    split = BASE.eps_m - 1.0  # the single-tooth zone starts at this phase
+    for beyond, crossings in ((1e-7, 2), (-1e-7, 0)):
+        omega, F, x0, v0, t_turn, _ = free_flight(level, beyond, maximum)
+        T = 2 * math.pi / omega
+        assert t_turn < 0.3 * T * (2.0 - BASE.eps_m)  # well inside the zone
+        raw = run_points(np.array([[omega, F, 0.0, x0, v0]]), BASE,
+                         Numerics(integrator=integrator, transient=0, record=2, n_max=1,
+                                  phase0=split), max_hits=64, window=Window(0, 1, 1))
+        t = (raw.hit_phase[0, line, :raw.n_hits[0, line]] - split) % 1.0 * T
+        near = t[np.abs(t - t_turn) < 0.05]
+        assert near.size == crossings
+        if crossings:  # x0 + v0 t + F t²/2 = level at t_turn ± sqrt(2·1e-7/|F|)
+            half = math.sqrt(2 * 1e-7 / abs(F))
+            assert 2 * half == pytest.approx(1e-3)  # the two crossings 10⁻³ apart
+            tolerance = 1e-9 if integrator == "exact" else 1e-5
+            assert np.abs(np.sort(near) - (t_turn + np.array([-half, half]))).max() < tolerance
+
+
+def test_chaotic_points_have_the_same_tle_and_0_1_statistic_on_both_integrators():
+    omega, F = 1.05, 0.13  # chaos (MODEL.md §9, point E)
+    windows = 8
+    points = point_array(np.full(windows, omega), F, 0.25, np.linspace(0.9, 1.1, windows), 0.0)
+    stats = {}
+    for integrator in ("exact", "rk4"):
+        raw = run_points(points, BASE, Numerics(integrator=integrator, transient=300,
+                                                record=600), max_hits=0)
+        stats[integrator] = (raw.tle, zero_one_k(raw.strobe[:, :, 0]))
+    for a, b in zip(stats["exact"], stats["rk4"]):
+        spread = math.hypot(a.std(ddof=1), b.std(ddof=1)) / math.sqrt(windows)
+        assert abs(a.mean() - b.mean()) < 4 * spread + 1e-12
+    assert stats["exact"][0].min() > 0.01  # chaos on both
+    assert stats["rk4"][0].min() > 0.01
+
+
+def test_results_do_not_depend_on_the_lane_count():
+    w, F = np.meshgrid(np.linspace(0.4, 2.0, 7), np.linspace(0.05, 0.2, 13))
+    points = point_array(w, F, 0.25, 1.0, 0.0)
+    numerics = Numerics(integrator="exact", transient=50, record=64)
+    one, eight = (run_points(points, BASE, numerics, max_hits=16, lanes=lanes)
+                  for lanes in (1, 8))
+    for name in ("strobe", "hit_phase", "hit_v", "n_hits", "counts", "tle", "monodromy",
+                 "nearest", "status", "work"):
+        assert np.array_equal(getattr(one, name), getattr(eight, name), equal_nan=True), name
+    assert np.all(one.work[:, W_EVENTS] > 0)
+
+
+def test_auto_takes_exact_on_piecewise_tables_and_rk4_on_the_paper_tables():
+    auto = Numerics()
+    for model in ("five-state", "traditional"):
+        params = BASE.replace(model=model)
+        assert resolve_integrator(auto, mesh_tables(params)) == "exact"
+    for switches in ({"backlash": "constant"}, {"free_damping": "on"}):
+        assert resolve_integrator(auto, mesh_tables(BASE.replace(**switches))) == "exact"
+    paper = mesh_tables(BASE.replace(preset="paper"))
+    assert resolve_integrator(auto, paper) == "rk4"
+    assert resolve_integrator(Numerics(integrator="rk4"), mesh_tables(BASE)) == "rk4"
+    with pytest.raises(ParameterError, match="integrator=exact.*vary inside a zone"):
+        resolve_integrator(Numerics(integrator="exact"), paper)
+    undamped = mesh_tables(BASE.replace(zeta=0.0))
+    assert resolve_integrator(auto, undamped) == "rk4"
+
+
+def test_exact_runs_the_traditional_model_as_the_reference_does():
+    params = BASE.replace(model="traditional")
+    omega, F = 1.2, 0.1
+    raw = run_points(point_array(omega, F, 0.25, 1.0, 0.0), params,
+                     Numerics(integrator="exact", transient=0, record=8, n_max=1),
+                     max_hits=0, window=Window(0, 8, 8))
+    ref = reference_orbit(omega, F, 0.25, x0=1.0, v0=0.0, n_periods=8, model="traditional",
+                          **TIGHT)
+    assert np.abs(raw.strobe[0] - ref["strobe"][1:]).max() < 1e-11
+
+
+def test_stiffness_tables_of_the_reference_are_the_presets():
+    """The reference's k1, k2 are the piecewise preset's (the monodromy test uses them)."""
+    tables = mesh_tables(BASE)
+    k1, k2 = k_tables()
+    assert tables.k_drive[1, 0] == pytest.approx(k1, rel=1e-15)
+    assert tables.k_drive[0, 0] == pytest.approx(k2, rel=1e-15)
