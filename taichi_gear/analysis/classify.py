@@ -211,11 +211,13 @@ def code_string(kind: int, n: int, pqrs) -> str:
 
 def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle: np.ndarray,
              monodromy: np.ndarray, omega: np.ndarray, status: np.ndarray,
-             numerics: Numerics) -> Classification:
+             numerics: Numerics, zero_one: bool = True) -> Classification:
     """Classify every point (MODEL.md §5) from the kernel's records.
 
     tle: the kernel's finite-time exponent; monodromy: its per-period tangent maps;
-    omega: (P,) meshing frequency of each point."""
+    omega: (P,) meshing frequency of each point; zero_one: off, the 0-1 test is not run
+    (K is NaN, and the aperiodic points' kind rests on the TLE alone: a map's probe
+    stages, which settle periodic points only)."""
     period = detect_period(strobe, numerics.n_max, numerics.period_tol)
     diverged = (status & STATUS_DIVERGED) != 0
     period[diverged] = 0
@@ -223,7 +225,8 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
     kind[period > 0] = KIND_PERIODIC
     aperiodic = (period == 0) & ~diverged
     k = np.full(period.shape, np.nan)
-    k[aperiodic] = zero_one_k(strobe[aperiodic, :, 0])
+    if zero_one:
+        k[aperiodic] = zero_one_k(strobe[aperiodic, :, 0])
     tle_window = numerics.record * 2.0 * np.pi / np.broadcast_to(omega, period.shape)
     kind[aperiodic] = aperiodic_kind(tle[aperiodic], tle_window[aperiodic], k[aperiodic],
                                      numerics.chaos_threshold)
@@ -247,12 +250,13 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
                           floquet=multipliers, zero_one=k)
 
 
-def classify_run(raw, omega: np.ndarray, numerics: Numerics) -> Classification:
+def classify_run(raw, omega: np.ndarray, numerics: Numerics,
+                 zero_one: bool = True) -> Classification:
     """:func:`classify` of what one launch recorded: ``raw`` has the kernel's records as
     attributes (a contract.RawRun, or any object with strobe, counts, counts_at, tle,
     monodromy and status)."""
     return classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, omega,
-                    raw.status, numerics)
+                    raw.status, numerics, zero_one)
 
 
 def on_orbit(state: np.ndarray, orbit: np.ndarray | None, tol: float) -> bool:

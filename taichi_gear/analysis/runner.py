@@ -44,10 +44,11 @@ class Classified:
 
 
 def run_classified(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
-                   max_hits: int | None = None) -> Classified:
-    """Integrate and classify the points (rows ω, F, ε, x0, v0)."""
+                   max_hits: int | None = None, zero_one: bool = True) -> Classified:
+    """Integrate and classify the points (rows ω, F, ε, x0, v0); ``zero_one`` off: without
+    the 0-1 test (classify)."""
     raw = run_points(points, params, numerics, max_hits=max_hits)
-    classes = classify_run(raw, points[:, 0], numerics)
+    classes = classify_run(raw, points[:, 0], numerics, zero_one)
     return Classified(raw, classes)
 
 

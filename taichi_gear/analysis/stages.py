@@ -212,7 +212,8 @@ def _next_stage(progress: StageProgress, end: int, current: np.ndarray, params: 
                              history_periods=0)
     states = current[left].copy()
     states[:, 3:5] = progress.state[left]
-    stage = run_classified(states, params, probe, max_hits=0)
+    # the probe settles periodic points only: its aperiodic ones need no 0-1 test
+    stage = run_classified(states, params, probe, max_hits=0, zero_one=False)
     states[:, 3:5] = stage.raw.final_state
     periods_run = progress.periods_run.copy()
     periods_run[left] = end
