@@ -246,9 +246,14 @@ def find_root(p: ti.template(), q: ti.template(), which, level, e_lo: ti.templat
     t = hermite_root(lo, hi, f_lo, df_lo, f_hi, df_hi)
     if (t <= lo) | (t >= hi):
         t = 0.5 * (lo + hi)
-    e = piece_state(p, q, t)
-    evaluations = 1
-    for _iteration in range(ROOT_ITERATIONS):
+    e = e_lo
+    evaluations = 0
+    last = False
+    for _iteration in range(ROOT_ITERATIONS + 1):  # one copy of the closed form
+        e = piece_state(p, q, t)
+        evaluations += 1
+        if last:
+            break
         f, df, d2f = root_function(e, which, level)
         if f == 0.0:
             break
@@ -265,10 +270,7 @@ def find_root(p: ti.template(), q: ti.template(), which, level, e_lo: ti.templat
                 dt = newton - t
                 done = done | (ti.abs(d2f) * dt * dt <= 2.0 * ROOT_TOL * h * ti.abs(df))
         t = tn
-        e = piece_state(p, q, t)
-        evaluations += 1
-        if done:
-            break
+        last = done
     return t, e, evaluations
 
 

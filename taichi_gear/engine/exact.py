@@ -46,7 +46,7 @@ from .closed_form import (
 )
 from .contract import W_EVALUATIONS, W_EVENTS, W_WHOLE
 from .lanes import LANE_CHOICES, any_lane, block_type, lane_value, lnot, mask_like
-from .located import HISTORY_SAMPLES, located_step, recorded_step
+from .located import HISTORY_SAMPLES, located_step
 from .mesh_lookup import Q_D, Q_K_DRIVE, Q_XI_DRIVE, TWO_PI, stage_value
 from .record import add_contact_damping_rate, count_plain_crossings, side_band
 
@@ -198,10 +198,7 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
                                     lane_value(p10, lane), lane_value(p11, lane))
                 start = derived_state(p, q, lane_value(x_start, lane),
                                       lane_value(v_start, lane), ct0, st0, 1.0, 0.0, 0.0, 1.0)
-                if lane_value(whole, lane) != 0:
-                    recorded_step(s, k, step, lane, q, p, start, end)
-                else:
-                    located_step(s, k, step, lane, q, p, start, end)
+                located_step(s, k, step, lane, q, p, start, end, lane_value(whole, lane) != 0)
         s.band_lo, s.band_hi = side_band(s.sides, k)
 
 

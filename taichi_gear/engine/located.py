@@ -80,8 +80,7 @@ def lane_work(s: ti.template(), lane):
 
 @ti.func
 def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.template(),
-                   q: ti.template(), e0: ti.template(), e1: ti.template(), d, h,
-                   mode: ti.template()):
+                   q: ti.template(), e0: ti.template(), e1: ti.template(), d, h, mode):
     """What an interval of length d from STATE e0 to e1 on piece p needs: −1 nothing (the
     Hermite enclosure of x clears the branch's surfaces (DYNAMICS) or the section lines
     around x, x monotone where turning points are recorded (RECORDS)); 1: x is monotone;
@@ -95,10 +94,8 @@ def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.t
     v_lo, v_hi = hull(e0.v, e0.a, e1.v, e1.a, d)
     v_margin = p.m5 * d4 + margin * (1.0 + q.w + ti.sqrt(p.kap) + q.c0)
     monotone = (v_lo - v_margin > 0.0) | (v_hi + v_margin < 0.0)
-    clear = False
-    if ti.static(mode == DYNAMICS):
-        clear = surfaces_clear(lo, hi, w.branch, q.D)
-    else:
+    clear = surfaces_clear(lo, hi, w.branch, q.D)
+    if mode == RECORDS:
         band_lo, band_hi = side_band(w.sides, k)
         clear = (lo >= band_lo) & (hi < band_hi)
         if ti.static(k.variant.grazing):
@@ -122,23 +119,25 @@ def turning_points(p: ti.template(), q: ti.template(), w: ti.template(), level, 
     level 1; at level 2 one where v changes sign; at level 3 one on each side of the root
     of x'' (v is monotone on each). Returns their count, times and STATEs."""
     split, e_split = t1, e1
-    if (level == 3) & (e0.a * e1.a < 0.0):
-        split, e_split, n = find_root(p, q, 2, 0.0, e0, t, e1, t1, h)
-        w.evaluations += n
     turn_1, turn_2, e_turn_1, e_turn_2, turns = t1, t1, e1, e1, 0
-    if level >= 2:
-        for half in range(2):  # dynamic: one copy of the root finder
-            lo_t, hi_t, e_a, e_b = t, split, e0, e_split
-            if half == 1:
-                lo_t, hi_t, e_a, e_b = split, t1, e_split, e1
-            if (hi_t > lo_t) & (e_a.v * e_b.v < 0.0):
-                root, e_root, n = find_root(p, q, 1, 0.0, e_a, lo_t, e_b, hi_t, h)
-                w.evaluations += n
-                if turns == 0:
-                    turn_1, e_turn_1 = root, e_root
-                else:
-                    turn_2, e_turn_2 = root, e_root
-                turns += 1
+    for task in range(3):  # x'''s root, then v's on each side: one copy of the root finder
+        which, lo_t, hi_t, e_a, e_b = 2, t, t1, e0, e1
+        go = (level == 3) & (e0.a * e1.a < 0.0)
+        if task == 1:
+            which, lo_t, hi_t, e_a, e_b = 1, t, split, e0, e_split
+        elif task == 2:
+            which, lo_t, hi_t, e_a, e_b = 1, split, t1, e_split, e1
+        if task > 0:
+            go = (level >= 2) & (hi_t > lo_t) & (e_a.v * e_b.v < 0.0)
+        if go:
+            root, e_root, n = find_root(p, q, which, 0.0, e_a, lo_t, e_b, hi_t, h)
+            w.evaluations += n
+            if task == 0:
+                split, e_split = root, e_root
+            elif turns == 0:
+                turn_1, e_turn_1, turns = root, e_root, 1
+            else:
+                turn_2, e_turn_2, turns = root, e_root, 2
     return turns, turn_1, e_turn_1, turn_2, e_turn_2
 
 
@@ -174,8 +173,8 @@ def record_part_lines(s: ti.template(), k: ti.template(), step: ti.template(),
 @ti.func
 def monotone_parts(s: ti.template(), k: ti.template(), step: ti.template(),
                    w: ti.template(), lane, p: ti.template(), q: ti.template(), t,
-                   e0: ti.template(), t1, e1: ti.template(), level, h, mode: ti.template(),
-                   tb, ends_on, surface_b, direction_b):
+                   e0: ti.template(), t1, e1: ti.template(), level, h, mode, tb, ends_on,
+                   surface_b, direction_b):
     """Walk the interval [t, t1] through its monotone parts, in order. DYNAMICS: the
     first contact surface crossed ends it (returned: whether, when, the piece's STATE
     there, the surface and the direction). RECORDS: the section lines crossed are
@@ -194,7 +193,7 @@ def monotone_parts(s: ti.template(), k: ti.template(), step: ti.template(),
             if part == 1:
                 part_end, e_end = turn_2, e_turn_2
         x_end = e_end.x
-        if ti.static(mode == DYNAMICS):
+        if mode == DYNAMICS:
             surface, direction = surface_crossed(w.branch, x_end, q.D)
             if direction != 0:
                 event = True
@@ -216,7 +215,7 @@ def monotone_parts(s: ti.template(), k: ti.template(), step: ti.template(),
 @ti.func
 def walk(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(), lane,
          p: ti.template(), q: ti.template(), ta, e_a: ti.template(), tb, e_b: ti.template(),
-         h, mode: ti.template(), ends_on, surface_b, direction_b):
+         h, mode, ends_on, surface_b, direction_b):
     """The walk of piece p from ta (STATE e_a) to tb (STATE e_b) in intervals that double
     after each success and halve where nothing is proven (see the module's docstring).
     Returns, for DYNAMICS, the first contact event as monotone_parts gives it."""
@@ -236,12 +235,10 @@ def walk(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template
             t1 = tb
         d = t1 - t
         e1 = e_b
-        if not first:
+        if (not first) & (t1 != tb):
             e1 = piece_state(p, q, t1)
             w.evaluations += 1
         first = False
-        if t1 == tb:
-            e1 = e_b  # the walk's end, as given (on the surface at an event)
         level = interval_level(s, k, w, p, q, e0, e1, d, h, mode)
         if level == 0:
             d *= 0.5
@@ -258,40 +255,33 @@ def walk(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template
 
 
 @ti.func
-def record_piece(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(),
-                 lane, p: ti.template(), q: ti.template(), ta, e_a: ti.template(), tb,
-                 e_b: ti.template(), h, ends_on, surface, direction):
-    """What a finished piece (from ta to tb, ending on ``surface`` where ``ends_on``)
-    leaves in the records: its section crossings and turning points in the recorded
-    window; the history's samples in [ta, tb) (and the extremes there)."""
-    if s.recording:
-        walk(s, k, step, w, lane, p, q, ta, e_a, tb, e_b, h, RECORDS, ends_on, surface,
-             direction)
-    if ti.static(k.variant.history or k.variant.diagnostics):
-        period = s.window_period + k.run.n_transient
-        keep, measure = False, False
-        if ti.static(k.variant.history):
-            keep = period >= k.run.history_from
-        if ti.static(k.variant.diagnostics):
-            measure = s.recording != 0
-        if keep | measure:
-            for i in range(HISTORY_SAMPLES):  # dynamic: one copy of the sample
-                tau = i * h / HISTORY_SAMPLES
-                if (tau >= ta) & (tau < tb):
-                    e = e_a
-                    if tau > ta:
-                        e = piece_state(p, q, tau)
-                    force = ti.select(p.branch != BRANCH_FREE,
-                                      p.kap * (e.x - p.branch * q.D) + (p.damp - q.c0) * e.v,
-                                      0.0)
-                    if ti.static(k.variant.history):  # noqa: SIM102 - compile-time branch
-                        if keep:
-                            slot = ((period - k.run.history_from) * k.run.dphi.shape[0]
-                                    + step.j) * HISTORY_SAMPLES + i
-                            record_history_sample(k, s.p0 + lane, slot, e.x, e.v, force,
-                                                  contact_state(step.zone, p.branch))
-                    if measure:
-                        track_sample(s, lane, e.x, e.v, force)
+def record_samples(s: ti.template(), k: ti.template(), step: ti.template(), lane,
+                   p: ti.template(), q: ti.template(), ta, e_a: ti.template(), tb, h):
+    """The history's samples of the piece p in [ta, tb), and the extremes there, on the
+    closed form (HISTORY_SAMPLES a grid step)."""
+    period = s.window_period + k.run.n_transient
+    keep, measure = False, False
+    if ti.static(k.variant.history):
+        keep = period >= k.run.history_from
+    if ti.static(k.variant.diagnostics):
+        measure = s.recording != 0
+    if keep | measure:
+        for i in range(HISTORY_SAMPLES):  # dynamic: one copy of the sample
+            tau = i * h / HISTORY_SAMPLES
+            if (tau >= ta) & (tau < tb):
+                e = e_a
+                if tau > ta:
+                    e = piece_state(p, q, tau)
+                force = ti.select(p.branch != BRANCH_FREE,
+                                  p.kap * (e.x - p.branch * q.D) + (p.damp - q.c0) * e.v, 0.0)
+                if ti.static(k.variant.history):  # noqa: SIM102 - compile-time branch
+                    if keep:
+                        slot = ((period - k.run.history_from) * k.run.dphi.shape[0]
+                                + step.j) * HISTORY_SAMPLES + i
+                        record_history_sample(k, s.p0 + lane, slot, e.x, e.v, force,
+                                              contact_state(step.zone, p.branch))
+                if measure:
+                    track_sample(s, lane, e.x, e.v, force)
 
 
 @ti.func
@@ -347,14 +337,15 @@ def cross_surface(s: ti.template(), k: ti.template(), step: ti.template(), w: ti
 @ti.func
 def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
                  q: ti.template(), p_first: ti.template(), start: ti.template(),
-                 end: ti.template()):
-    """The grid step of one lane through its contact events (see the module's docstring):
-    each piece walked until it crosses a contact surface (``walk``, DYNAMICS), then its
-    records taken (``record_piece``), and the next piece started there
-    (``cross_surface``); the last one ends at the step's end.
+                 end: ti.template(), whole):
+    """The grid step of one lane through its pieces (see the module's docstring): each
+    walked for its contact events (DYNAMICS; not where ``whole``, the propagator's step
+    that crosses no surface), then for its records (RECORDS, in the recorded window) and
+    its history samples; at an event the next piece starts on the surface
+    (``cross_surface``), the last one ends at the step's end.
 
     p_first: the piece from the step's start; start, end: its STATEs at the step's start
-    and end."""
+    and end; whole: the step was taken whole (only its records are left to take)."""
     h = lane_value(step.dt, lane)
     w = lane_work(s, lane)
     p = p_first
@@ -365,67 +356,61 @@ def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
         if piece > 0:
             e_end = piece_state(p, q, h)
             w.evaluations += 1
-        event, t_event, e_event, surface, direction = walk(
-            s, k, step, w, lane, p, q, t, e0, h, e_end, h, DYNAMICS, False, 0.0, 0)
-        if event & (piece == MAX_PIECES - 1):  # one event too many: the rest whole
-            w.flags |= STATUS_EVENT_LIMIT
-            event = False
+        event = False
+        t_event, e_event, e_b = h, e_end, e_end
+        surface, direction = 0.0, 0
+        for mode in range(2):  # DYNAMICS, then RECORDS: one copy of the walk
+            run = ((mode == DYNAMICS) & lnot(whole)) | ((mode == RECORDS) & (s.recording != 0))
+            if run:
+                ev, te, ee, su, di = walk(s, k, step, w, lane, p, q, t, e0, t_event, e_b, h,
+                                          mode, event, surface, direction)
+                if mode == DYNAMICS:
+                    event, t_event, e_event, surface, direction = ev, te, ee, su, di
+                    if event & (piece == MAX_PIECES - 1):  # one too many: the rest whole
+                        w.flags |= STATUS_EVENT_LIMIT
+                        event, t_event, e_event = False, h, e_end
+                    e_b = e_event
+                    if event:
+                        e_b.x = surface  # the piece ends on the surface
+        if ti.static(k.variant.history or k.variant.diagnostics):
+            record_samples(s, k, step, lane, p, q, t, e0, t_event, h)
         if not event:
-            record_piece(s, k, step, w, lane, p, q, t, e0, h, e_end, h, False, 0.0, 0)
             break
-        e_on = e_event
-        e_on.x = surface
-        record_piece(s, k, step, w, lane, p, q, t, e0, t_event, e_on, h, True, surface,
-                     direction)
         p, e0 = cross_surface(s, k, step, w, lane, p, q, t_event, e_event, surface,
                               direction)
         t = t_event
-    w.damping += (h - p.tp) * p.damp
+    w.damping += (h - p.tp) * p.damp  # the last piece, to the step's end
     w.phi00, w.phi01, w.phi10, w.phi11 = tangent_times(e_end, w.phi00, w.phi01, w.phi10,
                                                        w.phi11)
-    store_lane(s, k, w, lane, e_end)
+    store_lane(s, k, w, lane, e_end, whole)
 
 
 @ti.func
-def recorded_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
-                  q: ti.template(), p_first: ti.template(), start: ti.template(),
-                  end: ti.template()):
-    """The records of a step that the propagator took whole (no contact event in it)
-    but that crosses or turns near a section line, or keeps a history: its one piece, from
-    STATE ``start`` to ``end``, through ``record_piece``; the sides, status bits and work
-    back into the lane."""
-    w = lane_work(s, lane)
-    h = lane_value(step.dt, lane)
-    record_piece(s, k, step, w, lane, p_first, q, 0.0, start, h, end, h, False, 0.0, 0)
-    s.sides = with_lane(s.sides, lane, w.sides)
-    s.flags = with_lane(s.flags, lane, lane_value(s.flags, lane) | w.flags)
-    s.n_evaluations = with_lane(s.n_evaluations, lane,
-                                lane_value(s.n_evaluations, lane) + w.evaluations)
-
-
-@ti.func
-def store_lane(s: ti.template(), k: ti.template(), w: ti.template(), lane, e: ti.template()):
-    """The located step's end state, branch, sides, tangent map, damping, status and work,
-    back into lane ``lane`` of the block (in the transient the sides are those of x)."""
+def store_lane(s: ti.template(), k: ti.template(), w: ti.template(), lane, e: ti.template(),
+               whole):
+    """The located step's end (STATE e of its last piece), branch, sides, tangent map,
+    damping, status and work, back into lane ``lane`` of the block (in the transient the
+    sides are those of x); where the step was taken ``whole``, its sides, status and work."""
     sides = w.sides
     if not s.recording:
         sides = scalar_sides(e.x, k)
-    s.x = with_lane(s.x, lane, e.x)
-    s.v = with_lane(s.v, lane, e.v)
-    s.branch = with_lane(s.branch, lane, w.branch)
     s.sides = with_lane(s.sides, lane, sides)
-    if ti.static(k.variant.lyapunov):
-        s.phi00 = with_lane(s.phi00, lane, w.phi00)
-        s.phi01 = with_lane(s.phi01, lane, w.phi01)
-        s.phi10 = with_lane(s.phi10, lane, w.phi10)
-        s.phi11 = with_lane(s.phi11, lane, w.phi11)
-    if ti.static(k.variant.diagnostics):  # noqa: SIM102 - compile-time branch
-        if s.recording:
-            s.damping = with_lane(s.damping, lane, lane_value(s.damping, lane) + w.damping)
     s.flags = with_lane(s.flags, lane, lane_value(s.flags, lane) | w.flags)
     s.n_evaluations = with_lane(s.n_evaluations, lane,
                                 lane_value(s.n_evaluations, lane) + w.evaluations)
-    s.n_events = with_lane(s.n_events, lane, lane_value(s.n_events, lane) + w.events)
+    if not whole:
+        s.x = with_lane(s.x, lane, e.x)
+        s.v = with_lane(s.v, lane, e.v)
+        s.branch = with_lane(s.branch, lane, w.branch)
+        s.n_events = with_lane(s.n_events, lane, lane_value(s.n_events, lane) + w.events)
+        if ti.static(k.variant.lyapunov):
+            s.phi00 = with_lane(s.phi00, lane, w.phi00)
+            s.phi01 = with_lane(s.phi01, lane, w.phi01)
+            s.phi10 = with_lane(s.phi10, lane, w.phi10)
+            s.phi11 = with_lane(s.phi11, lane, w.phi11)
+        if ti.static(k.variant.diagnostics):  # noqa: SIM102 - compile-time branch
+            if s.recording:
+                s.damping = with_lane(s.damping, lane, lane_value(s.damping, lane) + w.damping)
 
 
 @ti.func
