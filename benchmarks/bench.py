@@ -40,7 +40,7 @@ LABELS = {"taichi_gear": "taichi_gear", "c_engine": "C (OpenMP, -O3 -march=nativ
           "taichi_paper": "taichi_gear, paper preset",
           "taichi_bare": "SIMD bare stepping (no events)",
           "taichi_fixed": "fixed-step RK4 (no events)",
-          "taichi_exact": "taichi_gear, exact integrator"}
+          "taichi_exact": "exact integrator (in RK4 steps)"}
 #: taichi_gear's own rows: (scheme: None for the engine, else benchmarks.fixed_step's
 #: "fixed" or "bare"; lanes (None: the arch's); preset)
 SCHEMES = {"taichi_gear": (None, None, "piecewise"), "taichi_one_lane": (None, 1, "piecewise"),

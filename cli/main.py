@@ -337,9 +337,10 @@ def trajectory(
     typer.echo(result.summary())
 
 
-#: The numerics an orbit's Newton shooting uses (the start, the step grid, the counting).
-ORBIT_NUMERICS = {name: NUMERICS_OPTIONS[name]
-                  for name in ("steps_per_period", "x0", "v0", "n_max", "counting")}
+#: The numerics an orbit's Newton shooting uses (the start, the integrator and its step
+#: grid, the counting).
+ORBIT_NUMERICS = {name: NUMERICS_OPTIONS[name] for name in (
+    "integrator", "steps_per_period", "x0", "v0", "n_max", "counting")}
 
 
 @app.command(short_help="A periodic orbit by Newton shooting: its code and multipliers.")
