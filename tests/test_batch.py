@@ -272,12 +272,12 @@ def test_a_batch_map_interrupted_in_a_tiles_stages_resumes_from_its_last_stage(
     cut, whole = tmp_path / "cut.h5", tmp_path / "whole.h5"
     launched, work = [], []
 
-    def counted(points, params, numerics, max_hits=0):
+    def counted(points, params, numerics, max_hits=0, **options):
         launched.append(1)
         if len(launched) == 7:  # tile 0 ran its 3 stages and the rest; tile 1 its 2 first
             raise KeyboardInterrupt
         work.append(points.shape[0] * (numerics.transient + numerics.record))
-        return runner.run_classified(points, params, numerics, max_hits=max_hits)
+        return runner.run_classified(points, params, numerics, max_hits=max_hits, **options)
 
     monkeypatch.setattr(stages, "run_classified", counted)
     spec = load_spec(write(tmp_path, staged.format(out=cut, rows=4), "cut.toml"))

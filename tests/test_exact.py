@@ -140,6 +140,44 @@ def test_a_turn_1e7_beyond_a_line_crosses_it_twice_and_1e7_short_not_at_all(maxi
             assert np.abs(np.sort(near) - (t_turn + np.array([-half, half]))).max() < tolerance
 
 
+def contact_turn(beyond):
+    """A start at phase 0 (the double-tooth zone: D = Dd, k = k2) in drive-side contact
+    whose first maximum, with ε = 0, lies ``beyond`` above the line Ds (inside the contact
+    region x ≥ Dd): the start's velocity solved by brentq on the maximum that scipy's
+    DOP853 finds (rtol 1e-13, an event on v = 0), independently of the closed form.
+    Returns (ω, F, x0, v0, t_turn)."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    omega, F, x0 = 0.2, 0.1, 0.87
+    k2 = k_tables()[1]
+    xi = 2 * ZETA * math.sqrt(k2)
+
+    def turn(v0):
+        top = solve_ivp(lambda t, y: [y[1], F - xi * y[1] - k2 * (y[0] - BASE.Dd)], (0, 10),
+                        [x0, v0], method="DOP853", rtol=1e-13, atol=1e-14,
+                        events=lambda t, y: y[1], dense_output=True)
+        t_turn = top.t_events[0][0]
+        return top.y_events[0][0][0], t_turn
+
+    v0 = brentq(lambda v: turn(v)[0] - BASE.Ds - beyond, 0.0, 0.3, xtol=1e-15, rtol=1e-15)
+    return omega, F, x0, v0, turn(v0)[1]
+
+
+@pytest.mark.parametrize("integrator", ["exact", "rk4"])
+def test_a_turn_in_contact_1e7_beyond_ds_crosses_it_twice_and_1e7_short_not_at_all(integrator):
+    for beyond, crossings in ((1e-7, 2), (-1e-7, 0)):
+        omega, F, x0, v0, t_turn = contact_turn(beyond)
+        T = 2 * math.pi / omega
+        assert t_turn < 0.5 * T * (BASE.eps_m - 1.0)  # inside the double-tooth zone
+        raw = run_points(np.array([[omega, F, 0.0, x0, v0]]), BASE,
+                         Numerics(integrator=integrator, transient=0, record=2, n_max=1),
+                         max_hits=64, window=Window(0, 1, 1))
+        t = raw.hit_phase[0, 0, :raw.n_hits[0, 0]] * T  # line 0: x = Ds
+        near = t[np.abs(t - t_turn) < 0.5]
+        assert near.size == crossings, (beyond, t, t_turn)
+
+
 def test_chaotic_points_have_the_same_tle_and_0_1_statistic_on_both_integrators():
     omega, F = 1.05, 0.13  # chaos (MODEL.md §9, point E)
     windows = 8

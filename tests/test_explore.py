@@ -604,7 +604,8 @@ def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
     from taichi_gear.explore.server import ComputeThread
     from taichi_gear.jobs.maps import behaviour_map
 
-    behaviour_map(Axis("omega", 0.3, 2.0, 60), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
+    # a row long enough that its sweep still runs 2.5 s in (the exact integrator is quick)
+    behaviour_map(Axis("omega", 0.3, 2.0, 240), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
                   **SHORT)
     executor = ComputeThread()
     warm = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)

@@ -41,5 +41,7 @@ def test_ci_runs_the_readmes_test_command_and_both_commands_start_with_bootstrap
                 if line.startswith(("# 1. install", "# 2. run the tests"))]
     assert len(commands) == 2 and all(c.startswith("./bootstrap") for c in commands)
     ci = (root / ".ci" / "run").read_text().strip().splitlines()
-    assert ci[-1] == commands[1]
+    # the README's test command, then only the slow tier (--runslow) after it
+    after = ci[ci.index(commands[1]) + 1:]
+    assert all(line.startswith("#") or "pytest --runslow" in line for line in after), after
     assert os.access(root / "bootstrap", os.X_OK)

@@ -160,12 +160,12 @@ def test_a_map_interrupted_in_its_stages_resumes_to_the_same_map_computing_no_st
 
     launched, work = [], []
 
-    def counted(points, params, numerics, max_hits=0):
+    def counted(points, params, numerics, max_hits=0, **options):
         launched.append(1)
         if len(launched) == stop_at:  # in the first run only
             raise KeyboardInterrupt
         work.append(points.shape[0] * (numerics.transient + numerics.record))
-        return run_classified(points, params, numerics, max_hits=max_hits)
+        return run_classified(points, params, numerics, max_hits=max_hits, **options)
 
     monkeypatch.setattr(stages, "run_classified", counted)
     path = tmp_path / "m.h5"
