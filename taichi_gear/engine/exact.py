@@ -10,18 +10,22 @@ A grid step of length h in one zone, per lane:
 
 * **Whole, by the propagator.** With u = x − x_p (x_p the particular solution),
   (u, u')(h) = Φ(h) (u, u')(0), Φ the fundamental matrix of the branch, cached per lane and
-  zone (its exponential, cosine and sine are computed once per run). The step is kept
-  whole where nothing can happen in it: the cubic Hermite interpolant of the exact end
-  values, widened by its error bound max|x⁗| h⁴/384, stays clear of the branch's contact
-  surfaces and, in the recorded window, of the section lines (or x is provably monotone
-  and crossings are only counted); see NUMERICS.md, "The exact integrator".
-* **Located, one lane at a time.** Elsewhere the step is cut left to right into intervals
-  on which x is provably split into at most three monotone parts (the sign tests of
-  ``keeps_sign`` on v, x'' and x''' with the closed form's derivative bounds), every turning
-  point and crossing located on the closed form by safeguarded Newton, to rounding. The
-  first crossing of a contact surface ends the piece: the state is put on the surface,
-  the tangent map goes through the saltation matrix, and a new piece starts on the other
-  branch.
+  zone (its exponential, cosine and sine are computed once per run). The step is taken
+  whole where no contact surface can be crossed in it: the cubic Hermite interpolant of
+  the exact end values, widened by its error bound max|x⁗| h⁴/384, stays clear of the
+  branch's surfaces; in the recorded window the same enclosure between the section lines
+  (or x provably monotone where crossings are only counted) leaves its records to the
+  plain count; see NUMERICS.md, "The exact integrator".
+* **Located, one lane at a time** (engine.located). Where a contact surface may be
+  crossed, the step is cut left to right into intervals on which x is provably split into
+  at most three monotone parts (the sign tests of ``keeps_sign`` on v, x'' and x‴ with
+  the closed form's derivative bounds), every turning point and crossing located on the
+  closed form by safeguarded Newton, to rounding. The first crossing of a contact surface
+  ends the piece: the state is put on the surface, the tangent map goes through the
+  saltation matrix, and a new piece starts on the other branch. Only the surfaces decide
+  the motion; the section lines, turning points, history samples and extremes are taken
+  afterwards, read-only, on the pieces (also of a step taken whole), so that a map, a
+  sweep and a trajectory of one point give the same motion bit for bit.
 
 The tangent map of each piece is Φ itself, so the monodromy and the TLE are exact too.
 """
