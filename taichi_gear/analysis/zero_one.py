@@ -48,9 +48,13 @@ K_CHAOS = 0.5
 MAX_BANDS = 6
 BAND_SHARE = 0.9
 #: Memory of one vectorised batch of sequences, at most (about 0.3 MB per sequence at
-#: N = 100, 2.5 MB at N = 1000; batch_rows).
+#: N = 100, 2.5 MB at N = 1000; batch_rows), and its rows at most. The running sums are
+#: bound by memory traffic: 16 rows a batch (a few MB, near the cache) test 1400 sequences
+#: of N = 100 in 0.10 s against 0.21 s at 256 rows. K is the same to rounding (the
+#: matrix product's order may change with the batch: on a 64×64 map one K of 1514 moved
+#: by 1e-16, no code).
 BATCH_BYTES = 64 * 2**20
-BATCH = 256
+BATCH = 16
 #: The longest sequence tested whole: its lag sums take about 60 MiB (batch_rows); a
 #: longer one is cut into windows of at most this length (window_count). Gottwald and
 #: Melbourne's own examples run on N of a few thousand.
