@@ -29,6 +29,9 @@ ROUNDING_MARGIN = 1e-12
 #: Newton iterations of a root, and its stopping width relative to the grid step.
 ROOT_ITERATIONS = 60
 ROOT_TOL = 4e-16
+#: The longest last Newton step taken by Taylor rather than by the closed form
+#: (advanced_state), relative to the grid step.
+SHORT_STEP = 1e-6
 
 
 
@@ -203,6 +206,32 @@ def piece_state(p: ti.template(), q: ti.template(), tau):
 
 
 @ti.func
+def advanced_state(p: ti.template(), q: ti.template(), e: ti.template(), dl):
+    """The piece's STATE a short time dl after STATE e (|dl| ≤ SHORT_STEP of the step),
+    by the Taylor polynomial of x to its fourth derivative (the fifth's term, at most
+    M5 dl⁵/120, lies far below rounding), the forcing's phase turned by ω dl, and the
+    tangent map Φ + dl AΦ + dl²/2 A²Φ + dl³/6 A³Φ: a Newton root's last step without
+    evaluating the closed form again."""
+    d2, d3 = dl * dl / 2.0, dl * dl * dl / 6.0
+    x = e.x + dl * e.v + d2 * e.a + d3 * e.j + d3 * dl / 4.0 * e.s4
+    v = e.v + dl * e.a + d2 * e.j + d3 * e.s4
+    z = q.w * dl
+    cz, sz = 1.0 - z * z / 2.0, z - z * z * z / 6.0
+    ct, st = e.ct * cz - e.st * sz, e.st * cz + e.ct * sz
+    # A = [[0, 1], [−κ, −c]]: AΦ column by column
+    a00, a01 = e.t10, e.t11
+    a10, a11 = -p.kap * e.t00 - p.damp * e.t10, -p.kap * e.t01 - p.damp * e.t11
+    b00, b01 = a10, a11
+    b10, b11 = -p.kap * a00 - p.damp * a10, -p.kap * a01 - p.damp * a11
+    c00, c01 = b10, b11
+    c10, c11 = -p.kap * b00 - p.damp * b10, -p.kap * b01 - p.damp * b11
+    return derived_state(p, q, x, v, ct, st, e.t00 + dl * a00 + d2 * b00 + d3 * c00,
+                         e.t01 + dl * a01 + d2 * b01 + d3 * c01,
+                         e.t10 + dl * a10 + d2 * b10 + d3 * c10,
+                         e.t11 + dl * a11 + d2 * b11 + d3 * c11)
+
+
+@ti.func
 def root_function(e: ti.template(), which, level):
     """f, f' and f'' of the function whose root is sought: x − level (which 0), v (1) or
     x'' (2)."""
@@ -269,6 +298,10 @@ def find_root(p: ti.template(), q: ti.template(), which, level, e_lo: ti.templat
                 tn = newton
                 dt = newton - t
                 done = done | (ti.abs(d2f) * dt * dt <= 2.0 * ROOT_TOL * h * ti.abs(df))
+        if done & (ti.abs(tn - t) <= SHORT_STEP * h):  # the last step by Taylor
+            e = advanced_state(p, q, e, tn - t)
+            t = tn
+            break
         t = tn
         last = done
     return t, e, evaluations
