@@ -244,18 +244,20 @@ def root_function(e: ti.template(), which, level):
 
 
 @ti.func
-def hermite_root(lo, hi, f0, d0, f1, d1):
+def hermite_root(lo, hi, f0, d0, s0, f1, d1, s1):
     """A first guess of the root of f in [lo, hi] (f monotone there, f0 and f1 of opposite
-    signs): Newton on the cubic Hermite interpolant of f, from the secant's root."""
+    signs): Newton on the quintic Hermite interpolant of f from f, f' and f'' at both ends
+    (its error ~ f⁽⁶⁾ d⁶, so that one Newton step on the closed form then reaches
+    rounding), from the secant's root."""
     d = hi - lo
+    g1, g2, h1, h2 = d * d0, d * d * s0, d * d1, d * d * s1
+    c3 = -10.0 * f0 - 6.0 * g1 - 1.5 * g2 + 10.0 * f1 - 4.0 * h1 + 0.5 * h2
+    c4 = 15.0 * f0 + 8.0 * g1 + 1.5 * g2 - 15.0 * f1 + 7.0 * h1 - h2
+    c5 = -6.0 * f0 - 3.0 * g1 - 0.5 * g2 + 6.0 * f1 - 3.0 * h1 + 0.5 * h2
     theta = ti.min(ti.max(f0 / (f0 - f1), 0.0), 1.0)
-    for _newton in ti.static(range(4)):
-        t2 = theta * theta
-        value = ((2.0 * t2 * theta - 3.0 * t2 + 1.0) * f0
-                 + (t2 * theta - 2.0 * t2 + theta) * d * d0
-                 + (-2.0 * t2 * theta + 3.0 * t2) * f1 + (t2 * theta - t2) * d * d1)
-        slope = ((6.0 * t2 - 6.0 * theta) * (f0 - f1) + (3.0 * t2 - 4.0 * theta + 1.0) * d * d0
-                 + (3.0 * t2 - 2.0 * theta) * d * d1)
+    for _newton in ti.static(range(5)):
+        value = f0 + theta * (g1 + theta * (0.5 * g2 + theta * (c3 + theta * (c4 + theta * c5))))
+        slope = g1 + theta * (g2 + theta * (3.0 * c3 + theta * (4.0 * c4 + theta * 5.0 * c5)))
         if slope != 0.0:
             theta = ti.min(ti.max(theta - value / slope, 0.0), 1.0)
     return lo + theta * d
@@ -266,13 +268,13 @@ def find_root(p: ti.template(), q: ti.template(), which, level, e_lo: ti.templat
               e_hi: ti.template(), hi, h):
     """The root in [lo, hi] of x − level (which 0), v (1) or x'' (2), monotone there and
     changing sign (e_lo, e_hi: the piece's STATE at lo and hi): Newton on the closed form
-    from the cubic Hermite guess, kept inside the bracket (bisection where a step would
+    from the quintic Hermite guess, kept inside the bracket (bisection where a step would
     leave it), until the next step's error, |f''| Δ²/(2|f'|), is below ROOT_TOL·h.
     Returns the root, the piece's STATE there and the evaluations spent."""
-    f_lo, df_lo, _ignored = root_function(e_lo, which, level)
-    f_hi, df_hi, _ignored = root_function(e_hi, which, level)
+    f_lo, df_lo, d2f_lo = root_function(e_lo, which, level)
+    f_hi, df_hi, d2f_hi = root_function(e_hi, which, level)
     a, b, fa = lo, hi, f_lo
-    t = hermite_root(lo, hi, f_lo, df_lo, f_hi, df_hi)
+    t = hermite_root(lo, hi, f_lo, df_lo, d2f_lo, f_hi, df_hi, d2f_hi)
     if (t <= lo) | (t >= hi):
         t = 0.5 * (lo + hi)
     e = e_lo
