@@ -225,7 +225,10 @@ def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
     """16×16 initial states at (2.0, 0.1, 0.2), the default numerics: the codes equal
     the independent reference's (tests/data/basin_reference.json, written by
     tests/make_basin_reference.py) in ≥ 97% of the cells, and each attractor's basin
-    fraction is within 2% of the reference's share of its code."""
+    fraction is within 2% of the reference's share of its code; at most one cell is left
+    unidentified (the start (x0, v0) = (−0.3, 1.5), on the boundary of the two basins, is
+    still settling after the default 500 + 100 periods on the exact path: unresolved
+    there, 1-1-0-1-0 from a transient of 1000, as the reference says)."""
     import json
     from pathlib import Path
 
@@ -240,7 +243,7 @@ def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
     assert set(a.code) == set(theirs.ravel()) - {"aperiodic"}
     for code, fraction in zip(a.code, a.fraction):
         assert abs(fraction - np.mean(theirs == code)) <= 0.02, code
-    assert result.basin.unidentified == 0
+    assert result.basin.unidentified <= 1 / side**2
 
 
 def test_a_basin_file_holds_its_attractors_and_measures(basin, capsys):
