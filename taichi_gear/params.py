@@ -55,9 +55,11 @@ COUNTINGS = ("sections", "events")
 #: constant in each zone with h = 1), ``rk4`` (event-located RK4 on any tables), ``auto``
 #: (exact where it applies, else rk4).
 INTEGRATORS = ("auto", "exact", "rk4")
-#: Grid steps per mesh period of the exact integrator. Its error does not depend on them:
-#: they set how often its enclosure test runs (a history's and the extremes' samples are
-#: the RK4 rule's, AUTO_MAX_DT). Chosen by measurement (docs/PERFORMANCE.md).
+#: Grid steps per mesh period of the exact integrator, whatever steps_per_period says. Its
+#: error does not depend on them: they set how often its enclosure test runs (a history
+#: holds engine.located.HISTORY_SAMPLES samples a step). The benchmark map's run time was
+#: flat, within the machine's noise, from 12 to 48 steps; 32 keeps a step short beside
+#: the contact's period at every ω.
 EXACT_STEPS = 32
 
 #: The automatic rule for the steps per mesh period: the smallest S of the ladder

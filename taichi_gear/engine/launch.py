@@ -99,13 +99,13 @@ def run_points(
     steps = np.array([EXACT_STEPS if exact else numerics.steps_for(w) for w in points[:, 0]],
                      dtype=np.int64)
     groups = np.unique(steps)
-    for s in groups:  # the smallest ω of each group has the largest time step
-        if not exact:
-            check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
-    if exact:
+    if exact:  # no step error, nothing to check
         from .exact import ExactPieces
 
         scheme = ExactPieces
+    else:
+        for s in groups:  # the smallest ω of each group has the largest time step
+            check_step_stability(tables, int(s), float(points[steps == s, 0].min()), numerics)
     if history and groups.size > 1:
         raise ValueError("history needs one step count for all points")
     ensure_taichi()  # on the arch of runtime.use_arch
@@ -135,7 +135,7 @@ def resolve_integrator(numerics: Numerics, tables: MeshTables) -> str:
     run on, ``exact`` is a ParameterError that says why."""
     if numerics.integrator == "rk4":
         return "rk4"
-    problem = tables.exact_problem()
+    problem = tables.exact_problem
     if problem is None:
         return "exact"
     if numerics.integrator == "exact":

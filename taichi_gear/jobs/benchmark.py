@@ -68,13 +68,10 @@ def throughput(size: int = 64, arch: str | None = None,
             raw = run_points(points, params, num, max_hits=0)
             seconds = time.perf_counter() - t
             periods = points.shape[0] * (num.transient + num.record)
-            steps = periods * raw.steps_per_period[0]
             rows.append({"integrator": integrator, "lyapunov": lyapunov, "seconds": seconds,
-                         "msteps_per_s": steps / seconds / 1e6,
                          "points_per_s": points.shape[0] / seconds,
                          "evaluations_per_period": float(raw.work.sum()) / periods})
     return rows
-
 
 
 def report(rows: list[dict], size: int, arch: str) -> str:

@@ -13,6 +13,7 @@ steps per mesh period the stage phases do not depend on ω, so one grid serves a
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,11 +78,12 @@ class MeshTables:
             zone == ZONE_DOUBLE, self.sample(name, ZONE_DOUBLE, s), self.sample(name, ZONE_SINGLE, s)
         )
 
+    @functools.cached_property
     def exact_problem(self) -> str | None:
         """Why the exact integrator (MODEL.md §11) cannot run on these tables, or None: it
         needs every table constant in each zone, the same stiffness and damping on both
         sides, no friction (h = 1), a half-backlash > 0, and contact damping > 0 and
-        below critical in each zone."""
+        below critical in each zone. Computed once per tables object: every launch asks."""
         names = ("k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back")
         if any(np.ptp(getattr(self, name)[z]) != 0.0 for name in names for z in (0, 1)):
             return "its tables vary inside a zone"
