@@ -9,9 +9,11 @@ from make_code_reference import code_from_records
 from reference import reference_orbit
 from reference_codes import bistable_codes
 
+from taichi_gear.analysis.runner import run_classified
 from taichi_gear.axes import Axis
+from taichi_gear.engine.launch import point_array
 from taichi_gear.jobs.maps import MapResult, behaviour_map
-from taichi_gear.params import Numerics, ParameterError
+from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 POINT = {"omega": 2.0, "F": 0.1, "eps": 0.2}
 #: Short numerics for the tests that compare the map with its own runner (the basin
@@ -225,10 +227,11 @@ def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
     """16×16 initial states at (2.0, 0.1, 0.2), the default numerics: the codes equal
     the independent reference's (tests/data/basin_reference.json, written by
     tests/make_basin_reference.py) in ≥ 97% of the cells, and each attractor's basin
-    fraction is within 2% of the reference's share of its code; at most one cell is left
-    unidentified (the start (x0, v0) = (−0.3, 1.5), on the boundary of the two basins, is
-    still settling after the default 500 + 100 periods on the exact path: unresolved
-    there, 1-1-0-1-0 from a transient of 1000, as the reference says)."""
+    fraction is within 2% of the reference's share of its code; at most two starts on the
+    boundary of the two basins are still settling after the default 500 + 100 periods (on
+    the exact path (x0, v0) = (1.5, −0.3), unresolved, and (1.3, 0.3), in a chaotic
+    transient that the map calls chaos), each 1-1-0-1-0 from a transient of 1000, as the
+    reference says; at most one cell is left unidentified."""
     import json
     from pathlib import Path
 
@@ -239,10 +242,24 @@ def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
     theirs = np.array([c["code"] for c in ref["cells"]], dtype=object).reshape(side, side)
     ours = result.codes()
     assert np.mean(ours == theirs) >= 0.97
+    # starts on the basins' boundary still in a chaotic transient after the default periods
+    # (its length is the trajectory's, rounding included): each reaches the reference's
+    # code from a transient of 1000
+    late = [(i, j) for i, j in np.argwhere(ours != theirs)
+            if ours[i, j] in ("chaos", "unresolved") and theirs[i, j] != "aperiodic"]
+    assert len(late) <= 2, late
+    states = np.linspace(*ref["box"], side)
+    p = ref["point"]
+    for i, j in late:
+        again = run_classified(point_array(p["omega"], p["F"], p["eps"], states[j], states[i]),
+                               ModelParams(**p), Numerics(transient=1000))
+        assert again.classification.code[0] == theirs[i, j], (i, j)
     a = result.basin.attractors
-    assert set(a.code) == set(theirs.ravel()) - {"aperiodic"}
+    expected = set(theirs.ravel()) - {"aperiodic"}
+    assert expected <= set(a.code) and set(a.code) - expected <= {"chaos"}
     for code, fraction in zip(a.code, a.fraction):
-        assert abs(fraction - np.mean(theirs == code)) <= 0.02, code
+        share = len(late) / side**2 if code == "chaos" else np.mean(theirs == code)
+        assert abs(fraction - share) <= 0.02, code
     assert result.basin.unidentified <= 1 / side**2
 
 

@@ -194,16 +194,53 @@ def test_chaotic_points_have_the_same_tle_and_0_1_statistic_on_both_integrators(
     assert stats["rk4"][0].min() > 0.01
 
 
+RECORDS = ("strobe", "hit_phase", "hit_v", "n_hits", "counts", "counts_at", "tle",
+           "monodromy", "nearest", "graze", "status", "final_state", "work")
+
+
 def test_results_do_not_depend_on_the_lane_count():
     w, F = np.meshgrid(np.linspace(0.4, 2.0, 7), np.linspace(0.05, 0.2, 13))
     points = point_array(w, F, 0.25, 1.0, 0.0)
     numerics = Numerics(integrator="exact", transient=50, record=64)
-    one, eight = (run_points(points, BASE, numerics, max_hits=16, lanes=lanes)
-                  for lanes in (1, 8))
-    for name in ("strobe", "hit_phase", "hit_v", "n_hits", "counts", "tle", "monodromy",
-                 "nearest", "status", "work"):
-        assert np.array_equal(getattr(one, name), getattr(eight, name), equal_nan=True), name
+    one, *others = (run_points(points, BASE, numerics, max_hits=16, lanes=lanes)
+                    for lanes in (1, 4, 8))  # 4: the exact integrator's own on a CPU
+    for other in others:
+        for name in RECORDS:
+            assert np.array_equal(getattr(one, name), getattr(other, name),
+                                  equal_nan=True), name
     assert np.all(one.work[:, W_EVENTS] > 0)
+
+
+def test_a_run_without_lyapunov_is_the_kernel_without_the_tangent_s(monkeypatch):
+    """The exact integrator compiles its tangent map into every variant (one variant fewer
+    a command); without Lyapunov the records are those of a kernel compiled without it."""
+    from taichi_gear.engine.exact import ExactPieces
+
+    w, F = np.meshgrid(np.linspace(0.4, 2.0, 5), np.linspace(0.05, 0.2, 7))
+    points = point_array(w, F, 0.25, 1.0, 0.0)
+    numerics = Numerics(integrator="exact", transient=40, record=64, lyapunov=False)
+    shared = run_points(points, BASE, numerics, max_hits=8)
+    monkeypatch.setattr(ExactPieces, "always_tangent", False)
+    own = run_points(points, BASE, numerics, max_hits=8)
+    for name in RECORDS:
+        assert np.array_equal(getattr(shared, name), getattr(own, name), equal_nan=True), name
+    assert np.all(np.isnan(shared.tle)) and np.all(np.isnan(shared.monodromy))
+
+
+def test_exact_tiles_hold_the_points_of_rk4_s_work_and_batch_tiles_stay_as_planned():
+    from taichi_gear.analysis.runner import (
+        CPU_TILE_STEPS,
+        EXACT_PERIOD_STEPS,
+        fixed_tile_size,
+        tile_size,
+    )
+
+    exact, rk4 = Numerics(integrator="exact"), Numerics(integrator="rk4")
+    periods = exact.transient + exact.record
+    assert tile_size(exact, 0.2, 0) > 4 * tile_size(rk4, 0.2, 0)
+    assert tile_size(exact, 0.2, 0) * periods * EXACT_PERIOD_STEPS <= CPU_TILE_STEPS
+    # a batch's tiles are counted in RK4 steps for either integrator (resumable as planned)
+    assert fixed_tile_size(exact, 0.2) == fixed_tile_size(rk4, 0.2)
 
 
 def test_auto_takes_exact_on_piecewise_tables_and_rk4_on_the_paper_tables():

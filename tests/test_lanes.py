@@ -98,3 +98,24 @@ def test_a_block_mixing_diverged_and_nan_lanes_with_live_ones_gives_the_bits_of_
     diverged = (one.status & STATUS_DIVERGED) != 0
     assert diverged[np.isnan(x0)].all()
     assert 0 < diverged[~np.isnan(x0)].sum() < (~np.isnan(x0)).sum()  # some, not all
+
+
+def test_taichi_looks_up_each_function_s_source_once_a_process():
+    """runtime._remembered_sources: Taichi 1.7 inlines a ti.func at every call and looks
+    its source up each time; the first answer is kept, and it is inspect's."""
+    import inspect
+
+    import taichi as ti
+    from taichi.lang import kernel_impl
+
+    from taichi_gear.engine import closed_form
+    from taichi_gear.engine.runtime import ensure_taichi
+
+    ensure_taichi()
+    if tuple(ti.__version__[:2]) != (1, 7):
+        pytest.skip("written against the Taichi 1.7 series")
+    func = closed_form.hull.func.func  # the Python function of the ti.func
+    assert kernel_impl.getsourcelines(func) == inspect.getsourcelines(func)
+    hits = kernel_impl.getsourcelines.cache_info().hits
+    kernel_impl.getsourcelines(func)
+    assert kernel_impl.getsourcelines.cache_info().hits == hits + 1

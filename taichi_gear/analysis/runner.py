@@ -25,6 +25,11 @@ from .classify import Classification, classify_run, on_orbit
 #: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
 #: 128×128 default map, 8e8 182%, 9% faster). A GPU tile is as large as memory allows.
 CPU_TILE_STEPS = 8e8
+#: A mesh period of the exact integrator in those RK4 steps, whatever ω is: its 32 grid
+#: steps and located events cost about what 64 RK4 steps do (the benchmark map:
+#: benchmarks.bench's exact row against RK4 at 256 steps a period, 4×). Its tiles then
+#: take as long as RK4's, and hold more points: fewer launches, of Newton's too.
+EXACT_PERIOD_STEPS = 64
 #: Chunks of a followed sweep unless told: a constant, not a share of this machine's cores,
 #: so that a sweep reaches the same attractors on every machine (where attractors coexist
 #: the chunk count can change which one a branch ends on); 32 points fill 4 lane blocks.
@@ -72,24 +77,30 @@ def tile_size(numerics: Numerics, omega_min: float, max_hits: int) -> int:
 
     budget = min(TILE_MEMORY_BYTES, available_memory() // 8)
     least = 4 * (os.cpu_count() or 1)
-    return _tile_points(numerics, omega_min, max_hits, budget, least if on_cpu() else None)
+    per_period = (EXACT_PERIOD_STEPS if numerics.integrator == "exact"
+                  else numerics.steps_for(omega_min))
+    return _tile_points(numerics, per_period, max_hits, budget, least if on_cpu() else None)
 
 
 def fixed_tile_size(numerics: Numerics, omega_min: float, max_hits: int = 0) -> int:
     """Points per tile from the work and a fixed memory budget only (not from this
     machine's free memory, cores or backend): the same tiles wherever a batch runs or
-    resumes. About CPU_TILE_STEPS steps a tile, at least 64 points."""
-    return _tile_points(numerics, omega_min, max_hits, TILE_MEMORY_BYTES, 64)
+    resumes. About CPU_TILE_STEPS RK4 steps a tile (counted so for either integrator, so
+    that a batch planned before the exact integrator's EXACT_PERIOD_STEPS keeps its tiles),
+    at least 64 points."""
+    return _tile_points(numerics, numerics.steps_for(omega_min), max_hits, TILE_MEMORY_BYTES,
+                        64)
 
 
-def _tile_points(numerics: Numerics, omega_min: float, max_hits: int, budget: int,
+def _tile_points(numerics: Numerics, per_period: int, max_hits: int, budget: int,
                  least: int | None) -> int:
     """Points per tile: as many as ``budget`` bytes hold; with ``least`` given (a CPU
-    tile), no more than about CPU_TILE_STEPS steps' worth, but at least ``least``."""
+    tile), no more than about CPU_TILE_STEPS steps' worth (``per_period`` a mesh period),
+    but at least ``least``."""
     by_memory = max(1, budget // bytes_per_point(numerics, max_hits))
     if least is None:
         return by_memory
-    steps = (numerics.transient + numerics.record) * numerics.steps_for(omega_min)
+    steps = (numerics.transient + numerics.record) * per_period
     return min(by_memory, max(least, int(CPU_TILE_STEPS // steps)))
 
 

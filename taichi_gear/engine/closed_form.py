@@ -23,12 +23,18 @@ PHI_TERMS = 14
 INVERSE_FACTORIALS = [1.0 / math.factorial(n) for n in range(PHI_TERMS + 3)]
 #: The Hermite interpolation error bound: |x − H| ≤ max|x⁗| h⁴/384 on a step of length h.
 HERMITE_ERROR = 1.0 / 384.0
+ONE_THIRD = 1.0 / 3.0
 #: Relative margin for the rounding of the closed form's evaluation in every enclosure
 #: test (it only sends more steps to the located search).
 ROUNDING_MARGIN = 1e-12
 #: Newton iterations of a root, and its stopping width relative to the grid step.
 ROOT_ITERATIONS = 60
 ROOT_TOL = 4e-16
+#: Newton steps on the quintic Hermite interpolant of a root's first guess, at most, and
+#: the step in the bracket's fraction below which it has converged (the closed form's
+#: Newton then starts within rounding of the interpolant's root).
+HERMITE_ITERATIONS = 5
+HERMITE_CONVERGED = 1e-12
 #: The longest last Newton step taken by Taylor rather than by the closed form
 #: (advanced_state), relative to the grid step.
 SHORT_STEP = 1e-6
@@ -84,11 +90,11 @@ def free_propagator(c0, d):
 
 
 @ti.func
-def derivative_bounds(contact, kap, c0, cm, rm, F, w):
+def derivative_bounds(contact, kap, rk, c0, cm, rm, F, w):
     """Bounds M2 … M5 of |x⁽ⁿ⁾| over a piece (MODEL.md §11): the homogeneous part decays
     (|u⁽ⁿ⁾| ≤ |C| κ^(n/2) in contact, |u'(0)| c0^(n−1) apart), the load's response apart is
-    at most |F| c0^(n−2), the forcing's √(R² + S²) ωⁿ. ``cm``: |C| in contact, |u'(0)| apart."""
-    rk = ti.sqrt(kap)
+    at most |F| c0^(n−2), the forcing's √(R² + S²) ωⁿ. ``cm``: |C| in contact, |u'(0)| apart;
+    ``rk``: √κ."""
     w2 = w * w
     c2 = c0 * c0
     fa = ti.abs(F)
@@ -103,8 +109,8 @@ def derivative_bounds(contact, kap, c0, cm, rm, F, w):
 def hull(y0, d0, y1, d1, d):
     """Bounds of the cubic Hermite interpolant of y over a step of length d, from its
     Bernstein control points y0, y0 + d y0'/3, y1 − d y1'/3, y1."""
-    p1 = y0 + d * d0 / 3.0
-    p2 = y1 - d * d1 / 3.0
+    p1 = y0 + d * d0 * ONE_THIRD
+    p2 = y1 - d * d1 * ONE_THIRD
     return ti.min(ti.min(y0, p1), ti.min(p2, y1)), ti.max(ti.max(y0, p1), ti.max(p2, y1))
 
 
@@ -159,7 +165,7 @@ def new_piece(q: ti.template(), x, v, branch, tp, ct, st):
     g = (u1 + sig * u0) / beta
     cm = ti.select(contact, ti.sqrt(u0 * u0 + g * g), ti.abs(u1))
     rm = ti.sqrt(R * R + S * S)
-    m2, m3, m4, m5 = derivative_bounds(contact, kap, q.c0, cm, rm, q.F, q.w)
+    m2, m3, m4, m5 = derivative_bounds(contact, kap, ti.sqrt(kap), q.c0, cm, rm, q.F, q.w)
     return PIECE(branch=branch, kap=kap, damp=damp, sig=sig, beta=beta, xs=xs, R=R, S=S,
                  u0=u0, u1=u1, tp=tp, m2=m2, m3=m3, m4=m4, m5=m5,
                  scale=1.0 + ti.abs(xs) + rm + cm)
@@ -255,11 +261,16 @@ def hermite_root(lo, hi, f0, d0, s0, f1, d1, s1):
     c4 = 15.0 * f0 + 8.0 * g1 + 1.5 * g2 - 15.0 * f1 + 7.0 * h1 - h2
     c5 = -6.0 * f0 - 3.0 * g1 - 0.5 * g2 + 6.0 * f1 - 3.0 * h1 + 0.5 * h2
     theta = ti.min(ti.max(f0 / (f0 - f1), 0.0), 1.0)
-    for _newton in ti.static(range(5)):
+    for _newton in range(HERMITE_ITERATIONS):  # dynamic: it stops where it has converged
         value = f0 + theta * (g1 + theta * (0.5 * g2 + theta * (c3 + theta * (c4 + theta * c5))))
         slope = g1 + theta * (g2 + theta * (3.0 * c3 + theta * (4.0 * c4 + theta * 5.0 * c5)))
-        if slope != 0.0:
-            theta = ti.min(ti.max(theta - value / slope, 0.0), 1.0)
+        if slope == 0.0:
+            break
+        new = ti.min(ti.max(theta - value / slope, 0.0), 1.0)
+        moved = ti.abs(new - theta)
+        theta = new
+        if moved <= HERMITE_CONVERGED:
+            break
     return lo + theta * d
 
 

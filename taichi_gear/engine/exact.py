@@ -49,16 +49,28 @@ from .closed_form import (
     trig_amplitudes,
 )
 from .contract import W_EVALUATIONS, W_EVENTS, W_WHOLE
-from .lanes import LANE_CHOICES, any_lane, block_type, lane_value, lnot, mask_like
+from .lanes import (
+    LANE_CHOICES,
+    any_lane,
+    block_type,
+    lane_value,
+    lanes_like,
+    lnot,
+    mask_like,
+)
 from .located import HISTORY_SAMPLES, located_step
 from .mesh_lookup import Q_D, Q_K_DRIVE, Q_XI_DRIVE, TWO_PI, stage_value
 from .record import add_contact_damping_rate, count_plain_crossings, side_band
 
-#: The propagator cache of a lane, per zone z (0 double, 1 single): the contact branch's
-#: fundamental matrix over the zone's grid step (c00 … c11), the free branch's (f01, f11;
-#: its first column is (1, 0)), and the free branch's response to a unit load from rest
-#: (g1: displacement, g2: velocity).
-CACHE_NAMES = ("c00", "c01", "c10", "c11", "f01", "f11", "g1", "g2")
+#: The cache of a lane, per zone z (0 double, 1 single): the contact branch's fundamental
+#: matrix over the zone's grid step (c00 … c11), the free branch's (f01, f11; its first
+#: column is (1, 0)), and the free branch's response to a unit load from rest (g1:
+#: displacement, g2: velocity); the constants of the zone's pieces, which stay as they are
+#: in a run: the forcing's particular solution R, S in contact (rc, sc) and apart (rf, sf)
+#: with their amplitudes √(R² + S²) (mc, mf), F/κ (fk), 1/β (ib) and √κ (rk).
+PROPAGATOR_NAMES = ("c00", "c01", "c10", "c11", "f01", "f11", "g1", "g2")
+CONSTANT_NAMES = ("rc", "sc", "mc", "rf", "sf", "mf", "fk", "ib", "rk")
+CACHE_NAMES = PROPAGATOR_NAMES + CONSTANT_NAMES
 EXACT_F64 = tuple(f"{name}_{z}" for z in (0, 1) for name in CACHE_NAMES)
 #: The step width each zone's cache was computed for (shared by the block's lanes).
 EXACT_SCALARS = ("cache_dphi_0", "cache_dphi_1")
@@ -73,33 +85,46 @@ EXACT_BLOCK_TYPES = {lanes: block_type(lanes, EXACT_F64, EXACT_I32, EXACT_SCALAR
 
 
 @ti.func
-def zone_propagators(step: ti.template(), kz, xi, c0):
-    """The propagators of the step's zone over its width, in every lane, in CACHE_NAMES
-    order (their exponential, cosine and sine once per run and zone, not per step)."""
+def zone_cache_values(s: ti.template(), step: ti.template(), kz, xi, c0):
+    """The cache of the step's zone over its width, in every lane, in CACHE_NAMES order
+    (the exponentials, cosines, sines, divisions and roots once per run and zone, not per
+    step; the same numbers as new_piece's)."""
     sig = 0.5 * (c0 + xi)
     beta = ti.sqrt(kz - sig * sig)
     c00, c01, c10, c11 = contact_propagator(kz, sig, beta, step.dt)
     f01, f11, g1, g2 = free_propagator(c0, step.dt)
-    return c00, c01, c10, c11, f01, f11, g1, g2
+    rc, sc = trig_amplitudes(kz, c0 + xi, s.omega, s.eps_omega2)
+    rf, sf = trig_amplitudes(0.0, c0 + 0.0, s.omega, s.eps_omega2)
+    return (c00, c01, c10, c11, f01, f11, g1, g2, rc, sc, ti.sqrt(rc * rc + sc * sc), rf, sf,
+            ti.sqrt(rf * rf + sf * sf), s.F / kz, lanes_like(s.x, 1.0 / beta),
+            lanes_like(s.x, ti.sqrt(kz)))
 
 
 @ti.func
 def zone_cache(s: ti.template(), step: ti.template(), kz, xi, c0):
-    """The propagator cache of the step's zone (filled where its width is new)."""
+    """The cache of the step's zone (filled where its width is new), in CACHE_NAMES
+    order."""
     if step.zone == 0:
         if s.cache_dphi_0 != step.dphi:
-            (s.c00_0, s.c01_0, s.c10_0, s.c11_0, s.f01_0, s.f11_0, s.g1_0,
-             s.g2_0) = zone_propagators(step, kz, xi, c0)
+            values = zone_cache_values(s, step, kz, xi, c0)
+            (s.c00_0, s.c01_0, s.c10_0, s.c11_0, s.f01_0, s.f11_0, s.g1_0, s.g2_0, s.rc_0,
+             s.sc_0, s.mc_0, s.rf_0, s.sf_0, s.mf_0, s.fk_0, s.ib_0, s.rk_0) = values
             s.cache_dphi_0 = step.dphi
     elif s.cache_dphi_1 != step.dphi:
-        (s.c00_1, s.c01_1, s.c10_1, s.c11_1, s.f01_1, s.f11_1, s.g1_1,
-         s.g2_1) = zone_propagators(step, kz, xi, c0)
+        values = zone_cache_values(s, step, kz, xi, c0)
+        (s.c00_1, s.c01_1, s.c10_1, s.c11_1, s.f01_1, s.f11_1, s.g1_1, s.g2_1, s.rc_1,
+         s.sc_1, s.mc_1, s.rf_1, s.sf_1, s.mf_1, s.fk_1, s.ib_1, s.rk_1) = values
         s.cache_dphi_1 = step.dphi
     single = step.zone != 0
     return (ti.select(single, s.c00_1, s.c00_0), ti.select(single, s.c01_1, s.c01_0),
             ti.select(single, s.c10_1, s.c10_0), ti.select(single, s.c11_1, s.c11_0),
             ti.select(single, s.f01_1, s.f01_0), ti.select(single, s.f11_1, s.f11_0),
-            ti.select(single, s.g1_1, s.g1_0), ti.select(single, s.g2_1, s.g2_0))
+            ti.select(single, s.g1_1, s.g1_0), ti.select(single, s.g2_1, s.g2_0),
+            ti.select(single, s.rc_1, s.rc_0), ti.select(single, s.sc_1, s.sc_0),
+            ti.select(single, s.mc_1, s.mc_0), ti.select(single, s.rf_1, s.rf_0),
+            ti.select(single, s.sf_1, s.sf_0), ti.select(single, s.mf_1, s.mf_0),
+            ti.select(single, s.fk_1, s.fk_0), ti.select(single, s.ib_1, s.ib_0),
+            ti.select(single, s.rk_1, s.rk_0))
 
 
 @ti.func
@@ -131,11 +156,13 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
     kap = ti.select(contact, kz, 0.0)
     damp = c0 + ti.select(contact, xi, 0.0)
     w, forcing, F = s.omega, s.eps_omega2, s.F
-    R, S = trig_amplitudes(kap, damp, w, forcing)
+    R = ti.select(contact, cache[8], cache[11])
+    S = ti.select(contact, cache[9], cache[12])
+    rm = ti.select(contact, cache[10], cache[13])
     th0 = TWO_PI * step.phase0
     ct0, st0 = k.run.forcing[4 * j], k.run.forcing[4 * j + 1]
     ct1, st1 = k.run.forcing[4 * j + 2], k.run.forcing[4 * j + 3]
-    xs = ti.select(contact, F / ti.select(contact, kap, 1.0) + s.branch * half_backlash, 0.0)
+    xs = ti.select(contact, cache[14] + s.branch * half_backlash, 0.0)
     u0 = s.x - xs - (R * ct0 + S * st0)
     u1 = s.v - w * (S * ct0 - R * st0)
     p00 = ti.select(contact, cache[0], 1.0)
@@ -145,12 +172,10 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
     xb = p00 * u0 + p01 * u1 + ti.select(contact, xs, F * cache[6]) + R * ct1 + S * st1
     vb = p10 * u0 + p11 * u1 + ti.select(contact, 0.0, F * cache[7]) + w * (S * ct1 - R * st1)
     # whether anything can happen in the step: the Hermite enclosure of x (and of v)
-    sig = 0.5 * damp
-    beta = ti.sqrt(ti.max(kap - sig * sig, 1e-300))
-    g = (u1 + sig * u0) / ti.select(contact, beta, 1.0)
+    g = (u1 + 0.5 * damp * u0) * ti.select(contact, cache[15], 1.0)
     cm = ti.select(contact, ti.sqrt(u0 * u0 + g * g), ti.abs(u1))
-    rm = ti.sqrt(R * R + S * S)
-    m4, m5 = derivative_bounds(contact, kap, c0, cm, rm, F, w)[2:]
+    m4, m5 = derivative_bounds(contact, kap, ti.select(contact, cache[16], 0.0), c0, cm, rm,
+                               F, w)[2:]
     h = step.dt
     h4 = h * h * h * h * HERMITE_ERROR
     margin = ROUNDING_MARGIN * (1.0 + ti.abs(xs) + rm + cm)
@@ -226,6 +251,14 @@ class ExactPieces:
     """The exact integrator as the kernel's grid step (contract.Variant.scheme)."""
 
     block_types = EXACT_BLOCK_TYPES
+    #: lanes a block on a CPU: the located search takes one lane at a time, and its reads
+    #: and writes of a lane cost more the longer the vectors; 4 ran the benchmark map
+    #: 1.2× as fast as 8 (and as 2), whole steps and all (PERFORMANCE.md)
+    cpu_lanes = 4
+    #: the tangent map in every variant: a whole step's Φ is the propagator at hand (the
+    #: benchmark map ran 1.1× as long with it), and each variant that a command does not
+    #: compile saves it 1.4 s of Taichi's front end (a map's stages and final runs share one)
+    always_tangent = True
     #: the history: HISTORY_SAMPLES samples a grid step, on the closed form (the kernel's
     #: own one a step is not taken)
     history_samples = HISTORY_SAMPLES

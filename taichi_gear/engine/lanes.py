@@ -35,10 +35,11 @@ GPU_BLOCK_STRIDE = 1
 LANE_CHOICES = (1, 2, 4, 8, 16, 32)
 
 
-def lanes_for(arch: str) -> tuple[int, int]:
-    """(lanes per thread, block stride) for the Taichi arch in use ("x64", "cuda", …)."""
+def lanes_for(arch: str, scheme: object = None) -> tuple[int, int]:
+    """(lanes per thread, block stride) for the Taichi arch in use ("x64", "cuda", …); on a
+    CPU, a replacement scheme may name its own lane count (``scheme.cpu_lanes``)."""
     if arch in ("x64", "arm64"):
-        return CPU_LANES, CPU_BLOCK_STRIDE
+        return getattr(scheme, "cpu_lanes", CPU_LANES), CPU_BLOCK_STRIDE
     return GPU_LANES, GPU_BLOCK_STRIDE
 
 

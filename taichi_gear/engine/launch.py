@@ -271,7 +271,10 @@ def constant_within_steps(grid: StepGrid) -> bool:
 
 def _variant(numerics: Numerics, grid: StepGrid, history: bool, hits: int, diagnostics: bool,
              lanes: int, fast_path: bool, scheme: object, own_periods: bool) -> C.Variant:
-    return C.Variant(lanes=lanes, lyapunov=bool(numerics.lyapunov), history=bool(history),
+    # a scheme whose tangent map costs little may compile it always: one variant fewer to
+    # build in each process (the records without Lyapunov are then dropped, _raw_run)
+    lyapunov = bool(numerics.lyapunov) or getattr(scheme, "always_tangent", False)
+    return C.Variant(lanes=lanes, lyapunov=lyapunov, history=bool(history),
                      diagnostics=bool(diagnostics), constant_tables=constant_within_steps(grid),
                      grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme,
                      own_periods=bool(own_periods))
@@ -290,7 +293,7 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
     from .runtime import announce_compilation, current_arch, mark_compiled
 
     n = points.shape[0]
-    arch_lanes, stride = lanes_for(current_arch())
+    arch_lanes, stride = lanes_for(current_arch(), scheme)
     lanes = lanes or (1 if history else arch_lanes)  # a single trajectory needs one lane
     if lanes not in LANE_CHOICES:
         raise ValueError(f"lanes must be one of {LANE_CHOICES}, got {lanes}")
@@ -381,12 +384,14 @@ def _history(trace, points, grid, periods, total, samples) -> dict[str, np.ndarr
 
 
 def _raw_run(buffers: dict, numerics: Numerics, diagnostics: bool, history, steps) -> RawRun:
-    """The RawRun of the kernel's buffers: NaN where a quantity was not computed (the TLE
-    without Lyapunov or after divergence, the diagnostics without them) and where no
-    extremum came near a line."""
+    """The RawRun of the kernel's buffers: NaN where a quantity was not computed or not
+    asked for (the TLE and the tangent maps without Lyapunov, the TLE after divergence, the
+    diagnostics without them) and where no extremum came near a line."""
     out = dict(buffers)
     diverged = (out["status"] & STATUS_DIVERGED) != 0
     out["tle"] = np.where(diverged | (not numerics.lyapunov), np.nan, out["tle"])
+    if not numerics.lyapunov:  # a kernel that computes the tangent always (_variant)
+        out["monodromy"] = np.full_like(out["monodromy"], np.nan)
     if not diagnostics:
         out["extremes"] = np.full_like(out["extremes"], np.nan)
         out["contact_damping"] = np.full_like(out["contact_damping"], np.nan)

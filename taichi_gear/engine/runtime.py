@@ -94,6 +94,7 @@ def ensure_taichi(arch: str | None = None) -> str:
     except RuntimeError as err:
         raise BackendError(f"arch {arch!r} is not available here ({err})") from None
     _plain_source_positions(ti)
+    _remembered_sources(ti)
     _initialised = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     return _initialised
 
@@ -125,6 +126,29 @@ def _plain_source_positions(ti) -> None:
                 f"{self.func.func.__name__}:\n{self.src[node.lineno - 1]}\n")
 
     ASTTransformerContext.get_pos_info = get_pos_info
+
+
+def _remembered_sources(ti) -> None:
+    """Make Taichi 1.7 look up each function's source once a process.
+
+    Taichi inlines a ``ti.func`` at every call, and at every call it looks the function's
+    source up again through ``inspect`` (the module of its file, the file's lines, the
+    function's block by tokenizing): 300 to 500 times for each variant of our kernel, and
+    a quarter of the time a variant takes to get ready in each process. The source of a
+    function does not change while a process runs (its code object would not follow),
+    so the first answer is kept. Only for the Taichi 1.7 series, whose ``kernel_impl``
+    calls these two functions; other versions are left alone.
+    """
+    if tuple(ti.__version__[:2]) != (1, 7):
+        return
+    import functools
+
+    from taichi.lang import kernel_impl
+
+    for name in ("getsourcefile", "getsourcelines"):
+        found = getattr(kernel_impl, name)
+        if not hasattr(found, "cache_info"):
+            setattr(kernel_impl, name, functools.lru_cache(maxsize=None)(found))
 
 
 def announce_compilation(variant: str) -> Path | None:
