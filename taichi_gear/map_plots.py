@@ -135,7 +135,7 @@ def plot_basin_fractions(result, path=None):
                                          f"{done.size} values)")
     n = result.numerics
     fig.suptitle(f"{p.label()}: {fixed}{status}\n{n.transient} + {n.record} mesh "
-                 f"periods, S {n.steps_per_period or 'auto'}, {n.counting} counting",
+                 f"periods, {n.integrator_words(short=True)}, {n.counting} counting",
                  fontsize=11)
     return _saved(fig, path, 150)
 

@@ -57,10 +57,10 @@ COUNTINGS = ("sections", "events")
 INTEGRATORS = ("auto", "exact", "rk4")
 #: Grid steps per mesh period of the exact integrator, whatever steps_per_period says. Its
 #: error does not depend on them: they set how often its enclosure test runs (a history
-#: holds engine.located.HISTORY_SAMPLES samples a step). The benchmark map's run time was
-#: flat, within the machine's noise, from 12 to 48 steps; 32 keeps a step short beside
-#: the contact's period at every ω.
-EXACT_STEPS = 32
+#: holds engine.located.HISTORY_SAMPLES samples a step). Its kernel ran a 64×64 point set
+#: in 0.83–0.90 of the time at 12–16 steps as at 32, and in 1.1 at 8 (PERFORMANCE.md);
+#: at 16 a step is at most a third of the contact's period for ω ≥ 0.2.
+EXACT_STEPS = 16
 
 #: The automatic rule for the steps per mesh period: the smallest S of the ladder
 #: 256, 384, 512, 768, 1024, 1536, ... (256·2^k and 384·2^k) with T/S ≤ AUTO_MAX_DT.

@@ -320,6 +320,8 @@ def test_fractions_along_F_equal_the_single_basins_at_the_same_values(tmp_path):
     sweep = basin_fractions(Axis("F", 0.09, 0.11, 2), GRID, fixed={"omega": 2.0, "eps": 0.2},
                             out=path, plot=tmp_path / "bf.png")
     assert sweep.complete and (tmp_path / "bf.png").stat().st_size > 0
+    title = sweep.plot()._suptitle.get_text()
+    assert "exact integrator (closed form)" in title  # the figure names what ran
     for k, F in enumerate(sweep.param.values):
         alone = behaviour_map(*GRID, fixed={"omega": 2.0, "F": float(F), "eps": 0.2}).basin
         for i, code in enumerate(alone.attractors.code):

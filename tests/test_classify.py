@@ -44,6 +44,30 @@ def test_nan_strobe_points_never_count_as_repeats():
     assert detect_period(strobe, N_MAX, 1e-6)[0] == 0
 
 
+def test_periods_are_those_of_the_definition_on_many_rows():
+    """detect_period's shortcut (the last pair first) against its definition, row by row:
+    the smallest n whose every pair i, i + n lies within the tolerance."""
+    rng = np.random.default_rng(7)
+    rows = [orbit(int(p), noise=float(e), seed=i)
+            for i, (p, e) in enumerate(zip(rng.integers(1, 12, 300),
+                                           rng.choice([0.0, 2e-7, 5e-7, 2e-6], 300)))]
+    strobe = np.concatenate(rows)
+    strobe[::17, 3] = np.nan
+    strobe[::23, -1, 1] += 1e-5  # only the last pair fails
+    tol = 1e-6
+
+    def definition(points):
+        for n in range(1, N_MAX + 1):
+            if all(np.all(np.abs(points[i + n] - points[i]) <= tol)
+                   for i in range(points.shape[0] - n)):
+                return n
+        return 0
+
+    expected = [definition(points) for points in strobe]
+    np.testing.assert_array_equal(detect_period(strobe, N_MAX, tol), expected)
+    assert 0 < np.count_nonzero(expected) < len(expected)
+
+
 def test_counts_are_taken_over_the_last_whole_periods_and_divided_by_their_number():
     # period 3, M = 64: K = 21 blocks, the window starts at period 64 - 63 = 1
     counts = np.zeros((1, 8), dtype=np.int32)

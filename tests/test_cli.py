@@ -9,6 +9,7 @@ import pytest
 from reference_codes import reference_code
 
 from taichi_gear import TrajectoryResult
+from taichi_gear.engine.located import HISTORY_SAMPLES
 from taichi_gear_cli.main import main
 
 BASE = ["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"]
@@ -51,9 +52,11 @@ def test_trajectory_file_follows_the_documented_schema(tmp_path, capsys):
             assert f[f"sections/{s}/t"].shape == f[f"sections/{s}/v"].shape
             assert f[f"sections/{s}/t"].shape[0] == 2 * 80  # one crossing each way per period
         n = f["history/t"].shape[0]
-        # the exact integrator's history: HISTORY_SAMPLES (8) samples each of its grid steps
+        # the exact integrator's history: HISTORY_SAMPLES samples each of its grid steps,
+        # 256 a period
         assert f.attrs["integrator"] == "exact"
-        assert n == f.attrs["history_periods"] * f.attrs["steps_per_period"] * 8 == 64 * 256
+        assert n == f.attrs["history_periods"] * f.attrs["steps_per_period"] * HISTORY_SAMPLES
+        assert n == 64 * 256
         for key in ("x", "v", "Fm", "state"):
             assert f[f"history/{key}"].shape == (n,)
         assert set(np.unique(f["history/state"][()])) <= set(range(5))

@@ -227,6 +227,56 @@ def test_a_run_without_lyapunov_is_the_kernel_without_the_tangent_s(monkeypatch)
     assert np.all(np.isnan(shared.tle)) and np.all(np.isnan(shared.monodromy))
 
 
+def test_passes_of_their_own_periods_compiled_always_are_the_kernel_without_the_check(
+        monkeypatch):
+    """The exact integrator compiles each point's own period count into every variant (a
+    staged map's runs and its settling passes share one); a run of all its periods gives
+    the records of a kernel compiled without the check."""
+    from taichi_gear.engine.exact import ExactPieces
+
+    w, F = np.meshgrid(np.linspace(0.4, 2.0, 5), np.linspace(0.05, 0.2, 7))
+    points = point_array(w, F, 0.25, 1.0, 0.0)
+    numerics = Numerics(integrator="exact", transient=40, record=64)
+    shared = run_points(points, BASE, numerics, max_hits=0)
+    monkeypatch.setattr(ExactPieces, "always_own_periods", False)
+    own = run_points(points, BASE, numerics, max_hits=0)
+    for name in RECORDS:
+        assert np.array_equal(getattr(shared, name), getattr(own, name), equal_nan=True), name
+
+
+def test_a_staged_exact_map_compiles_one_kernel_variant(monkeypatch):
+    """Its stages, settling Newton passes and final run all launch one variant: each
+    variant a command compiles or loads costs it about a second (PERFORMANCE.md)."""
+    from taichi_gear.axes import parse_axis
+    from taichi_gear.engine import launch
+    from taichi_gear.jobs.maps import behaviour_map
+
+    seen, variant = set(), launch._variant
+    monkeypatch.setattr(launch, "_variant", lambda *a, **k: seen.add(variant(*a, **k))
+                        or variant(*a, **k))
+    result = behaviour_map(parse_axis("omega:1.6:2.0:6"), parse_axis("F:0.1:0.2:4"),
+                           fixed={"eps": 0.25}, integrator="exact")
+    assert result.settled.any() and len(seen) == 1, seen
+
+
+def test_orbits_solved_without_their_grazing_functions_are_the_same_orbits():
+    """A map's settling shoots without the grazing test functions (the map's kernel
+    variant): the same orbits, codes and multipliers, the grazing functions NaN."""
+    from taichi_gear.analysis.orbits import solve_orbits
+
+    starts = np.array([settled(w, F) for w, F, _ in PERIODIC])
+    points = point_array([w for w, _, _ in PERIODIC], [F for _, F, _ in PERIODIC], 0.25,
+                         starts[:, 0], starts[:, 1])
+    n = [k for _, _, k in PERIODIC]
+    numerics = Numerics(integrator="exact")
+    full, bare = (solve_orbits(points, n, BASE, numerics, grazing=g) for g in (True, False))
+    assert full.converged.all() and bare.converged.all()
+    np.testing.assert_allclose(bare.strobe[:, 0], full.strobe[:, 0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(bare.floquet, full.floquet, rtol=0, atol=1e-12)
+    assert list(bare.code) == list(full.code)
+    assert np.all(np.isfinite(full.grazing)) and np.all(np.isnan(bare.grazing))
+
+
 def test_exact_tiles_hold_the_points_of_rk4_s_work_and_batch_tiles_stay_as_planned():
     from taichi_gear.analysis.runner import (
         CPU_TILE_STEPS,

@@ -229,3 +229,22 @@ def test_tiles_on_the_cpu_are_sized_for_seconds_of_work_whatever_arch_was_asked(
     use_arch("auto")  # `auto` takes the backend running: the CPU here
     assert on_cpu() and tile_size(numerics, 0.2, 0) == cpu
     assert cpu * 600 * numerics.steps_for(0.2) <= max(CPU_TILE_STEPS, 8 * 600 * 768)
+
+
+def test_a_map_cell_s_strobe_box_spans_its_finite_strobe_points():
+    """jobs.maps.strobe_box against a loop over the points: the box of the strobe points
+    with both coordinates finite, NaN where there is none."""
+    from taichi_gear.jobs.maps import strobe_box
+
+    rng = np.random.default_rng(3)
+    strobe = rng.normal(size=(40, 30, 2))
+    strobe[::3, 4, 1] = np.nan
+    strobe[::5, 7, 0] = np.inf
+    strobe[6] = np.nan
+    expected = np.full((40, 4), np.nan)
+    for p, points in enumerate(strobe):
+        finite = points[np.all(np.isfinite(points), axis=1)]
+        if finite.size:
+            expected[p] = [finite[:, 0].min(), finite[:, 0].max(), finite[:, 1].min(),
+                           finite[:, 1].max()]
+    np.testing.assert_array_equal(strobe_box(strobe), expected)

@@ -71,13 +71,15 @@ def detect_period(strobe: np.ndarray, n_max: int, tol: float) -> np.ndarray:
     """
     n_points, m, _ = strobe.shape
     period = np.zeros(n_points, dtype=np.int32)
-    open_ = np.ones(n_points, dtype=bool)
+    open_ = np.arange(n_points)  # the rows whose period is not found yet
     for n in range(1, min(n_max, m - 1) + 1):
-        diff = np.abs(strobe[:, n:, :] - strobe[:, :-n, :])
-        repeats = np.all(diff <= tol, axis=(1, 2))  # NaN compares False: never a repeat
-        hit = open_ & repeats
-        period[hit] = n
-        open_ &= ~repeats
+        # the last pair first: the rows that fail it (most, for each n) need no more
+        last = np.all(np.abs(strobe[open_, -1] - strobe[open_, -1 - n]) <= tol, axis=1)
+        rows = open_[last]
+        diff = np.abs(strobe[rows, n:, :] - strobe[rows, :-n, :])
+        repeats = rows[np.all(diff <= tol, axis=(1, 2))]  # NaN compares False: no repeat
+        period[repeats] = n
+        open_ = np.setdiff1d(open_, repeats, assume_unique=True)
     return period
 
 

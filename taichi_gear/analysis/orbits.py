@@ -161,7 +161,7 @@ class PassRecord:
 
 
 def evaluate_passes(points: np.ndarray, n: np.ndarray, rows: np.ndarray, params: ModelParams,
-              numerics: Numerics, tables, into: PassRecord) -> None:
+              numerics: Numerics, tables, into: PassRecord, grazing: bool = True) -> None:
     """Evaluate Pⁿ at the rows of ``points``, each its own n, in one launch (sorted by n,
     so that a block of lanes runs no longer than its longest; each point's records are
     those of a pass of its own n)."""
@@ -170,7 +170,7 @@ def evaluate_passes(points: np.ndarray, n: np.ndarray, rows: np.ndarray, params:
     idx = rows[np.argsort(n[rows], kind="stable")]
     periods = n[idx]
     raw = run_passes(points[idx], params, numerics, periods, tables=tables,
-                     max_hits=PASS_HITS)
+                     max_hits=PASS_HITS, grazing=grazing)
     for period in np.unique(periods):
         mine = periods == period
         at, k = idx[mine], int(period)
@@ -204,7 +204,8 @@ def _newton_direction(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.nd
 
 def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics, *,
                  tol: float = NEWTON_TOL, max_iterations: int = MAX_ITERATIONS,
-                 tables=None, min_damping: float = MIN_DAMPING) -> OrbitSet:
+                 tables=None, min_damping: float = MIN_DAMPING,
+                 grazing: bool = True) -> OrbitSet:
     """Newton shooting for many periodic orbits at once (see the module docstring).
 
     Args:
@@ -218,6 +219,8 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         max_iterations: Newton steps per orbit, at most (≥ 1).
         tables: the mesh tables (default those of ``params.preset``).
         min_damping: the line search gives up ("no-descent") below this damping.
+        grazing: off, the orbits' grazing test functions are not computed (NaN), and
+            the passes run in a map's kernel variant (launch.run_passes).
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     size = points.shape[0]
@@ -232,7 +235,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
     launches = np.ones(size, np.int64)
     outcome = np.full(size, "", dtype=object)
     everyone = np.arange(size)
-    evaluate_passes(trial_points, n, everyone, params, numerics, tables, accepted)
+    evaluate_passes(trial_points, n, everyone, params, numerics, tables, accepted, grazing)
     norm = np.linalg.norm(accepted.image - z, axis=1)
     residuals[:, 0] = norm
     outcome[~np.isfinite(norm)] = "diverged"
@@ -245,7 +248,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         if rows.size == 0:
             break
         trial_points[rows, 3:5] = z[rows] + damping[rows, None] * step[rows]
-        evaluate_passes(trial_points, n, rows, params, numerics, tables, trial)
+        evaluate_passes(trial_points, n, rows, params, numerics, tables, trial, grazing)
         launches[rows] += 1
         new_norm = np.linalg.norm(trial.image[rows] - trial_points[rows, 3:5], axis=1)
         with np.errstate(invalid="ignore"):
@@ -297,11 +300,12 @@ def _orbit_set(points, n, z, evaluated: PassRecord, outcome, iterations, launche
     """The results of each orbit from the launch at its last iterate."""
     size, longest = points.shape[0], evaluated.strobe.shape[1]
     converged = outcome == "converged"
-    least = np.zeros(size, np.int64)
-    for i in np.nonzero(converged)[0]:
-        k = int(n[i])
-        least[i] = next(d for d in range(1, k + 1) if k % d == 0 and (
-            d == k or np.linalg.norm(evaluated.strobe[i, d - 1] - z[i]) <= SAME_POINT))
+    least = np.zeros(size, np.int64)  # the least d dividing n with P^d(z) = z
+    for d in range(1, int(n[converged].max(initial=0)) + 1):
+        rows = np.nonzero(converged & (least == 0) & (n % d == 0))[0]
+        back = (n[rows] == d) | (np.linalg.norm(evaluated.strobe[rows, d - 1] - z[rows],
+                                                axis=1) <= SAME_POINT)
+        least[rows[back]] = d
     strobe = np.full((size, longest, 2), np.nan)
     strobe[:, 0] = z
     strobe[:, 1:] = evaluated.strobe[:, :-1]

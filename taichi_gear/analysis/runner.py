@@ -25,10 +25,11 @@ from .classify import Classification, classify_run, on_orbit
 #: and enough that the cores stay busy between tiles (2e8 kept them 176% busy on a
 #: 128×128 default map, 8e8 182%, 9% faster). A GPU tile is as large as memory allows.
 CPU_TILE_STEPS = 8e8
-#: A mesh period of the exact integrator in those RK4 steps, whatever ω is: its 32 grid
-#: steps and located events cost about what 64 RK4 steps do (the benchmark map:
-#: benchmarks.bench's exact row against RK4 at 256 steps a period, 4×). Its tiles then
-#: take as long as RK4's, and hold more points: fewer launches, of Newton's too.
+#: A mesh period of the exact integrator in those RK4 steps, whatever ω is: its grid
+#: steps (params.EXACT_STEPS) and located events cost about what 64 RK4 steps did at 32
+#: steps a period (the benchmark map: benchmarks.bench's exact row against RK4 at 256
+#: steps a period, 4×), and somewhat less at 16. Its tiles then take about as long as
+#: RK4's, and hold more points: fewer launches, of Newton's too.
 EXACT_PERIOD_STEPS = 64
 #: Chunks of a followed sweep unless told: a constant, not a share of this machine's cores,
 #: so that a sweep reaches the same attractors on every machine (where attractors coexist

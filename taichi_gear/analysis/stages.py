@@ -223,10 +223,10 @@ def _next_stage(progress: StageProgress, end: int, current: np.ndarray, params: 
     settled = progress.settled.copy()
     done_rows, finished = progress.done_rows, progress.done
     if done.any():
-        mine = result.subset(done)
+        mine = result.classified()
         if max_hits:  # its record, for real, from the orbit's point where it would start
             starts = states[done].copy()
-            starts[:, 3:5] = result.record_start[done]
+            starts[:, 3:5] = result.record_start
             mine = run_classified(starts, params, numerics.replace(transient=0),
                                   max_hits=max_hits)
             periods_run[left[done]] = end + numerics.record
@@ -240,22 +240,21 @@ def _next_stage(progress: StageProgress, end: int, current: np.ndarray, params: 
 
 @dataclass
 class _Orbits:
-    """The records and classification of the settled points of a stage (as subset-able
-    arrays), built from their orbits."""
+    """The records and classification of the settled points of a stage, in the order of
+    their rows in the stage, built from their orbits."""
 
     raw: dict
     classes: dict
     record_start: np.ndarray
 
-    def subset(self, rows) -> Classified:
-        return Classified(RawRun(**{k: v[rows] for k, v in self.raw.items()}, history=None),
-                          Classification(**{k: v[rows] for k, v in self.classes.items()}))
+    def classified(self) -> Classified:
+        return Classified(RawRun(**self.raw, history=None), Classification(**self.classes))
 
 
 def settle(states: np.ndarray, stage: Classified, params: ModelParams, numerics: Numerics,
            remaining: int, tables=None) -> tuple[np.ndarray, _Orbits]:
     """Which of a stage's points (rows ω, F, ε, x, v at its end) have settled, and their
-    records and classification from their orbits."""
+    records and classification from their orbits (the settled rows only, in order)."""
     size = states.shape[0]
     raw = stage.raw
     n = detect_period(raw.strobe, raw.strobe.shape[1] // 2, DETECT_TOL)
@@ -264,58 +263,65 @@ def settle(states: np.ndarray, stage: Classified, params: ModelParams, numerics:
     rows = np.arange(size)
     gap = np.max(np.abs(raw.strobe[rows, -1] - raw.strobe[rows, -1 - n]), axis=1)
     candidates = np.nonzero((n > 0) & (gap <= LINEAR_RADIUS))[0]
-    result = _empty_orbits(raw, numerics, size)
     done = np.zeros(size, bool)
     if candidates.size == 0:
-        return done, result
+        return done, _empty_orbits(raw, numerics, done)
     orbits = solve_orbits(states[candidates], n[candidates], params, numerics, tables=tables,
-                          max_iterations=SETTLE_ITERATIONS, min_damping=SETTLE_DAMPING)
-    for j, i in enumerate(candidates):
-        if not (orbits.converged[j] and orbits.stable[j]):
-            continue
-        d_n = int(orbits.n[j])
-        ring = orbits.strobe[j, :d_n]
-        gap = np.max(np.abs(ring - states[i, 3:5]), axis=1)
-        nearest = int(np.argmin(gap))
-        rho = float(np.abs(orbits.floquet[j, 0])) ** (1.0 / d_n)
-        close = gap[nearest] <= LINEAR_RADIUS
+                          max_iterations=SETTLE_ITERATIONS, min_damping=SETTLE_DAMPING,
+                          grazing=False)  # not kept for a settled point (_empty_orbits)
+    solved = orbits.converged & orbits.stable
+    groups = []
+    for d_n in np.unique(orbits.n[solved]):  # the orbits of one least period at once
+        j = np.nonzero(solved & (orbits.n == d_n))[0]
+        i = candidates[j]
+        ring = orbits.strobe[j, :d_n]                                   # (J, n, 2)
+        gap = np.max(np.abs(ring - states[i, None, 3:5]), axis=2)      # (J, n)
+        nearest = np.argmin(gap, axis=1)
+        closest = gap[np.arange(j.size), nearest]
+        rho = np.abs(orbits.floquet[j, 0]) ** (1.0 / d_n)
         # within period_tol by the transient's end, or seen contracting onto the orbit
-        near_enough = gap[nearest] * rho**remaining <= SETTLED_SHARE * numerics.period_tol
-        if not (close and (near_enough or contracting(raw.strobe[i], ring, rho))
-                and orbits.code[j] == stage.classification.code[i]):
-            continue
-        done[i] = True
-        _fill(result, i, orbits, j, ring, nearest, remaining, numerics)
+        near_enough = closest * rho**remaining <= SETTLED_SHARE * numerics.period_tol
+        ok = ((closest <= LINEAR_RADIUS) & (near_enough | contracting(raw.strobe[i], ring, rho))
+              & (orbits.code[j] == stage.classification.code[i]))
+        done[i[ok]] = True
+        groups.append((i[ok], j[ok], ring[ok], nearest[ok]))
+    result = _empty_orbits(raw, numerics, done)
+    rows = np.nonzero(done)[0]
+    for i, j, ring, nearest in groups:
+        _fill(result, np.searchsorted(rows, i), orbits, j, ring, nearest, remaining, numerics)
     return done, result
 
 
-def contracting(strobe: np.ndarray, ring: np.ndarray, rho: float) -> bool:
-    """Whether a stage's strobe points (M, 2) close in on the orbit ``ring`` (its strobe
-    points) at its rate: the distance to the orbit over the record's second half falls by
-    at least CONTRACTION_SLACK · ρ^L (L the half's length, ρ the contraction per period),
-    and to below LINEAR_RADIUS. (A complex pair of multipliers turns the distance as it
-    shrinks: the slack covers that.)"""
-    half = strobe.shape[0] // 2
-    d = np.min(np.max(np.abs(strobe[-half - 1:, None, :] - ring[None, :, :]), axis=2), axis=1)
-    return bool(d[-1] <= LINEAR_RADIUS
-                and d[-1] <= CONTRACTION_SLACK * rho**half * d[0] + 1e-14)
+def contracting(strobe: np.ndarray, ring: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Whether each of a stage's points, strobe points (P, M, 2), closes in on its orbit
+    ``ring`` (P, n, 2, its strobe points) at its rate ``rho`` (P,): the distance to the
+    orbit over the record's second half falls by at least CONTRACTION_SLACK · ρ^L (L the
+    half's length, ρ the contraction per period), and to below LINEAR_RADIUS. (A complex
+    pair of multipliers turns the distance as it shrinks: the slack covers that.)"""
+    half = strobe.shape[1] // 2
+    tail = strobe[:, -half - 1:]                                         # (P, L + 1, 2)
+    d = np.full(tail.shape[:2], np.inf)
+    for point in range(ring.shape[1]):  # the distance to the nearest of the orbit's points
+        np.minimum(d, np.max(np.abs(tail - ring[:, None, point]), axis=2), out=d)
+    return (d[:, -1] <= LINEAR_RADIUS) & (d[:, -1] <= CONTRACTION_SLACK * rho**half * d[:, 0]
+                                          + 1e-14)
 
 
-def _empty_orbits(raw: RawRun, numerics: Numerics, size: int) -> _Orbits:
-    """Arrays of a stage's points, to be filled for the settled ones: the raw records a
+def _empty_orbits(raw: RawRun, numerics: Numerics, done: np.ndarray) -> _Orbits:
+    """Arrays of a stage's settled points (``done``), to be filled: the raw records a
     fixed run's record window would hold, and the classification fields."""
-    m = numerics.record
-    records = {name: np.zeros_like(value) if value is not None else None
-               for name, value in vars(raw).items()}
+    m, size = numerics.record, int(done.sum())
+    records = {name: np.zeros((size,) + value.shape[1:], value.dtype)
+               if value is not None else None for name, value in vars(raw).items()}
     records["strobe"] = np.full((size, m, 2), np.nan)
     # the shapes of a fixed run's records (a stage looks for shorter periods)
     records["counts_at"] = np.zeros((size, numerics.n_max, raw.counts_at.shape[2]),
                                     raw.counts_at.dtype)
     for name in ("hit_phase", "hit_v", "extremes", "graze", "nearest", "tle",
                  "contact_damping"):
-        records[name] = np.full(raw.__dict__[name].shape, np.nan)
+        records[name] = np.full((size,) + raw.__dict__[name].shape[1:], np.nan)
     records["monodromy"] = np.full((size, numerics.n_max, 2, 2), np.nan)
-    records["steps_per_period"] = raw.steps_per_period.copy()
+    records["steps_per_period"] = raw.steps_per_period[done]
     classes = {"kind": np.full(size, KIND_PERIODIC, np.int8), "n": np.zeros(size, np.int32),
                "pqrs": np.zeros((size, 4), np.int32), "code": np.full(size, "", dtype=object),
                "tle": np.full(size, np.nan), "status": np.zeros(size, raw.status.dtype),
@@ -324,17 +330,19 @@ def _empty_orbits(raw: RawRun, numerics: Numerics, size: int) -> _Orbits:
                    np.full((size, 2), np.nan))
 
 
-def _fill(result: _Orbits, i: int, orbits, j: int, ring: np.ndarray, nearest: int,
-          remaining: int, numerics: Numerics) -> None:
-    """Point i's records and classification from its orbit (orbits[j]): its strobe points
-    over a record window that starts after the rest of the transient, in their order."""
-    d_n = ring.shape[0]
+def _fill(result: _Orbits, i: np.ndarray, orbits, j: np.ndarray, ring: np.ndarray,
+          nearest: np.ndarray, remaining: int, numerics: Numerics) -> None:
+    """The records and classification of result's rows i from their orbits (orbits[j], of
+    one least period, strobe points ``ring``): strobe points over a record window that
+    starts after the rest of the transient, in their order."""
+    size, d_n = ring.shape[:2]
     m = numerics.record
-    order = (nearest + remaining + 1 + np.arange(m)) % d_n
+    each = np.arange(size)[:, None]
+    order = (nearest[:, None] + remaining + 1 + np.arange(m)) % d_n     # (P, m)
     raw, classes = result.raw, result.classes
-    result.record_start[i] = ring[(nearest + remaining) % d_n]
-    raw["strobe"][i] = ring[order]
-    raw["final_state"][i] = ring[order[-1]]
+    result.record_start[i] = ring[each[:, 0], (nearest + remaining) % d_n]
+    raw["strobe"][i] = ring[each, order]
+    raw["final_state"][i] = ring[each[:, 0], order[:, -1]]
     raw["counts"][i] = 0
     raw["counts"][i, COUNTER_COLUMNS[numerics.counting]] = orbits.pqrs[j] * (m // d_n)
     raw["status"][i] = 0
@@ -343,4 +351,3 @@ def _fill(result: _Orbits, i: int, orbits, j: int, ring: np.ndarray, nearest: in
         omega = orbits.points[j, 0]
         classes["floquet"][i] = orbits.floquet[j]
         classes["tle"][i] = np.log(np.abs(orbits.floquet[j, 0])) / (d_n * 2 * np.pi / omega)
-

@@ -49,12 +49,13 @@ MAX_BANDS = 6
 BAND_SHARE = 0.9
 #: Memory of one vectorised batch of sequences, at most (about 0.3 MB per sequence at
 #: N = 100, 2.5 MB at N = 1000; batch_rows), and its rows at most. The running sums are
-#: bound by memory traffic: 16 rows a batch (a few MB, near the cache) test 1400 sequences
-#: of N = 100 in 0.10 s against 0.21 s at 256 rows. K is the same to rounding (the
-#: matrix product's order may change with the batch: on a 64×64 map one K of 1514 moved
-#: by 1e-16, no code).
+#: bound by memory traffic and a batch's Python steps by their number: 32 rows a batch
+#: (a few MB, near the cache) test 6000 sequences of N = 100 in 0.21 s, against 0.31 s
+#: at 16 rows and 0.65 s at 48. K is the same to rounding (the matrix product's order may
+#: change with the batch: on a 64×64 map one K of 1514 moved by 1e-16, no code; from 16
+#: to 32 rows no bit of 6000 K moved).
 BATCH_BYTES = 64 * 2**20
-BATCH = 16
+BATCH = 32
 #: The longest sequence tested whole: its lag sums take about 60 MiB (batch_rows); a
 #: longer one is cut into windows of at most this length (window_count). Gottwald and
 #: Melbourne's own examples run on N of a few thousand.
@@ -165,8 +166,8 @@ def _median_correlation(phi: np.ndarray) -> np.ndarray:
     products = np.zeros((n_total + 1, n_lags, phi.shape[0]))       # at m: φ_{m-1} φ_{m-1+d}
     for lag in d:
         products[1:n_total - lag + 1, lag] = column[:n_total - lag] * column[lag:]
-    once = np.cumsum(products, axis=0)                             # Q_d(m) = Σ_{k<m}, at m
-    twice = np.cumsum(once, axis=0)                                # R_d(m + 1), at m
+    once = _running_sum(products)                                  # Q_d(m) = Σ_{k<m}, at m
+    twice = _running_sum(once)                                     # R_d(m + 1), at m
     # A(d, n) = Σ_{s=1}^{N−n} [Q_d(s + n − d) − Q_d(s)]
     #         = R_d(N − d + 1) − R_d(1 + n − d) − R_d(N − n + 1)   (R_d(1) = Q_d(0) = 0);
     # R_d(m) is at index m − 1 of ``twice``; only d < n counts
@@ -185,3 +186,12 @@ def _median_correlation(phi: np.ndarray) -> np.ndarray:
         corr = np.sum(centred_msd * centred_lags, axis=1) / np.sqrt(
             np.sum(centred_msd ** 2, axis=1) * np.sum(centred_lags ** 2))
     return np.median(corr, axis=0)
+
+
+def _running_sum(a: np.ndarray) -> np.ndarray:
+    """np.cumsum(a, axis=0), the same sums in the same order: one whole plane added at a
+    time (twice as fast here as cumsum's walk down each column)."""
+    out = a.copy()
+    for m in range(1, out.shape[0]):
+        np.add(out[m - 1], out[m], out=out[m])
+    return out

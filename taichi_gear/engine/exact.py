@@ -259,6 +259,10 @@ class ExactPieces:
     #: benchmark map ran 1.1× as long with it), and each variant that a command does not
     #: compile saves it 1.4 s of Taichi's front end (a map's stages and final runs share one)
     always_tangent = True
+    #: each point's own period count in every variant (contract.Variant.own_periods): the
+    #: check is one comparison a period here, and a staged map's runs and its settling
+    #: Newton passes (analysis.stages.settle) then share one compiled variant
+    always_own_periods = True
     #: the history: HISTORY_SAMPLES samples a grid step, on the closed form (the kernel's
     #: own one a step is not taken)
     history_samples = HISTORY_SAMPLES

@@ -145,7 +145,8 @@ def resolve_integrator(numerics: Numerics, tables: MeshTables) -> str:
 
 
 def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, periods, *,
-               tables: MeshTables | None = None, max_hits: int = 1) -> RawRun:
+               tables: MeshTables | None = None, max_hits: int = 1,
+               grazing: bool = True) -> RawRun:
     """One pass of ``periods`` mesh periods (one count, or one per point) from each point's
     (x0, v0) at t = phase0·T (numerics.phase0; 0 by default), all recorded, with no transient: the period map P^periods, its
     per-period tangent maps (``monodromy`` holds the first ``periods`` of them, with the
@@ -153,13 +154,16 @@ def run_passes(points: np.ndarray, base: ModelParams, numerics: Numerics, period
     (``nearest``). What Newton shooting evaluates (taichi_gear.analysis.orbits); the
     kernel variant is a sweep's. Points of mixed periods run in one launch (sort them by
     their periods, so that a block of lanes runs no longer than its longest); each stops
-    after its own, so that its records are those of a launch of its periods alone."""
+    after its own, so that its records are those of a launch of its periods alone.
+    ``grazing`` off: no crossings kept and no grazing test functions (``nearest`` NaN), the
+    kernel variant of a map's runs (what settling a map's points needs)."""
     counts = np.broadcast_to(np.asarray(periods), (points.shape[0],))
     if counts.size and not (np.issubdtype(counts.dtype, np.integer) and counts.min() >= 1):
         raise ValueError(f"periods must be positive integers, got {periods!r}")
     longest = int(counts.max()) if counts.size else 1
     return run_points(points, base, numerics.replace(lyapunov=True), tables=tables,
-                      max_hits=max(1, max_hits), window=Window(0, longest, longest),
+                      max_hits=max(1, max_hits) if grazing else 0,
+                      window=Window(0, longest, longest),
                       periods=counts)
 
 
@@ -274,10 +278,11 @@ def _variant(numerics: Numerics, grid: StepGrid, history: bool, hits: int, diagn
     # a scheme whose tangent map costs little may compile it always: one variant fewer to
     # build in each process (the records without Lyapunov are then dropped, _raw_run)
     lyapunov = bool(numerics.lyapunov) or getattr(scheme, "always_tangent", False)
+    own_periods = bool(own_periods) or getattr(scheme, "always_own_periods", False)
     return C.Variant(lanes=lanes, lyapunov=lyapunov, history=bool(history),
                      diagnostics=bool(diagnostics), constant_tables=constant_within_steps(grid),
                      grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme,
-                     own_periods=bool(own_periods))
+                     own_periods=own_periods)
 
 
 def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,

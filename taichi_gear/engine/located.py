@@ -59,7 +59,7 @@ MIN_WIDTH = 1e-10
 MAX_PIECES = 9
 #: History samples per grid step: the exact integrator's history is EXACT_STEPS × this a
 #: period (256), taken on the closed form between the grid's nodes.
-HISTORY_SAMPLES = 8
+HISTORY_SAMPLES = 16
 #: The walks: the motion (contact surfaces decide), or the records (section lines).
 DYNAMICS, RECORDS = 0, 1
 

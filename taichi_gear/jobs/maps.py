@@ -635,11 +635,13 @@ def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = N
 def strobe_box(strobe: np.ndarray) -> np.ndarray:
     """(P, 4) x_min, x_max, v_min, v_max of each point's recorded strobe points (P, M, 2);
     NaN where none is finite."""
-    finite = np.all(np.isfinite(strobe), axis=2)[..., None]
-    lo = np.where(finite, strobe, np.inf).min(axis=1)
-    hi = np.where(finite, strobe, -np.inf).max(axis=1)
-    box = np.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], axis=1)
-    return np.where(np.isfinite(box), box, np.nan)
+    finite = np.all(np.isfinite(strobe), axis=2)
+    box = np.empty((strobe.shape[0], 4))
+    for c in (0, 1):  # one contiguous (P, M) plane a coordinate; fmin and fmax skip NaN
+        plane = np.where(finite, strobe[:, :, c], np.nan)
+        box[:, 2 * c] = np.fmin.reduce(plane, axis=1)
+        box[:, 2 * c + 1] = np.fmax.reduce(plane, axis=1)
+    return box
 
 
 def encode_tile(data: dict, code_table: list, codes_index: dict) -> dict:
