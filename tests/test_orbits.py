@@ -108,6 +108,39 @@ def test_orbits_solved_together_equal_each_solved_alone():
         assert together.iterations[i] == alone.iterations[0]
 
 
+@pytest.mark.parametrize("min_damping", [2.0**-12, 2.0**-4])
+def test_a_line_search_that_tries_its_halvings_together_takes_the_steps_of_one_at_a_time(
+        monkeypatch, min_damping):
+    """orbits.SPECULATIVE: a rejected step's next halvings in one launch give the orbits,
+    residual histories and outcomes of the search that tries one λ a launch, in fewer
+    launches (starts far off, so that many searches backtrack)."""
+    from taichi_gear.analysis import orbits
+
+    rng = np.random.default_rng(1)
+    size = 120
+    points = point_array(rng.uniform(0.4, 2.0, size), rng.uniform(0.03, 0.2, size), 0.25,
+                         rng.uniform(-1.5, 1.5, size), rng.uniform(-1.5, 1.5, size))
+    n = rng.integers(1, 4, size)
+    launches = [0]
+    evaluate = orbits.evaluate_passes
+    monkeypatch.setattr(orbits, "evaluate_passes", lambda *a, **k: launches.append(
+        launches.pop() + 1) or evaluate(*a, **k))
+    found = {}
+    for speculative in (1, orbits.SPECULATIVE):
+        monkeypatch.setattr(orbits, "SPECULATIVE", speculative)
+        launches[0] = 0
+        found[speculative] = (solve_orbits(points, n, ModelParams(1.0, F, EPS), Numerics(),
+                                           max_iterations=8, min_damping=min_damping),
+                              launches[0])
+    (one, one_launches), (together, together_launches) = found.values()
+    assert np.any(one.launches > one.iterations + 1)  # some searches backtracked
+    for name in ("outcome", "iterations", "residuals", "strobe", "floquet", "code", "n",
+                 "converged"):
+        a, b = getattr(one, name), getattr(together, name)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), name
+    assert together_launches < one_launches
+
+
 def test_one_launch_of_mixed_periods_gives_each_point_the_pass_of_its_own_periods():
     """run_passes with one period count per point (the lanes that finish first stop while
     the others run on) records, for each point, bit for bit what a launch of its own

@@ -6,7 +6,8 @@ once by Newton's method on the kernel's own derivative. One launch of n mesh per
 z, with no transient (:func:`taichi_gear.launch.run_passes`), gives Pⁿ(z) and the n
 per-period tangent maps. Their product is the monodromy M = DPⁿ(z), with the saltation
 matrix at every contact event. The Newton step δ solves (M − I) δ = z − Pⁿ(z). Every
-orbit of a solve advances in the same launches, one launch per iteration.
+orbit of a solve advances in the same launches, one launch per iteration (and one for the
+next halvings of a step the line search rejected, SPECULATIVE).
 
 Globalisation: a backtracking line search on r(z) = ‖Pⁿ(z) − z‖₂. A trial z + λδ is
 accepted when r falls by the Armijo factor 1 − 1e-4 λ. Otherwise λ is halved, down to
@@ -71,6 +72,12 @@ MAX_ITERATIONS = 40
 ARMIJO = 1e-4
 #: The line search halves λ down to this, then gives up (outcome ``no-descent``).
 MIN_DAMPING = 2.0**-12
+#: Dampings a rejected step tries in one launch: λ/2, λ/4, … (this many, down to the least
+#: damping), the line search's next halvings evaluated together, so that an orbit whose
+#: search backtracks costs a launch an iteration rather than one a halving. The step
+#: taken is the first of them that passes, as one halving a launch would take it: the
+#: same orbits bit for bit (tests/test_orbits.py), a few evaluations more.
+SPECULATIVE = 4
 #: Strobe points of a converged orbit that are closer than this are the same point (the
 #: least-period test). Far above the convergence tolerance, far below the distance of a
 #: doubled orbit's points unless it is within ~1e-16 of its period-doubling.
@@ -92,7 +99,7 @@ class OrbitSet:
         outcome: (P,) ``converged``, ``max-iterations``, ``no-descent`` (the line search
             found no decrease), ``singular`` (M − I singular) or ``diverged``.
         iterations: (P,) Newton steps taken; launches: (P,) evaluations of Pⁿ (steps
-            and backtracks).
+            and backtracks, the halvings tried together counted each).
         residuals: (P, MAX+1) ‖Pⁿ(z) − z‖₂ at the start and after each Newton step (NaN
             after the last): the convergence history.
         n: (P,) least period of the converged orbit (a divisor of n_requested; 0 if not
@@ -150,10 +157,12 @@ class PassRecord:
                    np.zeros((size, 8), np.int32), np.full((size, 4), np.nan),
                    np.zeros(size, np.int32), np.zeros(size, np.int64))
 
-    def take(self, other: PassRecord, rows: np.ndarray) -> None:
-        """Copy ``other``'s rows into this record's."""
+    def take(self, other: PassRecord, rows: np.ndarray, source: np.ndarray | None = None
+             ) -> None:
+        """Copy ``other``'s rows (``source``, default the same rows) into these rows."""
+        source = rows if source is None else source
         for name in self.__dataclass_fields__:
-            getattr(self, name)[rows] = getattr(other, name)[rows]
+            getattr(self, name)[rows] = getattr(other, name)[source]
 
     def subset(self, rows) -> PassRecord:
         """The record of the given rows only."""
@@ -228,14 +237,13 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
     check_shooting(n, tol, max_iterations, points[:, 3:5])
     longest = int(n.max()) if size else 1
     z = points[:, 3:5].copy()
-    trial_points = points.copy()
-    accepted, trial = PassRecord.empty(size, longest), PassRecord.empty(size, longest)
+    accepted = PassRecord.empty(size, longest)
     residuals = np.full((size, max_iterations + 1), np.nan)
     iterations = np.zeros(size, np.int64)
     launches = np.ones(size, np.int64)
     outcome = np.full(size, "", dtype=object)
     everyone = np.arange(size)
-    evaluate_passes(trial_points, n, everyone, params, numerics, tables, accepted, grazing)
+    evaluate_passes(points, n, everyone, params, numerics, tables, accepted, grazing)
     norm = np.linalg.norm(accepted.image - z, axis=1)
     residuals[:, 0] = norm
     outcome[~np.isfinite(norm)] = "diverged"
@@ -247,18 +255,32 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         rows = np.nonzero(outcome == "")[0]
         if rows.size == 0:
             break
-        trial_points[rows, 3:5] = z[rows] + damping[rows, None] * step[rows]
-        evaluate_passes(trial_points, n, rows, params, numerics, tables, trial, grazing)
-        launches[rows] += 1
-        new_norm = np.linalg.norm(trial.image[rows] - trial_points[rows, 3:5], axis=1)
+        # a fresh step tries λ = 1; one just rejected its next halvings (SPECULATIVE)
+        tries = np.where(damping[rows] < 1.0, SPECULATIVE, 1)
+        tries = np.minimum(tries, 1 + np.floor(np.log2(damping[rows] / min_damping)).astype(
+            np.int64))
+        of = np.repeat(np.arange(rows.size), tries)       # each trial's row, in order
+        lam = damping[rows][of] * 0.5 ** (np.arange(of.size) - np.repeat(np.cumsum(tries)
+                                                                         - tries, tries))
+        trial_points = points[rows[of]].copy()
+        trial_points[:, 3:5] = z[rows[of]] + lam[:, None] * step[rows[of]]
+        trial = PassRecord.empty(of.size, longest)
+        evaluate_passes(trial_points, n[rows[of]], np.arange(of.size), params, numerics,
+                        tables, trial, grazing)
+        launches[rows] += tries
+        new_norm = np.linalg.norm(trial.image - trial_points[:, 3:5], axis=1)
         with np.errstate(invalid="ignore"):
-            better = np.isfinite(new_norm) & (
-                (new_norm <= (1.0 - ARMIJO * damping[rows]) * norm[rows]) | (new_norm <= tol))
+            passes = np.isfinite(new_norm) & (
+                (new_norm <= (1.0 - ARMIJO * lam) * norm[rows[of]]) | (new_norm <= tol))
+        # each row's first trial that passes (its largest λ), else none
+        first = np.minimum.reduceat(np.where(passes, np.arange(of.size), of.size),
+                                    np.cumsum(tries) - tries)
+        better = first < of.size
         good, bad = rows[better], rows[~better]
         # accepted: the trial becomes the iterate
-        z[good] = trial_points[good, 3:5]
-        accepted.take(trial, good)
-        norm[good] = new_norm[better]
+        z[good] = trial_points[first[better], 3:5]
+        accepted.take(trial, good, first[better])
+        norm[good] = new_norm[first[better]]
         iterations[good] += 1
         residuals[good, iterations[good]] = norm[good]
         damping[good] = 1.0
@@ -269,8 +291,8 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         outcome[left[singular_now[norm[good] > tol]]] = "singular"
         outcome[left[(iterations[left] >= max_iterations) & (outcome[left] == "")]] = (
             "max-iterations")
-        # rejected: backtrack
-        damping[bad] *= 0.5
+        # rejected at every λ tried: backtrack beyond the last
+        damping[bad] = lam[np.cumsum(tries)[~better] - 1] * 0.5
         outcome[bad[damping[bad] < min_damping]] = "no-descent"
     diverged = (accepted.status & STATUS_DIVERGED) != 0
     outcome[diverged & (outcome != "converged")] = "diverged"
