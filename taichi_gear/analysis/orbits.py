@@ -255,13 +255,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         rows = np.nonzero(outcome == "")[0]
         if rows.size == 0:
             break
-        # a fresh step tries λ = 1; one just rejected its next halvings (SPECULATIVE)
-        tries = np.where(damping[rows] < 1.0, SPECULATIVE, 1)
-        tries = np.minimum(tries, 1 + np.floor(np.log2(damping[rows] / min_damping)).astype(
-            np.int64))
-        of = np.repeat(np.arange(rows.size), tries)       # each trial's row, in order
-        lam = damping[rows][of] * 0.5 ** (np.arange(of.size) - np.repeat(np.cumsum(tries)
-                                                                         - tries, tries))
+        tries, starts, of, lam = _trial_dampings(damping[rows], min_damping)
         trial_points = points[rows[of]].copy()
         trial_points[:, 3:5] = z[rows[of]] + lam[:, None] * step[rows[of]]
         trial = PassRecord.empty(of.size, longest)
@@ -273,8 +267,7 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
             passes = np.isfinite(new_norm) & (
                 (new_norm <= (1.0 - ARMIJO * lam) * norm[rows[of]]) | (new_norm <= tol))
         # each row's first trial that passes (its largest λ), else none
-        first = np.minimum.reduceat(np.where(passes, np.arange(of.size), of.size),
-                                    np.cumsum(tries) - tries)
+        first = np.minimum.reduceat(np.where(passes, np.arange(of.size), of.size), starts)
         better = first < of.size
         good, bad = rows[better], rows[~better]
         # accepted: the trial becomes the iterate
@@ -292,12 +285,24 @@ def solve_orbits(points: np.ndarray, n, params: ModelParams, numerics: Numerics,
         outcome[left[(iterations[left] >= max_iterations) & (outcome[left] == "")]] = (
             "max-iterations")
         # rejected at every λ tried: backtrack beyond the last
-        damping[bad] = lam[np.cumsum(tries)[~better] - 1] * 0.5
+        damping[bad] = lam[(starts + tries - 1)[~better]] * 0.5
         outcome[bad[damping[bad] < min_damping]] = "no-descent"
     diverged = (accepted.status & STATUS_DIVERGED) != 0
     outcome[diverged & (outcome != "converged")] = "diverged"
     return _orbit_set(points, n, z, accepted, outcome, iterations, launches, residuals,
                       numerics.counting)
+
+
+def _trial_dampings(damping: np.ndarray, min_damping: float):
+    """The λ each open orbit tries in this launch: 1 for a fresh step; after a rejection
+    its next halvings, SPECULATIVE of them, none below ``min_damping``. Returns the count
+    per orbit, where each orbit's trials start, each trial's orbit (in order) and its λ."""
+    tries = np.where(damping < 1.0, SPECULATIVE, 1)
+    tries = np.minimum(tries, 1 + np.floor(np.log2(damping / min_damping)).astype(np.int64))
+    starts = np.cumsum(tries) - tries
+    of = np.repeat(np.arange(damping.size), tries)
+    lam = damping[of] * 0.5 ** (np.arange(of.size) - starts[of])  # halvings: exact
+    return tries, starts, of, lam
 
 
 def check_shooting(n: np.ndarray, tol: float, max_iterations: int, starts: np.ndarray,

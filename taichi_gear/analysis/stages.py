@@ -286,9 +286,10 @@ def settle(states: np.ndarray, stage: Classified, params: ModelParams, numerics:
         done[i[ok]] = True
         groups.append((i[ok], j[ok], ring[ok], nearest[ok]))
     result = _empty_orbits(raw, numerics, done)
-    rows = np.nonzero(done)[0]
+    settled_rows = np.nonzero(done)[0]  # result's rows, in order
     for i, j, ring, nearest in groups:
-        _fill(result, np.searchsorted(rows, i), orbits, j, ring, nearest, remaining, numerics)
+        _fill(result, np.searchsorted(settled_rows, i), orbits, j, ring, nearest, remaining,
+              numerics)
     return done, result
 
 

@@ -151,30 +151,31 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
     xi = stage_value(k, Q_XI_DRIVE, j, 0)
     half_backlash = stage_value(k, Q_D, j, 0)
     c0 = k.run.free_damping
-    cache = zone_cache(s, step, kz, xi, c0)
+    (c00, c01, c10, c11, f01, f11, g1, g2, rc, sc, mc, rf, sf, mf, fk, ib,
+     rk) = zone_cache(s, step, kz, xi, c0)  # CACHE_NAMES
     contact = s.branch != BRANCH_FREE
     kap = ti.select(contact, kz, 0.0)
     damp = c0 + ti.select(contact, xi, 0.0)
     w, forcing, F = s.omega, s.eps_omega2, s.F
-    R = ti.select(contact, cache[8], cache[11])
-    S = ti.select(contact, cache[9], cache[12])
-    rm = ti.select(contact, cache[10], cache[13])
+    R = ti.select(contact, rc, rf)
+    S = ti.select(contact, sc, sf)
+    rm = ti.select(contact, mc, mf)
     th0 = TWO_PI * step.phase0
     ct0, st0 = k.run.forcing[4 * j], k.run.forcing[4 * j + 1]
     ct1, st1 = k.run.forcing[4 * j + 2], k.run.forcing[4 * j + 3]
-    xs = ti.select(contact, cache[14] + s.branch * half_backlash, 0.0)
+    xs = ti.select(contact, fk + s.branch * half_backlash, 0.0)
     u0 = s.x - xs - (R * ct0 + S * st0)
     u1 = s.v - w * (S * ct0 - R * st0)
-    p00 = ti.select(contact, cache[0], 1.0)
-    p01 = ti.select(contact, cache[1], cache[4])
-    p10 = ti.select(contact, cache[2], 0.0)
-    p11 = ti.select(contact, cache[3], cache[5])
-    xb = p00 * u0 + p01 * u1 + ti.select(contact, xs, F * cache[6]) + R * ct1 + S * st1
-    vb = p10 * u0 + p11 * u1 + ti.select(contact, 0.0, F * cache[7]) + w * (S * ct1 - R * st1)
+    p00 = ti.select(contact, c00, 1.0)
+    p01 = ti.select(contact, c01, f01)
+    p10 = ti.select(contact, c10, 0.0)
+    p11 = ti.select(contact, c11, f11)
+    xb = p00 * u0 + p01 * u1 + ti.select(contact, xs, F * g1) + R * ct1 + S * st1
+    vb = p10 * u0 + p11 * u1 + ti.select(contact, 0.0, F * g2) + w * (S * ct1 - R * st1)
     # whether anything can happen in the step: the Hermite enclosure of x (and of v)
-    g = (u1 + 0.5 * damp * u0) * ti.select(contact, cache[15], 1.0)
+    g = (u1 + 0.5 * damp * u0) * ti.select(contact, ib, 1.0)
     cm = ti.select(contact, ti.sqrt(u0 * u0 + g * g), ti.abs(u1))
-    m4, m5 = derivative_bounds(contact, kap, ti.select(contact, cache[16], 0.0), c0, cm, rm,
+    m4, m5 = derivative_bounds(contact, kap, ti.select(contact, rk, 0.0), c0, cm, rm,
                                F, w)[2:]
     h = step.dt
     h4 = h * h * h * h * HERMITE_ERROR

@@ -20,6 +20,7 @@ Two passes over the same pieces, so that what a run records never changes its mo
 import taichi as ti
 
 from taichi_gear.conventions import BRANCH_FREE, STATUS_EVENT_LIMIT
+from taichi_gear.params import EXACT_STEPS
 
 from .closed_form import (
     HERMITE_ERROR,
@@ -57,9 +58,10 @@ MAX_INTERVALS = 400
 MIN_WIDTH = 1e-10
 #: Pieces one grid step may have (contact events + 1) before the rest is taken whole.
 MAX_PIECES = 9
-#: History samples per grid step: the exact integrator's history is EXACT_STEPS × this a
-#: period (256), taken on the closed form between the grid's nodes.
-HISTORY_SAMPLES = 16
+#: History samples a mesh period, and per grid step: the exact integrator's history,
+#: taken on the closed form between the grid's nodes (whatever params.EXACT_STEPS is).
+HISTORY_PER_PERIOD = 256
+HISTORY_SAMPLES = HISTORY_PER_PERIOD // EXACT_STEPS
 #: The walks: the motion (contact surfaces decide), or the records (section lines).
 DYNAMICS, RECORDS = 0, 1
 
