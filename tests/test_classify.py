@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from taichi_gear.analysis.classify import classify, converging, detect_period, window_counts
+from taichi_gear.analysis.classify import (
+    classify,
+    code_string,
+    code_strings,
+    converging,
+    detect_period,
+    window_counts,
+)
 from taichi_gear.conventions import (
     KIND_CHAOS,
     KIND_DIVERGED,
@@ -188,3 +195,16 @@ def test_the_chaos_threshold_is_the_floor_of_the_tle_band():
              for threshold in (0.0, 1e-3, 0.01, 0.05)}
     C, U = KIND_CHAOS, KIND_UNRESOLVED
     assert kinds == {0.0: [U, C, C], 1e-3: [U, C, C], 0.01: [U, U, C], 0.05: [U, U, U]}
+
+
+def test_code_strings_format_every_row_as_code_string_does():
+    """The codes of a map, formatted once per distinct (kind, n, p, q, r, s), are those of
+    code_string row by row, for periodic and aperiodic kinds alike."""
+    rng = np.random.default_rng(7)
+    size = 500
+    kind = rng.choice([KIND_PERIODIC, KIND_CHAOS, KIND_UNRESOLVED], size).astype(np.int8)
+    period = rng.integers(0, 13, size).astype(np.int32)
+    pqrs = rng.integers(0, 7, (size, 4)).astype(np.int32)
+    codes = code_strings(kind, period, pqrs)
+    assert list(codes) == [code_string(k, n, c) for k, n, c in zip(kind, period, pqrs)]
+    assert code_strings(kind[:0], period[:0], pqrs[:0]).shape == (0,)

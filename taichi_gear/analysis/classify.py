@@ -211,6 +211,17 @@ def code_string(kind: int, n: int, pqrs) -> str:
     return KIND_NAMES[kind]
 
 
+def code_strings(kind: np.ndarray, period: np.ndarray, pqrs: np.ndarray) -> np.ndarray:
+    """code_string of every point (an object array): each distinct (kind, n, p, q, r, s)
+    formatted once (a map has a few hundred of them among its points)."""
+    keys = np.column_stack([kind, period, pqrs]).astype(np.int64)
+    if keys.shape[0] == 0:
+        return np.array([], dtype=object)
+    distinct, inverse = np.unique(keys, axis=0, return_inverse=True)
+    names = np.array([code_string(row[0], row[1], row[2:]) for row in distinct], dtype=object)
+    return names[inverse.reshape(-1)]
+
+
 def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle: np.ndarray,
              monodromy: np.ndarray, omega: np.ndarray, status: np.ndarray,
              numerics: Numerics, zero_one: bool = True) -> Classification:
@@ -240,7 +251,7 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
     pqrs = window_counts(counts, counts_at, period, numerics.record, numerics.counting,
                          irregular)
     status = np.where(irregular, status | STATUS_IRREGULAR_COUNTS, status)
-    codes = np.array([code_string(k, n, c) for k, n, c in zip(kind, period, pqrs)], dtype=object)
+    codes = code_strings(kind, period, pqrs)
     top = np.array(tle, dtype=float, copy=True)
     multipliers = np.full(period.shape + (2,), np.nan + 0j)
     if numerics.lyapunov:

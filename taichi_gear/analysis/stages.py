@@ -107,7 +107,10 @@ class StageProgress:
     """A staged run after its last finished stage: every point has run ``end`` periods or
     settled. ``state`` (P, 2): each point's (x, v) after its periods; ``left``: the points
     still running; ``periods_run``, ``settled`` (P,) as in Staged; ``done``: the records and
-    classification of the settled points (rows ``done_rows``), or None."""
+    classification of the settled points, one Classified a stage that settled some (their
+    rows, in order, ``done_rows``): merged once, at the end (merging them stage by stage
+    copied every settled record again at each stage, a twentieth of a 128 × 128 map's
+    time)."""
 
     end: int
     state: np.ndarray
@@ -115,7 +118,20 @@ class StageProgress:
     periods_run: np.ndarray
     settled: np.ndarray
     done_rows: np.ndarray
-    done: Classified | None
+    done: tuple[Classified, ...] = ()
+
+    def settled_parts(self) -> list[tuple[np.ndarray, Classified]]:
+        """The settled points' records as merge_classified's parts: (their rows, records)."""
+        return [(self.done_rows[place], part) for place, part in self._places()]
+
+    def _places(self) -> list[tuple[slice, Classified]]:
+        """Each part of ``done`` with its place in ``done_rows``."""
+        places, start = [], 0
+        for part in self.done:
+            size = part.classification.code.shape[0]
+            places.append((slice(start, start + size), part))
+            start += size
+        return places
 
     def arrays(self) -> dict:
         """The progress as named arrays (``raw/<field>``, ``classification/<field>``: the
@@ -123,25 +139,27 @@ class StageProgress:
         out = {"end": np.int64(self.end), "state": self.state, "left": self.left,
                "periods_run": self.periods_run, "settled": self.settled,
                "done_rows": self.done_rows}
-        if self.done is not None:
-            for f in fields(self.done.raw):
-                value = getattr(self.done.raw, f.name)
+        if self.done:
+            done = merge_classified([(np.arange(place.start, place.stop), part)
+                                     for place, part in self._places()], self.done_rows.size)
+            for f in fields(done.raw):
+                value = getattr(done.raw, f.name)
                 if value is not None:
                     out[f"raw/{f.name}"] = value
-            for name, value in vars(self.done.classification).items():
+            for name, value in vars(done.classification).items():
                 out[f"classification/{name}"] = value
         return out
 
     @classmethod
     def from_arrays(cls, arrays: dict) -> StageProgress:
-        done = None
+        done = ()
         if "classification/code" in arrays:
             raw = {f.name: arrays.get(f"raw/{f.name}") for f in fields(RawRun)}
             classes = {name: arrays[f"classification/{name}"]
                        for name in Classification.__dataclass_fields__}
             classes["code"] = np.array([c.decode() if isinstance(c, bytes) else str(c)
                                         for c in classes["code"]], dtype=object)
-            done = Classified(RawRun(**raw), Classification(**classes))
+            done = (Classified(RawRun(**raw), Classification(**classes)),)
         return cls(int(arrays["end"]), arrays["state"], arrays["left"],
                    arrays["periods_run"], arrays["settled"].astype(bool),
                    arrays["done_rows"], done)
@@ -175,7 +193,7 @@ def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
     if resume_from is None:
         progress = StageProgress(0, current[:, 3:5].copy(), np.arange(size),
                                  np.zeros(size, np.int64), np.zeros(size, bool),
-                                 np.zeros(0, np.int64), None)
+                                 np.zeros(0, np.int64))
     else:
         progress = resume_from
     try:
@@ -192,7 +210,7 @@ def run_staged(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
             last = run_classified(current[left], params, rest, max_hits=max_hits)
     except KeyboardInterrupt:
         raise StagesInterrupted(None if progress.end == 0 else progress) from None
-    parts = [] if progress.done is None else [(progress.done_rows, progress.done)]
+    parts = progress.settled_parts()
     periods_run = progress.periods_run.copy()
     if last is not None:
         parts.append((left, last))
@@ -230,10 +248,8 @@ def _next_stage(progress: StageProgress, end: int, current: np.ndarray, params: 
             mine = run_classified(starts, params, numerics.replace(transient=0),
                                   max_hits=max_hits)
             periods_run[left[done]] = end + numerics.record
-        parts = [(np.arange(done_rows.size), finished)] if finished is not None else []
-        parts.append((np.arange(done_rows.size, done_rows.size + int(done.sum())), mine))
         done_rows = np.concatenate([done_rows, left[done]])
-        finished = merge_classified(parts, done_rows.size)
+        finished = (*finished, mine)
         settled[left[done]] = True
     return StageProgress(end, state, left[~done], periods_run, settled, done_rows, finished)
 

@@ -40,7 +40,7 @@ from .contract import N_LINES
 from .lanes import f64, i32, int_lanes_like, lane_value, lanes_like, lnot, with_lane
 from .model import contact_state
 from .record import (
-    enter_states,
+    count_state_entry,
     note_extremum,
     record_crossing,
     section_level,
@@ -93,24 +93,30 @@ def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.t
     lo, hi = hull(e0.x, e0.v, e1.x, e1.v, d)
     lo -= p.m4 * d4 + margin
     hi += p.m4 * d4 + margin
-    v_lo, v_hi = hull(e0.v, e0.a, e1.v, e1.a, d)
-    v_margin = p.m5 * d4 + margin * (1.0 + q.w + ti.sqrt(p.kap) + q.c0)
-    monotone = (v_lo - v_margin > 0.0) | (v_hi + v_margin < 0.0)
     clear = surfaces_clear(lo, hi, w.branch, q.D)
     if mode == RECORDS:
         band_lo, band_hi = side_band(w.sides, k)
         clear = (lo >= band_lo) & (hi < band_hi)
-        if ti.static(k.variant.grazing):
-            clear = clear & monotone
-    level = 0
-    if clear:
-        level = -1
-    elif monotone:
-        level = 1
-    elif keeps_sign(e0.a, e1.a, p.m3, d):
-        level = 2
-    elif keeps_sign(e0.j, e1.j, p.m4, d) | (d < MIN_WIDTH * h):
-        level = 3
+    looked_at = not clear  # the v enclosure, only where it decides
+    if ti.static(k.variant.grazing):  # every turning point recorded: monotone or not
+        looked_at = looked_at | (mode == RECORDS)
+    level = -1
+    if looked_at:
+        v_lo, v_hi = hull(e0.v, e0.a, e1.v, e1.a, d)
+        v_margin = p.m5 * d4 + margin * (1.0 + q.w + ti.sqrt(p.kap) + q.c0)
+        monotone = (v_lo - v_margin > 0.0) | (v_hi + v_margin < 0.0)
+        if ti.static(k.variant.grazing):  # noqa: SIM102 - compile-time branch
+            if mode == RECORDS:
+                clear = clear & monotone
+        level = 0
+        if clear:
+            level = -1
+        elif monotone:
+            level = 1
+        elif keeps_sign(e0.a, e1.a, p.m3, d):
+            level = 2
+        elif keeps_sign(e0.j, e1.j, p.m4, d) | (d < MIN_WIDTH * h):
+            level = 3
     return level
 
 
@@ -122,7 +128,8 @@ def turning_points(p: ti.template(), q: ti.template(), w: ti.template(), level, 
     of x'' (v is monotone on each). Returns their count, times and STATEs."""
     split, e_split = t1, e1
     turn_1, turn_2, e_turn_1, e_turn_2, turns = t1, t1, e1, e1, 0
-    for task in range(3):  # x'''s root, then v's on each side: one copy of the root finder
+    # x'''s root, then v's on each side (none at level 1): one copy of the root finder
+    for task in range(ti.select(level >= 2, 3, 0)):
         which, lo_t, hi_t, e_a, e_b = 2, t, t1, e0, e1
         go = (level == 3) & (e0.a * e1.a < 0.0)
         if task == 1:
@@ -329,11 +336,17 @@ def cross_surface(s: ti.template(), k: ti.template(), step: ti.template(), w: ti
         w.phi10 += jump * w.phi00
         w.phi11 += jump * w.phi01
     w.branch = new_branch
-    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
-    enter_states(s, k, int_lanes_like(s.branch, contact_state(step.zone, new_branch)),
-                 step.zone, one)
+    enter_state(s, k, lane, contact_state(step.zone, new_branch), step.zone)
     w.events += 1
     return p_next, e_next
+
+
+@ti.func
+def enter_state(s: ti.template(), k: ti.template(), lane, state, zone):
+    """Lane ``lane`` enters meshing state ``state`` (record.enter_states for one lane)."""
+    if s.recording and (state != lane_value(s.state, lane)):
+        count_state_entry(k, s.p0 + lane, state, zone)
+    s.state = with_lane(s.state, lane, state)
 
 
 @ti.func
@@ -361,8 +374,8 @@ def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
         event = False
         t_event, e_event, e_b = h, e_end, e_end
         surface, direction = 0.0, 0
-        for mode in range(2):  # DYNAMICS, then RECORDS: one copy of the walk
-            run = ((mode == DYNAMICS) & lnot(whole)) | ((mode == RECORDS) & (s.recording != 0))
+        for mode in range(1 + s.recording):  # DYNAMICS, then RECORDS: one copy of the walk
+            run = ((mode == DYNAMICS) & lnot(whole)) | (mode == RECORDS)
             if run:
                 ev, te, ee, su, di = walk(s, k, step, w, lane, p, q, t, e0, t_event, e_b, h,
                                           mode, event, surface, direction)

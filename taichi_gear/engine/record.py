@@ -82,14 +82,20 @@ def enter_states(s: ti.template(), k: ti.template(), new_state, zone, mask):
     if s.recording and any(changed != 0):
         for lane in range(changed.n):  # dynamic: one copy of the code
             if lane_value(changed, lane) != 0:
-                state = lane_value(new_state, lane)
-                if state == 2:  # disengaged: p in the single zone, r in the double zone
-                    count_one(k, s.p0 + lane, 4 + 2 * (1 - zone))
-                elif state == 3:
-                    count_one(k, s.p0 + lane, 5)
-                elif state == 4:
-                    count_one(k, s.p0 + lane, 7)
+                count_state_entry(k, s.p0 + lane, lane_value(new_state, lane), zone)
     s.state = ti.select(mask, new_state, s.state)
+
+
+@ti.func
+def count_state_entry(k: ti.template(), p, state, zone):
+    """Point p entered ``state`` in ``zone``: the count that the events convention keeps
+    for it, if any."""
+    if state == 2:  # disengaged: p in the single zone, r in the double zone
+        count_one(k, p, 4 + 2 * (1 - zone))
+    elif state == 3:
+        count_one(k, p, 5)
+    elif state == 4:
+        count_one(k, p, 7)
 
 
 @ti.func
