@@ -15,6 +15,7 @@ import scipy.linalg
 from reference import k_tables, reference_orbit
 
 from taichi_gear.analysis.zero_one import zero_one_k
+from taichi_gear.conventions import STATUS_HIT_OVERFLOW
 from taichi_gear.engine.contract import W_EVENTS
 from taichi_gear.engine.launch import Window, point_array, resolve_integrator, run_points
 from taichi_gear.mesh.presets import mesh_tables
@@ -209,6 +210,28 @@ def test_results_do_not_depend_on_the_lane_count():
             assert np.array_equal(getattr(one, name), getattr(other, name),
                                   equal_nan=True), name
     assert np.all(one.work[:, W_EVENTS] > 0)
+
+
+def test_a_map_s_counts_without_the_records_walk_are_those_the_walk_finds():
+    """A map's kernel (no hits kept, no grazing records) takes a piece that reaches no
+    section line but those on its contact surfaces without the records walk, its event's
+    crossing alone; the kernel that keeps hits walks every piece. Both give the same
+    motion, counts and window counters, over every line, on a plane whose motions cross
+    the other zone's lines in free flight and in contact."""
+    w, F = np.meshgrid(np.linspace(0.3, 2.2, 12), np.linspace(0.02, 0.2, 10))
+    points = point_array(w, F, 0.25, 1.0, 0.0)
+    numerics = Numerics(integrator="exact", transient=40, record=64)
+    counted, walked = (run_points(points, BASE, numerics, max_hits=hits) for hits in (0, 8))
+    for name in ("strobe", "counts", "counts_at", "tle", "monodromy", "final_state",
+                 "n_hits"):
+        assert np.array_equal(getattr(counted, name), getattr(walked, name),
+                              equal_nan=True), name
+    # the same status bits but the full hit buffers of the kernel that keeps 8 a line
+    assert np.array_equal(counted.status, walked.status & ~STATUS_HIT_OVERFLOW)
+    lines = walked.n_hits.sum(axis=0)
+    assert np.all(lines > 0), lines  # every line crossed somewhere on the plane
+    # fewer closed-form evaluations where the walk was skipped
+    assert counted.work[:, 1].sum() < walked.work[:, 1].sum()
 
 
 def test_a_run_without_lyapunov_is_the_kernel_without_the_tangent_s(monkeypatch):

@@ -14,7 +14,10 @@ Two passes over the same pieces, so that what a run records never changes its mo
   the same walk with the section lines in place of the surfaces: a line is crossed in a
   monotone part exactly when x ends on its other side; crossings are counted (and located
   where hits are kept), turning points go to the grazing records; and the history's
-  samples and the extremes are taken on the closed form.
+  samples and the extremes are taken on the closed form. Where only the lines' crossings
+  are counted (a map's kernel), a piece whose enclosure reaches no line but those on its
+  contact surfaces records its event's crossing without the walk
+  (``crosses_surface_lines_only``: only an event crosses a line on those surfaces).
 """
 
 import taichi as ti
@@ -81,6 +84,50 @@ def lane_work(s: ti.template(), lane):
 
 
 @ti.func
+def x_enclosure(p: ti.template(), e0: ti.template(), e1: ti.template(), d):
+    """Bounds of x over an interval of length d of piece p from STATE e0 to e1: the cubic
+    Hermite interpolant's hull widened by its error bound M4 d⁴/384 and the rounding
+    margin."""
+    widen = p.m4 * (d * d * d * d * HERMITE_ERROR) + ROUNDING_MARGIN * p.scale
+    lo, hi = hull(e0.x, e0.v, e1.x, e1.v, d)
+    return lo - widen, hi + widen
+
+
+@ti.func
+def crosses_surface_lines_only(k: ti.template(), w: ti.template(), p: ti.template(),
+                               q: ti.template(), e0: ti.template(), e1: ti.template(), d):
+    """Whether a piece of length d from STATE e0 to e1 provably crosses no section line but
+    those at its contact surfaces x = ±D, which only its ending event can cross (a piece
+    ends at the first surface it reaches): x's enclosure stays on every other line's
+    recorded side. Its records are then that event's crossing alone (record_event_line),
+    what the records walk would find there with more work."""
+    lo, hi = x_enclosure(p, e0, e1, d)
+    clear = True
+    for line in ti.static(range(N_LINES)):
+        c = section_level(line, k)
+        if (c != q.D) & (c != -q.D):
+            clear = clear & ti.select(side_of(w.sides, line) > 0, lo >= c, hi < c)
+    return clear
+
+
+@ti.func
+def record_event_line(s: ti.template(), k: ti.template(), step: ti.template(),
+                      w: ti.template(), lane, surface, direction, t_event, v, h):
+    """The section lines on the contact surface an event reaches at t_event with velocity
+    v: crossed in the event's direction (as record_part_lines records them at an event)."""
+    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
+    for line in range(N_LINES):  # dynamic: one copy of the record
+        c = section_level(line, k)
+        on_surface = ti.abs(c - surface) <= SURFACE_MATCH * (1.0 + ti.abs(c))
+        if on_surface & (direction != side_of(w.sides, line)):
+            phase = step.phase0 + t_event / h * step.dphi
+            w.flags |= lane_value(record_crossing(
+                s, k, one, line, lanes_like(s.x, phase), lanes_like(s.x, v),
+                int_lanes_like(s.branch, direction)), lane)
+            w.sides = with_side(w.sides, line, direction)
+
+
+@ti.func
 def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.template(),
                    q: ti.template(), e0: ti.template(), e1: ti.template(), d, h, mode):
     """What an interval of length d from STATE e0 to e1 on piece p needs: −1 nothing (the
@@ -90,9 +137,7 @@ def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.t
     two); 0: none of these is proven, halve it (NUMERICS.md, "The exact integrator")."""
     d4 = d * d * d * d * HERMITE_ERROR
     margin = ROUNDING_MARGIN * p.scale
-    lo, hi = hull(e0.x, e0.v, e1.x, e1.v, d)
-    lo -= p.m4 * d4 + margin
-    hi += p.m4 * d4 + margin
+    lo, hi = x_enclosure(p, e0, e1, d)
     clear = surfaces_clear(lo, hi, w.branch, q.D)
     if mode == RECORDS:
         band_lo, band_hi = side_band(w.sides, k)
@@ -376,6 +421,15 @@ def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
         surface, direction = 0.0, 0
         for mode in range(1 + s.recording):  # DYNAMICS, then RECORDS: one copy of the walk
             run = ((mode == DYNAMICS) & lnot(whole)) | (mode == RECORDS)
+            # a map's records, the lines' counts: where the piece crosses only the lines at
+            # its surfaces, the event's crossing without the walk
+            if ti.static(not k.variant.grazing):  # noqa: SIM102 - compile-time branch
+                if (mode == RECORDS) & (piece < MAX_PIECES - 1):  # noqa: SIM102 - in RECORDS only
+                    if crosses_surface_lines_only(k, w, p, q, e0, e_b, t_event - t):
+                        run = False
+                        if event:
+                            record_event_line(s, k, step, w, lane, surface, direction,
+                                              t_event, e_b.v, h)
             if run:
                 ev, te, ee, su, di = walk(s, k, step, w, lane, p, q, t, e0, t_event, e_b, h,
                                           mode, event, surface, direction)
