@@ -29,17 +29,30 @@ STATE_NAMES = (
     "single-tooth back-side",
     "double-tooth back-side",
 )
+#: Their numbers (the kernel's ``state``, a history's ``state``).
+STATE_DOUBLE_DRIVE, STATE_SINGLE_DRIVE, STATE_DISENGAGED, STATE_SINGLE_BACK, \
+    STATE_DOUBLE_BACK = range(len(STATE_NAMES))
+N_STATES = len(STATE_NAMES)
 
 # ---------------------------------------------------------------- sections (MODEL.md §5)
 
 #: Section names, in the order of the kernel's lines 0..3.
 SECTIONS = ("p", "q", "r", "s")
+N_LINES = len(SECTIONS)
 #: The line x = ±D each section counts crossings of.
 SECTION_LINES = {"p": "Ds", "q": "-Ds", "r": "Dd", "s": "-Dd"}
 #: Counter columns of each counting convention in the kernel's counters: crossings of the
 #: section lines towards the back side (§5), or entries into the states they stand for (§5.1).
-COUNTER_COLUMNS = {"sections": slice(0, 4), "events": slice(4, 8)}
-N_COUNTERS = 8
+COUNTER_COLUMNS = {"sections": slice(0, N_LINES), "events": slice(N_LINES, 2 * N_LINES)}
+N_COUNTERS = 2 * N_LINES
+#: The events convention's columns (MODEL.md §5.1): p counts entries into disengagement
+#: in the single zone, q into single-tooth back-side contact, r into disengagement in the
+#: double zone, s into double-tooth back-side contact.
+EVENT_P, EVENT_Q, EVENT_R, EVENT_S = range(N_LINES, 2 * N_LINES)
+#: Bits of a map cell's ``visits`` (the meshing states besides the drive side that its
+#: motion visits, analysis.basins.visits_of): teeth apart, single-tooth and double-tooth
+#: back-side contact.
+VISIT_DISENGAGED, VISIT_SINGLE_BACK, VISIT_DOUBLE_BACK = 1, 2, 4
 
 
 def section_levels(Ds: float, Dd: float) -> dict[str, float]:

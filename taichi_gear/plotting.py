@@ -8,7 +8,9 @@ import functools
 
 import numpy as np
 
-#: One colour per meshing state (MODEL.md §3, history/state 0–4).
+from taichi_gear.conventions import N_STATES
+
+#: One colour per meshing state (MODEL.md §3, conventions.STATE_NAMES' order).
 STATE_COLOURS = ("#1b5e20", "#66bb6a", "#9e9e9e", "#ef9a9a", "#b71c1c")
 
 
@@ -37,7 +39,7 @@ def _state_line(ax, x, y, state):
     if len(pts) < 2:
         return
     segments = np.stack([pts[:-1], pts[1:]], axis=1)
-    colours = [STATE_COLOURS[int(s)] if 0 <= s < 5 else "k" for s in state[:-1]]
+    colours = [STATE_COLOURS[int(s)] if 0 <= s < N_STATES else "k" for s in state[:-1]]
     ax.add_collection(LineCollection(segments, colors=colours, linewidths=1.0))
     ax.autoscale()
 

@@ -36,7 +36,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taichi_gear.conventions import KIND_CHAOS, KIND_NAMES, KIND_PERIODIC, KIND_QUASI_PERIODIC
+from taichi_gear.conventions import (
+    KIND_CHAOS,
+    KIND_NAMES,
+    KIND_PERIODIC,
+    KIND_QUASI_PERIODIC,
+    VISIT_DISENGAGED,
+    VISIT_DOUBLE_BACK,
+    VISIT_SINGLE_BACK,
+)
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 #: Kinds of cells that reach an attractor the basin names (the others get −1).
@@ -88,8 +96,9 @@ def visits_of(pqrs) -> np.ndarray:
     single-tooth back-side (q > 0), 4 double-tooth back-side (s > 0); the map file's
     ``visits``."""
     c = np.asarray(pqrs) > 0
-    return ((c[..., 0] | c[..., 2]).astype(np.int8) | (c[..., 1].astype(np.int8) << 1)
-            | (c[..., 3].astype(np.int8) << 2))
+    return (np.where(c[..., 0] | c[..., 2], VISIT_DISENGAGED, 0)
+            | np.where(c[..., 1], VISIT_SINGLE_BACK, 0)
+            | np.where(c[..., 3], VISIT_DOUBLE_BACK, 0)).astype(np.int8)
 
 
 def visited_states(visits: int) -> tuple:

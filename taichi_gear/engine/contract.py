@@ -25,10 +25,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from taichi_gear.conventions import N_COUNTERS
+from taichi_gear.conventions import N_COUNTERS, N_LINES
 
-#: Section lines x = Ds, −Ds, Dd, −Dd (conventions.SECTION_LINES), the kernel's lines 0..3.
-N_LINES = 4
+__all__ = ["N_LINES"]  # the kernel's section lines 0..3 (conventions.SECTION_LINES)
 #: Columns of ``extremes``: min/max of x, v and F_m over the recorded window.
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
 N_EXTREMES = 6

@@ -5,7 +5,17 @@
 
 import taichi as ti
 
-from taichi_gear.conventions import BRANCH_BACK, BRANCH_DRIVE, BRANCH_FREE
+from taichi_gear.conventions import (
+    BRANCH_BACK,
+    BRANCH_DRIVE,
+    BRANCH_FREE,
+    STATE_DISENGAGED,
+    STATE_DOUBLE_BACK,
+    STATE_DOUBLE_DRIVE,
+    STATE_SINGLE_BACK,
+    STATE_SINGLE_DRIVE,
+    ZONE_SINGLE,
+)
 
 from .mesh_lookup import M_COS, M_D, M_H, M_K, M_XI, mesh_row
 
@@ -19,12 +29,11 @@ def contact_branch(x, half_backlash):
 
 @ti.func
 def contact_state(zone, branch):
-    """The five meshing states of MODEL.md §3, numbered 0–4 in the order of its table:
-    double drive, single drive, disengaged, single back, double back."""
-    drive_state = ti.select(zone == 1, 1, 0)
-    back_state = ti.select(zone == 1, 3, 4)
+    """The meshing state of MODEL.md §3 (conventions.STATE_*) on ``branch`` in ``zone``."""
+    drive_state = ti.select(zone == ZONE_SINGLE, STATE_SINGLE_DRIVE, STATE_DOUBLE_DRIVE)
+    back_state = ti.select(zone == ZONE_SINGLE, STATE_SINGLE_BACK, STATE_DOUBLE_BACK)
     return ti.select(branch == BRANCH_DRIVE, drive_state,
-                     ti.select(branch == BRANCH_BACK, back_state, 2))
+                     ti.select(branch == BRANCH_BACK, back_state, STATE_DISENGAGED))
 
 
 @ti.func

@@ -9,7 +9,19 @@ plain stores, never atomics. Loops over the lanes of a mask are dynamic (``range
 
 import taichi as ti
 
-from taichi_gear.conventions import BRANCH_FREE, N_COUNTERS, STATUS_HIT_OVERFLOW
+from taichi_gear.conventions import (
+    BRANCH_FREE,
+    EVENT_P,
+    EVENT_Q,
+    EVENT_R,
+    EVENT_S,
+    N_COUNTERS,
+    STATE_DISENGAGED,
+    STATE_DOUBLE_BACK,
+    STATE_SINGLE_BACK,
+    STATUS_HIT_OVERFLOW,
+    ZONE_SINGLE,
+)
 
 from .contract import E_FM_MAX, E_FM_MIN, E_V_MAX, E_V_MIN, E_X_MAX, E_X_MIN, N_LINES
 from .integrate import (
@@ -90,12 +102,12 @@ def enter_states(s: ti.template(), k: ti.template(), new_state, zone, mask):
 def count_state_entry(k: ti.template(), p, state, zone):
     """Point p entered ``state`` in ``zone``: the count that the events convention keeps
     for it, if any."""
-    if state == 2:  # disengaged: p in the single zone, r in the double zone
-        count_one(k, p, 4 + 2 * (1 - zone))
-    elif state == 3:
-        count_one(k, p, 5)
-    elif state == 4:
-        count_one(k, p, 7)
+    if state == STATE_DISENGAGED:  # p in the single zone, r in the double zone
+        count_one(k, p, ti.select(zone == ZONE_SINGLE, EVENT_P, EVENT_R))
+    elif state == STATE_SINGLE_BACK:
+        count_one(k, p, EVENT_Q)
+    elif state == STATE_DOUBLE_BACK:
+        count_one(k, p, EVENT_S)
 
 
 @ti.func
