@@ -422,7 +422,8 @@ def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
         for mode in range(1 + s.recording):  # DYNAMICS, then RECORDS: one copy of the walk
             run = ((mode == DYNAMICS) & lnot(whole)) | (mode == RECORDS)
             # a map's records, the lines' counts: where the piece crosses only the lines at
-            # its surfaces, the event's crossing without the walk
+            # its surfaces, the event's crossing without the walk (not on the last piece,
+            # which an event limit takes whole, across its surfaces)
             if ti.static(not k.variant.grazing):  # noqa: SIM102 - compile-time branch
                 if (mode == RECORDS) & (piece < MAX_PIECES - 1):  # noqa: SIM102 - in RECORDS only
                     if crosses_surface_lines_only(k, w, p, q, e0, e_b, t_event - t):
