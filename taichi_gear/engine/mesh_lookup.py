@@ -13,16 +13,20 @@ import math
 import taichi as ti
 
 from taichi_gear.conventions import BRANCH_BACK
+from taichi_gear.mesh.tables import STAGE_QUANTITIES
 
 from .lanes import f64, lanes_like
 
-# Rows of the stage table (tables.STAGE_QUANTITIES).
-Q_COS, Q_K_DRIVE, Q_K_BACK, Q_D, Q_H_DRIVE, Q_H_BACK, Q_XI_DRIVE, Q_XI_BACK = range(8)
+#: Rows of the stage table, named by the tables' STAGE_QUANTITIES.
+(Q_COS, Q_K_DRIVE, Q_K_BACK, Q_D, Q_H_DRIVE, Q_H_BACK, Q_XI_DRIVE,
+ Q_XI_BACK) = (STAGE_QUANTITIES.index(name) for name in (
+     "cos", "k_drive", "k_back", "D", "h_drive", "h_back", "xi_drive", "xi_back"))
 #: Nodes of a step: its start, middle and end.
 NODE_START, NODE_MIDDLE, NODE_END = range(3)
-STEP_ROW = 8 * 3  # values per step in the flat stage table (see stage_value)
-# Rows of a mesh-values matrix (5 × L): what mesh_node and mesh_at return per lane.
-M_COS, M_K, M_D, M_H, M_XI = range(5)
+STEP_ROW = len(STAGE_QUANTITIES) * 3  # values per step in the flat stage table (stage_value)
+#: Rows of a mesh-values matrix (one column per lane): what mesh_node and mesh_at return.
+MESH_VALUES = ("cos", "k", "D", "h", "xi")
+M_COS, M_K, M_D, M_H, M_XI = range(len(MESH_VALUES))
 TWO_PI = 2.0 * math.pi
 
 
