@@ -25,9 +25,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+# N_LINES: the kernel's section lines 0..3 (conventions.SECTION_LINES), for its modules
 from taichi_gear.conventions import N_COUNTERS, N_LINES
 
-__all__ = ["N_LINES"]  # the kernel's section lines 0..3 (conventions.SECTION_LINES)
 #: Columns of ``extremes``: min/max of x, v and F_m over the recorded window.
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
 N_EXTREMES = 6
