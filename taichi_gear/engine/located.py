@@ -115,16 +115,11 @@ def record_event_line(s: ti.template(), k: ti.template(), step: ti.template(),
                       w: ti.template(), lane, surface, direction, t_event, v, h):
     """The section lines on the contact surface an event reaches at t_event with velocity
     v: crossed in the event's direction (as record_part_lines records them at an event)."""
-    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
     for line in range(N_LINES):  # dynamic: one copy of the record
         c = section_level(line, k)
         on_surface = ti.abs(c - surface) <= SURFACE_MATCH * (1.0 + ti.abs(c))
         if on_surface & (direction != side_of(w.sides, line)):
-            phase = step.phase0 + t_event / h * step.dphi
-            w.flags |= lane_value(record_crossing(
-                s, k, one, line, lanes_like(s.x, phase), lanes_like(s.x, v),
-                int_lanes_like(s.branch, direction)), lane)
-            w.sides = with_side(w.sides, line, direction)
+            record_line_crossing(s, k, step, w, lane, line, t_event, v, direction, h)
 
 
 @ti.func
@@ -135,8 +130,6 @@ def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.t
     around x, x monotone where turning points are recorded (RECORDS)); 1: x is monotone;
     2: x'' keeps its sign (v has at most one root); 3: x‴ does (x'' at most one, v at most
     two); 0: none of these is proven, halve it (NUMERICS.md, "The exact integrator")."""
-    d4 = d * d * d * d * HERMITE_ERROR
-    margin = ROUNDING_MARGIN * p.scale
     lo, hi = x_enclosure(p, e0, e1, d)
     clear = surfaces_clear(lo, hi, w.branch, q.D)
     if mode == RECORDS:
@@ -147,6 +140,8 @@ def interval_level(s: ti.template(), k: ti.template(), w: ti.template(), p: ti.t
         looked_at = looked_at | (mode == RECORDS)
     level = -1
     if looked_at:
+        d4 = d * d * d * d * HERMITE_ERROR
+        margin = ROUNDING_MARGIN * p.scale
         v_lo, v_hi = hull(e0.v, e0.a, e1.v, e1.a, d)
         v_margin = p.m5 * d4 + margin * (1.0 + q.w + ti.sqrt(p.kap) + q.c0)
         monotone = (v_lo - v_margin > 0.0) | (v_hi + v_margin < 0.0)
@@ -203,7 +198,6 @@ def record_part_lines(s: ti.template(), k: ti.template(), step: ti.template(),
     """The section lines crossed in a monotone part of the record that ends at part_end
     with x = x_end (at a contact event: on the surface, whose own line the event crosses in
     its direction): counted, and where hits are kept located on the closed form."""
-    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
     for line in range(N_LINES):  # dynamic: one copy of the root finder
         c = section_level(line, k)
         side_end = ti.select(x_end >= c, 1, -1)
@@ -217,11 +211,21 @@ def record_part_lines(s: ti.template(), k: ti.template(), step: ti.template(),
                                                 part_end, h)
                 v_cross = e_cross.v
                 w.evaluations += n
-            phase = step.phase0 + t_cross / h * step.dphi
-            w.flags |= lane_value(record_crossing(
-                s, k, one, line, lanes_like(s.x, phase), lanes_like(s.x, v_cross),
-                int_lanes_like(s.branch, side_end)), lane)
-            w.sides = with_side(w.sides, line, side_end)
+            record_line_crossing(s, k, step, w, lane, line, t_cross, v_cross, side_end, h)
+
+
+@ti.func
+def record_line_crossing(s: ti.template(), k: ti.template(), step: ti.template(),
+                         w: ti.template(), lane, line, t_cross, v_cross, side, h):
+    """Lane ``lane``'s crossing of section line ``line`` at time t_cross of the step with
+    velocity v_cross, to its ``side``: recorded (record.record_crossing) and the side mask
+    moved on."""
+    one = int_lanes_like(s.branch, lane) == ti.Vector([i for i in ti.static(range(s.x.n))])
+    phase = step.phase0 + t_cross / h * step.dphi
+    w.flags |= lane_value(record_crossing(s, k, one, line, lanes_like(s.x, phase),
+                                          lanes_like(s.x, v_cross),
+                                          int_lanes_like(s.branch, side)), lane)
+    w.sides = with_side(w.sides, line, side)
 
 
 @ti.func
