@@ -1,5 +1,6 @@
 """The `taichi-gear trajectory` command: output contract, errors, determinism, start-up."""
 
+import os
 import subprocess
 import sys
 
@@ -152,3 +153,33 @@ def test_console_script_exit_code_for_bad_input():
                           capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 2
     assert done.stderr.strip() == "error: omega must be > 0, got 0.0"
+
+
+#: What an OpenBLAS build of numpy says of its threads, asked through its own library.
+BLAS_THREADS = """
+import ctypes, os, sys
+import taichi_gear_cli, numpy
+found = sorted({line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower()})
+library = ctypes.CDLL(found[0]) if found else None
+for name in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_",
+             "openblas_get_num_threads"):
+    if library is not None and hasattr(library, name):
+        print(getattr(library, name)())
+        break
+else:
+    print("no OpenBLAS")
+"""
+
+
+@pytest.mark.parametrize(("asked", "expected"), [(None, "1"), ("2", "2")])
+def test_the_command_line_runs_blas_on_one_thread_unless_asked(asked, expected):
+    # the kernels use every core; the host's small products lose with a second BLAS thread
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    if asked is not None:
+        env["OPENBLAS_NUM_THREADS"] = asked
+    done = subprocess.run([sys.executable, "-c", BLAS_THREADS], capture_output=True,
+                          text=True, timeout=60, check=True, env=env)
+    if done.stdout.strip() == "no OpenBLAS":
+        pytest.skip("numpy is not built on OpenBLAS here")
+    assert done.stdout.strip() == expected
