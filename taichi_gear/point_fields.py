@@ -43,6 +43,8 @@ FLOQUET_ATTRS = {"long_name": "Floquet multipliers of the n-period monodromy mat
 CODE_ATTRS = {"long_name": "n-p-q-r-s code or chaos / quasi-periodic / unresolved / diverged"}
 #: The two Floquet multipliers of each periodic point.
 N_MULTIPLIERS = 2
+#: The lengths of the point fields' extra dimensions.
+EXTRA_DIMS = {"multiplier": N_MULTIPLIERS}
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,12 @@ class PointField:
     def is_complex(self) -> bool:
         return self.dtype is np.complex128
 
+    def empty(self, points: int) -> np.ndarray:
+        """This field's array for ``points`` points, in memory, holding its fill."""
+        shape = (points, *((len(self.columns),) if self.columns else ()),
+                 *(EXTRA_DIMS[d] for d in self.extra_dims))
+        return np.full(shape, self.fill, dtype=object if self.dtype == TEXT else self.dtype)
+
 
 def _copy(value):
     return np.array(value, copy=True)
@@ -118,18 +126,20 @@ def point_field(name: str) -> PointField:
 
 
 def point_dataclass(name: str, doc: str, *, frozen: bool = False, exclude: tuple = (),
-                    namespace: dict | None = None):
-    """A dataclass with one attribute per point field (those of ``exclude`` left out), to
-    be a results object's base class; its docstring lists them after ``doc``."""
+                    namespace: dict | None = None, extra: tuple = ()):
+    """A dataclass with one attribute per point field (those of ``exclude`` left out), and
+    one per (name, doc) of ``extra`` after them, to be a results object's base class; its
+    docstring lists them after ``doc``."""
     chosen = tuple(f.name for f in POINT_FIELDS if f.name not in exclude)
     text = (doc + "\n\nAttributes (taichi_gear.point_fields.POINT_FIELDS):\n"
-            + "\n".join(f"    {f.name}: {f.doc}." for f in POINT_FIELDS if f.name in chosen))
+            + "\n".join(f"    {f.name}: {f.doc}." for f in POINT_FIELDS if f.name in chosen)
+            + "".join(f"\n    {n}: {d}." for n, d in extra))
 
     def point_fields(self) -> dict:
         """The point fields' values, by name."""
         return {name: getattr(self, name) for name in chosen}
 
-    cls = make_dataclass(name, list(chosen), frozen=frozen,
+    cls = make_dataclass(name, [*chosen, *(n for n, _ in extra)], frozen=frozen,
                          namespace={"__doc__": text, "point_fields": point_fields,
                                     **(namespace or {})})
     cls.__module__ = __name__

@@ -38,6 +38,8 @@ import numpy as np
 from taichi_gear.conventions import (
     COUNTER_COLUMNS,
     KIND_PERIODIC,
+    N_COUNTERS,
+    N_LINES,
     SECTION_LINES,
     SECTIONS,
     STATUS_DIVERGED,
@@ -145,8 +147,8 @@ class PassRecord:
     jacobian: np.ndarray  # (P, 2, 2) M = DPⁿ(z)
     strobe: np.ndarray  # (P, N, 2) P(z), …, Pⁿ(z)
     tangent: np.ndarray  # (P, N, 2, 2) per-period tangent maps
-    counts: np.ndarray  # (P, 8)
-    nearest: np.ndarray  # (P, 4)
+    counts: np.ndarray  # (P, N_COUNTERS) the kernel's counters over the pass
+    nearest: np.ndarray  # (P, N_LINES) the grazing test functions
     status: np.ndarray  # (P,)
     steps: np.ndarray  # (P,)
 
@@ -154,7 +156,7 @@ class PassRecord:
     def empty(cls, size: int, longest: int) -> PassRecord:
         return cls(np.full((size, 2), np.nan), np.full((size, 2, 2), np.nan),
                    np.full((size, longest, 2), np.nan), np.full((size, longest, 2, 2), np.nan),
-                   np.zeros((size, 8), np.int32), np.full((size, 4), np.nan),
+                   np.zeros((size, N_COUNTERS), np.int32), np.full((size, N_LINES), np.nan),
                    np.zeros(size, np.int32), np.zeros(size, np.int64))
 
     def take(self, other: PassRecord, rows: np.ndarray, source: np.ndarray | None = None

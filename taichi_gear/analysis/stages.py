@@ -41,8 +41,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATUS_DIVERGED
+from taichi_gear.engine.contract import KERNEL_BUFFERS, Sizes
 from taichi_gear.engine.launch import RawRun
 from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.point_fields import POINT_FIELDS
 
 from .classify import Classification, detect_period
 from .orbits import solve_orbits
@@ -325,33 +327,27 @@ def contracting(strobe: np.ndarray, ring: np.ndarray, rho: np.ndarray) -> np.nda
 
 
 def _empty_orbits(raw: RawRun, numerics: Numerics, done: np.ndarray) -> _Orbits:
-    """Arrays of a stage's settled points (``done``), to be filled: the raw records a
-    fixed run's record window would hold, and the classification fields."""
-    m, size = numerics.record, int(done.sum())
-    records = {name: np.zeros((size,) + value.shape[1:], value.dtype)
-               if value is not None else None for name, value in vars(raw).items()}
-    records["strobe"] = np.full((size, m, 2), np.nan)
+    """Arrays of a stage's settled points (``done``), to be filled from their orbits
+    (``_fill``: the buffers declared ``from_orbit`` and the classification): the records
+    of a fixed run's record window, each buffer's empty value where a settled point
+    records nothing (contract.Buffer.empty), and the point fields' fills."""
+    size = int(done.sum())
     # the shapes of a fixed run's records (a stage looks for shorter periods)
-    records["counts_at"] = np.zeros((size, numerics.n_max, raw.counts_at.shape[2]),
-                                    raw.counts_at.dtype)
-    for name in ("hit_phase", "hit_v", "extremes", "graze", "nearest", "tle",
-                 "contact_damping"):
-        records[name] = np.full((size,) + raw.__dict__[name].shape[1:], np.nan)
-    records["monodromy"] = np.full((size, numerics.n_max, 2, 2), np.nan)
+    sizes = Sizes(record=numerics.record, n_max=numerics.n_max, hits=raw.hit_phase.shape[2])
+    records = {b.name: b.empty_rows(size, sizes) for b in KERNEL_BUFFERS}
     records["steps_per_period"] = raw.steps_per_period[done]
-    classes = {"kind": np.full(size, KIND_PERIODIC, np.int8), "n": np.zeros(size, np.int32),
-               "pqrs": np.zeros((size, 4), np.int32), "code": np.full(size, "", dtype=object),
-               "tle": np.full(size, np.nan), "status": np.zeros(size, raw.status.dtype),
-               "floquet": np.full((size, 2), np.nan + 0j), "zero_one": np.full(size, np.nan)}
-    return _Orbits({k: v for k, v in records.items() if k != "history"}, classes,
-                   np.full((size, 2), np.nan))
+    classes = {f.name: f.empty(size) for f in POINT_FIELDS}
+    classes["kind"][:] = KIND_PERIODIC
+    return _Orbits(records, classes, np.full((size, 2), np.nan))
 
 
 def _fill(result: _Orbits, i: np.ndarray, orbits, j: np.ndarray, ring: np.ndarray,
           nearest: np.ndarray, remaining: int, numerics: Numerics) -> None:
-    """The records and classification of result's rows i from their orbits (orbits[j], of
-    one least period, strobe points ``ring``): strobe points over a record window that
-    starts after the rest of the transient, in their order."""
+    """The records declared ``from_orbit`` (contract.Buffer) and the classification of
+    result's rows i from their orbits (orbits[j], of one least period, strobe points
+    ``ring``): strobe points over a record window that starts after the rest of the
+    transient, in their order, the end state, the orbit's counts over that window and
+    clear status bits."""
     size, d_n = ring.shape[:2]
     m = numerics.record
     each = np.arange(size)[:, None]

@@ -43,6 +43,27 @@ P_OMEGA, P_F, P_EPS, P_X0, P_V0 = range(5)
 N_POINT_PARAMS = 5
 
 
+#: What a buffer's values need, where a run without it gives NaN (launch._raw_run): the
+#: Lyapunov tangent (numerics.lyapunov), or the diagnostics (a trajectory's extremes and
+#: damping average).
+NEEDS_LYAPUNOV, NEEDS_DIAGNOSTICS = "lyapunov", "diagnostics"
+
+#: How the launches of one record cut into consecutive parts join, for each buffer
+#: (launch.join_records): strobe points concatenated along the record; the kept crossings
+#: of each part in order, the first H of all (their periods counted from the whole
+#: record's start); summed; the first part's; the minima of the even columns and the
+#: maxima of the odd ones (the extremes); the smallest, NaN ignored; the smallest in
+#: magnitude, its sign kept (a signed distance), NaN ignored; the mean weighted by each
+#: part's periods; the last part's; the bits of all, with STATUS_HIT_OVERFLOW where the
+#: joined crossings overflow the kept ones.
+JOIN_CONCAT, JOIN_HITS, JOIN_HIT_PERIODS, JOIN_SUM, JOIN_FIRST = (
+    "concat", "hits", "hit periods", "sum", "first")
+JOIN_RANGE, JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS = (
+    "range", "min", "nearest", "mean", "last", "bits")
+JOINS = (JOIN_CONCAT, JOIN_HITS, JOIN_HIT_PERIODS, JOIN_SUM, JOIN_FIRST, JOIN_RANGE,
+         JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS)
+
+
 @dataclass(frozen=True)
 class Sizes:
     """The lengths a run gives the buffers' symbolic dimensions."""
@@ -55,14 +76,30 @@ class Sizes:
 @dataclass(frozen=True)
 class Buffer:
     """One per-point output buffer: its name (also its RawRun field), type, initial value
-    (a scalar, or one per column of its last dimension), per-point dimensions (numbers, or
-    the names of `Sizes` fields) and what it holds."""
+    (a scalar), per-point dimensions (numbers, or the names of `Sizes` fields), what it
+    holds, how the launches of a record cut into parts join (one of JOINS), and whether a
+    settled point of a staged run takes its value from its orbit (analysis.stages: its
+    strobe points, end state, counts and status) or holds ``empty``, as where nothing was
+    recorded."""
 
     name: str
     dtype: object
     fill: object
     dims: tuple
     doc: str
+    join: str
+    from_orbit: bool = False
+    needs: str | None = None  # NEEDS_*: NaN in a RawRun of a run without it
+
+    @property
+    def empty(self):
+        """Its value in a RawRun where nothing was recorded: the fill, or NaN for the start
+        value NO_GRAZE of a running minimum (launch._raw_run)."""
+        return np.nan if self.fill == NO_GRAZE else self.fill
+
+    def empty_rows(self, points: int, sizes: Sizes) -> np.ndarray:
+        """``points`` rows of ``empty``: a RawRun's value where nothing was recorded."""
+        return np.full((points, *self.shape(sizes)), self.empty, dtype=self.dtype)
 
     @property
     def ndim(self) -> int:
@@ -131,46 +168,54 @@ SETTINGS = (
 #: The kernel's per-point output buffers.
 KERNEL_BUFFERS = (
     Buffer("strobe", np.float64, np.nan, ("record", 2),
-           "x, v at the ends of the M recorded mesh periods (NaN after divergence)"),
+           "x, v at the ends of the M recorded mesh periods (NaN after divergence)",
+           JOIN_CONCAT, from_orbit=True),
     Buffer("hit_phase", np.float64, np.nan, (N_LINES, "hits"),
-           "mesh phase of the first H crossings of each section line"),
-    Buffer("hit_v", np.float64, np.nan, (N_LINES, "hits"), "velocity at those crossings"),
+           "mesh phase of the first H crossings of each section line", JOIN_HITS),
+    Buffer("hit_v", np.float64, np.nan, (N_LINES, "hits"), "velocity at those crossings",
+           JOIN_HITS),
     Buffer("hit_period", np.int32, 0, (N_LINES, "hits"),
-           "recorded period (0-based) of those crossings"),
+           "recorded period (0-based) of those crossings", JOIN_HIT_PERIODS),
     Buffer("hit_direction", np.int32, 0, (N_LINES, "hits"),
-           "+1 (x increasing) or −1 (towards the back side) for those crossings"),
+           "+1 (x increasing) or −1 (towards the back side) for those crossings", JOIN_HITS),
     Buffer("n_hits", np.int32, 0, (N_LINES,),
-           "crossings of each line (exact, even beyond H)"),
+           "crossings of each line (exact, even beyond H)", JOIN_SUM),
     Buffer("counts", np.int32, 0, (N_COUNTERS,),
            "crossings towards the back side of each line (0–3) and state entries of the "
-           "events convention (4–7) over the recorded window (conventions.COUNTER_COLUMNS)"),
+           "events convention (4–7) over the recorded window (conventions.COUNTER_COLUMNS)",
+           JOIN_SUM, from_orbit=True),
     Buffer("counts_at", np.int32, 0, ("n_max", N_COUNTERS),
-           "the same counters at the start of the window K·n, K = ⌊M/n⌋"),
+           "the same counters at the start of the window K·n, K = ⌊M/n⌋", JOIN_FIRST),
     Buffer("extremes", np.float64, np.nan, (N_EXTREMES,),
            "min/max of x, v and F_m over the recorded window (E_* columns; NaN without "
-           "diagnostics)"),
+           "diagnostics)", JOIN_RANGE, needs=NEEDS_DIAGNOSTICS),
     Buffer("graze", np.float64, NO_GRAZE, (N_LINES,),
            "grazing indicator of each section line: the smallest distance at which an "
            "extremum of x turned short of the line in the recorded window (NaN if none did, "
-           "and in runs that keep no hits, which compile without it); record.track_grazing"),
+           "and in runs that keep no hits, which compile without it); record.track_grazing",
+           JOIN_MIN),
     Buffer("nearest", np.float64, NO_GRAZE, (N_LINES,),
            "the grazing test function of each section line (MODEL.md §10): x_e − L of the "
-           "extremum of x nearest to the line L, signed (NaN as for graze)"),
+           "extremum of x nearest to the line L, signed (NaN as for graze)", JOIN_NEAREST),
     Buffer("tle", np.float64, np.nan, (),
            "finite-time top Lyapunov exponent over the recorded window (NaN when not "
-           "computed or diverged)"),
+           "computed or diverged)", JOIN_MEAN, needs=NEEDS_LYAPUNOV),
     Buffer("monodromy", np.float64, np.nan, ("n_max", 2, 2),
            "tangent maps of the last n_max recorded mesh periods, saltation included; their "
-           "product over n periods is the monodromy matrix of a period-n orbit"),
+           "product over n periods is the monodromy matrix of a period-n orbit", JOIN_LAST,
+           needs=NEEDS_LYAPUNOV),
     Buffer("contact_damping", np.float64, np.nan, (),
            "time average of c0 + h ξ [in contact] over the window (minus the sum of the two "
-           "Lyapunov exponents; NaN without diagnostics)"),
-    Buffer("final_state", np.float64, np.nan, (2,), "x, v at the end of the run"),
-    Buffer("status", np.int32, 0, (), "status bits (conventions.STATUS_*)"),
+           "Lyapunov exponents; NaN without diagnostics)", JOIN_MEAN,
+           needs=NEEDS_DIAGNOSTICS),
+    Buffer("final_state", np.float64, np.nan, (2,), "x, v at the end of the run",
+           JOIN_LAST, from_orbit=True),
+    Buffer("status", np.int32, 0, (), "status bits (conventions.STATUS_*)",
+           JOIN_BITS, from_orbit=True),
     Buffer("work", np.int32, 0, (N_WORK,),
            "the exact integrator's work (W_* columns): grid steps taken whole by the "
            "propagator, closed-form evaluations of the located search, and pieces begun "
-           "at a contact event (0 for RK4)"),
+           "at a contact event (0 for RK4)", JOIN_SUM),
 )
 
 #: A single trajectory's history (allocated for the points with a history, else for one).

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
+import warnings
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -23,7 +24,7 @@ from taichi_gear.params import EXACT_STEPS, ModelParams, Numerics, ParameterErro
 from . import contract as C
 from .contract import RawRun
 
-__all__ = ["RawRun", "Window", "join_records", "merge_runs", "point_array",
+__all__ = ["RawRun", "Window", "join_fields", "join_records", "merge_runs", "point_array",
            "resolve_integrator", "run_passes", "run_points"]
 
 
@@ -182,55 +183,95 @@ def merge_runs(parts: list[tuple[np.ndarray, RawRun]], n: int) -> RawRun:
     return RawRun(**merged)
 
 
-#: Each kernel buffer's fill value (where nothing was recorded).
-FILLS = {b.name: b.fill for b in C.KERNEL_BUFFERS}
-
 
 def join_records(parts: list[tuple[Window, RawRun]]) -> RawRun:
     """One RawRun of a record cut into consecutive launches of the same points (windows
     with offsets 0, M₁, M₁ + M₂, … of one whole record, the first launch's transient
-    before it): strobe points and kept crossings in order (crossing periods counted from
-    the whole record's start, the first H of all kept), counts and crossing numbers
-    summed, the counters' window starts of the first part (they fall in its first n_max
-    periods), the extremes and grazing distances of all, the TLE and the damping average
-    weighted by each part's periods, and the tangent maps, end state and history of the
-    last. (Each launch starts its tangent vector afresh: the TLE differs from one launch's
-    by that vector's alignment once per part, a relative 1e-5 for parts of 10⁵ periods.)"""
+    before it), each buffer joined as it declares (contract.Buffer.join): strobe points
+    and kept crossings in order (crossing periods counted from the whole record's start,
+    the first H of all kept), counts and crossing numbers summed, the counters' window
+    starts of the first part (they fall in its first n_max periods), the extremes and
+    grazing distances of all, the TLE and the damping average weighted by each part's
+    periods, and the tangent maps, end state and history of the last. (Each launch starts
+    its tangent vector afresh: the TLE differs from one launch's by that vector's
+    alignment once per part, a relative 1e-5 for parts of 10⁵ periods.)"""
     if len(parts) == 1:
         return parts[0][1]
-    windows, runs = [w for w, _ in parts], [r for _, r in parts]
-    first, last = runs[0], runs[-1]
-    shares = [w.record / sum(v.record for v in windows) for w in windows]
-    joined = dict(vars(last))
-    joined["strobe"] = np.concatenate([r.strobe for r in runs], axis=1)
-    joined["counts"] = sum(r.counts for r in runs)
-    joined["work"] = sum(r.work for r in runs)
-    joined["n_hits"] = sum(r.n_hits for r in runs)
-    joined["counts_at"] = first.counts_at
-    hits = first.hit_phase.shape[2]
-    for name in ("hit_phase", "hit_v", "hit_period", "hit_direction"):
-        out = np.full_like(first.__dict__[name], FILLS[name])
-        for p, line in np.ndindex(out.shape[:2]):  # each part's kept crossings, in order
-            row = np.concatenate([
-                r.__dict__[name][p, line, :min(r.n_hits[p, line], hits)]
-                + (w.offset if name == "hit_period" else 0) for w, r in zip(windows, runs)])
-            out[p, line, :min(row.size, hits)] = row[:hits]
-        joined[name] = out
-    extremes = np.stack([r.extremes for r in runs])
-    joined["extremes"] = np.where(np.arange(extremes.shape[2]) % 2 == 0,
-                                  np.nanmin(extremes, axis=0), np.nanmax(extremes, axis=0))
-    with np.errstate(invalid="ignore"):
-        joined["graze"] = np.fmin.reduce([r.graze for r in runs])
-        near = np.stack([r.nearest for r in runs])
-        pick = np.nanargmin(np.where(np.isnan(near), np.inf, np.abs(near)), axis=0)
-        joined["nearest"] = np.take_along_axis(near, pick[None], axis=0)[0]
-    joined["tle"] = sum(share * r.tle for share, r in zip(shares, runs))
-    joined["contact_damping"] = sum(share * r.contact_damping for share, r in zip(shares, runs))
-    joined["status"] = np.bitwise_or.reduce([r.status for r in runs])
-    overflow = np.any(joined["n_hits"] > hits, axis=1)  # the parts' kept crossings, joined
-    joined["status"] = np.where(overflow, joined["status"] | STATUS_HIT_OVERFLOW,
-                                joined["status"])
+    joined = join_fields([(w, vars(r)) for w, r in parts])
+    joined.update({name: getattr(parts[-1][1], name) for name, _ in C.HOST_FIELDS})
     return RawRun(**joined)
+
+
+def join_fields(parts: list[tuple[Window, dict]], buffers: tuple | None = None) -> dict:
+    """The buffers (default contract.KERNEL_BUFFERS) of consecutive launches (windows,
+    arrays by name), joined as each declares (join_records)."""
+    buffers = C.KERNEL_BUFFERS if buffers is None else buffers
+    windows = [w for w, _ in parts]
+    total = sum(w.record for w in windows)
+    shares = [w.record / total for w in windows]
+    return {b.name: _JOINS[b.join](b, [r[b.name] for _, r in parts], windows, shares,
+                                   [r for _, r in parts])
+            for b in buffers}
+
+
+def _join_hits(b: C.Buffer, values, windows, shares, records) -> np.ndarray:
+    """Each part's kept crossings of each line in order, the first H of all (periods
+    counted from the whole record's start)."""
+    out = np.full_like(values[0], b.fill)
+    hits = out.shape[2]
+    for p, line in np.ndindex(out.shape[:2]):
+        row = np.concatenate([
+            value[p, line, :min(r["n_hits"][p, line], hits)]
+            + (w.offset if b.join == C.JOIN_HIT_PERIODS else 0)
+            for w, value, r in zip(windows, values, records)])
+        out[p, line, :min(row.size, hits)] = row[:hits]
+    return out
+
+
+def _join_range(b, values, *_) -> np.ndarray:
+    stacked = np.stack(values)
+    with warnings.catch_warnings():  # the extremes of a run without diagnostics: NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.where(np.arange(stacked.shape[2]) % 2 == 0,
+                        np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0))
+
+
+def _join_min(b, values, *_) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        return np.fmin.reduce(values)
+
+
+def _join_nearest(b, values, *_) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        near = np.stack(values)
+        pick = np.nanargmin(np.where(np.isnan(near), np.inf, np.abs(near)), axis=0)
+        return np.take_along_axis(near, pick[None], axis=0)[0]
+
+
+def _join_bits(b, values, windows, shares, records) -> np.ndarray:
+    """The bits of all parts, with STATUS_HIT_OVERFLOW where the joined crossings of a line
+    outnumber the kept ones."""
+    bits = np.bitwise_or.reduce(values)
+    overflow = np.any(sum(r["n_hits"] for r in records) > records[0]["hit_phase"].shape[2],
+                      axis=1)
+    return np.where(overflow, bits | STATUS_HIT_OVERFLOW, bits)
+
+
+#: How each join of contract.JOINS is done: (buffer, its values in each part, the parts'
+#: windows, their shares of the record, their arrays by name) → the joined values.
+_JOINS = {
+    C.JOIN_CONCAT: lambda b, values, *_: np.concatenate(values, axis=1 + b.dims.index("record")),
+    C.JOIN_HITS: _join_hits,
+    C.JOIN_HIT_PERIODS: _join_hits,
+    C.JOIN_SUM: lambda b, values, *_: sum(values),
+    C.JOIN_FIRST: lambda b, values, *_: values[0],
+    C.JOIN_RANGE: _join_range,
+    C.JOIN_MIN: _join_min,
+    C.JOIN_NEAREST: _join_nearest,
+    C.JOIN_MEAN: lambda b, values, w, shares, r: sum(s * v for s, v in zip(shares, values)),
+    C.JOIN_LAST: lambda b, values, *_: values[-1],
+    C.JOIN_BITS: _join_bits,
+}
 
 
 #: The step grids built last, by (tables, steps): Newton shooting and continuation launch
@@ -394,12 +435,12 @@ def _raw_run(buffers: dict, numerics: Numerics, diagnostics: bool, history, step
     diagnostics without them) and where no extremum came near a line."""
     out = dict(buffers)
     diverged = (out["status"] & STATUS_DIVERGED) != 0
-    out["tle"] = np.where(diverged | (not numerics.lyapunov), np.nan, out["tle"])
-    if not numerics.lyapunov:  # a kernel that computes the tangent always (_variant)
-        out["monodromy"] = np.full_like(out["monodromy"], np.nan)
-    if not diagnostics:
-        out["extremes"] = np.full_like(out["extremes"], np.nan)
-        out["contact_damping"] = np.full_like(out["contact_damping"], np.nan)
-    for name in ("graze", "nearest"):
-        out[name] = np.where(np.abs(out[name]) >= C.NO_GRAZE, np.nan, out[name])
+    out["tle"] = np.where(diverged, np.nan, out["tle"])
+    # a kernel that computes the tangent always (_variant): not asked for, NaN
+    computed = {C.NEEDS_LYAPUNOV: numerics.lyapunov, C.NEEDS_DIAGNOSTICS: diagnostics}
+    for b in C.KERNEL_BUFFERS:
+        if b.needs is not None and not computed[b.needs]:
+            out[b.name] = np.full_like(out[b.name], np.nan)
+        elif b.fill == C.NO_GRAZE:  # the running minima's start value: nothing came near
+            out[b.name] = np.where(np.abs(out[b.name]) >= C.NO_GRAZE, np.nan, out[b.name])
     return RawRun(**out, history=history, steps_per_period=steps)

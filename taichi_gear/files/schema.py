@@ -123,34 +123,90 @@ def from_datasets(data: dict, exclude: tuple = ()) -> dict:
 # ---------------------------------------------------------------- map files
 
 MAP_DIMS = ("y", "x")
-#: Per point of the plane; ``ic_code`` only with several initial conditions.
+
+
+@dataclass(frozen=True)
+class CellValue:
+    """One map-only value of each cell, beyond the point fields of its representative
+    attractor: the MapResult attribute ``name``, what it holds, and its datasets: one, or
+    one per column of the attribute's last axis (``end_state``: x_end, v_end). A tile
+    computes it by jobs.maps.CELL_VALUE_OF."""
+
+    name: str
+    doc: str
+    fields: tuple
+    added_later: bool = True  # files of an earlier version lack it (ADDED_LATER)
+
+    def to_datasets(self, value) -> dict:
+        """The attribute's array as its datasets' arrays, by dataset name."""
+        if len(self.fields) == 1:
+            return {self.fields[0].name: value}
+        return {f.name: value[..., i] for i, f in enumerate(self.fields)}
+
+    def from_datasets(self, data: dict) -> np.ndarray:
+        """The attribute's array from its datasets' (the inverse of to_datasets)."""
+        if len(self.fields) == 1:
+            return data[self.fields[0].name]
+        return np.stack([data[f.name] for f in self.fields], axis=-1)
+
+
+#: A map's map-only cell values, declared once: MapResult's attributes, its datasets(),
+#: the map file's datasets, the loaders and a tile's values follow them.
+CELL_VALUES = (
+    CellValue("n_attractors", "(ny, nx) distinct attractors found from the initial "
+              "conditions", (Field("n_attractors", np.int8, 0, MAP_DIMS, {
+                  "long_name": "distinct attractors over the initial conditions"}),),
+              added_later=False),
+    CellValue("end_state", "(ny, nx, 2) x, v at the end of the run of each cell's attractor "
+              "(a strobe point of it; NaN where not computed and in files of an earlier "
+              "version)",
+              tuple(Field(f"{c}_end", np.float64, np.nan, MAP_DIMS, {
+                  "long_name": f"{c} at the end of the run of the cell's attractor (a strobe "
+                  "point of it: the run ends at a whole number of mesh periods)"})
+                  for c in "xv")),
+    CellValue("strobe_box", "(ny, nx, 4) x_min, x_max, v_min, v_max of its recorded strobe "
+              "points",
+              tuple(Field(f"strobe_{c}_{end}", np.float32, np.nan, MAP_DIMS, {
+                  "long_name": f"{end}imum of {c} over the recorded strobe points of the "
+                  "cell's attractor"}) for c in "xv" for end in ("min", "max"))),
+    CellValue("periods_run", "(ny, nx) mesh periods its run took", (
+        Field("periods_run", np.int32, -1, MAP_DIMS, {
+            "long_name": "mesh periods the cell's attractor's run took (staged maps stop a "
+            "point that settled on a confirmed periodic orbit early; -1 not computed)"}),)),
+    CellValue("settled", "(ny, nx) 1 where it stopped early on its confirmed orbit "
+              "(analysis.stages), 0 where it ran them all (−1 where not computed, and in "
+              "files of an earlier version)", (
+                  Field("settled", np.int8, -1, MAP_DIMS, {
+                      "long_name": "1: stopped early on its orbit, confirmed by Newton "
+                      "shooting; 0: ran the full transient and record; -1 not computed"}),)),
+    CellValue("visits", "(ny, nx) the meshing states it visited besides the drive side "
+              "(analysis.basins.visits_of bits; −1 where not computed)", (
+                  Field("visits", np.int8, -1, MAP_DIMS, {
+                      "long_name": "meshing states besides the drive side visited in the "
+                      "recorded window (bits: 1 teeth apart, 2 single-tooth back-side, 4 "
+                      "double-tooth back-side; -1 not computed)"}),)),
+)
+
+
+def cell_value(name: str) -> CellValue:
+    for v in CELL_VALUES:
+        if v.name == name:
+            return v
+    raise KeyError(name)
+
+
+#: Per point of the plane: the point fields, ``ic_code`` (only with several initial
+#: conditions) and the cell values.
 MAP_FIELDS = (
     *point_field_datasets(MAP_DIMS, code=Field(
         "code", np.int16, -1, MAP_DIMS, {"long_name": "n-p-q-r-s code, an index into "
                                          "code_table"})),
-    Field("n_attractors", np.int8, 0, MAP_DIMS,
-          {"long_name": "distinct attractors over the initial conditions"}),
     Field("ic_code", np.int16, -1, (*MAP_DIMS, "ic"),
           {"long_name": "code index reached from each initial condition"}),
-    *(Field(f"{c}_end", np.float64, np.nan, MAP_DIMS,
-            {"long_name": f"{c} at the end of the run of the cell's attractor (a strobe point "
-             "of it: the run ends at a whole number of mesh periods)"}) for c in "xv"),
-    *(Field(f"strobe_{c}_{end}", np.float32, np.nan, MAP_DIMS,
-            {"long_name": f"{end}imum of {c} over the recorded strobe points of the cell's "
-             "attractor"}) for c in "xv" for end in ("min", "max")),
-    Field("periods_run", np.int32, -1, MAP_DIMS,
-          {"long_name": "mesh periods the cell's attractor's run took (staged maps stop a "
-           "point that settled on a confirmed periodic orbit early; -1 not computed)"}),
-    Field("settled", np.int8, -1, MAP_DIMS,
-          {"long_name": "1: stopped early on its orbit, confirmed by Newton shooting; 0: ran "
-           "the full transient and record; -1 not computed"}),
-    Field("visits", np.int8, -1, MAP_DIMS,
-          {"long_name": "meshing states besides the drive side visited in the recorded window "
-           "(bits: 1 teeth apart, 2 single-tooth back-side, 4 double-tooth back-side; -1 not "
-           "computed)"}),
+    *(f for v in CELL_VALUES for f in v.fields),
 )
 #: The strobe box of each cell (x_min, x_max, v_min, v_max), as MAP_FIELDS names them.
-STROBE_BOX = tuple(f"strobe_{c}_{end}" for c in "xv" for end in ("min", "max"))
+STROBE_BOX = tuple(f.name for f in cell_value("strobe_box").fields)
 #: The fields whose values are codes: indices into the file's code_table. A computed tile
 #: carries them as text (``code_text``, ``ic_code_text``) until the table is known.
 MAP_CODE_FIELDS = ("code", "ic_code")
@@ -315,8 +371,8 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                      *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
-ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code", "x_end", "v_end",
-               "visits", "periods_run", "settled", *STROBE_BOX,
+ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
+               *(f.name for v in CELL_VALUES if v.added_later for f in v.fields),
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 
 

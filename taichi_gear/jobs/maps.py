@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified,
 from taichi_gear.analysis.stages import StageProgress, StagesInterrupted, run_staged
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATE_AXES
-from taichi_gear.engine.launch import point_array
+from taichi_gear.engine.launch import RawRun, point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
     check_outputs,
@@ -45,11 +46,11 @@ from taichi_gear.files.hdf5 import (
 )
 from taichi_gear.files.map_file import MapWriter, basin_in, stage_progress_in
 from taichi_gear.files.schema import (
+    CELL_VALUES,
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
     N_MULTIPLIERS,
-    STROBE_BOX,
     from_datasets,
     map_fields,
     map_sizes,
@@ -72,8 +73,9 @@ from .options import MAP
 #: A map's cells: one array (ny, nx, …) per point field of each cell's representative
 #: attractor, but the code, which a map holds as an index into its code table.
 MapCells = point_dataclass("MapCells", "A map's cells: the point fields of each cell's "
-                           "representative attractor, one array (ny, nx, …) each.",
-                           exclude=("code",))
+                           "representative attractor, one array (ny, nx, …) each, and "
+                           "the map-only values (files.schema.CELL_VALUES).",
+                           exclude=("code",), extra=tuple((v.name, v.doc) for v in CELL_VALUES))
 #: Default box of initial conditions for --ics: x0 and v0 in [-1.5, 1.5].
 
 
@@ -86,22 +88,14 @@ class MapResult(MapCells):
             tle, status, floquet (…, 2) complex, zero_one), inherited from MapCells: of the
             most frequent attractor at each point over the initial conditions (ties go to
             the first initial condition); NaN or the field's fill where not computed.
+        the map-only cell values (files.schema.CELL_VALUES: n_attractors, end_state,
+            strobe_box, periods_run, settled, visits), inherited from MapCells.
         x, y: the axes; params: the model (its axis parameters set to the first values);
         numerics, ics: numerical settings and initial conditions.
         code_table: code strings; code_index: indices into it (-1 where not computed),
             the file's ``code`` dataset; codes() gives the strings.
-        n_attractors: distinct attractors found from the initial conditions.
         ic_code_index: (ny, nx, K) code index reached from each initial condition (the
             file's ``ic_code``).
-        end_state: (ny, nx, 2) x, v at the end of the run of each cell's attractor (a
-            strobe point of it; the file's ``x_end``, ``v_end``; NaN where not computed and
-            in files of an earlier version).
-        strobe_box: (ny, nx, 4) x_min, x_max, v_min, v_max of its recorded strobe points.
-        visits: (ny, nx) the meshing states it visited besides the drive side
-            (analysis.basins.visits_of bits; −1 where not computed).
-        periods_run: (ny, nx) mesh periods its run took; settled: (ny, nx) 1 where it
-            stopped early on its confirmed orbit (analysis.stages), 0 where it ran them all
-            (−1 where not computed, and in files of an earlier version).
         basin: on a map over (x0, v0), its attractors and their basins' measures
             (analysis.basins.Basin; None on other maps and unfinished ones).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
@@ -116,13 +110,7 @@ class MapResult(MapCells):
     ics: InitialConditions
     code_table: list
     code_index: np.ndarray
-    n_attractors: np.ndarray
     ic_code_index: np.ndarray
-    end_state: np.ndarray
-    strobe_box: np.ndarray
-    visits: np.ndarray
-    periods_run: np.ndarray
-    settled: np.ndarray
     tile_rows: int
     tile_done: np.ndarray
     complete: bool
@@ -157,11 +145,9 @@ class MapResult(MapCells):
     def datasets(self) -> dict:
         """The map's arrays by the names of the map file's datasets (schema.MAP_FIELDS)."""
         return {**to_datasets(self.point_fields()), "code": self.code_index,
-                "n_attractors": self.n_attractors, "ic_code": self.ic_code_index,
-                "x_end": self.end_state[..., 0], "v_end": self.end_state[..., 1],
-                "visits": self.visits, "periods_run": self.periods_run,
-                "settled": self.settled,
-                **{name: self.strobe_box[..., i] for i, name in enumerate(STROBE_BOX)}}
+                "ic_code": self.ic_code_index,
+                **{name: array for v in CELL_VALUES
+                   for name, array in v.to_datasets(getattr(self, v.name)).items()}}
 
     def to_xarray(self):
         """The map as an xarray.Dataset (needs xarray): a variable per dataset of the map
@@ -249,12 +235,8 @@ def _cells(data: dict) -> dict:
     """MapResult's per-cell attributes from the map file's datasets (by their names)."""
     code = data["code"]
     return {**from_datasets(data, exclude=("code",)), "code_index": code,
-            "n_attractors": data["n_attractors"],
             "ic_code_index": data["ic_code"] if "ic_code" in data else code[..., None],
-            "end_state": np.stack([data["x_end"], data["v_end"]], axis=-1),
-            "strobe_box": np.stack([data[name] for name in STROBE_BOX], axis=-1),
-            "visits": data["visits"], "periods_run": data["periods_run"],
-            "settled": data["settled"]}
+            **{v.name: v.from_datasets(data) for v in CELL_VALUES}}
 
 
 def _working_codes(f) -> tuple[list, dict]:
@@ -619,17 +601,42 @@ def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = N
             pick[i] = i * k + int(np.argmax(labels == 0))
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
+    run = TileRun(raw, pick, n_attr, periods_run, settled, plan.numerics)
     values = {**to_datasets({name: array[pick] for name, array in classes.arrays().items()
-                             if name != "code"}), "n_attractors": n_attr,
-              "x_end": raw.final_state[pick, 0], "v_end": raw.final_state[pick, 1],
-              "visits": visits_of(raw.counts[pick, COUNTER_COLUMNS[plan.numerics.counting]]),
-              "periods_run": periods_run[pick], "settled": settled[pick],
-              **dict(zip(STROBE_BOX, strobe_box(raw.strobe[pick]).T))}
+                             if name != "code"}),
+              **{name: array for v in CELL_VALUES
+                 for name, array in v.to_datasets(CELL_VALUE_OF[v.name](run)).items()}}
     data = {f.name: f.cast(values[f.name].reshape(shape + values[f.name].shape[1:]))
             for f in MAP_VALUE_FIELDS}
     data[text_name("code")] = np.asarray(classes.code, dtype=object)[pick].reshape(shape)
     data[text_name("ic_code")] = np.asarray(classes.code, dtype=object).reshape(shape + (k,))
     return data
+
+
+class TileRun(NamedTuple):
+    """What a tile's cell values are computed from: its points' records (all initial
+    conditions), the row of each cell's representative outcome, the cells' attractor
+    counts, each point's periods run and whether it settled, and the numerics."""
+
+    raw: RawRun
+    pick: np.ndarray
+    n_attractors: np.ndarray
+    periods_run: np.ndarray
+    settled: np.ndarray
+    numerics: Numerics
+
+
+#: How a tile computes each map-only cell value (files.schema.CELL_VALUES), one array per
+#: cell (its first axis), from the TileRun.
+CELL_VALUE_OF = {
+    "n_attractors": lambda run: run.n_attractors,
+    "end_state": lambda run: run.raw.final_state[run.pick],
+    "strobe_box": lambda run: strobe_box(run.raw.strobe[run.pick]),
+    "periods_run": lambda run: run.periods_run[run.pick],
+    "settled": lambda run: run.settled[run.pick],
+    "visits": lambda run: visits_of(run.raw.counts[run.pick,
+                                                   COUNTER_COLUMNS[run.numerics.counting]]),
+}
 
 
 def strobe_box(strobe: np.ndarray) -> np.ndarray:
