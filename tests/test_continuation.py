@@ -14,6 +14,7 @@ from reference_codes import reference_code
 
 from taichi_gear.analysis.continuation import continue_branches
 from taichi_gear.analysis.orbits import periodic_orbit
+from taichi_gear.analysis.period_map import PeriodMap
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()
@@ -27,8 +28,8 @@ def branch_from(param, start, stop, fixed, n, near):
     orbit = periodic_orbit(point["omega"], point["F"], point["eps"], n=n, x0=near[0],
                            v0=near[1])
     assert orbit.converged and orbit.n == n, orbit.summary()
-    return continue_branches(np.array([[*orbit.z, start]]), n, param, stop, fixed, PARAMS,
-                             NUMERICS)[0]
+    return continue_branches(np.array([[*orbit.z, start]]), n, stop,
+                             PeriodMap((param,), fixed, PARAMS, NUMERICS))[0]
 
 
 def only(branch, kind, line=""):
@@ -187,8 +188,8 @@ def test_with_damping_no_neimark_sacker_is_reported_and_its_test_function_is_the
         assert branch.tests[k, column] == pytest.approx(expected, rel=1e-6)
     elliptic = continue_branches(
         np.array([[*periodic_orbit(1.4, 1.0, 0.1, x0=1.0, v0=0.0, zeta=0.0).z, 1.4]]), 1,
-        "omega", 1.6, {"F": 1.0, "eps": 0.1}, ModelParams(1.4, 1.0, 0.1, zeta=0.0),
-        NUMERICS)[0]
+        1.6, PeriodMap(("omega",), {"F": 1.0, "eps": 0.1}, ModelParams(1.4, 1.0, 0.1, zeta=0.0),
+                       NUMERICS))[0]
     assert len(elliptic.values) > 10
     assert np.nanmax(np.abs(elliptic.tests[:, column])) < 1e-9
     assert "neimark-sacker" not in {p.kind for p in elliptic.special}

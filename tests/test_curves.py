@@ -13,6 +13,7 @@ from taichi_gear.analysis.continuation import continue_branches
 from taichi_gear.analysis.curve_seeds import differing_pairs, map_curves
 from taichi_gear.analysis.curves import CurveSeed, Plane, crossing, trace_curves
 from taichi_gear.analysis.orbits import periodic_orbit
+from taichi_gear.analysis.period_map import PeriodMap
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()
@@ -23,8 +24,8 @@ def located(param, start, stop, fixed, n, near, kind, line=""):
     point = {**fixed, param: start}
     orbit = periodic_orbit(point["omega"], point["F"], point["eps"], n=n, x0=near[0],
                            v0=near[1])
-    branch = continue_branches(np.array([[*orbit.z, start]]), n, param, stop, fixed, PARAMS,
-                               NUMERICS)[0]
+    branch = continue_branches(np.array([[*orbit.z, start]]), n, stop,
+                               PeriodMap((param,), fixed, PARAMS, NUMERICS))[0]
     (found,) = [p for p in branch.special if p.kind == kind and p.line == line]
     return found
 

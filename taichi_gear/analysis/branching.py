@@ -39,8 +39,9 @@ from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC
 from taichi_gear.params import ModelParams, Numerics
 
 from .bifurcations import Bifurcation, label_of, locate
-from .continuation import Branch, continue_branches, parameter_rows
+from .continuation import Branch, ContinuationSettings, continue_branches
 from .orbits import solve_orbits
+from .period_map import PeriodMap, parameter_rows
 
 #: Period-doublings followed down a cascade from each simulated branch, at most.
 MAX_DEPTH = 2
@@ -116,17 +117,18 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
     stop = float(values[order[-1]])
     span = float(np.ptp(values)) or 1.0
     bounds = (float(values.min()), float(values.max()))
-    steps = {"step": span / 200, "max_step": span / 50, "min_step": span * 1e-9}
+    settings = ContinuationSettings(
+        step=span / 200, max_step=span / 50, min_step=span * 1e-9,
+        bifurcation_tol=bifurcation_tol, bounds=bounds, strict=False,
+        max_points=MAX_BRANCH_POINTS, max_multiplier=MAX_MULTIPLIER, fixed_steps=False)
+    problem = PeriodMap((param,), fixed, params, numerics)
 
     def continued(seeds):  # seeds: list of (z, n, λ)
         if not seeds:
             return []
         array = np.array([[*strobe[0], lam] for strobe, _, lam in seeds])
-        return continue_branches(array, np.array([n for _, n, _ in seeds]), param, stop,
-                                 fixed, params, numerics, bifurcation_tol=bifurcation_tol,
-                                 bounds=bounds, strict=False, max_points=MAX_BRANCH_POINTS,
-                                 max_multiplier=MAX_MULTIPLIER, fixed_steps=False,
-                                 on_step=stepped, **steps)
+        return continue_branches(array, np.array([n for _, n, _ in seeds]), stop, problem,
+                                 settings, on_step=stepped)
 
     seeds, chained = _simulated_seeds(values, classes, raw, order, fixed, param, params, numerics)
     report("seeds")

@@ -39,24 +39,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
-from taichi_gear.engine.launch import point_array
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 from .classify import code_string, monodromy_matrix, sorted_eigenvalues
-from .orbits import NEWTON_TOL, PassRecord, evaluate_passes
+from .orbits import NEWTON_TOL, PassRecord
+from .period_map import (
+    CLOSED,
+    CORRECTION,
+    STEP_TOL,
+    PeriodMap,
+    bordered_step,
+)
 
-#: The column of each continuation parameter in a kernel point row (launch.point_array).
-PARAM_COLUMN = {"omega": 0, "F": 1, "eps": 2}
 #: Corrector iterations per step, at most.
 CORRECTOR_ITERATIONS = 8
-#: The corrector's tolerance at the points of a branch between its first point and its
-#: located points, which are solved to ``tol``: the points only carry the test functions'
-#: signs (wrong only within ~1e-8 of a root, which the location then finds to ``tol``) and
-#: the curve drawn, and one Newton step fewer per point makes continuation a third faster.
-STEP_TOL = 1e-8
-#: A corrected point farther than this many steps h from its prediction is refused (the
-#: step is halved): Newton's method has jumped to another family of orbits.
-CORRECTION = 0.5
 #: Central-difference step of ∂Pⁿ/∂λ, relative to max(1, |λ|): its truncation error is
 #: ~1e-12 and its rounding error ~1e-15/1e-6 = 1e-9. Newton's method only needs the
 #: derivative approximately, and the tangent is renormalised at every point.
@@ -144,29 +140,15 @@ class _Corrected:
     record: PassRecord  # the evaluation at y
 
 
-def parameter_rows(fixed: dict, param: str, values, z) -> np.ndarray:
-    """Kernel point rows (launch.point_array) with ``param`` at ``values``, the other two
-    of ω, F, ε from ``fixed``, and the starts z (J, 2)."""
-    columns = {**fixed, param: np.asarray(values, dtype=float)}
-    z = np.asarray(z, dtype=float).reshape(-1, 2)
-    return point_array(columns["omega"], columns["F"], columns["eps"], z[:, 0], z[:, 1])
-
-
-class _Problem:
-    """The period map of one continuation: parameter, fixed values, model, numerics."""
+class _Problem(PeriodMap):
+    """The period map of one continuation in ``param`` (a PeriodMap over it), with the
+    bounds of λ beyond which a corrector iterate fails (it never runs there)."""
 
     def __init__(self, param: str, fixed: dict, params: ModelParams, numerics: Numerics,
                  tables=None, bounds: tuple = (-np.inf, np.inf)):
-        from taichi_gear.mesh.presets import mesh_tables
-
-        self.param, self.params, self.numerics = param, params, numerics
-        self.bounds = bounds  # a corrector iterate beyond these fails (it never runs there)
-        self.fixed = fixed
-        self.tables = tables if tables is not None else mesh_tables(params)
-
-    def rows(self, y: np.ndarray) -> np.ndarray:
-        """Kernel point rows (J, 5) of the states and parameter values y (J, 3)."""
-        return parameter_rows(self.fixed, self.param, y[:, 2], y[:, :2])
+        super().__init__((param,), fixed, params, numerics, tables)
+        self.param = param
+        self.bounds = bounds
 
     def correct(self, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
                 tol: float) -> _Corrected:
@@ -191,8 +173,7 @@ class _Problem:
             trial[jobs + live, 2] += step
             trial[2 * jobs + live, 2] -= step
             rows = np.concatenate([live, jobs + live, 2 * jobs + live])
-            evaluate_passes(self.rows(trial), n3, rows, self.params, self.numerics, self.tables,
-                      probes)
+            self.evaluate(trial, n3, rows, probes)
             residual = probes.image[live] - y[live, :2]
             d_param = (probes.image[jobs + live] - probes.image[2 * jobs + live]) / (
                 2.0 * step[:, None])
@@ -210,15 +191,12 @@ class _Problem:
             if go.size == 0:
                 continue
             sel = ~ok & ~bad
-            system = np.concatenate([block[sel], normal[go][:, None, :]], axis=1)
-            rhs = -np.concatenate([residual[sel], constraint[sel][:, None]], axis=1)
-            with np.errstate(all="ignore"):
-                det = np.linalg.det(system)
-            singular = ~(np.abs(det) > 1e-300)
+            update, singular = bordered_step(block[sel], normal[go], residual[sel],
+                                             constraint[sel])
             failed[go[singular]] = True
-            go, system, rhs = go[~singular], system[~singular], rhs[~singular]
+            update, go = update[~singular], go[~singular]
             if go.size:
-                y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
+                y[go] += update
                 iterations[go] += 1
                 lo, hi = self.bounds
                 failed[go[~((y[go, 2] >= lo) & (y[go, 2] <= hi))]] = True
@@ -315,17 +293,19 @@ def _accept(walk: _Walk, got, j: int, i: int, pred, past: bool, counting: str) -
     return True
 
 
-def _end_reason(walk: _Walk, i: int, past: bool, stop, lo_hi, max_points, max_multiplier,
+def _end_reason(walk: _Walk, i: int, past: bool, ends: tuple, o: ContinuationSettings,
                 n: int) -> str:
-    """Why branch i ends at its new point, or "" where it goes on."""
+    """Why branch i (of period n) ends at its new point, or "" where it goes on; ends:
+    the stop and the range (lo, hi) of λ."""
     y, points = walk.y[i], walk.points[i]
+    stop, lo, hi = ends
     if past:
         return "stop" if abs(y[2] - stop) <= abs(stop) * 1e-15 + 1e-300 else "left the range"
-    if not lo_hi[0] <= y[2] <= lo_hi[1]:
+    if not lo <= y[2] <= hi:
         return "left the range"
-    if len(points) >= max_points:
+    if len(points) >= o.max_points:
         return "max points"
-    if np.max(np.abs(np.linalg.eigvals(points[-1]["monodromy"]))) > max_multiplier:
+    if np.max(np.abs(np.linalg.eigvals(points[-1]["monodromy"]))) > o.max_multiplier:
         return "too unstable"
     if _halved(points[-1], n):
         return "reached an orbit of a shorter period"
@@ -334,29 +314,11 @@ def _end_reason(walk: _Walk, i: int, past: bool, stop, lo_hi, max_points, max_mu
     return ""
 
 
-def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict,
-                      params: ModelParams, numerics: Numerics, *, step: float | None = None,
-                      max_step: float | None = None, min_step: float | None = None,
-                      max_points: int = 2000, tol: float = NEWTON_TOL,
-                      bifurcation_tol: float = 1e-9, bounds: tuple | None = None,
-                      tables=None, strict: bool = True,
-                      max_multiplier: float = np.inf,
-                      fixed_steps: bool = True, on_step=None) -> list[Branch | None]:
-    """Continue B branches at once from converged orbits to λ = ``stop``.
+@dataclass(frozen=True)
+class ContinuationSettings:
+    """How :func:`continue_branches` walks its branches.
 
-    Args:
-        seeds: (B, 3) x, v, λ of a point of each branch's orbit at t = 0 (converged,
-            e.g. by taichi_gear.analysis.orbits.solve_orbits).
-        n: the period of each branch (int or (B,)).
-        param: the continued parameter (omega, F or eps); stop: where to end.
-        fixed: the values of the other two of ω, F, ε.
-        params, numerics: the model and numerics.
-        fixed_steps: in a continuation in ω, an automatic step count is fixed for the
-            whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth in
-            ω; without it each ω takes its own (numerics.steps_for: the ladder's steps
-            change Pⁿ by the integration error, ~1e-7, far cheaper over a wide range).
-        on_step: called before each predictor-corrector step of the branches (a progress
-            report; an exception it raises stops the continuation).
+    Attributes:
         step, max_step, min_step: the first, largest and smallest arclength steps
             (defaults 1/200, 1/50 and 1e-9 of the span |stop − λ₀|).
         max_points: branch points at most.
@@ -367,33 +329,66 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
         strict: a seed on which Newton's method does not converge is a ParameterError;
             else its branch is None.
         max_multiplier: a branch ends where |μ₁| exceeds this.
+        fixed_steps: in a continuation in ω, an automatic step count is fixed for the
+            whole branch (that of the smallest ω it may reach), so that Pⁿ is smooth in
+            ω; without it each ω takes its own (numerics.steps_for: the ladder's steps
+            change Pⁿ by the integration error, ~1e-7, far cheaper over a wide range).
     """
-    if param not in PARAM_COLUMN:
-        raise ParameterError(f"param must be one of omega, F, eps, got {param!r}")
-    if not bifurcation_tol > 0:
-        raise ParameterError(f"bifurcation_tol must be > 0, got {bifurcation_tol!r}")
+
+    step: float | None = None
+    max_step: float | None = None
+    min_step: float | None = None
+    max_points: int = 2000
+    tol: float = NEWTON_TOL
+    bifurcation_tol: float = 1e-9
+    bounds: tuple | None = None
+    strict: bool = True
+    max_multiplier: float = np.inf
+    fixed_steps: bool = True
+
+
+def continue_branches(seeds: np.ndarray, n, stop: float, problem: PeriodMap,
+                      settings: ContinuationSettings | None = None, *,
+                      on_step=None) -> list[Branch | None]:
+    """Continue B branches at once from converged orbits to λ = ``stop``.
+
+    Args:
+        seeds: (B, 3) x, v, λ of a point of each branch's orbit at t = 0 (converged,
+            e.g. by taichi_gear.analysis.orbits.solve_orbits).
+        n: the period of each branch (int or (B,)).
+        stop: where to end.
+        problem: the period map over the continued parameter λ (one of ω, F, ε), the
+            other two fixed, with the model and numerics.
+        settings: the steps, tolerances and ends (default ContinuationSettings()).
+        on_step: called before each predictor-corrector step of the branches (a progress
+            report; an exception it raises stops the continuation).
+    """
+    o = settings or ContinuationSettings()
+    (param,), fixed, numerics = problem.axes, problem.fixed, problem.numerics
+    if not o.bifurcation_tol > 0:
+        raise ParameterError(f"bifurcation_tol must be > 0, got {o.bifurcation_tol!r}")
     seeds = np.atleast_2d(np.asarray(seeds, dtype=float))
     count = seeds.shape[0]
     n = np.broadcast_to(np.asarray(n), (count,)).astype(np.int64)
     start = seeds[:, 2]
     span = np.abs(stop - start)
     span = np.where(span > 0, span, 1.0)
-    lo_hi = bounds or (float(min(start.min(), stop)), float(max(start.max(), stop)))
-    if param == "omega" and numerics.steps_per_period is None and fixed_steps:
+    lo_hi = o.bounds or (float(min(start.min(), stop)), float(max(start.max(), stop)))
+    if param == "omega" and numerics.steps_per_period is None and o.fixed_steps:
         numerics = numerics.replace(steps_per_period=numerics.steps_for(lo_hi[0]))
     margin = 0.05 * (lo_hi[1] - lo_hi[0])
-    problem = _Problem(param, fixed, params, numerics, tables,
+    problem = _Problem(param, fixed, problem.params, numerics, problem.tables,
                        (lo_hi[0] - margin, lo_hi[1] + margin))
-    h = np.asarray(step if step is not None else span / 200, dtype=float) * np.ones(count)
-    h_max = np.asarray(max_step if max_step is not None else span / 50) * np.ones(count)
-    h_min = np.asarray(min_step if min_step is not None else span * 1e-9) * np.ones(count)
+    h = np.asarray(o.step if o.step is not None else span / 200, dtype=float) * np.ones(count)
+    h_max = np.asarray(o.max_step if o.max_step is not None else span / 50) * np.ones(count)
+    h_min = np.asarray(o.min_step if o.min_step is not None else span * 1e-9) * np.ones(count)
     direction = np.sign(stop - start)
     direction[direction == 0] = 1.0
     # the first point: corrected with λ held, for its Jacobian and tangent
     along = np.zeros((count, 3))
     along[:, 2] = 1.0
-    first = problem.correct(seeds, along, n, tol)
-    if strict and not np.all(first.converged):
+    first = problem.correct(seeds, along, n, o.tol)
+    if o.strict and not np.all(first.converged):
         bad = np.nonzero(~first.converged)[0][0]
         raise ParameterError(f"the seed of branch {bad} at {param} = {start[bad]:g} is not a "
                              f"period-{n[bad]} orbit (Newton's method did not converge)")
@@ -408,16 +403,15 @@ def continue_branches(seeds: np.ndarray, n, param: str, stop: float, fixed: dict
             on_step()
         idx = np.nonzero(walk.active)[0]
         pred, normal, past = _predict(walk, idx, stop, direction, lo_hi)
-        got = problem.correct(pred, normal, n[idx], max(tol, STEP_TOL))
+        got = problem.correct(pred, normal, n[idx], max(o.tol, STEP_TOL))
         for j, i in enumerate(idx):
             if _accept(walk, got, j, i, pred[j], past[j], numerics.counting):
-                walk.ends[i] = _end_reason(walk, i, past[j], stop, lo_hi, max_points,
-                                           max_multiplier, int(n[i]))
+                walk.ends[i] = _end_reason(walk, i, past[j], (stop, *lo_hi), o, int(n[i]))
                 walk.active[i] = not walk.ends[i]
     points, tangents, ends = walk.points, walk.tangents, walk.ends
     branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
                 if first.converged[i] else None for i in range(count)]
-    _locate_all(problem, [b for b in branches if b is not None], tol, bifurcation_tol)
+    _locate_all(problem, [b for b in branches if b is not None], o.tol, o.bifurcation_tol)
     return branches
 
 
@@ -435,9 +429,8 @@ def _halved(point: dict, n: int) -> bool:
 
 
 #: Where a branch comes back to an orbit it has passed (another of its strobe points, or
-#: its first point), to within this share of the step: a closed branch, which would
-#: otherwise be traced round again and again.
-CLOSED = 0.2
+#: its first point), to within period_map.CLOSED of the step: a closed branch, which
+#: would otherwise be traced round again and again.
 
 
 def _closed(points: list, h: float) -> bool:

@@ -39,11 +39,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, SECTION_LINES, SECTIONS
-from taichi_gear.engine.launch import point_array
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 from .classify import code_string, sorted_eigenvalues
-from .orbits import PassRecord, evaluate_passes
+from .orbits import PassRecord
+from .period_map import CLOSED, CORRECTION, STEP_TOL, PeriodMap, bordered_step
 
 #: The kinds of curve, by the test function that is zero on them.
 CURVE_KINDS = ("period-doubling", "fold", "grazing")
@@ -57,15 +57,13 @@ PROBE_STEP = 1e-7
 #: Corrector iterations per step, at most.
 CORRECTOR_ITERATIONS = 10
 #: The corrector's tolerance on ‖Pⁿ(z) − z‖, |τ| and the arclength constraint at a seed
-#: and a crossing; the points between are solved to STEP_TOL (they carry the curve drawn,
-#: and a crossing is solved to CURVE_TOL from them).
+#: and a crossing; the points between are solved to period_map.STEP_TOL (they carry the
+#: curve drawn, and a crossing is solved to CURVE_TOL from them). A corrected point
+#: farther than period_map.CORRECTION steps from its prediction is refused, and a curve
+#: closes where it comes back within period_map.CLOSED of the step to its first point.
 CURVE_TOL = 1e-10
-STEP_TOL = 1e-8
 #: First, largest and least arclength steps in the scaled coordinates.
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.01, 0.06, 1e-4
-#: A corrected point farther than this many steps from its prediction is refused (Newton's
-#: method has jumped to another family of orbits).
-CORRECTION = 0.5
 #: A curve ends where its orbit's largest multiplier exceeds this in modulus.
 MAX_MULTIPLIER = 100.0
 #: A walk has stalled, and ends there, after this many points in a row at steps below
@@ -73,8 +71,6 @@ MAX_MULTIPLIER = 100.0
 #: nonsmooth: an orbit about to graze), and going on would cost hundreds of launches for
 #: a few cells of curve.
 STALL_POINTS, STALL_STEP = 25, 10 * MIN_STEP
-#: A curve closes where it comes back within this share of the step to its first point.
-CLOSED = 0.2
 #: How far outside the plane (a share of its spans) a corrector iterate may go.
 NEAR = 0.05
 #: Points of one curve at most.
@@ -132,9 +128,9 @@ class Curve:
         return self.kind + (f" {self.line}" if self.line else "")
 
 
-class Plane:
-    """The period map over a plane of two of ω, F, ε: its axes, their box, the third
-    parameter's value, the model and numerics. Each point runs at the steps per period of
+class Plane(PeriodMap):
+    """The period map over a plane of two of ω, F, ε (a PeriodMap over both): its axes,
+    their box, the third parameter's value, the model and numerics. Each point runs at the steps per period of
     its own ω, as the map's cells do (unless the numerics fix them): Pⁿ is smooth in ω
     between the few ω where Numerics.steps_for changes S, and jumps there by the
     integrator's error (~1e-7), which moves a curve by as much. One grid for the whole
@@ -143,24 +139,14 @@ class Plane:
 
     def __init__(self, axes: tuple, box: tuple, fixed: dict, params: ModelParams,
                  numerics: Numerics, tables=None):
-        from taichi_gear.mesh.presets import mesh_tables
-
         if len(axes) != 2 or axes[0] == axes[1] or not set(axes) <= {"omega", "F", "eps"}:
             raise ParameterError(f"a plane needs two different ones of omega, F, eps, got "
                                  f"{axes!r}")
-        self.axes, self.fixed, self.params = tuple(axes), dict(fixed), params
+        super().__init__(axes, fixed, params, numerics, tables)
         self.lo = np.array([min(b) for b in box], dtype=float)
         self.hi = np.array([max(b) for b in box], dtype=float)
         span = self.hi - self.lo
         self.scale = np.r_[1.0, 1.0, np.where(span > 0, span, 1.0)]
-        self.numerics = numerics
-        self.tables = tables if tables is not None else mesh_tables(params)
-
-    def rows(self, y: np.ndarray) -> np.ndarray:
-        """Kernel point rows (J, 5) of the points y (J, 4)."""
-        columns = {**{k: np.full(y.shape[0], v) for k, v in self.fixed.items()},
-                   self.axes[0]: y[:, 2], self.axes[1]: y[:, 3]}
-        return point_array(columns["omega"], columns["F"], columns["eps"], y[:, 0], y[:, 1])
 
     def inside(self, y: np.ndarray) -> np.ndarray:
         """(J,) whether each point's parameters lie in the box."""
@@ -230,8 +216,7 @@ def newton_iteration(plane: Plane, y: np.ndarray, y_pred: np.ndarray, normal: np
         trial[(1 + k) * jobs + own, k] += delta[:, k]
     probes = PassRecord.empty(5 * jobs, int(n.max()) if jobs else 1)
     n5, kinds5, lines5 = (np.tile(a, 5) for a in (n, kinds, lines))
-    evaluate_passes(plane.rows(trial), n5, np.arange(5 * jobs), plane.params,
-                    plane.numerics, plane.tables, probes)
+    plane.evaluate(trial, n5, np.arange(5 * jobs), probes)
     tau = [test_value(probes, b * jobs + own, kinds5[own], lines5[own]) for b in range(5)]
     block = np.empty((jobs, 3, 4))
     block[:, :2, :2] = probes.jacobian[own] - np.eye(2)
@@ -250,14 +235,11 @@ def newton_iteration(plane: Plane, y: np.ndarray, y_pred: np.ndarray, normal: np
     y = y.copy()
     go = np.nonzero(~ok & ~bad)[0]
     if go.size:
-        system = np.concatenate([block[go], normal[go][:, None, :]], axis=1)
-        rhs = -np.concatenate([residual[go], constraint[go][:, None]], axis=1)
-        with np.errstate(all="ignore"):
-            singular = ~(np.abs(np.linalg.det(system)) > 1e-300)
+        update, singular = bordered_step(block[go], normal[go], residual[go], constraint[go])
         bad[go[singular]] = True
-        go, system, rhs = go[~singular], system[~singular], rhs[~singular]
+        update, go = update[~singular], go[~singular]
         if go.size:
-            y[go] += np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
+            y[go] += update
             bad[go[~plane.near(y[go])]] = True  # it never runs far outside the plane
     return NewtonIteration(y, block, probes.subset(own), size, converged, bad)
 
