@@ -193,3 +193,22 @@ def test_with_damping_no_neimark_sacker_is_reported_and_its_test_function_is_the
     assert len(elliptic.values) > 10
     assert np.nanmax(np.abs(elliptic.tests[:, column])) < 1e-9
     assert "neimark-sacker" not in {p.kind for p in elliptic.special}
+
+
+def test_branches_continued_together_are_each_the_branch_continued_alone():
+    """The driver advances each branch by its own corrections (period_map.Walks): the
+    period-3 and period-1 branches of PERIOD_DOUBLINGS, continued in one call, are the
+    branches of two calls of one seed each, bit for bit (points, tests, ends, located
+    points)."""
+    orbits = [periodic_orbit(start, 0.13, 0.25, n=n, x0=near[0], v0=near[1])
+              for start, n, near in ((1.76, 3, (1.4786, 0.3821)), (2.0, 1, (0.5534, 0.0315)))]
+    seeds = np.array([[*o.z, start] for o, start in zip(orbits, (1.76, 2.0))])
+    problem = PeriodMap(("omega",), AT_F, PARAMS, NUMERICS)
+    together = continue_branches(seeds, [3, 1], 1.75, problem)
+    alone = [continue_branches(seeds[i:i + 1], n, 1.75, problem)[0]
+             for i, n in enumerate((3, 1))]
+    for a, b in zip(together, alone):
+        assert a.end == b.end and len(a.special) == len(b.special) >= 1
+        for name in ("values", "z", "tests", "arclength", "floquet"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert [p.param for p in a.special] == [p.param for p in b.special]

@@ -47,8 +47,13 @@ from .period_map import (
     CLOSED,
     CORRECTION,
     STEP_TOL,
+    Corrected,
+    NewtonIteration,
     PeriodMap,
+    StepControl,
+    Walks,
     bordered_step,
+    correct,
 )
 
 #: Corrector iterations per step, at most.
@@ -131,15 +136,6 @@ class Branch:
     end: str = ""
 
 
-@dataclass
-class _Corrected:
-    y: np.ndarray  # (J, 3) x, v, λ
-    converged: np.ndarray  # (J,)
-    iterations: np.ndarray  # (J,)
-    jacobian: np.ndarray  # (J, 2, 3) [M − I | ∂Pⁿ/∂λ]
-    record: PassRecord  # the evaluation at y
-
-
 class _Problem(PeriodMap):
     """The period map of one continuation in ``param`` (a PeriodMap over it), with the
     bounds of λ beyond which a corrector iterate fails (it never runs there)."""
@@ -151,56 +147,48 @@ class _Problem(PeriodMap):
         self.bounds = bounds
 
     def correct(self, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
-                tol: float) -> _Corrected:
-        """Newton's method on Pⁿ(z; λ) = z and normal·(y − y_pred) = 0, for J jobs at once:
-        each iteration is one launch of 3J orbits (each y, and λ ± a step)."""
-        jobs = y_pred.shape[0]
-        y = y_pred.copy()
-        done = np.zeros(jobs, bool)
-        failed = np.zeros(jobs, bool)
-        iterations = np.zeros(jobs, np.int64)
-        jac = np.full((jobs, 2, 3), np.nan)
-        longest = int(n.max()) if jobs else 1
-        record = PassRecord.empty(jobs, longest)
-        probes = PassRecord.empty(3 * jobs, longest)
-        n3 = np.concatenate([n, n, n])
-        for _ in range(CORRECTOR_ITERATIONS):
-            live = np.nonzero(~done & ~failed)[0]
-            if live.size == 0:
-                break
-            step = PARAM_STEP * np.maximum(1.0, np.abs(y[live, 2]))
-            trial = np.concatenate([y, y, y])
-            trial[jobs + live, 2] += step
-            trial[2 * jobs + live, 2] -= step
-            rows = np.concatenate([live, jobs + live, 2 * jobs + live])
-            self.evaluate(trial, n3, rows, probes)
-            residual = probes.image[live] - y[live, :2]
-            d_param = (probes.image[jobs + live] - probes.image[2 * jobs + live]) / (
-                2.0 * step[:, None])
-            block = np.concatenate([probes.jacobian[live] - np.eye(2), d_param[:, :, None]],
-                                   axis=2)
-            jac[live] = block
-            record.take(probes, live)
-            constraint = np.einsum("ij,ij->i", normal[live], y[live] - y_pred[live])
-            norm = np.linalg.norm(residual, axis=1)
-            ok = (norm <= tol) & (np.abs(constraint) <= tol)
-            bad = ~np.isfinite(norm) | ~np.all(np.isfinite(block), axis=(1, 2))
-            done[live[ok & ~bad]] = True
-            failed[live[bad]] = True
-            go = live[~ok & ~bad]
-            if go.size == 0:
-                continue
-            sel = ~ok & ~bad
-            update, singular = bordered_step(block[sel], normal[go], residual[sel],
-                                             constraint[sel])
-            failed[go[singular]] = True
+                tol: float) -> Corrected:
+        """Newton's method on Pⁿ(z; λ) = z and normal·(y − y_pred) = 0, for J jobs at once
+        (period_map.correct): each iteration is one launch of 3J orbits."""
+        tags = np.zeros((y_pred.shape[0], 0), np.int64)
+        return correct(self, y_pred, normal, n, tags, tol, CORRECTOR_ITERATIONS)
+
+    def newton_iteration(self, y: np.ndarray, y_pred: np.ndarray, normal: np.ndarray,
+                         n: np.ndarray, tags, previous, tol: float) -> NewtonIteration:
+        """One Newton iteration for J jobs: one launch of 3J orbits (each y, and λ ± a
+        step for ∂Pⁿ/∂λ). A job converges where ‖Pⁿ(z) − z‖ and the constraint are
+        within tol, and fails where they are not finite, its system is singular or its
+        update leaves the bounds (``tags`` and ``previous`` are not used)."""
+        jobs = y.shape[0]
+        own = np.arange(jobs)
+        step = PARAM_STEP * np.maximum(1.0, np.abs(y[:, 2]))
+        trial = np.concatenate([y, y, y])
+        trial[jobs + own, 2] += step
+        trial[2 * jobs + own, 2] -= step
+        probes = PassRecord.empty(3 * jobs, int(n.max()) if jobs else 1)
+        self.evaluate(trial, np.concatenate([n, n, n]), np.arange(3 * jobs), probes)
+        residual = probes.image[own] - y[:, :2]
+        d_param = (probes.image[jobs + own] - probes.image[2 * jobs + own]) / (
+            2.0 * step[:, None])
+        block = np.concatenate([probes.jacobian[own] - np.eye(2), d_param[:, :, None]],
+                               axis=2)
+        constraint = np.einsum("ij,ij->i", normal, y - y_pred)
+        norm = np.linalg.norm(residual, axis=1)
+        ok = (norm <= tol) & (np.abs(constraint) <= tol)
+        bad = ~np.isfinite(norm) | ~np.all(np.isfinite(block), axis=(1, 2))
+        converged = ok & ~bad
+        y = y.copy()
+        go = np.nonzero(~ok & ~bad)[0]
+        if go.size:
+            update, singular = bordered_step(block[go], normal[go], residual[go],
+                                             constraint[go])
+            bad[go[singular]] = True
             update, go = update[~singular], go[~singular]
             if go.size:
                 y[go] += update
-                iterations[go] += 1
                 lo, hi = self.bounds
-                failed[go[~((y[go, 2] >= lo) & (y[go, 2] <= hi))]] = True
-        return _Corrected(y, done, iterations, jac, record)
+                bad[go[~((y[go, 2] >= lo) & (y[go, 2] <= hi))]] = True
+        return NewtonIteration(y, block, probes.subset(own), norm, converged, bad)
 
 
 def tangent_of(jacobian: np.ndarray, previous: np.ndarray) -> np.ndarray:
@@ -233,85 +221,81 @@ def smooth_value(kind: str, monodromy: np.ndarray, value: float) -> float:
     return value
 
 
-@dataclass
-class _Walk:
-    """The state of B branches being continued: each one's last point y, its tangent and
-    step h (with its bounds), whether it goes on, its points and tangents so far, and why
-    it ended."""
-
-    y: np.ndarray
-    tangent: np.ndarray
-    h: np.ndarray
-    h_min: np.ndarray
-    h_max: np.ndarray
-    active: np.ndarray
-    points: list
-    tangents: list
-    ends: list
+#: How a branch's step changes (period_map.StepControl): grown after a correction of at
+#: most 3 iterations, halved after one of 6 or more.
+BRANCH_STEPS = StepControl(iterations=CORRECTOR_ITERATIONS, grow_within=3, shrink_from=6)
 
 
-def _predict(walk: _Walk, idx, stop, direction, lo_hi):
-    """The predictor of the branches idx, and the normal of each one's arclength constraint:
-    a step that would pass stop, or leave the range, ends on its edge, λ held there
-    (``past``)."""
-    pred = walk.y[idx] + walk.h[idx, None] * walk.tangent[idx]
-    normal = walk.tangent[idx].copy()
-    past = (pred[:, 2] - stop) * direction[idx] > 0
-    pred[past, 2] = stop
-    below, above = pred[:, 2] < lo_hi[0], pred[:, 2] > lo_hi[1]
-    pred[below, 2], pred[above, 2] = lo_hi[0], lo_hi[1]
-    past |= below | above
-    normal[past] = [0.0, 0.0, 1.0]
-    return pred, normal, past
+class _BranchWalks(Walks):
+    """B branches continued together towards λ = ``stop`` (the continuation driver,
+    period_map.Walks): each one's last point y, its unit tangent, its points and tangents
+    so far; ``direction`` the sign of stop − λ₀ of each, ``lo_hi`` the range of λ."""
 
+    def __init__(self, problem: _Problem, first: Corrected, tangent: np.ndarray, n, steps,
+                 ends: tuple, direction: np.ndarray, o):
+        super().__init__(problem, BRANCH_STEPS, max(o.tol, STEP_TOL))
+        self.settings, self.counting = o, problem.numerics.counting
+        self.stop, self.lo_hi, self.direction = ends[0], ends[1:], direction
+        self.add_walks(first.converged.copy(), *steps, n)
+        self.ends = ["" if ok else "seed did not converge" for ok in first.converged]
+        self.y, self.tangent = first.y.copy(), tangent
+        self.points = [[_point(first, i, self.counting)] for i in range(len(n))]
+        self.tangents = [[tangent[i].copy()] for i in range(len(n))]
 
-def _accept(walk: _Walk, got, j: int, i: int, pred, past: bool, counting: str) -> bool:
-    """Branch i's corrected point (row j of ``got``): kept, with the step adapted to the
-    corrector's iterations; or refused, with the step halved (the branch ends where the
-    step falls below its least). Whether it was kept."""
-    new_t = None
-    if got.converged[j]:
-        new_t = tangent_of(got.jacobian[j:j + 1], walk.tangent[i:i + 1])[0]
-        if np.dot(new_t, walk.tangent[i]) < 0.5 and not past:  # too sharp a turn
-            got.converged[j] = False
-        # a corrector that went far from its prediction has left the branch for another
-        # family of orbits
-        if np.linalg.norm(got.y[j] - pred) > CORRECTION * max(walk.h[i], walk.h_min[i]):
-            got.converged[j] = False
-    if not got.converged[j]:
-        walk.h[i] *= 0.5
-        if walk.h[i] < walk.h_min[i]:
-            walk.active[i], walk.ends[i] = False, "no convergence"
-        return False
-    walk.y[i], walk.tangent[i] = got.y[j], new_t
-    walk.points[i].append(_point(got, j, counting))
-    walk.tangents[i].append(new_t.copy())
-    if got.iterations[j] <= 3:
-        walk.h[i] = min(walk.h[i] * 1.5, walk.h_max[i])
-    elif got.iterations[j] >= 6:
-        walk.h[i] *= 0.5
-    return True
+    def predict(self, idx):
+        """The predictor of the branches idx, and the normal of each one's arclength
+        constraint: a step that would pass stop, or leave the range, ends on its edge, λ
+        held there (the flag ``past``)."""
+        pred = self.y[idx] + self.h[idx, None] * self.tangent[idx]
+        normal = self.tangent[idx].copy()
+        past = (pred[:, 2] - self.stop) * self.direction[idx] > 0
+        pred[past, 2] = self.stop
+        lo, hi = self.lo_hi
+        below, above = pred[:, 2] < lo, pred[:, 2] > hi
+        pred[below, 2], pred[above, 2] = lo, hi
+        past |= below | above
+        normal[past] = [0.0, 0.0, 1.0]
+        return pred, normal, past
 
+    def acceptable(self, walks, it, rows):
+        """Which corrected points are kept (their y and tangent then set): not where the
+        branch turns too sharply (unless its step was cut back to the stop), nor where the
+        corrector went far from its prediction (it has left the branch for another family
+        of orbits)."""
+        ok = np.ones(walks.size, bool)
+        for m, (i, j) in enumerate(zip(walks, rows)):
+            new_t = tangent_of(it.jacobian[j:j + 1], self.tangent[i:i + 1])[0]
+            if np.dot(new_t, self.tangent[i]) < 0.5 and not self.flag[i]:
+                ok[m] = False
+            if np.linalg.norm(it.y[j] - self.predicted[i]) > CORRECTION * max(self.h[i],
+                                                                            self.h_min[i]):
+                ok[m] = False
+            if ok[m]:
+                self.y[i], self.tangent[i] = it.y[j], new_t
+        return ok
 
-def _end_reason(walk: _Walk, i: int, past: bool, ends: tuple, o: ContinuationSettings,
-                n: int) -> str:
-    """Why branch i (of period n) ends at its new point, or "" where it goes on; ends:
-    the stop and the range (lo, hi) of λ."""
-    y, points = walk.y[i], walk.points[i]
-    stop, lo, hi = ends
-    if past:
-        return "stop" if abs(y[2] - stop) <= abs(stop) * 1e-15 + 1e-300 else "left the range"
-    if not lo <= y[2] <= hi:
-        return "left the range"
-    if len(points) >= o.max_points:
-        return "max points"
-    if np.max(np.abs(np.linalg.eigvals(points[-1]["monodromy"]))) > o.max_multiplier:
-        return "too unstable"
-    if _halved(points[-1], n):
-        return "reached an orbit of a shorter period"
-    if _closed(points, walk.h[i]):
-        return "closed"
-    return ""
+    def take_points(self, walks, it, rows):
+        for i, j in zip(walks, rows):
+            self.points[i].append(_point(it, j, self.counting))
+            self.tangents[i].append(self.tangent[i].copy())
+
+    def end_reason(self, i: int) -> str:
+        """Why branch i ends at its new point, or "" where it goes on."""
+        o, y, points = self.settings, self.y[i], self.points[i]
+        (lo, hi), stop = self.lo_hi, self.stop
+        if self.flag[i]:
+            return "stop" if abs(y[2] - stop) <= abs(stop) * 1e-15 + 1e-300 else "left the range"
+        if not lo <= y[2] <= hi:
+            return "left the range"
+        if len(points) >= o.max_points:
+            return "max points"
+        if np.max(np.abs(np.linalg.eigvals(points[-1]["monodromy"]))) > o.max_multiplier:
+            return "too unstable"
+        if _halved(points[-1], int(self.n[i])):
+            return "reached an orbit of a shorter period"
+        if _closed(points, self.h[i]):
+            return "closed"
+        return ""
 
 
 @dataclass(frozen=True)
@@ -392,25 +376,15 @@ def continue_branches(seeds: np.ndarray, n, stop: float, problem: PeriodMap,
         bad = np.nonzero(~first.converged)[0][0]
         raise ParameterError(f"the seed of branch {bad} at {param} = {start[bad]:g} is not a "
                              f"period-{n[bad]} orbit (Newton's method did not converge)")
-    points = [[_point(first, i, numerics.counting)] for i in range(count)]
     tangent = tangent_of(first.jacobian, along * direction[:, None])
-    tangents = [[tangent[i].copy()] for i in range(count)]
-    walk = _Walk(y=first.y.copy(), tangent=tangent, h=h, h_min=h_min, h_max=h_max,
-                 active=first.converged.copy(), points=points, tangents=tangents,
-                 ends=["" if ok else "seed did not converge" for ok in first.converged])
-    while walk.active.any():
+    walks = _BranchWalks(problem, first, tangent, n, (h, h_min, h_max), (stop, *lo_hi),
+                         direction, o)
+    while walks.active.any():
         if on_step is not None:  # e.g. a progress report, which may stop the work
             on_step()
-        idx = np.nonzero(walk.active)[0]
-        pred, normal, past = _predict(walk, idx, stop, direction, lo_hi)
-        got = problem.correct(pred, normal, n[idx], max(o.tol, STEP_TOL))
-        for j, i in enumerate(idx):
-            if _accept(walk, got, j, i, pred[j], past[j], numerics.counting):
-                walk.ends[i] = _end_reason(walk, i, past[j], (stop, *lo_hi), o, int(n[i]))
-                walk.active[i] = not walk.ends[i]
-    points, tangents, ends = walk.points, walk.tangents, walk.ends
-    branches = [_branch(param, int(n[i]), fixed, points[i], tangents[i], ends[i])
-                if first.converged[i] else None for i in range(count)]
+        walks.step()
+    branches = [_branch(param, int(n[i]), fixed, walks.points[i], walks.tangents[i],
+                        walks.ends[i]) if first.converged[i] else None for i in range(count)]
     _locate_all(problem, [b for b in branches if b is not None], o.tol, o.bifurcation_tol)
     return branches
 
@@ -459,7 +433,7 @@ def _closed(points: list, h: float) -> bool:
     return False
 
 
-def _point(c: _Corrected, j: int, counting: str = "sections") -> dict:
+def _point(c, j: int, counting: str = "sections") -> dict:
     """One branch point from a corrected job."""
     rec = c.record
     k = int(np.sum(np.isfinite(rec.strobe[j, :, 0])))

@@ -43,7 +43,19 @@ from taichi_gear.params import ModelParams, Numerics, ParameterError
 
 from .classify import code_string, sorted_eigenvalues
 from .orbits import PassRecord
-from .period_map import CLOSED, CORRECTION, STEP_TOL, PeriodMap, bordered_step
+from .period_map import (
+    CLOSED,
+    CORRECTION,
+    STEP_TOL,
+    Corrected,
+    NewtonIteration,
+    PeriodMap,
+    StepControl,
+    Walks,
+    bordered_step,
+    put_rows,
+)
+from .period_map import correct as correct_jobs
 
 #: The kinds of curve, by the test function that is zero on them.
 CURVE_KINDS = ("period-doubling", "fold", "grazing")
@@ -148,6 +160,11 @@ class Plane(PeriodMap):
         span = self.hi - self.lo
         self.scale = np.r_[1.0, 1.0, np.where(span > 0, span, 1.0)]
 
+    def newton_iteration(self, y, y_pred, normal, n, tags, previous, tol) -> NewtonIteration:
+        """One Newton iteration of corrector jobs on the curves' extended system (the
+        module's newton_iteration)."""
+        return newton_iteration(self, y, y_pred, normal, n, tags, previous, tol)
+
     def inside(self, y: np.ndarray) -> np.ndarray:
         """(J,) whether each point's parameters lie in the box."""
         return np.all((y[:, 2:] >= self.lo) & (y[:, 2:] <= self.hi), axis=1)
@@ -175,39 +192,15 @@ def test_value(record: PassRecord, rows: np.ndarray, kinds: np.ndarray,
     return np.select([kinds == 0, kinds == 1], [det_plus, det_minus], graze)
 
 
-@dataclass
-class Corrected:
-    """Jobs of the corrector: the points y (J, 4), whether each converged and in how many
-    iterations, its Jacobian DG (J, 3, 4) in y, and the evaluation of Pⁿ at y."""
-
-    y: np.ndarray
-    converged: np.ndarray
-    iterations: np.ndarray
-    jacobian: np.ndarray
-    record: PassRecord
-
-
-@dataclass
-class NewtonIteration:
-    """One Newton iteration of J corrector jobs: DG (J, 3, 4) and the record of Pⁿ at
-    their iterates, the residual's size there, and where each job goes: ``converged``
-    (its iterate solves the system), ``failed``, or on to the updated iterate ``y``."""
-
-    y: np.ndarray
-    jacobian: np.ndarray
-    record: PassRecord
-    size: np.ndarray
-    converged: np.ndarray
-    failed: np.ndarray
-
-
 def newton_iteration(plane: Plane, y: np.ndarray, y_pred: np.ndarray, normal: np.ndarray,
-                     n: np.ndarray, kinds: np.ndarray, lines: np.ndarray,
-                     previous: np.ndarray, tol: float) -> NewtonIteration:
-    """One Newton iteration on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs: one launch
-    of 5J orbits (each y and its probes y + δ e_k). A job fails where its residual is not
+                     n: np.ndarray, tags: np.ndarray, previous: np.ndarray,
+                     tol: float) -> NewtonIteration:
+    """One Newton iteration on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs (tags: the
+    curve kind and line of each, columns of CURVE_KINDS and LINES): one launch of 5J
+    orbits (each y and its probes y + δ e_k). A job fails where its residual is not
     finite or larger than ``previous`` (it is not converging), where its system is
     singular, or where its update leaves the plane's surroundings."""
+    kinds, lines = tags[:, 0], tags[:, 1]
     jobs = y.shape[0]
     own = np.arange(jobs)
     delta = PROBE_STEP * np.maximum(1.0, np.abs(y))
@@ -248,29 +241,9 @@ def correct(plane: Plane, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,
             kinds: np.ndarray, lines: np.ndarray, tol: float = CURVE_TOL) -> Corrected:
     """Newton's method on G(y) = 0 and normal·(y − y_pred) = 0 for J jobs at once, from
     y_pred: at most CORRECTOR_ITERATIONS of :func:`newton_iteration`, each one launch for
-    the jobs still going."""
-    jobs = y_pred.shape[0]
-    y = y_pred.copy()
-    done, failed = np.zeros(jobs, bool), np.zeros(jobs, bool)
-    iterations = np.zeros(jobs, np.int64)
-    jac = np.full((jobs, 3, 4), np.nan)
-    record = PassRecord.empty(jobs, int(n.max()) if jobs else 1)
-    previous = np.full(jobs, np.inf)
-    for _ in range(CORRECTOR_ITERATIONS):
-        live = np.nonzero(~done & ~failed)[0]
-        if live.size == 0:
-            break
-        it = newton_iteration(plane, y[live], y_pred[live], normal[live], n[live],
-                              kinds[live], lines[live], previous[live], tol)
-        jac[live] = it.jacobian
-        _put_rows(record, live, it.record)
-        previous[live] = it.size
-        done[live[it.converged]] = True
-        failed[live[it.failed]] = True
-        moved = live[~it.converged & ~it.failed]
-        y[live] = it.y
-        iterations[moved] += 1
-    return Corrected(y, done, iterations, jac, record)
+    the jobs still going (period_map.correct)."""
+    return correct_jobs(plane, y_pred, normal, n, np.column_stack([kinds, lines]), tol,
+                        CORRECTOR_ITERATIONS)
 
 
 def scaled_tangent(plane: Plane, jacobian: np.ndarray, previous: np.ndarray) -> np.ndarray:
@@ -307,38 +280,30 @@ def _other_multiplier_crossed(kind: int, mu: np.ndarray) -> bool:
     return bool(abs(other) >= 1.0 - 1e-9)
 
 
-class CurveTracer:
-    """Walks along curves, both ways from each seed, all advanced together.
+#: How a curve's step changes (period_map.StepControl): grown after a correction of at
+#: most 4 iterations; refused ones halve it.
+CURVE_STEPS = StepControl(iterations=CORRECTOR_ITERATIONS, grow_within=4)
+
+
+class CurveTracer(Walks):
+    """Walks along curves, both ways from each seed, all advanced together (the
+    continuation driver, period_map.Walks, in the scaled coordinates u = y / S).
 
     :meth:`start` corrects seeds onto their curves (one corrector call for all of them)
-    and gives each two walks; :meth:`step` takes one predictor–corrector step of every
-    walk that goes on, whatever its seed's period, kind or start: one corrector call, so
-    one launch per Newton iteration for all. Seeds may be started at any step, so that a
-    caller keeps the walks' launches full (:mod:`.curve_seeds`). Seed k's walks are
-    2k (along its first tangent) and 2k + 1 (against it)."""
+    and gives each two walks; :meth:`step` takes one Newton iteration of every walk that
+    goes on, whatever its seed's period, kind or start: one launch for all. Seeds may be
+    started at any step, so that a caller keeps the walks' launches full
+    (:mod:`.curve_seeds`). Seed k's walks are 2k (along its first tangent) and 2k + 1
+    (against it); a walk's tags are its curve's kind and line (CURVE_KINDS, LINES)."""
 
     def __init__(self, plane: Plane, max_points: int = MAX_CURVE_POINTS):
+        super().__init__(plane, CURVE_STEPS, STEP_TOL, tag_width=2)
         self.plane, self.max_points = plane, max_points
         self.seeds: list = []
         self.u = np.empty((0, 4))
         self.t = np.empty((0, 4))
-        self.h = np.empty(0)
-        self.active = np.empty(0, bool)
-        self.n = np.empty(0, np.int64)
-        self.kinds = np.empty(0, np.int64)
-        self.lines = np.empty(0, np.int64)
         self.points: list = []  # per walk: [(y, μ, code), …]
-        self.ends: list = []
         self.taken = np.empty(0, bool)  # per seed: its curve given out, or dropped
-        # each walk's correction under way: iterate, predictor, arclength normal, last
-        # residual, iterations, whether its predictor was cut back onto the border
-        self.correcting = np.empty(0, bool)
-        self.iterate = np.empty((0, 4))
-        self.predicted = np.empty((0, 4))
-        self.normal = np.empty((0, 4))
-        self.previous = np.empty(0)
-        self.iterations = np.empty(0, np.int64)
-        self.border = np.empty(0, bool)
         self.creeping = np.empty(0, np.int64)  # points in a row at steps below STALL_STEP
 
     # ------------------------------------------------------------------ seeds
@@ -365,7 +330,7 @@ class CurveTracer:
             retry = correct(plane, y0[again], across, n[again], kinds[again], lines[again])
             for name in ("y", "converged", "iterations", "jacobian"):
                 getattr(first, name)[again] = getattr(retry, name)
-            _put_rows(first.record, again, retry.record)
+            put_rows(first.record, again, retry.record)
         keep = np.nonzero(first.converged)[0]
         if keep.size == 0:
             return number
@@ -378,25 +343,14 @@ class CurveTracer:
             start = (first.y[i].copy(), mu0[j], _code(first.record, i, int(n[i]), counting))
             self.seeds.append(seeds[i])
             self.points += [[start], [start]]
-            self.ends += ["", ""]
         twice = np.repeat(keep, 2)
         self.u = np.concatenate([self.u, first.y[twice] / plane.scale])
         signs = np.tile([1.0, -1.0], keep.size)[:, None]
         self.t = np.concatenate([self.t, np.repeat(t0, 2, axis=0) * signs])
-        self.h = np.concatenate([self.h, np.full(twice.size, FIRST_STEP)])
-        self.active = np.concatenate([self.active, np.ones(twice.size, bool)])
-        self.n = np.concatenate([self.n, n[twice]])
-        self.kinds = np.concatenate([self.kinds, kinds[twice]])
-        self.lines = np.concatenate([self.lines, lines[twice]])
         self.taken = np.concatenate([self.taken, np.zeros(keep.size, bool)])
-        walks = twice.size
-        self.correcting = np.concatenate([self.correcting, np.zeros(walks, bool)])
-        for name in ("iterate", "predicted", "normal"):
-            setattr(self, name, np.concatenate([getattr(self, name), np.zeros((walks, 4))]))
-        self.previous = np.concatenate([self.previous, np.full(walks, np.inf)])
-        self.iterations = np.concatenate([self.iterations, np.zeros(walks, np.int64)])
-        self.border = np.concatenate([self.border, np.zeros(walks, bool)])
-        self.creeping = np.concatenate([self.creeping, np.zeros(walks, np.int64)])
+        self.creeping = np.concatenate([self.creeping, np.zeros(twice.size, np.int64)])
+        self.add_walks(np.ones(twice.size, bool), FIRST_STEP, MIN_STEP, MAX_STEP, n[twice],
+                       np.column_stack([kinds[twice], lines[twice]]))
         return number
 
     @property
@@ -432,51 +386,8 @@ class CurveTracer:
                      code=np.array([p[2] for p in points], dtype=object),
                      ends=(self.ends[w + 1], self.ends[w]))
 
-    # ------------------------------------------------------------------ steps
-    def step(self) -> None:
-        """One Newton iteration of every active walk, in one launch (one per step count
-        among them): a walk whose last correction ended starts its next predictor–
-        corrector step with it, so that no walk waits for another's correction."""
-        plane = self.plane
-        fresh = np.nonzero(self.active & ~self.correcting)[0]
-        if fresh.size:
-            y_pred, normal, border = self._predict(fresh)
-            self.iterate[fresh], self.predicted[fresh] = y_pred, y_pred
-            self.normal[fresh], self.border[fresh] = normal, border
-            self.previous[fresh], self.iterations[fresh] = np.inf, 0
-            self.correcting[fresh] = True
-        idx = np.nonzero(self.active)[0]
-        if idx.size == 0:
-            return
-        it = newton_iteration(plane, self.iterate[idx], self.predicted[idx],
-                              self.normal[idx], self.n[idx], self.kinds[idx],
-                              self.lines[idx], self.previous[idx], STEP_TOL)
-        self.previous[idx] = it.size
-        going = ~it.converged & ~it.failed
-        self.iterate[idx[going]] = it.y[going]
-        self.iterations[idx[going]] += 1
-        failed = it.failed | (going & (self.iterations[idx] >= CORRECTOR_ITERATIONS))
-        solved = np.nonzero(it.converged)[0]
-        accepted = np.zeros(idx.size, bool)
-        if solved.size:
-            accepted[solved] = self._acceptable(idx[solved], it, solved)
-        self.correcting[idx[failed | it.converged]] = False
-        self._refuse(idx[failed | (it.converged & ~accepted)])
-        good = np.nonzero(accepted)[0]
-        mu = sorted_eigenvalues(it.record.jacobian[good]) if good.size else []
-        counting = plane.numerics.counting
-        for m, j in enumerate(good):
-            i = idx[j]
-            self.points[i].append((it.y[j].copy(), mu[m],
-                                   _code(it.record, j, int(self.n[i]), counting)))
-            self.creeping[i] = self.creeping[i] + 1 if self.h[i] < STALL_STEP else 0
-            if self.iterations[i] <= 4:
-                self.h[i] = min(self.h[i] * 1.5, MAX_STEP)
-            self.ends[i] = self._end_reason(i, bool(self.border[i]), mu[m])
-            self.active[i] = not self.ends[i]
-        self._close(idx[good])
-
-    def _acceptable(self, walks: np.ndarray, it: NewtonIteration, rows: np.ndarray):
+    # ------------------------------------------------------------------ the walks
+    def acceptable(self, walks: np.ndarray, it: NewtonIteration, rows: np.ndarray):
         """Which solved corrections are the next point of their walks (near their
         predictor, and turning by less than 60°), their u and tangent then set."""
         plane = self.plane
@@ -484,21 +395,24 @@ class CurveTracer:
         u = it.y[rows] / plane.scale
         jump = np.linalg.norm(u - self.predicted[walks] / plane.scale, axis=1)
         ok = jump <= CORRECTION * self.h[walks]
-        ok &= self.border[walks] | (np.einsum("ij,ij->i", t, self.t[walks]) >= 0.5)
+        ok &= self.flag[walks] | (np.einsum("ij,ij->i", t, self.t[walks]) >= 0.5)
         self.u[walks[ok]], self.t[walks[ok]] = u[ok], t[ok]
         return ok
 
-    def _refuse(self, walks: np.ndarray) -> None:
-        """Halve the step of walks whose correction failed or was refused; a walk whose
-        step falls below the least ends there."""
-        self.h[walks] *= 0.5
-        for i in walks[self.h[walks] < MIN_STEP]:
-            self.active[i], self.ends[i] = False, "no convergence"
+    def take_points(self, walks: np.ndarray, it: NewtonIteration, rows: np.ndarray) -> None:
+        """Each walk's accepted point (y, μ, code), and how many in a row came at a step
+        below STALL_STEP."""
+        mu = sorted_eigenvalues(it.record.jacobian[rows])
+        counting = self.plane.numerics.counting
+        for m, (i, j) in enumerate(zip(walks, rows)):
+            self.points[i].append((it.y[j].copy(), mu[m],
+                                   _code(it.record, j, int(self.n[i]), counting)))
+            self.creeping[i] = self.creeping[i] + 1 if self.h[i] < STALL_STEP else 0
 
-    def _predict(self, idx: np.ndarray):
+    def predict(self, idx: np.ndarray):
         """Predictors (y) and arclength normals (in y) of the walks idx; a step that leaves
-        the box is cut back onto its border and solved there, that parameter held
-        (``border``)."""
+        the box is cut back onto its border and solved there, that parameter held (the
+        flag ``border``)."""
         plane = self.plane
         here = self.u[idx] * plane.scale
         y_pred = (self.u[idx] + self.h[idx, None] * self.t[idx]) * plane.scale
@@ -516,12 +430,13 @@ class CurveTracer:
                 border |= out
         return y_pred, normal, border
 
-    def _end_reason(self, i: int, border: bool, mu) -> str:
-        if border:
+    def end_reason(self, i: int) -> str:
+        mu = self.points[i][-1][1]
+        if self.flag[i]:
             return "border"
         if np.abs(mu[0]) > MAX_MULTIPLIER:
             return "too unstable"
-        if _other_multiplier_crossed(int(self.kinds[i]), mu):
+        if _other_multiplier_crossed(int(self.tags[i, 0]), mu):
             return "codimension two"
         if len(self.points[i]) >= self.max_points:
             return "max points"
@@ -529,7 +444,7 @@ class CurveTracer:
             return "stalled"
         return ""
 
-    def _close(self, idx: np.ndarray) -> None:
+    def close(self, idx: np.ndarray) -> None:
         """End both walks of a seed when one comes back to the seed: the curve is
         closed."""
         for i in idx:
@@ -552,18 +467,6 @@ def trace_curves(plane: Plane, seeds: list, *, max_points: int = MAX_CURVE_POINT
     while tracer.active.any():
         tracer.step()
     return [tracer.take(int(k)) for k in number if k >= 0]
-
-
-def _put_rows(into: PassRecord, rows: np.ndarray, source: PassRecord) -> None:
-    """``source``'s rows 0 … k−1 into ``into``'s rows (its per-period arrays may be
-    longer: NaN beyond the source's periods)."""
-    for name in into.__dataclass_fields__:
-        target, values = getattr(into, name), getattr(source, name)
-        if name in ("strobe", "tangent"):
-            target[rows] = np.nan
-            target[rows, :values.shape[1]] = values
-        else:
-            target[rows] = values
 
 
 def crossing(plane: Plane, curve: Curve, axis: str, value: float,
