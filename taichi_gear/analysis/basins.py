@@ -47,14 +47,10 @@ from taichi_gear.conventions import (
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError
 
+from .attractors import ATTRACTOR_TOL, SAME_BOX, box_overlap, on_set, same_orbit
+
 #: Kinds of cells that reach an attractor the basin names (the others get −1).
 ATTRACTOR_KINDS = (KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC)
-#: A cell's end state is a strobe point of an orbit when it is within this many
-#: period_tol of one (in x and in v): as runner.ATTRACTOR_TOL for --ics maps.
-MATCH_TOL = 10
-#: Two aperiodic attractors of one kind are one when the intersection of their strobe
-#: boxes covers at least this share of the smaller box.
-SAME_BOX = 0.5
 #: Representatives shot at once in one round of periodic identification.
 ROUND = 64
 #: The widest match to a confirmed orbit (see _identify_periodic).
@@ -212,35 +208,6 @@ class Basin:
 # ---------------------------------------------------------------- identification
 
 
-def _on_set(points: np.ndarray, orbit: np.ndarray, tol: float) -> np.ndarray:
-    """Which of ``points`` (P, 2) are within tol (in x and v) of a point of ``orbit``."""
-    orbit = orbit[np.all(np.isfinite(orbit), axis=1)]
-    if orbit.size == 0 or points.size == 0:
-        return np.zeros(points.shape[0], dtype=bool)
-    return np.any(np.all(np.abs(points[:, None, :] - orbit[None, :, :]) <= tol, axis=2), axis=1)
-
-
-def same_orbit(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
-    """Two strobe-point sets (N, 2), NaN-padded, are one orbit: the same number of points,
-    each of one within tol of a point of the other (in any cyclic order)."""
-    a = a[np.all(np.isfinite(a), axis=1)]
-    b = b[np.all(np.isfinite(b), axis=1)]
-    return a.shape == b.shape and bool(_on_set(a, b, tol).all() and _on_set(b, a, tol).all())
-
-
-def box_overlap(a: np.ndarray, b: np.ndarray) -> float:
-    """The share of the smaller of two boxes (x_min, x_max, v_min, v_max) that their
-    intersection covers (0: disjoint; sides shorter than 1e-12 count as 1e-12)."""
-    if not np.all(np.isfinite(np.concatenate([a, b]))):
-        return 0.0
-    lo = np.maximum(a[[0, 2]], b[[0, 2]])
-    hi = np.minimum(a[[1, 3]], b[[1, 3]])
-    if np.any(hi < lo):
-        return 0.0
-    area = lambda box: float(np.prod(np.maximum(box[[1, 3]] - box[[0, 2]], 1e-12)))
-    return float(np.prod(np.maximum(hi - lo, 1e-12))) / min(area(a), area(b))
-
-
 def identify_attractors(kind, n, code, pqrs, visits, end_state, box, tle, point: tuple,
                         params: ModelParams, numerics: Numerics, *,
                         safe_states: tuple = ("drive",), tables=None,
@@ -261,7 +228,7 @@ def identify_attractors(kind, n, code, pqrs, visits, end_state, box, tle, point:
                            tle.ravel())
     visits = np.asarray(visits).ravel()
     label = np.full(kind.size, -1, dtype=np.int64)
-    tol = MATCH_TOL * numerics.period_tol
+    tol = ATTRACTOR_TOL * numerics.period_tol
     found: list[dict] = []
     _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, numerics,
                        tables, tol, label, found)
@@ -333,7 +300,7 @@ def _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, num
                 found.append(entry)
             label[i] = known
             mine = np.nonzero(periodic & (label < 0) & (n % found[known]["n"] == 0))[0]
-            label[mine[_on_set(end[mine], found[known]["strobe"], found[known]["tol"])]] = known
+            label[mine[on_set(end[mine], found[known]["strobe"], found[known]["tol"])]] = known
 
 
 def _one_pass(z, n: int, point, params, numerics, tables) -> np.ndarray:

@@ -272,9 +272,4 @@ def classify_run(raw, omega: np.ndarray, numerics: Numerics,
                     raw.status, numerics, zero_one)
 
 
-def on_orbit(state: np.ndarray, orbit: np.ndarray | None, tol: float) -> bool:
-    """Whether ``state`` (x, v) is one of the strobe points of a periodic ``orbit``
-    (n, 2) within ``tol`` in x and in v: the test of 'the same periodic attractor'."""
-    if orbit is None:
-        return False
-    return bool(np.any(np.all(np.abs(orbit - state) <= tol, axis=1)))
+#END

@@ -18,7 +18,8 @@ from taichi_gear.params import ModelParams, Numerics
 from taichi_gear.planning import TILE_MEMORY_BYTES, available_memory, bytes_per_point
 from taichi_gear.progress import Progress
 
-from .classify import Classification, classify_run, on_orbit
+from .attractors import ATTRACTOR_TOL, same_attractor
+from .classify import Classification, classify_run
 
 #: RK4 steps one CPU tile should hold: a few seconds of work (at the lane-blocked kernel's
 #: 150–250 Msteps/s on 2 cores), so that progress is smooth and Ctrl-C is answered quickly,
@@ -35,12 +36,6 @@ EXACT_PERIOD_STEPS = 64
 #: so that a sweep reaches the same attractors on every machine (where attractors coexist
 #: the chunk count can change which one a branch ends on); 32 points fill 4 lane blocks.
 FOLLOW_CHUNKS = 32
-#: Two end states lie on the same periodic attractor when one is a strobe point of the
-#: other's orbit within this many times period_tol (the strobe points of a periodic point
-#: repeat within period_tol; the margin covers the difference of two runs' transients).
-ATTRACTOR_TOL = 10
-
-
 @dataclass
 class Classified:
     """Raw records and their classification for some points, in point order."""
@@ -165,9 +160,8 @@ def run_followed(points: np.ndarray, params: ModelParams, numerics: Numerics, *,
             end_prev, code = last.raw.final_state[0], str(last.classification.code[0])
             if not np.all(np.isfinite(end_prev)):
                 continue
-            if code == seeded_by[c] and (last.classification.kind[0] != KIND_PERIODIC
-                                          or on_orbit(end_prev, seed_orbit[c],
-                                                      ATTRACTOR_TOL * numerics.period_tol)):
+            if same_attractor(code, seeded_by[c], last.classification.kind[0] == KIND_PERIODIC,
+                              end_prev, seed_orbit[c], ATTRACTOR_TOL * numerics.period_tol):
                 continue  # the same periodic orbit, or the same aperiodic attractor
             starts[c], seeded_by[c] = end_prev, code
             seed_orbit[c] = last.raw.strobe[0, -max(int(last.classification.n[0]), 1):]

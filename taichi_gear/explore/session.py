@@ -287,14 +287,13 @@ class Attractor:
 def attractors_at(source: Source, point: Point) -> list[Attractor]:
     """Every attractor the file's initial states reach at ``point``, most reached first,
     each with its trajectory, at most MAX_ATTRACTORS: the map's rule
-    (jobs.maps.distinct_attractors) on a staged run of each initial state with the file's
+    (analysis.attractors.distinct_attractors) on a staged run of each initial state with the file's
     model and numerics, as ``map`` runs them. A point of a file with one initial state
     has the one attractor of ``inspect``."""
+    from taichi_gear.analysis.attractors import ATTRACTOR_TOL, distinct_attractors
     from taichi_gear.analysis.basins import lettered
-    from taichi_gear.analysis.runner import ATTRACTOR_TOL
     from taichi_gear.analysis.stages import run_staged
     from taichi_gear.engine.launch import point_array
-    from taichi_gear.jobs.maps import distinct_attractors
     from taichi_gear.params import ModelParams
 
     r = source.result

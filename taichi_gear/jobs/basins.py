@@ -8,7 +8,7 @@ An attractor of the previous value is the same attractor at this one when
 
 1. its orbit, continued by Newton shooting from its strobe point at the new value, is the
    orbit of one of this value's attractors (same n, the same strobe points within
-   MATCH_TOL · period_tol); else
+   ATTRACTOR_TOL · period_tol, analysis.attractors); else
 2. one of this value's periodic attractors of the same n lies nearest to it (the
    Hausdorff distance of their strobe points, at most :data:`MATCH_DISTANCE`); an aperiodic
    attractor is matched to the one of its kind whose strobe box overlaps it most (at
@@ -35,7 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taichi_gear.analysis.basins import MATCH_TOL, SAME_BOX, box_overlap, lettered, same_orbit
+from taichi_gear.analysis.attractors import (
+    ATTRACTOR_TOL,
+    SAME_BOX,
+    box_overlap,
+    hausdorff,
+    same_orbit,
+)
+from taichi_gear.analysis.basins import lettered
 from taichi_gear.analysis.runner import Progress
 from taichi_gear.axes import Axis
 from taichi_gear.conventions import KIND_PERIODIC, STATE_AXES
@@ -176,16 +183,6 @@ class Track:
     seen: int
 
 
-def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
-    """The Hausdorff distance (max norm) of two NaN-padded point sets (N, 2)."""
-    a = a[np.all(np.isfinite(a), axis=1)]
-    b = b[np.all(np.isfinite(b), axis=1)]
-    if a.size == 0 or b.size == 0:
-        return np.inf
-    d = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
-    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
-
-
 def match_attractors(tracks: list, attractors, point: tuple, params: ModelParams,
                      numerics: Numerics, value_index: int) -> np.ndarray:
     """The global id of each of this value's attractors (see the module docstring);
@@ -196,7 +193,7 @@ def match_attractors(tracks: list, attractors, point: tuple, params: ModelParams
     count = len(attractors)
     ids = np.full(count, -1, dtype=np.int64)
     live = [t for t in tracks if t.seen == value_index - 1]
-    tol = MATCH_TOL * numerics.period_tol
+    tol = ATTRACTOR_TOL * numerics.period_tol
     periodic = [t for t in live if t.kind == KIND_PERIODIC and t.n > 0]
     taken: set = set()
     if periodic and count:

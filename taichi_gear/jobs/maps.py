@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from taichi_gear.analysis.attractors import ATTRACTOR_TOL, distinct_attractors
 from taichi_gear.analysis.basins import (
     Attractors,
     Basin,
@@ -30,11 +31,10 @@ from taichi_gear.analysis.basins import (
     parse_safe_states,
     visits_of,
 )
-from taichi_gear.analysis.classify import on_orbit
-from taichi_gear.analysis.runner import ATTRACTOR_TOL, Progress, run_classified, tile_size
+from taichi_gear.analysis.runner import Progress, run_classified, tile_size
 from taichi_gear.analysis.stages import StageProgress, StagesInterrupted, run_staged
 from taichi_gear.axes import Axis, parse_axis
-from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATE_AXES
+from taichi_gear.conventions import COUNTER_COLUMNS, STATE_AXES
 from taichi_gear.engine.launch import RawRun, point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
@@ -261,36 +261,6 @@ def _axis_numbers(f, name):
 
 
 # ---------------------------------------------------------------------- computing
-
-
-def distinct_attractors(kind, code, strobe, n, tol):
-    """Group the K outcomes of one point into attractors.
-
-    Periodic outcomes are one attractor when they have the same code and the first one's
-    end strobe point lies on the other's orbit (within tol); aperiodic outcomes with the
-    same code are taken as one attractor. Returns labels (K,) 0, 1, ... in order of size.
-    """
-    k = len(code)
-    labels = np.full(k, -1)
-    reps: list[int] = []
-    for i in range(k):
-        for lab, r in enumerate(reps):
-            if code[i] != code[r]:
-                continue
-            if kind[i] != KIND_PERIODIC:
-                labels[i] = lab
-                break
-            if on_orbit(strobe[i, -1], strobe[r, -n[r]:], tol):
-                labels[i] = lab
-                break
-        if labels[i] < 0:
-            labels[i] = len(reps)
-            reps.append(i)
-    sizes = np.bincount(labels)
-    rank = np.argsort(-sizes, kind="stable")
-    relabel = np.empty_like(rank)
-    relabel[rank] = np.arange(rank.size)
-    return relabel[labels]
 
 
 @dataclass(frozen=True)
