@@ -33,6 +33,7 @@ of initial states whose attractor visits only the meshing states named safe.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -208,31 +209,57 @@ class Basin:
 # ---------------------------------------------------------------- identification
 
 
-def identify_attractors(kind, n, code, pqrs, visits, end_state, box, tle, point: tuple,
-                        params: ModelParams, numerics: Numerics, *,
-                        safe_states: tuple = ("drive",), tables=None,
+class BasinCells(NamedTuple):
+    """The cells' classification that identification reads (ny, nx, …): kind, period,
+    code string, counts (…, 4), the states visited (visits_of bits), end state (…, 2),
+    strobe box (…, 4) and TLE."""
+
+    kind: np.ndarray
+    n: np.ndarray
+    code: np.ndarray
+    pqrs: np.ndarray
+    visits: np.ndarray
+    end_state: np.ndarray
+    box: np.ndarray
+    tle: np.ndarray
+
+    def flat(self) -> BasinCells:
+        """The same cells in one row (kind … tle of shape (C,) or (C, …))."""
+        return BasinCells(self.kind.ravel(), self.n.ravel(),
+                          np.asarray(self.code, dtype=object).ravel(),
+                          self.pqrs.reshape(-1, 4), np.asarray(self.visits).ravel(),
+                          self.end_state.reshape(-1, 2), self.box.reshape(-1, 4),
+                          self.tle.ravel())
+
+
+class _Shooting(NamedTuple):
+    """Where a basin's orbits are shot: (ω, F, ε), the model, numerics and tables."""
+
+    point: tuple
+    params: ModelParams
+    numerics: Numerics
+    tables: object
+
+
+def identify_attractors(cells: BasinCells, point: tuple, params: ModelParams,
+                        numerics: Numerics, *, safe_states: tuple = ("drive",), tables=None,
                         entropy_box: int = ENTROPY_BOX) -> Basin:
     """The attractors of a basin and the label of every cell (see the module docstring).
 
     Args:
-        kind, n, code, pqrs, visits, end_state, box, tle: the cells' classification
-            (ny, nx, …): kind, period, code string, counts (…, 4), the states visited
-            (visits_of bits), end state (…, 2), strobe box (…, 4) and TLE.
+        cells: the cells' classification (BasinCells).
         point: (ω, F, ε) of the basin; params, numerics: the model and the numerics the
             cells ran with (steps per period, counting and period_tol for the matching).
         safe_states: the meshing states called safe (parse_safe_states).
     """
-    shape = kind.shape
-    kind, n, code = kind.ravel(), n.ravel(), np.asarray(code, dtype=object).ravel()
-    pqrs, end, box, tle = (pqrs.reshape(-1, 4), end_state.reshape(-1, 2), box.reshape(-1, 4),
-                           tle.ravel())
-    visits = np.asarray(visits).ravel()
-    label = np.full(kind.size, -1, dtype=np.int64)
+    shape = cells.kind.shape
+    flat = cells.flat()
+    label = np.full(flat.kind.size, -1, dtype=np.int64)
     tol = ATTRACTOR_TOL * numerics.period_tol
     found: list[dict] = []
-    _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, numerics,
-                       tables, tol, label, found)
-    _identify_aperiodic(kind, visits, end, box, tle, label, found)
+    _identify_periodic(flat, _Shooting(point, params, numerics, tables), tol, label, found)
+    _identify_aperiodic(flat.kind, flat.visits, flat.end_state, flat.box, flat.tle, label,
+                        found)
     attractors = _attractor_table(found, label, safe_states)
     label = label.reshape(shape)
     entropy, boundary, boxes = basin_entropy(label, entropy_box)
@@ -243,13 +270,18 @@ def identify_attractors(kind, n, code, pqrs, visits, end_state, box, tle, point:
                  safe_fraction=float(attractors.fraction[attractors.safe].sum()))
 
 
-def _identify_periodic(kind, n, code, pqrs, visits, end, tle, point, params, numerics,
-                       tables, tol, label, found) -> None:
-    """Label the periodic cells, shooting the orbit of a representative of each group of
-    unlabelled cells (same n and code) in rounds, until every one is labelled."""
+def _identify_periodic(cells: BasinCells, at: _Shooting, tol: float, label: np.ndarray,
+                       found: list) -> None:
+    """Label the periodic cells (``cells`` flat), shooting the orbit of a representative
+    of each group of unlabelled cells (same n and code) in rounds, until every one is
+    labelled."""
     from taichi_gear.engine.launch import point_array
 
     from .orbits import solve_orbits
+
+    kind, n, code, pqrs, visits, end, tle = (cells.kind, cells.n, cells.code, cells.pqrs,
+                                             cells.visits, cells.end_state, cells.tle)
+    point, params, numerics, tables = at
 
     periodic = (kind == KIND_PERIODIC) & (n > 0) & np.all(np.isfinite(end), axis=1)
     omega = point[0]

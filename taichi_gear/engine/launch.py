@@ -118,14 +118,14 @@ def run_points(
                else np.asarray(periods, dtype=np.int32))
     if periods.shape != (points.shape[0],) or np.any((periods < 1) | (periods > total)):
         raise ValueError(f"periods must be one count per point in 1 … {total}")
-    options = {"history": history, "hits": hits, "diagnostics": diagnostics, "lanes": lanes,
-               "window": window, "fast_path": fast_path, "scheme": scheme,
-               "own_periods": own_periods}
+    options = _LaunchOptions(history=history, hits=hits, diagnostics=diagnostics, lanes=lanes,
+                             window=window, fast_path=fast_path, scheme=scheme,
+                             own_periods=own_periods)
     if groups.size == 1:
-        return _launch(points, periods, int(groups[0]), base, numerics, tables, **options)
+        return _launch(points, periods, int(groups[0]), base, numerics, tables, options)
     parts = [(np.nonzero(steps == s)[0],
               _launch(points[steps == s], periods[steps == s], int(s), base, numerics,
-                      tables, **options))
+                      tables, options))
              for s in groups]
     return merge_runs(parts, points.shape[0])
 
@@ -314,22 +314,35 @@ def constant_within_steps(grid: StepGrid) -> bool:
     return bool(np.all(grid.stage[1:, :, 1:] == grid.stage[1:, :, :1]))
 
 
-def _variant(numerics: Numerics, grid: StepGrid, history: bool, hits: int, diagnostics: bool,
-             lanes: int, fast_path: bool, scheme: object, own_periods: bool) -> C.Variant:
+@dataclass(frozen=True)
+class _LaunchOptions:
+    """What run_points asks of each launch (see its arguments): a history, the crossings
+    kept per line, the diagnostics, the lanes, the window, the fast path, a replacement
+    scheme, and whether each point runs its own periods."""
+
+    history: bool
+    hits: int
+    diagnostics: bool
+    lanes: int | None
+    window: Window
+    fast_path: bool = True
+    scheme: object = None
+    own_periods: bool = False
+
+
+def _variant(numerics: Numerics, grid: StepGrid, lanes: int, o: _LaunchOptions) -> C.Variant:
     # a scheme whose tangent map costs little may compile it always: one variant fewer to
     # build in each process (the records without Lyapunov are then dropped, _raw_run)
-    lyapunov = bool(numerics.lyapunov) or getattr(scheme, "always_tangent", False)
-    own_periods = bool(own_periods) or getattr(scheme, "always_own_periods", False)
-    return C.Variant(lanes=lanes, lyapunov=lyapunov, history=bool(history),
-                     diagnostics=bool(diagnostics), constant_tables=constant_within_steps(grid),
-                     grazing=hits > 0, fast_path=bool(fast_path), scheme=scheme,
-                     own_periods=own_periods)
+    lyapunov = bool(numerics.lyapunov) or getattr(o.scheme, "always_tangent", False)
+    own_periods = bool(o.own_periods) or getattr(o.scheme, "always_own_periods", False)
+    return C.Variant(lanes=lanes, lyapunov=lyapunov, history=bool(o.history),
+                     diagnostics=bool(o.diagnostics),
+                     constant_tables=constant_within_steps(grid), grazing=o.hits > 0,
+                     fast_path=bool(o.fast_path), scheme=o.scheme, own_periods=own_periods)
 
 
-def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelParams, numerics: Numerics,
-            tables: MeshTables, *, history: bool, hits: int, diagnostics: bool,
-            lanes: int | None, window: Window, fast_path: bool = True,
-            scheme: object = None, own_periods: bool = False) -> RawRun:
+def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelParams,
+            numerics: Numerics, tables: MeshTables, o: _LaunchOptions) -> RawRun:
     """One kernel launch for points that share the step count ``steps``.
 
     The points run in blocks of L lanes (L from the arch in use unless given); the last
@@ -338,9 +351,11 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
     from .lanes import LANE_CHOICES, lanes_for, max_points_per_launch
     from .runtime import announce_compilation, current_arch, mark_compiled
 
+    history, hits, diagnostics, window, scheme = (o.history, o.hits, o.diagnostics, o.window,
+                                                  o.scheme)
     n = points.shape[0]
     arch_lanes, stride = lanes_for(current_arch(), scheme)
-    lanes = lanes or (1 if history else arch_lanes)  # a single trajectory needs one lane
+    lanes = o.lanes or (1 if history else arch_lanes)  # a single trajectory needs one lane
     if lanes not in LANE_CHOICES:
         raise ValueError(f"lanes must be one of {LANE_CHOICES}, got {lanes}")
     limit = max_points_per_launch(lanes, stride)
@@ -351,8 +366,7 @@ def _launch(points: np.ndarray, periods: np.ndarray, steps: int, base: ModelPara
         points = np.concatenate([points, np.repeat(points[-1:], padded - n, axis=0)])
         periods = np.concatenate([periods, np.repeat(periods[-1:], padded - n)])
     grid, flat_stage = _step_grid(tables, steps, numerics.phase0)
-    variant = _variant(numerics, grid, history, hits, diagnostics, lanes, fast_path, scheme,
-                       own_periods)
+    variant = _variant(numerics, grid, lanes, o)
     hist_periods = numerics.history_periods if history else 0
     samples = getattr(scheme, "history_samples", 1)  # history samples a grid step
     total = window.transient + window.record

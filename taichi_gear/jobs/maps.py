@@ -27,6 +27,7 @@ from taichi_gear.analysis.attractors import ATTRACTOR_TOL, distinct_attractors
 from taichi_gear.analysis.basins import (
     Attractors,
     Basin,
+    BasinCells,
     identify_attractors,
     parse_safe_states,
     visits_of,
@@ -339,9 +340,9 @@ def map_basin(result: MapResult, safe_states: tuple) -> Basin:
     """The attractors of a finished basin map and their basins' measures
     (analysis.basins.identify_attractors)."""
     p = result.params
-    return identify_attractors(result.kind, result.n, result.codes(), result.pqrs,
-                               result.visits, result.end_state, result.strobe_box, result.tle,
-                               (p.omega, p.F, p.eps), p, result.numerics,
+    cells = BasinCells(result.kind, result.n, result.codes(), result.pqrs, result.visits,
+                       result.end_state, result.strobe_box, result.tle)
+    return identify_attractors(cells, (p.omega, p.F, p.eps), p, result.numerics,
                                safe_states=safe_states)
 
 
