@@ -211,6 +211,30 @@ def test_a_cell_of_a_map_with_several_initial_states_is_inspected_from_one_that_
     assert (r.numerics.x0, r.numerics.v0) not in [tuple(s) for s in states]  # not (x0, v0)
 
 
+@pytest.mark.parametrize("fixed_transient", [False, True])
+def test_a_cells_attractors_are_the_maps_in_the_mode_the_file_records(tmp_path,
+                                                                     fixed_transient):
+    """The explorer runs a cell's initial states by the map's own rule (jobs.maps
+    .cell_outcomes), staged or the whole transient as the file says: the attractors it
+    lists are the map's count, and each initial state's code the file's."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import InitialConditions, MapResult, behaviour_map
+
+    path = tmp_path / "ics.h5"
+    behaviour_map(Axis("omega", 1.9, 2.2, 3), Axis("F", 0.1, 0.1, 1), ics=InitialConditions(6),
+                  out=path, fixed_transient=fixed_transient, **SHORT)
+    r = MapResult.load(path)
+    assert r.fixed_transient == fixed_transient
+    source = session.open_source(path)
+    for column in range(3):
+        point = session.point_of(source, r.x.values[column], r.y.values[0])
+        found = session.attractors_at(source, point)
+        assert len(found) == r.n_attractors[0, column]
+        assert sum(a.reached for a in found) == r.ics.count
+        codes = [r.code_table[i] for i in r.ic_code_index[0, column]]
+        assert {a.trajectory.code for a in found} <= set(codes)
+
+
 def test_a_sweep_file_s_diagram_draws_its_continued_branches(tmp_path):
     """Stable branches solid and unstable ones dashed, under the simulated points."""
     from concurrent.futures import ThreadPoolExecutor

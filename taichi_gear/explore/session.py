@@ -286,14 +286,13 @@ class Attractor:
 
 def attractors_at(source: Source, point: Point) -> list[Attractor]:
     """Every attractor the file's initial states reach at ``point``, most reached first,
-    each with its trajectory, at most MAX_ATTRACTORS: the map's rule
-    (analysis.attractors.distinct_attractors) on a staged run of each initial state with the file's
-    model and numerics, as ``map`` runs them. A point of a file with one initial state
-    has the one attractor of ``inspect``."""
-    from taichi_gear.analysis.attractors import ATTRACTOR_TOL, distinct_attractors
+    each with its trajectory, at most MAX_ATTRACTORS: the map's own rule for a cell
+    (jobs.maps.cell_outcomes: staged, or the whole transient and record where the file
+    says so, its outcomes grouped into attractors), with the file's model and numerics. A
+    point of a file with one initial state has the one attractor of ``inspect``."""
     from taichi_gear.analysis.basins import lettered
-    from taichi_gear.analysis.stages import run_staged
     from taichi_gear.engine.launch import point_array
+    from taichi_gear.jobs.maps import cell_outcomes
     from taichi_gear.params import ModelParams
 
     r = source.result
@@ -303,12 +302,10 @@ def attractors_at(source: Source, point: Point) -> list[Attractor]:
     n = r.numerics
     states = r.ics.states(n)
     p = point.params
-    classified = run_staged(point_array(p["omega"], p["F"], p["eps"], states[:, 0],
-                                        states[:, 1]),
-                            ModelParams(**p, **model_options(source)), n)  # as the map ran
-    c, raw = classified.classification, classified.raw
-    labels = distinct_attractors(c.kind, c.code, raw.strobe, np.maximum(c.n, 1),
-                                 ATTRACTOR_TOL * n.period_tol)
+    run = cell_outcomes(point_array(p["omega"], p["F"], p["eps"], states[:, 0], states[:, 1]),
+                        states.shape[0], ModelParams(**p, **model_options(source)), n,
+                        r.fixed_transient)  # as the map ran
+    labels = run.labels[0]
     found = []
     for label in range(min(int(labels.max()) + 1, MAX_ATTRACTORS)):
         first = int(np.argmax(labels == label))

@@ -32,7 +32,7 @@ from taichi_gear.analysis.basins import (
     parse_safe_states,
     visits_of,
 )
-from taichi_gear.analysis.runner import Progress, run_classified, tile_size
+from taichi_gear.analysis.runner import Classified, Progress, run_classified, tile_size
 from taichi_gear.analysis.stages import StageProgress, StagesInterrupted, run_staged
 from taichi_gear.axes import Axis, parse_axis
 from taichi_gear.conventions import COUNTER_COLUMNS, STATE_AXES
@@ -100,6 +100,8 @@ class MapResult(MapCells):
         basin: on a map over (x0, v0), its attractors and their basins' measures
             (analysis.basins.Basin; None on other maps and unfinished ones).
         tile_done: (tiles,) 1 where a tile of rows is finished; complete: all done.
+        fixed_transient: every cell ran the whole transient and record (the file's
+            ``fixed_transient``); else in stages (analysis.stages).
         curves: the bifurcation curves of the plane, if the file holds them
             (``taichi-gear curves``; files.curve_table.CurveTable), else None.
     """
@@ -119,6 +121,7 @@ class MapResult(MapCells):
     arch: str = field(default="cpu")
     curves: CurveTable | None = None
     basin: Basin | None = None
+    fixed_transient: bool = False
 
     @property
     def is_basin(self) -> bool:
@@ -195,6 +198,7 @@ class MapResult(MapCells):
                 complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
                 curves=None if working else curves_in(f),
                 basin=None if working else stored_basin(basin_in(f)),
+                fixed_transient=bool(a.get("fixed_transient", 0)),
             )
 
     def plot(self, path=None):
@@ -497,7 +501,8 @@ def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
     empty = {f.name: f.empty(map_sizes(x.num, y.num, k)) for f in MAP_FIELDS}
     return MapResult(
         x=x, y=y, params=plan.base, numerics=plan.numerics, ics=ics, code_table=[],
-        **_cells(empty), tile_rows=plan.rows, tile_done=np.zeros(plan.tiles, np.int8), complete=False,
+        **_cells(empty), tile_rows=plan.rows, tile_done=np.zeros(plan.tiles, np.int8),
+        complete=False, fixed_transient=plan.fixed_transient,
     )
 
 
@@ -550,29 +555,11 @@ def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = N
     points = point_array(*cols, x0, v0)
     if plan.arch is not None:  # a worker process runs on the plan's backend
         use_arch(plan.arch)
-    if plan.fixed_transient:
-        classified = run_classified(points, plan.base, plan.numerics, max_hits=0)
-        periods_run = np.full(points.shape[0], plan.numerics.transient + plan.numerics.record)
-        settled = np.zeros(points.shape[0], bool)
-    else:
-        classified = run_staged(points, plan.base, plan.numerics,
-                                resume_from=resume_from)
-        periods_run, settled = classified.periods_run, classified.settled
-    classes, raw = classified.classification, classified.raw
-    n_pts = yv.size * x.num
-    pick = np.arange(n_pts) * k  # the representative outcome of each point
-    n_attr = np.ones(n_pts, dtype=np.int8)
-    if k > 1:
-        for i in range(n_pts):
-            sl = slice(i * k, (i + 1) * k)
-            labels = distinct_attractors(classes.kind[sl], classes.code[sl], raw.strobe[sl],
-                                         np.maximum(classes.n[sl], 1),
-                                         ATTRACTOR_TOL * plan.numerics.period_tol)
-            n_attr[i] = labels.max() + 1
-            pick[i] = i * k + int(np.argmax(labels == 0))
+    run = cell_outcomes(points, k, plan.base, plan.numerics, plan.fixed_transient,
+                        resume_from)
+    classes, pick = run.classified.classification, run.pick
     shape = (yv.size, x.num)
     # of each point: its representative outcome, and the number of attractors
-    run = TileRun(raw, pick, n_attr, periods_run, settled, plan.numerics)
     values = {**to_datasets({name: array[pick] for name, array in classes.arrays().items()
                              if name != "code"}),
               **{name: array for v in CELL_VALUES
@@ -585,16 +572,53 @@ def compute_tile(plan: MapPlan, tile: int, resume_from: StageProgress | None = N
 
 
 class TileRun(NamedTuple):
-    """What a tile's cell values are computed from: its points' records (all initial
-    conditions), the row of each cell's representative outcome, the cells' attractor
-    counts, each point's periods run and whether it settled, and the numerics."""
+    """The outcomes of some cells, K initial states each (:func:`cell_outcomes`): their
+    records and classification (all initial states, cell-major), each cell's attractor
+    labels (C, K: 0 the most reached) and the row of its representative outcome (the first
+    that reached attractor 0), the cells' attractor counts, each point's periods run and
+    whether it settled, and the numerics. What a tile's cell values are computed from."""
 
-    raw: RawRun
+    classified: Classified
+    labels: np.ndarray
     pick: np.ndarray
     n_attractors: np.ndarray
     periods_run: np.ndarray
     settled: np.ndarray
     numerics: Numerics
+
+    @property
+    def raw(self) -> RawRun:
+        return self.classified.raw
+
+
+def cell_outcomes(points: np.ndarray, k: int, base: ModelParams, numerics: Numerics,
+                  fixed_transient: bool, resume_from: StageProgress | None = None) -> TileRun:
+    """The map's rule for cells of K initial states each (points: rows ω, F, ε, x0, v0,
+    K consecutive rows a cell), shared by a map's tiles and the explorer's attractors of a
+    cell: each state run in stages (analysis.stages; going on from ``resume_from``), or the
+    whole transient and record with ``fixed_transient``, as the map file records; its
+    outcomes grouped into attractors (analysis.attractors.distinct_attractors)."""
+    if fixed_transient:
+        classified = run_classified(points, base, numerics, max_hits=0)
+        periods_run = np.full(points.shape[0], numerics.transient + numerics.record)
+        settled = np.zeros(points.shape[0], bool)
+    else:
+        classified = run_staged(points, base, numerics, resume_from=resume_from)
+        periods_run, settled = classified.periods_run, classified.settled
+    classes, raw = classified.classification, classified.raw
+    cells = points.shape[0] // k
+    labels = np.zeros((cells, k), np.int64)
+    pick = np.arange(cells) * k  # the representative outcome of each cell
+    n_attr = np.ones(cells, dtype=np.int8)
+    if k > 1:
+        for i in range(cells):
+            sl = slice(i * k, (i + 1) * k)
+            labels[i] = distinct_attractors(classes.kind[sl], classes.code[sl], raw.strobe[sl],
+                                            np.maximum(classes.n[sl], 1),
+                                            ATTRACTOR_TOL * numerics.period_tol)
+            n_attr[i] = labels[i].max() + 1
+            pick[i] = i * k + int(np.argmax(labels[i] == 0))
+    return TileRun(classified, labels, pick, n_attr, periods_run, settled, numerics)
 
 
 #: How a tile computes each map-only cell value (files.schema.CELL_VALUES), one array per
