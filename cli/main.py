@@ -461,7 +461,7 @@ def basins(
     """A basin of attraction over (x0, v0) at each value of a parameter; its attractors
     identified by their orbits and matched from one value to the next; basin fractions,
     basin entropies and the safe-basin fraction per value."""
-    from taichi_gear.jobs.basins import basin_fractions
+    from taichi_gear.jobs.basin_sweep import basin_fractions
 
     own = guarded(lambda: job_arguments(opts, BASINS))
     target = default_out(out, f"basins_{own['param'].name}.h5")
@@ -486,7 +486,7 @@ def curves(
     """Trace the period-doubling, fold and grazing curves across a map's plane, from
     seeds where neighbouring cells differ in code, and write them into the map file's
     `curves` group; print one line per curve."""
-    from taichi_gear.jobs.curves import curve_lines, stored_curves
+    from taichi_gear.jobs.map_curves import curve_lines, stored_curves
 
     if list_only:
         table = guarded(lambda: stored_curves(path))
@@ -499,7 +499,7 @@ def curves(
 
 def _trace_curves(path: Path) -> None:
     """Trace the curves of the map file at ``path`` into it, and say what was found."""
-    from taichi_gear.jobs.curves import map_file_curves
+    from taichi_gear.jobs.map_curves import map_file_curves
 
     def work():
         with progress_display() as display:

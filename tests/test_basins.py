@@ -308,7 +308,7 @@ def test_safe_states_pick_the_attractors_that_stay_in_them(basin):
 
 # ---------------------------------------------------------------- basins along a parameter
 
-from taichi_gear.jobs.basins import BasinSweep, basin_fractions
+from taichi_gear.jobs.basin_sweep import BasinSweep, basin_fractions
 
 GRID = (Axis("x0", -1.5, 1.5, 5), Axis("v0", -1.5, 1.5, 5))
 

@@ -9,7 +9,7 @@ identity), for the three questions the tool asks:
 * **the cells of a basin** (analysis.basins.identify_attractors): a cell's end state on
   a confirmed orbit (:func:`on_set`), two orbits one (:func:`same_orbit`), two aperiodic
   attractors one where their strobe boxes overlap (:func:`box_overlap` ≥ SAME_BOX);
-* **an attractor from one parameter value to the next** (jobs.basins.match_attractors):
+* **an attractor from one parameter value to the next** (jobs.basin_sweep.match_attractors):
   its orbit continued onto one of the next value's (:func:`same_orbit`), else the
   nearest (:func:`hausdorff`) or the most overlapping box.
 

@@ -1,5 +1,5 @@
 """The basins file (``taichi-gear basins``), written value by value: the one writer of
-the layout that :mod:`taichi_gear.jobs.basins` describes and docs/FILES.md restates."""
+the layout that :mod:`taichi_gear.jobs.basin_sweep` describes and docs/FILES.md restates."""
 
 from __future__ import annotations
 

@@ -143,7 +143,7 @@ def save_stage_progress(path: Path, tile: int, progress, started: str) -> None:
         write_stage_progress(f, tile, progress.arrays(), started=started)
 
 
-def stored_stage_progress(path: Path, started: str):
+def sidecar_stage_progress(path: Path, started: str):
     """(tile, StageProgress) that an interrupted run of the working file ``path`` (begun at
     ``started``) left; None where there is none (a sidecar of another file is removed)."""
     import h5py
@@ -429,7 +429,7 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
             finish_attrs[job.index] = {k: v for k, v in attrs.items()
                                        if k not in ("batch_stage", "complete")}
             missing = [t for t in range(plan.tiles) if not done[t]]
-            staged = stored_stage_progress(job.out, str(attrs.get("started")))
+            staged = sidecar_stage_progress(job.out, str(attrs.get("started")))
             tasks += [((job.index, t), map_tile_task,
                        (plan, t, staged[1] if staged and staged[0] == t else None))
                       for t in missing]
@@ -510,7 +510,7 @@ def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:
     finish_map(job.out, plan, ics, attrs)
     lines[job.index] = f"{job.label}: {MapResult.load(job.out).summary()}; wrote {job.out}"
     if job.spec.get("curves", False):  # into the finished file, before its figure
-        from .curves import map_file_curves
+        from .map_curves import map_file_curves
 
         found, seconds = map_file_curves(job.out)
         lines[job.index] += f"; {len(found.curves)} bifurcation curves in {seconds:.1f} s"

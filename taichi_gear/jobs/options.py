@@ -320,7 +320,7 @@ MAP = JobOptions("map", (
            "safe, comma-separated from drive, disengaged, single-back, double-back (back: "
            "both back-side states); the safe-basin fraction is the share of initial states "
            "whose attractor visits no other."),
-    # after the map, by jobs.curves (the CLI and the batch run it; the map itself does not)
+    # after the map, by jobs.map_curves (the CLI and the batch run it; the map itself does not)
     Option("curves", bool, False, "Then trace the map's bifurcation curves into its file, "
            "as `taichi-gear curves` does (and draw them in the figure).",
            flag="--curves/--no-curves", library=False),

@@ -88,7 +88,7 @@ def load(path):
 
         return MapResult.load(path)
     if file_kind == "basins":
-        from taichi_gear.jobs.basins import BasinSweep
+        from taichi_gear.jobs.basin_sweep import BasinSweep
 
         return BasinSweep.load(path)
     if file_kind == "tables":
