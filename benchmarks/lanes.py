@@ -5,7 +5,7 @@ kernel thread, side by side.
 
 Each L runs in its own process with an empty Taichi cache, so the first launch includes
 the cold compile of its kernel variant; the run is timed after it. The results are the same
-bit for bit at every L (tests/test_lanes.py); lanes.CPU_LANES is the one picked.
+bit for bit at every L (tests/engine/test_lanes.py); lanes.CPU_LANES is the one picked.
 """
 
 from __future__ import annotations

@@ -67,7 +67,7 @@ EXACT_STEPS = 16
 #: A ladder rather than a smooth function of ω, so that a sweep or map needs only a few
 #: distinct step grids and every point runs with the very S a single trajectory at its ω
 #: would use. AUTO_MAX_DT keeps the strobe points within 1e-6 of a tight reference
-#: integrator for ω in [0.1, 3] (tests/test_reference_agreement.py).
+#: integrator for ω in [0.1, 3] (tests/analysis/test_reference_agreement.py).
 AUTO_MIN_STEPS = 256
 #: Largest steps per period and mesh periods per run (the kernel counts them in int32).
 MAX_STEPS = 2**20

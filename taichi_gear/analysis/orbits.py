@@ -78,7 +78,7 @@ MIN_DAMPING = 2.0**-12
 #: damping), the line search's next halvings evaluated together, so that an orbit whose
 #: search backtracks costs a launch an iteration rather than one a halving. The step
 #: taken is the first of them that passes, as one halving a launch would take it: the
-#: same orbits bit for bit (tests/test_orbits.py), a few evaluations more.
+#: same orbits bit for bit (tests/analysis/test_orbits.py), a few evaluations more.
 SPECULATIVE = 4
 #: Strobe points of a converged orbit that are closer than this are the same point (the
 #: least-period test). Far above the convergence tolerance, far below the distance of a

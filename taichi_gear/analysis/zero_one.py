@@ -19,7 +19,7 @@ the mean is removed from φ, which is their modified M_c (D_c) for a centred seq
 They take n up to N/10 for N in the thousands. A strobe record is often 100 periods, so
 n runs here up to N/2 for short records, at most SHORT_LAGS, and N/10 beyond
 (:func:`lag_count`): with N = 100, a resonance then spans a c-interval of about π/50
-instead of π/10, and the median discards it. ``tests/test_quasi_periodic.py`` pins what
+instead of π/10, and the median discards it. ``tests/analysis/test_quasi_periodic.py`` pins what
 this gives on sequences of known nature.
 
 A sequence longer than :data:`WINDOW` is cut into the fewest windows of equal length, at

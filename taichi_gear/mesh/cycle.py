@@ -18,7 +18,7 @@ For each mesh phase of each zone (sampled with the zone's endpoints, as
    μ_i signed by the sliding speed v_p − v_g: + on the drive side, − on the back side.
    The friction torque follows the sliding, the normal force changes direction with the
    side, so relative to the normal force friction acts the other way on the back side
-   (checked by a vector torque balance in tests/test_mesh.py);
+   (checked by a vector torque balance in tests/mesh/test_mesh.py);
 7. backlash (eq. 31–32, drive side): d = [δ_e − δ_t − h_oil] cos 2α with δ_e = F_N / k_e
    and the load-weighted δ_t, h_oil of the pairs; the half-backlash is (d0 + d)/2.
 

@@ -7,7 +7,7 @@ at contacts, separations and line crossings shorter than its own solver steps.
 
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 from reference import reference_orbit
 from scipy.optimize import brentq
 

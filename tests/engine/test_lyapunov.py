@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 from reference import reference_monodromy, reference_orbit
 from reference_codes import point_name, reference_code, reference_period
 

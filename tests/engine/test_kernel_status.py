@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 
 from taichi_gear.conventions import KIND_DIVERGED, STATUS_DIVERGED, STATUS_HIT_OVERFLOW
 

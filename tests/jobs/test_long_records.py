@@ -81,7 +81,7 @@ def test_max_hits_sets_the_crossings_a_trajectory_keeps(tmp_path, capsys):
 
 @pytest.mark.skipif(__import__("sys").platform == "win32", reason="POSIX signals")
 def test_ctrl_c_stops_a_long_record_between_launches(tmp_path):
-    from test_new_user import _interrupt_after_first_progress
+    from test_long_trajectories import _interrupt_after_first_progress
 
     out = tmp_path / "t.h5"
     code, err, seconds = _interrupt_after_first_progress(

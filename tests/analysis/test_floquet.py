@@ -4,7 +4,7 @@ n-period monodromy, against an independent computation, and in every kind of fil
 import h5py
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 from reference import reference_monodromy, reference_orbit
 from reference_codes import point_name, reference_period
 

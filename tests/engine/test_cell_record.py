@@ -93,7 +93,7 @@ def test_a_planted_buffer_is_joined_by_its_declaration():
 @pytest.fixture(scope="module")
 def staged():
     """A period-1 point (ω 2.0), which settles, and chaos (ω 1.0), which does not (the
-    points of tests/test_stages.py)."""
+    points of tests/analysis/test_stages.py)."""
     points = point_array([2.0, 1.0], 0.13, 0.25, 1.0, 0.0)
     return run_staged(points, ModelParams(1.0, 0.13, 0.25), Numerics())
 

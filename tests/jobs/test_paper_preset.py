@@ -8,7 +8,7 @@ import math
 import h5py
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 from paper_reference import paper_monodromy, paper_period_map, zone_splines
 from scipy.integrate import solve_ivp
 
@@ -193,7 +193,7 @@ def test_tables_command_prints_geometry_and_writes_tables(tmp_path, capsys):
 def test_tables_from_a_gear_file_and_bad_gear_files(tmp_path, capsys):
     from pathlib import Path
 
-    example = Path(__file__).parents[1] / "examples" / "paper_gear.toml"
+    example = Path(__file__).parents[2] / "examples" / "paper_gear.toml"
     code, stdout, _ = run_cli(["tables", "--gear", str(example)], capsys)
     import tomllib
 

@@ -235,7 +235,7 @@ def test_a_basin_at_the_bistable_point_agrees_with_the_reference_integrator():
     import json
     from pathlib import Path
 
-    ref = json.loads((Path(__file__).parent / "data" / "basin_reference.json").read_text())
+    ref = json.loads((Path(__file__).parents[1] / "data" / "basin_reference.json").read_text())
     side = ref["side"]
     result = behaviour_map(Axis("x0", *ref["box"], side), Axis("v0", *ref["box"], side),
                            fixed=ref["point"])

@@ -166,7 +166,7 @@ def test_bad_job_stops_everything_and_overwrites_nothing(tmp_path, capsys):
 
 
 def test_example_spec_with_three_kinds_of_job_runs_end_to_end(tmp_path, capsys, monkeypatch):
-    example = Path(__file__).parents[1] / "examples" / "batch.toml"
+    example = Path(__file__).parents[2] / "examples" / "batch.toml"
     text = example.read_text().replace('omega:0.4:2.4:64', 'omega:0.4:2.4:12').replace(
         'F:0.04:0.2:32', 'F:0.04:0.2:6').replace("num = 200", "num = 12").replace(
         'direction = "down"', 'direction = "down"\nmax_hits = 8')  # H kept by the sweep

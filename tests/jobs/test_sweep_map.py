@@ -3,7 +3,7 @@
 import h5py
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 
 import taichi_gear as tg
 from taichi_gear.analysis.runner import run_classified
@@ -18,7 +18,7 @@ SHORT = Numerics(transient=200, record=64)
 
 def test_sweep_point_equals_trajectory_at_same_parameters_without_follow():
     """With --fixed-transient every point is the trajectory at its parameters, bit for bit
-    (a staged sweep's settled points record their orbits: tests/test_stages.py)."""
+    (a staged sweep's settled points record their orbits: tests/analysis/test_stages.py)."""
     result = sweep(Axis("omega", 0.3, 1.8, 4), fixed={"F": 0.1, "eps": 0.25}, follow=False,
                    fixed_transient=True)
     for i, omega in enumerate(result.values):
@@ -31,7 +31,7 @@ def test_sweep_point_equals_trajectory_at_same_parameters_without_follow():
 def test_map_point_equals_trajectory_at_same_parameters():
     """With --fixed-transient every cell is the trajectory at its parameters, bit for bit
     (a staged map's settled cells are classified from their orbits instead:
-    tests/test_stages.py)."""
+    tests/analysis/test_stages.py)."""
     result = behaviour_map(Axis("omega", 0.4, 2.0, 3), Axis("eps", 0.1, 0.5, 2),
                            fixed={"F": 0.1}, numerics=SHORT, fixed_transient=True)
     codes = result.codes()

@@ -3,7 +3,7 @@ x'' + 2ζ x' + x = F + ε ω² cos ωt, whose steady state is known in closed fo
 
 import numpy as np
 import pytest
-from engine import run
+from kernel_runs import run
 
 ZETA = 0.07
 LINEAR = {"Ds": 0.0, "Dd": 0.0, "stiffness_ratio": 1.0}

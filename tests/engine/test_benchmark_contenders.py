@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository's benchmarks/
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository's benchmarks/
 
 from taichi_gear.engine.launch import run_points
 from taichi_gear.jobs.benchmark import workload

@@ -350,7 +350,7 @@ def test_tables_are_positive_and_the_friction_factor_near_one():
 def test_example_gear_file_is_the_paper_preset():
     from pathlib import Path
 
-    pair = load_gear_file(Path(__file__).parents[1] / "examples" / "paper_gear.toml")
+    pair = load_gear_file(Path(__file__).parents[2] / "examples" / "paper_gear.toml")
     assert pair == paper_cycle().pair
 
 
@@ -368,7 +368,7 @@ def test_gear_file_errors_name_the_field(tmp_path, text, message):
 def test_gear_file_wrong_type_and_impossible_value(tmp_path):
     from pathlib import Path
 
-    text = (Path(__file__).parents[1] / "examples" / "paper_gear.toml").read_text()
+    text = (Path(__file__).parents[2] / "examples" / "paper_gear.toml").read_text()
     for old, new, field in (("module_mm = 5.0", 'module_mm = "five"', "module_mm"),
                             ("pinion_teeth = 21", "pinion_teeth = 4", "pinion_teeth"),
                             ("poisson_ratio = 0.3", "poisson_ratio = 0.7", "poisson_ratio")):

@@ -15,7 +15,7 @@ import pytest
 
 from cli.main import main
 
-USAGE = Path(__file__).resolve().parents[1] / "docs" / "USAGE.md"
+USAGE = Path(__file__).resolve().parents[2] / "docs" / "USAGE.md"
 
 
 def documented(start: str) -> str:
