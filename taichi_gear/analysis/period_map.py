@@ -5,9 +5,17 @@ pseudo-arclength predictor–corrector that both use.
 
 A point of a continuation is y = (x, v, λ₁[, λ₂]): the orbit's state z at t = 0 and the
 continued parameters. :class:`PeriodMap` turns such points into kernel rows and evaluates
-Pⁿ on them (its image, monodromy, counts and grazing functions: an orbits.PassRecord);
-:func:`bordered_step` is one Newton step of the corrector's bordered system, the
-extended system's Jacobian with the arclength constraint's normal as its last row.
+Pⁿ on them (its image, monodromy, counts and grazing functions: an orbits.PassRecord); a
+problem built on it gives ``newton_iteration``, one Newton iteration of its extended
+system for many jobs in one launch. On that:
+
+* :func:`bordered_step`: one Newton step of the corrector's bordered system, the extended
+  system's Jacobian with the arclength constraint's normal as its last row;
+* :func:`correct`: Newton's method for many jobs at once, to convergence or failure;
+* :class:`Walks`: the continuation driver, pseudo-arclength walks advanced together one
+  Newton iteration a launch, their steps changed by a :class:`StepControl`. A branch in
+  one parameter (analysis.continuation) and a curve across a plane (analysis.curves) are
+  its two uses.
 """
 
 from __future__ import annotations
