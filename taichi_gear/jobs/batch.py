@@ -24,6 +24,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -441,10 +442,10 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     by_index = {job.index: job for job in jobs}
     progress = BatchProgress(totals, {i: by_index[i].name for i in totals}, stream)
     remaining = {i: sum(1 for (j, _), _, _ in tasks if j == i) for i in totals}
-    started = now()
+    run = _BatchRun(by_index, plans, totals, remaining, finish_attrs, lines, progress,
+                    used_arch, now())
     try:
-        _collect(executor.run(tasks), by_index, plans, totals, remaining, finish_attrs, lines,
-                 progress, used_arch, started)
+        _collect(executor.run(tasks), run)
     except StagesInterrupted as stop:  # in a tile run here: its finished stages are kept
         running = getattr(executor, "running", None)
         if stop.progress is not None and running is not None:
@@ -466,10 +467,29 @@ def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
     return [lines[job.index] for job in jobs]
 
 
-def _collect(results, by_index, plans, totals, remaining, finish_attrs, lines, progress,
-             used_arch, started) -> None:
+@dataclass
+class _BatchRun:
+    """A batch under way: its jobs by index, the maps' plans, each job's work and tasks
+    left, the maps' final attributes, the summary lines so far, the progress display, the
+    arch the jobs run on and when the run started."""
+
+    by_index: dict
+    plans: dict
+    totals: dict
+    remaining: dict
+    finish_attrs: dict
+    lines: dict
+    progress: BatchProgress
+    used_arch: str
+    started: str
+
+
+def _collect(results, run: _BatchRun) -> None:
     """Write each finished task as it arrives: a map tile into its working file (and the
     map's final file after its last tile), a sweep or trajectory into its file."""
+    by_index, plans, totals, remaining = run.by_index, run.plans, run.totals, run.remaining
+    finish_attrs, lines, progress = run.finish_attrs, run.lines, run.progress
+    used_arch, started = run.used_arch, run.started
     for (index, tile), result in results:
         job = by_index[index]
         periods = job.numerics.transient + job.numerics.record
