@@ -143,7 +143,6 @@ class _Problem(PeriodMap):
     def __init__(self, param: str, fixed: dict, params: ModelParams, numerics: Numerics,
                  tables=None, bounds: tuple = (-np.inf, np.inf)):
         super().__init__((param,), fixed, params, numerics, tables)
-        self.param = param
         self.bounds = bounds
 
     def correct(self, y_pred: np.ndarray, normal: np.ndarray, n: np.ndarray,

@@ -92,10 +92,16 @@ class Buffer:
     needs: str | None = None  # NEEDS_*: NaN in a RawRun of a run without it
 
     @property
+    def running_minimum(self) -> bool:
+        """Whether it starts at NO_GRAZE, a running minimum's start value: a RawRun holds
+        NaN where it is still there (nothing came near; launch._raw_run)."""
+        return self.fill == NO_GRAZE
+
+    @property
     def empty(self):
-        """Its value in a RawRun where nothing was recorded: the fill, or NaN for the start
-        value NO_GRAZE of a running minimum (launch._raw_run)."""
-        return np.nan if self.fill == NO_GRAZE else self.fill
+        """Its value in a RawRun where nothing was recorded: the fill, or NaN for a running
+        minimum."""
+        return np.nan if self.running_minimum else self.fill
 
     def empty_rows(self, points: int, sizes: Sizes) -> np.ndarray:
         """``points`` rows of ``empty``: a RawRun's value where nothing was recorded."""

@@ -455,6 +455,6 @@ def _raw_run(buffers: dict, numerics: Numerics, diagnostics: bool, history, step
     for b in C.KERNEL_BUFFERS:
         if b.needs is not None and not computed[b.needs]:
             out[b.name] = np.full_like(out[b.name], np.nan)
-        elif b.fill == C.NO_GRAZE:  # the running minima's start value: nothing came near
+        elif b.running_minimum:  # still at its start value: nothing came near
             out[b.name] = np.where(np.abs(out[b.name]) >= C.NO_GRAZE, np.nan, out[b.name])
     return RawRun(**out, history=history, steps_per_period=steps)
