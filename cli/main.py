@@ -335,6 +335,7 @@ def trajectory(
 
     result = guarded(work)
     typer.echo(result.summary())
+    typer.echo(result.engineering_text())
 
 
 #: The numerics an orbit's Newton shooting uses (the start, the integrator and its step

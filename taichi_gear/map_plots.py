@@ -166,3 +166,47 @@ def plot_periods(result, path=None):
                  f"{result.numerics.record}; {100 * settled.sum() / max(computed.sum(), 1):.1f}% "
                  "settled early on a confirmed orbit", fontsize=10)
     return _saved(fig, path, 150)
+
+
+def plot_point_value(result, values: np.ndarray, label: str, logarithmic: bool = False,
+                     path=None):
+    """A value of each point (an engineering value, jobs.results.point_value) labelled
+    ``label``: a colour map over a map's plane, or a curve along a sweep's parameter; white
+    where it is undefined (diverged points, the impact speed without impacts). With
+    ``logarithmic``, a value spanning more than a decade is drawn on a logarithmic scale."""
+    plt = _pyplot()
+    from matplotlib.colors import LogNorm
+
+    from taichi_gear.conventions import SYMBOLS
+    from taichi_gear.plotting import cell_edges
+
+    finite = values[np.isfinite(values)]
+    n = result.numerics
+    words = (f"{n.transient} + {n.record} mesh periods, {n.integrator_words(short=True)}")
+    fig, ax = plt.subplots(figsize=(7.4, 5.6), constrained_layout=True)
+    if getattr(result, "y", None) is not None:  # a map
+        x, y = result.x, result.y
+        norm = None
+        if logarithmic and finite.size and finite.min() > 0 \
+                and finite.max() > 10 * finite.min():
+            norm = LogNorm(vmin=finite.min(), vmax=finite.max())
+        cmap = plt.get_cmap("viridis").with_extremes(bad="#ffffff")
+        im = ax.imshow(np.ma.masked_invalid(values), origin="lower", aspect="auto",
+                       extent=(*cell_edges(x.values), *cell_edges(y.values)),
+                       interpolation="nearest", cmap=cmap, norm=norm)
+        bar = fig.colorbar(im, ax=ax, label=label)
+        if norm is not None:  # plain numbers on the logarithmic scale
+            from matplotlib.ticker import FormatStrFormatter
+
+            bar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+            bar.ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
+        ax.set_xlabel(SYMBOLS[x.name])
+        ax.set_ylabel(SYMBOLS[y.name])
+    else:  # a sweep
+        ax.plot(result.values, values, ".", markersize=3, color="#1f77b4")
+        ax.set_xlabel(SYMBOLS[result.param])
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    p = result.params
+    ax.set_title(f"{label}\n{p.label()}; {words}", fontsize=10)
+    return _saved(fig, path, 150)

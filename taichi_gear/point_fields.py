@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, make_dataclass
 
 import numpy as np
 
-from taichi_gear.conventions import KIND_NAMES, SECTIONS, STATUS_MEANINGS
+from taichi_gear.conventions import KIND_NAMES, SECTIONS, STATE_NAMES, STATUS_MEANINGS
 
 #: Type of a text dataset (variable-length UTF-8 strings).
 TEXT = "text"
@@ -63,6 +63,8 @@ class PointField:
             r, s); a complex field is stored as ``<name>/re`` and ``<name>/im``.
         extra_dims: dimensions of one point's entry (``multiplier`` for the Floquet pair).
         attrs: netCDF attributes of its datasets.
+        hover: what the explorer's hover shows of it: (dataset, label, number format in
+            Bokeh's notation) for each value shown.
     """
 
     name: str
@@ -74,6 +76,7 @@ class PointField:
     columns: tuple = ()
     extra_dims: tuple = ()
     attrs: dict = field(default_factory=dict)
+    hover: tuple = ()
 
     @property
     def stored_dtype(self):
@@ -116,6 +119,67 @@ POINT_FIELDS = (
                "sequence of aperiodic points (near 1: chaos, near 0: regular); NaN where not "
                "run (periodic or diverged points)", attrs=ZERO_ONE_ATTRS),
 )
+
+
+#: The engineering fields (analysis.engineering): F_m's extremes, the dynamic factor, the
+#: share of time per meshing state, the back-side impacts and the RMS transmission error,
+#: over the recorded window (NaN where diverged).
+STATE_SHARE_COLUMNS = tuple("share_" + name.replace("-tooth ", "_").replace("-side", "")
+                            .replace("teeth ", "") for name in STATE_NAMES)
+ENGINEERING_FIELDS = (
+    PointField("fm_max", np.float64, np.nan, float, "the greatest dynamic mesh force F_m "
+               "over the record", attrs={"long_name": "greatest dynamic mesh force F_m",
+                                         "units": "1"},
+               hover=(("fm_max", "largest F_m", "0.0000"),)),
+    PointField("fm_min", np.float64, np.nan, float, "the least dynamic mesh force F_m over "
+               "the record (< 0 in back-side contact, MODEL.md §2)",
+               attrs={"long_name": "least dynamic mesh force F_m",
+                      "units": "1"}, hover=(("fm_min", "smallest F_m", "0.0000"),)),
+    PointField("dynamic_factor", np.float64, np.nan, float, "fm_max / F: the greatest mesh "
+               "force over the mean load", attrs={"long_name": "dynamic factor fm_max / F",
+                                                  "units": "1"},
+               hover=(("dynamic_factor", "dynamic factor", "0.000"),)),
+    PointField("state_share", np.float64, np.nan, lambda v: tuple(float(c) for c in v),
+               "(P, 5) share of the record's time in each meshing state "
+               "(conventions.STATE_NAMES order)", columns=STATE_SHARE_COLUMNS,
+               attrs={"long_name": "share of time in the meshing state", "units": "1"},
+               hover=(("share_disengaged", "time disengaged", "0.0%"),)),
+    PointField("impact_speed", np.float64, np.nan, float, "the largest |v| at entry into "
+               "back-side contact (a contact event) over the record; NaN without impacts",
+               attrs={"long_name": "largest back-side impact speed",
+                      "units": "1"},
+               hover=(("impact_speed", "back-side impact |v|", "0.0000"),)),
+    PointField("impact_rate", np.float64, np.nan, float, "back-side impacts per mesh period",
+               attrs={"long_name": "back-side impacts per mesh period",
+                      "units": "1 / mesh period"},
+               hover=(("impact_rate", "impacts / period", "0.00"),)),
+    PointField("dte_rms", np.float64, np.nan, float, "RMS of the dynamic transmission "
+               "error x − x̄ over the record", attrs={"long_name": "RMS of the dynamic "
+                                                      "transmission error x - mean(x)",
+                                                      "units": "1"},
+               hover=(("dte_rms", "DTE RMS", "0.0000"),)),
+)
+POINT_FIELDS = POINT_FIELDS + ENGINEERING_FIELDS
+#: Their datasets' names (a state's share by its column), as files and ``plot --show`` name
+#: them.
+ENGINEERING_DATASETS = tuple(name for f in ENGINEERING_FIELDS for name in (f.columns or
+                                                                          (f.name,)))
+
+
+#: What the explorer's hover shows of a map's cell besides its code, TLE, attractors and
+#: 0-1 test (PointField.hover), in the hover's order.
+HOVER_VALUES = tuple(shown for f in POINT_FIELDS for shown in f.hover)
+
+
+def dataset_values(result, dataset: str) -> np.ndarray:
+    """The values of the dataset ``dataset`` (a field's, or one column's: ``share_disengaged``)
+    of a results object with the point fields as attributes, along its points' axes."""
+    for f in POINT_FIELDS:
+        if dataset in f.columns:
+            return np.asarray(getattr(result, f.name))[..., f.columns.index(dataset)]
+        if dataset == f.name:
+            return np.asarray(getattr(result, f.name))
+    raise KeyError(dataset)
 
 
 def point_field(name: str) -> PointField:

@@ -23,6 +23,8 @@ tangent vector over the recorded window (Benettin), whose error decays like 1/(M
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from taichi_gear.conventions import (
@@ -37,8 +39,9 @@ from taichi_gear.conventions import (
     STATUS_IRREGULAR_COUNTS,
 )
 from taichi_gear.params import Numerics
-from taichi_gear.point_fields import POINT_FIELDS, point_dataclass
+from taichi_gear.point_fields import ENGINEERING_FIELDS, POINT_FIELDS, point_dataclass
 
+from .engineering import engineering_fields
 from .zero_one import K_CHAOS, zero_one_k
 
 #: How many e-foldings of growth over the recorded window a tangent vector of a
@@ -260,16 +263,21 @@ def classify(strobe: np.ndarray, counts: np.ndarray, counts_at: np.ndarray, tle:
         top[periodic] = floquet_exponent(multipliers, period,
                                          np.broadcast_to(omega, period.shape))[periodic]
     return Classification(kind=kind, n=period, pqrs=pqrs, code=codes, tle=top, status=status,
-                          floquet=multipliers, zero_one=k)
+                          floquet=multipliers, zero_one=k,
+                          **{f.name: f.empty(period.shape[0]) for f in ENGINEERING_FIELDS})
 
 
-def classify_run(raw, omega: np.ndarray, numerics: Numerics,
-                 zero_one: bool = True) -> Classification:
+def classify_run(raw, omega: np.ndarray, numerics: Numerics, zero_one: bool = True,
+                 load: np.ndarray | None = None) -> Classification:
     """:func:`classify` of what one launch recorded: ``raw`` has the kernel's records as
     attributes (a contract.RawRun, or any object with strobe, counts, counts_at, tle,
-    monodromy and status)."""
-    return classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, omega,
-                    raw.status, numerics, zero_one)
+    monodromy and status); with the points' loads F (``load``), and the engineering
+    fields from its engineering sums (analysis.engineering)."""
+    classes = classify(raw.strobe, raw.counts, raw.counts_at, raw.tle, raw.monodromy, omega,
+                       raw.status, numerics, zero_one)
+    if load is not None:
+        classes = replace(classes, **engineering_fields(raw, omega, load, classes.kind))
+    return classes
 
 
 #END

@@ -49,7 +49,7 @@ def run_classified(points: np.ndarray, params: ModelParams, numerics: Numerics, 
     """Integrate and classify the points (rows ω, F, ε, x0, v0); ``zero_one`` off: without
     the 0-1 test (classify)."""
     raw = run_points(points, params, numerics, max_hits=max_hits)
-    classes = classify_run(raw, points[:, 0], numerics, zero_one)
+    classes = classify_run(raw, points[:, 0], numerics, zero_one, load=points[:, 1])
     return Classified(raw, classes)
 
 

@@ -41,12 +41,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from taichi_gear.conventions import COUNTER_COLUMNS, KIND_PERIODIC, STATUS_DIVERGED
-from taichi_gear.engine.contract import KERNEL_BUFFERS, Sizes
-from taichi_gear.engine.launch import RawRun
+from taichi_gear.engine.contract import JOIN_SUM, KERNEL_BUFFERS, Sizes
+from taichi_gear.engine.launch import RawRun, run_points
 from taichi_gear.params import ModelParams, Numerics
 from taichi_gear.point_fields import POINT_FIELDS
 
 from .classify import Classification, detect_period
+from .engineering import engineering_fields
 from .orbits import solve_orbits
 from .runner import Classified, merge_classified, run_classified
 
@@ -306,9 +307,40 @@ def settle(states: np.ndarray, stage: Classified, params: ModelParams, numerics:
     result = _empty_orbits(raw, numerics, done)
     settled_rows = np.nonzero(done)[0]  # result's rows, in order
     for i, j, ring, nearest in groups:
-        _fill(result, np.searchsorted(settled_rows, i), orbits, j, ring, nearest, remaining,
-              numerics)
+        rows = np.searchsorted(settled_rows, i)
+        _fill(result, rows, orbits, j, ring, nearest, remaining, numerics)
+        _orbit_pass(result, rows, states[i], int(orbits.n[j[0]]) if j.size else 1, params,
+                    numerics, tables)
     return done, result
+
+
+def _orbit_pass(result: _Orbits, rows: np.ndarray, states: np.ndarray, d_n: int,
+                params: ModelParams, numerics: Numerics, tables) -> None:
+    """The buffers declared ``orbit_pass`` (contract.Buffer) of settled points of least
+    period d_n (result's ``rows``; ``states`` their rows ω, F, ε, x, v): one pass round the
+    orbit from its point where the record starts, its sums scaled to the record's M periods
+    (the shares, rates and means they give are the orbit's), its extremes as they are."""
+    if rows.size == 0:
+        return
+    periods = d_n * -(-2 // d_n)  # whole turns, at least the two periods a record needs
+    starts = states.copy()
+    starts[:, 3:5] = result.record_start[rows]
+    one_pass = numerics.replace(transient=0, record=periods, n_max=1, lyapunov=False,
+                                history_periods=0)
+    raw = run_points(starts, params, one_pass, tables=tables, max_hits=0)
+    scale = numerics.record / periods
+    for b in KERNEL_BUFFERS:
+        if b.orbit_pass:
+            value = getattr(raw, b.name)
+            if b.join == JOIN_SUM:
+                value = value * scale
+                if np.issubdtype(b.dtype, np.integer):
+                    value = np.rint(value)
+            result.raw[b.name][rows] = value
+    engineering = engineering_fields(raw, states[:, 0], states[:, 1],
+                                np.full(rows.size, KIND_PERIODIC))
+    for name, value in engineering.items():
+        result.classes[name][rows] = value
 
 
 def contracting(strobe: np.ndarray, ring: np.ndarray, rho: np.ndarray) -> np.ndarray:

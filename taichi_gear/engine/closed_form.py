@@ -320,6 +320,117 @@ def find_root(p: ti.template(), q: ti.template(), which, level, e_lo: ti.templat
     return t, e, evaluations
 
 
+# ---------------------------------------------------------------- integrals and extremes
+
+
+#: The two-point Hermite rule with derivatives to the third at both ends (exact for
+#: polynomials of degree 7): ∫₀ʰ f = h/2 (f₀ + f₁) + 3h²/28 (f₀′ − f₁′) + h³/84 (f₀″ + f₁″)
+#: + h⁴/1680 (f₀‴ − f₁‴).
+HERMITE_RULE = (0.5, 3.0 / 28.0, 1.0 / 84.0, 1.0 / 1680.0)
+#: Samples of the degree-7 interpolant from which its extremes are polished, and the
+#: Newton steps of each polish.
+EXTREME_SAMPLES = 8
+EXTREME_NEWTON = 3
+
+
+@ti.func
+def hermite_integral(f0, d0, s0, t0, f1, d1, s1, t1, h):
+    """∫₀ʰ f dt from f and its first three derivatives at both ends (HERMITE_RULE)."""
+    return h * (HERMITE_RULE[0] * (f0 + f1)
+                + h * (HERMITE_RULE[1] * (d0 - d1)
+                       + h * (HERMITE_RULE[2] * (s0 + s1) + h * HERMITE_RULE[3] * (t0 - t1))))
+
+
+@ti.func
+def piece_moments(x0, v0, a0, j0, x1, v1, a1, j1, h):
+    """∫x dt and ∫x² dt over a piece of length h from x and its first three derivatives at
+    its ends (numbers or lane vectors): the exact integrator's moments of the transmission
+    error, whose grid steps are long (HERMITE_RULE, with (x²)′ = 2xv, (x²)″ = 2(v² + xa),
+    (x²)‴ = 2(3va + xj))."""
+    first = hermite_integral(x0, v0, a0, j0, x1, v1, a1, j1, h)
+    second = hermite_integral(x0 * x0, 2.0 * x0 * v0, 2.0 * (v0 * v0 + x0 * a0),
+                              2.0 * (3.0 * v0 * a0 + x0 * j0), x1 * x1, 2.0 * x1 * v1,
+                              2.0 * (v1 * v1 + x1 * a1), 2.0 * (3.0 * v1 * a1 + x1 * j1), h)
+    return first, second
+
+
+@ti.func
+def force_bernstein(kap, xi, bd, x0, v0, a0, j0, q0, x1, v1, a1, j1, q1, h):
+    """The Bernstein control points b0 … b7 of the degree-7 Hermite interpolant, over a
+    piece of length h, of the mesh force F_m = κ (x − bD) + ξ v (0 apart, where κ = ξ = 0),
+    from x and its first four derivatives at both ends (F_m⁽ⁿ⁾ = κ x⁽ⁿ⁾ + ξ x⁽ⁿ⁺¹⁾). The
+    interpolant is within M₈ h⁸/(2⁸·8!) of F_m (M₈ = max|F_m⁽⁸⁾| on the piece) and lies
+    inside the hull of its control points."""
+    f0 = kap * (x0 - bd) + xi * v0
+    g0 = h * (kap * v0 + xi * a0)
+    s0 = h * h * (kap * a0 + xi * j0)
+    t0 = h * h * h * (kap * j0 + xi * q0)
+    f1 = kap * (x1 - bd) + xi * v1
+    g1 = h * (kap * v1 + xi * a1)
+    s1 = h * h * (kap * a1 + xi * j1)
+    t1 = h * h * h * (kap * j1 + xi * q1)
+    return (f0, f0 + g0 / 7.0, f0 + 2.0 * g0 / 7.0 + s0 / 42.0,
+            f0 + 3.0 * g0 / 7.0 + s0 / 14.0 + t0 / 210.0,
+            f1 - 3.0 * g1 / 7.0 + s1 / 14.0 - t1 / 210.0,
+            f1 - 2.0 * g1 / 7.0 + s1 / 42.0, f1 - g1 / 7.0, f1)
+
+
+@ti.func
+def bernstein_hull(b0, b1, b2, b3, b4, b5, b6, b7):
+    """The least and the greatest of the control points b0 … b7 (numbers or lane vectors):
+    a polynomial in Bernstein form lies between them."""
+    return (ti.min(ti.min(ti.min(b0, b1), ti.min(b2, b3)), ti.min(ti.min(b4, b5), ti.min(b6, b7))),
+            ti.max(ti.max(ti.max(b0, b1), ti.max(b2, b3)), ti.max(ti.max(b4, b5), ti.max(b6, b7))))
+
+
+@ti.func
+def polynomial(c0, c1, c2, c3, c4, c5, c6, c7, theta):
+    """p(θ), p′(θ) and p″(θ) of the polynomial c0 + c1 θ + … + c7 θ⁷."""
+    value, slope, curve = c7, 0.0 * c7, 0.0 * c7
+    for c in ti.static((c6, c5, c4, c3, c2, c1, c0)):
+        curve = curve * theta + 2.0 * slope
+        slope = slope * theta + value
+        value = value * theta + c
+    return value, slope, curve
+
+
+@ti.func
+def newton_extremum(c0, c1, c2, c3, c4, c5, c6, c7, theta):
+    """One Newton step on p′ from θ, kept in [0, 1]."""
+    _value, slope, curve = polynomial(c0, c1, c2, c3, c4, c5, c6, c7, theta)
+    moved = theta - slope / ti.select(curve != 0.0, curve, 1.0)
+    return ti.select(curve != 0.0, ti.min(ti.max(moved, 0.0), 1.0), theta)
+
+
+@ti.func
+def bernstein_extremes(b0, b1, b2, b3, b4, b5, b6, b7):
+    """The least and the greatest value on [0, 1] of the polynomial with Bernstein control
+    points b0 … b7 (numbers or lane vectors): the best of EXTREME_SAMPLES + 1 samples, each
+    polished by Newton on p′ (values the polynomial takes: never beyond its extremes)."""
+    # the power basis: c_j = C(7, j) Δʲb₀
+    c0 = b0
+    c1 = 7.0 * (b1 - b0)
+    c2 = 21.0 * (b2 - 2.0 * b1 + b0)
+    c3 = 35.0 * (b3 - 3.0 * b2 + 3.0 * b1 - b0)
+    c4 = 35.0 * (b4 - 4.0 * b3 + 6.0 * b2 - 4.0 * b1 + b0)
+    c5 = 21.0 * (b5 - 5.0 * b4 + 10.0 * b3 - 10.0 * b2 + 5.0 * b1 - b0)
+    c6 = 7.0 * (b6 - 6.0 * b5 + 15.0 * b4 - 20.0 * b3 + 15.0 * b2 - 6.0 * b1 + b0)
+    c7 = b7 - 7.0 * b6 + 21.0 * b5 - 35.0 * b4 + 35.0 * b3 - 21.0 * b2 + 7.0 * b1 - b0
+    lo, hi = b0, b0
+    at_lo, at_hi = 0.0 * b0, 0.0 * b0
+    for i in ti.static(range(1, EXTREME_SAMPLES + 1)):
+        value = polynomial(c0, c1, c2, c3, c4, c5, c6, c7, i / EXTREME_SAMPLES)[0]
+        at_lo = ti.select(value < lo, i / EXTREME_SAMPLES, at_lo)
+        at_hi = ti.select(value > hi, i / EXTREME_SAMPLES, at_hi)
+        lo = ti.min(lo, value)
+        hi = ti.max(hi, value)
+    for _newton in ti.static(range(EXTREME_NEWTON)):
+        at_lo = newton_extremum(c0, c1, c2, c3, c4, c5, c6, c7, at_lo)
+        at_hi = newton_extremum(c0, c1, c2, c3, c4, c5, c6, c7, at_hi)
+    return (ti.min(lo, polynomial(c0, c1, c2, c3, c4, c5, c6, c7, at_lo)[0]),
+            ti.max(hi, polynomial(c0, c1, c2, c3, c4, c5, c6, c7, at_hi)[0]))
+
+
 @ti.func
 def tangent_times(e: ti.template(), phi00, phi01, phi10, phi11):
     """The tangent map of STATE e, applied to Φ."""

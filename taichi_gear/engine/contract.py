@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 # N_LINES: the kernel's section lines 0..3 (conventions.SECTION_LINES), for its modules
-from taichi_gear.conventions import N_COUNTERS, N_LINES
+from taichi_gear.conventions import N_COUNTERS, N_LINES, N_STATES
 
 #: Columns of ``extremes``: min/max of x, v and F_m over the recorded window.
 E_X_MIN, E_X_MAX, E_V_MIN, E_V_MAX, E_FM_MIN, E_FM_MAX = range(6)
@@ -38,6 +38,10 @@ NO_GRAZE = 1e300
 #: closed-form evaluations in the located search, pieces begun at a contact event.
 W_WHOLE, W_EVALUATIONS, W_EVENTS = range(3)
 N_WORK = 3
+#: Columns of ``mesh_force_range`` (the least and the greatest F_m) and of ``dte_moments``
+#: (∫x dt and ∫x² dt), over the recorded window.
+F_LEAST, F_GREATEST = range(2)
+DTE_FIRST, DTE_SECOND = range(2)
 #: Columns of a point row of the kernel's input (launch.point_array): ω, F, ε, x0, v0.
 P_OMEGA, P_F, P_EPS, P_X0, P_V0 = range(5)
 N_POINT_PARAMS = 5
@@ -55,13 +59,13 @@ NEEDS_LYAPUNOV, NEEDS_DIAGNOSTICS = "lyapunov", "diagnostics"
 #: maxima of the odd ones (the extremes); the smallest, NaN ignored; the smallest in
 #: magnitude, its sign kept (a signed distance), NaN ignored; the mean weighted by each
 #: part's periods; the last part's; the bits of all, with STATUS_HIT_OVERFLOW where the
-#: joined crossings overflow the kept ones.
+#: joined crossings overflow the kept ones; the largest, NaN ignored.
 JOIN_CONCAT, JOIN_HITS, JOIN_HIT_PERIODS, JOIN_SUM, JOIN_FIRST = (
     "concat", "hits", "hit periods", "sum", "first")
-JOIN_RANGE, JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS = (
-    "range", "min", "nearest", "mean", "last", "bits")
+JOIN_RANGE, JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS, JOIN_MAX = (
+    "range", "min", "nearest", "mean", "last", "bits", "max")
 JOINS = (JOIN_CONCAT, JOIN_HITS, JOIN_HIT_PERIODS, JOIN_SUM, JOIN_FIRST, JOIN_RANGE,
-         JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS)
+         JOIN_MIN, JOIN_NEAREST, JOIN_MEAN, JOIN_LAST, JOIN_BITS, JOIN_MAX)
 
 
 @dataclass(frozen=True)
@@ -77,10 +81,11 @@ class Sizes:
 class Buffer:
     """One per-point output buffer: its name (also its RawRun field), type, initial value
     (a scalar), per-point dimensions (numbers, or the names of `Sizes` fields), what it
-    holds, how the launches of a record cut into parts join (one of JOINS), and whether a
-    settled point of a staged run takes its value from its orbit (analysis.stages: its
-    strobe points, end state, counts and status) or holds ``empty``, as where nothing was
-    recorded."""
+    holds, how the launches of a record cut into parts join (one of JOINS), and how a
+    settled point of a staged run gets its value (analysis.stages): from its orbit
+    (``from_orbit``: its strobe points, end state, counts and status), from one pass round
+    its orbit (``orbit_pass``: the sums of that pass scaled to the record, the extremes as
+    they are), or ``empty``, as where nothing was recorded."""
 
     name: str
     dtype: object
@@ -89,6 +94,7 @@ class Buffer:
     doc: str
     join: str
     from_orbit: bool = False
+    orbit_pass: bool = False
     needs: str | None = None  # NEEDS_*: NaN in a RawRun of a run without it
 
     @property
@@ -222,6 +228,21 @@ KERNEL_BUFFERS = (
            "the exact integrator's work (W_* columns): grid steps taken whole by the "
            "propagator, closed-form evaluations of the located search, and pieces begun "
            "at a contact event (0 for RK4)", JOIN_SUM),
+    Buffer("state_time", np.float64, 0.0, (N_STATES,),
+           "time spent in each meshing state over the recorded window (conventions.STATE_*)",
+           JOIN_SUM, orbit_pass=True),
+    Buffer("impacts", np.int32, 0, (),
+           "back-side impacts (entries into back-side contact) over the recorded window",
+           JOIN_SUM, orbit_pass=True),
+    Buffer("impact_speed", np.float64, 0.0, (),
+           "the largest |v| at a back-side impact over the recorded window (0 if none)",
+           JOIN_MAX, orbit_pass=True),
+    Buffer("dte_moments", np.float64, 0.0, (2,),
+           "∫x dt and ∫x² dt over the recorded window (DTE_* columns; record.add_dte_moments)",
+           JOIN_SUM, orbit_pass=True),
+    Buffer("mesh_force_range", np.float64, np.nan, (2,),
+           "the least and the greatest dynamic mesh force F_m over the recorded window "
+           "(F_* columns; record.track_mesh_force)", JOIN_RANGE, orbit_pass=True),
 )
 
 #: A single trajectory's history (allocated for the points with a history, else for one).

@@ -38,13 +38,17 @@ from .closed_form import (
     HERMITE_ERROR,
     LANE,
     ROUNDING_MARGIN,
+    bernstein_extremes,
+    bernstein_hull,
     contact_propagator,
     derivative_bounds,
     derived_state,
+    force_bernstein,
     free_propagator,
     hull,
     model_acceleration,
     new_piece,
+    piece_moments,
     surfaces_clear,
     trig_amplitudes,
 )
@@ -58,9 +62,16 @@ from .lanes import (
     lnot,
     mask_like,
 )
-from .located import HISTORY_SAMPLES, located_step
+from .located import ENGINEERING_REACH, HISTORY_SAMPLES, located_step
 from .mesh_lookup import Q_D, Q_K_DRIVE, Q_XI_DRIVE, TWO_PI, stage_value
-from .record import add_contact_damping_rate, count_plain_crossings, side_band
+from .record import (
+    add_contact_damping_rate,
+    add_dte_moments,
+    add_state_time,
+    count_plain_crossings,
+    note_mesh_force,
+    side_band,
+)
 
 #: The cache of a lane, per zone z (0 double, 1 single): the contact branch's fundamental
 #: matrix over the zone's grid step (c00 … c11), the free branch's (f01, f11; its first
@@ -143,6 +154,20 @@ def lines_clear(s: ti.template(), k: ti.template(), lo, hi, monotone):
 
 
 @ti.func
+def propagate_tangent(s: ti.template(), mask, p00, p01, p10, p11):
+    """The tangent matrix Φ ← P Φ in the lanes of mask, P the step's propagator (the
+    monodromy of a whole step is the propagator itself: the motion is linear in x, v)."""
+    n00 = p00 * s.phi00 + p01 * s.phi10
+    n01 = p00 * s.phi01 + p01 * s.phi11
+    n10 = p10 * s.phi00 + p11 * s.phi10
+    n11 = p10 * s.phi01 + p11 * s.phi11
+    s.phi00 = ti.select(mask, n00, s.phi00)
+    s.phi01 = ti.select(mask, n01, s.phi01)
+    s.phi10 = ti.select(mask, n10, s.phi10)
+    s.phi11 = ti.select(mask, n11, s.phi11)
+
+
+@ti.func
 def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
     """One grid step of the exact integrator: whole by the propagator in the lanes where
     nothing can happen in it, located one lane at a time in the others."""
@@ -192,20 +217,19 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
         v_margin = m5 * h4 + margin * (1.0 + w + ti.sqrt(kap) + c0)
         records = lnot(lines_clear(s, k, lo, hi, (v_lo - v_margin > 0.0)
                                    | (v_hi + v_margin < 0.0)))
+        # a step too long for the degree-7 rules takes the located search's cut pieces
+        long = h * ti.max(w, ti.select(contact, rk, c0)) > ENGINEERING_REACH
+        records = records | (whole & long)
+        whole_step_engineering(s, whole & lnot(long), xb, vb, a0, a1, ct0, st0, ct1, st1,
+                               kap, damp, ti.select(contact, xi, 0.0),
+                               s.branch * half_backlash, h)
     if ti.static(k.variant.history):  # noqa: SIM102 - compile-time branch
         if s.window_period + k.run.n_transient >= k.run.history_from:
             records = mask_like(s.alive, True)
     count_plain_crossings(s, k, whole & lnot(records), xb)
     x_start, v_start = s.x, s.v
     if ti.static(k.variant.lyapunov):
-        n00 = p00 * s.phi00 + p01 * s.phi10
-        n01 = p00 * s.phi01 + p01 * s.phi11
-        n10 = p10 * s.phi00 + p11 * s.phi10
-        n11 = p10 * s.phi01 + p11 * s.phi11
-        s.phi00 = ti.select(whole, n00, s.phi00)
-        s.phi01 = ti.select(whole, n01, s.phi01)
-        s.phi10 = ti.select(whole, n10, s.phi10)
-        s.phi11 = ti.select(whole, n11, s.phi11)
+        propagate_tangent(s, whole, p00, p01, p10, p11)
     if ti.static(k.variant.diagnostics):  # noqa: SIM102 - compile-time branch
         if s.recording:
             add_contact_damping_rate(s, whole, h, damp)
@@ -230,6 +254,31 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template()):
                                       lane_value(v_start, lane), ct0, st0, 1.0, 0.0, 0.0, 1.0)
                 located_step(s, k, step, lane, q, p, start, end, lane_value(whole, lane) != 0)
         s.band_lo, s.band_hi = side_band(s.sides, k)
+
+
+@ti.func
+def whole_step_engineering(s: ti.template(), whole, xb, vb, a0, a1, ct0, st0, ct1, st1, kap,
+                           damp, xi, bd, h):
+    """The engineering sums of the lanes of ``whole`` over their step (from the block's x,
+    v to xb, vb; accelerations a0, a1; the forcing's cos, sin at both ends; κ, c and ξ of
+    the branch, bD its surface): the time in its state, the moments of x (piece_moments)
+    and F_m's extremes on the step's degree-7 interpolant, sought where the hull of its
+    control points reaches beyond the running ones (closed_form.force_bernstein)."""
+    w, forcing = s.omega, s.eps_omega2
+    j0 = -forcing * w * st0 - damp * a0 - kap * s.v
+    j1 = -forcing * w * st1 - damp * a1 - kap * vb
+    q0 = -forcing * w * w * ct0 - damp * j0 - kap * a0
+    q1 = -forcing * w * w * ct1 - damp * j1 - kap * a1
+    add_state_time(s, whole, h)
+    first, second = piece_moments(s.x, s.v, a0, j0, xb, vb, a1, j1, h)
+    add_dte_moments(s, whole, first, second)
+    b0, b1, b2, b3, b4, b5, b6, b7 = force_bernstein(kap, xi, bd, s.x, s.v, a0, j0, q0, xb,
+                                                     vb, a1, j1, q1, h)
+    lo, hi = bernstein_hull(b0, b1, b2, b3, b4, b5, b6, b7)
+    wider = whole & ((hi > s.fm_max) | (lo < s.fm_min))
+    if any_lane(wider):
+        least, greatest = bernstein_extremes(b0, b1, b2, b3, b4, b5, b6, b7)
+        note_mesh_force(s, wider, least, greatest)
 
 
 @ti.func

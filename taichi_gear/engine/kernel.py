@@ -37,6 +37,7 @@ from .contract import (
 from .events import plain_step
 from .lanes import (
     BLOCK_TYPES,
+    ENGINEERING_F64,
     STEP_TYPES,
     any_lane,
     f64,
@@ -46,7 +47,7 @@ from .lanes import (
     lnot,
     mask_like,
 )
-from .mesh_lookup import Q_D, TWO_PI, stage_value
+from .mesh_lookup import NODE_END, NODE_START, Q_D, TWO_PI, stage_value
 from .model import contact_branch, contact_state
 from .record import (
     UNBOUNDED,
@@ -58,6 +59,7 @@ from .record import (
     side_band,
     sides_of,
     track_extremes,
+    track_mesh_force,
 )
 
 _TAICHI_TYPES = {np.dtype(np.float64): ti.f64, np.dtype(np.int32): ti.i32}
@@ -143,6 +145,8 @@ def start_block(s: ti.template(), k: ti.template(), p0):
                                   lanes_like(s.x, UNBOUNDED))
     s.x_max, s.v_max, s.fm_max = (lanes_like(s.x, -UNBOUNDED), lanes_like(s.x, -UNBOUNDED),
                                   lanes_like(s.x, -UNBOUNDED))
+    for name in ti.static(ENGINEERING_F64):
+        s[name] = zero
     s.flags = int_lanes_like(s.branch, 0)
     s.alive = mask_like(s.branch, True)
 
@@ -198,6 +202,8 @@ def grid_step(s: ti.template(), k: ti.template(), step: ti.template(), m):
         zone_switch = step.zone != k.run.zone[j - 1]
     if zone_switch:
         switch_zone(s, k, step)
+        if s.recording:
+            track_mesh_force(s, k, j, NODE_START)
     # (a scheme with history samples of its own takes them itself)
     own = ti.static(k.variant.history and not hasattr(k.variant.scheme, "history_samples"))
     if ti.static(own):  # noqa: SIM102 - compile-time branch
@@ -251,8 +257,9 @@ def integrate_points(run: RUN_PACK, variant: ti.template()):
                     grid_step(s, k, step, m)
                     if not any_alive(s, k):
                         break
-                    if ti.static(variant.diagnostics):  # noqa: SIM102 - compile-time branch
-                        if s.recording:
+                    if s.recording:
+                        track_mesh_force(s, k, j, NODE_END)
+                        if ti.static(variant.diagnostics):
                             track_extremes(s, k, j)
                 if not any_alive(s, k):
                     break

@@ -52,15 +52,19 @@ def max_points_per_launch(lanes: int, stride: int) -> int:
 #: x, v, the branch (conventions.BRANCH_*), the meshing state 0–4, the side mask (bit i set:
 #: x on or above section line i) and the band [lo, hi) in which x keeps its sides; the
 #: tangent map since the period began (phi) and the running tangent vector (u); the
-#: window's sums and extremes; the status bits and the alive mask.
+#: window's sums and extremes: the engineering sums (the time since the lane's meshing
+#: state last changed, whose state's total it then joins in the point's buffer, and ∫x and
+#: ∫x²: few members, for every member of the block is carried through the whole loop, the
+#: transient's included); the status bits and the alive mask.
+ENGINEERING_F64 = ("state_clock", "dte_first", "dte_second")
 BLOCK_F64 = ("omega", "F", "eps_omega2", "period", "x", "v", "band_lo", "band_hi",
              "phi00", "phi01", "phi10", "phi11", "u0", "u1", "log_growth", "damping",
-             "x_min", "x_max", "v_min", "v_max", "fm_min", "fm_max")
+             "x_min", "x_max", "v_min", "v_max", "fm_min", "fm_max", *ENGINEERING_F64)
 BLOCK_I32 = ("branch", "state", "sides", "flags")
 #: What the full search of a step (events.event_step) changes in a block, and what it
 #: reads besides: the members a one-lane block copies in and out.
 ONE_LANE_WRITES = ("x", "v", "branch", "state", "sides", "phi00", "phi01", "phi10", "phi11",
-                   "damping", "flags")
+                   "damping", "flags", "fm_min", "fm_max", *ENGINEERING_F64)
 ONE_LANE_READS = ("F", "eps_omega2") + ONE_LANE_WRITES
 
 

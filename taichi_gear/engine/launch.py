@@ -271,6 +271,7 @@ _JOINS = {
     C.JOIN_MEAN: lambda b, values, w, shares, r: sum(s * v for s, v in zip(shares, values)),
     C.JOIN_LAST: lambda b, values, *_: values[-1],
     C.JOIN_BITS: _join_bits,
+    C.JOIN_MAX: lambda b, values, *_: np.fmax.reduce(values),
 }
 
 

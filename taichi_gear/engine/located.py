@@ -22,29 +22,43 @@ Two passes over the same pieces, so that what a run records never changes its mo
 
 import taichi as ti
 
-from taichi_gear.conventions import BRANCH_FREE, STATUS_EVENT_LIMIT
+from taichi_gear.conventions import BRANCH_BACK, BRANCH_FREE, STATUS_EVENT_LIMIT
 from taichi_gear.params import EXACT_STEPS
 
 from .closed_form import (
     HERMITE_ERROR,
     ROUNDING_MARGIN,
+    bernstein_extremes,
+    bernstein_hull,
     derived_state,
     find_root,
+    force_bernstein,
     hull,
     keeps_sign,
     model_acceleration,
     new_piece,
+    piece_moments,
     piece_state,
     surface_crossed,
     surfaces_clear,
     tangent_times,
 )
 from .contract import N_LINES
-from .lanes import f64, i32, int_lanes_like, lane_value, lanes_like, lnot, with_lane
+from .lanes import (
+    f64,
+    i32,
+    int_lanes_like,
+    lane_value,
+    lanes_like,
+    lnot,
+    with_lane,
+)
 from .model import contact_state
 from .record import (
+    close_state_time,
     count_state_entry,
     note_extremum,
+    note_impact,
     record_crossing,
     section_level,
     side_band,
@@ -65,6 +79,9 @@ MAX_PIECES = 9
 #: taken on the closed form between the grid's nodes (whatever params.EXACT_STEPS is).
 HISTORY_PER_PERIOD = 256
 HISTORY_SAMPLES = HISTORY_PER_PERIOD // EXACT_STEPS
+#: The longest part, in radians of a piece's fastest motion max(ω, √κ, c0), over which the
+#: engineering sums take one degree-7 rule (its error then below 1e-8 of the part's x²).
+ENGINEERING_REACH = 1.0
 #: The walks: the motion (contact surfaces decide), or the records (section lines).
 DYNAMICS, RECORDS = 0, 1
 
@@ -309,6 +326,8 @@ def walk(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template
             break
         t, e0 = t1, e1
         d *= 2.0
+    if not event:  # the walk's end (not the last monotone interval's, which may fall short)
+        t_event, e_event = tb, e_b
     return event, t_event, e_event, surface, direction
 
 
@@ -364,6 +383,50 @@ def track_sample(s: ti.template(), lane, x, v, force):
 
 
 @ti.func
+def piece_engineering(s: ti.template(), k: ti.template(), lane, p: ti.template(),
+                      q: ti.template(), ta, e_a: ti.template(), tb, e_b: ti.template(), whole):
+    """The engineering sums of lane ``lane`` over piece p from ta (STATE e_a) to tb (e_b)
+    (exact.whole_step_engineering for one piece): the time in its state, the moments of x
+    and F_m's extremes on degree-7 interpolants, in parts of at most ENGINEERING_REACH
+    radians of its fastest motion (max(ω, √κ, c0)), each part's end on the closed form.
+    Where the step was taken ``whole`` (located only for its records), only a step too
+    long for one part: the others have their sums from the whole step."""
+    rate = ti.max(q.w, ti.select(p.branch != BRANCH_FREE, ti.sqrt(p.kap), q.c0))
+    span = tb - ta
+    parts = ti.max(1, ti.cast(ti.ceil(span * rate / ENGINEERING_REACH), i32))
+    if lnot(whole) | (parts > 1):
+        s.state_clock = with_lane(s.state_clock, lane, lane_value(s.state_clock, lane) + span)
+        e0 = e_a
+        t0 = ta
+        for part in range(parts):  # dynamic: one copy of the sums
+            t1, e1 = tb, e_b
+            if part < parts - 1:
+                t1 = ta + span * (part + 1) / parts
+                e1 = piece_state(p, q, t1)
+            add_part_engineering(s, lane, p, q, e0, e1, t1 - t0)
+            t0, e0 = t1, e1
+
+
+@ti.func
+def add_part_engineering(s: ti.template(), lane, p: ti.template(), q: ti.template(),
+                         e0: ti.template(), e1: ti.template(), d):
+    """The moments of x and F_m's extremes of one part of length d of piece p, from STATE
+    e0 to e1, added to lane ``lane``'s."""
+    first, second = piece_moments(e0.x, e0.v, e0.a, e0.j, e1.x, e1.v, e1.a, e1.j, d)
+    s.dte_first = with_lane(s.dte_first, lane, lane_value(s.dte_first, lane) + first)
+    s.dte_second = with_lane(s.dte_second, lane, lane_value(s.dte_second, lane) + second)
+    b0, b1, b2, b3, b4, b5, b6, b7 = force_bernstein(
+        p.kap, p.damp - q.c0, p.branch * q.D, e0.x, e0.v, e0.a, e0.j, e0.s4, e1.x, e1.v, e1.a,
+        e1.j, e1.s4, d)
+    lo, hi = bernstein_hull(b0, b1, b2, b3, b4, b5, b6, b7)
+    fm_lo, fm_hi = lane_value(s.fm_min, lane), lane_value(s.fm_max, lane)
+    if (hi > fm_hi) | (lo < fm_lo):
+        least, greatest = bernstein_extremes(b0, b1, b2, b3, b4, b5, b6, b7)
+        s.fm_min = with_lane(s.fm_min, lane, ti.min(fm_lo, least))
+        s.fm_max = with_lane(s.fm_max, lane, ti.max(fm_hi, greatest))
+
+
+@ti.func
 def cross_surface(s: ti.template(), k: ti.template(), step: ti.template(), w: ti.template(),
                   lane, p: ti.template(), q: ti.template(), t_event, e_event: ti.template(),
                   surface, direction):
@@ -384,6 +447,8 @@ def cross_surface(s: ti.template(), k: ti.template(), step: ti.template(), w: ti
         jump = (e_next.a - a_minus) / e_event.v
         w.phi10 += jump * w.phi00
         w.phi11 += jump * w.phi01
+    if s.recording and (new_branch == BRANCH_BACK):  # a back-side impact
+        note_impact(k, s.p0 + lane, e_event.v)
     w.branch = new_branch
     enter_state(s, k, lane, contact_state(step.zone, new_branch), step.zone)
     w.events += 1
@@ -395,6 +460,9 @@ def enter_state(s: ti.template(), k: ti.template(), lane, state, zone):
     """Lane ``lane`` enters meshing state ``state`` (record.enter_states for one lane)."""
     if s.recording and (state != lane_value(s.state, lane)):
         count_state_entry(k, s.p0 + lane, state, zone)
+        close_state_time(k, s.p0 + lane, lane_value(s.state, lane),
+                         lane_value(s.state_clock, lane))
+        s.state_clock = with_lane(s.state_clock, lane, 0.0)
     s.state = with_lane(s.state, lane, state)
 
 
@@ -446,6 +514,8 @@ def located_step(s: ti.template(), k: ti.template(), step: ti.template(), lane,
                     e_b = e_event
                     if event:
                         e_b.x = surface  # the piece ends on the surface
+        if s.recording:
+            piece_engineering(s, k, lane, p, q, t, e0, t_event, e_b, whole)
         if ti.static(k.variant.history or k.variant.diagnostics):
             record_samples(s, k, step, lane, p, q, t, e0, t_event, h)
         if not event:

@@ -10,6 +10,7 @@ plain stores, never atomics. Loops over the lanes of a mask are dynamic (``range
 import taichi as ti
 
 from taichi_gear.conventions import (
+    BRANCH_BACK,
     BRANCH_FREE,
     EVENT_P,
     EVENT_Q,
@@ -23,7 +24,19 @@ from taichi_gear.conventions import (
     ZONE_SINGLE,
 )
 
-from .contract import E_FM_MAX, E_FM_MIN, E_V_MAX, E_V_MIN, E_X_MAX, E_X_MIN, N_LINES
+from .contract import (
+    DTE_FIRST,
+    DTE_SECOND,
+    E_FM_MAX,
+    E_FM_MIN,
+    E_V_MAX,
+    E_V_MIN,
+    E_X_MAX,
+    E_X_MIN,
+    F_GREATEST,
+    F_LEAST,
+    N_LINES,
+)
 from .integrate import (
     gap,
     gap_slope_coefficients,
@@ -33,7 +46,7 @@ from .integrate import (
     unit_quadratic_root,
 )
 from .lanes import any_lane, int_lanes_like, lane_value, lanes_like, lnot, with_lane
-from .mesh_lookup import M_H, M_XI, NODE_END, NODE_START, mesh_node, mesh_row
+from .mesh_lookup import M_H, M_XI, NODE_START, mesh_node, mesh_row
 from .model import acceleration, mesh_force
 
 #: The bounds of an empty band, and the start of the running minima and maxima.
@@ -95,7 +108,17 @@ def enter_states(s: ti.template(), k: ti.template(), new_state, zone, mask):
         for lane in range(changed.n):  # dynamic: one copy of the code
             if lane_value(changed, lane) != 0:
                 count_state_entry(k, s.p0 + lane, lane_value(new_state, lane), zone)
+                close_state_time(k, s.p0 + lane, lane_value(s.state, lane),
+                                 lane_value(s.state_clock, lane))
+        s.state_clock = ti.select(changed, 0.0, s.state_clock)
     s.state = ti.select(mask, new_state, s.state)
+
+
+@ti.func
+def close_state_time(k: ti.template(), p, state, clock):
+    """Point p leaves meshing state ``state`` after ``clock`` in it: its time in the state
+    (the ``state_time`` buffer, which starts at 0 in every launch)."""
+    k.run.state_time[p, state] += clock
 
 
 @ti.func
@@ -305,15 +328,89 @@ def record_history_step(s: ti.template(), k: ti.template(), i, j):
 
 @ti.func
 def track_extremes(s: ti.template(), k: ti.template(), j):
-    """min/max of x, v and F_m at the step ends of the recorded window."""
-    fm = mesh_force(s.x, s.v, mesh_node(k, j, NODE_END, s.branch), s.branch)
+    """min/max of x and v at the step ends of the recorded window (F_m's:
+    track_mesh_force)."""
     live = s.alive
     s.x_min = ti.select(live, ti.min(s.x_min, s.x), s.x_min)
     s.x_max = ti.select(live, ti.max(s.x_max, s.x), s.x_max)
     s.v_min = ti.select(live, ti.min(s.v_min, s.v), s.v_min)
     s.v_max = ti.select(live, ti.max(s.v_max, s.v), s.v_max)
-    s.fm_min = ti.select(live, ti.min(s.fm_min, fm), s.fm_min)
-    s.fm_max = ti.select(live, ti.max(s.fm_max, fm), s.fm_max)
+
+
+@ti.func
+def track_mesh_force(s: ti.template(), k: ti.template(), j, node: ti.template()):
+    """min/max of the dynamic mesh force F_m (MODEL.md §2) at a node of step j (NODE_END
+    after each step, NODE_START after a zone switch, where F_m jumps) in the recorded
+    window: the RK4 engine's extremes, to O(h²) between its steps (and at its contact
+    events, events.accept_substep); the exact integrator adds each piece's own
+    (engine.exact)."""
+    fm = mesh_force(s.x, s.v, mesh_node(k, j, node, s.branch), s.branch)
+    note_mesh_force(s, s.alive, fm, fm)
+
+
+@ti.func
+def note_mesh_force(s: ti.template(), mask, least, greatest):
+    """F_m's running extremes, in the lanes of mask, lowered to ``least`` and raised to
+    ``greatest``."""
+    s.fm_min = ti.select(mask, ti.min(s.fm_min, least), s.fm_min)
+    s.fm_max = ti.select(mask, ti.max(s.fm_max, greatest), s.fm_max)
+
+
+@ti.func
+def add_state_time(s: ti.template(), mask, d):
+    """A time d spent in each lane's meshing state, in the lanes of mask: on its clock,
+    which joins the state's total when the state changes (enter_states) or the block ends
+    (the window's share of time per state)."""
+    s.state_clock = ti.select(mask, s.state_clock + d, s.state_clock)
+
+
+@ti.func
+def add_dte_moments(s: ti.template(), mask, first, second):
+    """∫x dt and ∫x² dt of a piece, added in the lanes of mask (the RMS of the dynamic
+    transmission error x − x̄ over the window)."""
+    s.dte_first = ti.select(mask, s.dte_first + first, s.dte_first)
+    s.dte_second = ti.select(mask, s.dte_second + second, s.dte_second)
+
+
+@ti.func
+def hermite_moments(x0, v0, x1, v1, h):
+    """∫x dt and ∫x² dt over a step of length h from x, v at its ends, by the two-point
+    Hermite rule h/2 (f₀ + f₁) + h²/12 (f₀' − f₁') (exact for cubics; the RK4 engine's,
+    whose steps are short)."""
+    first = h * (0.5 * (x0 + x1) + h * (v0 - v1) / 12.0)
+    second = h * (0.5 * (x0 * x0 + x1 * x1) + h * (x0 * v0 - x1 * v1) / 6.0)
+    return first, second
+
+
+@ti.func
+def note_impacts(s: ti.template(), k: ti.template(), mask, v):
+    """Back-side impacts in the lanes of mask, at speed |v|: counted in the points'
+    buffers, and the largest speed kept there (rare: not block members)."""
+    if any_lane(mask):
+        for lane in range(mask.n):  # dynamic: one copy of the code
+            if lane_value(mask, lane) != 0:
+                note_impact(k, s.p0 + lane, lane_value(v, lane))
+
+
+@ti.func
+def note_impact(k: ti.template(), p, v):
+    """One back-side impact of point p at velocity v."""
+    k.run.impacts[p] += 1
+    k.run.impact_speed[p] = ti.max(k.run.impact_speed[p], ti.abs(v))
+
+
+@ti.func
+def record_engineering(s: ti.template(), k: ti.template(), mask, x0, v0, x1, v1, h, old_branch,
+                       new_branch):
+    """The engineering sums of the RK4 engine's accepted (sub-)step from (x0, v0) to
+    (x1, v1) over time h, in the lanes of mask, in the recorded window: its time in the
+    state it ran in, its moments of x, and the impact where it ends entering back-side
+    contact."""
+    if s.recording:
+        add_state_time(s, mask, h)
+        first, second = hermite_moments(x0, v0, x1, v1, h)
+        add_dte_moments(s, mask, first, second)
+        note_impacts(s, k, mask & (new_branch == BRANCH_BACK) & (old_branch != BRANCH_BACK), v1)
 
 
 @ti.func
@@ -367,4 +464,9 @@ def finish_block(s: ti.template(), k: ti.template()):
         k.run.extremes[p, E_FM_MIN] = lane_value(s.fm_min, lane)
         k.run.extremes[p, E_FM_MAX] = lane_value(s.fm_max, lane)
         k.run.status[p] = lane_value(s.flags, lane)
+        close_state_time(k, p, lane_value(s.state, lane), lane_value(s.state_clock, lane))
+        k.run.dte_moments[p, DTE_FIRST] = lane_value(s.dte_first, lane)
+        k.run.dte_moments[p, DTE_SECOND] = lane_value(s.dte_second, lane)
+        k.run.mesh_force_range[p, F_LEAST] = lane_value(s.fm_min, lane)
+        k.run.mesh_force_range[p, F_GREATEST] = lane_value(s.fm_max, lane)
 

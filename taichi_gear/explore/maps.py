@@ -15,6 +15,7 @@ import html
 import numpy as np
 
 from taichi_gear.plotting import NOT_COMPUTED_COLOUR
+from taichi_gear.point_fields import HOVER_VALUES, dataset_values
 
 from . import session
 
@@ -93,6 +94,8 @@ def cell_data(result) -> tuple[dict, list, list]:
             "code": [r.code_index[pick].astype(np.int32)], "tle": [tle],
             "attractors": [r.n_attractors[pick].astype(np.int32)],
             "zero_one": [r.zero_one[pick].astype(np.float64)],
+            **{name: [dataset_values(r, name)[pick].astype(np.float64)]
+               for name, _, _ in HOVER_VALUES},
             "xval": [xv], "yval": [yv],
             "x": [x_lo], "y": [y_lo], "dw": [x_hi - x_lo], "dh": [y_hi - y_lo]}
     return data, colours, labels
@@ -123,7 +126,8 @@ class MapView:
         self.tooltips = [(session.NAMES[r.x.name], "@xval{0.000000}"),
                          (session.NAMES[r.y.name], "@yval{0.000000}"),
                          ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
-                         ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}")]
+                         ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}"),
+                         *((tip, f"@{name}{{{form}}}") for name, tip, form in HOVER_VALUES)]
         # reset goes to the whole map, also on a page opened zoomed in (urls)
         edges = {a: (data[a][0], data[a][0] + data[d][0]) for a, d in (("x", "dw"), ("y", "dh"))}
         self.x_range, self.y_range = (

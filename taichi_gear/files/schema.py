@@ -20,6 +20,7 @@ import numpy as np
 
 from taichi_gear.conventions import SECTIONS
 from taichi_gear.point_fields import (  # noqa: F401 (KIND_ATTRS, KIND_MEANINGS: named here too)
+    ENGINEERING_DATASETS,
     FLOQUET_ATTRS,
     KIND_ATTRS,
     KIND_MEANINGS,
@@ -372,6 +373,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "
                        for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
+               *ENGINEERING_DATASETS,
                *(f.name for v in CELL_VALUES if v.added_later for f in v.fields),
                *(f"sections/{s}/min_distance" for s in SECTIONS))
 

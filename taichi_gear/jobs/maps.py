@@ -163,7 +163,7 @@ class MapResult(MapCells):
         names = {"y": self.y.name, "x": self.x.name}
         values = self.datasets()
         data = {f.name.replace("/", "_"): (tuple(names.get(d, d) for d in f.dims),
-                                           values[f.name])
+                                           values[f.name], f.attrs)  # as the file's
                 for f in map_fields(self.ics.count)}
         if self.basin is not None:  # each cell's attractor; the attractors by name
             data["attractor"] = ((self.y.name, self.x.name), self.basin.label)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from taichi_gear.errors import UserError
+from taichi_gear.point_fields import ENGINEERING_DATASETS
 
 
 class UnreadableFile(ValueError, UserError):
@@ -22,8 +25,10 @@ def read_sweep(path):
         raise UnreadableFile(f"cannot read {str(path)!r}: {read_problem(path, err)}") from None
 
 
-#: What ``plot --show`` draws of a map file besides its figure.
-MAP_SHOWS = ("figure", "periods")
+#: What ``plot --show`` draws of a map file besides its figure: the periods run, or one
+#: engineering value of each point (point_fields.ENGINEERING_DATASETS: a state's share by
+#: its dataset's name), of a map or a sweep.
+MAP_SHOWS = ("figure", "periods", *ENGINEERING_DATASETS)
 
 
 def replot(path, out=None, show: str = "figure") -> Path:
@@ -61,9 +66,39 @@ def replot(path, out=None, show: str = "figure") -> Path:
         check_outputs(plot=target)
         plot_periods(result, target)
         return target
+    if show in ENGINEERING_DATASETS:
+        from taichi_gear.jobs.maps import MapResult
+        from taichi_gear.jobs.sweep import SweepResult
+        from taichi_gear.map_plots import plot_point_value
+
+        if not isinstance(result, (MapResult, SweepResult)):
+            raise UnreadableFile(f"--show {show} draws a map or sweep file; {str(path)!r} is "
+                                 "neither")
+        values, label = point_value(result, show)
+        if not np.isfinite(values).any():
+            raise UnreadableFile(f"{str(path)!r} has no {show} (a file of an earlier "
+                                 "version, or no point where it is defined)")
+        check_outputs(plot=target)
+        plot_point_value(result, values, label, show == "dynamic_factor", target)
+        return target
     check_outputs(plot=target)
     result.plot(target)
     return target
+
+
+def point_value(result, name: str) -> tuple[np.ndarray, str]:
+    """One engineering value of every point of a map or sweep (a field of
+    point_fields.ENGINEERING_FIELDS, or a state's share by its dataset's name) and its
+    label (the dataset's long name and units)."""
+    from taichi_gear.conventions import STATE_NAMES
+    from taichi_gear.point_fields import ENGINEERING_FIELDS, dataset_values
+
+    values = np.asarray(dataset_values(result, name), dtype=float)
+    f = next(f for f in ENGINEERING_FIELDS if name == f.name or name in f.columns)
+    if name in f.columns:
+        return values, f"share of time: {STATE_NAMES[f.columns.index(name)]}"
+    units = f.attrs.get("units", "1")
+    return values, f.attrs["long_name"] + ("" if units == "1" else f" ({units})")
 
 
 def load(path):

@@ -37,8 +37,10 @@ from taichi_gear.files.hdf5 import (
     write_attributes,
 )
 from taichi_gear.files.schema import (
+    ADDED_LATER,
     TRAJECTORY_FIELDS,
     from_datasets,
+    point_field_datasets,
     read_fields,
     to_datasets,
     write_fields,
@@ -124,6 +126,20 @@ class TrajectoryResult(TrajectoryPoint):
             line += f"  [{self.status_text}]"
         return line
 
+    def engineering_text(self) -> str:
+        """One line of the engineering values over the record (analysis.engineering): the
+        dynamic factor and F_m's range, the back-side impacts, the RMS of the dynamic
+        transmission error and the share of time in each meshing state."""
+        if not np.isfinite(self.dynamic_factor):
+            return "no engineering values (the motion diverged)"
+        shares = ", ".join(f"{share:.1%} {name}" for share, name in
+                           zip(self.state_share, STATE_NAMES) if share > 0)
+        impacts = (f"back-side impacts {self.impact_rate:.3g} a period, at |v| up to "
+                   f"{self.impact_speed:.4g}" if self.impact_rate > 0
+                   else "no back-side impact")
+        return (f"dynamic factor {self.dynamic_factor:.4f} (F_m from {self.fm_min:.4g} to "
+                f"{self.fm_max:.4g}); {impacts}; DTE RMS {self.dte_rms:.4g}; time: {shares}")
+
     # ------------------------------------------------------------------ I/O
 
     def save(self, path, extra_attrs: dict | None = None) -> None:
@@ -176,9 +192,7 @@ class TrajectoryResult(TrajectoryPoint):
             poincare = read_fields(f, TRAJECTORY_FIELDS)
             if poincare["floquet/re"].shape != (2,):  # a file of an earlier version
                 poincare["floquet/re"] = poincare["floquet/im"] = np.full(2, np.nan)
-            stored = {**{k: a[ATTRIBUTE_NAMES.get(k, k)]
-                         for k in ("n", *SECTIONS, "code", "tle", "status")},
-                      "zero_one": a.get("zero_one", np.nan),  # absent before its version
+            stored = {**{d.name: _point_attribute(a, d) for d in point_field_datasets(())},
                       "kind": kind_index(str(a["classification"])),
                       **{k: poincare[k] for k in ("floquet/re", "floquet/im")}}
             point = {name: point_field(name).one(value)
@@ -205,6 +219,17 @@ class TrajectoryResult(TrajectoryPoint):
         d = mesh_tables(self.params).D
         d_range = (float(d.min()), float(d.max())) if np.ptp(d) > 0 else None
         return plot_trajectory(self, path, d_range=d_range)
+
+
+def _point_attribute(attrs, dataset):
+    """A point field's dataset of a trajectory file, kept as a root attribute (the kind by
+    its name, the complex ones as datasets: read apart); a dataset added later is its fill
+    in a file of an earlier version."""
+    if dataset.name in ("kind", "floquet/re", "floquet/im"):
+        return None
+    if dataset.name in ADDED_LATER:
+        return attrs.get(dataset.name, dataset.fill)
+    return attrs[ATTRIBUTE_NAMES.get(dataset.name, dataset.name)]
 
 
 EXTREME_NAMES = ("x_min", "x_max", "v_min", "v_max", "Fm_min", "Fm_max")
@@ -327,7 +352,7 @@ def _integrate(params: ModelParams, numerics: Numerics,
         if progress:
             progress(numerics.transient + offset, total)
     raw = join_records(records)
-    classes = classify_run(raw, np.array([omega]), numerics)
+    classes = classify_run(raw, np.array([omega]), numerics, load=np.array([F]))
     period = params.period
     first = numerics.transient + 1  # strobe m is taken at the end of recorded period m
     sections, n_cross = {}, {}

@@ -22,11 +22,12 @@ def run_cli(args, capsys):
     return code, captured.out, captured.err
 
 
-def test_trajectory_prints_one_line_with_code_and_tle(tmp_path, capsys):
+def test_trajectory_prints_its_code_and_tle_then_its_engineering_values(tmp_path, capsys):
     code, out, _ = run_cli(BASE, capsys)
     assert code == 0
     lines = out.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("1-1-1-1-1  TLE = "), out
+    assert len(lines) == 2 and lines[0].startswith("1-1-1-1-1  TLE = "), out
+    assert lines[1].startswith("dynamic factor ") and "DTE RMS" in lines[1], out
     # a stable periodic orbit of this 2-D system: TLE < 0, and λ1 ≥ λ2 with λ1 + λ2 equal
     # to minus the mean damping (Liouville), so TLE ≥ −(mean damping)/2; here the Floquet
     # multipliers are a complex pair, and the bound holds with equality (to the 6 printed

@@ -38,10 +38,10 @@ def normal(line: str) -> str:
     return re.sub(r"wrote \S+", "wrote …", line)
 
 
-def printed(args, capsys, tmp_path) -> str:
+def printed(args, capsys, tmp_path, line: int = 0) -> str:
     capsys.readouterr()
     assert main(args) == 0
-    return capsys.readouterr().out.strip().splitlines()[0]
+    return capsys.readouterr().out.strip().splitlines()[line]
 
 
 @pytest.mark.parametrize("args, start", [
@@ -55,6 +55,12 @@ def test_an_example_prints_what_the_docs_say(args, start, capsys, tmp_path):
     if args[0] == "map":
         args = [*args, "--out", str(tmp_path / "m.h5")]
     assert normal(printed(args, capsys, tmp_path)) == normal(documented(start))
+
+
+def test_a_trajectorys_engineering_line_is_what_the_docs_say(capsys, tmp_path):
+    args = ["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25"]
+    assert normal(printed(args, capsys, tmp_path, line=1)) == normal(
+        documented("dynamic factor 11.4882"))
 
 
 @pytest.mark.slow

@@ -99,3 +99,50 @@ def test_a_one_point_sweep_shows_its_tle():
     assert line.get_marker() not in (None, "None", "") and len(line.get_xdata()) == 1
     left, right = fig.axes[3].get_xlim()
     assert left < 0.1 < right
+
+
+# ---------------------------------------------------------------- engineering values
+
+
+def test_plot_shows_an_engineering_value_of_a_map_and_of_a_sweep(tmp_path, capsys):
+    """`plot --show NAME` draws one engineering value per point: a colour map of a map file,
+    a curve of a sweep file; the figure is a real image, not an empty frame."""
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    from taichi_gear.jobs.maps import MapResult
+
+    path = _small_map(tmp_path, capsys)
+    assert np.isfinite(MapResult.load(path).dynamic_factor).all()
+    sweep = tmp_path / "s.h5"
+    assert run_cli(["sweep", "--param", "omega", "--start", "0.5", "--stop", "1.5", "--num", "6",
+                    "--F", "0.1", "--eps", "0.2", "--out", str(sweep)] + SHORT, capsys)[0] == 0
+    for source, name in ((path, "dynamic_factor"), (path, "share_disengaged"),
+                         (sweep, "impact_rate"), (sweep, "dte_rms")):
+        png = tmp_path / f"{source.stem}_{name}.png"
+        code, _, err = run_cli(["plot", str(source), "--show", name, "--out", str(png)],
+                                 capsys)
+        assert code == 0, err
+        image = mpimg.imread(png)
+        assert image.shape[0] > 200 and np.ptp(image[..., :3]) > 0.5, name
+
+
+def test_plot_refuses_an_engineering_value_where_there_is_none(tmp_path, capsys):
+    """A trajectory file has no map or curve to draw; a map file of an earlier version (no
+    dynamic_factor dataset) says so; an unknown name lists the names --show knows."""
+    import h5py
+
+    path = _small_map(tmp_path, capsys)
+    trajectory = tmp_path / "t.h5"
+    assert run_cli(["trajectory", "--omega", "0.6", "--F", "0.1", "--eps", "0.25", "--out",
+                    str(trajectory)] + SHORT, capsys)[0] == 0
+    png = tmp_path / "fig.png"
+    one_error(*run_cli(["plot", str(trajectory), "--show", "fm_max", "--out", str(png)],
+                       capsys), "draws a map or sweep file", "t.h5")
+    one_error(*run_cli(["plot", str(path), "--show", "fm_peak", "--out", str(png)], capsys),
+              "'fm_peak'", "dynamic_factor", "share_double_back")
+    with h5py.File(path, "r+") as f:
+        del f["dynamic_factor"]
+    one_error(*run_cli(["plot", str(path), "--show", "dynamic_factor", "--out", str(png)],
+                       capsys), "has no dynamic_factor")
+    assert not png.exists()

@@ -18,12 +18,14 @@ def test_a_map_larger_than_memory_is_refused_at_once_with_its_estimate(tmp_path,
     code, stdout, err = run_cli(["map", "--x", "omega:0.2:2:100000", "--y", "F:0.02:0.2:100000",
                                  "--out", str(out)], capsys)
     one_error(code, stdout, err, "10", "GiB of memory", "--max-memory")
-    # 1e10 cells × 101 bytes of the map file's datasets (FILES.md): code, n, p, q, r, s
+    # 1e10 cells × 189 bytes of the map file's datasets (FILES.md): code, n, p, q, r, s
     # (int16: 12), kind, status, n_attractors, visits, settled (int8: 5), periods_run
     # (int32: 4), tle, zero_one, x_end, v_end (float64: 32), the strobe box (4 float32: 16),
-    # floquet/re, floquet/im (2 × 2 float64: 32), in GiB
-    estimate = float(re.search(r"about ([\d.]+) GiB", err).group(1))
-    assert abs(estimate - 1e10 * 101 / 2**30) <= 0.01 * estimate
+    # floquet/re, floquet/im (2 × 2 float64: 32), and the engineering values fm_max,
+    # fm_min, dynamic_factor, impact_speed, impact_rate, dte_rms and the five states'
+    # shares (11 float64: 88), in GiB (printed with a thousands separator)
+    estimate = float(re.search(r"about ([\d,.]+) GiB", err).group(1).replace(",", ""))
+    assert abs(estimate - 1e10 * 189 / 2**30) <= 0.01 * estimate
     assert time.monotonic() - started < 5 and not out.exists()
 
 
@@ -46,14 +48,16 @@ def test_the_map_estimate_counts_every_dataset_of_the_map_file():
 
     # independent count: kind 1, code 2, n p q r s 5×2, tle 8, zero_one 8, status 1,
     # n_attractors 1, x_end and v_end 2×8, the strobe box 4×4, visits 1, periods_run 4,
-    # settled 1, and the two Floquet multipliers' real and imaginary parts 2×2×8
+    # settled 1, the two Floquet multipliers' real and imaginary parts 2×2×8, and the
+    # engineering values: fm_max, fm_min, dynamic_factor, impact_speed, impact_rate,
+    # dte_rms 6×8 and the five states' shares 5×8
     memory, disk = map_needs(1000, 1, Numerics())
-    assert disk == 1000 * (47 + 16 + 1 + 4 + 1 + 32)
+    assert disk == 1000 * (47 + 16 + 1 + 4 + 1 + 32 + 88)
     assert disk < memory <= disk + TILE_MEMORY_BYTES  # the result in memory, and one tile
     # with K initial conditions, ic_code (int16) per initial condition on top
     _, disk4 = map_needs(1000, 4, Numerics())
-    assert disk4 == 1000 * (101 + 2 * 4)
-    assert sum(np.dtype(f.dtype).itemsize for f in map_fields(1)) == 47 + 2 * 8 + 4 * 4 + 1 + 5
+    assert disk4 == 1000 * (189 + 2 * 4)
+    assert sum(np.dtype(f.dtype).itemsize for f in map_fields(1)) == 47 + 2 * 8 + 4 * 4 + 1 + 5 + 88
 
 
 def test_a_batch_spec_with_a_map_larger_than_memory_is_refused(tmp_path, capsys):

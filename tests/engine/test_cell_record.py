@@ -102,22 +102,28 @@ def test_a_settled_point_holds_its_orbits_records_and_every_other_buffer_empty(s
     assert staged.settled.tolist() == [True, False]
     for b in C.KERNEL_BUFFERS:
         value = getattr(staged.raw, b.name)[0]
-        if b.from_orbit:
+        if b.from_orbit or b.orbit_pass:
             continue
         np.testing.assert_array_equal(value, np.full_like(value, b.empty), err_msg=b.name)
     assert np.isfinite(staged.raw.strobe[0]).all() and staged.raw.counts[0].sum() > 0
+    # the orbit pass's sums stand for the whole record: its M = 100 periods of T = 2π/ω
+    # are spent in the five states, whatever the pass's own length
+    np.testing.assert_allclose(staged.raw.state_time[0].sum(), 100 * 2 * np.pi / 2.0,
+                               rtol=1e-12)
+    least, greatest = staged.raw.mesh_force_range[0]
+    assert least < greatest and np.isfinite([least, greatest]).all()
     # the unsettled point's own records: its crossings were counted, its TLE measured
     assert staged.raw.n_hits[1].sum() > 0 and np.isfinite(staged.raw.tle[1])
 
 
 def test_a_settled_points_classification_holds_a_planted_fields_fill(monkeypatch):
     """The fields a settled point's orbit does not give hold their declared fills."""
-    planted = PointField("dynamic_factor", np.float64, -2.0, float, "a new field")
+    planted = PointField("planted_value", np.float64, -2.0, float, "a new field")
     monkeypatch.setattr(stages, "POINT_FIELDS", (*stages.POINT_FIELDS, planted))
     raw = C.RawRun(**C.allocate(3, SIZES), history=None, steps_per_period=np.full(3, 1))
     done = np.array([True, False, True])
     orbits = stages._empty_orbits(raw, Numerics(record=3, n_max=1), done)
-    np.testing.assert_array_equal(orbits.classes["dynamic_factor"], [-2.0, -2.0])
+    np.testing.assert_array_equal(orbits.classes["planted_value"], [-2.0, -2.0])
     assert orbits.classes["floquet"].shape == (2, 2) and orbits.classes["pqrs"].shape == (2, 4)
     assert orbits.raw["strobe"].shape == (2, 3, 2)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from taichi_gear.explore import session
+from taichi_gear.point_fields import ENGINEERING_FIELDS
 
 SHORT = {"transient": 200, "record": 64}
 
@@ -67,6 +68,10 @@ def test_a_map_cell_not_computed_is_refused(small):
         session.point_of(partial, source.result.x.values[0], source.result.y.values[0])
 
 
+#: The engineering values of a map's cells, in the hover.
+ENGINEERING_NAMES = tuple(f.name for f in ENGINEERING_FIELDS)
+
+
 def big_source(small, nx=3000, ny=2500):
     """The small map's file, stretched to nx × ny cells (for what the page sends)."""
     from taichi_gear.axes import Axis
@@ -75,12 +80,34 @@ def big_source(small, nx=3000, ny=2500):
     r = source.result
     rng = np.random.default_rng(0)
     code = rng.integers(-1, len(r.code_table), size=(ny, nx)).astype(np.int16)
-    fields = {name: np.broadcast_to(getattr(r, name)[:1, :1], (ny, nx)).copy()
-              for name in ("tle", "zero_one", "n_attractors")}
+    fields = {name: np.broadcast_to(getattr(r, name)[:1, :1],
+                                    (ny, nx, *np.shape(getattr(r, name))[2:])).copy()
+              for name in ("tle", "zero_one", "n_attractors", *ENGINEERING_NAMES)}
     fields["tle"] = rng.normal(size=(ny, nx))
     result = dataclasses.replace(r, x=Axis("omega", 0.5, 1.5, nx), y=Axis("F", 0.05, 0.2, ny),
                                  code_index=code, **fields)
     return dataclasses.replace(source, result=result)
+
+
+def test_the_map_hover_reads_each_cells_engineering_values(small, tmp_path):
+    from bokeh.document import Document
+    from bokeh.models import HoverTool
+
+    from taichi_gear.explore.page import Page
+
+    source = session.open_source(small / "map.h5")
+    r = source.result
+    page = Page(Document(), source, tmp_path, executor=None)
+    figure = page.doc.get_model_by_name("code-map")
+    cells = figure.renderers[0].data_source.data
+    for name in ("dynamic_factor", "fm_max", "impact_rate", "impact_speed", "dte_rms"):
+        np.testing.assert_array_equal(cells[name][0], getattr(r, name), err_msg=name)
+    # the share disengaged is the third of the five states' (conventions.STATE_NAMES)
+    np.testing.assert_array_equal(cells["share_disengaged"][0], r.state_share[..., 2])
+    assert np.isfinite(cells["dynamic_factor"][0]).all()
+    tips = dict(next(t for t in figure.tools if isinstance(t, HoverTool)).tooltips)
+    assert tips["dynamic factor"] == "@dynamic_factor{0.000}"
+    assert tips["time disengaged"] == "@share_disengaged{0.0%}"
 
 
 def test_a_large_map_is_sent_at_most_1024_cells_a_side_with_its_own_values(small, tmp_path):

@@ -82,8 +82,8 @@ def test_a_new_point_field_is_stored_read_and_given_to_xarray_by_its_declaration
               "floquet": np.array([[0.5 + 0.1j, 0.2], [np.nan, np.nan]]),
               "pqrs": np.array([[1, 0, 1, 0], [0, 0, 0, 0]]), "code": np.array(["1-1-0-1-0",
                                                                                   "chaos"], object),
-              **{f.name: np.zeros(2) for f in POINT_FIELDS
-                 if f.name not in ("floquet", "pqrs", "code")}}
+              **{f.name: np.zeros((2, *((len(f.columns),) if f.columns else ())))
+                 for f in POINT_FIELDS if f.name not in ("floquet", "pqrs", "code")}}
     stored = schema.to_datasets(values)
     assert list(stored["b"]) == [2, 4] and list(stored["floquet/im"][0]) == [0.1, 0.0]
     back = schema.from_datasets(stored)

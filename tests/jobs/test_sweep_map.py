@@ -143,6 +143,8 @@ def test_a_map_as_xarray_holds_its_multipliers_and_the_codes_of_each_initial_con
     x, y = Axis("omega", 0.5, 2.0, 3), Axis("F", 0.05, 0.2, 2)
     one = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=SHORT).to_xarray()
     assert one["floquet_re"].dims == ("F", "omega", "multiplier") and "ic_code" not in one
+    assert one["dynamic_factor"].attrs["long_name"] == "dynamic factor fm_max / F"  # as a file
+    assert one["impact_rate"].attrs["units"] == "1 / mesh period"
     several = behaviour_map(x, y, fixed={"eps": 0.25}, numerics=SHORT,
                             ics=InitialConditions(2))
     ds = several.to_xarray()
