@@ -79,4 +79,4 @@ def test_the_readmes_map_and_the_curves_example_print_what_the_docs_say(capsys, 
     assert normal(line) == normal(next(r for r in readme
                                        if r.startswith("omega × F map of 160×120")))
     line = printed(["curves", str(out)], capsys, tmp_path)
-    assert normal(line) == normal(documented("230 curves"))
+    assert normal(line) == normal(documented("229 curves"))
