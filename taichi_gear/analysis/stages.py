@@ -325,8 +325,8 @@ def _orbit_pass(result: _Orbits, rows: np.ndarray, states: np.ndarray, d_n: int,
     periods = d_n * -(-2 // d_n)  # whole turns, at least the two periods a record needs
     starts = states.copy()
     starts[:, 3:5] = result.record_start[rows]
-    one_pass = numerics.replace(transient=0, record=periods, n_max=1, lyapunov=False,
-                                history_periods=0)
+    # the stages' own kernel variant (Lyapunov as theirs: RK4 compiles one per setting)
+    one_pass = numerics.replace(transient=0, record=periods, n_max=1, history_periods=0)
     raw = run_points(starts, params, one_pass, tables=tables, max_hits=0)
     scale = numerics.record / periods
     for b in KERNEL_BUFFERS:
@@ -338,7 +338,7 @@ def _orbit_pass(result: _Orbits, rows: np.ndarray, states: np.ndarray, d_n: int,
                     value = np.rint(value)
             result.raw[b.name][rows] = value
     engineering = engineering_fields(raw, states[:, 0], states[:, 1],
-                                np.full(rows.size, KIND_PERIODIC))
+                                     np.full(rows.size, KIND_PERIODIC))
     for name, value in engineering.items():
         result.classes[name][rows] = value
 

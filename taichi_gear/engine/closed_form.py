@@ -136,6 +136,15 @@ def model_acceleration(x, v, ct, branch, kap, damp, half_backlash, F, forcing):
     return F + forcing * ct - damp * v - kap * (x - branch * half_backlash)
 
 
+@ti.func
+def higher_derivatives(v, a, ct, st, kap, damp, w, forcing):
+    """x‴ and x⁗ on a piece (numbers or lane vectors), from x′, x″ and the forcing's cos ωt,
+    sin ωt, by differentiating x″ = F + A cos ωt − c x′ − κ (x − bD)."""
+    jerk = -forcing * w * st - damp * a - kap * v
+    snap = -forcing * w * w * ct - damp * jerk - kap * a
+    return jerk, snap
+
+
 PIECE = ti.types.struct(branch=i32, kap=f64, damp=f64, sig=f64, beta=f64, xs=f64, R=f64,
                         S=f64, u0=f64, u1=f64, tp=f64, m2=f64, m3=f64, m4=f64, m5=f64,
                         scale=f64)
@@ -176,8 +185,7 @@ def derived_state(p: ti.template(), q: ti.template(), x, v, ct, st, t00, t01, t1
     """The STATE of the piece from x, v and the forcing's phase: the second, third and
     fourth derivatives of x from the equation of motion (exact, no transcendental)."""
     a = model_acceleration(x, v, ct, p.branch, p.kap, p.damp, q.D, q.F, q.A)
-    jerk = -q.A * q.w * st - p.damp * a - p.kap * v
-    snap = -q.A * q.w * q.w * ct - p.damp * jerk - p.kap * a
+    jerk, snap = higher_derivatives(v, a, ct, st, p.kap, p.damp, q.w, q.A)
     return STATE(x=x, v=v, a=a, j=jerk, s4=snap, ct=ct, st=st, t00=t00, t01=t01, t10=t10,
                  t11=t11)
 

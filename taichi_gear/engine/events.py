@@ -65,6 +65,7 @@ from .record import (
     add_contact_damping,
     count_plain_crossings,
     enter_states,
+    note_impacts,
     note_mesh_force,
     record_engineering,
     record_sections,
@@ -163,8 +164,7 @@ def keep_plain(s: ti.template(), k: ti.template(), piece: ti.template(), mask, m
             add_contact_damping(s, k, mask, m0, mh, m1, piece.h)
     if ti.static(k.variant.lyapunov):
         rk4_tangent(s, k, mask, m0, mh, m1, piece.h)
-    record_engineering(s, k, mask, piece.x, piece.v, piece.xb, piece.vb, piece.h, s.branch,
-                       s.branch)
+    record_engineering(s, mask, piece.x, piece.v, piece.xb, piece.vb, piece.h)
     s.x = ti.select(mask, piece.xb, s.x)
     s.v = ti.select(mask, piece.vb, s.v)
 
@@ -343,11 +343,12 @@ def accept_substep(s: ti.template(), k: ti.template(), step: ti.template(),
     if ti.static(k.variant.lyapunov):
         rk4_tangent(s, k, act, sub.m0, sub.mh, sub.m1, piece.h)
         saltation(s, k, piece, sub, event, sx, new_branch, m_next)
-    record_engineering(s, k, act, piece.x, piece.v, piece.xb, piece.vb, piece.h, s.branch,
-                       ti.select(event, new_branch, s.branch))
-    if s.recording:  # F_m where the contact ends or begins, often its extreme
+    record_engineering(s, act, piece.x, piece.v, piece.xb, piece.vb, piece.h)
+    if s.recording:  # F_m where the contact ends or begins, often its extreme; the impacts
         fm = mesh_force(piece.xb, piece.vb, sub.m1, s.branch)
         note_mesh_force(s, event, fm, fm)
+        note_impacts(s, k, act & event & (new_branch == BRANCH_BACK) & (s.branch != BRANCH_BACK),
+                     piece.vb)
     s.x = ti.select(act, piece.xb, s.x)
     s.v = ti.select(act, piece.vb, s.v)
     s.branch = ti.select(event, new_branch, s.branch)

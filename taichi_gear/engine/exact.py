@@ -45,6 +45,7 @@ from .closed_form import (
     derived_state,
     force_bernstein,
     free_propagator,
+    higher_derivatives,
     hull,
     model_acceleration,
     new_piece,
@@ -264,11 +265,8 @@ def whole_step_engineering(s: ti.template(), whole, xb, vb, a0, a1, ct0, st0, ct
     the branch, bD its surface): the time in its state, the moments of x (piece_moments)
     and F_m's extremes on the step's degree-7 interpolant, sought where the hull of its
     control points reaches beyond the running ones (closed_form.force_bernstein)."""
-    w, forcing = s.omega, s.eps_omega2
-    j0 = -forcing * w * st0 - damp * a0 - kap * s.v
-    j1 = -forcing * w * st1 - damp * a1 - kap * vb
-    q0 = -forcing * w * w * ct0 - damp * j0 - kap * a0
-    q1 = -forcing * w * w * ct1 - damp * j1 - kap * a1
+    j0, q0 = higher_derivatives(s.v, a0, ct0, st0, kap, damp, s.omega, s.eps_omega2)
+    j1, q1 = higher_derivatives(vb, a1, ct1, st1, kap, damp, s.omega, s.eps_omega2)
     add_state_time(s, whole, h)
     first, second = piece_moments(s.x, s.v, a0, j0, xb, vb, a1, j1, h)
     add_dte_moments(s, whole, first, second)

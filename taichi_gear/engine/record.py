@@ -10,7 +10,6 @@ plain stores, never atomics. Loops over the lanes of a mask are dynamic (``range
 import taichi as ti
 
 from taichi_gear.conventions import (
-    BRANCH_BACK,
     BRANCH_FREE,
     EVENT_P,
     EVENT_Q,
@@ -400,17 +399,14 @@ def note_impact(k: ti.template(), p, v):
 
 
 @ti.func
-def record_engineering(s: ti.template(), k: ti.template(), mask, x0, v0, x1, v1, h, old_branch,
-                       new_branch):
+def record_engineering(s: ti.template(), mask, x0, v0, x1, v1, h):
     """The engineering sums of the RK4 engine's accepted (sub-)step from (x0, v0) to
     (x1, v1) over time h, in the lanes of mask, in the recorded window: its time in the
-    state it ran in, its moments of x, and the impact where it ends entering back-side
-    contact."""
+    state it ran in and its moments of x (its impacts: events.accept_substep)."""
     if s.recording:
         add_state_time(s, mask, h)
         first, second = hermite_moments(x0, v0, x1, v1, h)
         add_dte_moments(s, mask, first, second)
-        note_impacts(s, k, mask & (new_branch == BRANCH_BACK) & (old_branch != BRANCH_BACK), v1)
 
 
 @ti.func
