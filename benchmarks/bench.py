@@ -92,7 +92,11 @@ def run_one(name: str, size: int, lyapunov: bool, steps: int | None, out: str) -
         run(points[:2])
         compile_s = time.perf_counter() - t
     else:
-        module = importlib.import_module(f"benchmarks.contenders.{name}")
+        try:
+            module = importlib.import_module(f"benchmarks.contenders.{name}")
+        except ModuleNotFoundError as missing:  # numba is not a dependency of the package
+            Path(out).write_text(json.dumps({"skipped": f"no {missing.name}"}))
+            return
         if hasattr(module, "available") and not module.available():
             Path(out).write_text(json.dumps({"skipped": "no C compiler"}))
             return
