@@ -5,3 +5,7 @@ as one ``error:`` line and exits with 2, without a traceback. Anything else is a
 
 class UserError(Exception):
     """An error in what the user asked for; the message names the bad value."""
+
+
+class OutputError(OSError, UserError):
+    """An output path that cannot be written; the message names the path."""

@@ -104,8 +104,8 @@ def plot_basin_fractions(result, path=None):
               if done.any() else name for a, name in enumerate(result.names)]
     stack.append(result.unidentified[done])
     labels.append("no attractor identified")
-    top.stackplot(x, *stack, colors=colours + [UNIDENTIFIED_COLOUR], labels=labels,
-                  edgecolor="white", linewidth=0.4)
+    _stacked(top, x, stack, colours + [UNIDENTIFIED_COLOUR], labels)
+    top.set_xlim(*_value_range(values))  # the whole sweep, however far it got
     top.set_ylim(0, 1)
     top.set_ylabel("basin fraction")
     handles, texts = top.get_legend_handles_labels()  # in the order of the stack, top first
@@ -138,6 +138,30 @@ def plot_basin_fractions(result, path=None):
                  f"periods, {n.integrator_words(short=True)}, {n.counting} counting",
                  fontsize=11)
     return _saved(fig, path, 150)
+
+
+def _stacked(ax, x, stack, colours, labels) -> None:
+    """Stacked areas over the values ``x``; one value is a stacked bar (an area over a
+    single value would not show)."""
+    if x.size != 1:
+        ax.stackplot(x, *stack, colors=colours, labels=labels, edgecolor="white",
+                     linewidth=0.4)
+        return
+    width = 0.5 * (_value_range(x)[1] - _value_range(x)[0])
+    below = 0.0
+    for values, colour, text in zip(stack, colours, labels):
+        ax.bar(x, values, width=width, bottom=below, color=colour, label=text,
+               edgecolor="white", linewidth=0.4)
+        below = below + values
+
+
+def _value_range(values) -> tuple:
+    """The x range of a sweep's values; a single value in a window around it."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    if hi > lo:
+        return lo, hi
+    half = 0.05 * abs(lo) or 0.5
+    return lo - half, lo + half
 
 
 def plot_periods(result, path=None):

@@ -22,6 +22,7 @@ import numpy as np
 
 from taichi_gear.conventions import mesh_period
 from taichi_gear.errors import UserError
+from taichi_gear.wording import big_number
 
 #: Contact ratio of the paper's gear pair (MODEL.md §1, Table 1).
 CONTACT_RATIO = 1.594988
@@ -307,7 +308,7 @@ class Numerics:
         if needed > MAX_STEPS:
             periods = self.transient + self.record
             raise ParameterError(
-                f"omega={omega:g} needs {needed:,.0f} RK4 steps per mesh period for a time "
+                f"omega={omega:g} needs {big_number(needed)} RK4 steps per mesh period for a time "
                 f"step <= {AUTO_MAX_DT} (at most {MAX_STEPS:,}): {periods} mesh periods would "
                 f"take {needed * periods:.2g} steps per point; give omega >= "
                 f"{2.0 * math.pi / (MAX_STEPS * AUTO_MAX_DT):.3g}")

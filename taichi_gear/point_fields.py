@@ -25,7 +25,13 @@ from dataclasses import dataclass, field, make_dataclass
 
 import numpy as np
 
-from taichi_gear.conventions import KIND_NAMES, SECTIONS, STATE_NAMES, STATUS_MEANINGS
+from taichi_gear.conventions import (
+    KIND_NAMES,
+    SECTION_LINES,
+    SECTIONS,
+    STATE_NAMES,
+    STATUS_MEANINGS,
+)
 
 #: Type of a text dataset (variable-length UTF-8 strings).
 TEXT = "text"
@@ -62,7 +68,8 @@ class PointField:
         columns: the datasets the last axis is stored as, one per column (``pqrs``: p, q,
             r, s); a complex field is stored as ``<name>/re`` and ``<name>/im``.
         extra_dims: dimensions of one point's entry (``multiplier`` for the Floquet pair).
-        attrs: netCDF attributes of its datasets.
+        attrs: netCDF attributes of its datasets; column_attrs: those of each column's
+            dataset on top (its own long_name).
         hover: what the explorer's hover shows of it: (dataset, label, number format in
             Bokeh's notation) for each value shown.
     """
@@ -76,6 +83,7 @@ class PointField:
     columns: tuple = ()
     extra_dims: tuple = ()
     attrs: dict = field(default_factory=dict)
+    column_attrs: tuple = ()
     hover: tuple = ()
 
     @property
@@ -99,18 +107,26 @@ def _copy(value):
 
 POINT_FIELDS = (
     PointField("kind", np.int8, -1, int, "KIND_PERIODIC, KIND_CHAOS, KIND_QUASI_PERIODIC, "
-               "KIND_UNRESOLVED or KIND_DIVERGED", attrs=KIND_ATTRS),
+               "KIND_UNRESOLVED or KIND_DIVERGED",
+               attrs={"long_name": "kind of motion", **KIND_ATTRS}),
     PointField("n", np.int32, -1, int, "period in mesh periods (0 unless periodic)",
-               file_dtype=np.int16),
+               file_dtype=np.int16, attrs={"long_name": "period n in mesh periods (0 unless "
+                                           "periodic)", "units": "mesh period"}),
     PointField("pqrs", np.int32, -1, lambda v: tuple(int(c) for c in v),
                "(P, 4) p, q, r, s per n mesh periods (0 unless periodic)",
-               file_dtype=np.int16, columns=SECTIONS),
+               file_dtype=np.int16, columns=SECTIONS,
+               attrs={"units": "1 / (n mesh periods)"},
+               column_attrs=tuple({"long_name": f"{s}: crossings of x = {SECTION_LINES[s]} "
+                                   "towards the back side, or entries into its state (the "
+                                   "file's counting), per n mesh periods (0 unless "
+                                   "periodic)"} for s in SECTIONS)),
     PointField("code", TEXT, "", str, "code strings, ``n-p-q-r-s`` or the kind's name",
                attrs=CODE_ATTRS),
     PointField("tle", np.float64, np.nan, float, "top Lyapunov exponent (Floquet for "
                "periodic points, finite-time otherwise)", attrs=TLE_ATTRS),
     PointField("status", np.int32, 0, int, "the kernel's status bits, with "
-               "STATUS_IRREGULAR_COUNTS added", file_dtype=np.int8, attrs=STATUS_ATTRS),
+               "STATUS_IRREGULAR_COUNTS added", file_dtype=np.int8,
+               attrs={"long_name": "status bits of the run", **STATUS_ATTRS}),
     PointField("floquet", np.complex128, np.nan, _copy, "(P, 2) complex Floquet multipliers "
                "of periodic points (the eigenvalues of the n-period monodromy matrix, "
                "saltation included), largest modulus first; NaN where not periodic or "
@@ -143,6 +159,8 @@ ENGINEERING_FIELDS = (
                "(P, 5) share of the record's time in each meshing state "
                "(conventions.STATE_NAMES order)", columns=STATE_SHARE_COLUMNS,
                attrs={"long_name": "share of time in the meshing state", "units": "1"},
+               column_attrs=tuple({"long_name": f"share of time in the meshing state {s}"}
+                                  for s in STATE_NAMES),
                hover=(("share_disengaged", "time disengaged", "0.0%"),)),
     PointField("impact_speed", np.float64, np.nan, float, "the largest |v| at entry into "
                "back-side contact (a contact event) over the record; NaN without impacts",

@@ -87,11 +87,12 @@ def _history_panels(ax_x, ax_spec, ax_force, result) -> None:
     ax_x.set_xlabel("time in mesh periods $t/T$")
     ax_x.set_ylabel("$x$")
     orders, amplitude, periods = spectrum(result)
-    keep = (orders > 0) & (orders <= SPECTRUM_ORDERS)
+    keep = (orders > 0) & (orders <= SPECTRUM_ORDERS + 0.5)  # the last multiple's peak whole
     for k in range(1, SPECTRUM_ORDERS + 1):
         ax_spec.axvline(k, color="0.85", lw=0.6, zorder=0)
     ax_spec.semilogy(orders[keep], np.maximum(amplitude[keep], 1e-12), c="k", lw=0.9)
     ax_spec.set_xticks(range(SPECTRUM_ORDERS + 1))
+    ax_spec.set_xlim(0, SPECTRUM_ORDERS + 0.5)
     ax_spec.set_xlabel("frequency / mesh frequency $\\omega$ (grey: multiples of $\\omega$)")
     ax_spec.set_ylabel("amplitude of $x$")
     ax_spec.set_title(f"spectrum of $x$ over the last {periods} periods (Hann window, "

@@ -54,6 +54,7 @@ from taichi_gear.files.hdf5 import (
     parameter_attributes,
     write_attributes,
 )
+from taichi_gear.files.locks import writes
 from taichi_gear.files.schema import (
     N_MULTIPLIERS,
     ORBIT_FIELDS,
@@ -484,7 +485,7 @@ def periodic_orbit(omega: float, F: float, eps: float, n: int = 1, *,
                    x0: float | None = None, v0: float | None = None, transient: int = 0,
                    tol: float = NEWTON_TOL, max_iterations: int = MAX_ITERATIONS,
                    numerics: Numerics | None = None, arch: str | None = None,
-                   out=None, **options) -> Orbit:
+                   out=None, overwrite: bool = False, **options) -> Orbit:
     """The period-n orbit Newton's method reaches from (x0, v0), after ``transient``
     mesh periods of simulation if given.
 
@@ -506,14 +507,17 @@ def periodic_orbit(omega: float, F: float, eps: float, n: int = 1, *,
     start = numerics.replace(x0=numerics.x0 if x0 is None else x0,
                              v0=numerics.v0 if v0 is None else v0)
     return run_orbit(params, start, n, transient=transient, tol=tol,
-                     max_iterations=max_iterations, arch=arch, out=out)
+                     max_iterations=max_iterations, arch=arch, out=out,
+                     overwrite=overwrite)
 
 
+@writes("out")
 def run_orbit(params: ModelParams, numerics: Numerics, n: int, *, transient: int = 0,
               tol: float = NEWTON_TOL, max_iterations: int = MAX_ITERATIONS,
-              arch: str | None = None, out=None) -> Orbit:
+              arch: str | None = None, out=None, overwrite: bool = False) -> Orbit:
     """:func:`periodic_orbit` for validated parameter objects (what the CLI calls); the
-    start is numerics.x0, numerics.v0."""
+    start is numerics.x0, numerics.v0. ``out`` is refused while another run writes it, and
+    if it holds another kind of our files, unless ``overwrite``."""
     from taichi_gear.engine.runtime import ensure_taichi, use_arch
 
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
@@ -522,7 +526,7 @@ def run_orbit(params: ModelParams, numerics: Numerics, n: int, *, transient: int
         raise ParameterError(f"transient must be an integer >= 0, got {transient!r}")
     check_shooting(np.array([n]), tol, max_iterations, np.array([[numerics.x0, numerics.v0]]),
                    numerics.n_max)
-    check_outputs(out)
+    check_outputs(out, kind="orbit", overwrite=overwrite)
     check_point(params, numerics)
     numerics = with_integrator(params, numerics)
     if arch is not None:

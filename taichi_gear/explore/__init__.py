@@ -1,5 +1,5 @@
 """``taichi-gear explore``: a local web page that shows a map or sweep file and inspects any
-of its points in a click (docs/EXPLORE.md). Needs Bokeh (``pip install -e ".[explore]"``);
+of its points in a click (docs/EXPLORE.md). Needs Bokeh (``./bootstrap explore``);
 importing this package does not import it. May import everything but the CLI."""
 
 from .session import RequestError, Source, open_source

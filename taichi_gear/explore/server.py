@@ -196,7 +196,8 @@ def _serve(path, host: str, port: int | None, open_browser: bool, announce) -> N
         from bokeh.application.handlers.function import FunctionHandler
         from bokeh.server.server import Server
     except ImportError:
-        raise ServerError("the explorer needs Bokeh: pip install -e \".[explore]\"") from None
+        raise ServerError("the explorer needs Bokeh: ./bootstrap explore (or pip install "
+                          "'taichi_gear[explore]')") from None
     from .page import build
 
     if ":" in host:

@@ -48,7 +48,7 @@ class Source:
 
 def open_source(path) -> Source:
     """The map or sweep file at ``path``; anything else is a UserError naming it."""
-    from taichi_gear.files.hdf5 import read_problem
+    from taichi_gear.files.hdf5 import file_kind, read_problem
     from taichi_gear.jobs.results import UnreadableFile, load
 
     path = Path(path)
@@ -57,8 +57,7 @@ def open_source(path) -> Source:
         result = load(path)
     except (OSError, ValueError, KeyError) as err:
         raise UnreadableFile(f"cannot read {str(path)!r}: {read_problem(path, err)}") from None
-    kind = type(result).__name__.removesuffix("Result").lower()
-    kind = {"meshcycle": "tables"}.get(kind, kind)  # the file's kind, as FILES.md names it
+    kind = file_kind(path)  # as the file and FILES.md name it
     if kind not in KINDS:
         raise UnreadableFile(f"{str(path)!r} is a {kind} file; the explorer opens a map "
                              "or a sweep file")

@@ -6,8 +6,26 @@ from __future__ import annotations
 import numpy as np
 
 from .hdf5 import PendingH5, write_attributes
+from .schema import COORDINATES, KIND_ATTRS, dimension_scale
 
 FILE_KIND = "basins"
+#: What each dataset of a basins file holds (its long_name; all are dimensionless).
+LONG_NAMES = {
+    "attractor_name": "the attractor's name: its code, with a letter where two share it",
+    "attractor_kind": "kind of motion of the attractor",
+    "fraction": "basin fraction of the attractor at the value",
+    "fraction_error": "binomial standard error of the basin fraction",
+    "code": "n-p-q-r-s code of the attractor at the value ('' where absent)",
+    "strobe_x": "x of the attractor's strobe points at the value (NaN-padded)",
+    "strobe_v": "v of the attractor's strobe points at the value (NaN-padded)",
+    "strobe_box": "box of the attractor's strobe points: x_min, x_max, v_min, v_max",
+    "basin_entropy": "basin entropy S_b of the grid of initial states",
+    "boundary_basin_entropy": "boundary basin entropy S_bb",
+    "safe_fraction": "share of initial states whose attractor visits only safe states",
+    "unidentified_fraction": "share of initial states of no identified attractor",
+    "value_done": "1: the value is computed",
+    "attractor_map": "the attractor each initial state reaches (-1: none identified)",
+}
 
 
 class BasinsFile(PendingH5):
@@ -28,10 +46,12 @@ class BasinsFile(PendingH5):
                   "orbit_point": np.arange(n_max, dtype=np.int16)}
         scales["box_edge"] = np.arange(4, dtype=np.int8)
         for name, values in scales.items():
-            f.create_dataset(name, data=values).make_scale(name)
+            dimension_scale(f, name, values)
         f["box_edge"].attrs["long_name"] = "x_min, x_max, v_min, v_max"
-        f.create_dataset("attractor", shape=(0,), maxshape=(None,), dtype=np.int16,
-                         chunks=(16,)).make_scale("attractor")
+        attractor = f.create_dataset("attractor", shape=(0,), maxshape=(None,),
+                                     dtype=np.int16, chunks=(16,))
+        attractor.make_scale("attractor")
+        attractor.attrs.update(long_name=COORDINATES["attractor"], units="1")
         text = h5py.string_dtype("utf-8")
         self._make("attractor_name", (0,), (None,), text, ("attractor",), None)
         self._make("attractor_kind", (0,), (None,), np.int8, ("attractor",), -1)
@@ -62,6 +82,11 @@ class BasinsFile(PendingH5):
             ds.dims[axis].attach_scale(self.f[dim])
         if np.issubdtype(np.dtype(dtype), np.floating):
             ds.attrs["_FillValue"] = np.array(fill, dtype=dtype)
+        ds.attrs["long_name"] = LONG_NAMES[name]
+        if fill is not None:  # a number
+            ds.attrs["units"] = "1"
+        if name == "attractor_kind":
+            ds.attrs.update(KIND_ATTRS)
 
     def write_value(self, index: int, ids: np.ndarray, names: list, kinds: list, basin,
                     global_label: np.ndarray) -> None:

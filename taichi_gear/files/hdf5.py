@@ -15,12 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from taichi_gear._version import __version__
-from taichi_gear.errors import UserError
+from taichi_gear.errors import OutputError
 from taichi_gear.params import ModelParams, Numerics
-
-
-class OutputError(OSError, UserError):
-    """An output path that cannot be written; the message names the path."""
 
 
 def writability_problem(path: str | os.PathLike, folders_made: bool = False) -> str | None:
@@ -66,9 +62,13 @@ def figure_formats() -> list[str]:
     return sorted(Figure().canvas.get_supported_filetypes())
 
 
-def check_outputs(out=None, plot=None) -> None:
+def check_outputs(out=None, plot=None, kind: str | None = None,
+                  overwrite: bool = False) -> None:
     """Before any work: ``out`` (an HDF5 file) and ``plot`` (a figure) can be written, and
-    each has the suffix of its kind. Raises OutputError naming the path."""
+    each has the suffix of its kind. An existing ``out`` is replaced only if taichi_gear
+    wrote it, and, unless ``overwrite``, only if it is a file of the ``kind`` about to be
+    written (a sweep is not lost to an ``orbit --out`` typo). Raises OutputError naming the
+    path."""
     for path, hdf5 in ((out, True), (plot, False)):
         if path is None:
             continue
@@ -80,12 +80,21 @@ def check_outputs(out=None, plot=None) -> None:
         if hdf5 and path.exists() and not is_ours(path):
             raise OutputError(f"{str(path)!r} exists and is not a taichi_gear file: not "
                               "overwritten (remove it, or choose another --out)")
+        existing = file_kind(path) if hdf5 and kind and not overwrite else None
+        if existing is not None and existing != kind:
+            raise OutputError(f"{str(path)!r} is {_a(existing)} file; this run writes "
+                              f"{_a(kind)} file: not replaced (give --overwrite to replace "
+                              "it, or choose another --out)")
         if not hdf5 and not suffix:
             raise OutputError(f"cannot write {str(path)!r}: a figure needs a suffix that "
                               f"names its format ({', '.join(figure_formats())})")
         if not hdf5 and suffix.lstrip(".") not in figure_formats():
             raise OutputError(f"cannot write {str(path)!r}: unknown figure format "
                               f"{path.suffix!r} (use one of {', '.join(figure_formats())})")
+
+
+def _a(word: str) -> str:
+    return ("an " if word[0] in "aeio" else "a ") + word
 
 
 #: The ``kind`` attribute of each file that taichi_gear writes (docs/FILES.md).
@@ -95,16 +104,22 @@ FILE_KINDS = ("trajectory", "orbit", "sweep", "map", "basins", "tables")
 def is_ours(path) -> bool:
     """Whether ``path`` is an HDF5 file that taichi_gear wrote (its ``kind`` one of
     FILE_KINDS): the only existing files an output may replace."""
+    return file_kind(path) is not None
+
+
+def file_kind(path) -> str | None:
+    """The ``kind`` of the taichi_gear file at ``path`` (one of FILE_KINDS), or None where
+    there is none, or it is not one of ours."""
     import h5py
 
     try:
         with h5py.File(path, "r") as f:
             kind = f.attrs.get("kind")
     except (OSError, ValueError):
-        return False
+        return None
     if isinstance(kind, bytes):
         kind = kind.decode(errors="replace")
-    return isinstance(kind, str) and kind in FILE_KINDS
+    return kind if isinstance(kind, str) and kind in FILE_KINDS else None
 
 
 def readable_by_all(path) -> None:
@@ -118,21 +133,57 @@ def readable_by_all(path) -> None:
 def remove_stale_parts(path: Path) -> None:
     """The temporary files (``.<name>.<pid>.*.part``) that a run killed while writing
     ``path`` left: those of a process that is no longer running on this machine."""
-    for stale in path.parent.glob(f".{path.name}.*.part"):
-        pid = stale.name[len(path.name) + 2:].split(".", 1)[0]
+    for stale in stale_parts(path):
+        with contextlib.suppress(OSError):
+            stale.unlink()
+
+
+def stale_parts(path: Path) -> list[Path]:
+    """The temporary files that runs killed while writing ``path`` left, newest first."""
+    path = Path(path)
+    found = []
+    for part in path.parent.glob(f".{path.name}.*.part"):
+        pid = part.name[len(path.name) + 2:].split(".", 1)[0]
         if pid.isdigit() and not _running(int(pid)):
             with contextlib.suppress(OSError):
-                stale.unlink()
+                found.append((part.stat().st_mtime, part))
+    return [part for _, part in sorted(found, reverse=True)]
+
+
+def adopt_killed_run(out, file_kind: str, attrs: dict, *, ignore: tuple = ()) -> bool:
+    """Where there is no file at ``out`` but a run of these ``attrs`` (as :func:`resumable`
+    compares them) was killed while writing it (SIGKILL, a power cut: no chance to close
+    its file), its temporary file becomes the interrupted file at ``out``, so that
+    --resume goes on from its finished work. It is whole up to its last flush (a tile, a
+    value), since every write is flushed; one that does not open, or is not of this run,
+    is left to remove_stale_parts. Returns whether one was taken."""
+    path = Path(out)
+    if path.exists():
+        return False
+    for part in stale_parts(path):
+        try:
+            resumable(part, file_kind, attrs, ignore=ignore)
+        except (OutputError, ValueError):
+            continue
+        os.replace(part, path)
+        return True
+    return False
 
 
 def _running(pid: int) -> bool:
+    """Whether process ``pid`` runs here: a zombie (killed, not yet reaped by its parent)
+    does not."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # another user's process
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as stat:
+            return stat.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except (OSError, IndexError):
+        return True
 
 
 class PendingFile:
@@ -141,11 +192,19 @@ class PendingFile:
     deletes: the one way every output of taichi_gear appears whole or not at all."""
 
     def __init__(self, path: str | os.PathLike):
+        from .locks import claim
+
         self.path = check_writable(path)
-        remove_stale_parts(self.path)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent,
-                                        prefix=f".{self.path.name}.{os.getpid()}.",
-                                        suffix=".part")
+        claim(self.path)  # one writer per output (files.locks); let go at commit/discard
+        self._claimed = True
+        try:
+            remove_stale_parts(self.path)
+            fd, self.tmp = tempfile.mkstemp(dir=self.path.parent,
+                                            prefix=f".{self.path.name}.{os.getpid()}.",
+                                            suffix=".part")
+        except BaseException:
+            self._let_go()
+            raise
         os.close(fd)
         readable_by_all(self.tmp)
 
@@ -156,10 +215,19 @@ class PendingFile:
             self.discard()
             raise OutputError(f"cannot write {str(self.path)!r}: "
                               f"{err.strerror or err}") from None
+        self._let_go()
 
     def discard(self) -> None:
         with contextlib.suppress(OSError):
             os.unlink(self.tmp)
+        self._let_go()
+
+    def _let_go(self) -> None:
+        from .locks import release
+
+        if self._claimed:
+            self._claimed = False
+            release(self.path)
 
 
 class PendingH5:
@@ -178,16 +246,79 @@ class PendingH5:
             shutil.copyfile(copy_from, self.pending.tmp)
         self.f = h5py.File(self.pending.tmp, "r+" if copy_from is not None else "w")
 
-    def finish(self, complete: bool, elapsed: float) -> None:
+    def finish(self, complete: bool, elapsed: float, compact: bool = False) -> None:
+        """Mark the file complete or not, close it and rename it into place; with
+        ``compact``, rewritten first without the space that deleted objects left (HDF5
+        does not give it back: a resumed map would keep its interrupted stage's records)."""
         self.f.attrs["complete"] = np.int8(complete)
         self.f.attrs["elapsed_s"] = float(elapsed)
         self.f.close()
+        if compact:
+            self._compact()
         self.pending.commit()
+
+    def _compact(self) -> None:
+        import h5py
+
+        fd, copy = tempfile.mkstemp(dir=self.pending.path.parent,
+                                    prefix=f".{self.pending.path.name}.{os.getpid()}.",
+                                    suffix=".part")
+        os.close(fd)
+        try:
+            with h5py.File(self.pending.tmp, "r") as src, h5py.File(copy, "w") as dst:
+                copy_compact(src, dst)
+            readable_by_all(copy)
+            os.replace(copy, self.pending.tmp)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(copy)
+            raise
 
     def abandon(self) -> None:
         with contextlib.suppress(Exception):
             self.f.close()
         self.pending.discard()
+
+
+#: The attributes by which HDF5 ties dimension scales to datasets (remade, not copied).
+SCALE_ATTRIBUTES = ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME")
+#: Bytes of a dataset copied at a time by copy_compact.
+COPY_BLOCK = 64 << 20
+
+
+def copy_compact(src, dst) -> None:
+    """Every group, dataset and attribute of the open file ``src`` into the new file
+    ``dst``, with the same layouts and dimension scales; what ``src`` freed is not copied.
+    (HDF5's own object copy does not carry dimension scales between files.)"""
+    import h5py
+
+    objects = []
+    src.visititems(lambda name, obj: objects.append((name, obj)))
+    for name, obj in objects:  # parents are visited before their members
+        if isinstance(obj, h5py.Group):
+            dst.create_group(name)
+            continue
+        ds = dst.create_dataset(name, shape=obj.shape, dtype=obj.dtype, chunks=obj.chunks,
+                                fillvalue=obj.fillvalue if obj.chunks else None,
+                                track_times=False)
+        rows = max(1, COPY_BLOCK // max(1, obj.dtype.itemsize * int(np.prod(obj.shape[1:]))))
+        for start in range(0, obj.shape[0] if obj.shape else 0, rows):
+            ds[start:start + rows] = obj[start:start + rows]
+        if not obj.shape:
+            ds[()] = obj[()]
+    for name, obj in [("", src), *objects]:
+        target = dst[name] if name else dst
+        for key, value in obj.attrs.items():
+            if key not in SCALE_ATTRIBUTES:
+                target.attrs[key] = value
+        if isinstance(obj, h5py.Dataset) and h5py.h5ds.is_scale(obj.id):
+            target.make_scale(obj.attrs.get("NAME", b"").decode() if isinstance(
+                obj.attrs.get("NAME"), bytes) else str(obj.attrs.get("NAME", "")))
+    for name, obj in objects:
+        if isinstance(obj, h5py.Dataset):
+            for axis, dim in enumerate(obj.dims):
+                for scale in dim.values():
+                    dst[name].dims[axis].attach_scale(dst[scale.name])
 
 
 @contextlib.contextmanager

@@ -47,22 +47,27 @@ class MapWriter(PendingH5):
         super().__init__(path, copy_from=resume_from)
         f = self.f
         self.x_name, self.y_name = x.name, y.name
+        self.resumed = resume_from is not None
         if resume_from is not None:  # an interrupted map of this run: all is allocated
             self.table_written = f["code_table"].size if "code_table" in f else -1
             return
         write_attributes(f, attrs)
         for axis in (x, y):
-            dimension_scale(f, axis.name, axis.values).attrs["long_name"] = axis.name
+            dimension_scale(f, axis.name, axis.values)
         k = ics.shape[0]
         if k > 1:
             ic = dimension_scale(f, "ic", np.arange(k, dtype=np.int32))
             for j, name in enumerate(("ic_x0", "ic_v0")):
-                f.create_dataset(name, data=ics[:, j]).dims[0].attach_scale(ic)
+                ds = f.create_dataset(name, data=ics[:, j])
+                ds.dims[0].attach_scale(ic)
+                ds.attrs.update(long_name=f"{name[3:]} of each initial condition", units="1")
         dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
         allocate_fields(f, map_fields(k), map_sizes(x.num, y.num, k),
                         {"y": y.name, "x": x.name}, chunk=CHUNK)
         tile = dimension_scale(f, "tile", np.arange(tiles, dtype=np.int32))
-        f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8)).dims[0].attach_scale(tile)
+        done = f.create_dataset("tile_done", data=np.zeros(tiles, dtype=np.int8))
+        done.dims[0].attach_scale(tile)
+        done.attrs.update(long_name="1: the tile's rows are computed", units="1")
         self.table_written = -1
 
     def write_tile(self, index: int, rows: slice, data: dict, code_table: list) -> None:
@@ -89,6 +94,7 @@ class MapWriter(PendingH5):
         table = f.create_dataset("code_table", data=np.array(code_table, dtype=object),
                                  dtype=h5py.string_dtype("utf-8"))
         table.dims[0].attach_scale(index)
+        table.attrs["long_name"] = "the n-p-q-r-s codes (and kinds) that code and ic_code index"
         for name in MAP_CODE_FIELDS:
             if name in f and code_table:
                 f[name].attrs["flag_values"] = np.arange(len(code_table), dtype=np.int16)
@@ -111,9 +117,33 @@ class MapWriter(PendingH5):
         write_basin(self.f, basin, {"y": self.y_name, "x": self.x_name})
 
     def finish(self, complete: bool, elapsed: float) -> None:
+        """Close the file and rename it into place. A resumed map, once complete, is
+        rewritten without the space its interrupted run's stage progress held, so that
+        it has the size of the map run without a break."""
         if "code_table" not in self.f:
             self._write_code_table([])
-        super().finish(complete, elapsed)
+        super().finish(complete, elapsed, compact=self.resumed and complete)
+
+
+def write_map(path, result, attrs: dict) -> None:
+    """A whole map file from a map's results object (jobs.maps.MapResult) and its root
+    ``attrs``: the finished tiles written as a map writes them, then its basin."""
+    k = result.ics.count
+    writer = MapWriter(path, result.x, result.y, attrs, result.ics.states(result.numerics),
+                       result.tile_done.size)
+    try:
+        names = [f.name for f in map_fields(k)]
+        data = {name: values for name, values in result.datasets().items() if name in names}
+        for t in np.nonzero(result.tile_done)[0]:
+            rows = slice(t * result.tile_rows, min((t + 1) * result.tile_rows, result.y.num))
+            writer.write_tile(int(t), rows, {n: v[rows] for n, v in data.items()},
+                              list(result.code_table))
+        if result.basin is not None:
+            writer.write_basin(result.basin)
+    except BaseException:
+        writer.abandon()
+        raise
+    writer.finish(result.complete, result.elapsed)
 
 
 def write_basin(f, basin, dim_names: dict) -> None:

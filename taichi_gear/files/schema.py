@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taichi_gear.conventions import SECTIONS
+from taichi_gear.conventions import SECTION_LINES, SECTIONS
 from taichi_gear.point_fields import (  # noqa: F401 (KIND_ATTRS, KIND_MEANINGS: named here too)
     ENGINEERING_DATASETS,
     FLOQUET_ATTRS,
@@ -77,7 +77,9 @@ def point_field_datasets(dims: tuple, code: Field | None = None) -> tuple:
         if pf.name == "code" and code is not None:
             out.append(code)
         elif pf.columns:
-            out += [Field(c, pf.stored_dtype, pf.fill, dims, pf.attrs) for c in pf.columns]
+            out += [Field(c, pf.stored_dtype, pf.fill, dims,
+                          {**pf.attrs, **(pf.column_attrs[i] if pf.column_attrs else {})})
+                    for i, c in enumerate(pf.columns)]
         elif pf.is_complex:
             out += [Field(f"{pf.name}/{part}", np.float64, np.nan, (*dims, *pf.extra_dims),
                           {**pf.attrs, "part": part}) for part in ("re", "im")]
@@ -243,7 +245,7 @@ ATTRACTOR_FIELDS = (
                                              "orbit, else of a cell), or the aperiodic kind"}),
     Field("name", TEXT, "", ("attractor",),
           {"long_name": "the code, with a letter where two attractors share it"}),
-    Field("kind", np.int8, -1, ("attractor",), KIND_ATTRS),
+    Field("kind", np.int8, -1, ("attractor",), {"long_name": "kind of motion", **KIND_ATTRS}),
     Field("n", np.int16, 0, ("attractor",), {"long_name": "period (0: aperiodic)"}),
     Field("confirmed", np.int8, 0, ("attractor",),
           {"long_name": "1: its orbit converged by Newton shooting to a stable orbit"}),
@@ -327,18 +329,29 @@ BOUNDARY_FIELDS = (
 #: Per point of the sweep (``point`` is the swept parameter).
 SWEEP_FIELDS = (
     *point_field_datasets(("point",)),
-    Field("steps_per_period", np.int32, 0, ("point",)),
+    Field("steps_per_period", np.int32, 0, ("point",),
+          {"long_name": "RK4 steps per mesh period (the exact integrator's grid: 16)"}),
     Field("orbit_code", TEXT, "", ("point",),
           {"long_name": "code of the stable periodic orbit Newton's method reaches from the "
            "point's final state ('' where none)"}),
-    Field("x_end", np.float64, np.nan, ("point",)),
-    Field("v_end", np.float64, np.nan, ("point",)),
-    Field("poincare/x", np.float64, np.nan, ("point", "period_index")),
-    Field("poincare/v", np.float64, np.nan, ("point", "period_index")),
-    *(Field(f"sections/{s}/{q}", np.float64, np.nan, ("point", "hit"))
-      for s in SECTIONS for q in ("v", "phase")),
-    *(Field(f"sections/{s}/direction", np.int8, 0, ("point", "hit")) for s in SECTIONS),
-    *(Field(f"sections/{s}/count", np.int32, 0, ("point",)) for s in SECTIONS),
+    Field("x_end", np.float64, np.nan, ("point",),
+          {"long_name": "x at the end of the point's run (the next point starts there when "
+           "following)"}),
+    Field("v_end", np.float64, np.nan, ("point",),
+          {"long_name": "v at the end of the point's run"}),
+    Field("poincare/x", np.float64, np.nan, ("point", "period_index"),
+          {"long_name": "x at the strobe t = mT over the record"}),
+    Field("poincare/v", np.float64, np.nan, ("point", "period_index"),
+          {"long_name": "v at the strobe t = mT over the record"}),
+    *(Field(f"sections/{s}/{q}", np.float64, np.nan, ("point", "hit"),
+            {"long_name": f"{what} at each kept crossing of x = {SECTION_LINES[s]}"})
+      for s in SECTIONS for q, what in (("v", "velocity"), ("phase", "mesh phase t/T mod 1"))),
+    *(Field(f"sections/{s}/direction", np.int8, 0, ("point", "hit"),
+            {"long_name": f"direction of each kept crossing of x = {SECTION_LINES[s]} "
+             "(+1 upwards, -1 downwards; 0: no crossing)"}) for s in SECTIONS),
+    *(Field(f"sections/{s}/count", np.int32, 0, ("point",),
+            {"long_name": f"crossings of x = {SECTION_LINES[s]} in the record (also those "
+             "beyond the kept hits)"}) for s in SECTIONS),
     *(Field(f"sections/{s}/min_distance", np.float64, np.nan, ("point",), GRAZE_ATTRS)
       for s in SECTIONS),
 )
@@ -368,9 +381,11 @@ SECTION_RECORD = ("v", "phase", "direction")
 
 #: The trajectory file's strobe points (1-D, without dimension scales); its sections and
 #: history groups hold what the run recorded, each array under its own name.
-TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, ()) for q in "txv"),
-                     *(Field(f"floquet/{part}", np.float64, np.nan, (), FLOQUET_ATTRS)
-                       for part in ("re", "im")))
+TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, (),
+                             {"long_name": f"{q} at the strobe points t = mT of the record"})
+                       for q in "txv"),
+                     *(Field(f"floquet/{part}", np.float64, np.nan, ("multiplier",),
+                             {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
                *ENGINEERING_DATASETS,
@@ -395,9 +410,16 @@ ORBIT_FIELDS = (
 # ---------------------------------------------------------------- tables files
 
 #: The dimensionless mesh tables of a tables file, along ``phase`` (zone by zone).
-TABLES_FIELDS = tuple(Field(name, np.float64, np.nan, ("phase",), {"units": "1"})
-                      for name in ("k_drive", "k_back", "D", "h_drive", "h_back",
-                                   "xi_drive", "xi_back"))
+TABLES_FIELDS = tuple(Field(name, np.float64, np.nan, ("phase",),
+                            {"long_name": long_name, "units": "1"})
+                      for name, long_name in (
+                          ("k_drive", "mesh stiffness k(phase), drive side"),
+                          ("k_back", "mesh stiffness k(phase), back side"),
+                          ("D", "half-backlash D(phase)"),
+                          ("h_drive", "friction factor h(phase), drive side"),
+                          ("h_back", "friction factor h(phase), back side"),
+                          ("xi_drive", "damping coefficient xi(phase), drive side"),
+                          ("xi_back", "damping coefficient xi(phase), back side")))
 
 
 # ---------------------------------------------------------------- writing and reading
@@ -436,11 +458,14 @@ def allocate_fields(f, fields, sizes: dict, dim_names: dict, chunk: dict | None 
 
 
 def label(f, ds, fd: Field, dim_names: dict) -> None:
-    """Attach ``fd``'s dimension scales to the dataset and write its attributes."""
+    """Attach ``fd``'s dimension scales to the dataset and write its attributes: a number
+    without its own ``units`` is dimensionless (``1``), as the model is (MODEL.md §1)."""
     for axis, dim in enumerate(fd.dims):
         ds.dims[axis].attach_scale(f[dim_names.get(dim, dim)])
     for key, value in fd.attrs.items():
         ds.attrs[key] = value
+    if fd.dtype != TEXT and "units" not in fd.attrs:
+        ds.attrs["units"] = "1"
 
 
 def read_fields(f, fields, sizes: dict | None = None) -> dict:
@@ -460,8 +485,37 @@ def read_fields(f, fields, sizes: dict | None = None) -> dict:
     return out
 
 
+#: What each coordinate (a dimension scale) holds, as its long_name; all are dimensionless.
+COORDINATES = {
+    "omega": "meshing frequency omega (mesh frequency over the natural frequency)",
+    "F": "load F (mean transmitted force, dimensionless)",
+    "eps": "transmission-error coefficient epsilon",
+    "x0": "initial displacement x(0)",
+    "v0": "initial velocity x'(0)",
+    "ic": "initial condition of the point",
+    "multiplier": "Floquet multiplier, largest modulus first",
+    "tile": "tile of rows",
+    "code_index": "code: an index into code_table",
+    "period_index": "strobe point t = mT, m counted from the record's start",
+    "hit": "crossing of the section line, in order",
+    "phase": "mesh phase t/T in [0, 1)",
+    "attractor": "attractor, by its index (in the order they were found)",
+    "orbit_point": "strobe point of the orbit",
+    "curve_point": "point of a curve, in order along it",
+    "meeting": "meeting of two curves",
+    "boundary": "boundary between two cells",
+    "branch_point": "point of a continued branch",
+    "bifurcation": "located bifurcation",
+    "iteration": "Newton iteration (0: the start)",
+    "state": "component of the state: x, v",
+}
+
+
 def dimension_scale(f, name: str, values) -> None:
-    """A coordinate dataset ``name`` that is its own dimension scale."""
+    """A coordinate dataset ``name`` that is its own dimension scale, with its long_name
+    (COORDINATES) and units."""
     ds = f.create_dataset(name, data=values)
     ds.make_scale(name)
+    ds.attrs["long_name"] = COORDINATES.get(name, name)
+    ds.attrs["units"] = "1"
     return ds

@@ -54,7 +54,9 @@ from taichi_gear.files.hdf5 import (
     parameter_attributes,
     resumable,
 )
+from taichi_gear.files.locks import writes
 from taichi_gear.params import InitialConditions, ModelParams, Numerics, ParameterError
+from taichi_gear.wording import plural
 
 from .options import BASINS
 
@@ -108,9 +110,9 @@ class BasinSweep:
         most = self.fraction.max(axis=0) if self.fraction.size else np.zeros(0)
         parts = ", ".join(f"{n} (up to {100 * m:.0f}%)" for n, m in zip(self.names, most))
         nx, ny = (a.num for a in self.grid)
-        return (f"basins of {nx}×{ny} initial states at {self.param.num} values of "
-                f"{self.param.name} in {self.elapsed:.1f} s: {len(self.names)} attractors "
-                f"({parts}){state}")
+        return (f"basins of {nx}×{ny} initial states at {plural(self.param.num, 'value')} "
+                f"of {self.param.name} in {self.elapsed:.1f} s: "
+                f"{plural(len(self.names), 'attractor')} ({parts}){state}")
 
     def plot(self, path=None):
         from taichi_gear.map_plots import plot_basin_fractions
@@ -286,18 +288,21 @@ def basin_of_plan(plan):
 
 
 @BASINS.takes
+@writes("out")
 def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
                     numerics: Numerics | None = None, out=None, plot=None,
                     progress: Progress | None = None, safe: str = "drive",
                     resume: bool = False, tile_points: int | None = None,
                     arch: str | None = None, fixed_transient: bool = False,
-                    **model_options) -> BasinSweep:
+                    overwrite: bool = False, **model_options) -> BasinSweep:
     """A basin over ``grid`` (the x0 and v0 axes) at each value of ``param`` (one of ω, F,
     ε; the other two in ``fixed``), its attractors matched along the values.
 
     Args:
         out: the HDF5 file, written value by value; ``resume``: go on with an interrupted
-            file of the same run at ``out`` (its finished values are kept).
+            file of the same run at ``out`` (its finished values are kept). Refused while
+            another run writes it, and if it holds another kind of our files, unless
+            ``overwrite``.
         plot: the figure (the stacked basin fractions and the entropies).
         progress: called with (initial states done, in all) after each value.
         safe: the meshing states called safe (analysis.basins.parse_safe_states).
@@ -308,7 +313,7 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
 
     x0, v0 = grid
     fixed = dict(fixed or {})
-    check_outputs(out, plot)
+    check_outputs(out, plot, kind="basins", overwrite=overwrite)
     options = {"numerics": numerics, "tile_points": tile_points, "arch": arch, "safe": safe,
                "fixed_transient": fixed_transient, **model_options}
     first = check_basins(param, grid, fixed, **options)

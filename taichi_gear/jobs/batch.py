@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from taichi_gear._version import __version__
+from taichi_gear.files.locks import holding
 from taichi_gear.planning import CODE_BYTES
 
 from .batch_spec import Job, SpecError
@@ -366,28 +367,38 @@ def run_spec(spec, *, resume: bool = False, workers: int | None = None,
     if workers is not None and workers < 1:
         raise SpecError(f"workers must be >= 1, got {workers!r}")
     jobs = load_spec(spec, max_memory_gib)
-    output_states(jobs, resume)
-    if arch is not None:
-        from taichi_gear.engine.runtime import use_arch
+    with holding(*(job.out for job in jobs)):  # one run per output (files.locks)
+        output_states(jobs, resume)
+        if arch is not None:
+            from taichi_gear.engine.runtime import use_arch
 
-        use_arch(arch)
-    executor = None
-    try:
-        if workers is not None or scheduler is not None:
-            executor = DaskExecutor(workers=workers, address=scheduler)
-            print(f"running on {executor.description}", file=stream or sys.stderr, flush=True)
-        return run_jobs(jobs, resume=resume, executor=executor, stream=stream)
-    finally:
-        if executor is not None:
-            executor.close()
+            use_arch(arch)
+        executor = None
+        try:
+            if workers is not None or scheduler is not None:
+                executor = DaskExecutor(workers=workers, address=scheduler)
+                print(f"running on {executor.description}", file=stream or sys.stderr,
+                      flush=True)
+            return run_jobs(jobs, resume=resume, executor=executor, stream=stream)
+        finally:
+            if executor is not None:
+                executor.close()
 
 
 def run_jobs(jobs: list[Job], *, resume: bool = False, executor=None,
              arch: str | None = None, stream=None) -> list[str]:
     """Run every job of a spec (see the module docstring); returns one summary line per
-    job. Every check comes first: nothing is computed or written if one of them fails.
+    job. Every check comes first: nothing is computed or written if one of them fails,
+    or if another run writes one of the outputs (files.locks: each is held to the end).
     ``arch``: the backend of this process and of every worker (default: this process's
     choice, runtime.use_arch)."""
+    with holding(*(job.out for job in jobs)):
+        return _run_jobs(jobs, resume, executor, arch, stream)
+
+
+def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
+              stream) -> list[str]:
+    """run_jobs with the outputs' locks held."""
     from taichi_gear.analysis.stages import StagesInterrupted
     from taichi_gear.engine.runtime import ensure_taichi, requested_arch, use_arch
     from taichi_gear.files.hdf5 import remove_stale_parts

@@ -257,15 +257,18 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics,
         return
     axes = (options["x"], options["y"]) if kind == "map" else (options["axis"],)
     check_run(axes, options["fixed"], numerics, **model)
-    if kind == "map" and curves:
-        from taichi_gear.conventions import STATE_AXES
+    if kind == "map":
+        from .map_curves import curves_problem
+        from .maps import check_map_job
 
-        if min(a.num for a in axes) < 2 or {a.name for a in axes} & set(STATE_AXES):
-            raise ParameterError("curves needs a plane of two of omega, F, eps with at "
-                                 "least 2 points along each axis")
+        check_map_job(*axes, numerics, options["safe"])
+        problem = curves_problem(*axes, "curves: this is a") if curves else None
+        if problem:
+            raise ParameterError(problem)
     if kind == "sweep":
-        from .sweep import check_bifurcation_tol, sweep_direction
+        from .sweep import check_bifurcation_tol, check_sweep_job, sweep_direction
 
         sweep_direction(options["axis"], options["direction"])
         check_bifurcation_tol(options["axis"], options["bifurcation_tol"],
                               options["bifurcations"])
+        check_sweep_job(options["follow"], options["fixed_transient"])

@@ -45,7 +45,8 @@ class DaskExecutor:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
-            raise ExecutorError("Dask is not installed: pip install 'taichi_gear[dask]'") from None
+            raise ExecutorError("Dask is not installed: ./bootstrap dask (or pip install "
+                                "'taichi_gear[dask]')") from None
         self.cluster = None
         try:
             if address is not None:

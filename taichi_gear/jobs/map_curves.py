@@ -18,6 +18,7 @@ from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
 from taichi_gear.files.curve_table import CurveTable, write_curves
 from taichi_gear.files.hdf5 import writability_problem
+from taichi_gear.files.locks import writes
 
 
 class CurveFileError(ValueError, UserError):
@@ -53,6 +54,20 @@ def curve_lines(table: CurveTable) -> list[str]:
     return lines
 
 
+def curves_problem(x, y, subject: str = "this is a") -> str | None:
+    """Why a map over the axes ``x``, ``y`` can have no curves (a plane of initial
+    states, or fewer than 2 points along an axis), in one line starting with ``subject``;
+    None where it can. Asked before a map with --curves is computed, and of a map file."""
+    on_states = [a.name for a in (x, y) if a.name in STATE_AXES]
+    if on_states:
+        return (f"{subject} map over the initial state ({', '.join(on_states)}): "
+                "bifurcation curves need a plane of two of omega, F, eps")
+    if x.num < 2 or y.num < 2:
+        return (f"{subject} {x.num}×{y.num} map: its curves need at least 2 points along "
+                "each axis")
+    return None
+
+
 def check_map_file(path, writable: bool = True):
     """The map file at ``path`` as a MapResult, if it can have curves: a finished map of at
     least 2 × 2 points (that can be rewritten, if ``writable``); else a CurveFileError
@@ -70,14 +85,8 @@ def check_map_file(path, writable: bool = True):
     if not result.complete:
         raise CurveFileError(f"{str(path)!r} is an unfinished map: finish it first "
                              "(run the map again, or the batch with --resume)")
-    on_states = [a.name for a in (result.x, result.y) if a.name in STATE_AXES]
-    if on_states:
-        raise CurveFileError(f"{str(path)!r} is a map over the initial state ({', '.join(on_states)}): "
-                             "bifurcation curves need a plane of two of omega, F, eps")
-    if result.x.num < 2 or result.y.num < 2:
-        raise CurveFileError(f"{str(path)!r} is a {result.x.num}×{result.y.num} map: its "
-                             "curves need at least 2 points along each axis")
-    problem = writability_problem(path) if writable else None
+    problem = curves_problem(result.x, result.y, f"{str(path)!r} is a")
+    problem = problem or (writability_problem(path) if writable else None)
     if problem:
         raise CurveFileError(problem)
     return result
@@ -93,9 +102,11 @@ def stored_curves(path) -> CurveTable:
     return table
 
 
+@writes("path")
 def map_file_curves(path, *, progress=None) -> tuple:
     """Trace the curves of the map file at ``path`` and write them into it; returns (what
-    was found: analysis.curve_seeds.MapCurves, seconds taken)."""
+    was found: analysis.curve_seeds.MapCurves, seconds taken). The file's lock is held
+    from the start (files.locks): no other run writes it meanwhile."""
     from taichi_gear.analysis.curve_seeds import map_curves
 
     result = check_map_file(path)
@@ -106,6 +117,15 @@ def map_file_curves(path, *, progress=None) -> tuple:
                  crossed=(int(found.crossed.sum()), int(found.crossed.size)),
                  meetings=found.meetings, boundaries=uncrossed_boundaries(result, found))
     return found, elapsed
+
+
+def curves(path, *, progress=None) -> CurveTable:
+    """Trace the period-doubling, fold and grazing curves across the finished map file at
+    ``path`` (what ``taichi-gear curves FILE`` does), write them into it, and return them
+    as the file now holds them (``taichi_gear.curves``). ``progress`` is called with
+    (boundaries done, boundaries in all)."""
+    map_file_curves(path, progress=progress)
+    return stored_curves(path)
 
 
 def uncrossed_boundaries(result, found) -> dict:

@@ -39,19 +39,20 @@ from taichi_gear.conventions import COUNTER_COLUMNS, STATE_AXES
 from taichi_gear.engine.launch import RawRun, point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
+    adopt_killed_run,
     check_outputs,
     model_and_numerics,
     open_results,
     parameter_attributes,
     resumable,
 )
-from taichi_gear.files.map_file import MapWriter, basin_in, stage_progress_in
+from taichi_gear.files.locks import writes
+from taichi_gear.files.map_file import MapWriter, basin_in, stage_progress_in, write_map
 from taichi_gear.files.schema import (
     CELL_VALUES,
     MAP_CODE_FIELDS,
     MAP_FIELDS,
     MAP_VALUE_FIELDS,
-    N_MULTIPLIERS,
     from_datasets,
     map_fields,
     map_sizes,
@@ -153,26 +154,30 @@ class MapResult(MapCells):
                 **{name: array for v in CELL_VALUES
                    for name, array in v.to_datasets(getattr(self, v.name)).items()}}
 
+    def save(self, path) -> None:
+        """Write this map's file (the layout ``taichi-gear map`` writes, by its writer; its
+        curves, if any, are traced into a file by ``curves``), atomically."""
+        plan = MapPlan(self.x, self.y, {}, self.params, self.numerics,
+                       self.ics.states(self.numerics), self.tile_rows, self.arch,
+                       fixed_transient=self.fixed_transient)
+        write_map(path, self, map_attributes(plan, self.ics, arch=self.arch))
+
     def to_xarray(self):
-        """The map as an xarray.Dataset (needs xarray): a variable per dataset of the map
-        file (``floquet/re`` as ``floquet_re``), ``ic_code`` with several initial
-        conditions, a basin's ``attractor`` (indices into ``attractor_name``); the codes are
-        indices into the ``code_table`` coordinate."""
+        """The map as xarray opens its file (needs xarray and h5netcdf): the same variables,
+        types, coordinates and attributes, since it is written by the map's own writer to a
+        temporary file and read back whole; the ``floquet`` group's ``re`` and ``im``
+        joined as ``floquet_re``, ``floquet_im``."""
+        import os
+        import tempfile
+
         import xarray as xr
 
-        names = {"y": self.y.name, "x": self.x.name}
-        values = self.datasets()
-        data = {f.name.replace("/", "_"): (tuple(names.get(d, d) for d in f.dims),
-                                           values[f.name], f.attrs)  # as the file's
-                for f in map_fields(self.ics.count)}
-        if self.basin is not None:  # each cell's attractor; the attractors by name
-            data["attractor"] = ((self.y.name, self.x.name), self.basin.label)
-            data["attractor_name"] = (("attractor_id",),
-                                      np.array(self.basin.attractors.names(), dtype=object))
-        return xr.Dataset(data, coords={self.x.name: self.x.values, self.y.name: self.y.values,
-                                        "multiplier": np.arange(1, N_MULTIPLIERS + 1,
-                                                                dtype=np.int8),
-                                        "code_table": np.array(self.code_table, dtype=object)})
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "map.h5")
+            self.save(path)
+            with xr.open_dataset(path, engine="h5netcdf") as data, xr.open_dataset(
+                    path, engine="h5netcdf", group="floquet") as floquet:
+                return data.merge(floquet.rename(re="floquet_re", im="floquet_im")).load()
 
     @classmethod
     def load(cls, path) -> MapResult:
@@ -335,6 +340,24 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
                    bool(fixed_transient))
 
     
+def check_map_job(x: Axis, y: Axis, numerics: Numerics, safe: str = "drive") -> None:
+    """The options of a map as a user gives them (the command line, a batch job) that the
+    map would ignore: the start state ``--x0``/``--v0`` along an axis of the initial
+    state, and ``safe`` on a map that is not a basin. A ParameterError names the option.
+    (The library's own callers, e.g. the explorer's basin of a map's point, pass a map's
+    numerics whole.)"""
+    defaults = Numerics()
+    for axis in (x, y):
+        if axis.name in STATE_AXES:
+            given = getattr(numerics, axis.name)
+            if given != getattr(defaults, axis.name):
+                raise ParameterError(f"{axis.name} is an axis of the map, so --{axis.name} "
+                                     f"{given!r} would be ignored: leave it out")
+    if safe != "drive" and not is_basin(x, y):
+        raise ParameterError(f"--safe {safe!r} applies to a basin (axes x0 and v0); this map "
+                             f"is over {x.name} × {y.name}: leave it out")
+
+
 def is_basin(x: Axis, y: Axis) -> bool:
     """Both axes are the initial state's: the map is a basin of attraction."""
     return {x.name, y.name} == set(STATE_AXES)
@@ -359,13 +382,14 @@ def omega_floor(x: Axis, y: Axis, fixed: dict) -> float:
 
 
 @MAP.takes
+@writes("out")
 def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   numerics: Numerics | None = None, ics: InitialConditions | None = None,
                   out=None, tile_points: int | None = None, arch: str | None = None,
                   progress: Progress | None = None, plot=None,
                   max_memory_gib: float | None = None, safe: str = "drive",
                   fixed_transient: bool = False, resume: bool = False,
-                  **model_options) -> MapResult:
+                  overwrite: bool = False, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -373,7 +397,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         fixed: the value of the third parameter (default ω = 1, F = 0.1, ε = 0.25).
         numerics: numerical settings (``numerics.lyapunov`` switches the TLE).
         ics: initial conditions per point (default: just numerics.x0, v0).
-        out: HDF5 path; each finished tile is written and flushed as it completes.
+        out: HDF5 path, each finished tile written and flushed; refused while another run
+            writes it (files.locks), or if it is another kind of file, unless ``overwrite``.
         tile_points: (point, initial condition) threads per tile; default from memory and
             the backend (:func:`taichi_gear.analysis.runner.tile_size`). Tiles hold whole rows.
         progress: called with (points done, points in all) after every tile.
@@ -389,16 +414,16 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
         resume: go on with the interrupted map at ``out`` (of this run: its axes,
             parameters, numerics and version): its finished tiles are kept, and a tile
             interrupted in its stages goes on after its last finished stage; the result
-            is the uninterrupted run's, bit for bit. Without a file at ``out``, a new map.
+            is the uninterrupted run's, bit for bit. Without a file at ``out``, the
+            finished tiles of a run killed there (adopt_killed_run), else a new map.
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
     On KeyboardInterrupt the finished tiles, and the finished stages of the tile under way,
-    are kept (``complete`` False) and the interrupt is raised again after the file is
-    closed.
+    are kept (``complete`` False), and the interrupt is raised again once the file is shut.
     """
     ics = ics or InitialConditions()
-    check_outputs(out, plot)
+    check_outputs(out, plot, kind="map", overwrite=overwrite)
     plan = plan_map(x, y, fixed=fixed, numerics=numerics, ics=ics, tile_points=tile_points,
                     arch=arch, safe=safe, fixed_transient=fixed_transient, **model_options)
     check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
@@ -471,7 +496,8 @@ def _resumed_map(plan: MapPlan, ics: InitialConditions, out) -> _MapRun | None:
 
     import h5py
 
-    if out is not None:
+    if out is not None:  # a run killed at out (SIGKILL) left its finished tiles: go on
+        adopt_killed_run(out, "map", map_attributes(plan, ics), ignore=("tile_rows",))
         try:
             with h5py.File(out, "r") as f:
                 rows = int(f.attrs.get("tile_rows", plan.rows))
@@ -506,8 +532,9 @@ def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
     )
 
 
-def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
-    """Root attributes of a map file (see the module docstring)."""
+def map_attributes(plan: MapPlan, ics: InitialConditions, arch: str | None = None) -> dict:
+    """Root attributes of a map file (see the module docstring); ``arch``: the backend
+    that ran it (default: the one the plan's map is about to start)."""
     from taichi_gear.engine.runtime import ensure_taichi
 
     x, y = plan.x, plan.y
@@ -517,7 +544,7 @@ def map_attributes(plan: MapPlan, ics: InitialConditions) -> dict:
                  ics_random=np.int8(ics.random), ics_seed=ics.seed, tile_rows=plan.rows,
                  fixed_transient=np.int8(plan.fixed_transient),
                  complete=np.int8(0), elapsed_s=0.0,
-                 arch=ensure_taichi(plan.arch))  # the map is about to run: start it
+                 arch=arch or ensure_taichi(plan.arch))  # about to run: start it
     attrs[x.name] = np.nan
     attrs[y.name] = np.nan
     return attrs

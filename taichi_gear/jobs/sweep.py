@@ -34,6 +34,7 @@ from taichi_gear.files.hdf5 import (
     parameter_attributes,
     write_attributes,
 )
+from taichi_gear.files.locks import writes
 from taichi_gear.files.schema import (
     BRANCH_FIELDS,
     KIND_MEANINGS,
@@ -54,6 +55,25 @@ from .options import BIFURCATION_TOL, DIRECTIONS, SWEEP, SWEEP_MAX_HITS
 
 BIFURCATION_COLUMNS = ("param", "width", "kind", "label", "code_before", "code_after", "line",
                        "x", "branch", "smooth", "mu1", "mu2")
+#: What each column of the bifurcations group holds (its long_name; the model is
+#: dimensionless): analysis.bifurcations.Bifurcation.
+BIFURCATION_LONG_NAMES = {
+    "param": "the swept parameter where it is located",
+    "width": "the final bracket of its location (param ± width/2)",
+    "kind": "mechanism (analysis.bifurcations.MECHANISMS)",
+    "label": "A, B, ... in sweep order",
+    "code_before": "the code before it, along its branch or the sweep",
+    "code_after": "the code after it, along its branch or the sweep",
+    "line": "the section line of a grazing, else ''",
+    "x": "x at t = mT there (where it is drawn)",
+    "branch": "the branch it was located on (-1: only simulation sees it)",
+    "smooth": "1: the test function passed through zero; 0: the multipliers jumped "
+              "(non-smooth)",
+    "mu1_re": "real part of the first Floquet multiplier there",
+    "mu1_im": "imaginary part of the first Floquet multiplier there",
+    "mu2_re": "real part of the second Floquet multiplier there",
+    "mu2_im": "imaginary part of the second Floquet multiplier there",
+}
 #: Columns a bifurcations group of an earlier version lacks, with what they then mean.
 BIFURCATION_DEFAULTS = {"branch": -1, "smooth": True, "mu1": complex(np.nan, np.nan),
                         "mu2": complex(np.nan, np.nan)}
@@ -160,6 +180,9 @@ class SweepResult(SweepPoints):
             for name in g:  # one dimension, named, for xarray (no phony dimensions)
                 if name != "bifurcation":
                     g[name].dims[0].attach_scale(index)
+                    g[name].attrs["long_name"] = BIFURCATION_LONG_NAMES[name]
+                    if g[name].dtype.kind != "O":
+                        g[name].attrs["units"] = "1"
             if self.branches is not None:
                 self._save_branches(f)
 
@@ -296,6 +319,15 @@ def check_bifurcation_tol(axis: Axis, bifurcation_tol: float | None,
     return tol
 
 
+def check_sweep_job(follow: bool, fixed_transient: bool) -> None:
+    """A fixed transient is the choice of a sweep whose points start afresh; a followed
+    sweep would ignore it (it runs its points whole, in chunks): a ParameterError."""
+    if fixed_transient and follow:
+        raise ParameterError("fixed_transient (--fixed-transient) applies to a sweep whose "
+                             "points start afresh (follow off: --no-follow); a followed "
+                             "sweep runs every point's whole transient and record already")
+
+
 def sweep_direction(axis: Axis, direction: str | None = None) -> str:
     """The direction in which a sweep from axis.start to axis.stop follows the attractor:
     ``direction`` if given and consistent with that order, else inferred from it."""
@@ -313,6 +345,7 @@ def sweep_direction(axis: Axis, direction: str | None = None) -> str:
 
 
 @SWEEP.takes
+@writes("out")
 def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None,
           follow: bool = True,
           numerics: Numerics | None = None, chunks: int | None = None,
@@ -320,7 +353,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
           progress: Progress | None = None, out=None, plot=None,
           max_memory_gib: float | None = None, bifurcations: bool = True,
           bifurcation_tol: float | None = None, branch_progress: Progress | None = None,
-          fixed_transient: bool = False, **model_options) -> SweepResult:
+          fixed_transient: bool = False, overwrite: bool = False,
+          **model_options) -> SweepResult:
     """Sweep one parameter; every point is its own Taichi thread.
 
     The options of a sweep are declared in :data:`taichi_gear.jobs.options.SWEEP`,
@@ -341,7 +375,9 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
         progress: called with (points done, points in all) as the sweep goes;
             branch_progress: with (stages done, stages) as the continuation goes
             (taichi_gear.analysis.branching.STAGES).
-        out, plot: the HDF5 file and the figure to write at the end (checked first).
+        out, plot: the HDF5 file and the figure to write at the end (checked first);
+            ``out`` is refused if it holds another kind of our files, unless
+            ``overwrite``, and while another run writes it (files.locks).
         max_memory_gib: the memory the sweep may use (default: half of what is available).
         bifurcations: continue the periodic orbits the sweep meets and locate their
             bifurcations on test functions, with the changes only simulation sees
@@ -364,7 +400,8 @@ def sweep(axis: Axis, *, fixed: dict | None = None, direction: str | None = None
                              "taichi-gear map --x x0:… --y v0:…)")
     if direction is None:
         direction = sweep_direction(axis)
-    check_outputs(out, plot)
+    check_sweep_job(follow, fixed_transient)
+    check_outputs(out, plot, kind="sweep", overwrite=overwrite)
     tol = check_bifurcation_tol(axis, bifurcation_tol, bifurcations)
     model_options, numerics = split_options(model_options, numerics)
     params, fixed_vals = check_run((axis,), fixed or {}, numerics, **model_options)

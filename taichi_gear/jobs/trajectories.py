@@ -36,9 +36,12 @@ from taichi_gear.files.hdf5 import (
     parameter_attributes,
     write_attributes,
 )
+from taichi_gear.files.locks import writes
 from taichi_gear.files.schema import (
     ADDED_LATER,
+    N_MULTIPLIERS,
     TRAJECTORY_FIELDS,
+    dimension_scale,
     from_datasets,
     point_field_datasets,
     read_fields,
@@ -49,6 +52,7 @@ from taichi_gear.params import ModelParams, Numerics, ParameterError, split_opti
 from taichi_gear.planning import bytes_per_point, check_point, check_resources, with_integrator
 from taichi_gear.point_fields import point_dataclass, point_field
 from taichi_gear.progress import Progress
+from taichi_gear.wording import tle_text
 
 from .options import ORBIT
 
@@ -72,6 +76,26 @@ TrajectoryPoint = point_dataclass("TrajectoryPoint", "A trajectory's classificat
 #: differs (the root's ``kind`` is the file's kind; the point's is ``classification``,
 #: by its name).
 ATTRIBUTE_NAMES = {"kind": "classification"}
+
+
+#: What the trajectory file's sections and history datasets hold (their long_names; the
+#: model is dimensionless, time t = omega_n tau).
+SECTION_LONG_NAMES = {"t": "time", "v": "velocity", "phase": "mesh phase t/T mod 1",
+                      "direction": "direction (+1 upwards, -1 downwards)"}
+HISTORY_LONG_NAMES = {"t": "time t of the sample", "x": "displacement x (dynamic "
+                      "transmission error)", "v": "velocity x'", "Fm": "meshing force F_m",
+                      "state": "meshing state"}
+
+
+def _time_as_coordinate(group) -> None:
+    """The group's ``t`` as the dimension scale of its datasets, so that xarray opens it
+    with ``t`` as its coordinate (no phony dimension)."""
+    if "t" not in group:
+        return
+    group["t"].make_scale("t")
+    for key in group:
+        if key != "t" and group[key].shape == group["t"].shape:
+            group[key].dims[0].attach_scale(group["t"])
 
 
 @dataclass
@@ -117,7 +141,7 @@ class TrajectoryResult(TrajectoryPoint):
 
     def summary(self) -> str:
         """One line: the code and the top Lyapunov exponent."""
-        line = f"{self.code}  TLE = {self.tle:+.6f}"
+        line = f"{self.code}  TLE = {tle_text(self.tle)}"
         if np.isfinite(self.zero_one):
             line += f"  0-1 test K = {self.zero_one:.2f}"
         if np.all(np.isfinite(self.floquet)):
@@ -157,10 +181,12 @@ class TrajectoryResult(TrajectoryPoint):
             for key, value in self.extremes.items():
                 attrs[key] = float(value)
             write_attributes(f, {**attrs, **(extra_attrs or {})})
+            dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
             write_fields(f, TRAJECTORY_FIELDS, {"poincare/t": self.strobe_t,
                                                 "poincare/x": self.strobe[:, 0],
                                                 "poincare/v": self.strobe[:, 1],
                                                 **arrays}, {})
+            _time_as_coordinate(f["poincare"])
             sec = f.create_group("sections")
             for name in SECTIONS:
                 s = sec.create_group(name)
@@ -170,10 +196,19 @@ class TrajectoryResult(TrajectoryPoint):
                 s.attrs["min_distance"] = float(self.min_distance[name])
                 for key, values in self.sections[name].items():
                     s[key] = values
+                    s[key].attrs.update(long_name=f"{SECTION_LONG_NAMES[key]} of each kept "
+                                        f"crossing of x = {SECTION_LINES[name]}", units="1")
+                _time_as_coordinate(s)
             h = f.create_group("history")
             h.attrs["state_meanings"] = "; ".join(f"{i}: {n}" for i, n in enumerate(STATE_NAMES))
             for key, values in self.history.items():
                 h[key] = values
+                h[key].attrs.update(long_name=HISTORY_LONG_NAMES[key], units="1")
+            if "state" in h:
+                h["state"].attrs.update(
+                    flag_values=np.arange(len(STATE_NAMES), dtype=np.int8),
+                    flag_meanings=" ".join(n.replace(" ", "_") for n in STATE_NAMES))
+            _time_as_coordinate(h)
 
     def _section_level(self, name: str) -> float:
         return section_levels(self.params.Ds, self.params.Dd)[name]
@@ -189,7 +224,7 @@ class TrajectoryResult(TrajectoryPoint):
             distance = {n: float(f["sections"][n].attrs.get("min_distance", np.nan))
                         for n in SECTIONS}  # absent from files of earlier versions
             history = {k: f["history"][k][()] for k in f["history"]}
-            poincare = read_fields(f, TRAJECTORY_FIELDS)
+            poincare = read_fields(f, TRAJECTORY_FIELDS, {"multiplier": N_MULTIPLIERS})
             if poincare["floquet/re"].shape != (2,):  # a file of an earlier version
                 poincare["floquet/re"] = poincare["floquet/im"] = np.full(2, np.nan)
             stored = {**{d.name: _point_attribute(a, d) for d in point_field_datasets(())},
@@ -256,17 +291,20 @@ def trajectory(omega: float, F: float, eps: float, *, numerics: Numerics | None 
                           arch=arch)
 
 
+@writes("out")
 def run_trajectory(params: ModelParams, numerics: Numerics, arch: str | None = None, *,
                    out=None, plot=None, progress: Progress | None = None,
-                   max_memory_gib: float | None = None) -> TrajectoryResult:
+                   max_memory_gib: float | None = None,
+                   overwrite: bool = False) -> TrajectoryResult:
     """:func:`trajectory` for validated parameter objects (what the CLI calls); the result
     is also saved to ``out`` (HDF5) and drawn to ``plot``, both checked before any work,
     as is the memory it needs (trajectory_needs; at most ``max_memory_gib``, default half
     of what is available). ``progress`` is called with (mesh periods done, in all) on long
-    runs."""
+    runs. ``out`` is refused while another run writes it, and if it holds another kind of
+    our files, unless ``overwrite``."""
     from taichi_gear.engine.runtime import use_arch
 
-    check_outputs(out, plot)
+    check_outputs(out, plot, kind="trajectory", overwrite=overwrite)
     check_point(params, numerics)
     numerics = with_integrator(params, numerics)
     check_resources(f"a trajectory of {numerics.record:,} recorded periods",

@@ -31,8 +31,33 @@ UNITS = {"k": "N/m", "roll": "m", "share": "1", "mu": "1", "arm": "1", "film": "
          "deflection": "m", "backlash": "m"}
 
 
+#: What each physical quantity is, by its name without the tooth pair and side.
+QUANTITIES = {
+    "k_elastic": "elastic stiffness", "k_bending": "bending stiffness of the tooth",
+    "k_shear": "shear stiffness of the tooth", "k_axial": "axial compressive stiffness of "
+    "the tooth", "k_fillet": "fillet-foundation stiffness", "k_thermal": "stiffness of the "
+    "thermal deformation", "k_oil": "oil-film stiffness", "k_mesh": "comprehensive mesh "
+    "stiffness", "k_comprehensive": "comprehensive stiffness of the tooth pair",
+    "roll": "roll distance of the contact point", "share": "load share",
+    "mu": "friction coefficient (signed by the sliding speed)", "arm": "friction arm over "
+    "the base radius", "film": "oil-film thickness", "flash": "flash temperature",
+    "delta_t": "thermal deformation", "pressure": "maximum Hertzian pressure",
+    "slide_roll": "slide-to-roll ratio", "h": "friction factor h",
+    "deflection": "static deflection", "backlash": "backlash",
+}
+
+
 def _unit(name: str) -> str:
     return UNITS.get(name.split("_")[0], "1")
+
+
+def _long_name(name: str) -> str:
+    """``k_elastic_1_drive`` → "elastic stiffness, tooth pair 1, drive side"."""
+    words = name.split("_")
+    side = words.pop() if words[-1] in ("drive", "back") else None
+    pair = words.pop() if words[-1] in ("1", "2") else None
+    text = QUANTITIES.get("_".join(words), "_".join(words))
+    return text + (f", tooth pair {pair}" if pair else "") + (f", {side} side" if side else "")
 
 
 def save_cycle(cycle: MeshCycle, path) -> None:
@@ -42,17 +67,19 @@ def save_cycle(cycle: MeshCycle, path) -> None:
         f.attrs["version"] = __version__
         phase = f.create_dataset("phase", data=cycle.phase.ravel())
         phase.make_scale("phase")
-        phase.attrs["long_name"] = "mesh phase φ (zone by zone, switches repeated)"
+        phase.attrs.update(long_name="mesh phase φ (zone by zone, switches repeated)",
+                           units="1")
         zone = f.create_dataset("zone", data=np.repeat([0, 1], cycle.phase.shape[1]).astype(np.int8))
         zone.attrs["flag_values"] = np.array([0, 1], dtype=np.int8)
         zone.attrs["flag_meanings"] = "double_tooth single_tooth"
+        zone.attrs.update(long_name="mesh zone", units="1")
         zone.dims[0].attach_scale(phase)
         write_fields(f, TABLES_FIELDS,
                      {fd.name: getattr(cycle.tables, fd.name).ravel() for fd in TABLES_FIELDS}, {})
         physical = f.create_group("physical")
         for name, value in sorted(cycle.values.items()):
             d = physical.create_dataset(name, data=np.asarray(value, dtype=float).ravel())
-            d.attrs["units"] = _unit(name)
+            d.attrs.update(long_name=_long_name(name), units=_unit(name))
             d.dims[0].attach_scale(phase)
         for field in fields(GearPair):
             f.attrs[f"gear_{field.name}"] = getattr(cycle.pair, field.name)
@@ -89,18 +116,31 @@ def load_cycle(path) -> MeshCycle:
                      float(a["stiffness_scale"]), float(a["length_scale"]), mesh)
 
 
-def mesh_tables_job(preset: str = "paper", gear=None, reference: str | None = None, *,
-                    out=None, plot=None) -> list[str]:
-    """What ``taichi-gear tables`` does: the mesh cycle of the ``paper`` preset's gear pair
-    or of the gear-pair TOML file ``gear`` (with its stiffness ``reference``, if given),
-    saved to ``out`` and drawn to ``plot``. Returns the lines to print: the cycle's summary
-    and what was written."""
+def mesh_tables_job(preset: str | None = None, gear=None, reference: str | None = None, *,
+                    out=None, plot=None, overwrite: bool = False) -> list[str]:
+    """What ``taichi-gear tables`` does: the mesh cycle of the ``preset``'s gear pair
+    (default ``paper``) or of the gear-pair TOML file ``gear`` (not both) (with its stiffness ``reference``, if given),
+    saved to ``out`` (refused while another run writes it, and if it holds another kind of
+    our files, unless ``overwrite``) and drawn to ``plot``. Returns the lines to print: the
+    cycle's summary and what was written."""
+    from taichi_gear.files.locks import holding
+
+    with holding(out):
+        return _mesh_tables(preset, gear, reference, out, plot, overwrite)
+
+
+def _mesh_tables(preset, gear, reference, out, plot, overwrite) -> list[str]:
+    """mesh_tables_job with its output's lock held."""
     from taichi_gear.files.hdf5 import check_outputs
 
     from .cycle import mesh_cycle, paper_cycle
     from .gear import GearError, load_gear_file
 
-    check_outputs(out, plot)
+    check_outputs(out, plot, kind="tables", overwrite=overwrite)
+    if gear is not None and preset is not None:
+        raise GearError(f"give a preset or a gear file, not both: --preset {preset} would be "
+                        f"ignored for --gear {gear}")
+    preset = preset or "paper"
     if gear is not None:
         pair = load_gear_file(gear)
         if reference is not None:

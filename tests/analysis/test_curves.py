@@ -357,5 +357,5 @@ def test_a_batch_map_job_with_curves_traces_the_curves_the_command_line_does(sma
     for name in ("kind", "x_value", "y_value"):
         np.testing.assert_array_equal(batch.data[name], command_line.data[name])
     spec.write_text(job.replace("F:0.125:0.135:3", "F:0.125:0.135:1"))
-    with pytest.raises(SpecError, match="curves needs a plane of two of omega, F, eps"):
+    with pytest.raises(SpecError, match="curves need at least 2 points along each axis"):
         load_spec(spec)

@@ -223,3 +223,80 @@ def test_map_resume_refuses_a_complete_file_another_runs_file_and_a_foreign_one(
         assert words in err and "Traceback" not in err and err.count("\n") == 1
     assert foreign.read_bytes() == b"not a map"
     assert not MapResult.load(path).complete  # untouched by the refused runs
+
+
+def test_a_resumed_map_file_has_the_size_of_an_uninterrupted_one(tmp_path, monkeypatch):
+    """An interrupt in a tile's stages stores their progress (every point's records) in
+    the file; once resumed to the end, the file is rewritten without the space they held
+    (HDF5 does not give it back), dataset for dataset the same."""
+    from taichi_gear.analysis import stages
+
+    launched = []
+
+    def stop_at_third(points, params, numerics, max_hits=0, **options):
+        launched.append(1)
+        if len(launched) == 3:
+            raise KeyboardInterrupt
+        return run_classified(points, params, numerics, max_hits=max_hits, **options)
+
+    path, whole = tmp_path / "m.h5", tmp_path / "whole.h5"
+    with monkeypatch.context() as patch:
+        patch.setattr(stages, "run_classified", stop_at_third)
+        with pytest.raises(KeyboardInterrupt):
+            _map_file(path)
+    with h5py.File(path) as f:
+        assert "stage_progress" in f
+    resumed = _map_file(path, resume=True)
+    _same_maps(resumed, _map_file(whole))
+    assert path.stat().st_size <= 1.02 * whole.stat().st_size
+    with h5py.File(path) as a, h5py.File(whole) as b:
+        names = []
+        b.visit(names.append)
+        for name in names:
+            if isinstance(b[name], h5py.Dataset):
+                np.testing.assert_array_equal(a[name][()], b[name][()], err_msg=name)
+                assert [[s.name for s in d.values()] for d in a[name].dims] == \
+                    [[s.name for s in d.values()] for d in b[name].dims], name
+
+
+#: A map run (of _map_file's) that stops for good after its first tile, in a child process.
+KILLED_MAP = """
+import sys, time
+from taichi_gear.axes import Axis
+from taichi_gear.jobs.maps import behaviour_map
+from taichi_gear.params import Numerics
+
+RESUME_AXES = (Axis("omega", 0.6, 2.0, 8), Axis("F", 0.05, 0.2, 4))  # as in the test
+RESUME_NUMERICS = Numerics(transient=200, record=64)
+
+def first_tile_done(done, total):
+    print("tile", flush=True)
+    time.sleep(600)
+
+behaviour_map(*RESUME_AXES, numerics=RESUME_NUMERICS, tile_points=16, out=sys.argv[1],
+              progress=first_tile_done)
+"""
+
+
+def test_a_map_killed_by_sigkill_resumes_from_its_finished_tiles(tmp_path, uninterrupted):
+    """SIGKILL leaves no file at --out, only the run's temporary file with its flushed
+    tiles: --resume goes on from those (tile 0 is not computed again), the map is the
+    uninterrupted one bit for bit, and no temporary file is left."""
+    import signal
+    import subprocess
+    import sys
+
+    path = tmp_path / "m.h5"
+    child = subprocess.Popen([sys.executable, "-c", KILLED_MAP, str(path)],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "tile"
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    assert not path.exists() and len(list(tmp_path.glob(".m.h5.*.part"))) == 1
+    reported = []
+    resumed = _map_file(path, resume=True, progress=lambda done, total: reported.append(done))
+    _same_maps(resumed, uninterrupted)
+    assert reported == [32]  # one tile computed, and the map whole after it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.h5"]

@@ -103,3 +103,86 @@ def test_a_figure_without_a_suffix_is_refused(tmp_path, capsys):
                                  "--plot", str(tmp_path / "name")], capsys)
     one_error(code, stdout, err, "a figure needs a suffix")
     assert not list(tmp_path.iterdir())
+
+
+# ---------------------------------------------------------------- third review, item 14
+
+
+def test_counts_of_one_are_singular_and_large_counts_stay_short():
+    from taichi_gear.wording import big_number, plural
+
+    assert plural(1, "attractor") == "1 attractor" and plural(2, "value") == "2 values"
+    assert plural(0, "attractor") == "0 attractors" and plural(1200, "value") == "1,200 values"
+    assert big_number(1234567) == "1,234,567" and big_number(1.25663706e302) == "1.26e+302"
+
+
+def test_a_basins_summary_of_one_value_and_one_attractor_reads_in_the_singular(tmp_path,
+                                                                             capsys):
+    code, out, err = run_cli(["basins", "--param", "F", "--start", "0.1", "--stop", "0.1",
+                              "--num", "1", "--x0", "-1:1:3", "--v0", "-1:1:3",
+                              "--transient", "200", "--record", "64", "--out",
+                              str(tmp_path / "b.h5")], capsys)
+    assert code == 0, err
+    assert "at 1 value of F" in out and " 1 attractor (" in out, out
+
+
+def test_a_tle_near_zero_is_not_printed_as_a_signed_zero():
+    from taichi_gear.wording import tle_text
+
+    assert tle_text(-3.1e-8) == "-3.10e-08" and tle_text(0.0) == "+0.000000"
+    assert tle_text(-0.0434891) == "-0.043489"  # the README's trajectory
+
+
+def test_a_very_slow_mesh_is_refused_without_a_300_digit_number(capsys):
+    code, out, err = run_cli(["trajectory", "--omega", "1e-300", "--F", "0.1", "--eps",
+                              "0.25", "--integrator", "rk4"], capsys)
+    one_error(code, out, err, "omega=1e-300 needs 1.26e+302 RK4 steps per mesh period")
+    assert len(err) < 400
+
+
+def test_a_batch_warns_once_of_a_short_transient(tmp_path, capsys):
+    spec = tmp_path / "b.toml"
+    spec.write_text(f'[[job]]\nkind = "sweep"\nout = "{tmp_path / "s.h5"}"\nparam = "omega"\n'
+                    'start = 1.9\nstop = 2.0\nnum = 2\ntransient = 20\nrecord = 64\n')
+    code, _out, err = run_cli(["batch", str(spec)], capsys)
+    assert code == 0 and err.count("warning: the transient of 20 mesh periods") == 1, err
+
+
+def test_the_explorer_names_a_basins_file_as_its_kind(tmp_path, capsys):
+    out = tmp_path / "b.h5"
+    assert run_cli(["basins", "--param", "F", "--start", "0.1", "--stop", "0.12", "--num",
+                    "2", "--x0", "-1:1:2", "--v0", "-1:1:2", "--transient", "200",
+                    "--record", "64", "--out", str(out)], capsys)[0] == 0
+    code, stdout, err = run_cli(["explore", str(out)], capsys)
+    one_error(code, stdout, err, "is a basins file; the explorer opens a map or a sweep file")
+
+
+def test_a_missing_extra_is_named_with_the_bootstrap_command(monkeypatch, tmp_path):
+    import sys
+
+    from taichi_gear.explore import server
+    from taichi_gear.jobs.executors import DaskExecutor, ExecutorError
+
+    monkeypatch.setitem(sys.modules, "bokeh.application", None)  # import fails
+    with pytest.raises(server.ServerError, match=r"needs Bokeh: \./bootstrap explore"):
+        server._serve(tmp_path / "m.h5", "127.0.0.1", None, False, print)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(ExecutorError, match=r"Dask is not installed: \./bootstrap dask"):
+        DaskExecutor(workers=1)
+
+
+def test_usage_names_every_command_and_their_number():
+    import re
+    from pathlib import Path
+
+    import typer.main
+
+    from taichi_gear_cli.main import app
+
+    commands = set(typer.main.get_command(app).commands)
+    text = (Path(__file__).parents[2] / "docs" / "USAGE.md").read_text()
+    sentence = text.split("`taichi-gear` has ", 1)[1].split(". ", 1)[0]
+    words = {"ten": 10, "eleven": 11, "twelve": 12, "thirteen": 13, "fourteen": 14}
+    assert words[sentence.split()[0]] == len(commands)
+    assert set(re.findall(r"`([a-z]+)`", sentence)) == commands

@@ -24,12 +24,32 @@ def test_the_readme_python_examples_run(tmp_path, monkeypatch):
     namespace = {}
     exec(compile(blocks[0], "README trajectory example", "exec"), namespace)  # noqa: S102
     assert namespace["r"].code == reference_code("omega 0.6, F 0.1") and (tmp_path / "run.png").exists()
-    # the same calls on fewer points: 400 → 12 sweep points, 256 × 256 → 6 × 6 map points
+    # the same calls on fewer points: 400 → 12 sweep points, 256 × 256 → 6 × 6 map points,
+    # 64 × 64 → 6 × 6 initial states
     small = re.sub(r"\b400\b", "12", blocks[1])
-    small = re.sub(r"\b256\b", "6", small)
+    small = re.sub(r"\b(256|64)\b", "6", small)
     exec(compile(small, "README sweep and map example", "exec"), namespace)  # noqa: S102
     assert namespace["s"].values.size == 12 and namespace["m"].codes().shape == (6, 6)
-    assert (tmp_path / "map.h5").exists()
+    assert namespace["c"].count >= 1 and namespace["b"].fraction.shape[0] == 3
+    assert (tmp_path / "map.h5").exists() and (tmp_path / "b.h5").exists()
+
+
+def test_the_top_level_names_each_command_s_library_side_without_starting_taichi():
+    import subprocess
+    import sys
+
+    import taichi_gear as tg
+    from taichi_gear.jobs import basin_sweep, map_curves, maps, results, sweep
+
+    assert tg.sweep is sweep.sweep and tg.behaviour_map is maps.behaviour_map
+    assert tg.basins is basin_sweep.basin_fractions and tg.curves is map_curves.curves
+    assert tg.open is results.load and set(tg.__all__) <= set(dir(tg))
+    for name in tg.__all__:
+        assert getattr(tg, name) is not None, name
+    loaded = subprocess.run([sys.executable, "-c", ("import sys, taichi_gear as tg; "
+                             "print('taichi' in sys.modules, 'h5py' in sys.modules)")],
+                            capture_output=True, text=True, check=True).stdout.split()
+    assert loaded == ["False", "False"]
 
 
 def test_ci_runs_the_readmes_test_command_and_both_commands_start_with_bootstrap():

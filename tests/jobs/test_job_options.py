@@ -123,13 +123,14 @@ def test_an_option_converts_what_a_spec_or_command_line_writes_and_names_a_bad_v
 
 def test_every_option_of_a_command_is_a_key_of_its_batch_job():
     """But those of the run as a whole, which `taichi-gear batch` takes itself (--arch,
-    --max-memory, --resume)."""
+    --max-memory, --resume), and --overwrite: a batch replaces no file (its --resume
+    completes its own)."""
     import typer.main
 
     from cli.main import app
     from taichi_gear.jobs import batch_spec
 
-    run_level = {"arch", "max_memory", "resume"}
+    run_level = {"arch", "max_memory", "resume", "overwrite"}
     commands = typer.main.get_command(app).commands
     for kind in ("map", "sweep", "trajectory"):
         keys = (batch_spec.COMMON_KEYS | batch_spec.MODEL_KEYS | batch_spec.NUMERICS_KEYS

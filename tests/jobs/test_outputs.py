@@ -44,12 +44,56 @@ def test_an_existing_file_that_is_not_taichi_gears_is_not_overwritten(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.h5"]
 
 
-def test_a_taichi_gear_file_is_replaced_by_the_next_run(tmp_path, capsys):
+def test_a_taichi_gear_file_is_replaced_by_the_next_run_of_its_kind(tmp_path, capsys):
     out = tmp_path / "x.h5"
-    assert main([*COMMANDS["trajectory"], "--out", str(out)]) == 0
     assert main([*COMMANDS["map"], "--out", str(out)]) == 0
+    assert main([*COMMANDS["map"][:2], "omega:1.5:1.6:3", *COMMANDS["map"][3:], "--out",
+                 str(out)]) == 0
     with h5py.File(out, "r") as f:
-        assert f.attrs["kind"] == "map"
+        assert f.attrs["kind"] == "map" and f["omega"].size == 3
+
+
+def _file_of_kind(path, kind):
+    with h5py.File(path, "w") as f:
+        f["data"] = np.arange(3)
+        f.attrs["kind"] = kind
+
+
+#: Each writing command, cheap arguments, and the kind of file it writes.
+WRITERS = {
+    "trajectory": (COMMANDS["trajectory"], "trajectory"),
+    "orbit": (["orbit", "--omega", "2", "--F", "0.1", "--eps", "0.25", "--n", "1"], "orbit"),
+    "sweep": (COMMANDS["sweep"], "sweep"),
+    "map": (COMMANDS["map"], "map"),
+    "basins": (["basins", "--param", "omega", "--start", "1.9", "--stop", "2.0", "--num", "2",
+                "--x0", "-1:1:3", "--v0", "-1:1:3", "--transient", "20", "--record",
+                "64"], "basins"),
+    "tables": (["tables"], "tables"),
+}
+
+
+@pytest.mark.parametrize("command", sorted(WRITERS))
+def test_a_file_of_another_kind_is_kept_unless_overwrite_is_given(command, tmp_path, capsys):
+    args, kind = WRITERS[command]
+    other = "orbit" if kind == "sweep" else "sweep"
+    out = tmp_path / "x.h5"
+    _file_of_kind(out, other)
+    before = out.read_bytes()
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"is {'an' if other == 'orbit' else 'a'} {other} file; this run writes " in err
+    assert "give --overwrite to replace it" in err
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.h5"]
+
+
+def test_overwrite_replaces_a_file_of_another_kind(tmp_path, capsys):
+    out = tmp_path / "x.h5"
+    _file_of_kind(out, "sweep")
+    assert main(["tables", "--out", str(out), "--overwrite"]) == 0
+    with h5py.File(out, "r") as f:
+        assert f.attrs["kind"] == "tables"
 
 
 # ---------------------------------------------------------------- files that cannot be read
@@ -185,3 +229,26 @@ def test_the_terminal_bar_reads_elapsed_then_left(monkeypatch):
     display.close()
     text = " ".join(re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", stream.getvalue()).split())
     assert re.search(r"3/10 .*points/s \d+:\d\d:\d\d elapsed, (\d+:\d\d:\d\d|-:--:--) left", text), text
+
+
+@pytest.mark.parametrize("raised", [
+    OSError(28, "No space left on device"),
+    OSError("Can't synchronously write data (file write failed: time = Fri Dec 25, "
+            "filename = '.x.h5.1.part', file descriptor = 9, errno = 28, error message = "
+            "'No space left on device', buf = 0x5581, total write size = 8192)"),
+], ids=["python", "hdf5"])
+def test_a_full_disk_is_one_line_naming_the_output_and_leaves_no_file(raised, tmp_path,
+                                                                     capsys, monkeypatch):
+    from taichi_gear.jobs import trajectories
+
+    def full(self, path):
+        raise raised
+
+    monkeypatch.setattr(trajectories.TrajectoryResult, "save", full)
+    out = tmp_path / "x.h5"
+    assert main([*COMMANDS["trajectory"][:-3], "200", "--record", "64", "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0] == (f"error: cannot write {str(out)!r}: no space left on "
+                                        "device; nothing of it was kept"), err
+    assert list(tmp_path.iterdir()) == []

@@ -261,3 +261,33 @@ def test_the_code_legend_keeps_clear_of_the_next_panel_and_its_labels(tmp_path):
     legend = fig.axes[0].get_legend().get_window_extent(renderer)
     labels = fig.axes[1].get_tightbbox(renderer)  # the TLE panel with its tick labels
     assert labels.x0 - legend.x1 >= 0.15 * fig.dpi, (legend.x1, labels.x0)  # 0.15 inch
+
+
+def test_the_spectrum_shows_its_last_multiple_of_omega_whole(orbit):
+    """The axis ended at 6ω, cutting the peak there in half (third review, item 13)."""
+    from taichi_gear.trajectory_plots import SPECTRUM_ORDERS
+
+    fig = orbit.plot()
+    spec = next(a for a in fig.axes if "spectrum" in a.get_title())
+    lo, hi = spec.get_xlim()
+    drawn = spec.lines[-1].get_xdata()
+    assert lo == 0 and hi > SPECTRUM_ORDERS + 0.25 and drawn.max() > SPECTRUM_ORDERS + 0.25
+
+
+def test_the_basin_fractions_of_a_single_value_are_drawn(tmp_path):
+    """One value made a stack of areas over a single point, which draws nothing: the
+    panel was blank (third review, item 12). It is a stacked bar, the fractions' heights."""
+    import taichi_gear as tg
+
+    b = tg.basins(tg.Axis("F", 0.1, 0.1, 1), (tg.Axis("x0", -1.5, 1.5, 8),
+                                             tg.Axis("v0", -1.5, 1.5, 8)),
+                  fixed={"omega": 2.0, "eps": 0.2}, **SHORT)
+    fig = b.plot()
+    top = fig.axes[0]
+    bars = [p for p in top.patches if p.get_height() > 0]
+    assert len(bars) >= 1
+    heights = sorted(p.get_height() for p in bars)
+    expected = sorted(v for v in [*b.fraction[0], b.unidentified[0]] if v > 0)
+    np.testing.assert_allclose(heights, expected)
+    lo, hi = top.get_xlim()
+    assert lo < 0.1 < hi
