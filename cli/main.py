@@ -37,6 +37,7 @@ from taichi_gear_cli.options import (
     model_of,
     numerics_of,
     progress_display,
+    say_duration,
     whole,
     with_options,
 )
@@ -177,7 +178,7 @@ def behaviour_map(
 ) -> None:
     """Behaviour map: classify every point of a plane of two of ω, F, ε."""
     from taichi_gear.jobs.maps import behaviour_map as run_map
-    from taichi_gear.jobs.maps import check_map_job
+    from taichi_gear.jobs.options import check_map_job
 
     own = guarded(lambda: job_arguments(opts, MAP))
     guarded(lambda: check_map_job(own["x"], own["y"], numerics_of(opts), own["safe"]))
@@ -199,7 +200,9 @@ def behaviour_map(
             return run_map(**own, numerics=numerics_of(opts), out=target,
                            plot=None if with_curves else plot, arch=opts.arch.value,
                            progress=display.task("map"), max_memory_gib=max_memory,
-                           resume=resume, overwrite=overwrite, **model_of(opts))
+                           resume=resume, overwrite=overwrite, **model_of(opts),
+                           announce=lambda plan: say_duration(
+                               plan, f"the {own['x'].num}×{own['y'].num} map"))
 
     result = guarded(work, f"the finished tiles are in {target} (marked incomplete); go on "
                      "with --resume")
@@ -238,6 +241,9 @@ def basins(
             return basin_fractions(**own, numerics=numerics_of(opts, BASIN_NUMERICS),
                                    out=target, plot=plot, arch=opts.arch.value,
                                    progress=display.task("basins"), overwrite=overwrite,
+                                   announce=lambda plan: say_duration(
+                                       plan, f"the basins of {own['param'].num} values",
+                                       own["param"].num),
                                    **model_of(opts))
 
     result = guarded(work, f"the finished values are in {target} (marked incomplete); go on "

@@ -262,6 +262,16 @@ def guarded(work, interrupted: str | None = None):
         raise typer.Exit(EXIT_INTERRUPTED) from None
 
 
+def say_duration(plan, what: str, repeats: int = 1) -> None:
+    """Before a large run (its checks passed, its output held): how long it will take
+    here, from a calibration of a sample of its cells (jobs.duration), on stderr."""
+    from taichi_gear.jobs.duration import duration_note
+
+    note = duration_note(plan, what, repeats)
+    if note:
+        typer.echo(f"note: {note}", err=True)
+
+
 def default_out(out: Path | None, name: str) -> Path:
     """Sweeps and maps always keep their results: by default in outputs/."""
     if out is not None:

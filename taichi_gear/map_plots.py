@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from taichi_gear.plotting import KIND_COLOURS, _pyplot, _saved, code_colour
+from taichi_gear.plotting import KIND_COLOURS, _pyplot, _saved, code_colour, increasing_axes
+from taichi_gear.wording import fraction_text
 
 #: Marker of each attractor's strobe points over its basin, in order of the attractors.
 ATTRACTOR_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p")
@@ -65,14 +66,14 @@ def draw_basin(ax, result, extent) -> None:
         handle = (Patch(facecolor=colours[i], edgecolor="0.5"),
                   Line2D([], [], linestyle="none", marker=marker, markersize=6,
                          markerfacecolor="white", markeredgecolor="black"))
-        text = (f"{names[i]}: {100 * a.fraction[i]:.1f}% ± "
-                f"{100 * a.fraction_error[i]:.1f}%{note}")
+        text = f"{names[i]}: {fraction_text(a.fraction[i], a.fraction_error[i], a.cells[i])}{note}"
         handles.append((handle, text))
     if basin.unidentified > 0:
         handles.append((Patch(facecolor=UNIDENTIFIED_COLOUR, edgecolor="0.5"),
                         f"no attractor identified: {100 * basin.unidentified:.1f}%"))
+    # below the basin, not beside it: beside, its long lines pushed the TLE panel away
     ax.legend([h for h, _ in handles], [lab for _, lab in handles], fontsize=7,
-              loc="upper left", bbox_to_anchor=(1.0, 1.0), framealpha=0.9,
+              loc="upper center", bbox_to_anchor=(0.5, -0.15), framealpha=0.9,
               title="basin of (strobe points)", title_fontsize=7)
     ax.set_xlim(extent[0], extent[1])  # the grid, whatever lies outside it
     ax.set_ylim(extent[2], extent[3])
@@ -189,6 +190,7 @@ def plot_periods(result, path=None):
     ax.set_title(f"periods run: mean {mean:.0f} of {result.numerics.transient} + "
                  f"{result.numerics.record}; {100 * settled.sum() / max(computed.sum(), 1):.1f}% "
                  "settled early on a confirmed orbit", fontsize=10)
+    increasing_axes(ax)
     return _saved(fig, path, 150)
 
 
@@ -226,6 +228,7 @@ def plot_point_value(result, values: np.ndarray, label: str, logarithmic: bool =
             bar.ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
         ax.set_xlabel(SYMBOLS[x.name])
         ax.set_ylabel(SYMBOLS[y.name])
+        increasing_axes(ax)
     else:  # a sweep
         ax.plot(result.values, values, ".", markersize=3, color="#1f77b4")
         ax.set_xlabel(SYMBOLS[result.param])

@@ -45,8 +45,11 @@ def _state_line(ax, x, y, state):
 
 
 def _panel_letter(ax, letter: str) -> None:
+    """The panel's letter at its top left, on white: it reads over a line that runs there
+    (a TLE panel's zero line, when every TLE is negative)."""
     ax.text(0.01, 0.98, f"({letter})", transform=ax.transAxes, fontsize=10,
-            fontweight="bold", va="top", ha="left")
+            fontweight="bold", va="top", ha="left", zorder=6,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
 
 
 def _contact_lines(ax, p, lo: float, hi: float, moving=None) -> list[str]:
@@ -131,21 +134,45 @@ def branch_segments(branches: dict) -> list[tuple[np.ndarray, np.ndarray, bool]]
     return out
 
 
-def _draw_branches(ax, branches: dict | None) -> None:
-    """Continued branches as AUTO draws them: stable solid, unstable dashed."""
+def _draw_branches(ax, branches: dict | None) -> list:
+    """Continued branches as AUTO draws them: stable solid, unstable dashed. Returns the
+    legend's handles (the figure puts them below its panels, off the data)."""
     if branches is None or branches["value"].size == 0:
-        return
+        return []
     unstable = {"lw": 0.9, "ls": (0, (4, 2)), "alpha": 0.7}
     for values, x, stable in branch_segments(branches):
         ax.plot(values, x, c=BRANCH_COLOUR, zorder=1,
                 **({"lw": 2.0, "ls": "-"} if stable else unstable))
-    ax.legend(handles=[ax.plot([], [], c=BRANCH_COLOUR, lw=2.0, label="stable orbit")[0],
-                       ax.plot([], [], c=BRANCH_COLOUR, label="unstable orbit",
-                               **unstable)[0],
-                       ax.scatter([], [], c="k", s=6, label="simulated"),
-                       ax.plot([], [], "o", ms=6, mfc="k", mec="w",
-                               label="bifurcation (stable orbit or attractor)")[0]],
-              fontsize=7, loc="best", framealpha=0.85)
+    plt = _pyplot()
+    return [plt.Line2D([], [], c=BRANCH_COLOUR, lw=2.0, label="stable orbit"),
+            plt.Line2D([], [], c=BRANCH_COLOUR, label="unstable orbit", **unstable),
+            plt.Line2D([], [], ls="none", marker="o", ms=2.5, c="k", label="simulated"),
+            plt.Line2D([], [], ls="none", marker="o", ms=6, mfc="k", mec="w",
+                       label="bifurcation (stable orbit or attractor)")]
+
+
+#: Shades of successive periodic windows: two neighbours never merge into one band.
+WINDOW_SHADES = ("0.93", "0.86")
+#: Room a window's label takes across panel (a), in points (7-point text and its pad).
+WINDOW_LABEL_POINTS = 10.0
+
+
+def _label_windows(ax, windows: list) -> None:
+    """Shade each periodic window (alternating shades), and label as many as fit, widest
+    first, so that no two labels overlap."""
+    fig = ax.figure
+    lo, hi = ax.get_xlim()
+    room = WINDOW_LABEL_POINTS / (fig.get_figwidth() * 72.0 * ax.get_position().width)
+    placed = []
+    for i, (start, stop, code) in enumerate(windows):
+        ax.axvspan(start, stop, color=WINDOW_SHADES[i % 2], lw=0, zorder=0)
+    for start, stop, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
+        at = ((start + stop) / 2 - lo) / (hi - lo)
+        if all(abs(at - other) >= room for other in placed):
+            placed.append(at)
+            ax.annotate(code, ((start + stop) / 2, 0.98), xycoords=("data", "axes fraction"),
+                        ha="center", va="top", fontsize=7, rotation=90,
+                        bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
 
 
 def attractor_bifurcations(bifurcations: list) -> list:
@@ -225,7 +252,7 @@ def plot_sweep(result, path=None):
     size = float(np.clip(600.0 / max(values.size, 1), 0.6, 8.0))  # dots grow as points thin
     dot = {"s": size, "lw": 0, "rasterized": True}
     m = result.strobe.shape[1]
-    _draw_branches(axes[0], getattr(result, "branches", None))
+    branch_handles = _draw_branches(axes[0], getattr(result, "branches", None))
     axes[0].scatter(np.repeat(values, m), result.strobe[:, :, 0].ravel(), c="k", **dot)
     _robust_scale(axes[0], result.strobe[:, :, 0])
     axes[0].set_ylabel("$x$ at $t = mT$\n($\\Sigma_n$)")
@@ -261,11 +288,10 @@ def plot_sweep(result, path=None):
     axes[3].set_xlabel(f"{SYMBOLS[result.param]}   ({arrow_text}"
                        + (", each point from the last one's end state)" if result.follow
                           else ", every point from the same start)"))
-    for lo, hi, code in periodic_windows(values, result.code, result.kind):
-        axes[0].annotate(code, ((lo + hi) / 2, 0.98), xycoords=("data", "axes fraction"),
-                         ha="center", va="top", fontsize=7, rotation=90,
-                         bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
-        axes[0].axvspan(lo, hi, color="0.92", zorder=0)
+    _label_windows(axes[0], periodic_windows(values, result.code, result.kind))
+    if branch_handles:  # below the panels: off the data
+        fig.legend(handles=branch_handles, fontsize=7, loc="outside lower center", ncol=4,
+                   frameon=False, title="panel (a)", title_fontsize=7)
     marked = attractor_bifurcations(getattr(result, "bifurcations", []))
     for b in marked:  # dots on the attractor, lines through the other panels
         axes[0].plot(b.param, b.x, "o", ms=6, mfc="k", mec="w", zorder=5)
@@ -290,7 +316,9 @@ def plot_sweep(result, path=None):
 KIND_COLOURS = {"chaos": "#000000", "quasi-periodic": "#5a5a5a", "unresolved": "#9a9a9a",
                 "quasi-periodic/unresolved": "#9a9a9a",  # files of earlier versions
                 "diverged": "#e377c2"}
-OTHER_CODES_COLOUR = "#eadbc8"  # the periodic codes beyond MAX_CODE_COLOURS, lumped
+#: The periodic codes beyond MAX_CODE_COLOURS, lumped: a pale yellow at ΔE ≥ 30 from every
+#: other colour (its beige before was ΔE 16 from white and close to 1-2-0-0-0's peach).
+OTHER_CODES_COLOUR = "#f5f0a0"
 NOT_COMPUTED_COLOUR = "#ffffff"
 MAX_CODE_COLOURS = 14
 #: The codes met most often in this model, each with a colour of its own (tab20 without its
@@ -427,6 +455,11 @@ BOUNDARY_COLOURS = {"coexisting attractors": "#ff00ff", "orbit ends": "#00b050",
                     "unseen instability": "#ff8c00"}
 
 
+#: The opacity of a curve's parts that the map cannot show (an unstable orbit's, or where
+#: the other multiplier is outside the unit circle).
+UNSEEN_ALPHA = 0.45
+
+
 def draw_boundaries(ax, table, cell: tuple) -> list:
     """The boundaries between differing cells with no curve across them (the cell edge
     between the two cells, ``cell`` = (dx, dy) apart), one colour per reason; returns
@@ -450,7 +483,8 @@ def draw_boundaries(ax, table, cell: tuple) -> list:
     for reason, mine in groups:
         if mine.any():
             colour = BOUNDARY_COLOURS.get(reason, "0.45")
-            ax.add_collection(LineCollection(segments[mine], colors=colour, linewidths=0.9))
+            ax.add_collection(LineCollection(segments[mine], colors=colour, linewidths=0.6,
+                                             alpha=0.6))
             handles.append(Line2D([], [], color=colour, linewidth=1.2,
                                   label=f"no curve: {reason} ({int(mine.sum())})"))
     return handles
@@ -466,7 +500,7 @@ def draw_curves(axes, table, legend_axis, cell: tuple | None = None) -> None:
     from matplotlib import patheffects
     from matplotlib.lines import Line2D
 
-    edge = [patheffects.withStroke(linewidth=2.6, foreground="white")]
+    edge = [patheffects.withStroke(linewidth=2.2, foreground="white")]
     seen = {}
     for c in range(table.count):
         rows = table.rows(c)
@@ -474,12 +508,12 @@ def draw_curves(axes, table, legend_axis, cell: tuple | None = None) -> None:
         label = d["kind"][0] + (f" {d['line'][0]}" if d["line"][0] else "")
         colour, style = CURVE_STYLES.get(label, ("0.3", "-."))
         stable = d["stable"].astype(bool)
-        for ax in axes:
-            for part, width in ((stable, 1.4), (~stable, 0.6)):
+        for ax in axes:  # what the map cannot show stays faint, so the regions read
+            for part, width, alpha in ((stable, 1.2, 1.0), (~stable, 0.5, UNSEEN_ALPHA)):
                 if part.any():
                     ax.plot(np.where(part, d["x_value"], np.nan),
                             np.where(part, d["y_value"], np.nan), color=colour,
-                            linestyle=style, linewidth=width,
+                            linestyle=style, linewidth=width, alpha=alpha,
                             path_effects=edge if width > 1 else None)
         seen[label] = (colour, style)
     handles = [Line2D([], [], color=c, linestyle=s, linewidth=1.4, label=lab, path_effects=edge)
@@ -488,8 +522,16 @@ def draw_curves(axes, table, legend_axis, cell: tuple | None = None) -> None:
         handles += draw_boundaries(legend_axis, table, cell)
     legend_axis.figure.legend(handles=handles, fontsize=7, loc="outside lower center",
                               ncol=5, framealpha=0.9, title_fontsize=7,
-                              title="curves (thin: not seen), and the boundaries between "
-                              "differing cells that no curve crosses")
+                              title="curves (thin, faint: not seen in the map), and the "
+                              "boundaries between differing cells that no curve crosses")
+
+
+def increasing_axes(*axes) -> None:
+    """Axes that read upwards and to the right, whatever the order of a map's values (an
+    axis given as F:0.2:0.02:… is drawn from 0.02 up, its cells where they belong)."""
+    for ax in axes:
+        ax.set_xlim(sorted(ax.get_xlim()))
+        ax.set_ylim(sorted(ax.get_ylim()))
 
 
 def plot_map(result, path=None, first_panel=None):
@@ -552,6 +594,7 @@ def plot_map(result, path=None, first_panel=None):
     for a in axes:
         a.set_xlabel(SYMBOLS[x.name])
         a.set_ylabel(SYMBOLS[y.name])
+    increasing_axes(*axes)
     p = result.params
     fixed = ", ".join(f"{SYMBOLS[k]} = {getattr(p, k):g}" for k in ("omega", "F", "eps")
                       if k not in (x.name, y.name))
@@ -577,118 +620,3 @@ def cell_edges(values) -> tuple[float, float]:
         return float(values[0] - half), float(values[-1] + half)
     half = 0.05 * abs(values[0]) or 0.05
     return float(values[0] - half), float(values[0] + half)
-
-
-def _mesh_cycle_lower_panels(axes, cycle, zones, line) -> None:
-    """Panels (d)–(h) of ``plot_mesh_cycle``: backlash, friction, friction factors, load
-    sharing and the dimensionless stiffness tables."""
-    phase = cycle.phase
-    ax = axes[1, 1]
-    zones(ax)
-    for z in (0, 1):
-        ax.plot(phase[z], cycle.tables.D[z], c="C0")
-    ax.axhline(cycle.Ds, c="C0", lw=0.6, ls=":")
-    ax.axhline(cycle.Dd, c="C0", lw=0.6, ls=":")
-    ax.set_ylabel("dimensionless half-backlash $D$")
-    microns = 2e6 * cycle.length_scale  # D → backlash d0 + d in µm (eq. 31–32)
-    ax.secondary_yaxis("right", functions=(lambda d: d * microns, lambda b: b / microns)
-                       ).set_ylabel("backlash $d_0 + d$ (µm)")
-    ax.set_title(f"backlash (eq. 31–32): $D_s$ = {cycle.Ds:.3f}, $D_d$ = {cycle.Dd:.3f} "
-                 "(zone means, dotted)", fontsize=10)
-
-    ax = axes[2, 0]
-    zones(ax)
-    line(ax, "mu_1_drive", "$\\mu$, pair entering at φ = 0", c="C0")
-    line(ax, "mu_2_drive", "$\\mu$, pair ahead", c="C1")
-    ax.axhline(0.0, c="0.4", lw=0.6)
-    ax.set_ylabel("friction coefficient $\\mu$")
-    ax.set_title("EHL friction, drive side (eq. 39–41)", fontsize=10)
-    ax.legend(fontsize=8)
-
-    ax = axes[2, 1]
-    zones(ax)
-    line(ax, "h_drive", "$h_d$ (drive side)", c="C0")
-    line(ax, "h_back", "$h_k$ (back side)", c="C3")
-    ax.set_ylabel("friction factor $h$")
-    ax.legend(fontsize=8)
-
-    ax = axes[3, 0]
-    zones(ax)
-    line(ax, "share_1_drive", "pair entering at φ = 0, $L_1$", c="C0")
-    line(ax, "share_2_drive", "pair ahead, $L_2$", c="C1")
-    ax.set_ylabel("load share")
-    ax.set_xlabel("mesh phase φ (shaded: double-tooth zone)")
-    ax.legend(fontsize=8)
-
-    ax = axes[3, 1]
-    zones(ax)
-    for z in (0, 1):
-        ax.plot(phase[z], cycle.tables.k_drive[z], c="k",
-                label="$k_d$, drive side" if z == 0 else None)
-        ax.plot(phase[z], cycle.tables.k_back[z], c="0.5", ls=":",
-                label="$k_k$, back side" if z == 0 else None)
-    ax.set_ylabel("dimensionless stiffness")
-    ax.set_xlabel("mesh phase φ (shaded: double-tooth zone)")
-    ax.legend(fontsize=8)
-
-
-def plot_mesh_cycle(cycle, path=None):
-    """The mesh parameters over one mesh cycle, in the manner of the paper's figures of
-    stiffness and backlash along the line of action: (a) the elastic and comprehensive
-    stiffness, on a linear axis, (b) the elastic parts of one tooth pair, (c) the thermal
-    and oil-film stiffness in series with them, (d) the backlash, (e) friction, (f) the
-    friction factors, (g) load sharing, (h) the dimensionless stiffness tables."""
-    plt = _pyplot()
-    v, phase = cycle.values, cycle.phase
-    split = cycle.geometry.contact_ratio - 1.0
-    fig, axes = plt.subplots(4, 2, figsize=(11.0, 13.0), sharex=True, constrained_layout=True)
-
-    def zones(ax):
-        ax.axvspan(0.0, split, color="0.93", lw=0)
-        ax.axvline(split, c="0.5", lw=0.6)
-
-    def line(ax, name, label, scale=1.0, **style):
-        for z in (0, 1):  # zone by zone: a jump stays a jump
-            ax.plot(phase[z], v[name][z] * scale, label=label if z == 0 else None, **style)
-
-    ax = axes[0, 0]
-    zones(ax)
-    line(ax, "k_elastic_drive", "elastic $k_e$", scale=1e-8, c="C0")
-    line(ax, "k_mesh_drive", "comprehensive $k_m$", scale=1e-8, c="k", lw=1.6)
-    ax.set_ylabel("mesh stiffness ($10^8$ N/m)")
-    ax.set_title("mesh stiffness, drive side (eq. 33–37)", fontsize=10)
-    ax.legend(fontsize=8)
-
-    ax = axes[0, 1]
-    zones(ax)
-    for name, c in (("bending", "C0"), ("shear", "C1"), ("axial", "C2"), ("fillet", "C4")):
-        line(ax, f"k_{name}_1_drive", name, c=c)
-    ax.axhline(cycle.hertz, c="C3", label="Hertzian")
-    line(ax, "k_elastic_1_drive", "pair $k_e$", c="k", lw=1.8)
-    ax.set_yscale("log")
-    ax.set_ylabel("stiffness of one pair (N/m)")
-    ax.set_title("elastic parts of the pair entering at φ = 0 (eq. 34)", fontsize=10)
-    low, high = ax.get_ylim()
-    ax.set_ylim(low, high * (high / low) ** 0.45)  # a band above the curves for the legend
-    ax.legend(fontsize=8, ncol=3, loc="upper right")
-
-    ax = axes[1, 0]
-    zones(ax)
-    line(ax, "k_thermal_drive", "temperature $k_t$", c="C3")
-    line(ax, "k_oil_drive", "oil film $k_{oil}$", c="C2")
-    ax.set_yscale("log")
-    ax.set_ylabel("stiffness (N/m)")
-    ax.set_title("in series with $k_e$: thermal and oil-film stiffness", fontsize=10)
-    ax.legend(fontsize=8)
-
-    _mesh_cycle_lower_panels(axes, cycle, zones, line)
-    for ax, letter in zip(axes.ravel(), "abcdefgh"):
-        _panel_letter(ax, letter)
-
-    g = cycle.geometry
-    fig.suptitle(f"mesh parameters: $z$ = {g.teeth[0]}/{g.teeth[1]}, $m$ = "
-                 f"{cycle.pair.module_mm:g} mm, contact ratio $\\varepsilon_m$ = "
-                 f"{g.contact_ratio:.6f}, "
-                 f"$T_p$ = {cycle.pair.pinion_torque_nm:.4g} N·m, $k_{{av}}$ = "
-                 f"{cycle.stiffness_scale:.4g} N/m", fontsize=11)
-    return _saved(fig, path, 130)

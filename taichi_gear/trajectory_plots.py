@@ -6,6 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from taichi_gear.conventions import (
+    STATE_DOUBLE_BACK,
+    STATE_DOUBLE_DRIVE,
+    STATE_SINGLE_BACK,
+    STATE_SINGLE_DRIVE,
+)
+
 from .plotting import (
     STATE_COLOURS,
     _contact_lines,
@@ -55,6 +62,23 @@ def spectrum(result) -> tuple[np.ndarray, np.ndarray, int]:
     return orders, amplitude, periods
 
 
+def sign_change_note(force, state) -> str | None:
+    """What panel (e) says where F_m has the sign of the other side in contact: the damping
+    term ξv of f (MODEL.md §2) while the teeth separate, since contact ends at x = ±D,
+    not where F_m = 0. None where it does not."""
+    drive = np.isin(state, (STATE_DOUBLE_DRIVE, STATE_SINGLE_DRIVE))
+    back = np.isin(state, (STATE_SINGLE_BACK, STATE_DOUBLE_BACK))
+    parts = []
+    if np.any(drive & (force < 0)):
+        parts.append(f"$F_m$ down to {float(force[drive].min()):.3g} in drive-side contact")
+    if np.any(back & (force > 0)):
+        parts.append(f"up to {float(force[back].max()):+.3g} in back-side contact")
+    if not parts:
+        return None
+    return (", ".join(parts) + ": the damping $\\xi v$ while the teeth separate "
+            "(contact ends at $x = \\pm D$, not at $F_m = 0$)")
+
+
 def _history_panels(ax_x, ax_spec, ax_force, result) -> None:
     """Panels (c)–(e) of ``plot_trajectory``: x over the last periods (with the contact
     lines that lie near it, labelled), its spectrum over the whole history, F_m."""
@@ -99,6 +123,11 @@ def _history_panels(ax_x, ax_spec, ax_force, result) -> None:
                       f"resolution $\\omega$/{periods})", fontsize=9)
     _state_line(ax_force, cycles[last], h["Fm"][last], h["state"][last])
     ax_force.axhline(0.0, lw=0.6, c="0.5")
+    note = sign_change_note(h["Fm"][last], h["state"][last])
+    if note:
+        ax_force.text(0.995, 0.97, note, transform=ax_force.transAxes, ha="right", va="top",
+                      fontsize=7, color="0.3",
+                      bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
     ax_force.set_xlabel("time in mesh periods $t/T$")
     for ax in (ax_x, ax_force):
         ax.ticklabel_format(axis="x", useOffset=False, style="plain")

@@ -47,6 +47,7 @@ from taichi_gear.conventions import (
     VISIT_SINGLE_BACK,
 )
 from taichi_gear.params import ModelParams, Numerics, ParameterError
+from taichi_gear.wording import fraction_text
 
 from .attractors import ATTRACTOR_TOL, SAME_BOX, box_overlap, on_set, same_orbit
 
@@ -188,8 +189,8 @@ class Basin:
 
     def summary(self) -> str:
         a = self.attractors
-        parts = [f"{name} {100 * f:.1f}% ± {100 * e:.1f}%"
-                 for name, f, e in zip(a.names(), a.fraction, a.fraction_error)]
+        parts = [f"{name} {fraction_text(f, e, c)}"
+                 for name, f, e, c in zip(a.names(), a.fraction, a.fraction_error, a.cells)]
         if self.unidentified > 0:
             parts.append(f"none {100 * self.unidentified:.1f}%")
         return (f"{len(a)} attractor{'s' if len(a) != 1 else ''}: {', '.join(parts)}; "

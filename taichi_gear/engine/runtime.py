@@ -12,6 +12,7 @@ import ctypes.util
 import io
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from taichi_gear.errors import UserError
@@ -58,6 +59,12 @@ def on_cpu() -> bool:
     if _requested == "auto":
         return ctypes.util.find_library("cuda") is None
     return _requested == "cpu"
+
+
+#: Taichi 1.7 calls locale.getdefaultlocale, which Python 3.11+ deprecates: a warning of
+#: Taichi's own that no run of ours should show (pytest's filter covers only the tests).
+warnings.filterwarnings("ignore", message=r".*getdefaultlocale", category=DeprecationWarning,
+                        module="taichi")
 
 
 def ensure_taichi(arch: str | None = None) -> str:

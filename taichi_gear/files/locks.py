@@ -109,7 +109,7 @@ def holding(*paths):
         if isinstance(err, OutputError) or not taken or not _a_failed_write(err):
             raise
         raise OutputError(f"cannot write {str(taken[0])!r}: {_write_problem(err)}; "
-                          "nothing of it was kept") from None
+                          "nothing was written to it") from None
     finally:
         for path in reversed(taken):
             release(path)

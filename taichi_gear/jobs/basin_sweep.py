@@ -294,7 +294,7 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
                     progress: Progress | None = None, safe: str = "drive",
                     resume: bool = False, tile_points: int | None = None,
                     arch: str | None = None, fixed_transient: bool = False,
-                    overwrite: bool = False, **model_options) -> BasinSweep:
+                    overwrite: bool = False, announce=None, **model_options) -> BasinSweep:
     """A basin over ``grid`` (the x0 and v0 axes) at each value of ``param`` (one of ω, F,
     ε; the other two in ``fixed``), its attractors matched along the values.
 
@@ -306,8 +306,8 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
         plot: the figure (the stacked basin fractions and the entropies).
         progress: called with (initial states done, in all) after each value.
         safe: the meshing states called safe (analysis.basins.parse_safe_states).
-        numerics, tile_points, arch, fixed_transient, model_options: as for
-            maps.behaviour_map.
+        numerics, tile_points, arch, fixed_transient, announce, model_options: as for
+            maps.behaviour_map (``announce`` gets the first value's MapPlan).
     """
     from .maps import plan_map
 
@@ -317,6 +317,8 @@ def basin_fractions(param: Axis, grid: tuple, *, fixed: dict | None = None,
     options = {"numerics": numerics, "tile_points": tile_points, "arch": arch, "safe": safe,
                "fixed_transient": fixed_transient, **model_options}
     first = check_basins(param, grid, fixed, **options)
+    if announce is not None:  # every check passed: e.g. how long it will take
+        announce(first)
     attrs = file_attributes(param, grid, first)
     values = param.values
     tracks: list[Track] = []

@@ -259,7 +259,7 @@ def _validate_model(kind: str, model: dict, options: dict, numerics: Numerics,
     check_run(axes, options["fixed"], numerics, **model)
     if kind == "map":
         from .map_curves import curves_problem
-        from .maps import check_map_job
+        from .options import check_map_job
 
         check_map_job(*axes, numerics, options["safe"])
         problem = curves_problem(*axes, "curves: this is a") if curves else None

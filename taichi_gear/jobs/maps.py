@@ -340,24 +340,6 @@ def plan_map(x: Axis, y: Axis, *, fixed: dict | None = None, numerics: Numerics 
                    bool(fixed_transient))
 
     
-def check_map_job(x: Axis, y: Axis, numerics: Numerics, safe: str = "drive") -> None:
-    """The options of a map as a user gives them (the command line, a batch job) that the
-    map would ignore: the start state ``--x0``/``--v0`` along an axis of the initial
-    state, and ``safe`` on a map that is not a basin. A ParameterError names the option.
-    (The library's own callers, e.g. the explorer's basin of a map's point, pass a map's
-    numerics whole.)"""
-    defaults = Numerics()
-    for axis in (x, y):
-        if axis.name in STATE_AXES:
-            given = getattr(numerics, axis.name)
-            if given != getattr(defaults, axis.name):
-                raise ParameterError(f"{axis.name} is an axis of the map, so --{axis.name} "
-                                     f"{given!r} would be ignored: leave it out")
-    if safe != "drive" and not is_basin(x, y):
-        raise ParameterError(f"--safe {safe!r} applies to a basin (axes x0 and v0); this map "
-                             f"is over {x.name} × {y.name}: leave it out")
-
-
 def is_basin(x: Axis, y: Axis) -> bool:
     """Both axes are the initial state's: the map is a basin of attraction."""
     return {x.name, y.name} == set(STATE_AXES)
@@ -389,7 +371,7 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   progress: Progress | None = None, plot=None,
                   max_memory_gib: float | None = None, safe: str = "drive",
                   fixed_transient: bool = False, resume: bool = False,
-                  overwrite: bool = False, **model_options) -> MapResult:
+                  overwrite: bool = False, announce=None, **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -401,21 +383,19 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
             writes it (files.locks), or if it is another kind of file, unless ``overwrite``.
         tile_points: (point, initial condition) threads per tile; default from memory and
             the backend (:func:`taichi_gear.analysis.runner.tile_size`). Tiles hold whole rows.
-        progress: called with (points done, points in all) after every tile.
-        plot: the figure to draw at the end (its format checked before any work).
+        progress: called with (points done, points in all) after every tile; plot: the
+            figure to draw at the end (its format checked before any work).
         max_memory_gib: the memory the map may use (default: half of what is available);
             a larger map is refused before any work (planning.check_resources).
-        safe: on a basin (axes x0 and v0), the meshing states called safe
-            (analysis.basins.parse_safe_states); the basin's attractors are identified
-            when the last tile is done (``result.basin``).
-        fixed_transient: every point runs numerics.transient + numerics.record periods, as
-            before stages (bit for bit); else a point that settles on a periodic orbit
-            confirmed by shooting stops early (analysis.stages.run_staged).
-        resume: go on with the interrupted map at ``out`` (of this run: its axes,
-            parameters, numerics and version): its finished tiles are kept, and a tile
-            interrupted in its stages goes on after its last finished stage; the result
-            is the uninterrupted run's, bit for bit. Without a file at ``out``, the
-            finished tiles of a run killed there (adopt_killed_run), else a new map.
+        safe: on a basin (axes x0, v0), the meshing states called safe (analysis.basins.
+            parse_safe_states); its attractors are identified after the last tile.
+        fixed_transient: every point runs the whole transient and record, as before stages
+            (bit for bit); else one settled on a confirmed orbit stops early (run_staged).
+        resume: go on with the interrupted map at ``out`` of this run (axes, parameters,
+            numerics, version): its finished tiles and stages are kept, the result that of
+            an uninterrupted run bit for bit; without a file at ``out``, the finished tiles
+            of a run killed there (adopt_killed_run), else a new map.
+        announce: called with the MapPlan once every check passed (jobs.duration).
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
@@ -428,6 +408,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                     arch=arch, safe=safe, fixed_transient=fixed_transient, **model_options)
     check_resources(f"a {x.num}×{y.num} map", *map_needs(x.num * y.num, plan.states.shape[0], plan.numerics),
                     out=out, max_memory_gib=max_memory_gib)
+    if announce is not None:  # every check passed: e.g. how long it will take
+        announce(plan)
     run = _resumed_map(plan, ics, out) if resume else None
     if run is None:
         run = _MapRun(plan, empty_result(plan, ics))

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 from taichi_gear.analysis.orbits import MAX_ITERATIONS, NEWTON_TOL
 from taichi_gear.axes import DEFAULT_FIXED, Axis, parse_axis
-from taichi_gear.conventions import AXIS_PARAMETERS
-from taichi_gear.params import IC_BOX, InitialConditions, ParameterError
+from taichi_gear.conventions import AXIS_PARAMETERS, STATE_AXES
+from taichi_gear.params import IC_BOX, InitialConditions, Numerics, ParameterError
 
 #: The default of an option that must be given.
 REQUIRED = ...
@@ -208,6 +208,24 @@ class JobOptions:
 
         checked_call.options = self
         return checked_call
+
+
+def check_map_job(x: Axis, y: Axis, numerics: Numerics, safe: str = "drive") -> None:
+    """The options of a map as a user gives them (the command line, a batch job) that the
+    map would ignore: the start state ``--x0``/``--v0`` along an axis of the initial
+    state, and ``safe`` on a map that is not a basin. A ParameterError names the option.
+    (The library's own callers, e.g. the explorer's basin of a map's point, pass a map's
+    numerics whole.)"""
+    defaults = Numerics()
+    for axis in (x, y):
+        if axis.name in STATE_AXES:
+            given = getattr(numerics, axis.name)
+            if given != getattr(defaults, axis.name):
+                raise ParameterError(f"{axis.name} is an axis of the map, so --{axis.name} "
+                                     f"{given!r} would be ignored: leave it out")
+    if safe != "drive" and {x.name, y.name} != set(STATE_AXES):
+        raise ParameterError(f"--safe {safe!r} applies to a basin (axes x0 and v0); this map "
+                             f"is over {x.name} × {y.name}: leave it out")
 
 
 # ---------------------------------------------------------------- the declarations

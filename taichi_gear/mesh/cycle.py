@@ -89,7 +89,7 @@ class MeshCycle:
         return zone_mean(self.tables.D[ZONE_DOUBLE])
 
     def plot(self, path=None):
-        from taichi_gear.plotting import plot_mesh_cycle
+        from taichi_gear.mesh_plots import plot_mesh_cycle
 
         return plot_mesh_cycle(self, path)
 

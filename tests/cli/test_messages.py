@@ -186,3 +186,15 @@ def test_usage_names_every_command_and_their_number():
     words = {"ten": 10, "eleven": 11, "twelve": 12, "thirteen": 13, "fourteen": 14}
     assert words[sentence.split()[0]] == len(commands)
     assert set(re.findall(r"`([a-z]+)`", sentence)) == commands
+
+
+def test_taichis_getdefaultlocale_warning_never_shows():
+    """Even with every warning shown (-W default), Taichi's own deprecation warning of
+    locale.getdefaultlocale stays out of our runs (third review, item 15)."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-W", "default", "-c",
+                          ("from taichi_gear.engine.runtime import ensure_taichi; "
+                          "ensure_taichi('cpu')")], capture_output=True, text=True, check=True)
+    assert "getdefaultlocale" not in run.stderr, run.stderr

@@ -250,5 +250,5 @@ def test_a_full_disk_is_one_line_naming_the_output_and_leaves_no_file(raised, tm
                  str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0] == (f"error: cannot write {str(out)!r}: no space left on "
-                                        "device; nothing of it was kept"), err
+                                        "device; nothing was written to it"), err
     assert list(tmp_path.iterdir()) == []

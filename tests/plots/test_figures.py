@@ -291,3 +291,83 @@ def test_the_basin_fractions_of_a_single_value_are_drawn(tmp_path):
     np.testing.assert_allclose(heights, expected)
     lo, hi = top.get_xlim()
     assert lo < 0.1 < hi
+
+
+def test_the_sweeps_windows_stay_apart_and_their_labels_never_overlap():
+    """Adjacent periodic windows merged into one grey band, and the labels of narrow
+    neighbours were drawn over each other (third review, item 10): successive windows
+    alternate their shade, and a label is drawn only where it has room, widest first."""
+    from matplotlib.colors import to_hex
+
+    from taichi_gear.plotting import WINDOW_SHADES, _label_windows, _pyplot
+
+    fig, ax = _pyplot().subplots(figsize=(8.0, 3.0))
+    ax.set_xlim(0.0, 1.0)
+    windows = [(0.10, 0.30, "2-1-1-1-1"), (0.30, 0.50, "3-1-1-1-1"), (0.501, 0.503, "6-2-3-2-2"),
+               (0.504, 0.506, "6-2-2-2-2"), (0.60, 0.61, "4-1-1-1-1")]
+    _label_windows(ax, windows)
+    shades = [to_hex(p.get_facecolor()) for p in ax.patches]
+    assert shades == [to_hex(WINDOW_SHADES[i % 2]) for i in range(len(windows))]
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    labels = {t.get_text(): t.get_window_extent(renderer) for t in ax.texts}
+    assert {"2-1-1-1-1", "3-1-1-1-1", "4-1-1-1-1"} <= set(labels)
+    assert len({"6-2-3-2-2", "6-2-2-2-2"} & set(labels)) == 1  # one of the two neighbours
+    boxes = list(labels.values())
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b), (a, b)
+
+
+def test_the_sweeps_orbit_legend_lies_below_the_panels_and_letters_read_over_lines(diagram):
+    """Panel (a)'s legend sat over its data (third review, item 10); the letter (d) sat on
+    the TLE's zero line."""
+    fig = diagram.plot()
+    assert fig.axes[0].get_legend() is None and len(fig.legends) == 1
+    assert "stable orbit" in [t.get_text() for t in fig.legends[0].get_texts()]
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legend = fig.legends[0].get_window_extent(renderer)
+    assert all(not legend.overlaps(ax.get_window_extent(renderer)) for ax in fig.axes)
+    letter = next(t for t in fig.axes[3].texts if t.get_text() == "(d)")
+    assert letter.get_bbox_patch() is not None and letter.get_bbox_patch().get_facecolor()[:3] == (1, 1, 1)
+
+
+def test_a_basin_of_a_few_cells_reads_by_its_cells_and_the_legend_lies_below_the_basin():
+    """A two-cell chaotic attractor read `chaos: 0.0% ± 0.0%`, and the legend beside the
+    basin left a wide gap before the TLE panel (third review, item 12)."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+    from taichi_gear.wording import fraction_text
+
+    assert fraction_text(2 / 10000, 1.4e-4, 2) == "2 cells, <0.1%"
+    assert fraction_text(0.688, 0.0046, 6880) == "68.8% ± 0.5%"
+    result = behaviour_map(Axis("x0", -1.5, 1.5, 12), Axis("v0", -1.5, 1.5, 10),
+                           fixed={"omega": 2.0, "F": 0.1, "eps": 0.2}, **SHORT)
+    fig = result.plot()
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    basin, tle = fig.axes[0], fig.axes[1]
+    legend = basin.get_legend().get_window_extent(renderer)
+    assert legend.y1 < basin.get_window_extent(renderer).y0  # below the basin
+    gap = tle.get_window_extent(renderer).x0 - basin.get_window_extent(renderer).x1
+    assert gap < 0.15 * fig.bbox.width
+
+
+def test_panel_e_says_where_the_mesh_force_has_the_other_sides_sign_in_contact():
+    """F_m = h (k (x − D) + ξ v) turns negative in drive-side contact while x falls back to
+    D (issue 38, item 5): panel (e) says so; a force of the contact's own sign gets no note."""
+    from taichi_gear.conventions import (
+        STATE_DISENGAGED,
+        STATE_DOUBLE_BACK,
+        STATE_SINGLE_DRIVE,
+    )
+    from taichi_gear.trajectory_plots import sign_change_note
+
+    state = np.array([STATE_SINGLE_DRIVE] * 3 + [STATE_DISENGAGED] * 2 + [STATE_DOUBLE_BACK] * 3)
+    force = np.array([0.5, 0.1, -0.12, 0.0, 0.0, -0.4, -0.1, 0.05])
+    note = sign_change_note(force, state)
+    assert note.startswith("$F_m$ down to -0.12 in drive-side contact, up to +0.05 in "
+                           "back-side contact") and "contact ends at" in note
+    assert sign_change_note(np.abs(force) * np.where(state == STATE_DOUBLE_BACK, -1, 1),
+                            state) is None

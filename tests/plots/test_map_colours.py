@@ -102,3 +102,44 @@ def test_no_periodic_code_gets_the_colour_of_a_fixed_category():
         rgb = to_rgb(code_colour(code))
         nearest = min(sum((a - b) ** 2 for a, b in zip(rgb, f)) ** 0.5 for f in fixed)
         assert nearest > 0.15, (code, code_colour(code))
+
+
+def test_other_codes_have_a_colour_of_their_own():
+    """Their beige lay ΔE 16 from white and close to 1-2-0-0-0's peach (third review,
+    item 11): now ΔE ≥ 30 from every common code's colour and every fixed category's."""
+    import numpy as np
+
+    from taichi_gear.plotting import (
+        COMMON_COLOURS,
+        KIND_COLOURS,
+        NOT_COMPUTED_COLOUR,
+        OTHER_CODES_COLOUR,
+        RESERVED_DISTANCE,
+        lab,
+    )
+
+    others = [*COMMON_COLOURS, *KIND_COLOURS.values(), NOT_COMPUTED_COLOUR]
+    nearest = min(np.linalg.norm(lab(OTHER_CODES_COLOUR) - lab(c)) for c in others)
+    assert nearest >= RESERVED_DISTANCE
+
+
+def test_a_map_over_a_reversed_axis_reads_upwards_with_its_cells_where_they_belong():
+    """F given from 0.2 down to 0.05 drew an F axis that fell upwards (third review,
+    item 11)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+    from taichi_gear.params import Numerics
+
+    result = behaviour_map(Axis("omega", 2.0, 0.5, 3), Axis("F", 0.2, 0.05, 2),
+                           fixed={"eps": 0.25}, numerics=Numerics(transient=100, record=64))
+    fig = result.plot()
+    for ax in fig.axes[:2]:
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        assert x0 < x1 and y0 < y1
+        image = ax.get_images()[0]
+        left, right, bottom, _top = image.get_extent()
+        assert (left, bottom) == (result.x.values[0] + 0.375, result.y.values[0] + 0.075)
+        assert {round(x0, 9), round(x1, 9)} == {round(left, 9), round(right, 9)}
