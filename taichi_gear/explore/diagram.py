@@ -60,7 +60,8 @@ class SweepDiagram:
                                            ("sweep-tle", "TLE"))):
             last = i == 3
             shared = {"x_range": self.panels[0].x_range} if self.panels else {}
-            fig = figure(name=name, tools=TOOLS, frame_width=self.width,
+            fig = figure(name=name, tools=TOOLS, active_scroll="wheel_zoom",
+                         frame_width=self.width,
                          frame_height=heights[i],
                          **shared,
                          x_axis_label=sym if last else None, y_axis_label=label,

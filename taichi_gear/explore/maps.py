@@ -188,7 +188,8 @@ class MapView:
         from bokeh.events import Tap
         from bokeh.plotting import figure
 
-        fig = figure(name=name, title=title, tools=TOOLS, x_range=self.x_range,
+        fig = figure(name=name, title=title, tools=TOOLS, active_scroll="wheel_zoom",
+                     x_range=self.x_range,
                      y_range=self.y_range, x_axis_label=self.tooltips[0][0],
                      y_axis_label=self.tooltips[1][0], css_classes=[name], **FRAME)
         fig.on_event(Tap, on_tap)

@@ -144,7 +144,8 @@ class PointView:
     def _figure(self, name, title, y_label, **extra):
         from bokeh.plotting import figure
 
-        return figure(name=name, title=title, tools=PANEL_TOOLS, x_axis_label="t / T",
+        return figure(name=name, title=title, tools=PANEL_TOOLS, active_scroll="wheel_zoom",
+                      x_axis_label="t / T",
                       y_axis_label=y_label, **SMALL, **extra)
 
     def _phase(self):
@@ -153,6 +154,7 @@ class PointView:
 
         phase = figure(name="phase", title="phase portrait (coloured by meshing state)",
                        x_axis_label="x", y_axis_label="ẋ", tools=PANEL_TOOLS,
+                       active_scroll="wheel_zoom",
                        frame_width=320, frame_height=200, min_border_left=60,
                        css_classes=["phase"])
         phase.scatter("x", "v", source=self.orbits, size=2,
@@ -167,9 +169,12 @@ class PointView:
                         line_color="#555555", visible=False)
             phase.add_layout(span)
             # the Ds lines named at the top, the Dd lines at the bottom: never on each other
+            # over the orbit, on white: the orbit's dots drew over them (−Ds hidden)
             label = Label(x=0.0, y=186 if name in ("p", "q") else 2,
                           y_units="screen", x_offset=2, text=SECTION_NAMES[name],
-                          text_font_size="8pt", text_color="#555555", visible=False)
+                          text_font_size="8pt", text_color="#555555", visible=False,
+                          level="overlay", background_fill_color="white",
+                          background_fill_alpha=0.85)
             phase.add_layout(label)
             self.lines[name] = (span, label)
         self.phase = phase
@@ -273,6 +278,7 @@ class BasinView:
         self.start = ColumnDataSource({"x": [], "v": []})
         self.colours = LinearColorMapper(palette=[UNIDENTIFIED_COLOUR], low=-1.5, high=-0.5)
         fig = figure(name="basin-map", title="basin of attraction", tools=PANEL_TOOLS,
+                     active_scroll="wheel_zoom",
                      x_axis_label="x0", y_axis_label="v0", frame_width=220,
                      frame_height=200, min_border_left=50, css_classes=["basin-map"])
         image = fig.image(image="image", x="x", y="y", dw="dw", dh="dh", source=self.cells,

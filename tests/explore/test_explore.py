@@ -738,3 +738,36 @@ def test_a_line_sweep_on_a_map_with_an_initial_state_axis_is_refused_and_the_pag
     x_range = page.map_view.x_range
     x_range.update(start=0.9, end=1.0)
     assert (x_range.reset_start, x_range.reset_end) == pytest.approx((0.7, 1.3))
+
+
+def test_the_wheel_zooms_every_panel_without_choosing_the_tool_first(small, tmp_path):
+    """The wheel did nothing until the wheel-zoom tool was chosen, though the docs promise
+    wheel zoom (third explorer review, item 11): it is each figure's active scroll tool."""
+    from bokeh.document import Document
+    from bokeh.models import Plot, WheelZoomTool
+
+    from taichi_gear.explore.page import Page
+
+    page = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor=None)
+    plots = [m for m in page.doc.models if isinstance(m, Plot)]
+    zoomable = [p for p in plots if any(isinstance(t, WheelZoomTool) for t in p.tools)]
+    assert len(zoomable) >= 4  # the two maps, the phase portrait, the time panels
+    for plot in zoomable:
+        active = plot.toolbar.active_scroll
+        assert isinstance(active, WheelZoomTool) and active in plot.tools, plot.name
+
+
+def test_the_phase_portraits_line_names_are_drawn_over_the_orbit_on_white(small, tmp_path):
+    """±Ds, ±Dd sat on the orbit, −Ds hidden under its dots (third explorer review,
+    item 12)."""
+    from bokeh.document import Document
+    from bokeh.models import Label
+
+    from taichi_gear.explore.page import Page
+
+    page = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor=None)
+    phase = page.doc.get_model_by_name("phase")
+    labels = [m for m in phase.center if isinstance(m, Label)]
+    assert len(labels) == 4
+    for label in labels:
+        assert label.level == "overlay" and label.background_fill_color == "white"
