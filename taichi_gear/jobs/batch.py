@@ -420,6 +420,7 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
                                     f"tiles of {attrs.get('tile_rows')} rows, this run makes "
                                     f"{plan.tiles} of {plan.rows}; remove it")
             plans[job.index] = (plan, ics)
+    _say_durations(jobs, plans, stream)
     executor = executor or LocalExecutor()
     for job in jobs:
         for target in (job.out, job.plot):
@@ -545,6 +546,19 @@ def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:
 
         found, seconds = map_file_curves(job.out)
         lines[job.index] += f"; {len(found.curves)} bifurcation curves in {seconds:.1f} s"
+
+
+def _say_durations(jobs: list[Job], plans: dict, stream) -> None:
+    """Before the work: how long each large map job will take here (jobs.duration: a timed
+    sample of its cells; on a Dask cluster the time is shared among its workers)."""
+    from .duration import duration_note
+
+    for job in jobs:
+        if job.index in plans:
+            plan = plans[job.index][0]
+            note = duration_note(plan, f"{job.label}: the {plan.x.num}×{plan.y.num} map")
+            if note:
+                print(f"note: {note}", file=stream, flush=True)
 
 
 def _tile_points(plan, tile: int) -> int:

@@ -77,3 +77,21 @@ def test_a_large_basins_run_is_timed_on_its_first_values_grid(monkeypatch, capsy
     assert code == 0, err
     assert "note: the basins of 3 values: about " in err
     assert "(a 3×3 sample of its cells took " in err
+
+
+def test_a_batchs_large_map_job_is_timed_before_the_work(monkeypatch, tmp_path):
+    import io
+
+    from taichi_gear.jobs.batch import run_jobs
+    from taichi_gear.jobs.batch_spec import load_spec
+
+    monkeypatch.setattr(duration, "CALIBRATED_WORK", 1.0)
+    monkeypatch.setattr(duration, "CALIBRATION_SIDE", 3)
+    spec = tmp_path / "b.toml"
+    spec.write_text(f'[[job]]\nname = "plane"\nkind = "map"\nout = "{tmp_path / "m.h5"}"\n'
+                    'x = "omega:1.0:2.0:6"\ny = "F:0.1:0.2:4"\ntransient = 200\nrecord = 64\n')
+    stream = io.StringIO()
+    run_jobs(load_spec(spec), stream=stream)
+    text = stream.getvalue()
+    assert "note: job 1 ('plane'): the 6×4 map: about " in text, text
+    assert text.index("note: ") < text.index("[")  # before its progress
