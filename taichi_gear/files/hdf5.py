@@ -77,11 +77,11 @@ def check_outputs(out=None, plot=None, kind: str | None = None,
         if hdf5 and suffix not in HDF5_SUFFIXES:
             raise OutputError(f"cannot write {str(path)!r}: the results file must be HDF5 "
                               f"({', '.join(HDF5_SUFFIXES)}), got {path.suffix or 'no suffix'!r}")
-        if hdf5 and path.exists() and not is_ours(path):
+        existing = file_kind(path) if hdf5 and path.exists() else None  # read once
+        if hdf5 and path.exists() and existing is None:
             raise OutputError(f"{str(path)!r} exists and is not a taichi_gear file: not "
                               "overwritten (remove it, or choose another --out)")
-        existing = file_kind(path) if hdf5 and kind and not overwrite else None
-        if existing is not None and existing != kind:
+        if existing is not None and kind and not overwrite and existing != kind:
             raise OutputError(f"{str(path)!r} is {_a(existing)} file; this run writes "
                               f"{_a(kind)} file: not replaced (give --overwrite to replace "
                               "it, or choose another --out)")
@@ -101,15 +101,9 @@ def _a(word: str) -> str:
 FILE_KINDS = ("trajectory", "orbit", "sweep", "map", "basins", "tables")
 
 
-def is_ours(path) -> bool:
-    """Whether ``path`` is an HDF5 file that taichi_gear wrote (its ``kind`` one of
-    FILE_KINDS): the only existing files an output may replace."""
-    return file_kind(path) is not None
-
-
 def file_kind(path) -> str | None:
     """The ``kind`` of the taichi_gear file at ``path`` (one of FILE_KINDS), or None where
-    there is none, or it is not one of ours."""
+    there is none, or it is not one of ours: only our files may an output replace."""
     import h5py
 
     try:
