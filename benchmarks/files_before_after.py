@@ -5,8 +5,9 @@
 REV is checked out in a temporary git worktree (and REV2 if given, else "after" is this
 checkout); each job runs through the command line from both trees, each tree with its own
 Taichi cache, "before" first. Printed for each job: the wall times, whether every dataset
-the "before" file has is identical in the "after" file (NaN equal to NaN), and the
-datasets only "after" has. The jobs: a staged map, a --fixed-transient map, a map with
+the "before" file has is identical in the "after" file (NaN equal to NaN; a map's code
+fields also as the codes they name, so that a code table only put in another order is
+reported as renumbered, not as different), and the datasets only "after" has. The jobs: a staged map, a --fixed-transient map, a map with
 --ics, a sweep, a batch run locally, on two Dask workers, and killed with SIGKILL at
 about a third and resumed.
 """
@@ -104,23 +105,42 @@ def _command(tree: Path, work: Path, args: list[str], cache: Path, killed: bool)
     return time.perf_counter() - started
 
 
+#: A map's code fields: indices into its code_table, compared as the codes they name too.
+CODE_FIELDS = ("code", "ic_code")
+
+
 def _datasets(path: Path) -> dict[str, np.ndarray]:
+    """Every dataset of the file by name, and a map's code fields as text (``code as
+    text``: what each index names in the code table)."""
     out = {}
     with h5py.File(path, "r") as f:
         f.visititems(lambda name, obj: out.__setitem__(name, obj[()])
                      if isinstance(obj, h5py.Dataset) else None)
+    if "code_table" in out:
+        table = np.array([c.decode() if isinstance(c, bytes) else str(c)
+                          for c in out["code_table"]] + [""], dtype=object)
+        for name in CODE_FIELDS:
+            if name in out:
+                out[f"{name} as text"] = table[out[name]]
     return out
 
 
-def _compare(before: Path, after: Path) -> tuple[list[str], list[str]]:
-    """The datasets of ``before`` that differ in (or are missing from) ``after``, and
-    those only ``after`` has."""
+def _compare(before: Path, after: Path) -> tuple[list[str], list[str], list[str]]:
+    """The datasets of ``before`` that differ in (or are missing from) ``after``, those
+    only ``after`` has, and a map's code fields and code table that are only renumbered
+    (each cell's codes as text the same, the table in another order)."""
     old, new = _datasets(before), _datasets(after)
     differ = [name for name, value in old.items()
               if name not in new or value.shape != new[name].shape
               or not (np.array_equal(value, new[name], equal_nan=value.dtype.kind in "fc")
                       if value.dtype.kind in "fciub" else np.array_equal(value, new[name]))]
-    return differ, sorted(set(new) - set(old))
+    renumbered = []
+    texts = [f"{name} as text" for name in CODE_FIELDS if f"{name} as text" in old]
+    if texts and not set(texts) & set(differ) and "code_table" in differ:
+        renumbered = [n for n in differ if n in (*CODE_FIELDS, "code_table")]
+        if sorted(map(str, old["code_table"])) == sorted(map(str, new["code_table"])):
+            differ = [n for n in differ if n not in renumbered]
+    return differ, sorted(set(new) - set(old)), renumbered
 
 
 def main(argv=None) -> int:
@@ -148,12 +168,15 @@ def main(argv=None) -> int:
                     times[side] = _command(tree, folders[side], command, tmp / f"cache-{side}",
                                            killed)
                 for name in outputs:
-                    differ, added = _compare(folders["before"] / name, folders["after"] / name)
+                    differ, added, renumbered = _compare(folders["before"] / name,
+                                                         folders["after"] / name)
                     failed |= bool(differ)
+                    moved = (f" (codes renumbered: {', '.join(renumbered)}; each cell's "
+                             "codes as text identical)" if renumbered else "")
                     print(f"  {job:13} {name:15} before {times['before']:6.1f} s  after "
                           f"{times['after']:6.1f} s  existing datasets "
                           f"{'identical' if not differ else 'DIFFER: ' + ', '.join(differ)}"
-                          f"; added: {', '.join(added) or 'none'}", flush=True)
+                          f"{moved}; added: {', '.join(added) or 'none'}", flush=True)
         finally:
             for tree in set(trees.values()) - {ROOT}:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",

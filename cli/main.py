@@ -195,20 +195,31 @@ def behaviour_map(
 
         guarded(lambda: check_outputs(plot=plot))
 
+    traced = {}
+
     def work():
         with progress_display() as display:
+            def curves_of(result):  # traced before the file is finished, written into it
+                from taichi_gear.jobs.map_curves import traced_curves
+
+                found, elapsed, write = traced_curves(
+                    result, progress=display.task("curves", "boundaries"))
+                traced.update(found=found, elapsed=elapsed)
+                return (write,)
+
             return run_map(**own, numerics=numerics_of(opts), out=target,
                            plot=None if with_curves else plot, arch=opts.arch.value,
                            progress=display.task("map"), max_memory_gib=max_memory,
                            resume=resume, overwrite=overwrite, **model_of(opts),
                            announce=lambda plan: say_duration(
-                               plan, f"the {own['x'].num}×{own['y'].num} map"))
+                               plan, f"the {own['x'].num}×{own['y'].num} map"),
+                           finishing=curves_of if with_curves else None)
 
     result = guarded(work, f"the finished tiles are in {target} (marked incomplete); go on "
                      "with --resume")
     typer.echo(f"{result.summary()}; wrote {target}")
     if with_curves:
-        _trace_curves(target)
+        _say_curves(traced["found"], traced["elapsed"], target)
         if plot is not None:
             from taichi_gear.jobs.results import replot
 
@@ -280,6 +291,11 @@ def _trace_curves(path: Path) -> None:
             return map_file_curves(path, progress=display.task("curves", "boundaries"))
 
     found, elapsed = guarded(work, f"{path} is unchanged")
+    _say_curves(found, elapsed, path)
+
+
+def _say_curves(found, elapsed: float, path: Path) -> None:
+    """One line: the curves found, by kind, and the boundaries they lie across."""
     kinds = {}
     for c in found.curves:
         kinds[c.label] = kinds.get(c.label, 0) + 1

@@ -21,7 +21,8 @@ from taichi_gear.axes import Axis, fixed_values, parameter_axes
 from taichi_gear.engine.contract import Sizes
 from taichi_gear.engine.contract import bytes_per_point as buffer_bytes
 from taichi_gear.engine.launch import resolve_integrator
-from taichi_gear.files.schema import MAP_CODE_FIELDS, map_fields, map_sizes
+from taichi_gear.files.map_file import CODE_BYTES, code_capacity
+from taichi_gear.files.schema import map_fields, map_sizes
 from taichi_gear.mesh.presets import mesh_tables
 from taichi_gear.mesh.tables import check_step_stability
 from taichi_gear.params import ModelParams, Numerics, ParameterError
@@ -32,8 +33,6 @@ GIB = 2**30
 TILE_MEMORY_BYTES = 256 * 2**20
 #: Of the memory available when a run starts, the share it may plan to use by default.
 MEMORY_SHARE = 0.5
-#: Bytes of a map's code as text in the batch's working file (see batch.create_working_file).
-CODE_BYTES = 32
 
 
 def check_run(axes: tuple[Axis, ...], fixed: dict, numerics: Numerics,
@@ -160,19 +159,16 @@ def bytes_per_point(numerics: Numerics, max_hits: int) -> int:
     return buffer_bytes(sizes) + HOST_BYTES_PER_POINT
 
 
-def map_needs(points: int, ics: int, numerics: Numerics,
-              batch: bool = False) -> tuple[int, int]:
+def map_needs(points: int, ics: int, numerics: Numerics) -> tuple[int, int]:
     """(memory, disk) in bytes of a map of ``points`` points with ``ics`` initial
     conditions each: the MapResult and the map file hold every field of each point, and a
-    tile's kernel buffers come on top; a batch map also has its working file (the codes as
-    text) beside the final file."""
+    tile's kernel buffers come on top; on disk, the file being written (with its code
+    table of fixed-length entries, files.map_file.code_capacity) and, while it is
+    finished, the final file beside it."""
     sizes = map_sizes(1, 1, ics)  # one point: the other dimensions' lengths
     per_point = sum(np.dtype(f.dtype).itemsize * math.prod(sizes[d] for d in f.dims)
                     for f in map_fields(ics))
-    disk = points * per_point
-    if batch:
-        text = sum(CODE_BYTES * (ics if name == "ic_code" else 1) for name in MAP_CODE_FIELDS)
-        disk += points * (per_point + text)
+    disk = 2 * points * per_point + CODE_BYTES * code_capacity(points, ics)
     tile = min(points * ics * bytes_per_point(numerics, 0), TILE_MEMORY_BYTES)
     return points * per_point + tile, disk
 

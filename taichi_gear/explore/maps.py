@@ -5,7 +5,8 @@ The maps are images (``image_rgba`` for the codes, ``image`` for the TLE): the b
 draws a map of millions of cells as one canvas bitmap, and the hover readout looks the
 cell's values up in the same arrays. The colours are the PNG figure's (plotting,
 map_plots), their legend's shares those of the whole map. ``MapView.refresh`` puts the
-cells of a reloaded file (a batch's working file that gained tiles) into the same figures.
+cells of a reloaded file (a map being written, by ``map`` or a batch, that gained tiles)
+into the same figures.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
 """A map file's ``curves`` group (schema.CURVE_FIELDS): written from traced curves, read
 back as a :class:`CurveTable`.
 
-The group is written into a complete copy of the map file beside it, which then replaces
-the file (``os.replace``), so a run that fails or is interrupted leaves the file as it
-was.
+A map traced with its curves (``map --curves``, a batch's ``curves = true``) gets the
+group in its final file as that is written (files.map_file.MapFile.finish). Into a
+finished file (``taichi-gear curves FILE``) the group is written through a complete copy
+beside it, which then replaces the file (``os.replace``), so a run that fails or is
+interrupted leaves the file as it was.
 """
 
 from __future__ import annotations
@@ -88,10 +90,10 @@ def curves_table(curves: list) -> dict:
 def write_curves(path, curves: list, axes: tuple, elapsed: float,
                  crossed: tuple = (0, 0), meetings: dict | None = None,
                  boundaries: dict | None = None) -> None:
-    """Write the curves into the map file at ``path`` (replacing any there), through a
-    complete copy that replaces the file; ``crossed``: how many of the map's pairs of
-    differing cells a curve passes between, of how many; ``meetings`` and
-    ``boundaries``: their groups' rows (schema.MEETING_FIELDS, BOUNDARY_FIELDS)."""
+    """Write the curves into the finished map file at ``path`` (replacing any there),
+    through a complete copy that replaces the file, so that a run killed meanwhile leaves
+    the file as it was (a map being finished gets its curves in its final file instead:
+    files.map_file.MapFile.finish and :func:`write_curves_group`)."""
     import h5py
 
     path = Path(path)
@@ -99,32 +101,42 @@ def write_curves(path, curves: list, axes: tuple, elapsed: float,
     shutil.copy2(path, tmp)
     try:
         with h5py.File(tmp, "r+") as f:
-            if GROUP in f:
-                del f[GROUP]
-            g = f.create_group(GROUP)
-            g.attrs["long_name"] = ("bifurcation curves of the map's plane, traced by "
-                                    "pseudo-arclength continuation of the extended system "
-                                    "(taichi_gear.analysis.curves)")
-            table = curves_table(curves)
-            dimension_scale(g, "curve_point", np.arange(table["curve"].size, dtype=np.int32))
-            dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
-            write_fields(g, CURVE_FIELDS, table, {})
-            g.move("x_value", axes[0])
-            g.move("y_value", axes[1])
-            g.attrs["ends"] = "; ".join(f"{c.ends[0]} / {c.ends[1]}" for c in curves)
-            g.attrs["count"] = len(curves)
-            g.attrs["elapsed_s"] = float(elapsed)
-            g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
-            _write_rows(g.create_group("meetings"), "meeting", MEETING_FIELDS, meetings, axes,
-                        "where the curves cross or end on one another")
-            _write_rows(g.create_group("boundaries"), "boundary", BOUNDARY_FIELDS,
-                        boundaries, axes, "the boundaries between neighbouring cells that "
-                        "differ in code (one of them periodic) with no curve across them, "
-                        "and why")
+            write_curves_group(f, curves, axes, elapsed, crossed, meetings, boundaries)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def write_curves_group(f, curves: list, axes: tuple, elapsed: float,
+                       crossed: tuple = (0, 0), meetings: dict | None = None,
+                       boundaries: dict | None = None) -> None:
+    """The ``curves`` group in the open map file ``f`` (replacing any there); ``crossed``:
+    how many of the map's pairs of differing cells a curve passes between, of how many;
+    ``meetings`` and ``boundaries``: their groups' rows (schema.MEETING_FIELDS,
+    BOUNDARY_FIELDS)."""
+    if GROUP in f:
+        del f[GROUP]
+    g = f.create_group(GROUP)
+    g.attrs["long_name"] = ("bifurcation curves of the map's plane, traced by "
+                            "pseudo-arclength continuation of the extended system "
+                            "(taichi_gear.analysis.curves)")
+    table = curves_table(curves)
+    dimension_scale(g, "curve_point", np.arange(table["curve"].size, dtype=np.int32))
+    dimension_scale(g, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
+    write_fields(g, CURVE_FIELDS, table, {})
+    g.move("x_value", axes[0])
+    g.move("y_value", axes[1])
+    g.attrs["ends"] = "; ".join(f"{c.ends[0]} / {c.ends[1]}" for c in curves)
+    g.attrs["count"] = len(curves)
+    g.attrs["elapsed_s"] = float(elapsed)
+    g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
+    _write_rows(g.create_group("meetings"), "meeting", MEETING_FIELDS, meetings, axes,
+                "where the curves cross or end on one another")
+    _write_rows(g.create_group("boundaries"), "boundary", BOUNDARY_FIELDS,
+                boundaries, axes, "the boundaries between neighbouring cells that "
+                "differ in code (one of them periodic) with no curve across them, "
+                "and why")
 
 
 def _write_rows(m, dim: str, fields: tuple, data: dict | None, axes: tuple,

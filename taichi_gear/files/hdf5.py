@@ -144,26 +144,6 @@ def stale_parts(path: Path) -> list[Path]:
     return [part for _, part in sorted(found, reverse=True)]
 
 
-def adopt_killed_run(out, file_kind: str, attrs: dict, *, ignore: tuple = ()) -> bool:
-    """Where there is no file at ``out`` but a run of these ``attrs`` (as :func:`resumable`
-    compares them) was killed while writing it (SIGKILL, a power cut: no chance to close
-    its file), its temporary file becomes the interrupted file at ``out``, so that
-    --resume goes on from its finished work. It is whole up to its last flush (a tile, a
-    value), since every write is flushed; one that does not open, or is not of this run,
-    is left to remove_stale_parts. Returns whether one was taken."""
-    path = Path(out)
-    if path.exists():
-        return False
-    for part in stale_parts(path):
-        try:
-            resumable(part, file_kind, attrs, ignore=ignore)
-        except (OutputError, ValueError):
-            continue
-        os.replace(part, path)
-        return True
-    return False
-
-
 def _running(pid: int) -> bool:
     """Whether process ``pid`` runs here: a zombie (killed, not yet reaped by its parent)
     does not."""
@@ -240,33 +220,12 @@ class PendingH5:
             shutil.copyfile(copy_from, self.pending.tmp)
         self.f = h5py.File(self.pending.tmp, "r+" if copy_from is not None else "w")
 
-    def finish(self, complete: bool, elapsed: float, compact: bool = False) -> None:
-        """Mark the file complete or not, close it and rename it into place; with
-        ``compact``, rewritten first without the space that deleted objects left (HDF5
-        does not give it back: a resumed map would keep its interrupted stage's records)."""
+    def finish(self, complete: bool, elapsed: float) -> None:
+        """Mark the file complete or not, close it and rename it into place."""
         self.f.attrs["complete"] = np.int8(complete)
         self.f.attrs["elapsed_s"] = float(elapsed)
         self.f.close()
-        if compact:
-            self._compact()
         self.pending.commit()
-
-    def _compact(self) -> None:
-        import h5py
-
-        fd, copy = tempfile.mkstemp(dir=self.pending.path.parent,
-                                    prefix=f".{self.pending.path.name}.{os.getpid()}.",
-                                    suffix=".part")
-        os.close(fd)
-        try:
-            with h5py.File(self.pending.tmp, "r") as src, h5py.File(copy, "w") as dst:
-                copy_compact(src, dst)
-            readable_by_all(copy)
-            os.replace(copy, self.pending.tmp)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(copy)
-            raise
 
     def abandon(self) -> None:
         with contextlib.suppress(Exception):
@@ -280,14 +239,16 @@ SCALE_ATTRIBUTES = ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME")
 COPY_BLOCK = 64 << 20
 
 
-def copy_compact(src, dst) -> None:
+def copy_compact(src, dst, exclude: tuple = ()) -> None:
     """Every group, dataset and attribute of the open file ``src`` into the new file
-    ``dst``, with the same layouts and dimension scales; what ``src`` freed is not copied.
-    (HDF5's own object copy does not carry dimension scales between files.)"""
+    ``dst``, with the same layouts and dimension scales, but the objects named in
+    ``exclude`` (and their members); what ``src`` freed is not copied. (HDF5's own object
+    copy does not carry dimension scales between files.)"""
     import h5py
 
     objects = []
-    src.visititems(lambda name, obj: objects.append((name, obj)))
+    src.visititems(lambda name, obj: None if any(
+        name == e or name.startswith(e + "/") for e in exclude) else objects.append((name, obj)))
     for name, obj in objects:  # parents are visited before their members
         if isinstance(obj, h5py.Group):
             dst.create_group(name)

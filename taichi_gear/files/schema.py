@@ -1,7 +1,7 @@
 """The datasets of each file kind (trajectory, sweep, map, tables), written once.
 
-Every writer, the batch's crash-safe working file, its finisher, every loader and every
-empty result read these tables, so that a dataset's type, fill value, dimensions and
+Every writer (the map's, crash-safe, written in place), every loader and every empty
+result read these tables, so that a dataset's type, fill value, dimensions and
 netCDF attributes are stated in one place. The datasets of a point's classification are
 those of :data:`taichi_gear.point_fields.POINT_FIELDS` (:func:`point_field_datasets`), and
 :func:`to_datasets` and :func:`from_datasets` turn a results object's point fields into

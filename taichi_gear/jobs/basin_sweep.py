@@ -276,14 +276,14 @@ def file_attributes(param: Axis, grid: tuple, plan) -> dict:
 def basin_of_plan(plan):
     """The basin of a planned map over (x0, v0), computed tile by tile in memory, its
     attractors identified (analysis.basins.Basin)."""
-    from .maps import compute_tile, empty_result, encode_tile, map_basin, store_tile
+    from taichi_gear.files.map_file import CodeTable
+
+    from .maps import compute_tile, empty_result, map_basin, store_tile
 
     result = empty_result(plan, InitialConditions())
-    table: list = []
-    index_of: dict = {}
+    codes = CodeTable(result.code_table)
     for t in range(plan.tiles):
-        store_tile(result, plan.rows_of(t), encode_tile(compute_tile(plan, t), table, index_of))
-    result.code_table = table
+        store_tile(result, plan.rows_of(t), codes.encode(compute_tile(plan, t)))
     return map_basin(result, plan.safe)
 
 

@@ -1,15 +1,15 @@
 """Batch datasets: the jobs of a spec file, crash-safe and resumable, on any executor.
 
 A map job is cut into tiles of whole rows, with a tiling fixed by the spec alone (so a
-resumed run cuts the map exactly as the first run did). Its output file exists from the
-start as a *working file*: valid HDF5 whose datasets are allocated in full when it is
-created, so that afterwards a finished tile only overwrites raw data in place, then sets
-its flag in ``tile_done`` and flushes. No HDF5 metadata changes while tiles are written,
-so a process killed at any moment (SIGKILL included) leaves a file that h5py opens, with
-every flagged tile complete. ``--resume`` computes the unflagged tiles only. When all tiles
-are done, the final map file (the layout of ``taichi-gear map``, code table in sorted
-order) is written to a temporary name and renamed over the working file: the result is
-the same, dataset for dataset, however often the run was interrupted.
+resumed run cuts the map exactly as the first run did). Its file is the map file that
+``taichi-gear map`` writes, by the same writer (files.map_file.MapFile): it exists from
+the start with every dataset allocated, a finished tile overwrites raw data in place and
+then sets its flag in ``tile_done``, so a process killed at any moment (SIGKILL included)
+leaves a file that h5py opens, with every flagged tile complete. ``--resume`` computes the
+unflagged tiles only, going on from the stages of an interrupted tile, as ``map --resume``
+does. When all tiles are done, the final file is written beside it and renamed into
+place: the same, dataset for dataset, however often the run was interrupted and in
+whatever order the tiles came, and the same as ``map`` writes for the same axes.
 
 Sweeps and trajectories are one task each; their files are written atomically when the
 task finishes, so they are either absent or complete, and ``--resume`` skips complete ones.
@@ -32,15 +32,10 @@ import numpy as np
 
 from taichi_gear._version import __version__
 from taichi_gear.files.locks import holding
-from taichi_gear.planning import CODE_BYTES
+from taichi_gear.files.map_file import MapFile
 
 from .batch_spec import Job, SpecError
 from .executors import LocalExecutor
-
-WORKING = "working"
-#: Fixed length of a code string in a working file (long enough for the
-#: "quasi-periodic/unresolved" of earlier versions, 25).
-
 
 # ---------------------------------------------------------------- provenance
 
@@ -125,163 +120,21 @@ def map_tile_task(plan, tile: int, resume_from=None) -> tuple[dict, float]:
     return data, time.perf_counter() - started
 
 
-# ---------------------------------------------------------------- stages of a tile
+# ---------------------------------------------------------------- a map job's file
 
 
-def stage_sidecar(path: Path) -> Path:
-    """Where an interrupted batch map keeps the finished stages of the tile it was in:
-    beside its working file, whose datasets are all allocated when it is made (so that no
-    HDF5 metadata changes while it is filled)."""
-    return path.parent / f".{path.name}.stages.h5"
+def working_map(job: Job, plan):
+    """(MapFile, tile_done, {tile: StageProgress}) of the interrupted map file of ``job``
+    (output_states has checked that this job of this spec made it), cut as this run cuts
+    the map (or refused)."""
+    from .maps import resumed_map_file
 
-
-def save_stage_progress(path: Path, tile: int, progress, started: str) -> None:
-    """The stage progress of tile ``tile`` of the working file ``path`` (begun at
-    ``started``), written atomically beside it."""
-    from taichi_gear.files.hdf5 import atomic_h5
-    from taichi_gear.files.map_file import write_stage_progress
-
-    with atomic_h5(stage_sidecar(path)) as f:
-        write_stage_progress(f, tile, progress.arrays(), started=started)
-
-
-def sidecar_stage_progress(path: Path, started: str):
-    """(tile, StageProgress) that an interrupted run of the working file ``path`` (begun at
-    ``started``) left; None where there is none (a sidecar of another file is removed)."""
-    import h5py
-
-    from taichi_gear.files.map_file import STAGE_PROGRESS
-
-    from .maps import stored_stage_progress as stored_in
-
-    side = stage_sidecar(path)
-    if not side.exists():
-        return None
-    try:
-        with h5py.File(side, "r") as f:
-            stored = stored_in(f)
-            ours = stored is not None and str(f[STAGE_PROGRESS].attrs["started"]) == started
-    except (OSError, KeyError):
-        ours = False
-    if not ours:
-        side.unlink(missing_ok=True)
-        return None
-    return stored
-
-
-# ---------------------------------------------------------------- the working map file
-
-
-def create_working_file(path: Path, plan, attrs: dict) -> None:
-    """The map's working file, every dataset allocated and filled now, a tile of rows at a
-    time (so memory stays bounded); written atomically."""
-    from taichi_gear.files.hdf5 import atomic_h5
-    from taichi_gear.files.schema import (
-        MAP_CODE_FIELDS,
-        MAP_VALUE_FIELDS,
-        dimension_scale,
-        map_fields,
-        map_sizes,
-        text_name,
-    )
-
-    sizes = map_sizes(plan.x.num, plan.y.num, plan.states.shape[0])
-    # the codes as fixed-length text until the code table is known (see finish_map)
-    layout = {f.name: (f.dims, f.dtype, f.fill) for f in MAP_VALUE_FIELDS}
-    for fd in map_fields(2):  # both code fields: the text of every initial condition is kept
-        if fd.name in MAP_CODE_FIELDS:
-            layout[text_name(fd.name)] = (fd.dims, f"S{CODE_BYTES}", b"")
-    names = {"y": plan.y.name, "x": plan.x.name}
-    with atomic_h5(path) as f:
-        for key, value in {**attrs, "batch_stage": WORKING, "complete": np.int8(0)}.items():
-            f.attrs[key] = value
-        scales = {"y": plan.y.values, "x": plan.x.values,  # coordinates, for xarray
-                  "ic": np.arange(plan.states.shape[0], dtype=np.int32),
-                  "multiplier": np.arange(1, sizes["multiplier"] + 1, dtype=np.int8),
-                  "tile": np.arange(plan.tiles, dtype=np.int32)}
-        for dim, values in scales.items():
-            dimension_scale(f, names.get(dim, dim), values)
-        for name, data in (("tile_done", np.zeros(plan.tiles, np.int8)),
-                           ("tile_seconds", np.zeros(plan.tiles))):
-            f.create_dataset(name, data=data, track_times=False).dims[0].attach_scale(f["tile"])
-        for name, (dims, dtype, fill) in layout.items():
-            # contiguous, and written in full here: later tile writes only change raw data
-            full_shape = tuple(sizes[d] for d in dims)
-            ds = f.create_dataset(name, shape=full_shape, dtype=dtype, track_times=False)
-            for axis, dim in enumerate(dims):
-                ds.dims[axis].attach_scale(f[names.get(dim, dim)])
-            for t in range(plan.tiles):
-                rows = plan.rows_of(t)
-                ds[rows] = np.full((rows.stop - rows.start,) + full_shape[1:], fill, dtype)
-
-
-def write_working_tile(path: Path, plan, tile: int, data: dict, seconds: float) -> None:
-    """Overwrite one tile's raw data in place, then flag it done; flushed."""
-    import h5py
-
-    from taichi_gear.files.schema import MAP_CODE_FIELDS, text_name
-
-    texts = {text_name(name) for name in MAP_CODE_FIELDS}
-    rows = plan.rows_of(tile)
-    with h5py.File(path, "r+") as f:
-        for name, values in data.items():
-            if name in texts:
-                values = np.asarray(values, dtype=f"S{CODE_BYTES}")
-            f[name][rows] = values
-        f.flush()
-        f["tile_seconds"][tile] = seconds
-        f["tile_done"][tile] = 1
-        f.flush()
-
-
-def working_state(path: Path) -> tuple[dict, np.ndarray]:
-    """(root attributes, tile_done) of a working file."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        return dict(f.attrs), f["tile_done"][()]
-
-
-def finish_map(path: Path, plan, ics, attrs: dict) -> None:
-    """Write the final map file from the working file's tiles, a tile at a time, to a
-    temporary name, and rename it over the working file."""
-    import h5py
-
-    from taichi_gear.files.map_file import MapWriter
-    from taichi_gear.files.schema import MAP_CODE_FIELDS, MAP_VALUE_FIELDS, text_name
-
-    from .maps import empty_result, encode_tile, is_basin, map_basin, store_tile
-
-    texts = [text_name(name) for name in MAP_CODE_FIELDS]
-    cells = empty_result(plan, ics) if is_basin(plan.x, plan.y) else None
-    with h5py.File(path, "r") as src:
-        codes: set = set()
-        for t in range(plan.tiles):  # the code table first: sorted, whatever the tile order
-            rows = plan.rows_of(t)
-            for name in texts:
-                codes |= set(np.unique(src[name][rows]))
-        code_table = sorted(c.decode() for c in codes)
-        codes_index = {c: i for i, c in enumerate(code_table)}
-        elapsed = float(src["tile_seconds"][()].sum())
-        final_attrs = {**attrs, "finished": now(), "complete": np.int8(1)}
-        writer = MapWriter(path, plan.x, plan.y, final_attrs, plan.states, plan.tiles)
-        try:
-            for t in range(plan.tiles):
-                rows = plan.rows_of(t)
-                tile = {f.name: src[f.name][rows] for f in MAP_VALUE_FIELDS}
-                for name in texts:
-                    tile[name] = np.char.decode(src[name][rows], "utf-8").astype(object)
-                encoded = encode_tile(tile, list(code_table), codes_index)
-                writer.write_tile(t, rows, encoded, code_table)
-                if cells is not None:
-                    store_tile(cells, rows, encoded)
-            if cells is not None:  # a basin: its attractors, once every tile is in
-                cells.code_table = code_table
-                writer.write_basin(map_basin(cells, plan.safe))
-        except BaseException:
-            writer.abandon()
-            raise
-    writer.finish(True, elapsed)
+    file, result, stage_progress = resumed_map_file(job.out, plan, {}, check=False)
+    if result.tile_done.size != plan.tiles or result.tile_rows != plan.rows:
+        raise SpecError(f"{job.label}: {str(job.out)!r} is cut into {result.tile_done.size} "
+                        f"tiles of {result.tile_rows} rows, this run makes {plan.tiles} of "
+                        f"{plan.rows}; remove it")
+    return file, result.tile_done, stage_progress
 
 
 # ---------------------------------------------------------------- progress
@@ -342,7 +195,7 @@ def output_states(jobs: list[Job], resume: bool) -> dict:
         if attrs.get("batch_spec") != json.dumps(job.spec, sort_keys=True):
             raise SpecError(f"{job.label}: {str(job.out)!r} was not made by this job of this "
                             "spec; remove it or change the job's out")
-        working = attrs.get("batch_stage") == WORKING
+        working = not bool(attrs.get("complete", 0))  # a map whose tiles are not all in
         if working:
             made_by = (str(attrs.get("taichi_gear_version")), str(attrs.get("git_revision")))
             if made_by != (__version__, git_revision()):
@@ -409,16 +262,12 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
         use_arch(arch)
     arch = requested_arch()  # what the workers are asked to run on
     used_arch = ensure_taichi()
-    plans = {}
+    plans, working = {}, {}
     for job in jobs:  # plan every map before any file is written
         if job.command == "map" and states[job.index] != "complete":
             plan, ics = map_plan(job, arch)
             if states[job.index] == "working":
-                attrs, done = working_state(job.out)
-                if done.size != plan.tiles or int(attrs.get("tile_rows", -1)) != plan.rows:
-                    raise SpecError(f"{job.label}: {str(job.out)!r} is cut into {done.size} "
-                                    f"tiles of {attrs.get('tile_rows')} rows, this run makes "
-                                    f"{plan.tiles} of {plan.rows}; remove it")
+                working[job.index] = working_map(job, plan)
             plans[job.index] = (plan, ics)
     _say_durations(jobs, plans, stream)
     executor = executor or LocalExecutor()
@@ -427,7 +276,7 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
             if target is not None:
                 target.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_parts(job.out)
-    tasks, totals, lines, finish_attrs = [], {}, {}, {}
+    tasks, totals, lines, files = [], {}, {}, {}
     for job in jobs:
         if states[job.index] == "complete":
             lines[job.index] = f"{job.label}: {job.out} is complete, skipped"
@@ -436,15 +285,15 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
         if job.command == "map":
             plan, ics = plans[job.index]
             if states[job.index] == "new":
-                stage_sidecar(job.out).unlink(missing_ok=True)
-                create_working_file(job.out, plan, _map_attrs(plan, ics, job, used_arch))
-            attrs, done = working_state(job.out)
-            finish_attrs[job.index] = {k: v for k, v in attrs.items()
-                                       if k not in ("batch_stage", "complete")}
+                file = MapFile.create(job.out, plan.x, plan.y,
+                                      _map_attrs(plan, ics, job, used_arch), plan.states,
+                                      plan.tiles)
+                done, staged = np.zeros(plan.tiles, np.int8), {}
+            else:
+                file, done, staged = working[job.index]
+            files[job.index] = file
             missing = [t for t in range(plan.tiles) if not done[t]]
-            staged = sidecar_stage_progress(job.out, str(attrs.get("started")))
-            tasks += [((job.index, t), map_tile_task,
-                       (plan, t, staged[1] if staged and staged[0] == t else None))
+            tasks += [((job.index, t), map_tile_task, (plan, t, staged.get(t)))
                       for t in missing]
             totals[job.index] = max(1, sum(_tile_points(plan, t) for t in missing)) * periods
         else:
@@ -454,7 +303,7 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
     by_index = {job.index: job for job in jobs}
     progress = BatchProgress(totals, {i: by_index[i].name for i in totals}, stream)
     remaining = {i: sum(1 for (j, _), _, _ in tasks if j == i) for i in totals}
-    run = _BatchRun(by_index, plans, totals, remaining, finish_attrs, lines, progress,
+    run = _BatchRun(by_index, plans, totals, remaining, files, lines, progress,
                     used_arch, now())
     try:
         _collect(executor.run(tasks), run)
@@ -462,14 +311,13 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
         running = getattr(executor, "running", None)
         if stop.progress is not None and running is not None:
             index, tile = running
-            save_stage_progress(by_index[index].out, tile, stop.progress,
-                                str(finish_attrs[index].get("started")))
+            files[index].interrupted(None, tile, stop.progress.arrays())
         raise
     finally:
         progress.close()
     for index in totals:  # a map whose tiles were all done before this run
         if by_index[index].command == "map" and index not in lines:
-            _finish_map_job(by_index[index], plans[index], finish_attrs[index], lines)
+            _finish_map_job(by_index[index], plans[index], files[index], lines)
     for job in jobs:  # every figure, also those an interrupted run did not get to
         if job.plot is not None and not job.plot.exists():
             from taichi_gear.jobs.results import load
@@ -482,14 +330,14 @@ def _run_jobs(jobs: list[Job], resume: bool, executor, arch: str | None,
 @dataclass
 class _BatchRun:
     """A batch under way: its jobs by index, the maps' plans, each job's work and tasks
-    left, the maps' final attributes, the summary lines so far, the progress display, the
-    arch the jobs run on and when the run started."""
+    left, the maps' files (files.map_file.MapFile), the summary lines so far, the progress
+    display, the arch the jobs run on and when the run started."""
 
     by_index: dict
     plans: dict
     totals: dict
     remaining: dict
-    finish_attrs: dict
+    files: dict
     lines: dict
     progress: BatchProgress
     used_arch: str
@@ -497,18 +345,17 @@ class _BatchRun:
 
 
 def _collect(results, run: _BatchRun) -> None:
-    """Write each finished task as it arrives: a map tile into its working file (and the
+    """Write each finished task as it arrives: a map tile into its map's file (and the
     map's final file after its last tile), a sweep or trajectory into its file."""
     by_index, plans, totals, remaining = run.by_index, run.plans, run.totals, run.remaining
-    finish_attrs, lines, progress = run.finish_attrs, run.lines, run.progress
+    files, lines, progress = run.files, run.lines, run.progress
     used_arch, started = run.used_arch, run.started
     for (index, tile), result in results:
         job = by_index[index]
         periods = job.numerics.transient + job.numerics.record
         if job.command == "map":
             data, seconds = result
-            write_working_tile(job.out, plans[index][0], tile, data, seconds)
-            _drop_stage_progress(job.out, tile)
+            files[index].write_tile(tile, files[index].codes.encode(data), seconds)
             progress.advance(index, _tile_points(plans[index][0], tile) * periods)
         else:
             extra = {**provenance(job, used_arch, started), "finished": now(),
@@ -518,34 +365,25 @@ def _collect(results, run: _BatchRun) -> None:
             lines[index] = f"{job.label}: {result.summary()}; wrote {job.out}"
         remaining[index] -= 1
         if job.command == "map" and remaining[index] == 0:
-            _finish_map_job(job, plans[index], finish_attrs[index], lines)
+            _finish_map_job(job, plans[index], files[index], lines)
 
 
-def _drop_stage_progress(path: Path, tile: int) -> None:
-    """Remove the stage progress of ``tile`` (now written) beside the working file."""
-    import h5py
+def _finish_map_job(job: Job, plan_ics, file, lines: dict) -> None:
+    """The final file of a map job whose tiles are all in: its basin (a map over x0, v0),
+    its curves if the spec asks for them (before its figure), its end time."""
+    from .map_curves import traced_curves
+    from .maps import MapResult, is_basin, map_basin
 
-    from taichi_gear.files.map_file import STAGE_PROGRESS
-
-    side = stage_sidecar(path)
-    if side.exists():
-        with h5py.File(side, "r") as f:
-            mine = int(f[STAGE_PROGRESS].attrs["tile"]) == tile
-        if mine:
-            side.unlink()
-
-
-def _finish_map_job(job: Job, plan_ics, attrs: dict, lines: dict) -> None:
-    from .maps import MapResult
-
-    plan, ics = plan_ics
-    finish_map(job.out, plan, ics, attrs)
-    lines[job.index] = f"{job.label}: {MapResult.load(job.out).summary()}; wrote {job.out}"
-    if job.spec.get("curves", False):  # into the finished file, before its figure
-        from .map_curves import map_file_curves
-
-        found, seconds = map_file_curves(job.out)
-        lines[job.index] += f"; {len(found.curves)} bifurcation curves in {seconds:.1f} s"
+    plan, _ = plan_ics
+    result = MapResult.load(job.out)
+    basin = map_basin(result, plan.safe) if is_basin(plan.x, plan.y) else None
+    groups, traced = (), ""
+    if job.spec.get("curves", False):
+        found, seconds, write = traced_curves(result)
+        groups, traced = (write,), f"; {len(found.curves)} bifurcation curves in {seconds:.1f} s"
+    file.finish(result.elapsed, basin, {"finished": now()}, groups)
+    lines[job.index] = (f"{job.label}: {MapResult.load(job.out).summary()}; wrote "
+                        f"{job.out}{traced}")
 
 
 def _say_durations(jobs: list[Job], plans: dict, stream) -> None:

@@ -234,7 +234,7 @@ def _check_resources(kind: str, options: dict, model: dict, numerics: Numerics,
         what = f"a trajectory of {numerics.record:,} recorded periods"
     elif kind == "map":
         x, y = options["x"], options["y"]
-        needs = map_needs(x.num * y.num, options["ics"].count, numerics, batch=True)
+        needs = map_needs(x.num * y.num, options["ics"].count, numerics)
         what = f"a {x.num}×{y.num} map"
     elif kind == "sweep":
         needs = sweep_needs(options["axis"].num, numerics, options["max_hits"])

@@ -1,10 +1,12 @@
 """The bifurcation curves of a behaviour map, traced and written into its file.
 
-:func:`map_file_curves` reads a finished map file, traces its curves
-(:func:`taichi_gear.analysis.curve_seeds.map_curves`) and writes them into the file's
-``curves`` group (:mod:`taichi_gear.files.curve_table`), which replaces the file only when
-complete, so an interrupted or failed run leaves it as it was. :func:`curve_lines` gives
-one line per curve.
+:func:`traced_curves` traces the curves of a complete map
+(:func:`taichi_gear.analysis.curve_seeds.map_curves`) and gives the writer of its file's
+``curves`` group (:mod:`taichi_gear.files.curve_table`): a map traced with its curves
+writes them into its final file as it finishes (``behaviour_map(finishing=…)``, the
+batch). :func:`map_file_curves` does the same for a finished map file, whose group is
+written through a copy that replaces the file only when complete, so an interrupted or
+failed run leaves it as it was. :func:`curve_lines` gives one line per curve.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 
 from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
-from taichi_gear.files.curve_table import CurveTable, write_curves
+from taichi_gear.files.curve_table import CurveTable, write_curves, write_curves_group
 from taichi_gear.files.hdf5 import writability_problem
 from taichi_gear.files.locks import writes
 
@@ -107,16 +109,32 @@ def map_file_curves(path, *, progress=None) -> tuple:
     """Trace the curves of the map file at ``path`` and write them into it; returns (what
     was found: analysis.curve_seeds.MapCurves, seconds taken). The file's lock is held
     from the start (files.locks): no other run writes it meanwhile."""
+    result = check_map_file(path)
+    found, elapsed, group = _trace(result, progress)
+    write_curves(path, **group)
+    return found, elapsed
+
+
+def traced_curves(result, *, progress=None) -> tuple:
+    """Trace the curves of the complete map ``result`` (a MapResult of at least 2 × 2
+    points over two parameters); returns (what was found: analysis.curve_seeds.MapCurves,
+    seconds taken, a function that writes them as the ``curves`` group of an open map
+    file: what MapFile.finish takes)."""
+    found, elapsed, group = _trace(result, progress)
+    return found, elapsed, lambda f: write_curves_group(f, **group)
+
+
+def _trace(result, progress) -> tuple:
+    """(found, seconds, the curves group's contents by write_curves' keywords)."""
     from taichi_gear.analysis.curve_seeds import map_curves
 
-    result = check_map_file(path)
     started = time.monotonic()
     found = map_curves(result, result.params, result.numerics, progress=progress)
     elapsed = time.monotonic() - started
-    write_curves(path, found.curves, (result.x.name, result.y.name), elapsed,
-                 crossed=(int(found.crossed.sum()), int(found.crossed.size)),
-                 meetings=found.meetings, boundaries=uncrossed_boundaries(result, found))
-    return found, elapsed
+    group = {"curves": found.curves, "axes": (result.x.name, result.y.name),
+             "elapsed": elapsed, "crossed": (int(found.crossed.sum()), int(found.crossed.size)),
+             "meetings": found.meetings, "boundaries": uncrossed_boundaries(result, found)}
+    return found, elapsed, group
 
 
 def curves(path, *, progress=None) -> CurveTable:

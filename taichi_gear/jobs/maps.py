@@ -39,7 +39,6 @@ from taichi_gear.conventions import COUNTER_COLUMNS, STATE_AXES
 from taichi_gear.engine.launch import RawRun, point_array
 from taichi_gear.files.curve_table import CurveTable, curves_in
 from taichi_gear.files.hdf5 import (
-    adopt_killed_run,
     check_outputs,
     model_and_numerics,
     open_results,
@@ -47,7 +46,14 @@ from taichi_gear.files.hdf5 import (
     resumable,
 )
 from taichi_gear.files.locks import writes
-from taichi_gear.files.map_file import MapWriter, basin_in, stage_progress_in, write_map
+from taichi_gear.files.map_file import (
+    CodeTable,
+    MapFile,
+    basin_in,
+    code_table_in,
+    stage_progress_in,
+    write_map,
+)
 from taichi_gear.files.schema import (
     CELL_VALUES,
     MAP_CODE_FIELDS,
@@ -181,28 +187,31 @@ class MapResult(MapCells):
 
     @classmethod
     def load(cls, path) -> MapResult:
+        """The map in the file at ``path``: finished, or being written (its tiles so far)."""
         with open_results(path, "map") as (f, a):
-            working = a.get("batch_stage") is not None  # a batch's working file
-            x, y = (parse_axis(str(a[f"{n}_spec"])) if working else
+            legacy = a.get("batch_stage") is not None  # a batch's working file, earlier versions
+            x, y = (parse_axis(str(a[f"{n}_spec"])) if legacy else
                     Axis(str(a[f"{n}_axis"]), *_axis_numbers(f, str(a[f"{n}_axis"])))
                     for n in "xy")
             a[x.name], a[y.name] = x.start, y.start
             params, numerics = model_and_numerics(a)
             ics = InitialConditions(int(a["ics"]), tuple(a["ics_box"]), bool(a["ics_random"]),
                                     int(a["ics_seed"]))
-            if working:  # the codes as text
-                table, data = _working_codes(f)
+            if legacy:  # its codes as text
+                table, data = _legacy_working_codes(f)
             else:
-                table = [c.decode() if isinstance(c, bytes) else str(c)
-                         for c in f["code_table"][()]]
+                table = code_table_in(f)
                 data = read_fields(f, map_fields(int(a["ics"])),
                                    map_sizes(x.num, y.num, int(a["ics"])))
+            complete = bool(a["complete"])
+            elapsed = float(a["elapsed_s"])
+            if not complete and "tile_seconds" in f:  # a run killed since its last stop
+                elapsed = max(elapsed, float(f["tile_seconds"][()].sum()))
             return cls(
                 x=x, y=y, params=params, numerics=numerics, ics=ics, code_table=table,
                 **_cells(data), tile_rows=int(a["tile_rows"]), tile_done=f["tile_done"][()],
-                complete=bool(a["complete"]), elapsed=float(a["elapsed_s"]), arch=str(a["arch"]),
-                curves=None if working else curves_in(f),
-                basin=None if working else stored_basin(basin_in(f)),
+                complete=complete, elapsed=elapsed, arch=str(a["arch"]),
+                curves=curves_in(f), basin=stored_basin(basin_in(f)),
                 fixed_transient=bool(a.get("fixed_transient", 0)),
             )
 
@@ -249,9 +258,9 @@ def _cells(data: dict) -> dict:
             **{v.name: v.from_datasets(data) for v in CELL_VALUES}}
 
 
-def _working_codes(f) -> tuple[list, dict]:
-    """(code table, datasets) of a batch's working map file, whose codes are still text
-    (see batch.create_working_file): the unfinished tiles have empty codes."""
+def _legacy_working_codes(f) -> tuple[list, dict]:
+    """(code table, datasets) of a batch's working map file of an earlier version, whose
+    codes were text until the batch finished it: the unfinished tiles have empty codes."""
     ny, nx = f["kind"].shape  # the sizes of the datasets an earlier version lacked
     data = read_fields(f, MAP_VALUE_FIELDS, map_sizes(nx, ny, 1))
     texts = {name: np.char.decode(f[text_name(name)][()], "utf-8")
@@ -371,7 +380,8 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
                   progress: Progress | None = None, plot=None,
                   max_memory_gib: float | None = None, safe: str = "drive",
                   fixed_transient: bool = False, resume: bool = False,
-                  overwrite: bool = False, announce=None, **model_options) -> MapResult:
+                  overwrite: bool = False, announce=None, finishing=None,
+                  **model_options) -> MapResult:
     """Classify every point of the (x, y) parameter plane.
 
     Args:
@@ -393,9 +403,13 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
             (bit for bit); else one settled on a confirmed orbit stops early (run_staged).
         resume: go on with the interrupted map at ``out`` of this run (axes, parameters,
             numerics, version): its finished tiles and stages are kept, the result that of
-            an uninterrupted run bit for bit; without a file at ``out``, the finished tiles
-            of a run killed there (adopt_killed_run), else a new map.
+            an uninterrupted run bit for bit (a run killed by SIGKILL included: the file is
+            written in place, files.map_file.MapFile); without a file at ``out``, a new map.
         announce: called with the MapPlan once every check passed (jobs.duration).
+        finishing: called with the complete MapResult before its file at ``out`` is
+            finished; returns what else goes into the final file (functions of the open
+            file: the curves, jobs.map_curves.traced_curves). Should it fail or be
+            interrupted, the file keeps every tile, not complete: --resume finishes it.
         **model_options: other ModelParams fields, or Numerics fields (transient, record,
             ...), as for :func:`taichi_gear.jobs.trajectories.trajectory`.
 
@@ -414,41 +428,14 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
     if run is None:
         run = _MapRun(plan, empty_result(plan, ics))
         if out is not None:
-            run.writer = MapWriter(out, x, y, map_attributes(plan, ics), plan.states,
-                                   plan.tiles)
-    plan, result, writer = run.plan, run.result, run.writer
-    started = time.monotonic() - run.elapsed
-    try:
-        for t in np.nonzero(result.tile_done == 0)[0]:
-            data = encode_tile(compute_tile(plan, t, run.stage_progress.pop(t, None)),
-                               result.code_table, run.codes_index)
-            store_tile(result, plan.rows_of(t), data)
-            if writer is not None:
-                writer.write_tile(t, plan.rows_of(t), data, result.code_table)
-            result.tile_done[t] = 1
-            if progress:
-                progress(min(int(result.tile_done.sum()) * plan.rows, y.num) * x.num,
-                         y.num * x.num)
-        if is_basin(x, y):  # its attractors, before the file says it is complete
-            result.basin = map_basin(result, plan.safe)
-            if writer is not None:
-                writer.write_basin(result.basin)
-        result.complete = True
-    except KeyboardInterrupt as stop:
-        result.elapsed = time.monotonic() - started
-        if writer is not None:
-            if isinstance(stop, StagesInterrupted) and stop.progress is not None:
-                writer.write_stage_progress(t, stop.progress.arrays())
-            writer.finish(False, result.elapsed)
-        raise
-    except BaseException:
-        if writer is not None:
-            writer.abandon()
-        raise
-    result.elapsed = time.monotonic() - started
-    if writer is not None:
-        writer.clear_stage_progress()
-        writer.finish(True, result.elapsed)
+            run.file = MapFile.create(out, x, y, map_attributes(plan, ics), plan.states,
+                                      plan.tiles)
+            run.file.codes = CodeTable(run.result.code_table)
+    run.compute(progress)
+    result, file = run.result, run.file
+    if file is not None:  # every tile is in the file: what fails now loses none of them
+        groups = finishing(result) if finishing is not None else ()
+        renumber_codes(result, file.finish(result.elapsed, result.basin, groups=groups))
     from taichi_gear.engine.runtime import ensure_taichi
 
     result.arch = ensure_taichi()
@@ -459,15 +446,50 @@ def behaviour_map(x: Axis, y: Axis, *, fixed: dict | None = None,
 
 @dataclass
 class _MapRun:
-    """A map under way: its plan, result and writer, the codes met so far, the seconds
-    spent before (a resumed run) and the stage progress of an interrupted tile."""
+    """A map under way: its plan, result and file, the seconds spent before (a resumed
+    run) and the stage progress of an interrupted tile."""
 
     plan: MapPlan
     result: MapResult
-    writer: MapWriter | None = None
-    codes_index: dict = field(default_factory=dict)
+    file: MapFile | None = None
     elapsed: float = 0.0
     stage_progress: dict = field(default_factory=dict)
+
+    def compute(self, progress: Progress | None) -> None:
+        """The tiles not done, each written into the file as it finishes, then a basin's
+        attractors. On KeyboardInterrupt the file keeps the finished tiles and the stages
+        of the tile under way; on any other failure a new map's file is deleted."""
+        plan, result, file = self.plan, self.result, self.file
+        codes = file.codes if file is not None else CodeTable(result.code_table)
+        x, y = plan.x, plan.y
+        started = time.monotonic() - self.elapsed
+        try:
+            for t in np.nonzero(result.tile_done == 0)[0]:
+                tile_started = time.monotonic()
+                data = codes.encode(compute_tile(plan, t, self.stage_progress.pop(t, None)))
+                store_tile(result, plan.rows_of(t), data)
+                if file is not None:
+                    file.write_tile(int(t), data, time.monotonic() - tile_started)
+                result.tile_done[t] = 1
+                if progress:
+                    progress(min(int(result.tile_done.sum()) * plan.rows, y.num) * x.num,
+                             y.num * x.num)
+            if is_basin(x, y):  # its attractors, before the file says it is complete
+                result.basin = map_basin(result, plan.safe)
+            result.complete = True
+        except KeyboardInterrupt as stop:
+            result.elapsed = time.monotonic() - started
+            if file is not None:
+                if isinstance(stop, StagesInterrupted) and stop.progress is not None:
+                    file.interrupted(result.elapsed, int(t), stop.progress.arrays())
+                else:
+                    file.interrupted(result.elapsed)
+            raise
+        except BaseException:
+            if file is not None:
+                file.abandon()
+            raise
+        result.elapsed = time.monotonic() - started
 
 
 def _resumed_map(plan: MapPlan, ics: InitialConditions, out) -> _MapRun | None:
@@ -476,31 +498,35 @@ def _resumed_map(plan: MapPlan, ics: InitialConditions, out) -> _MapRun | None:
     free when a map starts)."""
     import dataclasses
 
+    run = resumed_map_file(out, plan, map_attributes(plan, ics))
+    if run is None:
+        return None
+    file, result, stage_progress = run
+    return _MapRun(dataclasses.replace(plan, rows=result.tile_rows), result, file,
+                   result.elapsed, stage_progress)
+
+
+def resumed_map_file(out, plan: MapPlan, attrs: dict, check: bool = True):
+    """(MapFile, MapResult, {tile: StageProgress}) of the interrupted map file at ``out``
+    to go on with, the path ``map --resume`` and ``batch --resume`` share; None where there
+    is no file. With ``check``, it must be of a run of root attributes ``attrs`` (all but
+    its tile rows, which the file keeps: files.hdf5.resumable)."""
     import h5py
 
-    if out is not None:  # a run killed at out (SIGKILL) left its finished tiles: go on
-        adopt_killed_run(out, "map", map_attributes(plan, ics), ignore=("tile_rows",))
-        try:
-            with h5py.File(out, "r") as f:
-                rows = int(f.attrs.get("tile_rows", plan.rows))
-        except OSError:
-            rows = plan.rows  # not HDF5 (or absent): resumable says which
-        plan = dataclasses.replace(plan, rows=max(1, rows))
-    path = resumable(out, "map", map_attributes(plan, ics))
+    path = resumable(out, "map", attrs, ignore=("tile_rows",)) if check else out
     if path is None:
         return None
     result = MapResult.load(path)
-    if result.tile_done.size != plan.tiles:
+    tiles = -(-plan.y.num // max(1, result.tile_rows))
+    if result.tile_done.size != tiles:
         raise ParameterError(f"{path} has {result.tile_done.size} tiles, this run "
-                             f"{plan.tiles}: not resumed")
+                             f"{tiles}: not resumed")
     with h5py.File(path, "r") as f:
         stored = stored_stage_progress(f)
     stage_progress = {}
     if stored is not None and not result.tile_done[stored[0]]:
         stage_progress[stored[0]] = stored[1]
-    writer = MapWriter(path, plan.x, plan.y, {}, plan.states, plan.tiles, resume_from=path)
-    return _MapRun(plan, result, writer, {c: i for i, c in enumerate(result.code_table)},
-                   result.elapsed, stage_progress)
+    return MapFile.reopen(path, CodeTable(result.code_table)), result, stage_progress
 
 
 def empty_result(plan: MapPlan, ics: InitialConditions) -> MapResult:
@@ -655,22 +681,16 @@ def strobe_box(strobe: np.ndarray) -> np.ndarray:
     return box
 
 
-def encode_tile(data: dict, code_table: list, codes_index: dict) -> dict:
-    """Replace a tile's code strings by indices into ``code_table`` (extended in place with
-    the codes met for the first time): the datasets of the map file."""
-    def index_of(text):
-        if text not in codes_index:
-            codes_index[text] = len(code_table)
-            code_table.append(text)
-        return codes_index[text]
-
-    encoded = {f.name: data[f.name] for f in MAP_VALUE_FIELDS}
-    to_index = np.vectorize(index_of, otypes=[np.int16])
-    for name in MAP_CODE_FIELDS:
-        text = data[text_name(name)]
-        if name == "code" or text.shape[-1] > 1:  # ic_code only with several ics
-            encoded[name] = to_index(text)
-    return encoded
+def renumber_codes(result: MapResult, new_of_old: np.ndarray) -> None:
+    """The result's codes numbered as its finished file numbers them (MapFile.finish:
+    the order they first appear tile by tile, which is the order a map met them when its
+    tiles ran in order, as here: then nothing changes)."""
+    if np.array_equal(new_of_old, np.arange(new_of_old.size)):
+        return
+    lookup = np.concatenate([new_of_old, [-1]]).astype(np.int16)  # -1 stays -1
+    result.code_index = lookup[result.code_index]
+    result.ic_code_index = lookup[result.ic_code_index]
+    result.code_table[:] = [result.code_table[i] for i in np.argsort(new_of_old)]
 
 
 def store_tile(result: MapResult, rows: slice, data: dict) -> None:

@@ -338,7 +338,8 @@ MAP = JobOptions("map", (
            "safe, comma-separated from drive, disengaged, single-back, double-back (back: "
            "both back-side states); the safe-basin fraction is the share of initial states "
            "whose attractor visits no other."),
-    # after the map, by jobs.map_curves (the CLI and the batch run it; the map itself does not)
+    # traced by jobs.map_curves once the tiles are in, into the final file (the CLI passes
+    # it to behaviour_map as its finishing, the batch to the map's file; not a map keyword)
     Option("curves", bool, False, "Then trace the map's bifurcation curves into its file, "
            "as `taichi-gear curves` does (and draw them in the figure).",
            flag="--curves/--no-curves", library=False),

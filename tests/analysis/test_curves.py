@@ -264,6 +264,35 @@ def test_segments_on_one_line_cross_only_where_they_overlap():
                                   [False, True, True])
 
 
+def test_map_with_curves_writes_in_its_final_file_the_group_that_curves_writes_later(
+        small_map, tmp_path):
+    """`map --curves` traces the curves before its file is finished and writes them into
+    the final file (no second copy of it); `curves FILE` on the finished map, through its
+    copy, writes the same group, dataset for dataset."""
+    import shutil
+
+    import h5py
+
+    from cli.main import main
+
+    again = tmp_path / "again.h5"
+    shutil.copy(small_map, again)
+    assert main(["curves", str(again)]) == 0
+
+    def group(path):
+        out = {}
+        with h5py.File(path, "r") as f:
+            f["curves"].visititems(lambda name, obj: out.__setitem__(name, obj[()])
+                                   if isinstance(obj, h5py.Dataset) else None)
+            assert f.attrs["complete"] == 1 and "tile_seconds" not in f
+        return out
+
+    first, second = group(small_map), group(again)
+    assert sorted(first) == sorted(second) and first["curve"].size > 0
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name], err_msg=name)
+
+
 @pytest.fixture(scope="module")
 def crisis_map(tmp_path_factory):
     """A 6×3 map across the end of the 2-1-1-1-1 region at ω ≈ 1.42 (README map), where

@@ -279,9 +279,10 @@ behaviour_map(*RESUME_AXES, numerics=RESUME_NUMERICS, tile_points=16, out=sys.ar
 
 
 def test_a_map_killed_by_sigkill_resumes_from_its_finished_tiles(tmp_path, uninterrupted):
-    """SIGKILL leaves no file at --out, only the run's temporary file with its flushed
-    tiles: --resume goes on from those (tile 0 is not computed again), the map is the
-    uninterrupted one bit for bit, and no temporary file is left."""
+    """SIGKILL leaves the map file at --out (written in place) with its flushed tiles, a
+    file that opens and says it is not complete: --resume goes on from those (tile 0 is
+    not computed again), the map is the uninterrupted one bit for bit, and nothing else is
+    left beside it."""
     import signal
     import subprocess
     import sys
@@ -294,9 +295,17 @@ def test_a_map_killed_by_sigkill_resumes_from_its_finished_tiles(tmp_path, unint
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait()
-    assert not path.exists() and len(list(tmp_path.glob(".m.h5.*.part"))) == 1
-    reported = []
-    resumed = _map_file(path, resume=True, progress=lambda done, total: reported.append(done))
+    cut = MapResult.load(path)
+    assert not cut.complete and cut.tile_done.tolist() == [1, 0]
+    assert not list(tmp_path.glob("*.part"))  # the file itself is the run's record
+    reported, seen = [], []
+
+    def look(done, total):  # as the explorer does: the file shows each tile as it comes
+        reported.append(done)
+        seen.append(MapResult.load(path).tile_done.tolist())
+
+    resumed = _map_file(path, resume=True, progress=look)
     _same_maps(resumed, uninterrupted)
     assert reported == [32]  # one tile computed, and the map whole after it
+    assert seen == [[1, 1]]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.h5"]

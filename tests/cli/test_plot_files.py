@@ -39,6 +39,7 @@ def test_plot_of_a_damaged_file_says_what_is_missing(kind, damage, words, tmp_pa
 
 
 def test_plot_draws_an_unfinished_batch_map_as_it_draws_an_interrupted_map(tmp_path, capsys):
+    from taichi_gear.files.map_file import MapFile
     from taichi_gear.jobs import batch
     from taichi_gear.jobs.batch_spec import load_spec
 
@@ -49,8 +50,9 @@ def test_plot_draws_an_unfinished_batch_map_as_it_draws_an_interrupted_map(tmp_p
     job = type(job)(**{**job.__dict__, "out": tmp_path / "w.h5"})
     plan, ics = batch.map_plan(job, "cpu")
     assert plan.tiles == 2
-    batch.create_working_file(job.out, plan, batch._map_attrs(plan, ics, job, "x64"))
-    batch.write_working_tile(job.out, plan, 0, batch.map_tile_task(plan, 0)[0], 1.0)
+    file = MapFile.create(job.out, plan.x, plan.y, batch._map_attrs(plan, ics, job, "x64"),
+                          plan.states, plan.tiles)
+    file.write_tile(0, file.codes.encode(batch.map_tile_task(plan, 0)[0]), 1.0)
     code, _, err = run_cli(["plot", str(job.out)], capsys)
     assert code == 0, err
     from taichi_gear.jobs.results import load

@@ -51,12 +51,16 @@ def test_the_map_estimate_counts_every_dataset_of_the_map_file():
     # settled 1, the two Floquet multipliers' real and imaginary parts 2×2×8, and the
     # engineering values: fm_max, fm_min, dynamic_factor, impact_speed, impact_rate,
     # dte_rms 6×8 and the five states' shares 5×8
+    # On disk the file twice (being written, and its final copy while it is finished),
+    # and the fixed-length code table of 32-byte entries: a code a cell, and one per
+    # initial condition with K > 1.
     memory, disk = map_needs(1000, 1, Numerics())
-    assert disk == 1000 * (47 + 16 + 1 + 4 + 1 + 32 + 88)
-    assert disk < memory <= disk + TILE_MEMORY_BYTES  # the result in memory, and one tile
+    per_cell = 47 + 16 + 1 + 4 + 1 + 32 + 88
+    assert disk == 2 * 1000 * per_cell + 32 * 1000
+    assert 1000 * per_cell < memory <= 1000 * per_cell + TILE_MEMORY_BYTES  # and one tile
     # with K initial conditions, ic_code (int16) per initial condition on top
     _, disk4 = map_needs(1000, 4, Numerics())
-    assert disk4 == 1000 * (189 + 2 * 4)
+    assert disk4 == 2 * 1000 * (189 + 2 * 4) + 32 * 1000 * 5
     assert sum(np.dtype(f.dtype).itemsize for f in map_fields(1)) == 47 + 2 * 8 + 4 * 4 + 1 + 5 + 88
 
 

@@ -680,29 +680,31 @@ def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
         assert time.monotonic() - closed < 1.0
 
 
-def test_a_batch_s_working_file_is_shown_and_its_new_tiles_appear_on_reading_it_again(
+def test_a_map_file_being_written_is_shown_and_its_new_tiles_appear_on_reading_it_again(
         tmp_path):
-    """A batch writes its map into a working file, a tile at a time (jobs.batch's own
-    writers here): the explorer opens it with the finished tiles, and reading it again
-    after the batch wrote another shows that one too."""
+    """A map (or a batch's map job, or a resumed one) is written in place, a tile at a
+    time (files.map_file.MapFile, the one writer): the explorer opens it with the finished
+    tiles, and reading it again after the map wrote another shows that one too."""
     from bokeh.document import Document
 
     from taichi_gear.axes import Axis
     from taichi_gear.explore.page import Page
-    from taichi_gear.jobs.batch import create_working_file, map_tile_task, write_working_tile
+    from taichi_gear.files.map_file import MapFile
+    from taichi_gear.jobs.batch import map_tile_task
     from taichi_gear.jobs.maps import InitialConditions, map_attributes, plan_map
 
     path = tmp_path / "working.h5"
     plan = plan_map(Axis("omega", 0.5, 1.5, 6), Axis("F", 0.05, 0.2, 4), tile_points=6,
                     **SHORT)
-    create_working_file(path, plan, map_attributes(plan, InitialConditions()))
+    file = MapFile.create(path, plan.x, plan.y, map_attributes(plan, InitialConditions()),
+                          plan.states, plan.tiles)
     tiles = [map_tile_task(plan, t) for t in range(2)]
-    write_working_tile(path, plan, 0, *tiles[0])
+    file.write_tile(0, file.codes.encode(tiles[0][0]), tiles[0][1])
     page = Page(Document(), session.open_source(path), tmp_path, executor=None)
     shown = np.asarray(page.map_view.cells.data["code"][0])
     assert (shown[0] >= 0).all() and (shown[1:] < 0).all()
     time.sleep(0.05)
-    write_working_tile(path, plan, 1, *tiles[1])
+    file.write_tile(1, file.codes.encode(tiles[1][0]), tiles[1][1])
     page._look_at_file()
     assert page.reload.label == "reload: the file changed"
     page._reloaded(session.open_source(path))

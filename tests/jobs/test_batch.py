@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
+from taichi_gear.files.map_file import code_table_in
 from taichi_gear.jobs.batch import run_jobs
 from taichi_gear.jobs.batch_spec import SpecError, load_spec
 from taichi_gear_cli.main import main
@@ -221,7 +222,7 @@ def test_a_batch_killed_with_sigkill_resumes_to_the_same_file(tmp_path, monkeypa
     out = killed_dir / "map.h5"
     with h5py.File(out, "r") as f:  # never a file h5py cannot open
         done = f["tile_done"][()]
-        assert f.attrs["batch_stage"] == "working" and f.attrs["complete"] == 0
+        assert f.attrs["complete"] == 0
     assert 0 < done.sum() < done.size
     # an unfinished batch map is drawn like an interrupted map: what is done, marked so
     assert main(["plot", str(out)]) == 0 and (killed_dir / "map.png").exists()
@@ -262,11 +263,10 @@ def test_dask_local_cluster_map_equals_the_single_process_run(tmp_path):
 def test_a_batch_map_interrupted_in_a_tiles_stages_resumes_from_its_last_stage(
         tmp_path, monkeypatch):
     """Ctrl-C during the second tile's third stage (in this process): the finished stages
-    of that tile are kept beside the working file, --resume goes on from them, and the
-    final file is an uninterrupted run's, with the launches of both runs together
-    integrating the point-periods of one uninterrupted run."""
+    of that tile are kept in the map's file, as ``map`` keeps them, --resume goes on from
+    them, and the final file is an uninterrupted run's, with the launches of both runs
+    together integrating the point-periods of one uninterrupted run."""
     from taichi_gear.analysis import runner, stages
-    from taichi_gear.jobs.batch import stage_sidecar
 
     staged = MAP_JOB.replace("transient = 60", "transient = 200")
     cut, whole = tmp_path / "cut.h5", tmp_path / "whole.h5"
@@ -285,9 +285,11 @@ def test_a_batch_map_interrupted_in_a_tiles_stages_resumes_from_its_last_stage(
         run_jobs(spec, stream=QUIET)
     with h5py.File(cut, "r") as f:
         assert f["tile_done"][()].tolist() == [1, 0]
-    assert stage_sidecar(cut).exists()
+        assert f["stage_progress"].attrs["tile"] == 1
+    assert sorted(p.name for p in tmp_path.glob("*cut*")) == ["cut.h5", "cut.toml"]
     run_jobs(spec, resume=True, stream=QUIET)
-    assert not stage_sidecar(cut).exists()
+    with h5py.File(cut, "r") as f:
+        assert "stage_progress" not in f
     both = sum(work)
     work.clear()
     run_jobs(load_spec(write(tmp_path, staged.format(out=whole, rows=4), "whole.toml")),
@@ -312,37 +314,40 @@ import sys
 import time
 import numpy as np
 from taichi_gear.axes import Axis
-from taichi_gear.jobs.batch import create_working_file, write_working_tile
+from taichi_gear.files.map_file import CodeTable, MapFile, code_table_in
 from taichi_gear.jobs.maps import plan_map
 from taichi_gear.files.schema import MAP_VALUE_FIELDS
 
 plan = plan_map(Axis("omega", 0.5, 2.0, 512), Axis("F", 0.05, 0.2, 1024), tile_points=512)
 path = sys.argv[1]
 if sys.argv[2] == "create":
-    create_working_file(path, plan, {"kind": "map", "tile_rows": plan.rows})
+    MapFile.create(path, plan.x, plan.y, {"kind": "map", "tile_rows": plan.rows},
+                   plan.states, plan.tiles)
     sys.exit(0)
 import h5py
 
 with h5py.File(path, "r") as f:
     missing = [t for t, d in enumerate(f["tile_done"][()]) if not d]
+    codes = CodeTable(code_table_in(f))
+file = MapFile.reopen(path, codes)
 print("writing", flush=True)
-for tile in missing:  # as a resumed batch does: the tiles not done, each with its index
+for tile in missing:  # as a resumed map does: the tiles not done, each with its index
     rows = plan.rows_of(tile)
     shape = (rows.stop - rows.start, plan.x.num)
     data = {f.name: np.full(shape + (2,) * ("multiplier" in f.dims), tile % 100, dtype=f.dtype)
             for f in MAP_VALUE_FIELDS}
-    data["code_text"] = np.full(shape, f"code {tile}", dtype=object)
+    data["code_text"] = np.full(shape, f"code {tile}", dtype=object)  # a new code a tile
     data["ic_code_text"] = np.full(shape + (1,), f"code {tile}", dtype=object)
-    write_working_tile(path, plan, tile, data, 1.0)
+    file.write_tile(tile, codes.encode(data), 1.0)
 """
 
 
 def test_a_kill_in_the_middle_of_a_tile_write_leaves_a_readable_file_whose_done_tiles_hold(
         tmp_path):
-    """SIGKILL at random moments of a run that writes the missing tiles of a working file:
-    the file always opens, every tile flagged done holds the data written for it (the
-    datasets are allocated in full at creation, so a write changes raw data only), and a
-    run to the end completes the file."""
+    """SIGKILL at random moments of a run that writes the missing tiles of a map file:
+    the file always opens, every tile flagged done holds the data written for it and its
+    code is in the code table (the datasets are allocated in full at creation, so a write
+    changes raw data only), and a run to the end completes the file."""
     import random
 
     path = tmp_path / "w.h5"
@@ -361,12 +366,12 @@ def test_a_kill_in_the_middle_of_a_tile_write_leaves_a_readable_file_whose_done_
         with h5py.File(path, "r") as f:
             done = f["tile_done"][()]
             rows = int(f.attrs["tile_rows"])
-            tle, code = f["tle"][()], f["code_text"][()]
+            tle, code, table = f["tle"][()], f["code"][()], code_table_in(f)
         cut_short += not done.all()
         for tile in np.nonzero(done)[0]:
             block = slice(tile * rows, (tile + 1) * rows)
             assert np.all(tle[block] == tile % 100)
-            assert np.all(code[block] == f"code {tile}".encode())
+            assert np.all(code[block] == table.index(f"code {tile}"))
     assert cut_short >= 3  # most kills came in the middle of the writes
     subprocess.run([sys.executable, str(script), str(path), "write"], check=True,
                    capture_output=True)

@@ -157,9 +157,13 @@ def test_every_group_of_a_sweep_file_opens_in_xarray_without_phony_dimensions(tm
     assert bifurcations["param"].dims == ("bifurcation",)
 
 
-def test_a_batch_working_file_opens_in_xarray_with_the_axes_as_coordinates(tmp_path):
+def test_a_map_file_being_written_opens_in_xarray_with_the_axes_as_coordinates(tmp_path):
+    """The map file as it is while its tiles come (files.map_file.MapFile, here of a batch
+    job of 3 initial conditions): every variable on named dimensions, its code table the
+    fixed-length one of a map being written."""
     xr = pytest.importorskip("xarray")
-    from taichi_gear.jobs.batch import create_working_file, map_plan
+    from taichi_gear.files.map_file import MapFile
+    from taichi_gear.jobs.batch import map_plan
     from taichi_gear.jobs.batch_spec import load_spec
 
     spec = tmp_path / "spec.toml"
@@ -167,12 +171,14 @@ def test_a_batch_working_file_opens_in_xarray_with_the_axes_as_coordinates(tmp_p
                     'x = "omega:0.5:2.0:6"\ny = "F:0.05:0.2:4"\nics = 3\n')
     plan, _ = map_plan(load_spec(spec)[0], None)
     path = tmp_path / "working.h5"
-    create_working_file(path, plan, {"kind": "map"})
+    MapFile.create(path, plan.x, plan.y, {"kind": "map", "tile_rows": plan.rows},
+                   plan.states, plan.tiles)
     data = xr.open_dataset(path, engine="h5netcdf", phony_dims="sort")
     assert not [d for d in data.sizes if str(d).startswith("phony")]
-    assert data["code_text"].dims == ("F", "omega")
-    assert data["ic_code_text"].dims == ("F", "omega", "ic")
-    assert data["tile_done"].dims == ("tile",)
+    assert data["code"].dims == ("F", "omega")
+    assert data["ic_code"].dims == ("F", "omega", "ic")
+    assert data["tile_done"].dims == ("tile",) and data["code_table"].dims == ("code_index",)
+    assert data.sizes["code_index"] == 6 * 4 * 4  # a code a cell, one an initial condition
     np.testing.assert_array_equal(data["omega"].values, plan.x.values)
     np.testing.assert_array_equal(data["F"].values, plan.y.values)
 
