@@ -267,12 +267,28 @@ def curves(
     path: Path = typer.Argument(..., metavar="FILE", help="A finished map file."),
     list_only: bool = typer.Option(False, "--list", help="Print the curves the file holds; "
                                    "trace nothing."),
+    at: list[str] = typer.Option([], "--at", metavar="NAME=VALUE",
+                                 help="Where the file's curves cross this value of one of "
+                                 "the map's parameters (e.g. F=0.1; repeat for more), "
+                                 "solved on each curve's extended system, ± its error; "
+                                 "added to the file's curves/crossings table. Traces "
+                                 "nothing."),
+    tol: float = typer.Option(1e-10, "--tol", help="The tolerance of --at's crossings on "
+                              "the extended system."),
 ) -> None:
     """Trace the period-doubling, fold and grazing curves across a map's plane, from
     seeds where neighbouring cells differ in code, and write them into the map file's
     `curves` group; print one line per curve."""
     from taichi_gear.jobs.map_curves import curve_lines, stored_curves
 
+    if at:
+        from taichi_gear.jobs.map_curves import crossing_lines, curve_crossings
+
+        found = guarded(lambda: curve_crossings(path, at, tol=tol), f"{path} is unchanged")
+        for line in crossing_lines(found, at):
+            typer.echo(line)
+        typer.echo(f"wrote them into {path} (curves/crossings)")
+        return
     if list_only:
         table = guarded(lambda: stored_curves(path))
         for line in curve_lines(table):

@@ -12,6 +12,7 @@ needs is here at the top level (each loaded on first use):
     >>> m = tg.behaviour_map(tg.Axis("omega", 0.2, 2.0, 256), tg.Axis("F", 0.02, 0.2, 256),
     ...                      out="map.h5")                          # doctest: +SKIP
     >>> c = tg.curves("map.h5")                                     # doctest: +SKIP
+    >>> tg.crossings("map.h5", ["F=0.11", ("omega", 1.9)])          # doctest: +SKIP
     >>> b = tg.basins(tg.Axis("F", 0.05, 0.15, 3), (tg.Axis("x0", -1.5, 1.5, 64),
     ...               tg.Axis("v0", -1.5, 1.5, 64)))                # doctest: +SKIP
     >>> tg.open("map.h5")                                           # doctest: +SKIP
@@ -36,6 +37,7 @@ _LAZY = {
     "basins": ("taichi_gear.jobs.basin_sweep", "basin_fractions"),
     "BasinSweep": ("taichi_gear.jobs.basin_sweep", "BasinSweep"),
     "curves": ("taichi_gear.jobs.map_curves", "curves"),
+    "crossings": ("taichi_gear.jobs.map_curves", "curve_crossings"),
     "open": ("taichi_gear.jobs.results", "load"),
     "Axis": ("taichi_gear.axes", "Axis"),
 }
@@ -54,6 +56,7 @@ __all__ = [
     "__version__",
     "basins",
     "behaviour_map",
+    "crossings",
     "curves",
     "open",
     "periodic_orbit",

@@ -26,7 +26,17 @@ import numpy as np
 
 from taichi_gear.params import ModelParams, Numerics
 
-from .curves import CURVE_KINDS, LINES, Curve, CurveSeed, CurveTracer, Plane, correct
+from .curves import (
+    CURVE_KINDS,
+    LINES,
+    Curve,
+    CurveSeed,
+    CurveTracer,
+    Plane,
+    Refinement,
+    correct,
+    refine_polylines,
+)
 from .orbits import solve_orbits
 from .runner import run_classified
 
@@ -406,6 +416,7 @@ class MapCurves:
         crossed: (P,) whether a traced curve passes between the two cells of each pair.
         reasons: (P,) why no curve does (a key of BOUNDARY_REASONS; '' where one does).
         meetings: where curves cross or end on one another (:func:`meetings`).
+        refinement: how the curves' polylines were refined (analysis.curves.Refinement).
     """
 
     plane: Plane
@@ -415,6 +426,7 @@ class MapCurves:
     crossed: np.ndarray
     reasons: np.ndarray
     meetings: dict
+    refinement: Refinement | None = None
 
     def reason_counts(self) -> dict:
         """How many boundaries have no curve, by reason (most frequent first)."""
@@ -427,6 +439,15 @@ def _subset(pairs: Pairs, rows: np.ndarray) -> Pairs:
     return Pairs(*(getattr(pairs, f)[rows] for f in ("ia", "ja", "ib", "jb", "along_row")))
 
 
+def map_plane(result, params: ModelParams, numerics: Numerics) -> Plane:
+    """The period map over the plane of a behaviour map (a MapResult): its axes and box,
+    the third of ω, F, ε at the map's value."""
+    x, y = result.x, result.y
+    third = ({"omega", "F", "eps"} - {x.name, y.name}).pop()
+    return Plane((x.name, y.name), ((x.start, x.stop), (y.start, y.stop)),
+                 {third: getattr(params, third)}, params, numerics)
+
+
 def map_curves(result, params: ModelParams, numerics: Numerics, *, progress=None,
                max_curves: int = MAX_CURVES) -> MapCurves:
     """The bifurcation curves of a behaviour map. Seeds come from spread samples of the
@@ -434,10 +455,7 @@ def map_curves(result, params: ModelParams, numerics: Numerics, *, progress=None
     (at most PAIRS_PER_ROUND at a time), taken whenever the pool of curves being traced
     has room; their curves are traced each once (CurvePool), until every pair is crossed
     or has been seeded."""
-    x, y = result.x, result.y
-    third = ({"omega", "F", "eps"} - {x.name, y.name}).pop()
-    plane = Plane((x.name, y.name), ((x.start, x.stop), (y.start, y.stop)),
-                  {third: getattr(params, third)}, params, numerics)
+    plane = map_plane(result, params, numerics)
     pairs = differing_pairs(result.codes(), result.n)
     ends = _pair_ends(result, pairs)
     pending = np.ones(pairs.ia.size, bool)
@@ -469,10 +487,13 @@ def map_curves(result, params: ModelParams, numerics: Numerics, *, progress=None
     crossed = crosses_any(plane, ends, pool.curves)
     reasons[reasons == ""] = "curve ends short"
     reasons[crossed] = ""
+    met = meetings(plane, pool.curves)
+    # the polylines refined last: which boundaries a curve crosses and where curves meet
+    # are read on the walks' points (their cost grows with the points)
+    refined = refine_polylines(plane, pool.curves)
     if progress:
         progress(pairs.ia.size, pairs.ia.size)
-    return MapCurves(plane, pool.curves, seeds, pairs, crossed, reasons,
-                     meetings(plane, pool.curves))
+    return MapCurves(plane, pool.curves, seeds, pairs, crossed, reasons, met, refined)
 
 
 #: Steps of the curve pool between two progress reports.

@@ -19,6 +19,7 @@ import numpy as np
 
 from .schema import (
     BOUNDARY_FIELDS,
+    CROSSING_FIELDS,
     CURVE_FIELDS,
     MEETING_FIELDS,
     N_MULTIPLIERS,
@@ -37,13 +38,15 @@ class CurveTable:
     parameters as ``x_value``, ``y_value``), the axis names, why each curve ended, and
     where curves meet (the ``meetings`` group's datasets, likewise), and the boundaries
     between differing cells that no curve crosses, with why (``boundaries``, likewise;
-    None in a file written before they were)."""
+    None in a file written before they were), and the crossings of values asked for
+    (``crossings``, likewise: ``curves FILE --at``; None where none were)."""
 
     data: dict
     axes: tuple
     ends: list
     meetings: dict | None = None
     boundaries: dict | None = None
+    crossings: dict | None = None
 
     def reason_counts(self) -> dict:
         """How many boundaries have no curve across them, by reason."""
@@ -89,11 +92,18 @@ def curves_table(curves: list) -> dict:
 
 def write_curves(path, curves: list, axes: tuple, elapsed: float,
                  crossed: tuple = (0, 0), meetings: dict | None = None,
-                 boundaries: dict | None = None) -> None:
+                 boundaries: dict | None = None, polyline: tuple | None = None) -> None:
     """Write the curves into the finished map file at ``path`` (replacing any there),
     through a complete copy that replaces the file, so that a run killed meanwhile leaves
     the file as it was (a map being finished gets its curves in its final file instead:
     files.map_file.MapFile.finish and :func:`write_curves_group`)."""
+    _through_copy(path, lambda f: write_curves_group(f, curves, axes, elapsed, crossed,
+                                                    meetings, boundaries, polyline))
+
+
+def _through_copy(path, write) -> None:
+    """``write`` (a function of the open file) into a copy of the finished file at
+    ``path``, which then replaces it: a run killed meanwhile leaves the file as it was."""
     import h5py
 
     path = Path(path)
@@ -101,7 +111,7 @@ def write_curves(path, curves: list, axes: tuple, elapsed: float,
     shutil.copy2(path, tmp)
     try:
         with h5py.File(tmp, "r+") as f:
-            write_curves_group(f, curves, axes, elapsed, crossed, meetings, boundaries)
+            write(f)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -110,11 +120,12 @@ def write_curves(path, curves: list, axes: tuple, elapsed: float,
 
 def write_curves_group(f, curves: list, axes: tuple, elapsed: float,
                        crossed: tuple = (0, 0), meetings: dict | None = None,
-                       boundaries: dict | None = None) -> None:
+                       boundaries: dict | None = None, polyline: tuple | None = None) -> None:
     """The ``curves`` group in the open map file ``f`` (replacing any there); ``crossed``:
     how many of the map's pairs of differing cells a curve passes between, of how many;
     ``meetings`` and ``boundaries``: their groups' rows (schema.MEETING_FIELDS,
-    BOUNDARY_FIELDS)."""
+    BOUNDARY_FIELDS); ``polyline``: (the tolerance its polylines were refined to, the
+    largest midpoint distance found, the segments whose midpoint was not solved)."""
     if GROUP in f:
         del f[GROUP]
     g = f.create_group(GROUP)
@@ -131,6 +142,9 @@ def write_curves_group(f, curves: list, axes: tuple, elapsed: float,
     g.attrs["count"] = len(curves)
     g.attrs["elapsed_s"] = float(elapsed)
     g.attrs["pairs_crossed"], g.attrs["pairs"] = crossed
+    if polyline is not None:
+        (g.attrs["polyline_tol"], g.attrs["polyline_largest_gap"],
+         g.attrs["polyline_unsolved"]) = polyline
     _write_rows(g.create_group("meetings"), "meeting", MEETING_FIELDS, meetings, axes,
                 "where the curves cross or end on one another")
     _write_rows(g.create_group("boundaries"), "boundary", BOUNDARY_FIELDS,
@@ -162,10 +176,31 @@ def curves_in(f) -> CurveTable | None:
     renamed = {axes[0]: "x_value", axes[1]: "y_value"}
     data = read_fields(_Renamed(g, renamed), CURVE_FIELDS)
     ends = str(g.attrs.get("ends", "")).split("; ") if g.attrs.get("count", 0) else []
-    meetings, boundaries = (
+    meetings, boundaries, crossings = (
         read_fields(_Renamed(g[name], renamed), fields) if name in g else None
-        for name, fields in (("meetings", MEETING_FIELDS), ("boundaries", BOUNDARY_FIELDS)))
-    return CurveTable(data, axes, ends, meetings, boundaries)
+        for name, fields in (("meetings", MEETING_FIELDS), ("boundaries", BOUNDARY_FIELDS),
+                             (CROSSINGS, CROSSING_FIELDS)))
+    return CurveTable(data, axes, ends, meetings, boundaries, crossings)
+
+
+#: The subgroup of the curves group that holds the crossings asked for.
+CROSSINGS = "crossings"
+
+
+def write_crossings(path, rows: dict, axes: tuple) -> None:
+    """The ``crossings`` subgroup (schema.CROSSING_FIELDS: ``x_value``, ``y_value`` under
+    the axes' names) of the finished map file at ``path``, replacing any there, through a
+    complete copy that replaces the file (as :func:`write_curves`)."""
+    _through_copy(path, lambda f: _replace_crossings(f, rows, axes))
+
+
+def _replace_crossings(f, rows: dict, axes: tuple) -> None:
+    g = f[GROUP]
+    if CROSSINGS in g:
+        del g[CROSSINGS]
+    _write_rows(g.create_group(CROSSINGS), "crossing", CROSSING_FIELDS, rows, axes,
+                "where the curves cross values of the map's parameters, asked for with "
+                "taichi-gear curves FILE --at")
 
 
 class _Renamed:

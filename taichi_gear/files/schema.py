@@ -323,6 +323,23 @@ BOUNDARY_FIELDS = (
     *_axis_values("boundary", "midpoint between the two cells"),
 )
 
+#: Where the curves cross a value of one of the map's parameters (the ``crossings`` group
+#: of ``curves``, written by ``taichi-gear curves FILE --at``): a row per crossing.
+CROSSING_FIELDS = (
+    Field("curve", np.int16, -1, ("crossing",), {"long_name": "the curve's id"}),
+    Field("axis", TEXT, "", ("crossing",), {"long_name": "the parameter held at its value"}),
+    Field("value", np.float64, np.nan, ("crossing",),
+          {"long_name": "the value the curve crosses"}),
+    *_axis_values("crossing", "crossing (solved on the curve's extended system)"),
+    Field("error", np.float64, np.nan, ("crossing",),
+          {"long_name": "the other parameter's error: one more Newton step from the "
+           "crossing"}),
+    Field("state_x", np.float64, np.nan, ("crossing",),
+          {"long_name": "x of the orbit's strobe point at t = 0"}),
+    Field("state_v", np.float64, np.nan, ("crossing",),
+          {"long_name": "v of the orbit's strobe point at t = 0"}),
+)
+
 
 # ---------------------------------------------------------------- sweep files
 

@@ -6,7 +6,9 @@
 writes them into its final file as it finishes (``behaviour_map(finishing=…)``, the
 batch). :func:`map_file_curves` does the same for a finished map file, whose group is
 written through a copy that replaces the file only when complete, so an interrupted or
-failed run leaves it as it was. :func:`curve_lines` gives one line per curve.
+failed run leaves it as it was. :func:`curve_lines` gives one line per curve;
+:func:`curve_crossings` solves where the stored curves cross a value of a parameter
+(``curves FILE --at``) and adds them to the file's table.
 """
 
 from __future__ import annotations
@@ -18,7 +20,12 @@ import numpy as np
 
 from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
-from taichi_gear.files.curve_table import CurveTable, write_curves, write_curves_group
+from taichi_gear.files.curve_table import (
+    CurveTable,
+    write_crossings,
+    write_curves,
+    write_curves_group,
+)
 from taichi_gear.files.hdf5 import writability_problem
 from taichi_gear.files.locks import writes
 
@@ -133,8 +140,16 @@ def _trace(result, progress) -> tuple:
     elapsed = time.monotonic() - started
     group = {"curves": found.curves, "axes": (result.x.name, result.y.name),
              "elapsed": elapsed, "crossed": (int(found.crossed.sum()), int(found.crossed.size)),
-             "meetings": found.meetings, "boundaries": uncrossed_boundaries(result, found)}
+             "meetings": found.meetings, "boundaries": uncrossed_boundaries(result, found),
+             "polyline": _polyline(found.refinement)}
     return found, elapsed, group
+
+
+def _polyline(refined) -> tuple:
+    """The curves group's polyline attributes (analysis.curves.Refinement)."""
+    from taichi_gear.analysis.curves import POLYLINE_TOL
+
+    return (POLYLINE_TOL, float(refined.largest_gap), int(refined.unsolved))
 
 
 def curves(path, *, progress=None) -> CurveTable:
@@ -155,3 +170,102 @@ def uncrossed_boundaries(result, found) -> dict:
             "along": np.where(pairs.along_row[rows], "x", "y").astype(object),
             "x_value": 0.5 * (xv[pairs.ja[rows]] + xv[pairs.jb[rows]]),
             "y_value": 0.5 * (yv[pairs.ia[rows]] + yv[pairs.ib[rows]])}
+
+
+#: The tolerance of a crossing on the curve's extended system (analysis.curves.CURVE_TOL).
+CROSSING_TOL = 1e-10
+
+
+def parse_at(text: str) -> tuple:
+    """``F=0.1`` → ("F", 0.1): a parameter of the map's plane held at a value."""
+    name, sep, value = str(text).partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not sep or not name.strip() or not np.isfinite(number):
+        raise CurveFileError(f"--at {text!r}: give a parameter and its value, e.g. F=0.1 or "
+                             "omega=1.9")
+    return name.strip(), number
+
+
+@writes("path")
+def curve_crossings(path, at, *, tol: float = CROSSING_TOL) -> list:
+    """Where each curve of the map file at ``path`` crosses each value of ``at`` (pairs
+    (parameter, value), or texts ``F=0.1``): solved on the curve's extended system with
+    that parameter held, to ``tol``, each with its error (analysis.curves.Crossing).
+    They are added to the file's ``curves/crossings`` table, replacing any of the same
+    parameter and value (what ``taichi-gear curves FILE --at`` does;
+    ``taichi_gear.crossings``)."""
+    from taichi_gear.analysis.curve_seeds import map_plane
+    from taichi_gear.analysis.curves import crossings
+
+    at = [parse_at(a) if isinstance(a, str) else (str(a[0]), float(a[1])) for a in at]
+    if not (tol > 0):
+        raise CurveFileError(f"--tol must be > 0, got {tol!r}")
+    result = check_map_file(path)
+    table = result.curves
+    if table is None:
+        raise CurveFileError(f"{str(path)!r} holds no curves yet: run taichi-gear curves "
+                             f"{path}")
+    plane = map_plane(result, result.params, result.numerics)
+    for name, _ in at:
+        if name not in plane.axes:
+            raise CurveFileError(f"--at {name}: the map's plane is {plane.axes[0]} × "
+                                 f"{plane.axes[1]}; hold one of those")
+    curves = stored_curve_objects(table, plane)
+    found = [c for name, value in at for c in crossings(plane, curves, name, value, tol)]
+    write_crossings(path, _crossing_rows(table, found, at), table.axes)
+    return found
+
+
+def stored_curve_objects(table: CurveTable, plane) -> list:
+    """The curves of a map file's table as analysis.curves.Curve objects, their ids kept."""
+    from taichi_gear.analysis.curves import Curve
+
+    out = []
+    for c in range(table.count):
+        d = {k: v[table.rows(c)] for k, v in table.data.items()}
+        out.append(Curve(
+            axes=plane.axes, fixed=plane.fixed, kind=str(d["kind"][0]), line=str(d["line"][0]),
+            n=int(d["n"][0]), code_before=str(d["code_before"][0]),
+            code_after=str(d["code_after"][0]),
+            y=np.column_stack([d["state_x"], d["state_v"], d["x_value"], d["y_value"]]),
+            floquet=d["floquet/re"] + 1j * d["floquet/im"], stable=d["stable"].astype(bool),
+            code=d["code"], ends=tuple((table.ends[c] if c < len(table.ends) else " / ")
+                                       .split(" / ", 1)), id=c))
+    return out
+
+
+def _crossing_rows(table: CurveTable, found: list, at: list) -> dict:
+    """The crossings table: the rows already stored but those of the values asked now,
+    then the new ones (schema.CROSSING_FIELDS)."""
+    old = table.crossings
+    asked = {(name, value) for name, value in at}
+    keep = ([] if old is None else
+            [i for i in range(len(old["curve"]))
+             if (str(old["axis"][i]), float(old["value"][i])) not in asked])
+    rows = {name: list(np.asarray(values)[keep]) for name, values in (old or {}).items()}
+    new = {"curve": [c.curve.id for c in found], "axis": [c.axis for c in found],
+           "value": [c.value for c in found], "x_value": [c.y[2] for c in found],
+           "y_value": [c.y[3] for c in found], "error": [c.error for c in found],
+           "state_x": [c.y[0] for c in found], "state_v": [c.y[1] for c in found]}
+    return {name: np.array(rows.get(name, []) + values,
+                           dtype=object if name == "axis" else None)
+            for name, values in new.items()}
+
+
+def crossing_lines(found: list, at: list) -> list:
+    """One line per crossing (the curve, the value it crosses, where, ± the error), in
+    the order of ``at``; one for a value that no curve crosses."""
+    lines = []
+    for name, value in (parse_at(a) if isinstance(a, str) else a for a in at):
+        mine = [c for c in found if c.axis == name and c.value == value]
+        for c in mine:
+            curve = c.curve
+            label = curve.kind + (f" {curve.line}" if curve.line else "")
+            lines.append(f"curve {curve.id} ({label}, period {curve.n}) crosses {name} = "
+                         f"{value:.10g} at {c.other} = {c.at:.12g} ± {c.error:.1e}")
+        if not mine:
+            lines.append(f"no curve crosses {name} = {value:.10g}")
+    return lines

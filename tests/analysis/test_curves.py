@@ -294,6 +294,118 @@ def test_map_with_curves_writes_in_its_final_file_the_group_that_curves_writes_l
 
 
 @pytest.fixture(scope="module")
+def grazing_map(tmp_path_factory):
+    """A 6×4 map across the grazing of Ds by the period-1 orbit (F ≈ 0.0223 at ω = 1.9,
+    0.0232 at ω = 2.35), its curves traced by `map --curves`."""
+    from cli.main import main
+
+    path = tmp_path_factory.mktemp("grazing") / "g.h5"
+    assert main(["map", "--x", "omega:1.85:2.4:6", "--y", "F:0.015:0.035:4", "--eps", "0.25",
+                 "--out", str(path), "--curves"]) == 0
+    return path
+
+
+def _crossing_lines(out: str, axis: str, value: str, label: str) -> list:
+    return [line for line in out.splitlines()
+            if f"({label})" in line and f"crosses {axis} = {value} at" in line]
+
+
+def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it(
+        small_map, grazing_map, capsys):
+    """`curves FILE --at`: the period-1 doubling at F = 0.127 and 0.133 and the period-1
+    grazing of Ds at ω = 1.9 and 2.35, each within 1e-8 of the DOP853 reference's (whose
+    own error, from its finite-difference monodromy, is ~1e-10), each with an error bound
+    below 1e-9; the rows go into the file's curves/crossings table."""
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    cases = [(small_map, "F", ["0.127", "0.133"], "period-doubling, period 1", "omega"),
+             (grazing_map, "omega", ["1.9", "2.35"], "grazing Ds, period 1", "F")]
+    for path, axis, values, label, other in cases:
+        assert main(["curves", str(path), *[f"--at={axis}={v}" for v in values]]) == 0
+        out = capsys.readouterr().out
+        for value in values:
+            (line,) = _crossing_lines(out, axis, value, label)
+            at, error = line.split(f"at {other} = ")[1].split(" ± ")
+            at, error = float(at), float(error)
+            fixed = {axis: float(value), "eps": 0.25}
+            table = MapResult.load(path).curves.crossings
+            row = np.nonzero((table["axis"] == axis) & (table["value"] == float(value)) &
+                             np.isclose(table["y_value" if other == "F" else "x_value"],
+                                        at, rtol=0, atol=1e-11))[0]
+            assert row.size == 1, (axis, value, table)
+            z = (table["state_x"][row[0]], table["state_v"][row[0]])
+            if "doubling" in label:
+                expected, _ = reference_period_doubling(other, at - 5e-3, at + 5e-3, fixed,
+                                                        z=z, n=1, xtol=1e-13)
+            else:
+                expected, _ = reference_grazing_point(other, at - 1e-4, at + 1e-4, fixed,
+                                                      z=z, n=1, line=0.89, xtol=1e-13)
+            assert abs(at - expected) <= 1e-8, (axis, value, at, expected)
+            assert error < 1e-9
+    # asked again, a value's rows are replaced, not added to
+    rows = MapResult.load(grazing_map).curves.crossings["curve"].size
+    assert main(["curves", str(grazing_map), "--at", "omega=1.9"]) == 0
+    capsys.readouterr()
+    assert MapResult.load(grazing_map).curves.crossings["curve"].size == rows
+
+
+def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(grazing_map):
+    """At the middle of every segment of every stored curve, the curve's point found with
+    the segment's longer axis held (a solve of its own, not the refinement's normal one)
+    lies within √2 · 1e-6 of the segment's midpoint along the other axis (the plane's
+    scaled units: the distance to the curve, 1e-6 at most, seen along an axis at up to
+    45° from the normal), but across a corner of the curve (where the period map is not
+    smooth, its orbit grazing), which the file counts among its unsolved segments."""
+    import h5py
+
+    from taichi_gear.analysis.curve_seeds import map_plane
+    from taichi_gear.analysis.curves import CURVE_KINDS, LINES, STEP_TOL, correct
+    from taichi_gear.jobs.map_curves import stored_curve_objects
+    from taichi_gear.jobs.maps import MapResult
+
+    result = MapResult.load(grazing_map)
+    plane = map_plane(result, result.params, result.numerics)
+    curves = stored_curve_objects(result.curves, plane)
+    with h5py.File(grazing_map) as f:
+        attrs = dict(f["curves"].attrs)
+    assert attrs["polyline_tol"] == 1e-6 and attrs["polyline_largest_gap"] <= 1e-6
+    failed = 0
+    for curve in curves:
+        a, b = curve.y[:-1], curve.y[1:]
+        chord = (b - a) / plane.scale
+        held = np.where(np.abs(chord[:, 2]) >= np.abs(chord[:, 3]), 0, 1)
+        k = held.size
+        normal = np.zeros((k, 4))
+        normal[np.arange(k), 2 + held] = 1.0
+        middle = 0.5 * (a + b)
+        got = correct(plane, middle, normal, np.full(k, curve.n),
+                      np.full(k, CURVE_KINDS.index(curve.kind)),
+                      np.full(k, LINES.index(curve.line) if curve.line else 0), STEP_TOL)
+        gap = np.abs(((got.y - middle) / plane.scale)[np.arange(k), 3 - held])
+        assert np.all(gap[got.converged] <= np.sqrt(2) * 1e-6 * 1.01), (curve.label, gap.max())
+        failed += int(np.sum(~got.converged))
+    assert failed <= attrs["polyline_unsolved"]
+
+
+def test_curves_at_refuses_what_it_cannot_solve_with_one_line(grazing_map, tmp_path, capsys):
+    from cli_helpers import one_error, run_cli
+
+    from cli.main import main
+
+    bare = tmp_path / "bare.h5"
+    assert main(["map", "--x", "omega:1.9:2.0:2", "--y", "F:0.02:0.03:2", "--transient",
+                 "60", "--record", "64", "--out", str(bare)]) == 0
+    capsys.readouterr()
+    for args, words in [(["--at", "eps=0.2"], ["the map's plane is omega × F"]),
+                        (["--at", "F"], ["--at 'F'", "e.g. F=0.1"]),
+                        (["--at", "F=x"], ["--at 'F=x'"]),
+                        (["--at", "F=0.02", "--tol", "0"], ["--tol must be > 0, got 0.0"])]:
+        one_error(*run_cli(["curves", str(grazing_map), *args], capsys), *words)
+    one_error(*run_cli(["curves", str(bare), "--at", "F=0.025"], capsys), "holds no curves yet")
+
+
+@pytest.fixture(scope="module")
 def crisis_map(tmp_path_factory):
     """A 6×3 map across the end of the 2-1-1-1-1 region at ω ≈ 1.42 (README map), where
     the map's runs go to chaos while no curve is crossed, with its curves traced."""
