@@ -68,6 +68,8 @@ class Bifurcation:
         smooth: the test function passed through zero (False: the multipliers jumped
             across the critical value, a non-smooth bifurcation).
         mu1, mu2: the Floquet multipliers at the point (NaN for what only simulation sees).
+        note: what the codes do not say (a period-doubling's after-code that is not the
+            doubled orbit's, and why), else ''.
     """
 
     param: float
@@ -82,6 +84,7 @@ class Bifurcation:
     smooth: bool = True
     mu1: complex = complex(float("nan"), float("nan"))
     mu2: complex = complex(float("nan"), float("nan"))
+    note: str = ""
 
 
 def _side(value, classes, raw, i) -> Side:
@@ -180,9 +183,12 @@ def table(bifurcations: list[Bifurcation], param: str) -> str:
         return "no bifurcation: the code is the same along the whole sweep"
     head = (f"{'':2} {param:>12} {'± width/2':>9}  {'mechanism':26} {'before':>16} → "
             f"{'after':16} {'branch':>6}  multipliers")
-    rows = [f"{b.label:2} {b.param:12.9f} {b.width / 2:9.1e}  {mechanism_text(b):26} "
-            f"{b.code_before:>16} → {b.code_after:16} "
-            f"{(str(b.branch) if b.branch >= 0 else '-'):>6}  "
-            f"{multiplier_text(b.mu1)} {multiplier_text(b.mu2)}".rstrip()
-            for b in bifurcations]
+    rows = []
+    for b in bifurcations:
+        rows.append(f"{b.label:2} {b.param:12.9f} {b.width / 2:9.1e}  {mechanism_text(b):26} "
+                    f"{b.code_before:>16} → {b.code_after:16} "
+                    f"{(str(b.branch) if b.branch >= 0 else '-'):>6}  "
+                    f"{multiplier_text(b.mu1)} {multiplier_text(b.mu2)}".rstrip())
+        if b.note:  # what the codes do not say, on a line of its own
+            rows.append(f"{'':26}({b.note})")
     return "\n".join([head, *rows])

@@ -39,9 +39,10 @@ from taichi_gear.conventions import KIND_CHAOS, KIND_PERIODIC
 from taichi_gear.params import ModelParams, Numerics
 
 from .bifurcations import Bifurcation, label_of, locate
+from .classify import sorted_eigenvalues
 from .continuation import Branch, ContinuationSettings, continue_branches
 from .orbits import solve_orbits
-from .period_map import PeriodMap, parameter_rows
+from .period_map import SWITCH_AMPLITUDES, PeriodMap, doubling_direction, parameter_rows
 
 #: Period-doublings followed down a cascade from each simulated branch, at most.
 MAX_DEPTH = 2
@@ -57,10 +58,9 @@ MAX_BRANCH_PERIOD = 16
 #: Branches a sweep continues, at most (simulated seeds first, then doubled ones).
 MAX_BRANCHES = 64
 #: The parameter step past a period-doubling at which the doubled orbit is sought, as a
-#: share of the sweep's span, and the displacements along the eigenvector of μ = −1 tried
-#: there (its amplitude grows like the square root of the distance to the point).
+#: share of the sweep's span (the pushes along the eigenvector of μ = −1 tried there:
+#: period_map.SWITCH_AMPLITUDES).
 SWITCH_STEP = 1e-4
-SWITCH_AMPLITUDES = (1e-2, 3e-2, 1e-1)
 #: Newton steps for a doubled orbit, a simulated point's orbit or a check that a seed is
 #: on a branch: each starts close to its orbit, or there is none worth waiting for.
 NEAR_ITERATIONS = 15
@@ -151,7 +151,11 @@ def sweep_branches(values, classified, order, fixed: dict, param: str, params: M
             kept.append((seed, branch))
             added.append(branch)
         report(f"continuation {depth}")
-        if depth == MAX_DEPTH:
+        if depth == MAX_DEPTH:  # no doubled orbit is followed past these
+            for branch in added:
+                for p in [p for p in branch.special if p.kind == "period-doubling"]:
+                    _note_doubling(branch, p, _unfollowed(branch, p, min(
+                        numerics.n_max, MAX_BRANCH_PERIOD), depth))
             break
         wave = _doubled_seeds(added, fixed, param, params, numerics,
                               span * SWITCH_STEP * np.sign(stop - values[order[0]]))
@@ -194,20 +198,20 @@ def _simulated_seeds(values, classes, raw, order, fixed, param, params,
 def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
                    step: float) -> list:
     """(strobe, 2n, λ) of the doubled orbit past each smooth period-doubling of the
-    branches (in the sweep's direction, ``step`` past the point), where it is found."""
+    branches (in the sweep's direction, ``step`` past the point), where it is found; its
+    code is the point's after-code. Where there is none to follow (a non-smooth one, a
+    doubled period beyond n_max, none found), the point's note says so."""
     trials, owners = [], []  # (z, eigenvector, λ past the point); (branch, point)
+    longest = min(numerics.n_max, MAX_BRANCH_PERIOD)
     for b, branch in enumerate(branches):
-        if 2 * branch.n > min(numerics.n_max, MAX_BRANCH_PERIOD):
-            continue
         for p in branch.special:
-            if p.kind != "period-doubling" or not p.smooth:
+            if p.kind != "period-doubling":
                 continue
-            k = p.index
-            mono = branch.monodromy[k]
-            mu, vec = np.linalg.eig(mono)
-            e = np.real(vec[:, np.argmin(np.abs(mu + 1.0))])
-            e /= np.linalg.norm(e)
-            trials.append((p.z, e, p.param + step))
+            if not p.smooth or 2 * branch.n > longest:
+                _note_doubling(branch, p, _unfollowed(branch, p, longest))
+                continue
+            trials.append((p.z, doubling_direction(branch.monodromy[p.index]),
+                           p.param + step))
             owners.append((b, p.param))
     seeds, done = [], set()
     for amp in SWITCH_AMPLITUDES:  # the smallest push first; a larger one where it fails
@@ -227,6 +231,11 @@ def _doubled_seeds(branches: list[Branch], fixed, param, params, numerics,
             done.add(owner)
             seeds.append((found.strobe[j, :n[j]].copy(), int(n[j]), float(lams[j])))
             _name_doubled(branches[owner[0]], owner[1], str(found.code[j]))
+    for b, at in set(owners) - done:
+        branch = branches[b]
+        for p in [p for p in branch.special if p.kind == "period-doubling" and p.param == at]:
+            _note_doubling(branch, p, f"no period-{2 * branch.n} orbit found past it: the "
+                           f"code after is the period-{branch.n} orbit's, unstable there")
     return seeds
 
 
@@ -234,6 +243,31 @@ def _name_doubled(branch: Branch, at: float, code: str) -> None:
     """The code after a period-doubling is that of the doubled orbit found past it."""
     branch.special = [replace(p, code_after=code) if p.kind == "period-doubling"
                       and p.param == at else p for p in branch.special]
+
+
+def _note_doubling(branch: Branch, point, note: str) -> None:
+    """A period-doubling whose after-code is not a doubled orbit's says why."""
+    branch.special = [replace(p, note=note) if p is point else p for p in branch.special]
+
+
+def _unfollowed(branch: Branch, p, longest: int, depth: int | None = None) -> str:
+    """Why no doubled orbit is followed past the period-doubling ``p`` of ``branch``: a
+    non-smooth one (the multiplier nearest −1 on the branch's points either side, which
+    jumps across it), one whose doubled period is beyond ``longest``, or one on a branch
+    ``depth`` switches deep (MAX_DEPTH: branches are switched no deeper)."""
+    if not p.smooth:
+        mu = [sorted_eigenvalues(branch.monodromy[k][None])[0] for k in (p.index, p.index + 1)]
+        near = [m[np.argmin(np.abs(m + 1.0))] for m in mu]
+        return (f"non-smooth: a multiplier jumps from {near[0].real:+.4f} to "
+                f"{near[1].real:+.4f} across -1 (a corner collision); the code after is "
+                f"the period-{branch.n} orbit's")
+    if depth is not None and 2 * branch.n <= longest:
+        return (f"the doubled orbit (period {2 * branch.n}) is not followed: branches are "
+                f"switched {depth} period-doublings deep at most; the code after is the "
+                f"period-{branch.n} orbit's, unstable there")
+    return (f"the doubled orbit (period {2 * branch.n}) is longer than branches follow "
+            f"({longest} periods at most): the code after is the period-{branch.n} "
+            "orbit's, unstable there")
 
 
 def _new_seeds(seeds: list, kept: list, fixed, param, params, numerics) -> list:
@@ -372,7 +406,7 @@ def bifurcation_table(values, classified, order, fixed: dict, param: str,
                 param=p.param, width=p.width, kind=p.kind, label="",
                 code_before=p.code_before, code_after=p.code_after, line=p.line,
                 x=float(p.z[0]), branch=b, smooth=p.smooth,
-                mu1=complex(p.floquet[0]), mu2=complex(p.floquet[1])))
+                mu1=complex(p.floquet[0]), mu2=complex(p.floquet[1]), note=p.note))
     entries = _once(entries, tol)
     located = np.array([e.param for e in entries])
     grid = float(np.min(np.abs(np.diff(np.sort(values))))) if values.size > 1 else 0.0

@@ -89,6 +89,8 @@ class SpecialPoint:
         index: the branch point after which it lies.
         smooth: the test function passed through zero; False where it jumped across it
             (a discontinuity of the monodromy: a non-smooth bifurcation).
+        note: what the codes do not say (a period-doubling's after-code that is not the
+            doubled orbit's, and why; a multiplier's jump), else ''.
     """
 
     kind: str
@@ -101,6 +103,7 @@ class SpecialPoint:
     code_after: str
     index: int
     smooth: bool = True
+    note: str = ""
 
 
 @dataclass

@@ -20,7 +20,7 @@ scaled plane), is merged into it, so each curve is traced once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from .curves import (
     refine_polylines,
 )
 from .orbits import solve_orbits
+from .period_map import SWITCH_AMPLITUDES, doubling_direction
 from .runner import run_classified
 
 #: A seed lies on a traced curve where its parameters are within this distance of the
@@ -161,15 +162,62 @@ def map_seeds(result, params: ModelParams, numerics: Numerics, plane: Plane,
             normals.append([0, 0, 0, 1.0] if pairs.along_row[p] else [0, 0, 1.0, 0])
             kind = CURVE_KINDS[min(column, 2)]
             line = LINES[column - 2] if column >= 2 else ""
-            seeds.append(CurveSeed(kind, line, int(n_a[p]), preds[-1],
-                                   str(codes[pairs.ia[p], pairs.ja[p]]),
-                                   str(codes[pairs.ib[p], pairs.jb[p]])))
+            cells = (str(codes[pairs.ia[p], pairs.ja[p]]), str(codes[pairs.ib[p], pairs.jb[p]]))
+            seeds.append(CurveSeed(kind, line, int(n_a[p]), preds[-1], *cells, *cells))
             owner.append(p)
     if not seeds:
         return [], reasons
     corrected = _corrected_seeds(plane, seeds, np.array(preds), np.array(normals))
-    reasons[[p for p, seed in zip(owner, corrected) if seed is not None]] = ""
-    return [seed for seed in corrected if seed is not None], reasons
+    kept = [(seed, p) for p, seed in zip(owner, corrected) if seed is not None]
+    reasons[[p for _, p in kept]] = ""
+    if not kept:
+        return [], reasons
+    toward = np.array([lam_b[p] - lam_a[p] for _, p in kept])
+    return orbit_sides(plane, params, [seed for seed, _ in kept], toward), reasons
+
+
+#: How far off its curve (a share of the plane's spans) a seed's side orbits are solved.
+SIDE_STEP = 1e-4
+
+
+def orbit_sides(plane: Plane, params: ModelParams, seeds: list, toward: np.ndarray) -> list:
+    """The seeds with the codes of the orbits on either side of their curves: solved
+    SIDE_STEP off the curve, away from and toward each seed's second cell (``toward``:
+    (S, 2) the step from its first cell's parameters to the second's), from the seed's
+    orbit: before, the curve's orbit; after, the same orbit continued, but past a
+    period-doubling the doubled orbit (shot from the continued orbit pushed along the
+    eigenvector of μ = −1), where found. Where an orbit is not found, the cell's code
+    stays in its place."""
+    count = len(seeds)
+    y = np.array([s.y for s in seeds])
+    n = np.array([s.n for s in seeds], np.int64)
+    d = toward / plane.scale[2:]
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    off = np.concatenate([y, y])
+    off[:count, 2:] -= SIDE_STEP * d * plane.scale[2:]
+    off[count:, 2:] += SIDE_STEP * d * plane.scale[2:]
+    found = solve_orbits(plane.rows(off), np.r_[n, n], params, plane.numerics,
+                         tables=plane.tables, max_iterations=CELL_ITERATIONS)
+    ok = found.converged & (found.n == np.r_[n, n])
+    codes = np.where(ok, found.code, "").astype(object)
+    before, after = codes[:count], codes[count:].copy()
+    doubling = [i for i, s in enumerate(seeds) if s.kind == "period-doubling"
+                and ok[count + i] and 2 * s.n <= plane.numerics.n_max]
+    if doubling:
+        which = [i for i in doubling for _ in SWITCH_AMPLITUDES for _ in (1, -1)]
+        starts = [found.strobe[count + i, 0] + sign * amp * doubling_direction(
+            found.monodromy[count + i]) for i in doubling for amp in SWITCH_AMPLITUDES
+            for sign in (1, -1)]
+        twice = solve_orbits(plane.rows(np.column_stack([starts, off[count + np.array(which), 2:]])),
+                             2 * n[which], params, plane.numerics, tables=plane.tables,
+                             max_iterations=CELL_ITERATIONS)
+        done = set()
+        for j, i in enumerate(which):  # the smallest push that reaches the doubled orbit
+            if i not in done and twice.converged[j] and twice.n[j] == 2 * n[i]:
+                after[i] = twice.code[j]
+                done.add(i)
+    return [replace(s, code_before=str(before[i] or s.cell_before),
+                    code_after=str(after[i] or s.cell_after)) for i, s in enumerate(seeds)]
 
 
 def _tests(orbits) -> np.ndarray:
@@ -191,8 +239,7 @@ def _corrected_seeds(plane: Plane, seeds: list, y_pred: np.ndarray,
     lines = np.array([LINES.index(s.line) if s.line else 0 for s in seeds], np.int64)
     got = correct(plane, y_pred, normal, n, kinds, lines)
     inside = plane.inside(got.y)
-    return [CurveSeed(seed.kind, seed.line, seed.n, got.y[k].copy(), seed.code_before,
-                      seed.code_after) if got.converged[k] and inside[k] else None
+    return [replace(seed, y=got.y[k].copy()) if got.converged[k] and inside[k] else None
             for k, seed in enumerate(seeds)]
 
 

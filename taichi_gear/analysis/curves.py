@@ -92,7 +92,9 @@ MAX_CURVE_POINTS = 400
 @dataclass(frozen=True)
 class CurveSeed:
     """A point of a bifurcation curve: its kind, line (grazing only), period, the point
-    y = (x, v, λ₁, λ₂) and the codes on either side (from the map's cells)."""
+    y = (x, v, λ₁, λ₂), the codes on either side (of the orbits just off the curve, from
+    a map: curve_seeds.orbit_sides) and those of the map's two cells it was found between
+    ('' where it was not found from a map)."""
 
     kind: str
     line: str
@@ -100,6 +102,8 @@ class CurveSeed:
     y: np.ndarray
     code_before: str
     code_after: str
+    cell_before: str = ""
+    cell_after: str = ""
 
 
 @dataclass
@@ -109,7 +113,10 @@ class Curve:
     Attributes:
         axes: the two parameters (λ₁, λ₂); fixed: the third of ω, F, ε.
         kind, line, n: the curve's kind (CURVE_KINDS), the line of a grazing, the period of
-            its orbit. code_before, code_after: the codes either side at its seed.
+            its orbit. code_before, code_after: the codes either side at its seed (of the
+            orbits just off the curve: the curve's orbit before; after, the same orbit, or
+            past a period-doubling the doubled orbit). cell_before, cell_after: the codes
+            of the map's two cells its seed was found between.
         y: (K, 4) x, v of the orbit's point at t = 0, then λ₁, λ₂.
         floquet: (K, 2) the orbit's multipliers, largest modulus first; stable: (K,)
             whether the point is a bifurcation of an attractor (a grazing's orbit stable;
@@ -130,6 +137,8 @@ class Curve:
     code: np.ndarray
     ends: tuple = ("", "")
     id: int = -1
+    cell_before: str = ""
+    cell_after: str = ""
 
     def values(self, axis: str) -> np.ndarray:
         """The curve's values of ``axis`` (one of its two parameters)."""
@@ -380,7 +389,8 @@ class CurveTracer(Walks):
         points = self.points[w + 1][::-1] + self.points[w][1:]
         return Curve(axes=self.plane.axes, fixed=self.plane.fixed, kind=seed.kind,
                      line=seed.line, n=seed.n, code_before=seed.code_before,
-                     code_after=seed.code_after, y=np.array([p[0] for p in points]),
+                     code_after=seed.code_after, cell_before=seed.cell_before,
+                     cell_after=seed.cell_after, y=np.array([p[0] for p in points]),
                      floquet=np.array([p[1] for p in points]),
                      stable=np.array([_seen(seed.kind, p[1]) for p in points]),
                      code=np.array([p[2] for p in points], dtype=object),

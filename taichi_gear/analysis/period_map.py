@@ -47,6 +47,20 @@ CLOSED = 0.2
 SINGULAR_DET = 1e-300
 
 
+#: Past a period-doubling the doubled orbit is shot from the orbit pushed along the
+#: eigenvector of μ = −1 by these amplitudes, both ways, the smallest first (the doubled
+#: orbit's distance grows like the square root of the distance to the point).
+SWITCH_AMPLITUDES = (1e-2, 3e-2, 1e-1)
+
+
+def doubling_direction(monodromy: np.ndarray) -> np.ndarray:
+    """The unit eigenvector (2,) of the monodromy's multiplier nearest −1 (real part):
+    the direction in which the doubled orbit leaves a period-doubling."""
+    mu, vec = np.linalg.eig(monodromy)
+    e = np.real(vec[:, np.argmin(np.abs(mu + 1.0))])
+    return e / np.linalg.norm(e)
+
+
 def parameter_rows(fixed: dict, param: str, values, z) -> np.ndarray:
     """Kernel point rows (launch.point_array) with ``param`` at ``values``, the other two
     of ω, F, ε from ``fixed``, and the starts z (J, 2)."""

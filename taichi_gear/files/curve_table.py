@@ -67,6 +67,21 @@ def counted(reasons) -> dict:
     return {str(names[i]): int(counts[i]) for i in order}
 
 
+def cell_note(curve) -> str:
+    """Why the map cells a curve's seed lies between read otherwise than the orbits on
+    either side of it ('' where they agree, or the curve has no cells)."""
+    notes = []
+    for side, orbit, cell in (("before", curve.code_before, curve.cell_before),
+                              ("after", curve.code_after, curve.cell_after)):
+        if not cell or cell == orbit:
+            continue
+        why = (cell if cell in ("chaos", "unresolved", "quasi-periodic", "diverged")
+               else "another attractor, or another bifurcation between it and the curve")
+        notes.append(f"the cell {side} reads {cell} ({why})" if why != cell
+                     else f"the cell {side} is {cell}")
+    return "; ".join(notes)
+
+
 def curves_table(curves: list) -> dict:
     """The rows of the curves group from traced curves (analysis.curves.Curve: id, kind,
     line, n, codes, y, stable, code, floquet)."""
@@ -74,7 +89,9 @@ def curves_table(curves: list) -> dict:
     for c in curves:
         k = c.y.shape[0]
         for name, value in (("curve", c.id), ("kind", c.kind), ("line", c.line), ("n", c.n),
-                            ("code_before", c.code_before), ("code_after", c.code_after)):
+                            ("code_before", c.code_before), ("code_after", c.code_after),
+                            ("cell_before", c.cell_before), ("cell_after", c.cell_after),
+                            ("cell_note", cell_note(c))):
             columns[name].append(np.full(k, value, dtype=object if isinstance(value, str)
                                          else None))
         columns["x_value"].append(c.y[:, 2])

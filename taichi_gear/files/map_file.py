@@ -28,7 +28,7 @@ import numpy as np
 
 from taichi_gear.axes import Axis
 
-from .hdf5 import PendingFile, atomic_h5, copy_compact, write_attributes
+from .hdf5 import COPY_BLOCK, PendingFile, atomic_h5, copy_compact, write_attributes
 from .schema import (
     ATTRACTOR_FIELDS,
     BASIN_LABEL,
@@ -52,7 +52,8 @@ ATTRACTORS = "attractors"
 #: (analysis.stages.StageProgress.arrays), its ``tile`` an attribute.
 STAGE_PROGRESS = "stage_progress"
 
-#: Chunk shape of the map's datasets, at most (rows, columns).
+#: Chunk shape of the map's datasets, at most (rows, columns; the rows no more than a
+#: tile's).
 CHUNK = {"y": 64, "x": 512}
 
 #: Bytes of a code in the code table while the map is written (a code is n-p-q-r-s or a
@@ -133,11 +134,16 @@ class MapFile:
                                     units="1")
             dimension_scale(f, "multiplier", np.arange(1, N_MULTIPLIERS + 1, dtype=np.int8))
             fields = map_fields(k)
-            allocate_fields(f, fields, sizes, {"y": y.name, "x": x.name}, chunk=CHUNK)
-            for t in range(tiles):  # every chunk written now: a tile's write allocates none
-                block = slice(t * rows, min((t + 1) * rows, y.num))
-                for fd in fields:
-                    ds = f[fd.name]
+            # chunks of no more rows than a tile: a tile's write then rewrites no chunk
+            # that other tiles share (a chunk is read and written whole)
+            chunk = {**CHUNK, "y": max(1, min(CHUNK["y"], rows))}
+            allocate_fields(f, fields, sizes, {"y": y.name, "x": x.name}, chunk=chunk)
+            for fd in fields:  # every chunk written now: a tile's write allocates none
+                ds = f[fd.name]
+                row_bytes = ds.dtype.itemsize * int(np.prod(ds.shape[1:]))
+                step = max(chunk["y"], COPY_BLOCK // max(1, row_bytes) // chunk["y"] * chunk["y"])
+                for start in range(0, y.num, step):  # in blocks of whole chunks' rows
+                    block = slice(start, min(start + step, y.num))
                     ds[block] = np.full((block.stop - block.start,) + ds.shape[1:], fd.fill,
                                         ds.dtype)
             tile = dimension_scale(f, "tile", np.arange(tiles, dtype=np.int32))

@@ -289,9 +289,18 @@ CURVE_FIELDS = (
           {"long_name": "the section line of a grazing (Ds, -Ds, Dd, -Dd), else ''"}),
     Field("n", np.int16, 0, ("curve_point",), {"long_name": "period of the orbit"}),
     Field("code_before", TEXT, "", ("curve_point",),
-          {"long_name": "the code on one side at the curve's seed (its map cell)"}),
+          {"long_name": "the code of the curve's orbit on one side, just off the curve at "
+           "its seed"}),
     Field("code_after", TEXT, "", ("curve_point",),
-          {"long_name": "the code on the other side at the curve's seed"}),
+          {"long_name": "the code on the other side, just off the curve at its seed: the "
+           "same orbit's, or past a period-doubling the doubled orbit's"}),
+    Field("cell_before", TEXT, "", ("curve_point",),
+          {"long_name": "the code of the map cell on the code_before side of the seed"}),
+    Field("cell_after", TEXT, "", ("curve_point",),
+          {"long_name": "the code of the map cell on the code_after side of the seed"}),
+    Field("cell_note", TEXT, "", ("curve_point",),
+          {"long_name": "why a cell's code differs from its side's orbit's (chaos, "
+           "unresolved, another attractor or bifurcation between), else ''"}),
     *_axis_values("curve_point", "curve point"),
     Field("state_x", np.float64, np.nan, ("curve_point",),
           {"long_name": "x of the orbit's strobe point at t = 0"}),
@@ -405,6 +414,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, (),
                              {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
+               "cell_before", "cell_after", "cell_note",
                *ENGINEERING_DATASETS,
                *(f.name for v in CELL_VALUES if v.added_later for f in v.fields),
                *(f"sections/{s}/min_distance" for s in SECTIONS))

@@ -48,9 +48,10 @@ def curve_lines(table: CurveTable) -> list[str]:
         first = f"({x_name} {d['x_value'][0]:.6g}, {y_name} {d['y_value'][0]:.6g})"
         last = f"({x_name} {d['x_value'][-1]:.6g}, {y_name} {d['y_value'][-1]:.6g})"
         ends = table.ends[c] if c < len(table.ends) else ""
+        note = d["cell_note"][0]
         lines.append(f"curve {c}: {label}, period {int(d['n'][0])}, {d['code_before'][0]} | "
                      f"{d['code_after'][0]}, from {first} to {last}, {rows.size} points"
-                     + (f" (ends: {ends})" if ends else ""))
+                     + (f" (ends: {ends})" if ends else "") + (f"; {note}" if note else ""))
     m = table.meetings
     for k in range(0 if m is None else len(m["curve_a"])):
         where = f"({x_name} {m['x_value'][k]:.6g}, {y_name} {m['y_value'][k]:.6g})"
@@ -229,7 +230,8 @@ def stored_curve_objects(table: CurveTable, plane) -> list:
         out.append(Curve(
             axes=plane.axes, fixed=plane.fixed, kind=str(d["kind"][0]), line=str(d["line"][0]),
             n=int(d["n"][0]), code_before=str(d["code_before"][0]),
-            code_after=str(d["code_after"][0]),
+            code_after=str(d["code_after"][0]), cell_before=str(d["cell_before"][0]),
+            cell_after=str(d["cell_after"][0]),
             y=np.column_stack([d["state_x"], d["state_v"], d["x_value"], d["y_value"]]),
             floquet=d["floquet/re"] + 1j * d["floquet/im"], stable=d["stable"].astype(bool),
             code=d["code"], ends=tuple((table.ends[c] if c < len(table.ends) else " / ")

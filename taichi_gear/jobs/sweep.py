@@ -54,7 +54,7 @@ from taichi_gear.point_fields import point_dataclass
 from .options import BIFURCATION_TOL, DIRECTIONS, SWEEP, SWEEP_MAX_HITS
 
 BIFURCATION_COLUMNS = ("param", "width", "kind", "label", "code_before", "code_after", "line",
-                       "x", "branch", "smooth", "mu1", "mu2")
+                       "x", "branch", "smooth", "mu1", "mu2", "note")
 #: What each column of the bifurcations group holds (its long_name; the model is
 #: dimensionless): analysis.bifurcations.Bifurcation.
 BIFURCATION_LONG_NAMES = {
@@ -73,10 +73,12 @@ BIFURCATION_LONG_NAMES = {
     "mu1_im": "imaginary part of the first Floquet multiplier there",
     "mu2_re": "real part of the second Floquet multiplier there",
     "mu2_im": "imaginary part of the second Floquet multiplier there",
+    "note": "what the codes do not say: a period-doubling's after-code that is not the "
+            "doubled orbit's, and why (else '')",
 }
 #: Columns a bifurcations group of an earlier version lacks, with what they then mean.
 BIFURCATION_DEFAULTS = {"branch": -1, "smooth": True, "mu1": complex(np.nan, np.nan),
-                        "mu2": complex(np.nan, np.nan)}
+                        "mu2": complex(np.nan, np.nan), "note": ""}
 
 
 #: A sweep's classification: one array (N, …) per point field.

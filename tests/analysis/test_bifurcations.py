@@ -81,6 +81,40 @@ def test_the_bifurcations_are_saved_and_read_back_and_printed(period_doubling_sw
     assert "-1.000000" in text  # the multiplier at the point
 
 
+def test_a_period_doubling_whose_doubled_orbit_is_not_followed_says_so(monkeypatch, tmp_path):
+    """With doubled periods beyond what branches follow (2 here), the 2 → 4 doubling's
+    after-code cannot be the doubled orbit's: its row says why, in the table and in the
+    file read back."""
+    from taichi_gear.analysis import branching
+
+    monkeypatch.setattr(branching, "MAX_BRANCH_PERIOD", 2)
+    result = sweep(Axis("omega", 0.78, 0.808, 8), fixed={"F": F, "eps": EPS})
+    (b,) = [b for b in result.bifurcations if b.kind == "period-doubling"]
+    assert b.smooth and b.code_after.startswith("2-")  # the period-2 orbit's, unstable
+    assert b.note == ("the doubled orbit (period 4) is longer than branches follow (2 "
+                      "periods at most): the code after is the period-2 orbit's, unstable "
+                      "there")
+    assert f"({b.note})" in table(result.bifurcations, "omega")
+    result.save(tmp_path / "s.h5")
+    same_rows(SweepResult.load(tmp_path / "s.h5").bifurcations, result.bifurcations)
+
+
+def test_a_non_smooth_period_doubling_names_the_multipliers_jump():
+    """A corner collision: the multiplier nearest −1 jumps across it between two branch
+    points; the row says from what to what (the monodromies' own eigenvalues)."""
+    from types import SimpleNamespace
+
+    from taichi_gear.analysis.branching import _unfollowed
+    from taichi_gear.analysis.continuation import SpecialPoint
+
+    branch = SimpleNamespace(n=6, monodromy=[np.diag([-0.93, 0.2]), np.diag([0.1, -1.12])])
+    point = SpecialPoint("period-doubling", "", 1.0, 1e-9, np.zeros(2), np.zeros(2),
+                         "6-2-3-2-2", "6-2-3-2-2", 0, smooth=False)
+    assert _unfollowed(branch, point, 16) == (
+        "non-smooth: a multiplier jumps from -0.9300 to -1.1200 across -1 (a corner "
+        "collision); the code after is the period-6 orbit's")
+
+
 def test_labels_run_a_to_z_then_aa():
     assert [label_of(i) for i in (0, 1, 25, 26, 27)] == ["A", "B", "Z", "AA", "AB"]
 

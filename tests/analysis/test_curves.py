@@ -388,6 +388,44 @@ def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(gra
     assert failed <= attrs["polyline_unsolved"]
 
 
+def test_a_curves_side_codes_are_its_orbits_the_reference_reads_just_off_it(
+        grazing_map, small_map, capsys):
+    """The codes either side of a curve are those of its orbits, not of the map's cells:
+    the period-1 grazing of Ds reads 1-0-0-1-0 below and 1-1-0-1-0 above (the cell above
+    its seed is 3-1-1-1-1, which the curve's table keeps, with why it differs), as the
+    DOP853 reference's orbit reads 1e-4 of the span either side of the curve at ω = 1.9;
+    past the period-1 doubling the code is the doubled orbit's, 2-2-0-2-0."""
+    from make_code_reference import code_from_records
+    from reference import reference_orbit, reference_periodic_orbit
+
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    table = MapResult.load(grazing_map).curves
+    d = {k: v[table.rows(next(c for c in range(table.count) if table.data["n"][table.rows(c)[0]]
+                                  == 1 and table.data["line"][table.rows(c)[0]] == "Ds"))]
+         for k, v in table.data.items()}
+    assert (d["code_before"][0], d["code_after"][0]) == ("1-0-0-1-0", "1-1-0-1-0")
+    assert d["cell_after"][0] == "3-1-1-1-1" and "the cell after reads 3-1-1-1-1" in d[
+        "cell_note"][0]
+    k = int(np.argmin(np.abs(d["x_value"] - 1.9)))
+    z = (d["state_x"][k], d["state_v"][k])
+    for side, expected in ((-1, "1-0-0-1-0"), (1, "1-1-0-1-0")):
+        F = d["y_value"][k] + side * 1e-4 * 0.02  # the plane's F span is 0.02
+        zz, _, residual = reference_periodic_orbit(d["x_value"][k], F, 0.25, x0=z[0], v0=z[1],
+                                                   n=1)
+        assert residual < 1e-8
+        ref = reference_orbit(d["x_value"][k], F, 0.25, x0=zz[0], v0=zz[1], n_periods=4)
+        assert code_from_records(ref, d["x_value"][k], 0, record=4, n_max=1) == expected
+    doubling = MapResult.load(small_map).curves
+    rows = next(doubling.rows(c) for c in range(doubling.count)
+                if doubling.data["kind"][doubling.rows(c)[0]] == "period-doubling")
+    assert (doubling.data["code_before"][rows[0]],
+            doubling.data["code_after"][rows[0]]) == ("1-1-0-1-0", "2-2-0-2-0")
+    assert main(["curves", str(grazing_map), "--list"]) == 0
+    assert "1-0-0-1-0 | 1-1-0-1-0" in capsys.readouterr().out
+
+
 def test_curves_at_refuses_what_it_cannot_solve_with_one_line(grazing_map, tmp_path, capsys):
     from cli_helpers import one_error, run_cli
 
