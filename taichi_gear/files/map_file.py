@@ -391,7 +391,7 @@ def write_stage_progress(f, tile: int, arrays: dict, **attrs) -> None:
 
 
 def stage_progress_in(f) -> tuple[int, dict] | None:
-    """(tile, named arrays) of an interrupted map's tile progress (MapWriter.
+    """(tile, named arrays) of an interrupted map's tile progress (MapFile.interrupted,
     write_stage_progress); None where the file has none."""
     import h5py
 

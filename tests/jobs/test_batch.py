@@ -318,7 +318,7 @@ from taichi_gear.files.map_file import CodeTable, MapFile, code_table_in
 from taichi_gear.jobs.maps import plan_map
 from taichi_gear.files.schema import MAP_VALUE_FIELDS
 
-plan = plan_map(Axis("omega", 0.5, 2.0, 512), Axis("F", 0.05, 0.2, 1024), tile_points=512)
+plan = plan_map(Axis("omega", 0.5, 2.0, 512), Axis("F", 0.05, 0.2, 256), tile_points=512)
 path = sys.argv[1]
 if sys.argv[2] == "create":
     MapFile.create(path, plan.x, plan.y, {"kind": "map", "tile_rows": plan.rows},
