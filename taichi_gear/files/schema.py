@@ -278,6 +278,13 @@ def _axis_values(dim: str, what: str) -> tuple:
                  for axis in "xy")
 
 
+def _orbit_state(dim: str) -> tuple:
+    """The orbit's strobe point at t = 0 at each row (a curve point, a crossing)."""
+    return tuple(Field(f"state_{c}", np.float64, np.nan, (dim,),
+                       {"long_name": f"{c} of the orbit's strobe point at t = 0"})
+                 for c in "xv")
+
+
 #: The bifurcation curves of a map (its ``curves`` group): a row per curve point,
 #: ``curve_point``, the points of each curve in order along it; ``x_value`` and
 #: ``y_value`` are written under the map's axis names.
@@ -302,10 +309,7 @@ CURVE_FIELDS = (
           {"long_name": "why a cell's code differs from its side's orbit's (chaos, "
            "unresolved, another attractor or bifurcation between), else ''"}),
     *_axis_values("curve_point", "curve point"),
-    Field("state_x", np.float64, np.nan, ("curve_point",),
-          {"long_name": "x of the orbit's strobe point at t = 0"}),
-    Field("state_v", np.float64, np.nan, ("curve_point",),
-          {"long_name": "v of the orbit's strobe point at t = 0"}),
+    *_orbit_state("curve_point"),
     Field("stable", np.int8, 0, ("curve_point",),
           {"long_name": "1: a bifurcation of an attractor (a grazing's orbit stable; on a "
            "period-doubling or fold curve, the other multiplier inside the unit circle)"}),
@@ -343,10 +347,7 @@ CROSSING_FIELDS = (
     Field("error", np.float64, np.nan, ("crossing",),
           {"long_name": "the other parameter's error: one more Newton step from the "
            "crossing"}),
-    Field("state_x", np.float64, np.nan, ("crossing",),
-          {"long_name": "x of the orbit's strobe point at t = 0"}),
-    Field("state_v", np.float64, np.nan, ("crossing",),
-          {"long_name": "v of the orbit's strobe point at t = 0"}),
+    *_orbit_state("crossing"),
 )
 
 
