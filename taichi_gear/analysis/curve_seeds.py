@@ -33,12 +33,11 @@ from .curves import (
     CurveSeed,
     CurveTracer,
     Plane,
-    Refinement,
     correct,
-    refine_polylines,
 )
 from .orbits import solve_orbits
 from .period_map import SWITCH_AMPLITUDES, doubling_direction
+from .polylines import Refinement, refine_polylines
 from .runner import run_classified
 
 #: A seed lies on a traced curve where its parameters are within this distance of the

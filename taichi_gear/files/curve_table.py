@@ -102,6 +102,8 @@ def curves_table(curves: list) -> dict:
         columns["code"].append(c.code)
         columns["floquet/re"].append(c.floquet.real)
         columns["floquet/im"].append(c.floquet.imag)
+        columns["segment_checked"].append(np.full(k, -1, np.int8) if c.checked is None
+                                          else c.checked.astype(np.int8))
     empty = {"floquet/re": np.empty((0, N_MULTIPLIERS)), "floquet/im": np.empty((0, 2))}
     return {name: (np.concatenate(parts) if parts else empty.get(name, np.empty(0)))
             for name, parts in columns.items()}
@@ -191,7 +193,9 @@ def curves_in(f) -> CurveTable | None:
     g = f[GROUP]
     axes = (str(f.attrs["x_axis"]), str(f.attrs["y_axis"]))
     renamed = {axes[0]: "x_value", axes[1]: "y_value"}
-    data = read_fields(_Renamed(g, renamed), CURVE_FIELDS)
+    # a file of an earlier version lacks the columns added since (cell_before, ...)
+    data = read_fields(_Renamed(g, renamed), CURVE_FIELDS,
+                       {"curve_point": g["curve"].shape[0]})
     ends = str(g.attrs.get("ends", "")).split("; ") if g.attrs.get("count", 0) else []
     meetings, boundaries, crossings = (
         read_fields(_Renamed(g[name], renamed), fields) if name in g else None

@@ -315,6 +315,12 @@ CURVE_FIELDS = (
            "period-doubling or fold curve, the other multiplier inside the unit circle)"}),
     Field("code", TEXT, "", ("curve_point",), {"long_name": "n-p-q-r-s code of the orbit"}),
     *_floquet(("curve_point",)),
+    Field("segment_checked", np.int8, -1, ("curve_point",),
+          {"long_name": "1: the segment from this point to the next lies within the curves "
+           "group's polyline_tol of the curve (checked at its middle); 0: not checked (it "
+           "crosses a corner of the curve, or the point is the curve's last); -1: not known",
+           "flag_values": np.array([-1, 0, 1], np.int8),
+           "flag_meanings": "not_known not_checked checked"}),
 )
 
 #: Where the curves of a map cross or end on one another (its ``curves/meetings`` group):
@@ -415,7 +421,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, (),
                              {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
-               "cell_before", "cell_after", "cell_note",
+               "cell_before", "cell_after", "cell_note", "segment_checked",
                *ENGINEERING_DATASETS,
                *(f.name for v in CELL_VALUES if v.added_later for f in v.fields),
                *(f"sections/{s}/min_distance" for s in SECTIONS))

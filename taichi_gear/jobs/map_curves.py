@@ -148,7 +148,7 @@ def _trace(result, progress) -> tuple:
 
 def _polyline(refined) -> tuple:
     """The curves group's polyline attributes (analysis.curves.Refinement)."""
-    from taichi_gear.analysis.curves import POLYLINE_TOL
+    from taichi_gear.analysis.polylines import POLYLINE_TOL
 
     return (POLYLINE_TOL, float(refined.largest_gap), int(refined.unsolved))
 
@@ -234,7 +234,7 @@ def stored_curve_objects(table: CurveTable, plane) -> list:
             cell_after=str(d["cell_after"][0]),
             y=np.column_stack([d["state_x"], d["state_v"], d["x_value"], d["y_value"]]),
             floquet=d["floquet/re"] + 1j * d["floquet/im"], stable=d["stable"].astype(bool),
-            code=d["code"], ends=tuple((table.ends[c] if c < len(table.ends) else " / ")
+            code=d["code"], checked=d["segment_checked"], ends=tuple((table.ends[c] if c < len(table.ends) else " / ")
                                        .split(" / ", 1)), id=c))
     return out
 

@@ -4,6 +4,7 @@ shooting on a DOP853 period map, tests/reference.py) where they cross three valu
 second parameter; seeds from a map lead to the same curve."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,10 @@ from reference import reference_grazing_point, reference_period_doubling
 
 from taichi_gear.analysis.continuation import continue_branches
 from taichi_gear.analysis.curve_seeds import differing_pairs, map_curves
-from taichi_gear.analysis.curves import CurveSeed, Plane, crossing, trace_curves
+from taichi_gear.analysis.curves import CurveSeed, Plane, crossing
 from taichi_gear.analysis.orbits import periodic_orbit
 from taichi_gear.analysis.period_map import PeriodMap
+from taichi_gear.analysis.polylines import trace_curves
 from taichi_gear.params import ModelParams, Numerics
 
 PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()
@@ -351,12 +353,12 @@ def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it
 
 
 def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(grazing_map):
-    """At the middle of every segment of every stored curve, the curve's point found with
+    """At the middle of every segment the file marks checked, the curve's point found with
     the segment's longer axis held (a solve of its own, not the refinement's normal one)
-    lies within √2 · 1e-6 of the segment's midpoint along the other axis (the plane's
-    scaled units: the distance to the curve, 1e-6 at most, seen along an axis at up to
-    45° from the normal), but across a corner of the curve (where the period map is not
-    smooth, its orbit grazing), which the file counts among its unsolved segments."""
+    lies within 1e-6 of the segment (the plane's scaled units); the segments marked not
+    checked are those across a corner of the curve (where the period map is not smooth,
+    its orbit grazing), as many as the file's polyline_unsolved, and each curve's last
+    point has no segment."""
     import h5py
 
     from taichi_gear.analysis.curve_seeds import map_plane
@@ -370,9 +372,13 @@ def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(gra
     with h5py.File(grazing_map) as f:
         attrs = dict(f["curves"].attrs)
     assert attrs["polyline_tol"] == 1e-6 and attrs["polyline_largest_gap"] <= 1e-6
-    failed = 0
+    not_checked = 0
     for curve in curves:
         a, b = curve.y[:-1], curve.y[1:]
+        checked = curve.checked[:-1] == 1
+        assert curve.checked[-1] == 0 and set(np.unique(curve.checked)) <= {0, 1}
+        not_checked += int(np.sum(~checked))
+        a, b = a[checked], b[checked]
         chord = (b - a) / plane.scale
         held = np.where(np.abs(chord[:, 2]) >= np.abs(chord[:, 3]), 0, 1)
         k = held.size
@@ -382,10 +388,15 @@ def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(gra
         got = correct(plane, middle, normal, np.full(k, curve.n),
                       np.full(k, CURVE_KINDS.index(curve.kind)),
                       np.full(k, LINES.index(curve.line) if curve.line else 0), STEP_TOL)
-        gap = np.abs(((got.y - middle) / plane.scale)[np.arange(k), 3 - held])
-        assert np.all(gap[got.converged] <= np.sqrt(2) * 1e-6 * 1.01), (curve.label, gap.max())
-        failed += int(np.sum(~got.converged))
-    assert failed <= attrs["polyline_unsolved"]
+        offset = (got.y - middle) / plane.scale
+        assert np.all(got.converged), curve.label
+        assert np.all(np.linalg.norm(offset, axis=1) <= np.linalg.norm(chord, axis=1))
+        # the distance from the segment: the offset along the free axis, times the cosine
+        # of the angle between that axis and the segment's normal
+        free = np.abs(offset[np.arange(k), 3 - held])
+        cosine = np.abs(chord[np.arange(k), 2 + held]) / np.linalg.norm(chord[:, 2:], axis=1)
+        assert np.all(free * cosine <= 1e-6 * 1.001), (curve.label, (free * cosine).max())
+    assert not_checked == attrs["polyline_unsolved"]
 
 
 def test_a_curves_side_codes_are_its_orbits_the_reference_reads_just_off_it(
@@ -538,3 +549,31 @@ def test_a_batch_map_job_with_curves_traces_the_curves_the_command_line_does(sma
     spec.write_text(job.replace("F:0.125:0.135:3", "F:0.125:0.135:1"))
     with pytest.raises(SpecError, match="curves need at least 2 points along each axis"):
         load_spec(spec)
+
+
+def test_a_map_with_curves_of_an_earlier_version_lists_plots_and_solves_crossings(
+        grazing_map, tmp_path, capsys):
+    """tests/data/legacy_map_curves.h5: the grazing map's axes, its curves traced by
+    revision dc3b85c (before the side cells, the refined polylines and their checked
+    segments). It reads with its segments not known (-1), lists, plots, and `--at` finds
+    the period-1 grazing of Ds at ω = 1.9 where today's curves do (to 1e-10)."""
+    import shutil
+
+    from cli.main import main
+    from taichi_gear.jobs.maps import MapResult
+
+    old = tmp_path / "old.h5"
+    shutil.copy(Path(__file__).parent.parent / "data" / "legacy_map_curves.h5", old)
+    table = MapResult.load(old).curves
+    assert table.count == MapResult.load(grazing_map).curves.count
+    assert (table.data["segment_checked"] == -1).all() and (table.data["cell_note"] == "").all()
+    assert main(["curves", str(old), "--list"]) == 0
+    assert main(["plot", str(old), "--out", str(tmp_path / "old.png")]) == 0
+    capsys.readouterr()
+    found = []
+    for path in (old, grazing_map):
+        assert main(["curves", str(path), "--at", "omega=1.9"]) == 0
+        (line,) = _crossing_lines(capsys.readouterr().out, "omega", "1.9",
+                                  "grazing Ds, period 1")
+        found.append(float(line.split("at F = ")[1].split(" ± ")[0]))
+    assert abs(found[0] - found[1]) <= 1e-10
