@@ -16,6 +16,7 @@ from taichi_gear.analysis.continuation import continue_branches
 from taichi_gear.analysis.orbits import periodic_orbit
 from taichi_gear.analysis.period_map import PeriodMap
 from taichi_gear.params import ModelParams, Numerics
+from taichi_gear.planning import NumericsWarning
 
 PARAMS, NUMERICS = ModelParams(1.0, 0.13, 0.25), Numerics()
 AT_F = {"F": 0.13, "eps": 0.25}
@@ -186,8 +187,10 @@ def test_with_damping_no_neimark_sacker_is_reported_and_its_test_function_is_the
         ref = reference_orbit(omega, 0.1, 0.25, x0=x0, v0=v0, n_periods=1)
         expected = np.exp(-ref["contact_time_integral"]) - 1.0
         assert branch.tests[k, column] == pytest.approx(expected, rel=1e-6)
+    with pytest.warns(NumericsWarning, match="zeta = 0"):  # as it says to a user
+        undamped = periodic_orbit(1.4, 1.0, 0.1, x0=1.0, v0=0.0, zeta=0.0).z
     elliptic = continue_branches(
-        np.array([[*periodic_orbit(1.4, 1.0, 0.1, x0=1.0, v0=0.0, zeta=0.0).z, 1.4]]), 1,
+        np.array([[*undamped, 1.4]]), 1,
         1.6, PeriodMap(("omega",), {"F": 1.0, "eps": 0.1}, ModelParams(1.4, 1.0, 0.1, zeta=0.0),
                        NUMERICS))[0]
     assert len(elliptic.values) > 10

@@ -295,14 +295,11 @@ def rss_bytes(pid: int) -> int:
     return int(line.split()[1]) * 1024
 
 
-def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp_path,
-                                                                      request):
-    """Each page load makes a session with its own folder of downloads; a session no tab
-    uses is collected within seconds, and its folder with it: after 300 loads (40 without
-    --runslow: a load costs the server about 0.6 s of Bokeh models) no folder is left and
-    the server's memory is within 20 MB of what it was after the first 20 (once those
-    were collected). SIGHUP (the terminal closed) then stops the server like Ctrl-C, and
-    its temporary folder goes."""
+def page_loads(map_path, tmp_path, loads: int) -> tuple:
+    """Load the explorer's page ``loads`` times (20 first, then the rest) against a server
+    process, waiting after each part until every session's folder is collected; SIGHUP
+    (the terminal closed) then stops it, like Ctrl-C. Returns the server's memory after
+    the first 20 loads and after all, in bytes, once their sessions were collected."""
     import signal
     import subprocess
     import sys
@@ -311,7 +308,7 @@ def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp
     temp = tmp_path / "tmp"
     temp.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "taichi_gear_cli.main", "explore",
-                             str(small / "map.h5"), "--no-browser"], stdout=subprocess.PIPE,
+                             str(map_path), "--no-browser"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, "PYTHONUNBUFFERED": "1",
                                  "TMPDIR": str(temp)})
@@ -327,26 +324,41 @@ def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp
         url = re.search(r"at (http://\S+/)", proc.stdout.readline()).group(1)
         (workspace,) = temp.glob("taichi-gear-explore-*")
         seen = 0
-        for _ in range(20):
+        for _ in range(min(loads, 20)):
             urllib.request.urlopen(url).read()
             seen = max(seen, len(list(workspace.iterdir())))
         assert seen >= 5  # the sessions' folders were there
         collected()
         before = rss_bytes(proc.pid)
-        loads = 300 if request.config.getoption("--runslow") else 40
         for _ in range(loads - 20):
             urllib.request.urlopen(url).read()
         collected()
         after = rss_bytes(proc.pid)
-        print(f"server memory after 20 loads {before / 2**20:.1f} MiB, after {loads} "
-              f"{after / 2**20:.1f} MiB")
-        assert after - before < 20e6
         proc.send_signal(signal.SIGHUP)
         assert proc.wait(15) == 0, proc.stderr.read()
         assert not workspace.exists()
     finally:
         if proc.poll() is None:
             proc.kill()
+    return before, after
+
+
+def test_page_loads_leave_no_folder_behind_and_sighup_stops_the_server(small, tmp_path):
+    """Each page load makes a session with its own folder of downloads; a session no tab
+    uses is collected within seconds, and its folder with it; SIGHUP stops the server and
+    its temporary folder goes. The memory over 300 loads: the slow test below."""
+    page_loads(small / "map.h5", tmp_path, 10)
+
+
+@pytest.mark.slow
+def test_300_page_loads_leave_no_folder_behind_and_the_memory_returns(small, tmp_path):
+    """After 300 loads (a load costs the server about 0.6 s of Bokeh models) no folder is
+    left and the server's memory is within 20 MB of what it was after the first 20 (once
+    those were collected)."""
+    before, after = page_loads(small / "map.h5", tmp_path, 300)
+    print(f"server memory after 20 loads {before / 2**20:.1f} MiB, after 300 "
+          f"{after / 2**20:.1f} MiB")
+    assert after - before < 20e6
 
 
 def test_a_tampered_click_mode_is_refused_on_the_page_and_a_queued_request_says_so(small,
