@@ -31,6 +31,12 @@ SIZES = {"page": (420, (260, 90, 90, 100)), "compact": (360, (120, 45, 45, 55))}
 LINE_PAIRS = (("p", "q", "Ds"), ("r", "s", "Dd"))
 #: Bifurcations labelled on panel (a) at most (the hover reads every dot).
 MAX_LABELS = 12
+#: The periodic windows' shades, alternating (plotting.WINDOW_SHADES's greys), and the
+#: least distance between two window labels, in pixels.
+WINDOW_SHADES = ("#ededed", "#dbdbdb")
+WINDOW_LABEL_PX = 12
+#: The colour of a sweep's points and TLE in the other direction (up and down, both).
+OTHER_COLOUR = "#ff7f0e"
 
 
 def _invisible(fig, x, y, width, height, source, name):
@@ -44,14 +50,17 @@ class SweepDiagram:
     """The four panels of ``result`` (a SweepResult); ``on_tap(event)`` is called for a
     click on any of them; ``link`` (a MapView, or None) gets the hover's cell frame."""
 
-    def __init__(self, result, on_tap, size: str = "page", link=None, map_result=None):
+    def __init__(self, result, on_tap, size: str = "page", link=None, map_result=None,
+                 other=None):
         from bokeh.events import Tap
         from bokeh.layouts import column
-        from bokeh.models import Span
+        from bokeh.models import Div, Span
         from bokeh.plotting import figure
 
         self.result = r = result
+        self.other = other  # the same line swept the other way (hysteresis), or None
         self.width, heights = SIZES[size]
+        self.top = heights[0] - 3  # panel (a)'s top, in pixels from the frame's bottom
         sym = session.NAMES[r.param]
         self.panels = []
         for i, (name, label) in enumerate((("sweep-diagram", "x"),
@@ -64,11 +73,13 @@ class SweepDiagram:
                          frame_width=self.width,
                          frame_height=heights[i],
                          **shared,
-                         x_axis_label=sym if last else None, y_axis_label=label,
+                         x_axis_label=self._direction_label(sym) if last else None,
+                         y_axis_label=label,
                          min_border_left=70, min_border_top=22 if i == 0 else 4,
                          min_border_bottom=40 if last else 4, css_classes=[name],
                          title="x at t = mT (Σn)" if i == 0 else None,
-                         toolbar_location="right" if i == 0 else None)
+                         # above, in a row: a column of tools overflowed the short panel
+                         toolbar_location="above" if i == 0 else None)
             fig.xaxis.visible = last
             if i:  # the small panels: few ticks, legible
                 fig.yaxis.ticker.desired_num_ticks = 3
@@ -77,8 +88,10 @@ class SweepDiagram:
         self._strobe_panel(self.panels[0])
         for fig, pair in zip(self.panels[1:3], LINE_PAIRS):
             self._section_panel(fig, *pair)
-        order = np.argsort(r.values)
-        self.panels[3].line(r.values[order], r.tle[order], color="black")
+        for sweep, colour in ((r, "black"), (other, OTHER_COLOUR)):
+            if sweep is not None:
+                order = np.argsort(sweep.values)
+                self.panels[3].line(sweep.values[order], sweep.tle[order], color=colour)
         self.panels[3].add_layout(Span(location=0.0, dimension="width", line_color="#d62728",
                                        line_dash="dashed", line_width=1))
         self.picked = []  # a line at the inspected point, on every panel
@@ -89,7 +102,26 @@ class SweepDiagram:
             self.picked.append(span)
         if link is not None:
             self._link(link, map_result)
-        self.layout = column(*self.panels, name="sweep-panels")
+        # the keys under the panels, off the data
+        self.key = Div(name="sweep-key", width=self.width + 70, text=self._key_html())
+        self.layout = column(*self.panels, self.key, name="sweep-panels")
+
+    def _direction_label(self, sym: str) -> str:
+        """The parameter axis's label: the direction swept, as the PNG's says it."""
+        if self.other is not None:
+            return f"{sym}   (→ swept upwards: black; ← downwards: orange)"
+        arrow = {"up": "→ swept upwards", "down": "← swept downwards"}[self.result.direction]
+        follow = ", each point from the last one's end" if self.result.follow else ""
+        return f"{sym}   ({arrow}{follow})"
+
+    def _key_html(self) -> str:
+        dot = '<span style="color:{}">●</span> {}'
+        keys = [dot.format(c, f"Σ{name}: x = {sign}{line}")
+                for first, second, line in LINE_PAIRS
+                for name, c, sign in zip((first, second), SECTION_COLOURS, "+−")]
+        if self.marked:
+            keys.append('<span style="color:#000">●</span> a bifurcation (hover: its label)')
+        return f'<div style="font-size:10px">{" &nbsp; ".join(keys)}</div>'
 
     # ------------------------------------------------------------------ panels
 
@@ -100,13 +132,20 @@ class SweepDiagram:
         m = r.strobe.shape[1]
         strobe = r.strobe[:, :, 0].ravel()
         keep = np.isfinite(strobe)
-        for lo, hi, _code in periodic_windows(r.values, r.code, r.kind):
+        windows = periodic_windows(r.values, r.code, r.kind)
+        for i, (lo, hi, _code) in enumerate(windows):  # alternating: neighbours apart
             diagram.add_layout(BoxAnnotation(left=min(lo, hi), right=max(lo, hi),
-                                             fill_color="#ebebeb", fill_alpha=1.0,
+                                             fill_color=WINDOW_SHADES[i % 2], fill_alpha=1.0,
                                              level="underlay"))
+        self._label_windows(diagram, windows)
         draw_branches(diagram, getattr(r, "branches", None))
         dots = ColumnDataSource({"value": np.repeat(r.values, m)[keep], "x": strobe[keep]})
         diagram.scatter("value", "x", source=dots, size=2, color="black")
+        if self.other is not None:  # the other direction's points over them
+            o = self.other
+            back = o.strobe[:, :, 0].ravel()
+            diagram.scatter(np.repeat(o.values, o.strobe.shape[1])[np.isfinite(back)],
+                            back[np.isfinite(back)], size=3, color=OTHER_COLOUR, alpha=0.7)
         order = np.argsort(r.values)
         ordered = r.values[order]
         edges = np.r_[ordered[0], 0.5 * (ordered[1:] + ordered[:-1]), ordered[-1]]
@@ -131,8 +170,10 @@ class SweepDiagram:
                                       "line": [b.line or "-" for b in marked],
                                       "codes": [f"{b.code_before} → {b.code_after}"
                                                 for b in marked]})
-            dots_of = diagram.scatter("value", "x", source=marks, size=8, color="#d62728",
-                                      line_color="#ffffff", name="bifurcations")
+            # small black dots ringed in white, as the PNG's: the branches stay visible
+            dots_of = diagram.scatter("value", "x", source=marks, size=6, color="#000000",
+                                      line_color="#ffffff", line_width=1,
+                                      name="bifurcations")
             if len(marked) <= MAX_LABELS:  # more would cover the data: the hover has them
                 diagram.text("value", "x", text="label", source=marks, x_offset=4,
                              y_offset=-4, text_font_size="9px")
@@ -140,6 +181,26 @@ class SweepDiagram:
                 ("bifurcation", "@label: @kind"), ("line", "@line"),
                 (session.NAMES[r.param], "@value{0.000000000}"), ("codes", "@codes")]))
         self.marked = marked
+
+    def _label_windows(self, diagram, windows: list) -> None:
+        """Each window's code at the top of panel (a), turned upright, as many as fit,
+        widest first, so that no two overlap (as the PNG labels them)."""
+        from bokeh.models import Label
+
+        values = self.result.values
+        span = float(np.ptp(values)) or 1.0
+        room = WINDOW_LABEL_PX / self.width * span
+        placed: list = []
+        for lo, hi, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
+            at = 0.5 * (lo + hi)
+            if all(abs(at - other) >= room for other in placed):
+                placed.append(at)
+                diagram.add_layout(Label(x=at, y=self.top, y_units="screen", text=code,
+                                         angle=np.pi / 2, text_font_size="8px",
+                                         text_align="right", text_baseline="middle",
+                                         background_fill_color="#ffffff",
+                                         background_fill_alpha=0.7, name="window-label"))
+        self.window_labels = placed
 
     def _section_panel(self, fig, first: str, second: str, line: str) -> None:
         """The crossing velocities towards the back side of x = +line and x = −line, the
@@ -158,13 +219,12 @@ class SweepDiagram:
             drawn.append((colour, f"● Σ{name}: x = {sign}{line}"))
             fig.scatter(np.repeat(r.values, hits), s["v"][back], size=size, color=colour,
                         alpha=alpha)
-        # the key in the panel's corner, in the dots' colours (a legend box would hide them)
-        key = drawn or [("#555555", f"no crossing of x = ±{line} towards the back side")]
-        for k, (colour, text) in enumerate(key):
-            fig.add_layout(Label(x=4 + 110 * k, y=2, x_units="screen", y_units="screen",
-                                 text=text, text_font_size="7pt", text_color=colour,
-                                 background_fill_color="#ffffff",
-                                 background_fill_alpha=0.7))
+        # the dots' key is under the panels (sweep-key), off the data; an empty panel
+        # says why it is empty
+        if not drawn:
+            fig.add_layout(Label(x=4, y=2, x_units="screen", y_units="screen",
+                                 text=f"no crossing of x = ±{line} towards the back side",
+                                 text_font_size="7pt", text_color="#555555"))
         for b in self.marked:  # lines through the panels at the dots' values
             fig.add_layout(Span(location=b.param, dimension="height", line_color="#999999",
                                 line_dash="dotted", line_width=1))

@@ -23,6 +23,8 @@ from . import session
 FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
          "min_border_right": 20, "min_border_top": 30, "min_border_bottom": 50}
 TOOLS = "pan,wheel_zoom,box_zoom,reset,tap"
+#: The 0-1 test's K in the hover's data where the test did not run (a periodic cell).
+NOT_RUN = -1.0
 
 
 def rgba(colours: list, category: np.ndarray) -> np.ndarray:
@@ -94,7 +96,10 @@ def cell_data(result) -> tuple[dict, list, list]:
     data = {"image": [rgba(colours, category[pick])], "tle_image": [tle],
             "code": [r.code_index[pick].astype(np.int32)], "tle": [tle],
             "attractors": [r.n_attractors[pick].astype(np.int32)],
-            "zero_one": [r.zero_one[pick].astype(np.float64)],
+            # K in [0, 1]; -1 where the test did not run (the hover says so: Bokeh's
+            # hover writes NaN itself, before any formatter sees it)
+            "zero_one": [np.where(np.isfinite(r.zero_one[pick]), r.zero_one[pick],
+                                  NOT_RUN).astype(np.float64)],
             **{name: [dataset_values(r, name)[pick].astype(np.float64)]
                for name, _, _ in HOVER_VALUES},
             "xval": [xv], "yval": [yv],
@@ -124,10 +129,14 @@ class MapView:
         self.cells = ColumnDataSource(data)
         self.code_text = CustomJSHover(args={"table": list(r.code_table)}, code=(
             "return value < 0 ? 'not computed' : table[value]"))
+        # the 0-1 test runs only where the motion is not periodic (K is NaN elsewhere)
+        self.zero_one_text = CustomJSHover(code=(
+            "return value >= 0 ? value.toFixed(2) : 'not run (periodic)'"))
+        self.formatters = {"@code": self.code_text, "@zero_one": self.zero_one_text}
         self.tooltips = [(session.NAMES[r.x.name], "@xval{0.000000}"),
                          (session.NAMES[r.y.name], "@yval{0.000000}"),
                          ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
-                         ("attractors", "@attractors"), ("0-1 test K", "@zero_one{0.00}"),
+                         ("attractors", "@attractors"), ("0-1 test K", "@zero_one{custom}"),
                          *((tip, f"@{name}{{{form}}}") for name, tip, form in HOVER_VALUES)]
         # reset goes to the whole map, also on a page opened zoomed in (urls)
         edges = {a: (data[a][0], data[a][0] + data[d][0]) for a, d in (("x", "dw"), ("y", "dh"))}
@@ -145,7 +154,7 @@ class MapView:
                                             source=self.cells, color_mapper=self.tle_colours))
         for fig, image in zip(self.figures, images):  # the readout of the cells, not the marks
             fig.add_tools(HoverTool(tooltips=self.tooltips,
-                                    formatters={"@code": self.code_text}, renderers=[image]))
+                                    formatters=self.formatters, renderers=[image]))
         self.zero = None
         if np.isfinite(r.tle).any():
             self.figures[1].add_layout(ColorBar(color_mapper=self.tle_colours, width=10),
@@ -198,7 +207,13 @@ class MapView:
 
     def _attractor_map(self, r, on_tap):
         """How many attractors the initial states of each cell reached (an --ics map)."""
-        from bokeh.models import ColorBar, HoverTool, LinearColorMapper
+        from bokeh.models import (
+            ColorBar,
+            HoverTool,
+            LinearColorMapper,
+            NumeralTickFormatter,
+            SingleIntervalTicker,
+        )
 
         fig = self._figure("attractor-map", f"coexisting attractors ({r.ics.count} initial "
                            "states)", on_tap)
@@ -207,9 +222,12 @@ class MapView:
         mapper = self.counts
         image = fig.image(image="attractors", x="x", y="y", dw="dw", dh="dh",
                           source=self.cells, color_mapper=mapper)
-        fig.add_tools(HoverTool(tooltips=self.tooltips, formatters={"@code": self.code_text},
+        fig.add_tools(HoverTool(tooltips=self.tooltips, formatters=self.formatters,
                                 renderers=[image]))
-        fig.add_layout(ColorBar(color_mapper=mapper, width=10, title="attractors"), "right")
+        # a tick on each whole count, none between (the counts are integers)
+        fig.add_layout(ColorBar(color_mapper=mapper, width=10, title="attractors",
+                                ticker=SingleIntervalTicker(interval=1),
+                                formatter=NumeralTickFormatter(format="0")), "right")
         return fig
 
     def _count_scale(self, r) -> None:

@@ -28,6 +28,7 @@ from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
+from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
 
 from . import session
@@ -42,13 +43,32 @@ __all__ = ["FRAME", "PAGES", "TLE_PALETTE", "TOOLS", "Page", "build", "legend_ht
 #: Seconds between two progress updates of a sweep on the page.
 PROGRESS_EVERY = 0.25
 #: Download names a page can offer (served by server.DownloadHandler).
-DOWNLOADS = ("trajectory.h5", "trajectory.png", "sweep.h5", "sweep.png")
+DOWNLOADS = ("trajectory.h5", "trajectory.png", "sweep.h5", "sweep.png", "sweep_back.h5",
+             "sweep_back.png")
 #: The open pages by their download token (server.DownloadHandler asks them for files).
 PAGES: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 #: Short parameter names of the download names (trajectory_w0.9627_F0.1354_e0.25.h5).
 SHORT_NAMES = {"omega": "w", "F": "F", "eps": "e", "x0": "x", "v0": "v"}
 #: What a click does on a map, by the mode button's index.
 CLICK_MODES = {0: None, 1: "row", 2: "column"}
+#: The status lines' height in pixels (one line of text) and their style sheet (Bokeh's
+#: Div draws its text in a .bk-clearfix block inside its shadow root).
+STATUS_HEIGHT = 18
+STATUS_CSS = """
+.bk-clearfix { white-space: nowrap; overflow: hidden; text-overflow: ellipsis;
+               line-height: 18px; }
+:host(:hover) .bk-clearfix { white-space: normal; overflow: visible; position: relative;
+                             z-index: 10; background: #ffffff; }
+"""
+#: What the status lines say once the server is gone (run in the browser).
+CONNECTION_LOST_JS = """
+const gone = '<span style="color:#b71c1c"><b>the connection to the server is lost</b>: ' +
+  'nothing more will be computed here; start the explorer again and reload the page</span>';
+status.text = gone;
+if (sweep_status.text.includes('computing') || sweep_status.text.includes('queued')) {
+  sweep_status.text = '';
+}
+"""
 #: Seconds between two looks at an incomplete map's file for new tiles.
 FILE_CHECK_S = 5.0
 
@@ -108,11 +128,18 @@ class Page:
         self.sweep_source = None  # the map page's last line sweep, as a sweep Source
         PAGES[self.token] = self
         doc.on_session_destroyed(self._closed)
-        self.status = Div(name="status", text="click a point to inspect it", width=620,
-                          css_classes=["status"])
-        self.sweep_status = Div(name="sweep-status", text="", width=560,
-                                css_classes=["sweep-status"])
-        self.sweep_links = Div(name="sweep-downloads", text="", width=560)
+        # status lines of one line's height: a message that wrapped moved the map down
+        # while the page was in use; a longer one ends in "…" and shows whole under the
+        # mouse, over what is below it
+        # as wide as the window leaves them beside the controls (stretch_width)
+        self.status = Div(name="status", text="click a point to inspect it",
+                          sizing_mode="stretch_width", min_width=240, height=STATUS_HEIGHT,
+                          stylesheets=[STATUS_CSS], css_classes=["status"])
+        self.sweep_status = Div(name="sweep-status", text="", sizing_mode="stretch_width",
+                                min_width=240, height=STATUS_HEIGHT,
+                                stylesheets=[STATUS_CSS], css_classes=["sweep-status"])
+        self.sweep_links = Div(name="sweep-downloads", text="", sizing_mode="stretch_width",
+                               min_width=240, height=STATUS_HEIGHT, stylesheets=[STATUS_CSS])
         self.mode = None
         several = source.kind == "map" and source.result.ics.count > 1
         self.point_view = PointView(several, self._choose, self._basin,
@@ -120,7 +147,17 @@ class Page:
         self.summary = self.point_view.summary
         doc.title = f"taichi-gear explore {source.path.name}"
         doc.add_root(self._layout())
+        self._say_when_disconnected()
         self._follow_url()
+
+    def _say_when_disconnected(self) -> None:
+        """When the page loses its server (stopped, or the network gone), its status lines
+        say so, in the browser: nothing it shows as computing will come."""
+        from bokeh.models import CustomJS
+
+        self.doc.js_on_event("connection_lost", CustomJS(
+            args={"status": self.status, "sweep_status": self.sweep_status},
+            code=CONNECTION_LOST_JS))
 
     # ------------------------------------------------------------------ layout
 
@@ -133,13 +170,23 @@ class Page:
         if self.source.kind == "map":
             self.map_view = MapView(self.source.result, self._on_map_tap)
             left = self._map_panel()
-            self.mode = RadioButtonGroup(name="mode", labels=["inspect point",
-                                                              "sweep along row",
-                                                              "sweep along column"], active=0)
+            # a map over an initial state (a basin map) has no line to sweep along: its
+            # sweeps would start from the numerics' state, not from its cells'
+            labels = ["inspect point"] + ([] if self._over_states() else
+                                          ["sweep along row", "sweep along column"])
+            self.mode = RadioButtonGroup(name="mode", labels=labels, active=0)
+            # which way a line sweep goes: both shows hysteresis (up, then down)
+            self.direction = RadioButtonGroup(name="sweep-direction",
+                                              labels=list(session.LINE_DIRECTIONS), active=0,
+                                              visible=len(labels) > 1)
+            # the reload button only where the file may still grow (a map being written)
+            complete = self.source.result.complete
             self.reload = Button(name="reload", label="reload the file", width=150,
-                                 height=30, css_classes=["reload"])
+                                 height=30, css_classes=["reload"], visible=not complete)
             self.reload.on_click(self._reload)
-            controls = row(Div(text="a click does:"), self.mode, self.reload)
+            controls = row(Div(text="a click does:"), self.mode,
+                           Div(text="sweeps:", visible=len(labels) > 1), self.direction,
+                           self.reload)
             ranges = {"x_range": self.map_view.x_range, "y_range": self.map_view.y_range}
             if not self.source.result.complete:
                 self.doc.add_periodic_callback(self._look_at_file, FILE_CHECK_S * 1000)
@@ -155,9 +202,10 @@ class Page:
             if r is not None:
                 r.js_on_change("start", url)
                 r.js_on_change("end", url)
-        status = column(self.status, self.sweep_status, self.sweep_links)
-        return column(self.header, row(controls, status),
-                      row(left, self.point_view.layout()))
+        status = column(self.status, self.sweep_status, self.sweep_links,
+                        sizing_mode="stretch_width")
+        return column(self.header, row(controls, status, sizing_mode="stretch_width"),
+                      row(left, self.point_view.layout()), sizing_mode="stretch_width")
 
     def _header(self) -> str:
         return (f"<b>{html.escape(self.source.path.name)}</b>: a {self.source.kind} at "
@@ -334,7 +382,8 @@ class Page:
         else:
             self._choose(0)
         where = _where(point.params)
-        found = (f": {len(attractors)} attractors" if len(attractors) > 1 else "")
+        shown = len(self.point_view.attractors)  # those that settled
+        found = (f": {shown} attractors" if shown > 1 else "")
         self.status.text = f"inspected {where}{found} in {seconds:.2f} s"
         self._mark(point, source)
 
@@ -348,8 +397,15 @@ class Page:
         where = _where(point.params)
         view.select(i, where, point.code, session.command_of(self.point_source, chosen))
         suffix = f"_{chr(ord('a') + i)}" if len(view.attractors) > 1 else ""
+        named = {**point.params, **(dict(zip(STATE_AXES, chosen.start))
+                                    if self._over_states() else {})}
         self._offer(view.links, "trajectory", view.attractors[i].trajectory,
-                    f"trajectory_{_names(point.params)}{suffix}")
+                    f"trajectory_{_names(named)}{suffix}")
+
+    def _over_states(self) -> bool:
+        """Whether the file is a map with an initial state (x0 or v0) for an axis."""
+        r = self.source.result
+        return self.source.kind == "map" and bool({r.x.name, r.y.name} & set(STATE_AXES))
 
     def _mark(self, point, source) -> None:
         """Draw where the inspected point is: a ring on the maps, a line on the diagram,
@@ -396,7 +452,11 @@ class Page:
 
     def _line(self, along: str, x, y) -> None:
         try:
-            line = session.line_of(self.source, along, x, y)
+            active = self.direction.active
+            if active not in range(len(session.LINE_DIRECTIONS)):  # a tampered client
+                raise session.RequestError(f"unknown sweep direction {active!r}")
+            line = session.line_of(self.source, along, x, y,
+                                   session.LINE_DIRECTIONS[active])
         except UserError as err:
             self._refused(err)
             return
@@ -415,22 +475,32 @@ class Page:
         stages = self._stopper(lambda done, total: (
             f"sweep of {what}: continuing its orbits, stage {done} of {total}"))
         started = time.monotonic()
-        self._run(lambda: session.line_sweep(self.source, line, points, stages),
+        self._run(lambda: [session.line_sweep(self.source, line, points, stages, axis)
+                           for axis in line.axes()],
                   partial(self._show_sweep, line, started))
 
     @combined
-    def _show_sweep(self, line, started, result) -> None:
+    def _show_sweep(self, line, started, results) -> None:
         seconds = time.monotonic() - started
-        self.sweep_status.text = (f"<b>done</b>: {html.escape(result.summary())}, "
-                                  f"{len(result.bifurcations)} bifurcations located, "
-                                  f"in {seconds:.1f} s")
+        result = results[0]
+        both = len(results) > 1
+        located = " and ".join(str(len(r.bifurcations)) for r in results)
+        self.sweep_status.text = (f"<b>done</b>: {html.escape(result.summary())}"
+                                  f"{', and back' if both else ''}, {located} bifurcations "
+                                  f"located, in {seconds:.1f} s")
         self.status.text = f"swept {html.escape(line.describe())}"
-        fixed = _names(line.fixed)
-        self._offer(self.sweep_links, "sweep", result, f"sweep_{line.axis.name}_{fixed}")
-        self.sweep_source = session.Source(Path(f"sweep_{line.axis.name}_{fixed}.h5"),
-                                           "sweep", result)
+        stem = f"sweep_{line.axis.name}_{_names(line.fixed)}"
+        self._offer(self.sweep_links, "sweep", result, stem + (f"_{result.direction}"
+                                                                if both else ""))
+        if both:  # the way back too, its links after the first's
+            first = self.sweep_links.text
+            self._offer(self.sweep_links, "sweep_back", results[1],
+                        f"{stem}_{results[1].direction}")
+            self.sweep_links.text = f"{first}; {self.sweep_links.text}"
+        self.sweep_source = session.Source(Path(f"{stem}.h5"), "sweep", result)
         self.diagram = SweepDiagram(result, self._on_line_tap, size="compact",
-                                    link=self.map_view, map_result=self.source.result)
+                                    link=self.map_view, map_result=self.source.result,
+                                    other=results[1] if both else None)
         self.point_view.show_sweep(self.diagram.layout)
 
     # ------------------------------------------------------------------ the file

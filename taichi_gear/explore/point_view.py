@@ -18,6 +18,7 @@ import numpy as np
 from taichi_gear.conventions import SECTIONS, STATE_NAMES, section_levels
 from taichi_gear.map_plots import UNIDENTIFIED_COLOUR, attractor_colours
 from taichi_gear.plotting import STATE_COLOURS
+from taichi_gear.trajectory_plots import shown_periods
 
 from . import session
 
@@ -56,12 +57,24 @@ def state_shades(states) -> np.ndarray:
 #: Points of a history drawn at most (every k-th step): the browser draws a few thousand
 #: at once, 25 000 take it about a second a click; the downloads have every step.
 MAX_DRAWN = 6000
+#: How much of its colour an attractor not chosen keeps, in a portrait of several (the
+#: rest white).
+FADED = 0.3
 
 
 def drawn(history: dict, most: int = MAX_DRAWN) -> dict:
     """The history's arrays at every k-th step, at most ``most`` points."""
     every = max(1, -(-len(history["x"]) // most))
     return {k: np.asarray(v)[::every] for k, v in history.items()}
+
+
+def faded(colour: str) -> str:
+    """``colour`` (#rrggbb) mixed with white (1 − FADED of it left): an attractor not
+    chosen, drawn behind the chosen one (an opacity alone stacks up over an orbit's many
+    points)."""
+    rgb = np.array([int(colour[k:k + 2], 16) for k in (1, 3, 5)], float)
+    mixed = 255.0 - (255.0 - rgb) * FADED
+    return "#" + "".join(f"{int(np.rint(c)):02x}" for c in mixed)
 
 
 def shade_mapper(extra=()):
@@ -82,6 +95,7 @@ class PointView:
             CustomJS,
             Div,
             RadioButtonGroup,
+            Range1d,
             TabPanel,
             Tabs,
         )
@@ -107,12 +121,22 @@ class PointView:
         self.orbit_shades = shade_mapper()
         self.poincare = ColumnDataSource({"x": [], "v": []})
         phase = self._phase()
-        x_fig = self._figure("x-history", "x over the last periods", "x")
+        # the last periods as lines coloured by meshing state, as the PNG draws them (at
+        # the history's own resolution); the whole history behind them as faint dots,
+        # seen by zooming out
+        self.recent = ColumnDataSource({"t0": [], "t1": [], "x0": [], "x1": [], "f0": [],
+                                        "f1": [], "colour": []})
+        self.history_range = Range1d(0.0, 1.0, name="history-range")
+        x_fig = self._figure("x-history", "x", "x", x_range=self.history_range)
         by_state = {"field": "shade", "transform": self.state_shades}
-        x_fig.scatter("t", "x", source=self.history, color=by_state, size=1.5)
-        f_fig = self._figure("force-history", "meshing force F_m", "F_m",
-                             x_range=x_fig.x_range)
-        f_fig.scatter("t", "Fm", source=self.history, color=by_state, size=1.5)
+        x_fig.scatter("t", "x", source=self.history, color=by_state, size=1.5, alpha=0.3)
+        x_fig.segment("t0", "x0", "t1", "x1", source=self.recent, color="colour",
+                      line_width=1.5)
+        f_fig = self._figure("force-history", "F_m", "F_m", x_range=self.history_range)
+        f_fig.scatter("t", "Fm", source=self.history, color=by_state, size=1.5, alpha=0.3)
+        f_fig.segment("t0", "f0", "t1", "f1", source=self.recent, color="colour",
+                      line_width=1.5)
+        self.history_figures = (x_fig, f_fig)
         self.attractor_list = Div(name="attractor-list", text="", width=440,
                                   css_classes=["attractor-list"])
         self.basin = BasinView()
@@ -133,9 +157,11 @@ class PointView:
         # the portrait and the histories as tabs: with the summary and the downloads they
         # stay in one screen at 1280×800 (tested)
         self.tabs = Tabs(name="point-tabs", tabs=tabs)
-        states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
-                          for c, n in zip(STATE_COLOURS, STATE_NAMES))
-        self.key = Div(text=f'<div style="font-size:10px">{states}</div>', width=460)
+        self.states = " ".join(f'<span style="color:{c}">■</span> {html.escape(n)}'
+                               for c, n in zip(STATE_COLOURS, STATE_NAMES))
+        self.state_key = f'<div style="font-size:10px">{self.states}</div>'
+        self.key = Div(name="state-key", text=self.state_key, width=460)
+        self.owner = np.zeros(0, np.int64)  # which attractor each drawn orbit point is of
         self.panels = [self.tabs, self.key]
         for panel in self.panels:  # empty until a point is inspected
             panel.visible = False
@@ -192,6 +218,10 @@ class PointView:
         """The point's attractors (session.Attractor, most reached first); ``total`` the
         initial states they were reached from. The phase portrait is shown (the basin of
         an earlier point is cleared)."""
+        # the states whose runs did not settle are no attractor: listed, not drawn or chosen
+        unsettled = [a for a in attractors if not a.settled]
+        attractors = [a for a in attractors if a.settled] or attractors
+        unsettled = [a for a in unsettled if a not in attractors]
         self.attractors = attractors
         self.basin.clear()
         self.tabs.active = 0
@@ -206,10 +236,12 @@ class PointView:
                       if several else state_shades(h["state"]))
             px.append(a.trajectory.strobe[:, 0])
             pv.append(a.trajectory.strobe[:, 1])
-        self.orbit_shades.update(palette=[*STATE_PALETTE, *colours],
-                                 high=len(STATE_PALETTE) + len(colours) - 1.5)
+        # each attractor's colour, then its faded one (the attractors not chosen)
+        self.orbit_shades.update(palette=[*STATE_PALETTE, *colours, *map(faded, colours)],
+                                 high=len(STATE_PALETTE) + 2 * len(colours) - 1.5)
         self.orbits.data = {"x": np.concatenate(xs), "v": np.concatenate(vs),
                             "shade": np.concatenate(cs)}
+        self.owner = np.repeat(np.arange(len(xs)), [len(x) for x in xs])
         self.poincare.data = {"x": np.concatenate(px), "v": np.concatenate(pv)}
         self.phase.title.text = (f"phase portrait: {len(attractors)} attractors, each in its "
                                  "colour" if several else
@@ -225,10 +257,16 @@ class PointView:
             f'<td>TLE {a.trajectory.tle:+.4g}</td>'
             f'<td>from (x0, v0) = ({a.start[0]:.4g}, {a.start[1]:.4g})</td>'
             f"<td>{a.reached} of {total}</td></tr>" for a, c in zip(attractors, colours))
+        rest = sum(a.reached for a in unsettled)
+        rest = (f"<br>{rest} of {total} initial states did not settle in the map's periods "
+                "(unresolved): not drawn" if rest else "")
         self.attractor_list.text = (
             f'<div style="font-size:12px">{len(attractors)} attractor'
             f'{"s" if several else ""} reached from {total} initial states:'
-            f'<table class="attractors">{rows}</table></div>')
+            f'<table class="attractors">{rows}</table>{rest}</div>')
+        self.key.text = self.state_key if not several else (
+            '<div style="font-size:10px">phase portrait: one colour per attractor (the '
+            f'chosen one in front); x(t), F_m(t) by meshing state: {self.states}</div>')
         self.choice.labels = [a.name for a in attractors]
         self.choice.visible = several
         for panel in self.panels:
@@ -239,9 +277,18 @@ class PointView:
         """The summary, histories and command of attractor ``i``."""
         a = self.attractors[i]
         result = a.trajectory
+        if len(self.attractors) > 1:  # the chosen one in front, the others faded
+            order = np.argsort(self.owner == i, kind="stable")
+            data = {k: np.asarray(v)[order] for k, v in self.orbits.data.items()}
+            self.owner = self.owner[order]
+            chosen = self.owner == i
+            data["shade"] = (len(STATE_PALETTE) - 1 + self.owner
+                             + np.where(chosen, 0, len(self.attractors))).astype(np.int32)
+            self.orbits.data = data
         h = drawn(result.history)
         self.history.data = {"t": np.asarray(h["t"]) / result.params.period, "x": h["x"],
                              "v": h["v"], "Fm": h["Fm"], "shade": state_shades(h["state"])}
+        self._recent_periods(result)
         same = "" if result.code == file_code or len(self.attractors) > 1 else (
             f" (the file has {html.escape(file_code)} here: the start state differs)")
         self.summary.text = (f'<div style="font-size:13px">{html.escape(where)}<br>code '
@@ -250,6 +297,31 @@ class PointView:
                              f'<code class="command" style="font-size:11px">'
                              f"{html.escape(command)}</code></div>")
         self.copy.tags = [command]
+
+    def _recent_periods(self, result) -> None:
+        """x(t) and F_m(t) over the last periods the PNG draws (trajectory_plots
+        .shown_periods), as segments coloured by the meshing state at their start; the
+        time axis shows them, reset comes back to them."""
+        h = result.history
+        t = np.asarray(h["t"], float) / result.params.period
+        if t.size < 2:
+            self.recent.data = {k: [] for k in self.recent.data}
+            return
+        shown = shown_periods(result)
+        last = np.nonzero(t >= t[-1] - shown)[0]
+        a, b = last[:-1], last[1:]
+        state = np.asarray(h["state"])[a]
+        colours = np.array([STATE_COLOURS[int(c)] if 0 <= c < len(STATE_COLOURS)
+                            else "#000000" for c in state], dtype=object)
+        x, fm = np.asarray(h["x"], float), np.asarray(h["Fm"], float)
+        self.recent.data = {"t0": t[a], "t1": t[b], "x0": x[a], "x1": x[b], "f0": fm[a],
+                            "f1": fm[b], "colour": colours}
+        start = float(t[last[0]])
+        self.history_range.update(start=start, end=float(t[-1]), reset_start=start,
+                                  reset_end=float(t[-1]))
+        for fig, what in zip(self.history_figures, ("x", "meshing force F_m")):
+            fig.title.text = (f"{what} over the last {shown} periods (lines; zoom out for "
+                              f"all {t[-1] - t[0]:.0f} recorded, as dots)")
 
     def show_basin(self, basin_map, start: tuple) -> None:
         self.basin.show(basin_map, start)

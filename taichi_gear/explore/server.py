@@ -31,7 +31,7 @@ LOOPBACK = ("127.0.0.1", "localhost")
 #: Hosts that listen on every interface: the page may then be opened by any of the
 #: machine's names or addresses.
 EVERY_INTERFACE = ("0.0.0.0", "")
-DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep)\.(?:h5|png))"
+DOWNLOAD_PATTERN = r"/download/([0-9a-f]{16})/((?:trajectory|sweep|sweep_back)\.(?:h5|png))"
 #: How often Bokeh looks for sessions no tab uses, and how long one may stay unused: a
 #: closed tab's session, its results and its folder go within a few seconds.
 SESSION_CHECK_MS = 2000

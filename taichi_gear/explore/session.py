@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_gear.conventions import STATE_AXES
+from taichi_gear.conventions import KIND_UNRESOLVED, STATE_AXES
 from taichi_gear.errors import UserError
 from taichi_gear.plotting import cell_edges
 
@@ -196,7 +196,8 @@ def context(source: Source) -> str:
              if k not in shown]
     n = r.numerics
     steps = ("exact integrator" if n.integrator == "exact" else
-             f"RK4, S = {n.steps_per_period}" if n.steps_per_period else "RK4, S auto")
+             f"RK4, S = {n.steps_per_period} steps a period" if n.steps_per_period else
+             "RK4, S auto (the steps a period chosen from ω)")
     words = [", ".join(fixed), r.params.label(),
              f"{n.transient} + {n.record} mesh periods, {steps}, {n.counting} counting"]
     if source.kind == "map":
@@ -224,14 +225,28 @@ class Line:
 
     axis: object
     fixed: dict
+    direction: str = "up"  # up, down, or both (up, then down: hysteresis)
 
     def describe(self) -> str:
         fixed = ", ".join(f"{NAMES[k]} = {v:.6g}" for k, v in self.fixed.items())
+        back = " and back" if self.direction == "both" else ""
         return (f"{NAMES[self.axis.name]} from {self.axis.start:.6g} to "
-                f"{self.axis.stop:.6g} ({self.axis.num} points) at {fixed}")
+                f"{self.axis.stop:.6g}{back} ({self.axis.num} points) at {fixed}")
+
+    def axes(self) -> list:
+        """The axis of each sweep to run, in order: one, or up then down for both."""
+        from taichi_gear.axes import Axis
+
+        a = self.axis
+        down = Axis(a.name, a.stop, a.start, a.num)
+        return [a, down] if self.direction == "both" else [a]
 
 
-def line_of(source: Source, along: str, x, y) -> Line:
+#: The directions a line sweep may go.
+LINE_DIRECTIONS = ("up", "down", "both")
+
+
+def line_of(source: Source, along: str, x, y, direction: str = "up") -> Line:
     """The sweep along the row (``along = "row"``) or column (``"column"``) through the
     map cell at (x, y), over the map's whole axis, at most MAX_SWEEP_POINTS points."""
     from taichi_gear.axes import Axis
@@ -249,19 +264,24 @@ def line_of(source: Source, along: str, x, y) -> Line:
     if states:  # a sweep starts from the numerics' (x0, v0), not from a map's row of them
         raise RequestError(f"a sweep runs along a parameter from the numerics' initial "
                            f"state; this map's {states[0]} axis is an initial state")
-    axis = Axis(swept.name, float(swept.values[0]), float(swept.values[-1]),
-                min(swept.num, MAX_SWEEP_POINTS))
+    if direction not in LINE_DIRECTIONS:
+        raise RequestError(f"a sweep goes up, down or both, got {direction!r}")
+    lo, hi = float(np.min(swept.values)), float(np.max(swept.values))
+    if direction == "down":
+        lo, hi = hi, lo
+    axis = Axis(swept.name, lo, hi, min(swept.num, MAX_SWEEP_POINTS))
     fixed = {k: v for k, v in point.params.items() if k != swept.name}
-    return Line(axis, fixed)
+    return Line(axis, fixed, direction)
 
 
-def line_sweep(source: Source, line: Line, progress=None, stages=None):
-    """The followed SweepResult along ``line``, with the file's model and numerics;
-    ``progress`` gets (points done, points), ``stages`` (stages done, stages) of the
-    continuation of its orbits that follows (jobs.sweep.sweep)."""
+def line_sweep(source: Source, line: Line, progress=None, stages=None, axis=None):
+    """The followed SweepResult along ``line`` (or along ``axis``, one of its ``axes()``),
+    with the file's model and numerics; ``progress`` gets (points done, points),
+    ``stages`` (stages done, stages) of the continuation of its orbits that follows
+    (jobs.sweep.sweep)."""
     from taichi_gear.jobs.sweep import sweep
 
-    return sweep(line.axis, fixed=line.fixed, numerics=source.result.numerics,
+    return sweep(axis or line.axis, fixed=line.fixed, numerics=source.result.numerics,
                  progress=progress, branch_progress=stages, **model_options(source))
 
 
@@ -269,6 +289,8 @@ def line_sweep(source: Source, line: Line, progress=None, stages=None):
 MAX_ATTRACTORS = 8
 #: Cells a side of the basin of a clicked point ("basin of this point").
 BASIN_CELLS = 48
+#: The tiles it is computed in (progress is reported after each).
+BASIN_TILES = 8
 
 
 @dataclass(frozen=True)
@@ -281,6 +303,7 @@ class Attractor:
     start: tuple
     reached: int
     trajectory: object
+    settled: bool = True  # False: the map's run from these states did not settle
 
 
 def attractors_at(source: Source, point: Point) -> list[Attractor]:
@@ -310,9 +333,11 @@ def attractors_at(source: Source, point: Point) -> list[Attractor]:
         first = int(np.argmax(labels == label))
         start = (float(states[first, 0]), float(states[first, 1]))
         found.append((start, int((labels == label).sum()),
-                      inspect(source, replace(point, start=start))))
-    names = lettered([t.code for _, _, t in found])
-    return [Attractor(name, start, k, t) for name, (start, k, t) in zip(names, found)]
+                      inspect(source, replace(point, start=start)),
+                      run.classified.classification.kind[first] != KIND_UNRESOLVED))
+    names = lettered([t.code for _, _, t, _ in found])
+    return [Attractor(name, start, k, t, settled)
+            for name, (start, k, t, settled) in zip(names, found)]
 
 
 def basin_of(source: Source, point: Point, progress=None):
@@ -326,8 +351,11 @@ def basin_of(source: Source, point: Point, progress=None):
     box = source.result.ics.box if source.kind == "map" else IC_BOX
     x = Axis("x0", box[0], box[1], BASIN_CELLS)
     y = Axis("v0", box[2], box[3], BASIN_CELLS)
+    # in BASIN_TILES tiles, so that its progress shows as it goes (a map reports it after
+    # each tile, and its cells are the same in any tiling)
     return behaviour_map(x, y, fixed=dict(point.params), numerics=source.result.numerics,
-                         progress=progress, **model_options(source))
+                         progress=progress, tile_points=BASIN_CELLS ** 2 // BASIN_TILES,
+                         **model_options(source))
 
 
 def file_time(path) -> tuple | None:

@@ -3,14 +3,28 @@
 zoom (``view=x0,x1,y0,y1``, or ``view=x0,x1`` on a sweep). The page writes them as they
 change (URL_JS, in the browser), and a page opened at such an address shows that view.
 A value that is not a number, or a point outside the file, is refused on the page as a
-click would be."""
+click would be; so is a zoom that shows none of the file (one that shows more is cut to
+the file's range), and a value of a parameter the file holds fixed that is not the
+file's (``F=0.2`` on an ω sweep at F = 0.1)."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from taichi_gear.plotting import cell_edges
+
 from .session import RequestError, Source
+
+#: The parameters an address may name; one the file holds fixed must be the file's value
+#: to this relative tolerance (as the page writes it, with repr's digits).
+PARAMETERS = ("omega", "F", "eps")
+SAME_VALUE = 1e-9
+#: How far beyond the file's range a zoom may reach (a share of the range), as the page's
+#: own margins do; a zoom reaching farther is cut there.
+MARGIN = 0.05
 
 #: Rewrites the address from the inspected point (a ColumnDataSource of names and exact
 #: values) and the ranges, at most every 0.2 s (browsers throttle history changes).
@@ -71,4 +85,41 @@ def view_of_url(source: Source, arguments: dict) -> View:
         if any(lo >= hi for lo, hi in zip(zoom[::2], zoom[1::2])):
             raise RequestError(f"the address's view must go from low to high, got "
                                f"{args['view']!r}")
+        zoom = _within_file(source, names, zoom)
+    _fixed_as_in_file(source, names, args)
     return View(point, zoom)
+
+
+def _extent(source: Source, name: str) -> tuple:
+    """(low, high) of the file along ``name``: its cells' outer edges (a map), its
+    points' range (a sweep)."""
+    r = source.result
+    if source.kind == "map":
+        values = r.x.values if name == r.x.name else r.y.values
+        return tuple(sorted(cell_edges(values)))
+    return float(np.min(r.values)), float(np.max(r.values))
+
+
+def _within_file(source: Source, names: list, zoom: tuple) -> tuple:
+    """The zoom cut to the file's range (and MARGIN); one that shows none of the file is
+    refused."""
+    out = []
+    for name, lo, hi in zip(names, zoom[::2], zoom[1::2]):
+        low, high = _extent(source, name)
+        if hi <= low or lo >= high:
+            raise RequestError(f"the address's view of {name} [{lo:.6g}, {hi:.6g}] shows "
+                               f"none of the file's [{low:.6g}, {high:.6g}]")
+        margin = MARGIN * (high - low)
+        out += [max(lo, low - margin), min(hi, high + margin)]
+    return tuple(out)
+
+
+def _fixed_as_in_file(source: Source, names: list, args: dict) -> None:
+    """A parameter the address names that the file holds fixed must have its value."""
+    for name in PARAMETERS:
+        if name in names or name not in args:
+            continue
+        value, held = _number(name, args[name]), float(getattr(source.result.params, name))
+        if abs(value - held) > SAME_VALUE * max(abs(held), 1.0):
+            raise RequestError(f"the address gives {name} = {value:.6g}, but this file "
+                               f"holds {name} = {held:.6g} fixed")

@@ -2,6 +2,7 @@
 a large map it sends, and its command line."""
 
 import dataclasses
+import itertools
 import re
 import time
 
@@ -633,6 +634,7 @@ def test_the_sweep_diagrams_hover_reads_one_point_and_a_bifurcation_its_kind(tmp
 
 def test_a_map_with_several_initial_states_shows_its_attractor_count_as_the_png_does(tmp_path):
     from bokeh.document import Document
+    from bokeh.models import ColorBar, HoverTool
 
     from taichi_gear.axes import Axis
     from taichi_gear.explore.page import Page
@@ -651,6 +653,24 @@ def test_a_map_with_several_initial_states_shows_its_attractor_count_as_the_png_
     np.testing.assert_array_equal(counts, m.n_attractors)
     mapper = page.doc.get_model_by_name("attractor-map").renderers[0].glyph.color_mapper
     assert len(mapper.palette) == int(m.n_attractors.max()) and mapper.low == 0.5
+    # its colour bar ticks the whole counts only (it showed 1.5, 2.5, ...)
+    (bar,) = [b for b in page.doc.get_model_by_name("attractor-map").right
+              if isinstance(b, ColorBar)]
+    assert bar.ticker.interval == 1 and bar.formatter.format == "0"
+    # the 0-1 test's K reads "not run (periodic)" where it is NaN, not "NaN"
+    hover = next(t for t in page.doc.get_model_by_name("code-map").tools
+                 if isinstance(t, HoverTool))
+    assert ("0-1 test K", "@zero_one{custom}") in hover.tooltips
+    assert "not run (periodic)" in hover.formatters["@zero_one"].code
+    k = np.asarray(page.map_view.cells.data["zero_one"][0])
+    assert np.isnan(m.zero_one).any()  # periodic cells: the test did not run
+    np.testing.assert_array_equal(k, np.where(np.isfinite(m.zero_one), m.zero_one, -1.0))
+    # the header says what "S auto" is, for a file run by RK4 with its steps by ω
+    assert "exact integrator" in session.context(page.source)
+    rk4 = dataclasses.replace(page.source.result, numerics=dataclasses.replace(
+        m.numerics, integrator="rk4", steps_per_period=None))
+    assert "RK4, S auto (the steps a period chosen from ω)" in session.context(
+        dataclasses.replace(page.source, result=rk4))
 
 
 def test_a_closed_tab_s_running_sweep_stops_within_a_second(small, tmp_path):
@@ -731,7 +751,9 @@ def test_a_line_sweep_on_a_map_with_an_initial_state_axis_is_refused_and_the_pag
         tmp_path):
     """On an ω × x0 map a row is a sweep in ω, but its points start from the row's x0, which
     a sweep (from the numerics' start) cannot follow: refused with a message, and the page
-    is free for the next click. Reset goes back to the whole map, also after a zoom."""
+    is free for the next click (the page offers no sweep modes there: only a tampered
+    client asks). Reset goes back to the whole map, also after a zoom. A trajectory's
+    download is named by its start too, which tells the map's cells apart."""
     from types import SimpleNamespace
 
     from bokeh.document import Document
@@ -746,9 +768,14 @@ def test_a_line_sweep_on_a_map_with_an_initial_state_axis_is_refused_and_the_pag
     with pytest.raises(session.RequestError, match="x0 axis is an initial state"):
         session.line_of(source, "row", 1.0, 1.0)
     page = Page(Document(), source, tmp_path, executor=None)
+    assert page.mode.labels == ["inspect point"]
     page.mode.active = 1
     page._on_map_tap(SimpleNamespace(x=1.0, y=1.0))
     assert "initial state" in page.status.text and not page.busy
+    page.point, page.point_source = session.point_of(source, 1.0, 1.0), source
+    page.point_view.show(session.attractors_at(source, page.point), 1)
+    page._choose(0)
+    assert "trajectory_w1_F0.1_e0.25_x1_v0.h5" in page.point_view.links.text
     x_range = page.map_view.x_range
     x_range.update(start=0.9, end=1.0)
     assert (x_range.reset_start, x_range.reset_end) == pytest.approx((0.7, 1.3))
@@ -785,3 +812,188 @@ def test_the_phase_portraits_line_names_are_drawn_over_the_orbit_on_white(small,
     assert len(labels) == 4
     for label in labels:
         assert label.level == "overlay" and label.background_fill_color == "white"
+
+
+def test_an_address_that_shows_none_of_the_file_or_another_fixed_value_is_refused(
+        small, tmp_path):
+    """A zoom far beyond the map is cut to its range (and the page's 5% margin); one that
+    shows none of it is refused, naming both ranges; on a sweep at F = 0.13, ``F=0.2`` is
+    refused and ``F=0.13`` (the sweep's own, as the page writes it) is not."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.urls import view_of_url
+    from taichi_gear.jobs.sweep import sweep
+
+    source = session.open_source(small / "map.h5")
+
+    def ask(source, **query):
+        return view_of_url(source, {k: [v.encode()] for k, v in query.items()})
+
+    # the map: omega 0.5–1.5 in 6 cells (edges 0.4–1.6), F 0.05–0.2 in 4 (0.025–0.225)
+    zoom = ask(source, view="-100,100,-100,100").zoom
+    np.testing.assert_allclose(zoom, [0.4 - 0.06, 1.6 + 0.06, 0.025 - 0.01, 0.225 + 0.01])
+    assert ask(source, view="0.6,0.9,0.1,0.15").zoom == (0.6, 0.9, 0.1, 0.15)
+    with pytest.raises(session.RequestError, match=r"view of omega \[5, 6\] shows none of "
+                       r"the file's \[0.4, 1.6\]"):
+        ask(source, view="5,6,0.1,0.15")
+    path = tmp_path / "s.h5"
+    sweep(Axis("omega", 1.8, 1.74, 4), fixed={"F": 0.13, "eps": 0.25}, out=path,
+          transient=50, record=64)
+    line = session.open_source(path)
+    with pytest.raises(session.RequestError, match=r"gives F = 0.2, but this file holds "
+                       r"F = 0.13 fixed"):
+        ask(line, omega="1.76", F="0.2")
+    assert ask(line, omega="1.76", F=repr(0.13), eps="0.25").point == (1.76, None)
+
+
+def test_the_basin_of_a_point_reports_its_progress_as_it_goes(small):
+    """"Basin of this point" showed no progress until 100% (one tile): it runs in
+    BASIN_TILES tiles, each reported, and its cells are those of one tile."""
+    from taichi_gear.axes import Axis
+    from taichi_gear.jobs.maps import behaviour_map
+
+    source = session.open_source(small / "map.h5")
+    point = session.point_of(source, 1.0, 0.1)
+    reports = []
+    basin = session.basin_of(source, point, lambda done, total: reports.append((done, total)))
+    cells = session.BASIN_CELLS ** 2
+    assert len(reports) == session.BASIN_TILES and reports[-1] == (cells, cells)
+    assert [d for d, _ in reports] == sorted(d for d, _ in reports) and reports[0][0] < cells
+    box = source.result.ics.box
+    whole = behaviour_map(Axis("x0", box[0], box[1], session.BASIN_CELLS),
+                          Axis("v0", box[2], box[3], session.BASIN_CELLS),
+                          fixed=dict(point.params), numerics=source.result.numerics,
+                          tile_points=cells)
+    np.testing.assert_array_equal(basin.codes(), whole.codes())
+
+
+def test_states_that_did_not_settle_are_listed_apart_and_the_chosen_attractor_is_in_front(
+        small):
+    """On an --ics cell, "unresolved" was listed and drawn as an attractor over the others,
+    and choosing one did not show which: the unsettled states are counted in the list,
+    not drawn or offered; the chosen attractor is drawn last, the others faded; the key
+    says the portrait's colours are the attractors'."""
+    from taichi_gear.explore.point_view import PointView, faded
+
+    source = session.open_source(small / "map.h5")
+    runs = [session.inspect(source, session.point_of(source, w, 0.1)) for w in (0.7, 1.1)]
+    attractors = [session.Attractor("a", (0.0, 0.0), 5, runs[0]),
+                  session.Attractor("b", (0.1, 0.0), 3, runs[1]),
+                  session.Attractor("unresolved", (0.2, 0.0), 1, runs[1], settled=False)]
+    view = PointView(True, lambda i: None, lambda: None)
+    view.show(attractors, 9)
+    assert view.choice.labels == ["a", "b"] and [a.name for a in view.attractors] == ["a", "b"]
+    assert "1 of 9 initial states did not settle" in view.attractor_list.text
+    assert "one colour per attractor" in view.key.text
+    drawn = len(view.orbits.data["x"])
+    view.select(0, "here", "a", "taichi-gear trajectory")
+    shade = np.asarray(view.orbits.data["shade"])
+    palette = view.orbit_shades.palette
+    colour = [palette[int(k) + 1] for k in shade]  # the mapper's low is -1.5
+    assert len(shade) == drawn and view.owner[-1] == 0  # the chosen one drawn last
+    a, b = palette[-4:-2]  # the two attractors' colours, then their faded ones
+    assert list(palette[-2:]) == [faded(a), faded(b)]
+    assert {colour[k] for k in np.nonzero(view.owner == 0)[0]} == {a}
+    assert {colour[k] for k in np.nonzero(view.owner == 1)[0]} == {faded(b)}
+    # FADED = 0.3: 255 · 0.7 = 178.5, rounded to even; white stays white
+    assert faded("#000000") == "#b2b2b2" and faded("#ffffff") == "#ffffff"
+
+
+def test_the_histories_draw_the_last_periods_as_lines_coloured_by_state_as_the_png(small):
+    """x(t) and F_m(t) showed about 60 periods as thinned dots (F_m read as noise): the
+    last periods the PNG draws (trajectory_plots.shown_periods) come as segments at the
+    history's own resolution, coloured by the meshing state at their start, and the time
+    axis shows them; the whole history stays behind them, as dots."""
+    from taichi_gear.explore.point_view import PointView
+    from taichi_gear.plotting import STATE_COLOURS
+    from taichi_gear.trajectory_plots import shown_periods
+
+    source = session.open_source(small / "map.h5")
+    point = session.point_of(source, 1.1, 0.1)
+    run = session.inspect(source, point)
+    view = PointView(False, lambda i: None, lambda: None)
+    view.show([session.Attractor(run.code, point.start, 1, run)], 1)
+    view.select(0, "here", run.code, "taichi-gear trajectory")
+    t = np.asarray(run.history["t"]) / run.params.period
+    shown = shown_periods(run)
+    segments = view.recent.data
+    last = t >= t[-1] - shown
+    assert len(segments["t0"]) == last.sum() - 1  # every step of the last periods
+    np.testing.assert_array_equal(segments["x1"], np.asarray(run.history["x"])[last][1:])
+    np.testing.assert_array_equal(segments["f0"], np.asarray(run.history["Fm"])[last][:-1])
+    states = np.asarray(run.history["state"])[last][:-1]
+    assert list(segments["colour"]) == [STATE_COLOURS[int(s)] for s in states]
+    assert (view.history_range.start, view.history_range.end) == (t[last][0], t[-1])
+    assert len(view.history.data["t"]) > len(segments["t0"])  # the rest, as dots
+    assert f"over the last {shown} periods" in view.history_figures[1].title.text
+
+
+def test_a_line_sweep_goes_up_down_or_both_and_both_are_drawn_and_offered(small, tmp_path):
+    """Sweeps only went upward, so hysteresis could not be seen on the page: a row's sweep
+    goes up, down (from the high end, following downwards) or both (up, then back down);
+    both are drawn on the diagram, the way back in orange, the axis saying which is which,
+    and both files are offered, named by their direction."""
+    from bokeh.document import Document
+
+    from taichi_gear.explore.page import Page
+
+    source = session.open_source(small / "map.h5")
+    x, y = source.result.x.values, source.result.y.values
+    up, down, both = (session.line_of(source, "row", x[2], y[1], d) for d in
+                      ("up", "down", "both"))
+    assert (up.axis.start, up.axis.stop) == (x.min(), x.max())
+    assert (down.axis.start, down.axis.stop) == (x.max(), x.min())
+    assert [(a.start, a.stop) for a in both.axes()] == [(x.min(), x.max()),
+                                                       (x.max(), x.min())]
+    assert "and back" in both.describe()
+    with pytest.raises(session.RequestError, match="up, down or both"):
+        session.line_of(source, "row", x[2], y[1], "sideways")
+    from taichi_gear.jobs.sweep import sweep
+
+    # the sweeps line_sweep runs, without locating their bifurcations (quicker)
+    results = [sweep(a, fixed=both.fixed, numerics=source.result.numerics,
+                     bifurcations=False) for a in both.axes()]
+    assert [r.direction for r in results] == ["up", "down"]
+    np.testing.assert_allclose(results[1].values, results[0].values[::-1], rtol=0, atol=1e-15)
+    page = Page(Document(), source, tmp_path, executor=None)
+    assert page.direction.labels == ["up", "down", "both"] and page.direction.visible
+    page._show_sweep(both, time.monotonic(), results)
+    assert page.diagram.other is results[1]
+    assert "← downwards: orange" in page.diagram.panels[3].xaxis[0].axis_label
+    links = page.sweep_links.text
+    assert "sweep_back.h5" in links and "_up.h5" in links and "_down.h5" in links
+    assert page.sweep_source.result is results[0]
+
+
+def test_the_sweep_view_follows_the_pngs_conventions(tmp_path):
+    """The sweep view read much worse than the PNG (third explorer review, item 3): big red
+    dots hid the branches, the Σ keys sat on the data, no window labels, no direction, an
+    overflowing toolbar. Now: small black dots ringed in white; the keys in a line under
+    the panels; each window labelled where it fits (no two closer than WINDOW_LABEL_PX);
+    the direction on the axis; the toolbar above panel (a), in a row."""
+    from bokeh.document import Document
+    from bokeh.models import Label
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.diagram import WINDOW_LABEL_PX
+    from taichi_gear.explore.page import Page
+    from taichi_gear.jobs.sweep import sweep
+
+    s = sweep(Axis("omega", 1.8, 1.6, 24), fixed={"F": 0.13, "eps": 0.25},
+              out=tmp_path / "s.h5", **SHORT)
+    page = Page(Document(), session.open_source(tmp_path / "s.h5"), tmp_path, executor=None)
+    diagram = page.diagram
+    dots = page.doc.get_model_by_name("bifurcations")
+    assert dots.glyph.size == 6 and dots.glyph.fill_color == "#000000"
+    assert dots.glyph.line_color == "#ffffff"
+    key = page.doc.get_model_by_name("sweep-key").text
+    assert "Σp: x = +Ds" in key and "Σs: x = −Dd" in key
+    for panel in diagram.panels[1:3]:  # no key over the data
+        assert not [a for a in panel.center if isinstance(a, Label) and "Σ" in a.text]
+    labels = [a for a in diagram.panels[0].center if isinstance(a, Label)
+              and a.name == "window-label"]
+    assert labels and {a.text for a in labels} <= set(s.code)
+    room = WINDOW_LABEL_PX / diagram.width * float(np.ptp(s.values))
+    at = sorted(a.x for a in labels)
+    assert all(b - a >= room * (1 - 1e-9) for a, b in itertools.pairwise(at))
+    assert "← swept downwards" in diagram.panels[3].xaxis[0].axis_label
+    assert diagram.panels[0].toolbar_location == "above"

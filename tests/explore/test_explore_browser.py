@@ -203,7 +203,10 @@ def test_a_sweep_file_is_shown_and_a_click_inspects_its_point(files, browser, tm
 
 
 def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser, tmp_path):
-    with explorer_page(files / "map.h5", browser, tmp_path):
+    """A click outside the map gets an error line and the next click is answered; once the
+    server stops, the status line says that the connection is lost (it kept saying what
+    it had been computing, and clicks did nothing)."""
+    with explorer_page(files / "map.h5", browser, tmp_path) as server:
         x, y, codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
         # pan the view so that the left of the frame lies outside the map, then click there
         browser.execute_script(
@@ -221,6 +224,9 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
         point_to(browser, *frame_point(rect, frame, span, ey, x[4], y[3]), click=True)
         wait_for(lambda: f'<b class="code">{codes[3, 4]}</b>' in model_text(browser, "point-summary"),
                  120, what="the next request")
+        server.stop()
+        wait_for(lambda: "connection to the server is lost" in model_text(browser, "status"),
+                 30, what="the lost connection")
 
 
 @pytest.mark.parametrize("width, height", [(1600, 1000), (1280, 800)])
@@ -280,7 +286,11 @@ def test_a_cell_s_coexisting_attractors_are_listed_drawn_chosen_and_its_basin_co
                 what="the attractors")
             names = browser.execute_script(
                 "return Bokeh.documents[0].get_model_by_name('attractor-choice').labels")
-            assert len(names) == counts[row, col] and set(names) == reached, (names, listed)
+            # the states whose runs did not settle are listed apart, not as an attractor
+            settled = reached - {"unresolved"} or reached
+            assert len(names) == counts[row, col] - len(reached - settled), (names, listed)
+            assert set(names) == settled, (names, listed)
+            assert ("did not settle" in listed) == (settled != reached)
             shades = browser.execute_script(
                 "const p = Bokeh.documents[0].get_model_by_name('phase');"
                 "return [...new Set(p.renderers[0].data_source.data.shade)]")
@@ -297,6 +307,17 @@ def test_a_cell_s_coexisting_attractors_are_listed_drawn_chosen_and_its_basin_co
                 browser, "point-summary") and model_text(browser, "point-summary"), 20,
                 what="the second attractor")
             assert "--x0" in summary
+            # the chosen attractor is drawn in front (last) in its colour, the others in
+            # their faded colours (the second half of the palette)
+            shades = wait_for(lambda: (d := browser.execute_script(
+                "const r = Bokeh.documents[0].get_model_by_name('phase').renderers[0];"
+                "return [Array.from(r.data_source.data.shade),"
+                " r.glyph.fill_color.transform.palette]")) and d[0][-1] < d[0][0] and d,
+                20, what="the chosen attractor in front")
+            shade, palette = shades
+            base = len(palette) - 2 * len(names) - 1  # the shade of attractor 0's colour
+            assert shade[-1] == base + 1 and set(shade) == {base + 1, base + len(names)}
+            assert "one colour per attractor" in model_text(browser, "state-key")
             click_button(browser, "basin of this point")
             text = wait_for(lambda: "initial states;" in model_text(browser, "basin-text")
                             and model_text(browser, "basin-text"), 240, what="the basin")
