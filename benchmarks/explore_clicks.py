@@ -7,7 +7,9 @@ click finds every attractor of the cell; a 21-point sweep file) a fresh server i
 and the first click (cold: Taichi's start and the kernels loaded from the offline cache
 included) and ``--warm`` later clicks on other points are timed in the browser, from the
 click to the moment the inspected point's summary changes (the panel shown), with the
-server's own compute time that the status line reports beside them. Needs Chromium,
+server's own compute time that the status line reports beside them; then a click in one
+tab while another tab's sweep along a row runs (a short job behind a long one). Needs
+Chromium,
 chromedriver, Selenium and Bokeh (.ci/run installs them).
 """
 
@@ -82,6 +84,46 @@ def clicks(path: Path, warm: int, log: Path) -> list[tuple[float, float]]:
     return out
 
 
+def behind_a_sweep(path: Path, log: Path) -> tuple[float, float]:
+    """(click to panel in one tab while another tab's row sweep runs, that sweep's time
+    from its click to done) in seconds, on the map at ``path`` (warm: one click first)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        x, y = f["omega"][()], f["F"][()]
+    server = Explorer(path, log)
+    driver = start_browser(1280, 800)
+    doc = "Bokeh.documents[0].get_model_by_name"
+    try:
+        open_page(driver, server.url)
+        driver.execute_script(WATCH)
+        point_to(driver, *figure_point(driver, "code-map", x[3], y[3]), click=True)
+        wait_for(lambda: driver.execute_script("return window.panelShown"), 120, every=0.05)
+        sweeping = driver.current_window_handle
+        driver.execute_script(f"{doc}('mode').active = 1")
+        time.sleep(0.3)
+        started = time.monotonic()
+        point_to(driver, *figure_point(driver, "code-map", x[5], y[9]), click=True)
+        wait_for(lambda: "sweep of" in driver.execute_script(
+            f"return {doc}('sweep-status').text"), 60, every=0.05, what="the sweep")
+        time.sleep(1.0)  # well into its passes
+        driver.switch_to.new_window("tab")
+        open_page(driver, server.url)
+        driver.execute_script(WATCH)
+        begin = driver.execute_script("return performance.now()")
+        point_to(driver, *figure_point(driver, "code-map", x[12], y[6]), click=True)
+        shown = wait_for(lambda: driver.execute_script("return window.panelShown"), 300,
+                         every=0.01, what="the panel")
+        click = (shown - begin) / 1000
+        driver.switch_to.window(sweeping)
+        wait_for(lambda: "done" in driver.execute_script(
+            f"return {doc}('sweep-status').text"), 600, every=0.05, what="the sweep's end")
+        return click, time.monotonic() - started
+    finally:
+        driver.quit()
+        server.stop()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--warm", type=int, default=5)
@@ -98,6 +140,9 @@ def main() -> None:
             print(f"| {name} | {cold[0]:.2f} s ({cold[1]:.2f} s) | {np.median(warm[:, 0]):.2f} s "
                   f"[{warm[:, 0].min():.2f}–{warm[:, 0].max():.2f}] "
                   f"({np.median(warm[:, 1]):.2f} s) |")
+        click, sweep = behind_a_sweep(made["map"], folder / "behind.log")
+        print(f"\na click in one tab while another tab's row sweep runs: panel after "
+              f"{click:.2f} s (the sweep took {sweep:.1f} s from its click to done)")
 
 
 if __name__ == "__main__":

@@ -266,7 +266,7 @@ class Page:
         from its end state in the sweep."""
         self._inspect(event.x, None, self.sweep_source)
 
-    def _start(self, message: str) -> bool:
+    def _start(self, message: str, short: bool = False) -> bool:
         if self.busy:
             self.status.text = ("<b>busy:</b> this page is still computing; the new "
                                 "request was not started")
@@ -275,7 +275,8 @@ class Page:
         computing = f"<b>computing</b> {html.escape(message)} …"
         self.status.text = computing
         if getattr(self.executor, "busy", lambda: False)():
-            self.status.text = (f"<b>queued</b> behind another computation: "
+            soon = " (at its next step)" if short else ""
+            self.status.text = (f"<b>queued</b> behind another computation{soon}: "
                                 f"{html.escape(message)}")
             self.starting = computing  # shown once the compute thread takes it
         return True
@@ -304,9 +305,11 @@ class Page:
         except Exception:  # noqa: BLE001 - the session went away meanwhile
             self.closed = True
 
-    def _run(self, work, done, failed=None) -> None:
-        """``work()`` on the compute thread, then ``done(result)`` on this page's thread;
-        an error goes to the status line, and the page is free again either way."""
+    def _run(self, work, done, failed=None, short: bool = False) -> None:
+        """``work()`` on the compute thread (a ``short`` job before the long ones, and
+        inside a running one at its next step), then ``done(result)`` on this page's
+        thread; an error goes to the status line, and the page is free again either
+        way."""
         starting, self.starting = self.starting, None
 
         def started_work():
@@ -316,7 +319,7 @@ class Page:
                 self._later(partial(setattr, self.status, "text", starting))
             return work()
 
-        future = self.executor.submit(started_work)
+        future = self.executor.submit(started_work, short=short)
         self.pending.add(future)
 
         def finish(fut):
@@ -346,6 +349,9 @@ class Page:
         def progress(done, total):
             if self.closed:
                 raise PageClosed("the tab closed: the job stops")
+            # between two steps of this job: another tab's click runs now
+            if self.executor is not None:
+                self.executor.yield_to_short()
             now = time.monotonic()
             if now - last[0] < PROGRESS_EVERY and done < total:
                 return
@@ -365,11 +371,11 @@ class Page:
         several = source.kind == "map" and source.result.ics.count > 1
         what = (f"the attractors of {source.result.ics.count} initial states"
                 if several else "the trajectory")
-        if not self._start(f"{what} at {where}"):
+        if not self._start(f"{what} at {where}", short=True):
             return
         started = time.monotonic()
         self._run(lambda: session.attractors_at(source, point),
-                  partial(self._show_point, source, point, started))
+                  partial(self._show_point, source, point, started), short=True)
 
     @combined
     def _show_point(self, source, point, started, attractors) -> None:

@@ -13,12 +13,12 @@ page loads never pile up sessions and folders.
 from __future__ import annotations
 
 import os
-import queue
 import socket
 import sys
 import tempfile
 import threading
 import webbrowser
+from collections import deque
 from concurrent.futures import Future
 from functools import partial
 from pathlib import Path
@@ -43,43 +43,78 @@ class ServerError(RuntimeError, UserError):
 
 
 class ComputeThread:
-    """The one thread that runs every computation, in the order submitted. It is a daemon:
+    """The one thread that runs every computation: Taichi's kernels run on it alone. Long
+    jobs (sweeps, basins) run in the order submitted; a short one (a point's trajectory
+    or attractors) goes before them, and also runs inside a long one at its next step:
+    a long job calls :meth:`yield_to_short` between its launches (its progress reports),
+    so that a click in another tab does not wait for a whole sweep. It is a daemon:
     Ctrl-C stops the server at once, even with a sweep running."""
 
     def __init__(self):
-        self.jobs: queue.SimpleQueue = queue.SimpleQueue()
-        self.running = False
+        self.jobs: deque = deque()  # (future, fn): the long jobs
+        self.shorts: deque = deque()  # and the short ones
+        self.ready = threading.Condition()
+        self.running = False  # a job runs (a long one, or a short one on its own)
+        self.yielding = False  # short jobs run inside a long one now
         self.stopping = False
-        threading.Thread(target=self._work, name="taichi-gear-compute", daemon=True).start()
+        self.thread = threading.Thread(target=self._work, name="taichi-gear-compute",
+                                       daemon=True)
+        self.thread.start()
 
-    def submit(self, fn) -> Future:
+    def submit(self, fn, short: bool = False) -> Future:
         future: Future = Future()
-        self.jobs.put((future, fn))
+        with self.ready:
+            (self.shorts if short else self.jobs).append((future, fn))
+            self.ready.notify()
         return future
 
     def busy(self) -> bool:
-        """Whether a job runs or waits: a new one would queue behind it."""
-        return self.running or not self.jobs.empty()
+        """Whether a job runs or waits: a new one would wait (a short one only for the
+        short ones before it and the running job's next step)."""
+        return self.running or bool(self.jobs) or bool(self.shorts)
 
     def stop(self) -> None:
         """Take no more jobs (the server stops): a queued one is cancelled, not started."""
         self.stopping = True
 
+    def yield_to_short(self) -> None:
+        """Run the short jobs queued meanwhile, now (called by a long job between its
+        steps, on this thread; elsewhere, or inside a short job, it does nothing)."""
+        if threading.current_thread() is not self.thread or self.yielding:
+            return
+        self.yielding = True
+        try:
+            while True:
+                with self.ready:
+                    if not self.shorts:
+                        return
+                    future, fn = self.shorts.popleft()
+                self._run(future, fn)
+        finally:
+            self.yielding = False
+
     def _work(self) -> None:
         while True:
-            future, fn = self.jobs.get()
-            if self.stopping:
-                future.cancel()
-            if not future.set_running_or_notify_cancel():
-                continue
+            with self.ready:
+                while not (self.shorts or self.jobs):
+                    self.ready.wait()
+                future, fn = (self.shorts or self.jobs).popleft()
             self.running = True
             try:
-                future.set_result(fn())
-            except BaseException as err:  # noqa: BLE001 - handed to the page
-                future.set_exception(err)
+                self._run(future, fn)
             finally:
                 self.running = False
                 del future, fn  # an idle thread holds no closed tab's page
+
+    def _run(self, future: Future, fn) -> None:
+        if self.stopping:
+            future.cancel()
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            future.set_result(fn())
+        except BaseException as err:  # noqa: BLE001 - handed to the page
+            future.set_exception(err)
 
 
 def page_hosts(host: str) -> list[str]:
@@ -118,8 +153,8 @@ def download_handler(executor):
             if page is None:
                 raise HTTPError(404)
             try:
-                found = await asyncio.wrap_future(executor.submit(
-                    partial(page.download_file, name)))
+                found = await asyncio.wrap_future(executor.submit(  # a short job
+                    partial(page.download_file, name), short=True))
             except (OSError, ValueError) as err:
                 raise HTTPError(500, reason=str(err)[:200]) from None
             if found is None:

@@ -997,3 +997,96 @@ def test_the_sweep_view_follows_the_pngs_conventions(tmp_path):
     assert all(b - a >= room * (1 - 1e-9) for a, b in itertools.pairwise(at))
     assert "← swept downwards" in diagram.panels[3].xaxis[0].axis_label
     assert diagram.panels[0].toolbar_location == "above"
+
+
+def test_short_jobs_go_before_long_ones_and_inside_a_running_one_at_its_next_step():
+    """The compute thread (explore.server.ComputeThread): a short job waits neither for
+    the long jobs queued nor for a long one running past its next yield_to_short; a long
+    job that never yields makes it wait; outside the thread, yield_to_short does nothing."""
+    import threading
+
+    from taichi_gear.explore.server import ComputeThread
+
+    executor = ComputeThread()
+    order, stop = [], threading.Event()
+
+    def long_job(name, yields=True):
+        def run():
+            order.append(f"{name} starts")
+            while not stop.wait(0.02):
+                if yields:
+                    executor.yield_to_short()
+            order.append(f"{name} ends")
+            return name
+        return run
+
+    first = executor.submit(long_job("sweep"))
+    time.sleep(0.1)
+    queued = executor.submit(long_job("basin"))
+    short = executor.submit(lambda: order.append("click") or "click", short=True)
+    assert short.result(timeout=5) == "click" and not first.done()
+    assert order == ["sweep starts", "click"] and executor.busy()
+    executor.yield_to_short()  # not on the compute thread: nothing happens
+    stop.set()
+    assert (first.result(5), queued.result(5)) == ("sweep", "basin")
+    stop.clear()
+    blocking = executor.submit(long_job("no yields", yields=False))
+    time.sleep(0.1)
+    waiting = executor.submit(lambda: "click", short=True)
+    time.sleep(0.2)
+    assert not waiting.done()  # it waits for a job that does not yield
+    stop.set()
+    assert (blocking.result(5), waiting.result(5)) == ("no yields", "click")
+
+
+@pytest.mark.slow
+def test_a_click_in_another_tab_runs_at_the_next_step_of_a_running_sweep(small, tmp_path):
+    """One compute thread ran everything in order: a 0.02 s trajectory waited 16.5 s
+    behind another tab's row sweep. A point's inspection is a short job: it runs before
+    the long ones waiting, and inside a running sweep at the sweep's next step (its
+    progress report), so it is answered while the sweep still runs; the sweep then goes
+    on to the same result."""
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    from taichi_gear.axes import Axis
+    from taichi_gear.explore.page import Page
+    from taichi_gear.explore.server import ComputeThread
+    from taichi_gear.jobs.maps import behaviour_map
+
+    behaviour_map(Axis("omega", 0.3, 2.0, 100), Axis("F", 0.05, 0.2, 2), out=tmp_path / "m.h5",
+                  **SHORT)
+    executor = ComputeThread()
+    warm = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)
+    warm.mode.active = 1
+    warm._on_map_tap(SimpleNamespace(x=1.0, y=0.1))  # the kernels compiled first
+    while executor.busy():
+        time.sleep(0.05)
+    warm.mode.active = 0
+    warm._inspect(1.0, 0.1)
+    while executor.busy():
+        time.sleep(0.05)
+    sweeping = Page(Document(), session.open_source(tmp_path / "m.h5"), tmp_path, executor)
+    sweeping.mode.active = 1
+    started = time.monotonic()
+    sweeping._on_map_tap(SimpleNamespace(x=1.0, y=0.1))
+    (sweep,) = sweeping.pending  # the jobs' futures (a page learns of them on its thread)
+    time.sleep(0.5)
+    clicking = Page(Document(), session.open_source(small / "map.h5"), tmp_path, executor)
+    asked = time.monotonic()
+    clicking._inspect(1.1, 0.15)
+    assert "queued" in clicking.status.text and "at its next step" in clicking.status.text
+    (click,) = clicking.pending
+    (attractor,) = click.result(timeout=60)
+    answered = time.monotonic()
+    assert not sweep.done()  # answered while the sweep runs
+    results = sweep.result(timeout=120)
+    print(f"the click answered {answered - asked:.2f} s after it was made, the sweep done "
+          f"{time.monotonic() - started:.1f} s after it started")
+    point = session.point_of(clicking.source, 1.1, 0.15)
+    assert attractor.trajectory.code == session.inspect(clicking.source, point).code
+    line = session.line_of(sweeping.source, "row", 1.0, 0.1)
+    alone = session.line_sweep(sweeping.source, line)
+    np.testing.assert_array_equal(results[0].code, alone.code)  # the same sweep
+    np.testing.assert_array_equal(results[0].tle, alone.tle)
