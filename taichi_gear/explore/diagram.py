@@ -48,10 +48,12 @@ def _invisible(fig, x, y, width, height, source, name):
 
 class SweepDiagram:
     """The four panels of ``result`` (a SweepResult); ``on_tap(event)`` is called for a
-    click on any of them; ``link`` (a MapView, or None) gets the hover's cell frame."""
+    click on any of them; ``link`` (a MapView, or None) gets the hover's cell frame;
+    ``other``: the same line swept the other way, drawn over it; ``scale``: of the
+    panels' heights (a window lower than 800 px)."""
 
     def __init__(self, result, on_tap, size: str = "page", link=None, map_result=None,
-                 other=None):
+                 other=None, scale: float = 1.0):
         from bokeh.events import Tap
         from bokeh.layouts import column
         from bokeh.models import Div, Span
@@ -60,6 +62,7 @@ class SweepDiagram:
         self.result = r = result
         self.other = other  # the same line swept the other way (hysteresis), or None
         self.width, heights = SIZES[size]
+        heights = [max(int(h * scale), 20) for h in heights]  # a smaller window: lower
         self.top = heights[0] - 3  # panel (a)'s top, in pixels from the frame's bottom
         sym = session.NAMES[r.param]
         self.panels = []

@@ -180,7 +180,7 @@ class MapView:
                             line_width=3, line_alpha=0.9, visible=False)
                 fig.add_layout(span)
                 self.markers.append(span)
-        self.legend = Div(name="legend", text=legend_html(colours, labels), width=200)
+        self.legend = Div(name="legend", text=legend_html(colours, labels), width=160)
         self.note = Div(name="map-note", text=self._note(r), width=420)
 
     @property
@@ -257,6 +257,13 @@ class MapView:
         if np.isfinite(result.tle).any():
             self.zero = zero_line(self.figures[1], data["xval"][0][0],
                                   data["yval"][0][:, 0], data["tle"][0])
+
+    def fit(self, width: int, height: int) -> None:
+        """Each map's frame of ``width`` × ``height`` pixels (the page's share of the
+        window: page.fitted_sizes)."""
+        for fig in self.all_figures:
+            fig.update(frame_width=int(width), frame_height=int(height))
+        self.note.width = int(width)
 
     def cell_size(self, result) -> tuple[float, float]:
         """The width and height of a cell (for the highlight of a linked sweep's point)."""

@@ -51,6 +51,42 @@ PAGES: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 SHORT_NAMES = {"omega": "w", "F": "F", "eps": "e", "x0": "x", "v0": "v"}
 #: What a click does on a map, by the mode button's index.
 CLICK_MODES = {0: None, 1: "row", 2: "column"}
+#: What the page around the maps takes of the window, in pixels (as Chromium lays it out:
+#: tests/explore/test_explore_browser.py checks it at four window sizes): across, the
+#: point panel, the legend and the map's axis and toolbar; down, the header, the controls
+#: and status lines, the tabs and the map's title and axis; and what the point panel
+#: takes down besides its portrait.
+AROUND_MAP = (830, 259)
+AROUND_PORTRAIT = 450
+#: The least and largest map frame (width, height), and portrait height, in pixels.
+MAP_FRAME = ((200, 1400), (200, 1000))
+PORTRAIT = (100, 320)
+#: The portrait's height in a window of 1280 × 800 (the sweep tab's panels are scaled
+#: from theirs by the portrait's height against it).
+PORTRAIT_AT_800 = 207
+
+
+def fitted_sizes(width: int, height: int) -> tuple[int, int, int]:
+    """(map frame width, map frame height, portrait height) for a window of ``width`` ×
+    ``height`` pixels: the maps as large as the window leaves them, the point panel's
+    figures as high as it allows."""
+    def clamp(value, limits):
+        return int(min(max(value, limits[0]), limits[1]))
+
+    return (clamp(width - AROUND_MAP[0], MAP_FRAME[0]),
+            clamp(height - AROUND_MAP[1], MAP_FRAME[1]),
+            clamp(height - AROUND_PORTRAIT, PORTRAIT))
+
+
+#: Sends the window's size to the server once the page is shown and after each resize.
+VIEWPORT_JS = """
+const send = () => { viewport.data = {w: [window.innerWidth], h: [window.innerHeight]}; };
+send();
+window.addEventListener("resize", () => {
+  clearTimeout(window.taichiGearFit);
+  window.taichiGearFit = setTimeout(send, 200);
+});
+"""
 #: The status lines' height in pixels (one line of text) and their style sheet (Bokeh's
 #: Div draws its text in a .bk-clearfix block inside its shadow root).
 STATUS_HEIGHT = 18
@@ -141,14 +177,39 @@ class Page:
         self.sweep_links = Div(name="sweep-downloads", text="", sizing_mode="stretch_width",
                                min_width=240, height=STATUS_HEIGHT, stylesheets=[STATUS_CSS])
         self.mode = None
+        self.portrait = PORTRAIT_AT_800  # until the browser says the window's size
         several = source.kind == "map" and source.result.ics.count > 1
         self.point_view = PointView(several, self._choose, self._basin,
                                     sweeps=source.kind == "map")
         self.summary = self.point_view.summary
         doc.title = f"taichi-gear explore {source.path.name}"
         doc.add_root(self._layout())
+        self._fit_to_window()
         self._say_when_disconnected()
         self._follow_url()
+
+    def _fit_to_window(self) -> None:
+        """The page fills the window: the browser sends its size (VIEWPORT_JS) when the
+        page is shown and when it changes, and the maps and the point panel's figures
+        take the sizes fitted to it (fitted_sizes)."""
+        from bokeh.models import ColumnDataSource, CustomJS
+
+        self.viewport = ColumnDataSource({"w": [0], "h": [0]}, name="viewport")
+        self.doc.add_root(self.viewport)  # in the document, so that its changes come back
+        self.viewport.on_change("data", lambda _a, _old, new: self.fit(new["w"][0],
+                                                                       new["h"][0]))
+        self.doc.js_on_event("document_ready", CustomJS(args={"viewport": self.viewport},
+                                                        code=VIEWPORT_JS))
+
+    def fit(self, width, height) -> None:
+        """The figures' sizes for a window of ``width`` × ``height`` pixels."""
+        if not (width and height):
+            return
+        map_width, map_height, portrait = fitted_sizes(int(width), int(height))
+        self.portrait = portrait
+        if self.map_view is not None:
+            self.map_view.fit(map_width, map_height)
+        self.point_view.fit(portrait)
 
     def _say_when_disconnected(self) -> None:
         """When the page loses its server (stopped, or the network gone), its status lines
@@ -506,7 +567,8 @@ class Page:
         self.sweep_source = session.Source(Path(f"{stem}.h5"), "sweep", result)
         self.diagram = SweepDiagram(result, self._on_line_tap, size="compact",
                                     link=self.map_view, map_result=self.source.result,
-                                    other=results[1] if both else None)
+                                    other=results[1] if both else None,
+                                    scale=min(max(self.portrait / PORTRAIT_AT_800, 0.5), 1.0))
         self.point_view.show_sweep(self.diagram.layout)
 
     # ------------------------------------------------------------------ the file

@@ -206,6 +206,16 @@ class PointView:
         self.phase = phase
         return phase
 
+    def fit(self, height: int) -> None:
+        """The portrait's and the histories' frames ``height`` pixels high (the page's
+        share of the window: page.fitted_sizes)."""
+        self.phase.frame_height = int(height)
+        for fig in self.history_figures:
+            fig.frame_height = int(height)
+        for name, (_span, label) in self.lines.items():  # the Ds names at the top
+            if name in ("p", "q"):
+                label.y = int(height) - 14
+
     def layout(self):
         from bokeh.layouts import column, row
 

@@ -16,7 +16,6 @@ from browser import (
     deep_rects,
     deep_text,
     figure_point,
-    frame_point,
     model_text,
     need_browser,
     open_page,
@@ -63,7 +62,8 @@ def explorer_page(path, browser, tmp_path):
 
 
 def map_geometry(path):
-    from taichi_gear.explore.page import FRAME
+    """The map file's axes, its codes and TLE by cell, and its cells' outer edges (the
+    page's own positions come from its figures: figure_point)."""
     from taichi_gear.plotting import cell_edges
 
     with h5py.File(path, "r") as f:
@@ -71,17 +71,16 @@ def map_geometry(path):
         codes = [c.decode() for c in f["code_table"][()]]
         table = np.array(codes + [""], dtype=object)[f["code"][()]]
         tle = f["tle"][()]
-    return x, y, table, tle, cell_edges(x), cell_edges(y), FRAME
+    return x, y, table, tle, cell_edges(x), cell_edges(y)
 
 
 def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, browser, tmp_path):
     import urllib.request
 
     with explorer_page(files / "map.h5", browser, tmp_path) as server:
-        x, y, codes, tle, ex, ey, frame = map_geometry(files / "map.h5")
-        rect = deep_rects(browser, ".code-map")[0]
+        x, y, codes, tle, _ex, _ey = map_geometry(files / "map.h5")
         row, col = 10, 6
-        px, py = frame_point(rect, frame, ex, ey, x[col], y[row])
+        px, py = figure_point(browser, "code-map", x[col], y[row])
         point_to(browser, px, py)
         tip = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip") if "code" in t],
                        10, what="the hover readout")[0]
@@ -106,7 +105,7 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         assert f'download="{name}.h5"' in links and f'download="{name}.png"' in links
         time.sleep(0.2)
         started = time.monotonic()
-        px2, py2 = frame_point(rect, frame, ex, ey, x[15], y[4])
+        px2, py2 = figure_point(browser, "code-map", x[15], y[4])
         point_to(browser, px2, py2, click=True)
         wait_for(lambda: f'<b class="code">{codes[4, 15]}</b>' in model_text(browser, "point-summary"),
                  60, what="the second trajectory")
@@ -135,7 +134,7 @@ def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, 
     import urllib.request
 
     with explorer_page(files / "map.h5", browser, tmp_path) as server:
-        x, y, _codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
+        x, y, _codes, _tle, ex, ey = map_geometry(files / "map.h5")
         buttons = deep_rects(browser, ".bk-btn")
         labels = deep_text(browser, ".bk-btn")
         row_button = buttons[labels.index("sweep along row")]
@@ -144,8 +143,7 @@ def test_a_sweep_along_a_row_is_a_linked_diagram_beside_the_map(files, browser, 
         wait_for(lambda: browser.execute_script(
             "return Bokeh.documents[0].get_model_by_name('mode').active") == 1, 10,
             what="the mode switch")
-        rect = deep_rects(browser, ".code-map")[0]
-        point_to(browser, *frame_point(rect, frame, ex, ey, x[10], y[3]), click=True)
+        point_to(browser, *figure_point(browser, "code-map", x[10], y[3]), click=True)
         wait_for(lambda: "points (" in model_text(browser, "sweep-status")
                  or "done" in model_text(browser, "sweep-status"), 60, what="the progress")
         done = wait_for(lambda: "done" in model_text(browser, "sweep-status")
@@ -207,21 +205,19 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
     server stops, the status line says that the connection is lost (it kept saying what
     it had been computing, and clicks did nothing)."""
     with explorer_page(files / "map.h5", browser, tmp_path) as server:
-        x, y, codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
+        x, y, codes, _tle, ex, _ey = map_geometry(files / "map.h5")
         # pan the view so that the left of the frame lies outside the map, then click there
         browser.execute_script(
             "const f = Bokeh.documents[0].get_model_by_name('code-map');"
             "f.x_range.start = arguments[0]; f.x_range.end = arguments[1];",
             ex[0] - (ex[1] - ex[0]), ex[1])
         time.sleep(0.5)
-        rect = deep_rects(browser, ".code-map")[0]
         outside = ex[0] - 0.5 * (ex[1] - ex[0])
-        span = (ex[0] - (ex[1] - ex[0]), ex[1])
-        point_to(browser, *frame_point(rect, frame, span, ey, outside, y[3]), click=True)
+        point_to(browser, *figure_point(browser, "code-map", outside, y[3]), click=True)
         message = wait_for(lambda: "error" in model_text(browser, "status")
                            and model_text(browser, "status"), 30, what="the error")
         assert "is outside the file" in message and "range" in message
-        point_to(browser, *frame_point(rect, frame, span, ey, x[4], y[3]), click=True)
+        point_to(browser, *figure_point(browser, "code-map", x[4], y[3]), click=True)
         wait_for(lambda: f'<b class="code">{codes[3, 4]}</b>' in model_text(browser, "point-summary"),
                  120, what="the next request")
         server.stop()
@@ -229,30 +225,67 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
                  30, what="the lost connection")
 
 
-@pytest.mark.parametrize("width, height", [(1600, 1000), (1280, 800)])
-def test_the_maps_the_point_panel_the_status_and_the_downloads_fit_one_screen(
+def boxes_outside(browser, selectors) -> list:
+    """The selectors' boxes that reach beyond the window (an empty list: all in view)."""
+    inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+    out = []
+    for selector in selectors:
+        boxes = deep_rects(browser, selector)
+        assert boxes, selector
+        left, top, w, h = boxes[0]
+        if left < 0 or top < 0 or left + w > inner[0] + 0.5 or top + h > inner[1] + 0.5:
+            out.append((selector, [round(v) for v in boxes[0]], inner))
+    return out
+
+
+def map_frame(browser) -> tuple:
+    return tuple(browser.execute_script(
+        "const v = Bokeh.index.find_one(Bokeh.documents[0].get_model_by_name('code-map'));"
+        "return [v.frame.bbox.width, v.frame.bbox.height]"))
+
+
+@pytest.mark.parametrize("width, height", [(1024, 700), (1280, 800), (1600, 1000),
+                                           (1920, 1080)])
+def test_the_page_fills_the_window_and_every_box_stays_in_it_after_each_step(
         files, browser, tmp_path, width, height):
-    """After a click, the code map, the inspected point's panel with its downloads, and
-    the status line all lie inside the window: nothing needs scrolling."""
+    """The map was 420 × 320 px at any window size (half of a 1600 × 1000 screen empty,
+    the point panel cut off at 1024 × 700). The maps now take what the window leaves them
+    (page.fitted_sizes), and the code map, the point panel with its downloads and the
+    status line lie inside the window on load, after a click and after a row sweep:
+    nothing needs scrolling. The map's area at each size is printed."""
+    from taichi_gear.explore.page import fitted_sizes
+
     browser.set_window_size(width, height)
+    shown = (".code-map", ".status", ".bk-Tabs")
     try:
         with explorer_page(files / "map.h5", browser, tmp_path):
-            x, y, codes, _tle, ex, ey, frame = map_geometry(files / "map.h5")
-            rect = deep_rects(browser, ".code-map")[0]
-            point_to(browser, *frame_point(rect, frame, ex, ey, x[6], y[10]), click=True)
+            x, y, codes, _tle, _ex, _ey = map_geometry(files / "map.h5")
+            inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+            expected = fitted_sizes(*inner)[:2]
+            frame = wait_for(lambda: (f := map_frame(browser)) == expected and f, 20,
+                             what="the map fitted to the window")
+            print(f"window {width} × {height} (inner {inner[0]} × {inner[1]}): map frame "
+                  f"{frame[0]:.0f} × {frame[1]:.0f} px = {frame[0] * frame[1] / 1e3:.0f} "
+                  "thousand px²")
+            assert not boxes_outside(browser, shown), boxes_outside(browser, shown)
+            point_to(browser, *figure_point(browser, "code-map", x[6], y[10]), click=True)
             wait_for(lambda: f'<b class="code">{codes[10, 6]}</b>' in model_text(
                 browser, "point-summary"), 120, what="the trajectory")
             time.sleep(0.5)
-            inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
-            for selector in (".code-map", ".point-summary", ".point-downloads", ".status",
-                             ".bk-Tabs", ".phase"):
-                boxes = deep_rects(browser, selector)
-                assert boxes, selector
-                left, top, w, h = boxes[0]
-                assert left >= 0 and top >= 0, (selector, boxes[0])
-                assert left + w <= inner[0] and top + h <= inner[1], (selector, boxes[0],
-                                                                      inner)
+            after = (*shown, ".point-summary", ".point-downloads", ".phase")
+            assert not boxes_outside(browser, after), boxes_outside(browser, after)
             screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)  # docs/EXPLORE.md
+            if (width, height) == (1024, 700):  # a sweep too, at the smallest size
+                browser.execute_script(
+                    "Bokeh.documents[0].get_model_by_name('mode').active = 1")
+                time.sleep(0.3)
+                point_to(browser, *figure_point(browser, "code-map", x[10], y[3]),
+                         click=True)
+                wait_for(lambda: "done" in model_text(browser, "sweep-status"), 240,
+                         what="the sweep")
+                time.sleep(0.5)
+                swept = (*shown, ".sweep-diagram", ".sweep-tle")
+                assert not boxes_outside(browser, swept), boxes_outside(browser, swept)
     finally:
         browser.set_window_size(1500, 1500)
 
@@ -344,7 +377,7 @@ def test_the_point_and_zoom_live_in_the_address_and_the_command_can_be_copied(
     from urllib.parse import parse_qs, urlparse
 
     path = files / "map.h5"
-    x, y, codes, _tle, _ex, _ey, _frame = map_geometry(path)
+    x, y, codes, _tle, _ex, _ey = map_geometry(path)
     server = Explorer(path, tmp_path / "server.log")
     try:
         view = [x[3], x[12], y[2], y[12]]
