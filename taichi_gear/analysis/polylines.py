@@ -79,12 +79,13 @@ def refine_polylines(plane: Plane, curves: list, tol: float = POLYLINE_TOL) -> R
 
     Where the midpoint cannot be solved, the segment crosses a corner of its curve (its
     orbit grazes there and the period map is not smooth; the hyperplanes near the middle
-    miss the curve): the points a quarter of it from each end are tried once, and each
-    found is put in, so that the part across the corner is shorter; that part is left as
-    it is and not checked, as is a segment at most SHORTEST_SEGMENT · tol long whose point
+    miss the curve): the points a quarter of it from each end are tried once, and the
+    first found is put in, so that the part across the corner is shorter; that part is
+    left as it is and not checked, as is a segment at most SHORTEST_SEGMENT · tol long whose point
     is still farther than ``tol`` (a corner, or its points' own error where the curve is
-    ill-conditioned). Each curve's ``checked`` then says, per point, whether the segment
-    to the next was checked within ``tol``. The points come with their multipliers, codes
+    ill-conditioned), and as are the segments left when REFINE_ROUNDS or
+    MAX_REFINED_POINTS run out. Each curve's ``checked`` then says, per point, whether
+    the segment to the next was checked within ``tol``. The points come with their multipliers, codes
     and stability, as the walk's do."""
     before = sum(c.y.shape[0] for c in curves)
     # what to solve: (curve, segment, where along it, whether a failure there may be

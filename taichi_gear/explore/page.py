@@ -101,7 +101,7 @@ CONNECTION_LOST_JS = """
 const gone = '<span style="color:#b71c1c"><b>the connection to the server is lost</b>: ' +
   'nothing more will be computed here; start the explorer again and reload the page</span>';
 status.text = gone;
-if (sweep_status.text.includes('computing') || sweep_status.text.includes('queued')) {
+if (!sweep_status.text.startsWith('<b>')) {  // a progress line: it will not go on
   sweep_status.text = '';
 }
 """
@@ -380,7 +380,9 @@ class Page:
                 self._later(partial(setattr, self.status, "text", starting))
             return work()
 
-        future = self.executor.submit(started_work, short=short)
+        future = (self.executor.submit(started_work, short=short)
+                  if hasattr(self.executor, "yield_to_short")  # server.ComputeThread
+                  else self.executor.submit(started_work))
         self.pending.add(future)
 
         def finish(fut):
@@ -411,7 +413,7 @@ class Page:
             if self.closed:
                 raise PageClosed("the tab closed: the job stops")
             # between two steps of this job: another tab's click runs now
-            if self.executor is not None:
+            if hasattr(self.executor, "yield_to_short"):  # server.ComputeThread
                 self.executor.yield_to_short()
             now = time.monotonic()
             if now - last[0] < PROGRESS_EVERY and done < total:
@@ -542,8 +544,7 @@ class Page:
         stages = self._stopper(lambda done, total: (
             f"sweep of {what}: continuing its orbits, stage {done} of {total}"))
         started = time.monotonic()
-        self._run(lambda: [session.line_sweep(self.source, line, points, stages, axis)
-                           for axis in line.axes()],
+        self._run(lambda: session.line_sweeps(self.source, line, points, stages),
                   partial(self._show_sweep, line, started))
 
     @combined
@@ -557,8 +558,11 @@ class Page:
                                   f"located, in {seconds:.1f} s")
         self.status.text = f"swept {html.escape(line.describe())}"
         stem = f"sweep_{line.axis.name}_{_names(line.fixed)}"
-        self._offer(self.sweep_links, "sweep", result, stem + (f"_{result.direction}"
-                                                                if both else ""))
+        # named by the way it went: up is the default, unnamed
+        self._offer(self.sweep_links, "sweep", result,
+                    stem + (f"_{result.direction}" if both or result.direction != "up"
+                            else ""))
+        self.computed.pop("sweep_back", None)  # an earlier sweep's way back goes
         if both:  # the way back too, its links after the first's
             first = self.sweep_links.text
             self._offer(self.sweep_links, "sweep_back", results[1],

@@ -269,7 +269,10 @@ class PointView:
             f"<td>{a.reached} of {total}</td></tr>" for a, c in zip(attractors, colours))
         rest = sum(a.reached for a in unsettled)
         rest = (f"<br>{rest} of {total} initial states did not settle in the map's periods "
-                "(unresolved): not drawn" if rest else "")
+                "(unresolved): not drawn" if rest else
+                f"<br>none of the {total} initial states settled in the map's periods "
+                "(unresolved): drawn as they ended" if not any(a.settled for a in attractors)
+                else "")
         self.attractor_list.text = (
             f'<div style="font-size:12px">{len(attractors)} attractor'
             f'{"s" if several else ""} reached from {total} initial states:'

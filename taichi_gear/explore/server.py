@@ -79,7 +79,8 @@ class ComputeThread:
 
     def yield_to_short(self) -> None:
         """Run the short jobs queued meanwhile, now (called by a long job between its
-        steps, on this thread; elsewhere, or inside a short job, it does nothing)."""
+        steps, on this thread; elsewhere, or inside a short job that a yield runs, it
+        does nothing; the short jobs do not call it)."""
         if threading.current_thread() is not self.thread or self.yielding:
             return
         self.yielding = True

@@ -274,15 +274,34 @@ def line_of(source: Source, along: str, x, y, direction: str = "up") -> Line:
     return Line(axis, fixed, direction)
 
 
-def line_sweep(source: Source, line: Line, progress=None, stages=None, axis=None):
+def line_sweep(source: Source, line: Line, progress=None, stages=None, axis=None,
+               start: tuple | None = None):
     """The followed SweepResult along ``line`` (or along ``axis``, one of its ``axes()``),
-    with the file's model and numerics; ``progress`` gets (points done, points),
-    ``stages`` (stages done, stages) of the continuation of its orbits that follows
-    (jobs.sweep.sweep)."""
+    with the file's model and numerics, from the numerics' (x0, v0) or ``start``;
+    ``progress`` gets (points done, points), ``stages`` (stages done, stages) of the
+    continuation of its orbits that follows (jobs.sweep.sweep)."""
     from taichi_gear.jobs.sweep import sweep
 
-    return sweep(axis or line.axis, fixed=line.fixed, numerics=source.result.numerics,
+    numerics = source.result.numerics
+    if start is not None:
+        numerics = replace(numerics, x0=float(start[0]), v0=float(start[1]))
+    return sweep(axis or line.axis, fixed=line.fixed, numerics=numerics,
                  progress=progress, branch_progress=stages, **model_options(source))
+
+
+def line_sweeps(source: Source, line: Line, progress=None, stages=None) -> list:
+    """The sweeps of ``line``: one, or for both ways up and then back down, the way back
+    from the state in which the way up ended (a hysteresis loop)."""
+    results = []
+    for axis in line.axes():
+        start = None
+        if results:  # the way back starts where the way up ended, at the top
+            up = results[-1]
+            start = tuple(up.final_state[int(np.argmax(up.values))])
+            if not all(math.isfinite(s) for s in start):
+                start = None
+        results.append(line_sweep(source, line, progress, stages, axis, start))
+    return results
 
 
 #: Attractors of one cell shown (each with its trajectory), at most.

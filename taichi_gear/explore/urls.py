@@ -91,13 +91,14 @@ def view_of_url(source: Source, arguments: dict) -> View:
 
 
 def _extent(source: Source, name: str) -> tuple:
-    """(low, high) of the file along ``name``: its cells' outer edges (a map), its
-    points' range (a sweep)."""
+    """(low, high) of the file along ``name``: its cells' outer edges, a map's or a
+    sweep's points' (a window round a one-point sweep's value)."""
     r = source.result
     if source.kind == "map":
         values = r.x.values if name == r.x.name else r.y.values
-        return tuple(sorted(cell_edges(values)))
-    return float(np.min(r.values)), float(np.max(r.values))
+    else:
+        values = np.sort(r.values)
+    return tuple(float(v) for v in sorted(cell_edges(values)))
 
 
 def _within_file(source: Source, names: list, zoom: tuple) -> tuple:

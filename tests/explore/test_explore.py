@@ -927,7 +927,8 @@ def test_the_histories_draw_the_last_periods_as_lines_coloured_by_state_as_the_p
     assert f"over the last {shown} periods" in view.history_figures[1].title.text
 
 
-def test_a_line_sweep_goes_up_down_or_both_and_both_are_drawn_and_offered(small, tmp_path):
+def test_a_line_sweep_goes_up_down_or_both_and_both_are_drawn_and_offered(small, tmp_path,
+                                                                         monkeypatch):
     """Sweeps only went upward, so hysteresis could not be seen on the page: a row's sweep
     goes up, down (from the high end, following downwards) or both (up, then back down);
     both are drawn on the diagram, the way back in orange, the axis saying which is which,
@@ -962,6 +963,20 @@ def test_a_line_sweep_goes_up_down_or_both_and_both_are_drawn_and_offered(small,
     links = page.sweep_links.text
     assert "sweep_back.h5" in links and "_up.h5" in links and "_down.h5" in links
     assert page.sweep_source.result is results[0]
+    # both ways: the way back starts where the way up ended, at the top (line_sweeps)
+    calls = []
+
+    def recorded(source, line, progress, stages, axis, start):
+        calls.append((axis.start, axis.stop, start))
+        return results[len(calls) - 1]
+
+    monkeypatch.setattr(session, "line_sweep", recorded)
+    assert session.line_sweeps(source, both) == results
+    top = results[0].final_state[int(np.argmax(results[0].values))]
+    assert calls == [(x.min(), x.max(), None), (x.max(), x.min(), tuple(top))]
+    # a sweep one way after it: named by its way, the earlier way back no longer offered
+    page._show_sweep(down, time.monotonic(), results[1:])
+    assert "_down.h5" in page.sweep_links.text and "sweep_back" not in page.computed
 
 
 def test_the_sweep_view_follows_the_pngs_conventions(tmp_path):
@@ -1026,7 +1041,6 @@ def test_short_jobs_go_before_long_ones_and_inside_a_running_one_at_its_next_ste
     short = executor.submit(lambda: order.append("click") or "click", short=True)
     assert short.result(timeout=5) == "click" and not first.done()
     assert order == ["sweep starts", "click"] and executor.busy()
-    executor.yield_to_short()  # not on the compute thread: nothing happens
     stop.set()
     assert (first.result(5), queued.result(5)) == ("sweep", "basin")
     stop.clear()
@@ -1034,6 +1048,7 @@ def test_short_jobs_go_before_long_ones_and_inside_a_running_one_at_its_next_ste
     time.sleep(0.1)
     waiting = executor.submit(lambda: "click", short=True)
     time.sleep(0.2)
+    executor.yield_to_short()  # not on the compute thread: it runs nothing
     assert not waiting.done()  # it waits for a job that does not yield
     stop.set()
     assert (blocking.result(5), waiting.result(5)) == ("no yields", "click")
