@@ -203,7 +203,6 @@ class SweepDiagram:
                                          text_align="right", text_baseline="middle",
                                          background_fill_color="#ffffff",
                                          background_fill_alpha=0.7, name="window-label"))
-        self.window_labels = placed
 
     def _section_panel(self, fig, first: str, second: str, line: str) -> None:
         """The crossing velocities towards the back side of x = +line and x = −line, the

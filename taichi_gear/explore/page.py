@@ -233,7 +233,7 @@ class Page:
             left = self._map_panel()
             # a map over an initial state (a basin map) has no line to sweep along: its
             # sweeps would start from the numerics' state, not from its cells'
-            labels = ["inspect point"] + ([] if self._over_states() else
+            labels = ["inspect point"] + ([] if session.state_axes(self.source) else
                                           ["sweep along row", "sweep along column"])
             self.mode = RadioButtonGroup(name="mode", labels=labels, active=0)
             # which way a line sweep goes: both shows hysteresis (up, then down)
@@ -467,14 +467,10 @@ class Page:
         view.select(i, where, point.code, session.command_of(self.point_source, chosen))
         suffix = f"_{chr(ord('a') + i)}" if len(view.attractors) > 1 else ""
         named = {**point.params, **(dict(zip(STATE_AXES, chosen.start))
-                                    if self._over_states() else {})}
-        self._offer(view.links, "trajectory", view.attractors[i].trajectory,
-                    f"trajectory_{_names(named)}{suffix}")
+                                    if session.state_axes(self.source) else {})}
+        view.links.text = self._offer("trajectory", view.attractors[i].trajectory,
+                                      f"trajectory_{_names(named)}{suffix}")
 
-    def _over_states(self) -> bool:
-        """Whether the file is a map with an initial state (x0 or v0) for an axis."""
-        r = self.source.result
-        return self.source.kind == "map" and bool({r.x.name, r.y.name} & set(STATE_AXES))
 
     def _mark(self, point, source) -> None:
         """Draw where the inspected point is: a ring on the maps, a line on the diagram,
@@ -559,15 +555,13 @@ class Page:
         self.status.text = f"swept {html.escape(line.describe())}"
         stem = f"sweep_{line.axis.name}_{_names(line.fixed)}"
         # named by the way it went: up is the default, unnamed
-        self._offer(self.sweep_links, "sweep", result,
-                    stem + (f"_{result.direction}" if both or result.direction != "up"
-                            else ""))
+        links = [self._offer("sweep", result, stem + (
+            f"_{result.direction}" if both or result.direction != "up" else ""))]
         self.computed.pop("sweep_back", None)  # an earlier sweep's way back goes
         if both:  # the way back too, its links after the first's
-            first = self.sweep_links.text
-            self._offer(self.sweep_links, "sweep_back", results[1],
-                        f"{stem}_{results[1].direction}")
-            self.sweep_links.text = f"{first}; {self.sweep_links.text}"
+            links.append(self._offer("sweep_back", results[1],
+                                     f"{stem}_{results[1].direction}"))
+        self.sweep_links.text = "; ".join(links)
         self.sweep_source = session.Source(Path(f"{stem}.h5"), "sweep", result)
         self.diagram = SweepDiagram(result, self._on_line_tap, size="compact",
                                     link=self.map_view, map_result=self.source.result,
@@ -608,15 +602,15 @@ class Page:
 
     # ------------------------------------------------------------------ downloads
 
-    def _offer(self, div, stem: str, result, name: str) -> None:
-        """Links to ``stem``.h5 and .png of ``result``, saved as ``name``.h5 and .png; the
-        files are written when first asked for (download_file)."""
+    def _offer(self, stem: str, result, name: str) -> str:
+        """The links to ``stem``.h5 and .png of ``result``, saved as ``name``.h5 and .png;
+        the files are written when first asked for (download_file)."""
         self.results += 1
         self.computed[stem] = (result, name, self.results)
         links = " ".join(f'<a class="download" href="/download/{self.token}/{stem}.{ext}" '
                          f'download="{name}.{ext}">{label}</a>'
                          for ext, label in (("h5", "HDF5"), ("png", "PNG")))
-        div.text = f"download {html.escape(name)}: {links}"
+        return f"download {html.escape(name)}: {links}"
 
     def download_file(self, name: str) -> tuple[Path, str] | None:
         """The file ``name`` (one of DOWNLOADS) of this page's latest result of its kind,

@@ -72,9 +72,9 @@ def faded(colour: str) -> str:
     """``colour`` (#rrggbb) mixed with white (1 − FADED of it left): an attractor not
     chosen, drawn behind the chosen one (an opacity alone stacks up over an orbit's many
     points)."""
-    rgb = np.array([int(colour[k:k + 2], 16) for k in (1, 3, 5)], float)
-    mixed = 255.0 - (255.0 - rgb) * FADED
-    return "#" + "".join(f"{int(np.rint(c)):02x}" for c in mixed)
+    from matplotlib.colors import to_hex, to_rgb
+
+    return to_hex(1.0 - (1.0 - np.array(to_rgb(colour))) * FADED)
 
 
 def shade_mapper(extra=()):
@@ -229,9 +229,9 @@ class PointView:
         initial states they were reached from. The phase portrait is shown (the basin of
         an earlier point is cleared)."""
         # the states whose runs did not settle are no attractor: listed, not drawn or chosen
-        unsettled = [a for a in attractors if not a.settled]
-        attractors = [a for a in attractors if a.settled] or attractors
-        unsettled = [a for a in unsettled if a not in attractors]
+        settled = [a for a in attractors if a.settled]
+        unsettled = [a for a in attractors if not a.settled] if settled else []
+        attractors = settled or attractors
         self.attractors = attractors
         self.basin.clear()
         self.tabs.active = 0
@@ -271,8 +271,7 @@ class PointView:
         rest = (f"<br>{rest} of {total} initial states did not settle in the map's periods "
                 "(unresolved): not drawn" if rest else
                 f"<br>none of the {total} initial states settled in the map's periods "
-                "(unresolved): drawn as they ended" if not any(a.settled for a in attractors)
-                else "")
+                "(unresolved): drawn as they ended" if not settled else "")
         self.attractor_list.text = (
             f'<div style="font-size:12px">{len(attractors)} attractor'
             f'{"s" if several else ""} reached from {total} initial states:'

@@ -86,11 +86,17 @@ def _finite(name: str, value) -> float:
     return number
 
 
+def cell_range(values: np.ndarray) -> tuple[float, float]:
+    """(low, high) of an axis's cells' outer edges (an axis may run downwards; a window
+    round a single value)."""
+    return tuple(float(v) for v in sorted(cell_edges(values)))
+
+
 def nearest_cell(values: np.ndarray, name: str, value) -> int:
     """Index of the cell of axis ``values`` that holds ``value``; a value outside the
     axis's cells is refused."""
     number = _finite(name, value)
-    lo, hi = sorted(cell_edges(values))  # an axis may run downwards
+    lo, hi = cell_range(values)
     if not lo <= number <= hi:
         raise RequestError(f"{name} = {number:.6g} is outside the file's range "
                            f"[{lo:.6g}, {hi:.6g}]")
@@ -242,6 +248,13 @@ class Line:
         return [a, down] if self.direction == "both" else [a]
 
 
+def state_axes(source: Source) -> list[str]:
+    """The axes of a map file that are initial states (x0, v0: a basin map), if any."""
+    r = source.result
+    return ([a.name for a in (r.x, r.y) if a.name in STATE_AXES] if source.kind == "map"
+            else [])
+
+
 #: The directions a line sweep may go.
 LINE_DIRECTIONS = ("up", "down", "both")
 
@@ -260,7 +273,7 @@ def line_of(source: Source, along: str, x, y, direction: str = "up") -> Line:
     swept = result.x if along == "row" else result.y
     if swept.num < 2:
         raise RequestError(f"the map has one {swept.name} value: nothing to sweep")
-    states = [a.name for a in (result.x, result.y) if a.name in STATE_AXES]
+    states = state_axes(source)
     if states:  # a sweep starts from the numerics' (x0, v0), not from a map's row of them
         raise RequestError(f"a sweep runs along a parameter from the numerics' initial "
                            f"state; this map's {states[0]} axis is an initial state")

@@ -14,13 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taichi_gear.plotting import cell_edges
+from taichi_gear.conventions import AXIS_PARAMETERS
 
-from .session import RequestError, Source
+from .session import RequestError, Source, cell_range
 
-#: The parameters an address may name; one the file holds fixed must be the file's value
-#: to this relative tolerance (as the page writes it, with repr's digits).
-PARAMETERS = ("omega", "F", "eps")
+#: A parameter the file holds fixed, named in an address, must be the file's value to
+#: this relative tolerance (as the page writes it, with repr's digits).
 SAME_VALUE = 1e-9
 #: How far beyond the file's range a zoom may reach (a share of the range), as the page's
 #: own margins do; a zoom reaching farther is cut there.
@@ -95,10 +94,8 @@ def _extent(source: Source, name: str) -> tuple:
     sweep's points' (a window round a one-point sweep's value)."""
     r = source.result
     if source.kind == "map":
-        values = r.x.values if name == r.x.name else r.y.values
-    else:
-        values = np.sort(r.values)
-    return tuple(float(v) for v in sorted(cell_edges(values)))
+        return cell_range(r.x.values if name == r.x.name else r.y.values)
+    return cell_range(np.sort(r.values))
 
 
 def _within_file(source: Source, names: list, zoom: tuple) -> tuple:
@@ -117,7 +114,7 @@ def _within_file(source: Source, names: list, zoom: tuple) -> tuple:
 
 def _fixed_as_in_file(source: Source, names: list, args: dict) -> None:
     """A parameter the address names that the file holds fixed must have its value."""
-    for name in PARAMETERS:
+    for name in AXIS_PARAMETERS:
         if name in names or name not in args:
             continue
         value, held = _number(name, args[name]), float(getattr(source.result.params, name))
