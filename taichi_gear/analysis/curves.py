@@ -34,7 +34,7 @@ a curve already traced are merged into it (:func:`trace_from_seeds`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -197,12 +197,18 @@ class Plane(PeriodMap):
 def test_value(record: PassRecord, rows: np.ndarray, kinds: np.ndarray,
                lines: np.ndarray) -> np.ndarray:
     """τ of each row's curve kind (CURVE_KINDS index) from one evaluation of Pⁿ."""
-    jac = record.jacobian[rows]
+    return kind_test_value(record.jacobian[rows], record.nearest[rows], kinds, lines)
+
+
+def kind_test_value(monodromy: np.ndarray, grazing: np.ndarray, kinds: np.ndarray,
+                    lines: np.ndarray) -> np.ndarray:
+    """τ of each curve kind (CURVE_KINDS index) from the monodromy M (J, 2, 2) of Pⁿ and
+    the grazing test functions (J, 4) of the lines."""
     eye = np.eye(2)
     with np.errstate(invalid="ignore"):  # NaN where the evaluation diverged
-        det_plus = np.linalg.det(jac + eye)
-        det_minus = np.linalg.det(jac - eye)
-    graze = record.nearest[rows, np.clip(lines, 0, 3)]
+        det_plus = np.linalg.det(monodromy + eye)
+        det_minus = np.linalg.det(monodromy - eye)
+    graze = grazing[np.arange(len(kinds)), np.clip(lines, 0, 3)]
     return np.select([kinds == 0, kinds == 1], [det_plus, det_minus], graze)
 
 
@@ -487,17 +493,39 @@ def crossing(plane: Plane, curve: Curve, axis: str, value: float,
 SAME_CROSSING = 1e-7
 
 
+#: A crossing's bracket: the half-widths tried, in multiples of the larger of its Newton
+#: estimate and BRACKET_FLOOR of the other parameter's span; the least over which the
+#: curve's test function, on the orbit solved at each end, changes sign is the bracket.
+BRACKET_FACTORS = (2.0, 10.0, 100.0, 1e3, 1e4)
+BRACKET_FLOOR = 1e-12
+#: The orbits at a bracket's ends are solved to this (Newton reaches the rounding of Pⁿ),
+#: and a test function's sign counts where |τ| exceeds TAU_SIGNIFICANT: over thirty times
+#: the spread of τ at a crossing over orbits solved from 20 starts (3e-14; NUMERICS.md,
+#: "Where a curve crosses a value").
+BRACKET_TOL = 1e-13
+TAU_SIGNIFICANT = 1e-12
+#: An end's orbit farther than this from the crossing's state is another orbit, and a τ
+#: larger than TAU_JUMP there has jumped (the nearest turning point to a line switched:
+#: continuation.GRAZING_ZERO), not crossed zero.
+SAME_BRANCH = 1e-5
+TAU_JUMP = 1e-6
+
+
 @dataclass(frozen=True)
 class Crossing:
     """Where a curve crosses ``axis`` = ``value``: the point y = (x, v, λ₁, λ₂) of the
-    curve's extended system with that parameter held, and ``error``: the size of one more
-    Newton step from y in the other parameter (the root's error, to first order)."""
+    curve's extended system with that parameter held; ``error``: the size of one more
+    Newton step from y in the other parameter (the root's error, to first order, an
+    estimate); ``bracket``: the half-width δ of an interval [λ − δ, λ + δ] of the other
+    parameter at whose ends the curve's test function has opposite signs (its root lies
+    inside; :func:`brackets`), NaN where none was found."""
 
     curve: Curve
     axis: str
     value: float
     y: np.ndarray
     error: float
+    bracket: float = float("nan")
 
     @property
     def other(self) -> str:
@@ -558,4 +586,53 @@ def crossings(plane: Plane, curves: list, axis: str, value: float,
                SAME_CROSSING for f in found):
             continue
         found.append(Crossing(curve, axis, float(value), y[j].copy(), float(error[j])))
-    return found
+    width = brackets(plane, found)
+    return [replace(c, bracket=float(b)) for c, b in zip(found, width)]
+
+
+def brackets(plane: Plane, found: list) -> np.ndarray:
+    """(C,) each crossing's bracket: the least half-width δ of BRACKET_FACTORS over which
+    the curve's test function τ changes sign, the parameter held at the crossing's value
+    and the other at λ ± δ, each end's orbit solved by Newton shooting (both parameters
+    fixed) from the crossing's state to BRACKET_TOL; τ continuous along the orbit's
+    branch, its root lies in [λ − δ, λ + δ]. A sign counts where TAU_SIGNIFICANT < |τ| <
+    TAU_JUMP and both ends' orbits are the crossing's (within SAME_BRANCH). NaN where no δ gives
+    one, and for a fold, whose orbits exist on one side only (one solve for all)."""
+    from .orbits import solve_orbits
+
+    width = np.full(len(found), np.nan)
+    mine = [j for j, c in enumerate(found) if c.curve.kind != "fold"]
+    if not mine:
+        return width
+    factors = np.array(BRACKET_FACTORS)
+    columns = [2 + plane.axes.index(found[j].other) for j in mine]
+    units = [max(found[j].error if np.isfinite(found[j].error) else 0.0,
+                 BRACKET_FLOOR * plane.scale[col]) for j, col in zip(mine, columns)]
+    ends, n, kinds, lines = [], [], [], []
+    for j, col, unit in zip(mine, columns, units):
+        c = found[j]
+        for delta in factors * unit:
+            for side in (-1.0, 1.0):
+                y = c.y.copy()
+                y[col] += side * delta
+                ends.append(y)
+        count = 2 * factors.size
+        n += [c.curve.n] * count
+        kinds += [CURVE_KINDS.index(c.curve.kind)] * count
+        lines += [LINES.index(c.curve.line) if c.curve.line else 0] * count
+    ends = np.array(ends)
+    orbits = solve_orbits(plane.rows(ends), np.array(n), plane.params, plane.numerics,
+                          tol=BRACKET_TOL, tables=plane.tables)
+    tau = kind_test_value(orbits.monodromy, orbits.grazing, np.array(kinds), np.array(lines))
+    moved = np.linalg.norm(orbits.strobe[:, 0] - ends[:, :2], axis=1)
+    with np.errstate(invalid="ignore"):
+        ok = (orbits.converged & (moved <= SAME_BRANCH) & (np.abs(tau) > TAU_SIGNIFICANT)
+              & (np.abs(tau) < TAU_JUMP))
+    shape = (len(mine), factors.size, 2)
+    tau, ok = tau.reshape(shape), ok.reshape(shape)
+    changes = ok.all(axis=2) & (np.sign(tau[..., 0]) != np.sign(tau[..., 1]))
+    for row, j in enumerate(mine):
+        hit = np.nonzero(changes[row])[0]
+        if hit.size:
+            width[j] = factors[hit[0]] * units[row]
+    return width

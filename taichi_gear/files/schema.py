@@ -351,8 +351,11 @@ CROSSING_FIELDS = (
           {"long_name": "the value the curve crosses"}),
     *_axis_values("crossing", "crossing (solved on the curve's extended system)"),
     Field("error", np.float64, np.nan, ("crossing",),
-          {"long_name": "the other parameter's error: one more Newton step from the "
-           "crossing"}),
+          {"long_name": "the other parameter's error estimate: one more Newton step from "
+           "the crossing"}),
+    Field("bracket", np.float64, np.nan, ("crossing",),
+          {"long_name": "half-width of the other parameter's bracket around the crossing: "
+           "the curve's test function has opposite signs at its ends (NaN: none found)"}),
     *_orbit_state("crossing"),
 )
 
@@ -421,7 +424,7 @@ TRAJECTORY_FIELDS = (*(Field(f"poincare/{q}", np.float64, np.nan, (),
                              {**FLOQUET_ATTRS, "part": part}) for part in ("re", "im")))
 #: Datasets a file written before they existed may lack; a loader fills them with NaN.
 ADDED_LATER = ("floquet/re", "floquet/im", "zero_one", "orbit_code",
-               "cell_before", "cell_after", "cell_note", "segment_checked",
+               "cell_before", "cell_after", "cell_note", "segment_checked", "bracket",
                *ENGINEERING_DATASETS,
                *(f.name for v in CELL_VALUES if v.added_later for f in v.fields),
                *(f"sections/{s}/min_distance" for s in SECTIONS))

@@ -251,6 +251,7 @@ def _crossing_rows(table: CurveTable, found: list, at: list) -> dict:
     new = {"curve": [c.curve.id for c in found], "axis": [c.axis for c in found],
            "value": [c.value for c in found], "x_value": [c.y[2] for c in found],
            "y_value": [c.y[3] for c in found], "error": [c.error for c in found],
+           "bracket": [c.bracket for c in found],
            "state_x": [c.y[0] for c in found], "state_v": [c.y[1] for c in found]}
     return {name: np.array(rows.get(name, []) + values,
                            dtype=object if name == "axis" else None)
@@ -258,16 +259,19 @@ def _crossing_rows(table: CurveTable, found: list, at: list) -> dict:
 
 
 def crossing_lines(found: list, at: list) -> list:
-    """One line per crossing (the curve, the value it crosses, where, ± the error), in
-    the order of ``at``; one for a value that no curve crosses."""
+    """One line per crossing (the curve, the value it crosses, where, ± its bracket's
+    half-width, or the Newton estimate where it has none, said so), in the order of
+    ``at``; one for a value that no curve crosses."""
     lines = []
     for name, value in (parse_at(a) if isinstance(a, str) else a for a in at):
         mine = [c for c in found if c.axis == name and c.value == value]
         for c in mine:
             curve = c.curve
             label = curve.kind + (f" {curve.line}" if curve.line else "")
+            width = (f"± {c.bracket:.1e} (bracket)" if np.isfinite(c.bracket) else
+                     f"± {c.error:.1e} (estimate, no bracket)")
             lines.append(f"curve {curve.id} ({label}, period {curve.n}) crosses {name} = "
-                         f"{value:.10g} at {c.other} = {c.at:.12g} ± {c.error:.1e}")
+                         f"{value:.10g} at {c.other} = {c.at:.13g} {width}")
         if not mine:
             lines.append(f"no curve crosses {name} = {value:.10g}")
     return lines

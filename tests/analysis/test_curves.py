@@ -316,8 +316,10 @@ def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it
         small_map, grazing_map, capsys):
     """`curves FILE --at`: the period-1 doubling at F = 0.127 and 0.133 and the period-1
     grazing of Ds at ω = 1.9 and 2.35, each within 1e-8 of the DOP853 reference's (whose
-    own error, from its finite-difference monodromy, is ~1e-10), each with an error bound
-    below 1e-9; the rows go into the file's curves/crossings table."""
+    own error, from its finite-difference monodromy, is ~1e-10), each with a bracket
+    narrower than 1e-9 (its test function changes sign across it); the reference's
+    grazing (its test function needs no monodromy: accurate to ~1e-13) lies inside the
+    bracket. The rows go into the file's curves/crossings table, bracket and all."""
     from cli.main import main
     from taichi_gear.jobs.maps import MapResult
 
@@ -328,8 +330,9 @@ def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it
         out = capsys.readouterr().out
         for value in values:
             (line,) = _crossing_lines(out, axis, value, label)
-            at, error = line.split(f"at {other} = ")[1].split(" ± ")
-            at, error = float(at), float(error)
+            at, width = line.split(f"at {other} = ")[1].split(" ± ")
+            assert width.endswith(" (bracket)"), line
+            at, bracket = float(at), float(width.split()[0])
             fixed = {axis: float(value), "eps": 0.25}
             table = MapResult.load(path).curves.crossings
             row = np.nonzero((table["axis"] == axis) & (table["value"] == float(value)) &
@@ -344,12 +347,42 @@ def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it
                 expected, _ = reference_grazing_point(other, at - 1e-4, at + 1e-4, fixed,
                                                       z=z, n=1, line=0.89, xtol=1e-13)
             assert abs(at - expected) <= 1e-8, (axis, value, at, expected)
-            assert error < 1e-9
+            assert 0 < bracket < 1e-9
+            assert abs(table["bracket"][row[0]] - bracket) <= 0.051 * bracket  # printed to 2
+            if "grazing" in label:
+                assert abs(at - expected) <= bracket, (axis, value, at, expected, bracket)
     # asked again, a value's rows are replaced, not added to
     rows = MapResult.load(grazing_map).curves.crossings["curve"].size
     assert main(["curves", str(grazing_map), "--at", "omega=1.9"]) == 0
     capsys.readouterr()
     assert MapResult.load(grazing_map).curves.crossings["curve"].size == rows
+
+
+def test_a_bracket_is_given_only_where_the_test_function_changes_sign_across_it(
+        grazing_map):
+    """brackets(): a crossing moved 1e-7 off its curve in F, its estimate left at 1e-14,
+    has no bracket (the widths tried, up to 1e4 times 1e-12 of the span, do not reach the
+    root); with the honest estimate 1e-7 it has one, and the root found on the curve lies
+    inside it. A fold, whose orbits exist on one side only, never has one."""
+    from dataclasses import replace
+
+    from taichi_gear.analysis.curve_seeds import map_plane
+    from taichi_gear.analysis.curves import brackets, crossings
+    from taichi_gear.jobs.map_curves import check_map_file, stored_curve_objects
+
+    result = check_map_file(grazing_map)
+    plane = map_plane(result, result.params, result.numerics)
+    curves = stored_curve_objects(result.curves, plane)
+    (found,) = [c for c in crossings(plane, curves, "omega", 1.9) if c.curve.n == 1]
+    assert 0 < found.bracket < 1e-10
+    root = found.at
+    off = found.y.copy()
+    off[3] += 1e-7
+    wide = brackets(plane, [replace(found, y=off, error=1e-14),
+                            replace(found, y=off, error=1e-7),
+                            replace(found, curve=replace(found.curve, kind="fold"))])
+    assert np.isnan(wide[0]) and np.isnan(wide[2])
+    assert 1e-7 <= wide[1] and abs(off[3] - root) <= wide[1]
 
 
 def test_a_stored_polyline_stays_within_1e_6_of_its_curve_between_its_points(grazing_map):
