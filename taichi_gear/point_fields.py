@@ -71,7 +71,8 @@ class PointField:
         attrs: netCDF attributes of its datasets; column_attrs: those of each column's
             dataset on top (its own long_name).
         hover: what the explorer's hover shows of it: (dataset, label, number format in
-            Bokeh's notation) for each value shown.
+            Bokeh's notation[, what a NaN there means, default "not computed"]) for each
+            value shown.
     """
 
     name: str
@@ -166,7 +167,7 @@ ENGINEERING_FIELDS = (
                "back-side contact (a contact event) over the record; NaN without impacts",
                attrs={"long_name": "largest back-side impact speed",
                       "units": "1"},
-               hover=(("impact_speed", "back-side impact |v|", "0.0000"),)),
+               hover=(("impact_speed", "back-side impact |v|", "0.0000", "no impact"),)),
     PointField("impact_rate", np.float64, np.nan, float, "back-side impacts per mesh period",
                attrs={"long_name": "back-side impacts per mesh period",
                       "units": "1 / mesh period"},
@@ -186,7 +187,8 @@ ENGINEERING_DATASETS = tuple(name for f in ENGINEERING_FIELDS for name in (f.col
 
 #: What the explorer's hover shows of a map's cell besides its code, TLE, attractors and
 #: 0-1 test (PointField.hover), in the hover's order.
-HOVER_VALUES = tuple(shown for f in POINT_FIELDS for shown in f.hover)
+#: Each (dataset, label, number format, what a NaN there means).
+HOVER_VALUES = tuple((*shown, "not computed")[:4] for f in POINT_FIELDS for shown in f.hover)
 
 
 def dataset_values(result, dataset: str) -> np.ndarray:

@@ -27,6 +27,11 @@ from .maps import TOOLS
 #: Frame width and heights of the four panels: on a sweep file's page, and in the point
 #: panel's tab beside a map (all in one screen at 1280×800, tested).
 SIZES = {"page": (420, (260, 90, 90, 100)), "compact": (360, (120, 45, 45, 55))}
+#: The least frame height of a panel, in pixels; the section panels (b), (c) are hidden
+#: where they would be lower than SECTIONS_LEAST (in the point panel of a window 700 px
+#: high, with its status lines and an --ics cell's summary: it then fits).
+MIN_FRAME = 14
+SECTIONS_LEAST = 16
 #: The section lines of panels (b) and (c), as the PNG names them.
 LINE_PAIRS = (("p", "q", "Ds"), ("r", "s", "Dd"))
 #: Bifurcations labelled on panel (a) at most (the hover reads every dot).
@@ -61,11 +66,13 @@ class SweepDiagram:
 
         self.result = r = result
         self.other = other  # the same line swept the other way (hysteresis), or None
-        self.width, heights = SIZES[size]
-        heights = [max(int(h * scale), 20) for h in heights]  # a smaller window: lower
+        self.width, self.base_heights = SIZES[size]
+        heights = self._heights(scale)
         self.top = heights[0] - 3  # panel (a)'s top, in pixels from the frame's bottom
+        self.window_labels: list = []  # (Label, its window's width in the parameter)
         sym = session.NAMES[r.param]
         self.panels = []
+        self.compact = size == "compact"  # in the point panel: its keys shorter
         for i, (name, label) in enumerate((("sweep-diagram", "x"),
                                            ("sweep-sections-Ds", "ẋ ±Ds"),
                                            ("sweep-sections-Dd", "ẋ ±Dd"),
@@ -74,14 +81,15 @@ class SweepDiagram:
             shared = {"x_range": self.panels[0].x_range} if self.panels else {}
             fig = figure(name=name, tools=TOOLS, active_scroll="wheel_zoom",
                          frame_width=self.width,
-                         frame_height=heights[i],
+                         frame_height=max(heights[i], MIN_FRAME), visible=heights[i] > 0,
                          **shared,
                          x_axis_label=self._direction_label(sym) if last else None,
                          y_axis_label=label,
                          min_border_left=70, min_border_top=22 if i == 0 else 4,
                          min_border_bottom=40 if last else 4, css_classes=[name],
                          title="x at t = mT (Σn)" if i == 0 else None,
-                         # above, in a row: a column of tools overflowed the short panel
+                         # above, in the title's row: a column of tools overflowed the
+                         # short panel
                          toolbar_location="above" if i == 0 else None)
             fig.xaxis.visible = last
             if i:  # the small panels: few ticks, legible
@@ -106,7 +114,8 @@ class SweepDiagram:
         if link is not None:
             self._link(link, map_result)
         # the keys under the panels, off the data
-        self.key = Div(name="sweep-key", width=self.width + 70, text=self._key_html())
+        self.key = Div(name="sweep-key", width=self.width + 70, text=self._key_html(),
+                       css_classes=["sweep-key"])
         self.layout = column(*self.panels, self.key, name="sweep-panels")
 
     def _direction_label(self, sym: str) -> str:
@@ -118,12 +127,17 @@ class SweepDiagram:
         return f"{sym}   ({arrow}{follow})"
 
     def _key_html(self) -> str:
+        """The dots' keys, on one line (shorter in the point panel)."""
         dot = '<span style="color:{}">●</span> {}'
-        keys = [dot.format(c, f"Σ{name}: x = {sign}{line}")
+        short = self.compact
+        keys = [dot.format(c, f"Σ{name} {sign}{line}" if short else
+                           f"Σ{name}: x = {sign}{line}")
                 for first, second, line in LINE_PAIRS
-                for name, c, sign in zip((first, second), SECTION_COLOURS, "+−")]
+                for name, c, sign in zip((first, second), SECTION_COLOURS, "+−")
+                if self.panels[1].visible]  # the section panels' dots, if shown
         if self.marked:
-            keys.append('<span style="color:#000">●</span> a bifurcation (hover: its label)')
+            keys.append('<span style="color:#000">●</span> ' + (
+                "bifurcation (hover)" if short else "a bifurcation (hover: its label)"))
         return f'<div style="font-size:10px">{" &nbsp; ".join(keys)}</div>'
 
     # ------------------------------------------------------------------ panels
@@ -186,23 +200,52 @@ class SweepDiagram:
         self.marked = marked
 
     def _label_windows(self, diagram, windows: list) -> None:
-        """Each window's code at the top of panel (a), turned upright, as many as fit,
-        widest first, so that no two overlap (as the PNG labels them)."""
+        """Each window's code at the top of panel (a), turned upright; as many shown as
+        fit the panel's width (_show_labels)."""
         from bokeh.models import Label
 
-        values = self.result.values
-        span = float(np.ptp(values)) or 1.0
+        for lo, hi, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
+            label = Label(x=0.5 * (lo + hi), y=self.top, y_units="screen", text=code,
+                          angle=np.pi / 2, text_font_size="8px", text_align="right",
+                          text_baseline="middle", background_fill_color="#ffffff",
+                          background_fill_alpha=0.7, name="window-label")
+            diagram.add_layout(label)
+            self.window_labels.append(label)
+        self._show_labels()
+
+    def _show_labels(self) -> None:
+        """The window labels that fit, widest window first, so that no two overlap at the
+        panel's width (as the PNG labels them)."""
+        span = float(np.ptp(self.result.values)) or 1.0
         room = WINDOW_LABEL_PX / self.width * span
         placed: list = []
-        for lo, hi, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
-            at = 0.5 * (lo + hi)
-            if all(abs(at - other) >= room for other in placed):
-                placed.append(at)
-                diagram.add_layout(Label(x=at, y=self.top, y_units="screen", text=code,
-                                         angle=np.pi / 2, text_font_size="8px",
-                                         text_align="right", text_baseline="middle",
-                                         background_fill_color="#ffffff",
-                                         background_fill_alpha=0.7, name="window-label"))
+        for label in self.window_labels:
+            label.visible = all(abs(label.x - other) >= room for other in placed)
+            label.y = self.top
+            if label.visible:
+                placed.append(label.x)
+
+    def _heights(self, scale: float) -> list:
+        """The panels' frame heights at ``scale`` of their size's, MIN_FRAME at least;
+        where the section panels would be lower than SECTIONS_LEAST, 0 for them (hidden)
+        and their share to panel (a)."""
+        heights = [max(int(h * scale), MIN_FRAME) for h in self.base_heights]
+        if int(self.base_heights[1] * scale) < SECTIONS_LEAST:
+            heights = [heights[0] + heights[1] + heights[2], 0, 0, heights[3]]
+        return heights
+
+    def fit(self, scale: float, width: int | None = None) -> None:
+        """The panels' frames at ``scale`` of their size's height and, given, ``width``
+        pixels wide (the window changed: page.Page.fit)."""
+        if width is not None:
+            self.width = int(width)
+            self.key.width = self.width + 70
+        heights = self._heights(scale)
+        for fig, h in zip(self.panels, heights):
+            fig.update(frame_height=max(h, MIN_FRAME), frame_width=self.width, visible=h > 0)
+        self.top = heights[0] - 3
+        self._show_labels()
+        self.key.text = self._key_html()
 
     def _section_panel(self, fig, first: str, second: str, line: str) -> None:
         """The crossing velocities towards the back side of x = +line and x = −line, the

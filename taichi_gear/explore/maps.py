@@ -25,6 +25,17 @@ FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
 TOOLS = "pan,wheel_zoom,box_zoom,reset,tap"
 #: The 0-1 test's K in the hover's data where the test did not run (a periodic cell).
 NOT_RUN = -1.0
+#: An engineering value in the hover's data where the file has NaN (no back-side impact,
+#: a cell not computed): Bokeh's hover writes NaN itself, before any formatter sees it,
+#: so the formatter (MISSING_JS) gets this instead, and says what NaN means there.
+MISSING = -1e300
+#: The number in its tooltip's format (Bokeh's notation: 0.0000, 0.0%), or what is
+#: missing.
+MISSING_JS = """
+if (!(value > -1e299)) { return missing; }
+const decimals = (format.split('.')[1] || '').replace('%', '').length;
+return format.endsWith('%') ? (100 * value).toFixed(decimals) + '%' : value.toFixed(decimals);
+"""
 
 
 def rgba(colours: list, category: np.ndarray) -> np.ndarray:
@@ -100,8 +111,10 @@ def cell_data(result) -> tuple[dict, list, list]:
             # hover writes NaN itself, before any formatter sees it)
             "zero_one": [np.where(np.isfinite(r.zero_one[pick]), r.zero_one[pick],
                                   NOT_RUN).astype(np.float64)],
-            **{name: [dataset_values(r, name)[pick].astype(np.float64)]
-               for name, _, _ in HOVER_VALUES},
+            # NaN as MISSING, which the hover's formatter names (MISSING_JS)
+            **{name: [np.nan_to_num(dataset_values(r, name)[pick].astype(np.float64),
+                                    nan=MISSING)]
+               for name, *_ in HOVER_VALUES},
             "xval": [xv], "yval": [yv],
             "x": [x_lo], "y": [y_lo], "dw": [x_hi - x_lo], "dh": [y_hi - y_lo]}
     return data, colours, labels
@@ -132,12 +145,15 @@ class MapView:
         # the 0-1 test runs only where the motion is not periodic (K is NaN elsewhere)
         self.zero_one_text = CustomJSHover(code=(
             "return value >= 0 ? value.toFixed(2) : 'not run (periodic)'"))
-        self.formatters = {"@code": self.code_text, "@zero_one": self.zero_one_text}
+        self.formatters = {"@code": self.code_text, "@zero_one": self.zero_one_text,
+                           **{f"@{name}": CustomJSHover(args={"missing": missing},
+                                                        code=MISSING_JS)
+                              for name, _, _, missing in HOVER_VALUES}}
         self.tooltips = [(session.NAMES[r.x.name], "@xval{0.000000}"),
                          (session.NAMES[r.y.name], "@yval{0.000000}"),
                          ("code", "@code{custom}"), ("TLE", "@tle{+0.000000}"),
                          ("attractors", "@attractors"), ("0-1 test K", "@zero_one{custom}"),
-                         *((tip, f"@{name}{{{form}}}") for name, tip, form in HOVER_VALUES)]
+                         *((tip, f"@{name}{{{form}}}") for name, tip, form, _ in HOVER_VALUES)]
         # reset goes to the whole map, also on a page opened zoomed in (urls)
         edges = {a: (data[a][0], data[a][0] + data[d][0]) for a, d in (("x", "dw"), ("y", "dh"))}
         self.x_range, self.y_range = (

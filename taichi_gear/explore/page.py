@@ -32,7 +32,7 @@ from taichi_gear.conventions import STATE_AXES
 from taichi_gear.errors import UserError
 
 from . import session
-from .diagram import SweepDiagram
+from .diagram import MIN_FRAME, SIZES, SweepDiagram
 from .maps import FRAME, TLE_PALETTE, TOOLS, MapView, legend_html, rgba, tle_limit
 from .point_view import PointView
 from .urls import URL_JS, view_of_url
@@ -61,9 +61,14 @@ AROUND_PORTRAIT = 450
 #: The least and largest map frame (width, height), and portrait height, in pixels.
 MAP_FRAME = ((200, 1400), (200, 1000))
 PORTRAIT = (100, 320)
-#: The portrait's height in a window of 1280 × 800 (the sweep tab's panels are scaled
-#: from theirs by the portrait's height against it).
+#: The portrait's height in a window of 1280 × 800 (until the browser gives its size).
 PORTRAIT_AT_800 = 207
+#: How much lower a line sweep's four frames are together than the portrait's frame.
+BELOW_PORTRAIT = 60
+#: What a sweep file's diagram takes down beyond its four frames and beyond the map
+#: frame's share of the window (its title, toolbar, the panels' borders and axis, the
+#: keys under it, against the map's title and axis); the frames' share is scaled to fit.
+AROUND_DIAGRAM = 90
 
 
 def fitted_sizes(width: int, height: int) -> tuple[int, int, int]:
@@ -209,7 +214,23 @@ class Page:
         self.portrait = portrait
         if self.map_view is not None:
             self.map_view.fit(map_width, map_height)
+            if self.diagram is not None:  # a line sweep's, in the point panel
+                self.diagram.fit(self._compact_scale())
+        elif self.diagram is not None:  # a sweep file's, in the map's place
+            frames = sum(self.diagram.base_heights)
+            self.diagram.fit(max(map_height - AROUND_DIAGRAM, 80) / frames, map_width)
         self.point_view.fit(portrait)
+
+    def _compact_scale(self) -> float:
+        """The scale of a line sweep's panels in the point panel: their four frames
+        together BELOW_PORTRAIT lower than the portrait's frame, and MIN_FRAME each at least.
+        The tallest tab sets the point panel's height, and the diagram's title row, axis
+        and keys take about 120 px beyond its frames, the portrait's about 70: the sweep
+        tab is then at most about 10 px taller than the portrait's, which the panel leaves
+        free below it (measured at 1024 × 700 and 1280 × 800, an --ics cell's summary and
+        a sweep both ways shown)."""
+        frames = max(self.portrait - BELOW_PORTRAIT, 4 * MIN_FRAME)
+        return min(frames / sum(SIZES["compact"][1]), 1.5)
 
     def _say_when_disconnected(self) -> None:
         """When the page loses its server (stopped, or the network gone), its status lines
@@ -566,7 +587,7 @@ class Page:
         self.diagram = SweepDiagram(result, self._on_line_tap, size="compact",
                                     link=self.map_view, map_result=self.source.result,
                                     other=results[1] if both else None,
-                                    scale=min(max(self.portrait / PORTRAIT_AT_800, 0.5), 1.0))
+                                    scale=self._compact_scale())
         self.point_view.show_sweep(self.diagram.layout)
 
     # ------------------------------------------------------------------ the file

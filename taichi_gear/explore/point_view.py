@@ -212,6 +212,7 @@ class PointView:
         self.phase.frame_height = int(height)
         for fig in self.history_figures:
             fig.frame_height = int(height)
+        self.basin.fit(int(height))
         for name, (_span, label) in self.lines.items():  # the Ds names at the top
             if name in ("p", "q"):
                 label.y = int(height) - 14
@@ -345,6 +346,10 @@ class PointView:
         self.tabs.visible = True
 
 
+#: The basin figure's title and axis, in pixels beyond its frame's height.
+BASIN_AROUND = 60
+
+
 class BasinView:
     """The basin of attraction of an inspected point over (x0, v0): cells coloured by
     attractor as the basin figure colours them (map_plots.draw_basin), each attractor's
@@ -355,8 +360,9 @@ class BasinView:
         from bokeh.models import ColumnDataSource, CustomJSHover, Div, HoverTool, LinearColorMapper
         from bokeh.plotting import figure
 
-        self.text = Div(name="basin-text", width=200, css_classes=["basin-text"],
-                        text=self.WAITING)
+        self.text = Div(name="basin-text", width=200, height=200 + BASIN_AROUND,
+                        css_classes=["basin-text"], text=self.WAITING,
+                        styles={"overflow-y": "auto"})
         self.cells = ColumnDataSource({"image": [], "x": [], "y": [], "dw": [], "dh": []})
         self.strobe = ColumnDataSource({"x": [], "v": []})
         self.start = ColumnDataSource({"x": [], "v": []})
@@ -382,6 +388,12 @@ class BasinView:
 
     WAITING = ("<i>“basin of this point” computes the basin of attraction of the inspected "
                "point over the initial states (x0, v0)</i>")
+
+    def fit(self, height: int) -> None:
+        """The map's frame ``height`` pixels high, its text beside it no higher than the
+        figure (it scrolls): the basin tab is then no higher than the portrait's."""
+        self.figure.frame_height = height
+        self.text.height = height + BASIN_AROUND
 
     def clear(self) -> None:
         self.text.text = self.WAITING

@@ -94,6 +94,7 @@ def test_the_map_hover_reads_each_cells_engineering_values(small, tmp_path):
     from bokeh.document import Document
     from bokeh.models import HoverTool
 
+    from taichi_gear.explore.maps import MISSING
     from taichi_gear.explore.page import Page
 
     source = session.open_source(small / "map.h5")
@@ -102,7 +103,11 @@ def test_the_map_hover_reads_each_cells_engineering_values(small, tmp_path):
     figure = page.doc.get_model_by_name("code-map")
     cells = figure.renderers[0].data_source.data
     for name in ("dynamic_factor", "fm_max", "impact_rate", "impact_speed", "dte_rms"):
-        np.testing.assert_array_equal(cells[name][0], getattr(r, name), err_msg=name)
+        # a NaN (no back-side impact) as maps.MISSING, which the hover's formatter names
+        np.testing.assert_array_equal(cells[name][0],
+                                      np.where(np.isnan(getattr(r, name)), MISSING,
+                                               getattr(r, name)), err_msg=name)
+    assert (cells["impact_speed"][0] == MISSING).any()  # this map has cells without impact
     # the share disengaged is the third of the five states' (conventions.STATE_NAMES)
     np.testing.assert_array_equal(cells["share_disengaged"][0], r.state_share[..., 2])
     assert np.isfinite(cells["dynamic_factor"][0]).all()

@@ -87,6 +87,17 @@ def test_hover_shows_the_cell_readout_and_a_click_shows_its_trajectory(files, br
         assert codes[row, col] in tip and f"{x[col]:.6f}" in tip and f"{y[row]:.6f}" in tip
         assert f"{tle[row, col]:+.6f}" in tip
         screenshot(browser, "explorer_map.png", tmp_path)
+        # the engineering values as the file has them; where it has NaN (no back-side
+        # impact) the hover says why: it read "NaN"
+        with h5py.File(files / "map.h5", "r") as f:
+            speed, rms = f["impact_speed"][()], f["dte_rms"][()]
+        for r, c in (np.argwhere(np.isnan(speed))[0], np.argwhere(np.isfinite(speed))[0]):
+            point_to(browser, *figure_point(browser, "code-map", x[c], y[r]))
+            tip = wait_for(lambda: [t for t in deep_text(browser, ".bk-Tooltip")
+                                    if f"{x[c]:.6f}" in t], 10, what="the hover there")[0]  # noqa: B023
+            impact = "no impact" if np.isnan(speed[r, c]) else f"{speed[r, c]:.4f}"
+            assert f"back-side impact |v|: {impact}" in tip, tip
+            assert f"DTE RMS: {rms[r, c]:.4f}" in tip and "NaN" not in tip, tip
         started = time.monotonic()
         point_to(browser, px, py, click=True)
         wait_for(lambda: "computing" in model_text(browser, "status") or
@@ -244,19 +255,51 @@ def map_frame(browser) -> tuple:
         "return [v.frame.bbox.width, v.frame.bbox.height]"))
 
 
-@pytest.mark.parametrize("width, height", [(1024, 700), (1280, 800), (1600, 1000),
-                                           (1920, 1080)])
+WINDOWS = [(1024, 700), (1280, 800), (1600, 1000), (1920, 1080)]
+#: The boxes that must lie in the window at every step: the map, the status line, the
+#: point panel's tabs; once a point is shown, its summary, downloads and figures.
+SHOWN = (".code-map", ".status", ".bk-Tabs")
+POINT = (*SHOWN, ".point-summary", ".point-downloads")
+
+
+def all_in_window(browser, selectors, step, tmp_path=None) -> None:
+    """Every box of ``selectors`` lies in the window after ``step`` (let it settle); if
+    not, the page's screenshot is kept (in ``tmp_path``, or where screenshots go)."""
+    time.sleep(0.5)
+    outside = boxes_outside(browser, selectors)
+    if outside and tmp_path is not None:
+        screenshot(browser, f"outside_{step.replace(' ', '_')}.png", tmp_path)
+    assert not outside, (step, outside)
+
+
+def show_tab(browser, title: str) -> None:
+    browser.execute_script(
+        "const t = Bokeh.documents[0].get_model_by_name('point-tabs');"
+        "t.active = t.tabs.findIndex(p => p.title === arguments[0]);", title)
+
+
+def resize(browser, width, height) -> None:
+    """A new window size, and the page fitted to it (its map frame as fitted_sizes says)."""
+    from taichi_gear.explore.page import fitted_sizes
+
+    browser.set_window_size(width, height)
+    inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+    wait_for(lambda: map_frame(browser) == fitted_sizes(*inner)[:2], 20,
+             what=f"the page fitted to {width} × {height}")
+
+
+@pytest.mark.parametrize("width, height", WINDOWS)
 def test_the_page_fills_the_window_and_every_box_stays_in_it_after_each_step(
         files, browser, tmp_path, width, height):
     """The map was 420 × 320 px at any window size (half of a 1600 × 1000 screen empty,
     the point panel cut off at 1024 × 700). The maps now take what the window leaves them
     (page.fitted_sizes), and the code map, the point panel with its downloads and the
-    status line lie inside the window on load, after a click and after a row sweep:
+    status line lie inside the window on load, after a click, on each of the point's tabs,
+    after a row sweep (at 1024 × 700) and after the window grows with the sweep shown:
     nothing needs scrolling. The map's area at each size is printed."""
     from taichi_gear.explore.page import fitted_sizes
 
     browser.set_window_size(width, height)
-    shown = (".code-map", ".status", ".bk-Tabs")
     try:
         with explorer_page(files / "map.h5", browser, tmp_path):
             x, y, codes, _tle, _ex, _ey = map_geometry(files / "map.h5")
@@ -267,14 +310,15 @@ def test_the_page_fills_the_window_and_every_box_stays_in_it_after_each_step(
             print(f"window {width} × {height} (inner {inner[0]} × {inner[1]}): map frame "
                   f"{frame[0]:.0f} × {frame[1]:.0f} px = {frame[0] * frame[1] / 1e3:.0f} "
                   "thousand px²")
-            assert not boxes_outside(browser, shown), boxes_outside(browser, shown)
+            all_in_window(browser, SHOWN, "load")
             point_to(browser, *figure_point(browser, "code-map", x[6], y[10]), click=True)
             wait_for(lambda: f'<b class="code">{codes[10, 6]}</b>' in model_text(
                 browser, "point-summary"), 120, what="the trajectory")
-            time.sleep(0.5)
-            after = (*shown, ".point-summary", ".point-downloads", ".phase")
-            assert not boxes_outside(browser, after), boxes_outside(browser, after)
+            all_in_window(browser, (*POINT, ".phase"), "a click")
             screenshot(browser, f"explorer_{width}x{height}.png", tmp_path)  # docs/EXPLORE.md
+            for tab in ("x(t)", "F_m(t)", "basin", "phase portrait"):
+                show_tab(browser, tab)
+                all_in_window(browser, POINT, f"the {tab} tab")
             if (width, height) == (1024, 700):  # a sweep too, at the smallest size
                 browser.execute_script(
                     "Bokeh.documents[0].get_model_by_name('mode').active = 1")
@@ -283,9 +327,99 @@ def test_the_page_fills_the_window_and_every_box_stays_in_it_after_each_step(
                          click=True)
                 wait_for(lambda: "done" in model_text(browser, "sweep-status"), 240,
                          what="the sweep")
-                time.sleep(0.5)
-                swept = (*shown, ".sweep-diagram", ".sweep-tle")
-                assert not boxes_outside(browser, swept), boxes_outside(browser, swept)
+                swept = (*SHOWN, ".sweep-diagram", ".sweep-tle", ".sweep-key")
+                all_in_window(browser, swept, "a row sweep")
+                low = deep_rects(browser, ".sweep-diagram")[0][3]
+                resize(browser, 1600, 1000)  # the sweep's panels follow the window
+                wait_for(lambda: deep_rects(browser, ".sweep-diagram")[0][3] > low, 20,
+                         what="the sweep's panels fitted")
+                all_in_window(browser, swept, "the window grown, the sweep shown")
+                screenshot(browser, "explorer_sweep_resized.png", tmp_path)
+    finally:
+        browser.set_window_size(1500, 1500)
+
+
+@pytest.mark.parametrize("width, height", WINDOWS)
+def test_a_sweep_file_s_panels_fill_the_window_and_stay_in_it(files, browser, tmp_path,
+                                                              width, height):
+    """A sweep file's four panels and keys were 420 px wide and 540 px of frames high at
+    any size (the TLE panel below the fold at 1280 × 800): they now take the map's share
+    of the window, on load and after a click on a point."""
+    from taichi_gear.explore.page import fitted_sizes
+
+    browser.set_window_size(width, height)
+    try:
+        with explorer_page(files / "sweep.h5", browser, tmp_path):
+            inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
+            want = fitted_sizes(*inner)[0]
+            wait_for(lambda: browser.execute_script(
+                "const v = Bokeh.index.find_one(Bokeh.documents[0]"
+                ".get_model_by_name('sweep-tle')); return v.frame.bbox.width") == want, 20,
+                what="the panels fitted to the window")
+            panels = (".sweep-diagram", ".sweep-sections-Ds", ".sweep-sections-Dd",
+                      ".sweep-tle", ".sweep-key", ".status")
+            all_in_window(browser, panels, "load")
+            with h5py.File(files / "sweep.h5", "r") as f:
+                values = f["omega"][()]
+            point_to(browser, *figure_point(browser, "sweep-diagram", values[5]), click=True)
+            wait_for(lambda: "code" in model_text(browser, "point-summary"), 120,
+                     what="the trajectory")
+            all_in_window(browser, (*panels, ".point-summary", ".point-downloads", ".phase"),
+                          "a click")
+            screenshot(browser, f"explorer_sweep_file_{width}x{height}.png", tmp_path)
+    finally:
+        browser.set_window_size(1500, 1500)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width, height", WINDOWS)
+def test_every_box_stays_in_the_window_after_every_interaction_at_every_size(
+        files, browser, tmp_path, width, height):
+    """At each size, on the --ics map: a click, the attractors tab, another attractor,
+    the basin of the point, a sweep both ways along a row, and the window changed to the
+    next size with all of it shown: after each, every box lies in the window."""
+    path = files / "ics.h5"
+    with h5py.File(path, "r") as f:
+        x, y = f["omega"][()], f["F"][()]
+        counts = f["n_attractors"][()]
+    row, col = np.argwhere(counts >= 2)[0]
+    browser.set_window_size(width, height)
+    try:
+        with explorer_page(path, browser, tmp_path):
+            resize(browser, width, height)
+            all_in_window(browser, SHOWN, "load")
+            point_to(browser, *figure_point(browser, "code-map", x[col], y[row]), click=True)
+            wait_for(lambda: "attractors reached" in model_text(browser, "attractor-list"),
+                     120, what="the attractors")
+            all_in_window(browser, (*POINT, ".phase"), "a click")
+            show_tab(browser, "attractors")
+            all_in_window(browser, (*POINT, ".attractor-list"), "the attractors tab")
+            names = browser.execute_script(
+                "return Bokeh.documents[0].get_model_by_name('attractor-choice').labels")
+            click_button(browser, names[1])
+            wait_for(lambda: f'<b class="code">{names[1]}</b>' in model_text(
+                browser, "point-summary"), 20, what="the second attractor")
+            all_in_window(browser, POINT, "another attractor")
+            click_button(browser, "basin of this point")
+            wait_for(lambda: "initial states;" in model_text(browser, "basin-text"), 240,
+                     what="the basin")
+            all_in_window(browser, (*POINT, ".basin-map", ".basin-text"), "the basin")
+            browser.execute_script(
+                "const d = Bokeh.documents[0];"
+                "d.get_model_by_name('mode').active = 1;"
+                "d.get_model_by_name('sweep-direction').active = 2;")  # both ways
+            time.sleep(0.3)
+            point_to(browser, *figure_point(browser, "code-map", x[1], y[row]), click=True)
+            wait_for(lambda: "done" in model_text(browser, "sweep-status"), 300,
+                     what="the sweep both ways")
+            swept = (*SHOWN, ".sweep-diagram", ".sweep-tle", ".sweep-key")
+            all_in_window(browser, swept, "a sweep both ways")
+            following = WINDOWS[(WINDOWS.index((width, height)) + 1) % len(WINDOWS)]
+            resize(browser, *following)
+            all_in_window(browser, swept, f"the window changed to {following}")
+            show_tab(browser, "basin")
+            all_in_window(browser, (*POINT, ".basin-map"), "the basin tab after the change",
+                          tmp_path)
     finally:
         browser.set_window_size(1500, 1500)
 
