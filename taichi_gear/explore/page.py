@@ -110,6 +110,8 @@ if (!sweep_status.text.startsWith('<b>')) {  // a progress line: it will not go 
   sweep_status.text = '';
 }
 """
+#: Seconds between two looks at the tab's connection (a closed tab's work stops then).
+CONNECTION_CHECK_S = 0.5
 #: Seconds between two looks at an incomplete map's file for new tiles.
 FILE_CHECK_S = 5.0
 
@@ -191,6 +193,8 @@ class Page:
         doc.add_root(self._layout())
         self._fit_to_window()
         self._say_when_disconnected()
+        self.connected = False  # the tab's connection was seen (_watch_connection)
+        doc.add_periodic_callback(self._watch_connection, CONNECTION_CHECK_S * 1000)
         self._follow_url()
 
     def _fit_to_window(self) -> None:
@@ -365,6 +369,20 @@ class Page:
 
     def _refused(self, err: Exception) -> None:
         self.status.text = f'<span style="color:#b71c1c"><b>error:</b> {html.escape(str(err))}</span>'
+
+    def _watch_connection(self) -> None:
+        """A closed tab's connection goes at once, its session only after Bokeh's unused
+        time (server.SESSION_UNUSED_MS, and the check after it: 3 to 5 s): once the
+        connection that was there has gone, the tab is closed (_closed) within
+        CONNECTION_CHECK_S. Bokeh's page does not connect again (it says the connection
+        is lost)."""
+        live = getattr(self.doc.session_context, "_session", None)  # bokeh.server's
+        if self.closed or live is None:
+            return
+        if live.connection_count:
+            self.connected = True
+        elif self.connected:
+            self._closed(None)
 
     def _closed(self, _context) -> None:
         """The tab is gone: its queued work is dropped, a running sweep stops at its next

@@ -236,6 +236,39 @@ def test_a_refused_request_gets_a_message_and_the_server_goes_on(files, browser,
                  30, what="the lost connection")
 
 
+def test_a_closed_tab_s_sweep_stops_at_once_and_the_next_tab_s_sweep_starts(
+        files, browser, tmp_path):
+    """A closed tab's running sweep went on until Bokeh discarded its session, 3 to 5 s
+    after the close (SESSION_UNUSED_MS and its check), and a sweep asked in another tab
+    waited that long. The page now sees its connection go (page._watch_connection): the
+    other tab's sweep starts within 2.5 s of the close (the time is printed)."""
+    def start_row_sweep(row):
+        browser.execute_script("Bokeh.documents[0].get_model_by_name('mode').active = 1")
+        time.sleep(0.3)
+        point_to(browser, *figure_point(browser, "code-map", x[10], y[row]), click=True)
+
+    def running():  # the sweep's progress, past its "starting" (set when it is asked)
+        return any(w in model_text(browser, "sweep-status")
+                   for w in ("points (", "continuing", "done"))
+
+    with explorer_page(files / "map.h5", browser, tmp_path) as server:
+        x, y, _codes, _tle, _ex, _ey = map_geometry(files / "map.h5")
+        first = browser.current_window_handle
+        browser.switch_to.new_window("tab")
+        open_page(browser, server.url)
+        start_row_sweep(5)
+        wait_for(running, 60, what="the sweep in the second tab")
+        assert "done" not in model_text(browser, "sweep-status")
+        browser.close()
+        closed = time.monotonic()
+        browser.switch_to.window(first)
+        start_row_sweep(7)
+        wait_for(running, 60, what="the first tab's sweep")
+        waited = time.monotonic() - closed
+        print(f"the first tab's sweep started {waited:.2f} s after the second tab closed")
+        assert waited < 2.5
+
+
 def boxes_outside(browser, selectors) -> list:
     """The selectors' boxes that reach beyond the window (an empty list: all in view)."""
     inner = browser.execute_script("return [window.innerWidth, window.innerHeight]")
