@@ -194,6 +194,12 @@ class Plane(PeriodMap):
         return ok
 
 
+def curve_tags(items) -> tuple:
+    """The CURVE_KINDS and LINES indices (arrays) of curves or seeds (their kind, line)."""
+    return (np.array([CURVE_KINDS.index(c.kind) for c in items], np.int64),
+            np.array([LINES.index(c.line) if c.line else 0 for c in items], np.int64))
+
+
 def test_value(record: PassRecord, rows: np.ndarray, kinds: np.ndarray,
                lines: np.ndarray) -> np.ndarray:
     """τ of each row's curve kind (CURVE_KINDS index) from one evaluation of Pⁿ."""
@@ -338,8 +344,7 @@ class CurveTracer(Walks):
         plane = self.plane
         y0 = np.array([s.y for s in seeds], dtype=float)
         n = np.array([s.n for s in seeds], np.int64)
-        kinds = np.array([CURVE_KINDS.index(s.kind) for s in seeds], np.int64)
-        lines = np.array([LINES.index(s.line) if s.line else 0 for s in seeds], np.int64)
+        kinds, lines = curve_tags(seeds)
         along = np.zeros((len(seeds), 4))
         along[:, 3] = 1.0
         first = correct(plane, y0, along, n, kinds, lines)
@@ -485,7 +490,7 @@ def crossing(plane: Plane, curve: Curve, axis: str, value: float,
     """The point y (4,) where ``curve`` first crosses ``axis`` = ``value`` along it, solved
     on the extended system with that parameter held (not interpolated); None if it does
     not (:func:`crossings` gives every crossing, with its error)."""
-    found = crossings(plane, [curve], axis, value, tol)
+    found = crossings(plane, [curve], axis, value, tol, bracket=False)
     return found[0].y if found else None
 
 
@@ -505,8 +510,9 @@ BRACKET_FLOOR = 1e-12
 BRACKET_TOL = 1e-13
 TAU_SIGNIFICANT = 1e-12
 #: An end's orbit farther than this from the crossing's state is another orbit, and a τ
-#: larger than TAU_JUMP there has jumped (the nearest turning point to a line switched:
-#: continuation.GRAZING_ZERO), not crossed zero.
+#: larger than TAU_JUMP there has jumped, not crossed zero: the nearest turning point to a
+#: line switched (continuation.GRAZING_ZERO), or the monodromy jumped at a corner of the
+#: flow (continuation.SMOOTH_ZERO).
 SAME_BRANCH = 1e-5
 TAU_JUMP = 1e-6
 
@@ -539,13 +545,14 @@ class Crossing:
 
 
 def crossings(plane: Plane, curves: list, axis: str, value: float,
-              tol: float = CURVE_TOL) -> list:
+              tol: float = CURVE_TOL, bracket: bool = True) -> list:
     """Every crossing of ``axis`` = ``value`` by each of ``curves`` (Crossing, in the
     curves' order and along each): each segment of a curve's polyline whose ends lie on
     either side of the value (or on it) gives a first guess, interpolated; the guesses of
     all curves are solved together on the extended system with the parameter held (one
     corrector call: a launch an iteration), to ``tol``; two that reach one point are one.
-    The error of each is one more Newton step from it (one launch for all)."""
+    The error of each is one more Newton step from it (one launch for all); with
+    ``bracket``, each is bracketed too (:func:`brackets`)."""
     if axis not in plane.axes:
         raise ParameterError(f"a crossing of {axis} on the {plane.axes[0]} × "
                              f"{plane.axes[1]} plane: give one of {', '.join(plane.axes)}")
@@ -566,9 +573,7 @@ def crossings(plane: Plane, curves: list, axis: str, value: float,
     normal = np.zeros_like(y_pred)
     normal[:, 2 + k] = 1.0
     n = np.array([curves[c].n for c in owners], np.int64)
-    kinds = np.array([CURVE_KINDS.index(curves[c].kind) for c in owners], np.int64)
-    lines = np.array([LINES.index(curves[c].line) if curves[c].line else 0
-                      for c in owners], np.int64)
+    kinds, lines = curve_tags([curves[c] for c in owners])
     got = correct(plane, y_pred, normal, n, kinds, lines, tol)
     keep = np.nonzero(got.converged)[0]
     if keep.size == 0:
@@ -586,6 +591,8 @@ def crossings(plane: Plane, curves: list, axis: str, value: float,
                SAME_CROSSING for f in found):
             continue
         found.append(Crossing(curve, axis, float(value), y[j].copy(), float(error[j])))
+    if not bracket:
+        return found
     width = brackets(plane, found)
     return [replace(c, bracket=float(b)) for c, b in zip(found, width)]
 
@@ -596,8 +603,9 @@ def brackets(plane: Plane, found: list) -> np.ndarray:
     and the other at λ ± δ, each end's orbit solved by Newton shooting (both parameters
     fixed) from the crossing's state to BRACKET_TOL; τ continuous along the orbit's
     branch, its root lies in [λ − δ, λ + δ]. A sign counts where TAU_SIGNIFICANT < |τ| <
-    TAU_JUMP and both ends' orbits are the crossing's (within SAME_BRANCH). NaN where no δ gives
-    one, and for a fold, whose orbits exist on one side only (one solve for all)."""
+    TAU_JUMP, both ends' orbits are the crossing's (within SAME_BRANCH, of its least
+    period) and on one step grid. NaN where no δ gives one, and for a fold, whose orbits
+    exist on one side only (one solve for all)."""
     from .orbits import solve_orbits
 
     width = np.full(len(found), np.nan)
@@ -608,29 +616,30 @@ def brackets(plane: Plane, found: list) -> np.ndarray:
     columns = [2 + plane.axes.index(found[j].other) for j in mine]
     units = [max(found[j].error if np.isfinite(found[j].error) else 0.0,
                  BRACKET_FLOOR * plane.scale[col]) for j, col in zip(mine, columns)]
-    ends, n, kinds, lines = [], [], [], []
+    ends = []
     for j, col, unit in zip(mine, columns, units):
-        c = found[j]
         for delta in factors * unit:
             for side in (-1.0, 1.0):
-                y = c.y.copy()
+                y = found[j].y.copy()
                 y[col] += side * delta
                 ends.append(y)
-        count = 2 * factors.size
-        n += [c.curve.n] * count
-        kinds += [CURVE_KINDS.index(c.curve.kind)] * count
-        lines += [LINES.index(c.curve.line) if c.curve.line else 0] * count
+    count = 2 * factors.size  # the rows of each crossing
+    n = np.repeat([found[j].curve.n for j in mine], count)
+    kinds, lines = (np.repeat(t, count) for t in curve_tags([found[j].curve for j in mine]))
     ends = np.array(ends)
-    orbits = solve_orbits(plane.rows(ends), np.array(n), plane.params, plane.numerics,
+    orbits = solve_orbits(plane.rows(ends), n, plane.params, plane.numerics,
                           tol=BRACKET_TOL, tables=plane.tables)
-    tau = kind_test_value(orbits.monodromy, orbits.grazing, np.array(kinds), np.array(lines))
+    tau = kind_test_value(orbits.monodromy, orbits.grazing, kinds, lines)
     moved = np.linalg.norm(orbits.strobe[:, 0] - ends[:, :2], axis=1)
     with np.errstate(invalid="ignore"):
-        ok = (orbits.converged & (moved <= SAME_BRANCH) & (np.abs(tau) > TAU_SIGNIFICANT)
-              & (np.abs(tau) < TAU_JUMP))
+        ok = (orbits.converged & (orbits.n == n) & (moved <= SAME_BRANCH)
+              & (np.abs(tau) > TAU_SIGNIFICANT) & (np.abs(tau) < TAU_JUMP))
     shape = (len(mine), factors.size, 2)
     tau, ok = tau.reshape(shape), ok.reshape(shape)
-    changes = ok.all(axis=2) & (np.sign(tau[..., 0]) != np.sign(tau[..., 1]))
+    steps = orbits.steps_per_period.reshape(shape)
+    # both ends on one step grid (with RK4, Pⁿ jumps where steps_for changes S)
+    changes = (ok.all(axis=2) & (steps[..., 0] == steps[..., 1])
+               & (np.sign(tau[..., 0]) != np.sign(tau[..., 1])))
     for row, j in enumerate(mine):
         hit = np.nonzero(changes[row])[0]
         if hit.size:

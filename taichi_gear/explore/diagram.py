@@ -29,7 +29,7 @@ from .maps import TOOLS
 SIZES = {"page": (420, (260, 90, 90, 100)), "compact": (360, (120, 45, 45, 55))}
 #: The least frame height of a panel, in pixels; the section panels (b), (c) are hidden
 #: where they would be lower than SECTIONS_LEAST (in the point panel of a window 700 px
-#: high, with its status lines and an --ics cell's summary: it then fits).
+#: high: an --ics cell's summary, the status lines and the sweep then fit).
 MIN_FRAME = 14
 SECTIONS_LEAST = 16
 #: The section lines of panels (b) and (c), as the PNG names them.
@@ -69,7 +69,7 @@ class SweepDiagram:
         self.width, self.base_heights = SIZES[size]
         heights = self._heights(scale)
         self.top = heights[0] - 3  # panel (a)'s top, in pixels from the frame's bottom
-        self.window_labels: list = []  # (Label, its window's width in the parameter)
+        self.window_labels: list = []  # panel (a)'s labels, widest window first
         sym = session.NAMES[r.param]
         self.panels = []
         self.compact = size == "compact"  # in the point panel: its keys shorter

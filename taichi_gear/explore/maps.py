@@ -25,14 +25,17 @@ FRAME = {"frame_width": 420, "frame_height": 320, "min_border_left": 70,
 TOOLS = "pan,wheel_zoom,box_zoom,reset,tap"
 #: The 0-1 test's K in the hover's data where the test did not run (a periodic cell).
 NOT_RUN = -1.0
-#: An engineering value in the hover's data where the file has NaN (no back-side impact,
-#: a cell not computed): Bokeh's hover writes NaN itself, before any formatter sees it,
-#: so the formatter (MISSING_JS) gets this instead, and says what NaN means there.
+#: An engineering value in the hover's data where the file has NaN: Bokeh's hover writes
+#: NaN itself, before any formatter sees it, so the formatter (MISSING_JS) gets MISSING
+#: instead and says what NaN means there (no back-side impact), or NOT_COMPUTED where the
+#: cell has no engineering values (hover_values).
 MISSING = -1e300
-#: The number in its tooltip's format (Bokeh's notation: 0.0000, 0.0%), or what is
-#: missing.
+NOT_COMPUTED = -2e300
+#: The number in its tooltip's format (Bokeh's notation, of the form 0.0000 or 0.0%:
+#: tests/explore/test_explore.py checks that every format is), or what is missing.
 MISSING_JS = """
-if (!(value > -1e299)) { return missing; }
+if (value < -1.5e300) { return 'not computed'; }
+if (value < -0.5e300) { return missing; }
 const decimals = (format.split('.')[1] || '').replace('%', '').length;
 return format.endsWith('%') ? (100 * value).toFixed(decimals) + '%' : value.toFixed(decimals);
 """
@@ -111,13 +114,19 @@ def cell_data(result) -> tuple[dict, list, list]:
             # hover writes NaN itself, before any formatter sees it)
             "zero_one": [np.where(np.isfinite(r.zero_one[pick]), r.zero_one[pick],
                                   NOT_RUN).astype(np.float64)],
-            # NaN as MISSING, which the hover's formatter names (MISSING_JS)
-            **{name: [np.nan_to_num(dataset_values(r, name)[pick].astype(np.float64),
-                                    nan=MISSING)]
-               for name, *_ in HOVER_VALUES},
+            **{name: [hover_values(r, name, pick)] for name, *_ in HOVER_VALUES},
             "xval": [xv], "yval": [yv],
             "x": [x_lo], "y": [y_lo], "dw": [x_hi - x_lo], "dh": [y_hi - y_lo]}
     return data, colours, labels
+
+
+def hover_values(r, name: str, pick) -> np.ndarray:
+    """The cells' values of dataset ``name`` for the hover: NOT_COMPUTED where the cell's
+    engineering values were not computed (a tile not done, a file of an earlier version:
+    its F_m is NaN), MISSING where the file has NaN otherwise (no back-side impact)."""
+    values = dataset_values(r, name)[pick].astype(np.float64)
+    computed = (r.code_index[pick] >= 0) & np.isfinite(r.fm_max[pick])
+    return np.where(computed, np.where(np.isnan(values), MISSING, values), NOT_COMPUTED)
 
 
 class MapView:

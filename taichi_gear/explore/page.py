@@ -234,7 +234,7 @@ class Page:
         free below it (measured at 1024 × 700 and 1280 × 800, an --ics cell's summary and
         a sweep both ways shown)."""
         frames = max(self.portrait - BELOW_PORTRAIT, 4 * MIN_FRAME)
-        return min(frames / sum(SIZES["compact"][1]), 1.5)
+        return frames / sum(SIZES["compact"][1])
 
     def _say_when_disconnected(self) -> None:
         """When the page loses its server (stopped, or the network gone), its status lines

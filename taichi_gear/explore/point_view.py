@@ -26,6 +26,11 @@ from . import session
 SECTION_NAMES = {"p": "+Ds", "q": "−Ds", "r": "+Dd", "s": "−Dd"}
 SMALL = {"frame_width": 360, "frame_height": 200, "min_border_left": 60}
 PANEL_TOOLS = "pan,wheel_zoom,reset"
+#: The command's label, its hover saying why its numbers have all their digits.
+COMMAND_LABEL = ('<span title="the point\'s own values, to the last digit (ω = '
+                 '1.7539999999999998 is the grid\'s value; 1.754 is another number): the '
+                 'command gives this trajectory bit for bit" style="border-bottom:1px dotted">'
+                 'the command</span>')
 #: Copies the command to the clipboard (a textarea and execCommand where the page is not
 #: a secure context and navigator.clipboard is missing).
 COPY_JS = """
@@ -306,7 +311,7 @@ class PointView:
             f" (the file has {html.escape(file_code)} here: the start state differs)")
         self.summary.text = (f'<div style="font-size:13px">{html.escape(where)}<br>code '
                              f'<b class="code">{html.escape(result.code)}</b>{same}<br>'
-                             f"{html.escape(result.summary())}<br>the command:<br>"
+                             f"{html.escape(result.summary())}<br>{COMMAND_LABEL}:<br>"
                              f'<code class="command" style="font-size:11px">'
                              f"{html.escape(command)}</code></div>")
         self.copy.tags = [command]

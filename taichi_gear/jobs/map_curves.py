@@ -269,9 +269,11 @@ def crossing_lines(found: list, at: list) -> list:
             curve = c.curve
             label = curve.kind + (f" {curve.line}" if curve.line else "")
             width = (f"± {c.bracket:.1e} (bracket)" if np.isfinite(c.bracket) else
-                     f"± {c.error:.1e} (estimate, no bracket)")
+                     f"± {c.error:.1e} (estimate, no bracket)" if np.isfinite(c.error) else
+                     "(no bracket, no estimate)")
+            # to 15 digits: rounding moves it by far less than its narrowest bracket
             lines.append(f"curve {curve.id} ({label}, period {curve.n}) crosses {name} = "
-                         f"{value:.10g} at {c.other} = {c.at:.13g} {width}")
+                         f"{value:.10g} at {c.other} = {c.at:.15g} {width}")
         if not mine:
             lines.append(f"no curve crosses {name} = {value:.10g}")
     return lines

@@ -316,8 +316,8 @@ def test_curves_at_solves_each_crossing_where_the_independent_reference_finds_it
         small_map, grazing_map, capsys):
     """`curves FILE --at`: the period-1 doubling at F = 0.127 and 0.133 and the period-1
     grazing of Ds at ω = 1.9 and 2.35, each within 1e-8 of the DOP853 reference's (whose
-    own error, from its finite-difference monodromy, is ~1e-10), each with a bracket
-    narrower than 1e-9 (its test function changes sign across it); the reference's
+    own error, from its finite-difference monodromy, is ~1e-10), each with a bracket of
+    half-width below 1e-9 (its test function changes sign across it); the reference's
     grazing (its test function needs no monodromy: accurate to ~1e-13) lies inside the
     bracket. The rows go into the file's curves/crossings table, bracket and all."""
     from cli.main import main

@@ -91,11 +91,14 @@ def big_source(small, nx=3000, ny=2500):
 
 
 def test_the_map_hover_reads_each_cells_engineering_values(small, tmp_path):
+    from types import SimpleNamespace
+
     from bokeh.document import Document
     from bokeh.models import HoverTool
 
-    from taichi_gear.explore.maps import MISSING
+    from taichi_gear.explore.maps import MISSING, NOT_COMPUTED, hover_values
     from taichi_gear.explore.page import Page
+    from taichi_gear.point_fields import HOVER_VALUES
 
     source = session.open_source(small / "map.h5")
     r = source.result
@@ -108,9 +111,19 @@ def test_the_map_hover_reads_each_cells_engineering_values(small, tmp_path):
                                       np.where(np.isnan(getattr(r, name)), MISSING,
                                                getattr(r, name)), err_msg=name)
     assert (cells["impact_speed"][0] == MISSING).any()  # this map has cells without impact
+    # every hover format is one MISSING_JS writes (0.000…, or 0.0…%)
+    assert all(re.fullmatch(r"0(\.0+)?%?", form) for _, _, form, _ in HOVER_VALUES)
     # the share disengaged is the third of the five states' (conventions.STATE_NAMES)
     np.testing.assert_array_equal(cells["share_disengaged"][0], r.state_share[..., 2])
-    assert np.isfinite(cells["dynamic_factor"][0]).all()
+    assert (cells["dynamic_factor"][0] > 0).all()  # every cell has one
+    # a cell not computed (a tile not done; a file without the values: its F_m NaN) reads
+    # "not computed", not "no impact"
+    cells = SimpleNamespace(impact_speed=np.array([[np.nan, 0.5, np.nan, np.nan]]),
+                            fm_max=np.array([[1.0, 1.0, 1.0, np.nan]]),
+                            code_index=np.array([[0, 0, -1, 0]]))
+    np.testing.assert_array_equal(
+        hover_values(cells, "impact_speed", np.ix_([0], [0, 1, 2, 3]))[0],
+        [MISSING, 0.5, NOT_COMPUTED, NOT_COMPUTED])
     tips = dict(next(t for t in figure.tools if isinstance(t, HoverTool)).tooltips)
     assert tips["dynamic factor"] == "@dynamic_factor{0.000}"
     assert tips["time disengaged"] == "@share_disengaged{0.0%}"
@@ -399,6 +412,39 @@ def test_a_tampered_click_mode_is_refused_on_the_page_and_a_queued_request_says_
     while executor.busy() and time.monotonic() < end:
         time.sleep(0.05)
     assert not executor.busy()
+
+
+def test_a_tab_whose_connection_went_is_closed(small, tmp_path):
+    """page._watch_connection on a session context as Bokeh's server makes it (its
+    private ``_session``, a ServerSession with ``connection_count``): not closed before a
+    connection was seen, nor while one is there; closed once it went (the browser test
+    times it: test_a_closed_tab_s_sweep_stops_at_once_and_the_next_tab_s_sweep_starts)."""
+    import inspect
+    import weakref
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+    from bokeh.server.contexts import BokehSessionContext
+    from bokeh.server.session import ServerSession
+
+    from taichi_gear.explore.page import Page
+
+    assert isinstance(inspect.getattr_static(ServerSession, "connection_count"), property)
+    doc = Document()
+    context = BokehSessionContext("id", None, doc)
+    assert context._session is None  # the attribute the page reads, set by the server
+    doc._session_context = weakref.ref(context)
+    page = Page(doc, session.open_source(small / "map.h5"), tmp_path, executor=None)
+    live = SimpleNamespace(connection_count=0)
+    context._session = live
+    page._watch_connection()
+    assert not page.closed  # never connected yet (a page still loading)
+    live.connection_count = 1
+    page._watch_connection()
+    assert not page.closed and page.connected
+    live.connection_count = 0
+    page._watch_connection()
+    assert page.closed and not page.folder.exists()
 
 
 def test_a_closed_tab_takes_its_results_and_folder_with_it(small, tmp_path):
