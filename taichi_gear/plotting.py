@@ -163,16 +163,24 @@ def _label_windows(ax, windows: list) -> None:
     fig = ax.figure
     lo, hi = ax.get_xlim()
     room = WINDOW_LABEL_POINTS / (fig.get_figwidth() * 72.0 * ax.get_position().width)
-    placed = []
     for i, (start, stop, code) in enumerate(windows):
         ax.axvspan(start, stop, color=WINDOW_SHADES[i % 2], lw=0, zorder=0)
-    for start, stop, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
-        at = ((start + stop) / 2 - lo) / (hi - lo)
+    for start, stop, code in windows_to_label(windows, room * abs(hi - lo)):
+        ax.annotate(code, ((start + stop) / 2, 0.98), xycoords=("data", "axes fraction"),
+                    ha="center", va="top", fontsize=7, rotation=90,
+                    bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+
+
+def windows_to_label(windows: list, room: float) -> list:
+    """The windows (start, stop, code) that get a label: widest first, each whose centre
+    lies at least ``room`` (the parameter's units) from every label placed before it."""
+    placed, chosen = [], []
+    for window in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
+        at = 0.5 * (window[0] + window[1])
         if all(abs(at - other) >= room for other in placed):
             placed.append(at)
-            ax.annotate(code, ((start + stop) / 2, 0.98), xycoords=("data", "axes fraction"),
-                        ha="center", va="top", fontsize=7, rotation=90,
-                        bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+            chosen.append(window)
+    return chosen
 
 
 def attractor_bifurcations(bifurcations: list) -> list:

@@ -16,9 +16,11 @@ import numpy as np
 
 from taichi_gear.plotting import (
     SECTION_COLOURS,
+    WINDOW_SHADES,
     attractor_bifurcations,
     branch_segments,
     periodic_windows,
+    windows_to_label,
 )
 
 from . import session
@@ -36,9 +38,7 @@ SECTIONS_LEAST = 16
 LINE_PAIRS = (("p", "q", "Ds"), ("r", "s", "Dd"))
 #: Bifurcations labelled on panel (a) at most (the hover reads every dot).
 MAX_LABELS = 12
-#: The periodic windows' shades, alternating (plotting.WINDOW_SHADES's greys), and the
-#: least distance between two window labels, in pixels.
-WINDOW_SHADES = ("#ededed", "#dbdbdb")
+#: The least distance between two window labels, in pixels.
 WINDOW_LABEL_PX = 12
 #: The colour of a sweep's points and TLE in the other direction (up and down, both).
 OTHER_COLOUR = "#ff7f0e"
@@ -67,9 +67,8 @@ class SweepDiagram:
         self.result = r = result
         self.other = other  # the same line swept the other way (hysteresis), or None
         self.width, self.base_heights = SIZES[size]
-        heights = self._heights(scale)
-        self.top = heights[0] - 3  # panel (a)'s top, in pixels from the frame's bottom
-        self.window_labels: list = []  # panel (a)'s labels, widest window first
+        self.top = 0  # panel (a)'s top, in pixels from the frame's bottom (fit)
+        self.window_labels: list = []  # (window, its label on panel (a))
         sym = session.NAMES[r.param]
         self.panels = []
         self.compact = size == "compact"  # in the point panel: its keys shorter
@@ -81,7 +80,7 @@ class SweepDiagram:
             shared = {"x_range": self.panels[0].x_range} if self.panels else {}
             fig = figure(name=name, tools=TOOLS, active_scroll="wheel_zoom",
                          frame_width=self.width,
-                         frame_height=max(heights[i], MIN_FRAME), visible=heights[i] > 0,
+                         frame_height=self.base_heights[i],  # then fitted (fit)
                          **shared,
                          x_axis_label=self._direction_label(sym) if last else None,
                          y_axis_label=label,
@@ -117,6 +116,7 @@ class SweepDiagram:
         self.key = Div(name="sweep-key", width=self.width + 70, text=self._key_html(),
                        css_classes=["sweep-key"])
         self.layout = column(*self.panels, self.key, name="sweep-panels")
+        self.fit(scale)
 
     def _direction_label(self, sym: str) -> str:
         """The parameter axis's label: the direction swept, as the PNG's says it."""
@@ -144,6 +144,7 @@ class SweepDiagram:
 
     def _strobe_panel(self, diagram) -> None:
         from bokeh.models import BoxAnnotation, ColumnDataSource, HoverTool
+        from matplotlib.colors import to_hex
 
         r = self.result
         m = r.strobe.shape[1]
@@ -152,7 +153,8 @@ class SweepDiagram:
         windows = periodic_windows(r.values, r.code, r.kind)
         for i, (lo, hi, _code) in enumerate(windows):  # alternating: neighbours apart
             diagram.add_layout(BoxAnnotation(left=min(lo, hi), right=max(lo, hi),
-                                             fill_color=WINDOW_SHADES[i % 2], fill_alpha=1.0,
+                                             fill_color=to_hex(WINDOW_SHADES[i % 2]),
+                                             fill_alpha=1.0,
                                              level="underlay"))
         self._label_windows(diagram, windows)
         draw_branches(diagram, getattr(r, "branches", None))
@@ -204,26 +206,24 @@ class SweepDiagram:
         fit the panel's width (_show_labels)."""
         from bokeh.models import Label
 
-        for lo, hi, code in sorted(windows, key=lambda w: -abs(w[1] - w[0])):
-            label = Label(x=0.5 * (lo + hi), y=self.top, y_units="screen", text=code,
-                          angle=np.pi / 2, text_font_size="8px", text_align="right",
-                          text_baseline="middle", background_fill_color="#ffffff",
-                          background_fill_alpha=0.7, name="window-label")
+        for window in windows:
+            label = Label(x=0.5 * (window[0] + window[1]), y=self.top, y_units="screen",
+                          text=window[2], angle=np.pi / 2, text_font_size="8px",
+                          text_align="right", text_baseline="middle",
+                          background_fill_color="#ffffff", background_fill_alpha=0.7,
+                          name="window-label")
             diagram.add_layout(label)
-            self.window_labels.append(label)
-        self._show_labels()
+            self.window_labels.append((window, label))  # shown as fit allows
 
     def _show_labels(self) -> None:
-        """The window labels that fit, widest window first, so that no two overlap at the
-        panel's width (as the PNG labels them)."""
+        """The window labels that fit at the panel's width, widest window first, no two
+        overlapping (plotting.windows_to_label, as the PNG labels them)."""
         span = float(np.ptp(self.result.values)) or 1.0
-        room = WINDOW_LABEL_PX / self.width * span
-        placed: list = []
-        for label in self.window_labels:
-            label.visible = all(abs(label.x - other) >= room for other in placed)
+        shown = windows_to_label([w for w, _ in self.window_labels],
+                                 WINDOW_LABEL_PX / self.width * span)
+        for window, label in self.window_labels:
+            label.visible = window in shown
             label.y = self.top
-            if label.visible:
-                placed.append(label.x)
 
     def _heights(self, scale: float) -> list:
         """The panels' frame heights at ``scale`` of their size's, MIN_FRAME at least;
